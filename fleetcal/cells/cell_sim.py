@@ -1,0 +1,219 @@
+"""One work cell's simulation: disturbances -> true state -> MuJoCo truth -> tracker readings.
+
+Knows nothing of calibrators or PettingZoo. Every random draw comes from generators spawned
+from one SeedSequence per episode, and the number of draws per iteration never depends on what
+a calibrator does, so every calibrator given the same seed faces the same world.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from fleetcal.cells.disturbances import Conditions, DisturbanceSchedule
+from fleetcal.cells.effects import FirstOrderTemperature
+from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.poses import (
+    PoseProgram,
+    UnreachableRegion,
+    default_region,
+    iso_cube_targets,
+    reach_targets,
+    sample_in_region,
+)
+from fleetcal.cells.scenario_schema import Region
+from fleetcal.cells.scenario_loader import LoadedScenario
+from fleetcal.cells.tracker import DelayLine, TrackerModel, TrackerSpec
+from fleetcal.cells.truth import ArmTruth
+from fleetcal.cells.twin_model import TwinModel
+
+AMBIENT_TAU_S = 1800.0
+STREAMS = ("truth", "poses", "validation", "wear", "repeatability", "tracker", "iso")
+
+
+class WorkspaceChecker(Protocol):
+    """Collision and line-of-sight checks (the FCL world implements this)."""
+
+    def check(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For joints q (A, N, 6): (collides (A, N), clearance_m (A, N), occluded (A, N))."""
+        ...
+
+
+@dataclass
+class MeasurementBatch:
+    """What a calibrator receives: encoder angles and tracker points that arrived."""
+
+    iteration: int
+    q: np.ndarray  # (n, 6)
+    points: np.ndarray  # (n, 3)
+
+    def __len__(self) -> int:
+        return len(self.q)
+
+
+@dataclass
+class IterationOutcome:
+    iteration: int
+    batches: list[list[MeasurementBatch]]  # per arm, batches delivered this iteration
+    validation_truth: np.ndarray  # (A, V, 3)
+    conditions: Conditions
+    temperature_K: np.ndarray  # (A,) ambient + motor
+    skipped_collision: np.ndarray  # (A,)
+    lost_occlusion: np.ndarray  # (A,)
+    lost_tracker: np.ndarray  # (A,)
+    clearance_m: np.ndarray  # (A,) minimum over this iteration's poses
+    info: dict = field(default_factory=dict)
+
+
+def episode_seed(scenario_seed: int, episode: int) -> np.random.SeedSequence:
+    return np.random.SeedSequence(entropy=scenario_seed, spawn_key=(episode,))
+
+
+class CellSimulation:
+    def __init__(self, loaded: LoadedScenario, episode: int,
+                 workspace: WorkspaceChecker | None = None) -> None:
+        sc = loaded.scenario
+        self.loaded = loaded
+        self.arms = list(loaded.arms)
+        self.workspace = workspace
+        self.seed = episode_seed(sc.seed, episode)
+        rngs = dict(zip(STREAMS, (np.random.default_rng(s) for s in self.seed.spawn(len(STREAMS))),
+                        strict=True))
+        self.rng = rngs
+        self.dt = sc.iteration_period_s
+        self.truths = [ArmTruth.draw(rb, sc.errors, sc.effects, rngs["truth"]) for rb in loaded.robots]
+        self.programs: list[PoseProgram] = []
+        self.validation_q: list[np.ndarray] = []
+        self.iso_q: list[np.ndarray] = []
+        self.regions = [arm_region(loaded, i) for i in range(len(self.arms))]
+        for i, geom in enumerate(self.arms):
+            region = self.regions[i]
+            try:
+                self.programs.append(PoseProgram(geom, sc.poses, region, rngs["poses"]))
+                self.validation_q.append(sample_in_region(
+                    geom, region, sc.validation.count, rngs["validation"],
+                    sc.validation.region_scale))
+                self.iso_q.append(reach_targets(geom, iso_cube_targets(geom, region), region,
+                                                rngs["validation"]))
+            except UnreachableRegion as exc:
+                raise loaded.doc.error(
+                    f"cell.robots.{i}", f"robot '{loaded.robot_ids[i]}': poses region "
+                    f"unreachable from its base pose and model: {exc}") from None
+        self.n_meas = sc.poses.per_iteration
+        self.n_val = sc.validation.count
+        self.twin = TwinModel(self.arms, max(self.n_meas + self.n_val, 5))
+        self.tracker = TrackerModel(_tracker_spec(loaded))
+        self.schedule = DisturbanceSchedule(
+            sc.disturbances, loaded.robot_ids, [r.payload_kg for r in sc.cell.robots])
+        self.ambient = FirstOrderTemperature(AMBIENT_TAU_S)
+        self.delay_lines = [DelayLine() for _ in self.arms]
+        self.iteration = 0
+
+    @property
+    def n_arms(self) -> int:
+        return len(self.arms)
+
+    def _advance_truth(self, cond: Conditions) -> None:
+        self.ambient.target_K = cond.ambient_target_K
+        self.ambient.step(self.dt)
+        for a, t in enumerate(self.truths):
+            t.thermal.motor.step(self.dt)
+            t.wear.step(self.dt, t.backlash, self.rng["wear"])
+            self.twin.set_geometry(a, t.effective_parameters(),
+                                   t.thermal.length_scale(self.ambient.value_K))
+
+    def true_positions(self, q_cmd: np.ndarray, payload: np.ndarray, fault: np.ndarray,
+                       qvel: np.ndarray | None = None, qacc: np.ndarray | None = None
+                       ) -> np.ndarray:
+        """True tool points (A, S, 3) for encoder angles q_cmd (A, S, 6) on the twin."""
+        self.twin.set_payloads(payload)
+        q_enc = q_cmd + fault[:, None, :]
+        tau = self.twin.joint_torques(q_enc, qvel, qacc)
+        q_link = np.stack([t.link_angles(q_enc[a], tau[a]) for a, t in enumerate(self.truths)])
+        return self.twin.tool_positions(q_link)
+
+    def step(self) -> IterationOutcome:
+        k = self.iteration
+        cond = self.schedule.at(k)
+        self._advance_truth(cond)
+        A, N, V, S = self.n_arms, self.n_meas, self.n_val, self.twin.slots
+        q = np.zeros((A, S, 6))
+        qvel = np.zeros((A, S, 6))
+        qacc = np.zeros((A, S, 6))
+        payload = np.repeat(cond.payload_kg[:, None], S, axis=1)
+        moving = False
+        for a, prog in enumerate(self.programs):
+            batch = prog.poses_for(k)
+            q[a, :N] = batch.q
+            q[a, N:N + V] = self.validation_q[a]
+            q[a, N + V:] = self.validation_q[a][0]
+            if batch.qvel is not None:
+                qvel[a, :N], qacc[a, :N], moving = batch.qvel, batch.qacc, True
+            if batch.payload_kg is not None:
+                payload[a, :N] += batch.payload_kg
+        truth = self.true_positions(q, payload, cond.fault_rad,
+                                    qvel if moving else None, qacc if moving else None)
+        meas_true = truth[:, :N]
+        scatter = np.stack([t.repeatability.sample((N,), self.rng["repeatability"])
+                            for t in self.truths])
+        vib = self.rng["repeatability"].standard_normal((A, N, 3)) * cond.vibration_m[:, None, None]
+        reading = self.tracker.measure(
+            meas_true + scatter + vib, self.rng["tracker"],
+            noise_factor=cond.noise_factor[:, None],
+            extra_dropout=cond.dropout[:, None],
+            extra_outlier_rate=cond.outlier_rate[:, None])
+        collides = np.zeros((A, N), dtype=bool)
+        occluded = np.zeros((A, N), dtype=bool)
+        clearance = np.full((A, N), np.inf)
+        if self.workspace is not None:
+            collides, clearance, occluded = self.workspace.check(q[:, :N])
+        delivered = reading.valid & ~collides & ~occluded
+        batches: list[list[MeasurementBatch]] = []
+        for a in range(A):
+            m = delivered[a]
+            delay = max(int(cond.delay[a]), self.tracker.spec.delay_iterations)
+            self.delay_lines[a].push(k, delay,
+                                     MeasurementBatch(k, q[a, :N][m], reading.points[a][m]))
+            batches.append(self.delay_lines[a].pop_ready(k))
+        temps = np.array([self.ambient.value_K + t.thermal.motor.value_K for t in self.truths])
+        self.iteration += 1
+        return IterationOutcome(
+            iteration=k, batches=batches, validation_truth=truth[:, N:N + V].copy(),
+            conditions=cond, temperature_K=temps,
+            skipped_collision=collides.sum(axis=1),
+            lost_occlusion=(occluded & ~collides).sum(axis=1),
+            lost_tracker=(~reading.valid & ~collides & ~occluded).sum(axis=1),
+            clearance_m=clearance.min(axis=1),
+        )
+
+    def iso_cycles(self, cycles: int) -> np.ndarray:
+        """Attained positions (A, cycles, 5, 3) at the ISO 9283 cube poses, at rest."""
+        cond = self.schedule.at(max(self.iteration - 1, 0))
+        A, S = self.n_arms, self.twin.slots
+        q = np.zeros((A, S, 6))
+        for a in range(A):
+            q[a, :5] = self.iso_q[a]
+            q[a, 5:] = self.iso_q[a][0]
+        truth = self.true_positions(q, np.repeat(cond.payload_kg[:, None], S, 1), cond.fault_rad)
+        rng = self.rng["iso"]
+        scatter = np.stack([t.repeatability.sample((cycles, 5), rng) for t in self.truths])
+        return truth[:, None, :5] + scatter
+
+
+def arm_region(loaded: LoadedScenario, i: int) -> Region:
+    """Robot entry's region, else the scenario's poses.region, else the robot's workspace."""
+    entry = loaded.scenario.cell.robots[i]
+    return entry.region or loaded.scenario.poses.region or default_region(loaded.robots[i])
+
+
+def _tracker_spec(loaded: LoadedScenario) -> TrackerSpec:
+    t = loaded.scenario.cell.tracker
+    return TrackerSpec(
+        position=t.position_m, radial_um=t.radial_um, transverse_um=t.transverse_um,
+        growth_um_per_m=t.growth_um_per_m, outlier_rate=t.outlier_rate,
+        dropout_rate=t.dropout_rate, delay_iterations=t.delay_iterations)
+
+
+__all__ = ["CellSimulation", "ConfigError", "IterationOutcome", "MeasurementBatch"]

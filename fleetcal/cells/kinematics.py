@@ -1,0 +1,159 @@
+"""Batched forward kinematics and the identification Jacobian over (robots x poses).
+
+Pure numpy, no I/O: this is what every estimator believes about its arm. The same chain with
+the true parameters is what the MuJoCo twin compiles, and the two agree to 1e-9 m.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fleetcal.cells.params import N_PARAMS
+from fleetcal.cells.robot import N_JOINTS, Robot
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def rpy_matrix(rx: float, ry: float, rz: float) -> np.ndarray:
+    """R = Rz(rz) Ry(ry) Rx(rx), the fixed-axis roll-pitch-yaw convention."""
+    return rot_z(rz) @ rot_y(ry) @ rot_x(rx)
+
+
+@dataclass(frozen=True)
+class ArmGeometry:
+    """Nominal kinematics of one mounted arm: the robot type plus its base pose in the cell."""
+
+    robot: Robot
+    base_position: np.ndarray  # (3,) world
+    base_rotation: np.ndarray  # (3, 3) world-from-base
+
+    @staticmethod
+    def mounted(robot: Robot, position=(0.0, 0.0, 0.0), rpy_deg=(0.0, 0.0, 0.0)) -> ArmGeometry:
+        rx, ry, rz = np.deg2rad(rpy_deg)
+        return ArmGeometry(robot, np.asarray(position, float), rpy_matrix(rx, ry, rz))
+
+
+@dataclass
+class ChainState:
+    """Frames of a batch of chains: origins (..., 7, 3) and rotations (..., 7, 3, 3).
+
+    Index 0 is the base frame, index j the frame after joint j; `point` is the tool point.
+    """
+
+    origins: np.ndarray
+    rotations: np.ndarray
+    mid_x: np.ndarray  # (..., 6, 3) x-axis of frame j before Rx(alpha), i.e. after Rz(theta)
+    point: np.ndarray  # (..., 3)
+
+
+def _as_batch(x: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    x = np.asarray(x, float)
+    q = np.asarray(q, float)
+    if q.ndim == 2:
+        q = q[None]
+    if x.ndim == 1:
+        x = np.broadcast_to(x, (q.shape[0], N_PARAMS))
+    return x, q
+
+
+def chain(geom: ArmGeometry, x: np.ndarray, q: np.ndarray, length_scale=1.0) -> ChainState:
+    """All frames for parameters x (R, 39) or (39,) and joints q (R, N, 6) or (N, 6).
+
+    length_scale (scalar or (R,)) multiplies every nominal length: thermal expansion in the twin.
+    """
+    x, q = _as_batch(x, q)
+    R, N = q.shape[:2]
+    rb = geom.robot
+    scale = np.broadcast_to(np.asarray(length_scale, float), (R,))[:, None]
+    xj = x[:, :30].reshape(R, N_JOINTS, 5)
+    theta = rb.sign * q + rb.offset + xj[:, None, :, 0]  # (R, N, 6)
+    d = (rb.d * scale + xj[:, :, 1])[:, None, :]
+    a = (rb.a * scale + xj[:, :, 2])[:, None, :]
+    alpha = (rb.alpha + xj[:, :, 3])[:, None, :]
+    beta = xj[:, :, 4][:, None, :]
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    cb, sb = np.cos(beta), np.sin(beta)
+    # Columns of Rz(theta) Rx(alpha) Ry(beta); the translation of the DH step is (a ct, a st, d).
+    col_x = np.stack([ct, st, np.zeros_like(ct)], -1)
+    col_y = np.stack([-st * ca, ct * ca, np.broadcast_to(sa, ct.shape)], -1)
+    col_z = np.stack([st * sa, -ct * sa, np.broadcast_to(ca, ct.shape)], -1)
+    cbe, sbe = cb[..., None], sb[..., None]
+    new_x = cbe * col_x - sbe * col_z
+    new_z = sbe * col_x + cbe * col_z
+    local_R = np.stack([new_x, col_y, new_z], -1)  # (R, N, 6, 3, 3)
+    local_t = np.stack([a * ct, a * st, np.broadcast_to(d, ct.shape)], -1)  # (R, N, 6, 3)
+
+    base_rot = geom.base_rotation
+    dr = x[:, 33:36]
+    Rb = np.stack([rpy_matrix(*r) for r in dr]) @ base_rot  # (R, 3, 3)
+    ob = geom.base_position + x[:, 30:33]  # (R, 3)
+    origins = np.empty((R, N, N_JOINTS + 1, 3))
+    rotations = np.empty((R, N, N_JOINTS + 1, 3, 3))
+    mid_x = np.empty((R, N, N_JOINTS, 3))
+    Rc = np.broadcast_to(Rb[:, None], (R, N, 3, 3))
+    oc = np.broadcast_to(ob[:, None], (R, N, 3))
+    origins[:, :, 0] = oc
+    rotations[:, :, 0] = Rc
+    for j in range(N_JOINTS):
+        mid_x[:, :, j] = np.einsum("rnij,rnj->rni", Rc, col_x[:, :, j])
+        oc = oc + np.einsum("rnij,rnj->rni", Rc, local_t[:, :, j])
+        Rc = Rc @ local_R[:, :, j]
+        origins[:, :, j + 1] = oc
+        rotations[:, :, j + 1] = Rc
+    tool = rb.tool_point * scale + x[:, 36:39]  # (R, 3)
+    point = oc + np.einsum("rnij,rj->rni", Rc, tool)
+    return ChainState(origins, rotations, mid_x, point)
+
+
+def tool_positions(geom: ArmGeometry, x: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Tool-point positions (R, N, 3) in the world frame."""
+    return chain(geom, x, q).point
+
+
+def identification_jacobian(geom: ArmGeometry, x: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """d(tool point)/dx, shape (R, N, 3, 39), analytic (screw axes of each elementary motion)."""
+    c = chain(geom, x, q)
+    R, N = c.point.shape[:2]
+    J = np.zeros((R, N, 3, N_PARAMS))
+    p = c.point
+    for j in range(N_JOINTS):
+        o_prev, z_prev = c.origins[:, :, j], c.rotations[:, :, j, :, 2]
+        o_j, y_j = c.origins[:, :, j + 1], c.rotations[:, :, j + 1, :, 1]
+        xm = c.mid_x[:, :, j]
+        k = 5 * j
+        J[..., k] = np.cross(z_prev, p - o_prev)
+        J[..., k + 1] = z_prev
+        J[..., k + 2] = xm
+        J[..., k + 3] = np.cross(xm, p - o_j)
+        J[..., k + 4] = np.cross(y_j, p - o_j)
+    ob = c.origins[:, :, 0]
+    J[..., 30:33] = np.eye(3)
+    dr = _as_batch(x, q)[0][:, 33:36]
+    for r in range(R):
+        rx, ry, rz = dr[r]
+        # R = Rz(rz) Ry(ry) Rx(rx): rz turns about world z, ry about Rz ey, rx about Rz Ry ex.
+        ax_z = np.array([0.0, 0.0, 1.0])
+        ax_y = rot_z(rz) @ np.array([0.0, 1.0, 0.0])
+        ax_x = rot_z(rz) @ rot_y(ry) @ np.array([1.0, 0.0, 0.0])
+        arm = p[r] - ob[r]
+        J[r, :, :, 33] = np.cross(ax_x, arm)
+        J[r, :, :, 34] = np.cross(ax_y, arm)
+        J[r, :, :, 35] = np.cross(ax_z, arm)
+    J[..., 36:39] = c.rotations[:, :, N_JOINTS]
+    return J

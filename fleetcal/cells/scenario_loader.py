@@ -1,0 +1,62 @@
+"""Load a scenario file into a validated Scenario plus its resolved robots."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.kinematics import ArmGeometry
+from fleetcal.cells.robot import Robot, load_robot
+from fleetcal.cells.scenario_schema import Scenario
+from fleetcal.cells.validation import validate_document
+from fleetcal.cells.yaml_source import YamlDocument, load_yaml, parse_yaml
+
+
+@dataclass(frozen=True)
+class LoadedScenario:
+    scenario: Scenario
+    path: Path | None
+    robots: tuple[Robot, ...]
+    arms: tuple[ArmGeometry, ...]
+    doc: YamlDocument
+
+    @property
+    def robot_ids(self) -> list[str]:
+        return [r.id for r in self.scenario.cell.robots]
+
+
+def _resolve(doc: YamlDocument, scenario: Scenario) -> LoadedScenario:
+    base_dir = doc.path.parent if doc.path is not None else None
+    robots = []
+    for i, entry in enumerate(scenario.cell.robots):
+        field = f"cell.robots.{i}.model"
+        try:
+            robots.append(load_robot(entry.model, base_dir))
+        except ConfigError as exc:
+            if exc.file and doc.path and exc.message.startswith("robot file not found"):
+                raise doc.error(field, f"{exc.message}: {exc.file}") from None
+            raise
+    arms = tuple(
+        ArmGeometry.mounted(rb, e.base.position_m, e.base.rpy_deg)
+        for rb, e in zip(robots, scenario.cell.robots, strict=True)
+    )
+    return LoadedScenario(scenario, doc.path, tuple(robots), arms, doc)
+
+
+def load_scenario(path: str | Path) -> LoadedScenario:
+    doc = load_yaml(path)
+    return _resolve(doc, validate_document(doc, Scenario))
+
+
+def scenario_from_text(text: str, path: Path | None = None) -> LoadedScenario:
+    doc = parse_yaml(text, path)
+    return _resolve(doc, validate_document(doc, Scenario))
+
+
+def with_overrides(loaded: LoadedScenario, **changes) -> LoadedScenario:
+    """Copy with top-level fields replaced (e.g. episodes from the command line)."""
+    return LoadedScenario(
+        loaded.scenario.model_copy(update=changes), loaded.path, loaded.robots, loaded.arms,
+        loaded.doc,
+    )

@@ -1,0 +1,136 @@
+"""The MuJoCo digital twin of a cell: the ground truth of where every tool point is.
+
+One compiled model holds, for every arm of the cell, `slots` replicas of its kinematic tree, so
+a whole iteration's poses (measurement + validation) for every arm cost four MuJoCo calls
+instead of four per pose. The TRUE geometry (with errors, thermal expansion, wear) is written
+into the compiled model's body_pos/body_quat; gravity and inverse-dynamics torques come from
+MuJoCo's recursive Newton-Euler with the current payload.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from fleetcal.cells.body_chain import body_transforms
+from fleetcal.cells.geometry import link_capsules
+from fleetcal.cells.kinematics import ArmGeometry
+from fleetcal.cells.robot import N_JOINTS
+
+PAYLOAD_COM_M = 0.05  # payload centre of mass along the flange z axis
+PAYLOAD_RADIUS_M = 0.04
+MIN_MASS = 1e-6
+
+
+def _add_arm(spec: mujoco.MjSpec, geom: ArmGeometry, prefix: str) -> None:
+    pos, quat, tool = body_transforms(geom, np.zeros(39))
+    parent = spec.worldbody.add_body(name=f"{prefix}base", pos=pos[0], quat=quat[0])
+    caps = link_capsules(geom.robot)
+    for j in range(N_JOINTS):
+        body = parent.add_body(name=f"{prefix}link{j + 1}", pos=pos[j + 1], quat=quat[j + 1])
+        body.add_joint(
+            name=f"{prefix}joint{j + 1}",
+            type=mujoco.mjtJoint.mjJNT_HINGE,
+            axis=[0.0, 0.0, float(geom.robot.sign[j])],
+        )
+        c = caps[j]
+        common = {"mass": c.mass, "contype": 0, "conaffinity": 0, "name": f"{prefix}geom{j + 1}"}
+        if c.is_sphere:
+            body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[c.radius, 0, 0], **common)
+        else:
+            body.add_geom(
+                type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                fromto=np.concatenate([c.p0, c.p1]),
+                size=[c.radius, 0, 0],
+                **common,
+            )
+        parent = body
+    flange = parent.add_body(name=f"{prefix}flange", pos=pos[7], quat=quat[7])
+    flange.add_site(name=f"{prefix}tool", pos=tool)
+    payload = flange.add_body(name=f"{prefix}payload", pos=[0, 0, PAYLOAD_COM_M])
+    payload.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[PAYLOAD_RADIUS_M, 0, 0],
+        mass=1.0,
+        contype=0,
+        conaffinity=0,
+    )
+
+
+def build_spec(arms: list[ArmGeometry], slots: int) -> mujoco.MjSpec:
+    """MJCF of the cell: arm a, replica s is prefixed `arm{a}_s{s}/`."""
+    spec = mujoco.MjSpec()
+    spec.modelname = "fleetcal_cell"
+    for a, geom in enumerate(arms):
+        for s in range(slots):
+            _add_arm(spec, geom, f"arm{a}_s{s}/")
+    return spec
+
+
+class TwinModel:
+    """Compiled cell twin with named index arrays (arm, slot, ...)."""
+
+    def __init__(self, arms: list[ArmGeometry], slots: int) -> None:
+        self.arms = arms
+        self.slots = slots
+        self.model = build_spec(arms, slots).compile()
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        A, S = len(arms), slots
+        name2id = lambda kind, n: mujoco.mj_name2id(m, kind, n)  # noqa: E731
+        B = mujoco.mjtObj.mjOBJ_BODY
+        self.body_ids = np.zeros((A, S, N_JOINTS + 2), dtype=int)
+        self.qadr = np.zeros((A, S, N_JOINTS), dtype=int)
+        self.site_ids = np.zeros((A, S), dtype=int)
+        self.payload_ids = np.zeros((A, S), dtype=int)
+        for a in range(A):
+            for s in range(S):
+                p = f"arm{a}_s{s}/"
+                names = ["base"] + [f"link{j + 1}" for j in range(N_JOINTS)] + ["flange"]
+                self.body_ids[a, s] = [name2id(B, p + n) for n in names]
+                for j in range(N_JOINTS):
+                    jid = name2id(mujoco.mjtObj.mjOBJ_JOINT, f"{p}joint{j + 1}")
+                    self.qadr[a, s, j] = m.jnt_qposadr[jid]
+                self.site_ids[a, s] = name2id(mujoco.mjtObj.mjOBJ_SITE, p + "tool")
+                self.payload_ids[a, s] = name2id(B, p + "payload")
+        self._torque = np.zeros(m.nv)
+        self.set_payloads(np.zeros(A))
+
+    def set_geometry(self, arm: int, x_true: np.ndarray, length_scale: float = 1.0) -> None:
+        """Write arm's true geometric parameters (and thermal length scale) into the model."""
+        pos, quat, tool = body_transforms(self.arms[arm], x_true, length_scale)
+        ids = self.body_ids[arm]  # (S, 8)
+        self.model.body_pos[ids] = pos
+        self.model.body_quat[ids] = quat
+        self.model.site_pos[self.site_ids[arm]] = tool
+
+    def set_payloads(self, masses: np.ndarray) -> None:
+        """Payload mass (kg) per arm (A,) or per arm and slot (A, S): a sphere at the flange."""
+        mm = np.maximum(np.broadcast_to(np.asarray(masses, float).T, self.payload_ids.T.shape).T,
+                        MIN_MASS)
+        self.model.body_mass[self.payload_ids] = mm
+        self.model.body_inertia[self.payload_ids] = (0.4 * mm * PAYLOAD_RADIUS_M**2)[..., None]
+
+    def joint_torques(
+        self, q: np.ndarray, qvel: np.ndarray | None = None, qacc: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Torques (A, S, 6) that hold q (gravity) or drive (q, qvel, qacc) (inverse dynamics)."""
+        m, d = self.model, self.data
+        d.qpos[self.qadr] = q
+        d.qvel[:] = 0.0
+        d.qacc[:] = 0.0
+        if qvel is not None:
+            d.qvel[self.qadr] = qvel
+        if qacc is not None:
+            d.qacc[self.qadr] = qacc
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_rne(m, d, int(qacc is not None), self._torque)
+        return self._torque[self.qadr]
+
+    def tool_positions(self, q: np.ndarray) -> np.ndarray:
+        """True tool-site positions (A, S, 3) with the links at joint angles q (A, S, 6)."""
+        m, d = self.model, self.data
+        d.qpos[self.qadr] = q
+        mujoco.mj_kinematics(m, d)
+        return d.site_xpos[self.site_ids].copy()

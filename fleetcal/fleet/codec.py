@@ -1,0 +1,266 @@
+"""Versioned JSON codec for fleet telemetry, commands and acks (pure: no I/O, no zenoh).
+
+Every payload is a JSON object with a ``schema`` field ("fleetcal.<kind>/<major>") so any zenoh
+client can read it and a coordinator can refuse what it does not understand. Decoding validates
+types, ranges and size and raises :class:`CodecError` with a short ``reason`` the daemon counts.
+Field names follow OPC 40010 (OPC UA Robotics) where it has one; see docs/fleet.md.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+
+from fleetcal.fleet.keys import valid_name
+
+SCHEMA_TELEMETRY = "fleetcal.telemetry/1"
+SCHEMA_BATCH = "fleetcal.telemetry-batch/1"
+SCHEMA_COMMAND = "fleetcal.cmd/1"
+SCHEMA_ACK = "fleetcal.ack/1"
+
+MAX_RECORD_BYTES = 2048
+MAX_BATCH_BYTES = 1 << 20
+MAX_BATCH_RECORDS = 4096
+MAX_SEQ = 1 << 53
+
+STATES = ("producing", "calibrating", "fault", "offline")
+ACTIONS = ("recalibrate", "abort", "resume")
+ACK_STATUSES = ("accepted", "done", "rejected")
+
+#: field -> (low, high), inclusive; SI units, the suffix names the unit.
+RANGES: dict[str, tuple[float, float]] = {
+    "sim_time_s": (0.0, 1e10),
+    "error_ewma_m": (0.0, 1.0),
+    "residual_rms_m": (0.0, 1.0),
+    "temperature_k": (173.15, 473.15),
+    "payload_kg": (0.0, 2000.0),
+    "time_since_calibration_s": (0.0, 1e10),
+}
+
+
+class CodecError(ValueError):
+    """A payload that must be dropped; ``reason`` is one of: malformed, oversized, schema,
+    range, identity."""
+
+    def __init__(self, reason: str, detail: str = "") -> None:
+        super().__init__(f"{reason}: {detail}" if detail else reason)
+        self.reason = reason
+
+
+@dataclass(frozen=True, slots=True)
+class Telemetry:
+    """One robot's state at one iteration.
+
+    ``error_ewma_m`` is the robot's own estimate of its tool-point error (EWMA of the residual,
+    paper Eq. 9); ``sent_at`` is the sender's wall clock (time.time()), used only to measure
+    latency.
+    """
+
+    robot_id: str
+    sim_time_s: float
+    seq: int
+    error_ewma_m: float
+    residual_rms_m: float
+    temperature_k: float
+    payload_kg: float
+    state: str = "producing"
+    time_since_calibration_s: float = 0.0
+    cell: str = ""
+    sent_at: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """A coordinator order; ``cmd_id`` is stable across re-sends so a robot acts on it once."""
+
+    cmd_id: str
+    robot_id: str
+    cell: str
+    action: str
+    reason: str = ""
+    severity: float = 0.0
+    attempt: int = 1
+    issued_at: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Ack:
+    cmd_id: str
+    robot_id: str
+    status: str
+    sent_at: float = 0.0
+
+
+@dataclass(slots=True)
+class BatchResult:
+    records: list[Telemetry] = field(default_factory=list)
+    rejected: dict[str, int] = field(default_factory=dict)
+
+
+def _reject_constant(name: str) -> float:
+    raise CodecError("malformed", f"non-finite number {name}")
+
+
+def _loads(data: bytes | str, limit: int) -> dict:
+    if len(data) > limit:
+        raise CodecError("oversized", f"{len(data)} > {limit} bytes")
+    try:
+        obj = json.loads(data, parse_constant=_reject_constant)
+    except CodecError:
+        raise
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise CodecError("malformed", str(exc)[:80]) from None
+    if not isinstance(obj, dict):
+        raise CodecError("malformed", "payload is not a JSON object")
+    return obj
+
+
+def _dumps(obj: dict) -> bytes:
+    return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+
+
+def _num(obj: dict, name: str) -> float:
+    v = obj.get(name)
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise CodecError("malformed", f"{name} missing or not a number")
+    v = float(v)
+    lo, hi = RANGES[name]
+    if not (lo <= v <= hi) or math.isnan(v):
+        raise CodecError("range", f"{name}={v} outside [{lo}, {hi}]")
+    return v
+
+
+def _record_from(obj: dict, cell: str) -> Telemetry:
+    rid = obj.get("robot_id")
+    if not valid_name(rid):
+        raise CodecError("malformed", "robot_id missing or invalid")
+    seq = obj.get("seq")
+    if isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < MAX_SEQ:
+        raise CodecError("range", "seq must be an integer in [0, 2^53)")
+    state = obj.get("state", "producing")
+    if state not in STATES:
+        raise CodecError("range", f"state {state!r} not one of {STATES}")
+    sent = obj.get("sent_at", 0.0)
+    if isinstance(sent, bool) or not isinstance(sent, int | float) or not math.isfinite(sent):
+        raise CodecError("malformed", "sent_at not a number")
+    return Telemetry(
+        robot_id=rid,
+        sim_time_s=_num(obj, "sim_time_s"),
+        seq=seq,
+        error_ewma_m=_num(obj, "error_ewma_m"),
+        residual_rms_m=_num(obj, "residual_rms_m"),
+        temperature_k=_num(obj, "temperature_k"),
+        payload_kg=_num(obj, "payload_kg"),
+        state=state,
+        time_since_calibration_s=_num(obj, "time_since_calibration_s"),
+        cell=cell,
+        sent_at=float(sent),
+    )
+
+
+def _record_dict(rec: Telemetry) -> dict:
+    d = asdict(rec)
+    d.pop("cell")
+    return d
+
+
+def encode_telemetry(rec: Telemetry) -> bytes:
+    return _dumps({"schema": SCHEMA_TELEMETRY, "cell": rec.cell, **_record_dict(rec)})
+
+
+def decode_telemetry(data: bytes | str, key_cell: str, key_robot: str) -> Telemetry:
+    """Decode one record published on ``.../<key_cell>/<key_robot>/telemetry``.
+
+    A record whose robot id or cell disagrees with its key is an identity claim on the wrong
+    key and is rejected (reason ``identity``).
+    """
+    obj = _loads(data, MAX_RECORD_BYTES)
+    if obj.get("schema") != SCHEMA_TELEMETRY:
+        raise CodecError("schema", f"expected {SCHEMA_TELEMETRY}")
+    rec = _record_from(obj, key_cell)
+    if rec.robot_id != key_robot or obj.get("cell", key_cell) != key_cell:
+        raise CodecError("identity", f"payload robot {rec.robot_id!r} on key of {key_robot!r}")
+    return rec
+
+
+def encode_batch(cell: str, records: list[Telemetry]) -> bytes:
+    """Many robots of one cell in one sample: the coordinator pays per-sample costs once."""
+    if len(records) > MAX_BATCH_RECORDS:
+        raise ValueError(f"batch of {len(records)} > {MAX_BATCH_RECORDS} records")
+    return _dumps(
+        {"schema": SCHEMA_BATCH, "cell": cell, "records": [_record_dict(r) for r in records]}
+    )
+
+
+def decode_batch(data: bytes | str, key_cell: str) -> BatchResult:
+    """Decode a per-cell batch; bad records are dropped one by one and counted by reason.
+
+    A whole batch that is malformed, oversized, of another schema or for another cell raises.
+    """
+    obj = _loads(data, MAX_BATCH_BYTES)
+    if obj.get("schema") != SCHEMA_BATCH:
+        raise CodecError("schema", f"expected {SCHEMA_BATCH}")
+    if obj.get("cell") != key_cell:
+        raise CodecError("identity", f"batch for cell {obj.get('cell')!r} on key of {key_cell!r}")
+    recs = obj.get("records")
+    if not isinstance(recs, list) or len(recs) > MAX_BATCH_RECORDS:
+        raise CodecError("malformed", "records missing, not a list or too many")
+    out = BatchResult()
+    for r in recs:
+        try:
+            if not isinstance(r, dict):
+                raise CodecError("malformed", "record is not an object")
+            out.records.append(_record_from(r, key_cell))
+        except CodecError as exc:
+            out.rejected[exc.reason] = out.rejected.get(exc.reason, 0) + 1
+    return out
+
+
+def encode_command(cmd: Command) -> bytes:
+    return _dumps({"schema": SCHEMA_COMMAND, **asdict(cmd)})
+
+
+def decode_command(data: bytes | str) -> Command:
+    obj = _loads(data, MAX_RECORD_BYTES)
+    if obj.get("schema") != SCHEMA_COMMAND:
+        raise CodecError("schema", f"expected {SCHEMA_COMMAND}")
+    try:
+        cmd = Command(
+            cmd_id=str(obj["cmd_id"]),
+            robot_id=str(obj["robot_id"]),
+            cell=str(obj["cell"]),
+            action=str(obj["action"]),
+            reason=str(obj.get("reason", "")),
+            severity=float(obj.get("severity", 0.0)),
+            attempt=int(obj.get("attempt", 1)),
+            issued_at=float(obj.get("issued_at", 0.0)),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CodecError("malformed", str(exc)[:80]) from None
+    if cmd.action not in ACTIONS:
+        raise CodecError("range", f"action {cmd.action!r} not one of {ACTIONS}")
+    if not cmd.cmd_id or not valid_name(cmd.robot_id) or not valid_name(cmd.cell):
+        raise CodecError("malformed", "cmd_id, robot_id or cell invalid")
+    return cmd
+
+
+def encode_ack(ack: Ack) -> bytes:
+    return _dumps({"schema": SCHEMA_ACK, **asdict(ack)})
+
+
+def decode_ack(data: bytes | str, key_robot: str) -> Ack:
+    obj = _loads(data, MAX_RECORD_BYTES)
+    if obj.get("schema") != SCHEMA_ACK:
+        raise CodecError("schema", f"expected {SCHEMA_ACK}")
+    cmd_id, rid, status = obj.get("cmd_id"), obj.get("robot_id"), obj.get("status")
+    if not isinstance(cmd_id, str) or not cmd_id or not isinstance(rid, str):
+        raise CodecError("malformed", "cmd_id or robot_id missing")
+    if status not in ACK_STATUSES:
+        raise CodecError("range", f"status {status!r} not one of {ACK_STATUSES}")
+    if rid != key_robot:
+        raise CodecError("identity", f"ack from {rid!r} on key of {key_robot!r}")
+    sent = obj.get("sent_at", 0.0)
+    if isinstance(sent, bool) or not isinstance(sent, int | float):
+        raise CodecError("malformed", "sent_at not a number")
+    return Ack(cmd_id=cmd_id, robot_id=rid, status=status, sent_at=float(sent))

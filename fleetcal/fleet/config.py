@@ -1,0 +1,134 @@
+"""Coordinator configuration (YAML or JSON file, every field optional) and its translation into
+the pure modules' settings. Units: SI unless the key says otherwise (``limit_mm``)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from fleetcal.fleet.detector import ChartLimits, TriggerConfig, fleet_arl0
+from fleetcal.fleet.keys import check_name
+from fleetcal.fleet.scheduler import SchedulerConfig
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class TriggerSettings(_Strict):
+    limit_mm: float = Field(0.5, gt=0, description="hard error limit: always recalibrate above")
+    use_limit: bool = True
+    use_cusum: bool = True
+    use_ewma: bool = True
+    payload_change_kg: float | None = Field(0.5, gt=0)
+    maintenance_period_s: float | None = Field(None, gt=0)
+    sample_period_s: float = Field(1.0, gt=0, description="chart sampling period, sim time")
+    baseline_n: int = Field(30, ge=5)
+    sigma_floor_um: float = Field(5.0, gt=0)
+
+
+class FalseAlarmBudget(_Strict):
+    """One false drift alarm per ``horizon_s`` across ``fleet_size`` robots, by default one per
+    8-hour shift across 1000 robots (see docs/fleet.md for the resulting ARL)."""
+
+    fleet_size: int = Field(1000, ge=1)
+    horizon_s: float = Field(8 * 3600.0, gt=0)
+    false_alarms: float = Field(1.0, gt=0)
+    cusum_k: float = Field(0.5, gt=0)
+    ewma_lambda: float = Field(0.1, gt=0, le=1)
+
+
+class SchedulerSettings(_Strict):
+    k_per_cell: int = Field(1, ge=1)
+    ack_timeout_s: float = Field(0.5, gt=0)
+    max_attempts: int = Field(6, ge=1)
+    calibration_timeout_s: float = Field(600.0, gt=0)
+    aging_per_s: float = Field(0.01, ge=0)
+    reserve_after_s: float = Field(30.0, ge=0)
+
+
+class Workspace(_Strict):
+    base_m: tuple[float, float, float]
+    reach_m: float = Field(gt=0)
+
+
+class AuthSettings(_Strict):
+    """zenoh ``transport/auth/usrpwd``: the coordinator's own credentials, and the dictionary
+    file (``user:password`` lines) it checks connecting robots against."""
+
+    user: str | None = None
+    password: str | None = None
+    dictionary_file: str | None = None
+
+
+class CoordinatorConfig(_Strict):
+    site: str = "site"
+    listen: list[str] = Field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
+    connect: list[str] = Field(default_factory=list)
+    router: bool = False
+    db: str = "fleetcal-coordinator.db"
+    fsync: bool = False
+    http_port: int = Field(9464, ge=0, le=65535, description="0 turns the HTTP page off")
+    stale_after_s: float = Field(3.0, gt=0)
+    snapshot_every_s: float = Field(10.0, gt=0)
+    triggers: TriggerSettings = Field(default_factory=TriggerSettings)
+    budget: FalseAlarmBudget = Field(default_factory=FalseAlarmBudget)
+    scheduler: SchedulerSettings = Field(default_factory=SchedulerSettings)
+    overlaps: list[tuple[str, str]] = Field(default_factory=list)
+    overlap_groups: list[list[str]] = Field(default_factory=list)
+    workspaces: dict[str, Workspace] = Field(default_factory=dict)
+    auth: AuthSettings = Field(default_factory=AuthSettings)
+    access_control: dict[str, Any] | None = None
+    zenoh: dict[str, Any] = Field(default_factory=dict, description="raw zenoh config overrides")
+
+    @field_validator("site")
+    @classmethod
+    def _site(cls, v: str) -> str:
+        return check_name(v, "site")
+
+    @classmethod
+    def load(cls, path: str | Path | None, **overrides: Any) -> CoordinatorConfig:
+        data: dict[str, Any] = {}
+        if path is not None:
+            text = Path(path).read_text()
+            data = json.loads(text) if str(path).endswith(".json") else yaml.safe_load(text) or {}
+        data.update({k: v for k, v in overrides.items() if v is not None})
+        return cls.model_validate(data)
+
+    def trigger_config(self) -> TriggerConfig:
+        t = self.triggers
+        return TriggerConfig(
+            limit_m=t.limit_mm * 1e-3, use_limit=t.use_limit, use_cusum=t.use_cusum,
+            use_ewma=t.use_ewma, payload_change_kg=t.payload_change_kg,
+            maintenance_period_s=t.maintenance_period_s, sample_period_s=t.sample_period_s,
+            baseline_n=t.baseline_n, sigma_floor_m=t.sigma_floor_um * 1e-6,
+        )
+
+    def chart_limits(self) -> ChartLimits:
+        b = self.budget
+        arl0 = fleet_arl0(b.fleet_size, self.triggers.sample_period_s, b.horizon_s, b.false_alarms)
+        return ChartLimits.for_arl(arl0, k=b.cusum_k, lam=b.ewma_lambda)
+
+    def overlap_pairs(self) -> frozenset[frozenset[str]]:
+        pairs = [tuple(p) for p in self.overlaps]
+        for g in self.overlap_groups:
+            pairs += [(a, b) for i, a in enumerate(g) for b in g[i + 1:]]
+        if self.workspaces:
+            from fleetcal.fleet.overlap import overlapping_pairs
+
+            ws = {r: (w.base_m, w.reach_m) for r, w in self.workspaces.items()}
+            pairs += overlapping_pairs(ws)
+        return SchedulerConfig.pairs(pairs)
+
+    def scheduler_config(self) -> SchedulerConfig:
+        s = self.scheduler
+        return SchedulerConfig(
+            k_per_cell=s.k_per_cell, overlaps=self.overlap_pairs(),
+            ack_timeout_s=s.ack_timeout_s, max_attempts=s.max_attempts,
+            calibration_timeout_s=s.calibration_timeout_s, aging_per_s=s.aging_per_s,
+            reserve_after_s=s.reserve_after_s,
+        )

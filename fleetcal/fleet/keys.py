@@ -1,0 +1,79 @@
+"""Zenoh key expressions of the fleet contract (DESIGN.md "Fleet contracts"), as pure strings.
+
+Kept apart from transport.py so the codec, agent, daemon and tests agree on one spelling
+without importing zenoh.
+"""
+
+from __future__ import annotations
+
+import re
+
+ROOT = "fleetcal"
+#: Names a cell or robot may not take, because they are chunks of other keys.
+RESERVED = frozenset({"coordinator", "telemetry", "cmd", "ack", "status"})
+_NAME = re.compile(r"^[A-Za-z0-9_\-.]{1,64}$")
+
+
+def valid_name(name: object) -> bool:
+    """A site, cell or robot id is one plain key chunk: no '/', '*', '$', '?', '#', '@'."""
+    return isinstance(name, str) and bool(_NAME.match(name)) and name not in RESERVED
+
+
+def check_name(name: str, what: str) -> str:
+    if not valid_name(name):
+        raise ValueError(f"invalid {what} name {name!r}: use 1-64 of [A-Za-z0-9_-.], not reserved")
+    return name
+
+
+def telemetry(site: str, cell: str, robot: str) -> str:
+    return f"{ROOT}/{site}/{cell}/{robot}/telemetry"
+
+
+def cell_telemetry(site: str, cell: str) -> str:
+    """Per-cell batch telemetry (one sample carries many robots' records)."""
+    return f"{ROOT}/{site}/{cell}/telemetry"
+
+
+def cmd(site: str, cell: str, robot: str) -> str:
+    return f"{ROOT}/{site}/{cell}/{robot}/cmd"
+
+
+def ack(site: str, cell: str, robot: str) -> str:
+    return f"{ROOT}/{site}/{cell}/{robot}/ack"
+
+
+def liveliness(site: str, cell: str, robot: str) -> str:
+    return f"{ROOT}/{site}/{cell}/{robot}"
+
+
+def status(site: str) -> str:
+    return f"{ROOT}/{site}/coordinator/status"
+
+
+# Subscription patterns used by the coordinator.
+def all_robot_telemetry(site: str) -> str:
+    return f"{ROOT}/{site}/*/*/telemetry"
+
+
+def all_cell_telemetry(site: str) -> str:
+    return f"{ROOT}/{site}/*/telemetry"
+
+
+def all_acks(site: str) -> str:
+    return f"{ROOT}/{site}/*/*/ack"
+
+
+def all_liveliness(site: str) -> str:
+    return f"{ROOT}/{site}/*/*"
+
+
+def cell_cmds(site: str, cell: str) -> str:
+    return f"{ROOT}/{site}/{cell}/*/cmd"
+
+
+def parse(key: str) -> tuple[str, ...]:
+    """Split a key into its chunks after the root: ('site', 'cell', 'robot', 'telemetry')."""
+    parts = key.split("/")
+    if len(parts) < 2 or parts[0] != ROOT:
+        return ()
+    return tuple(parts[1:])
