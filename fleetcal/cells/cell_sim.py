@@ -17,14 +17,14 @@ from fleetcal.cells.effects import FirstOrderTemperature
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.poses import (
     PoseProgram,
-    UnreachableRegion,
+    UnreachableRegionError,
     default_region,
     iso_cube_targets,
     reach_targets,
     sample_in_region,
 )
-from fleetcal.cells.scenario_schema import Region
 from fleetcal.cells.scenario_loader import LoadedScenario
+from fleetcal.cells.scenario_schema import Region
 from fleetcal.cells.tracker import DelayLine, TrackerModel, TrackerSpec
 from fleetcal.cells.truth import ArmTruth
 from fleetcal.cells.twin_model import TwinModel
@@ -72,18 +72,26 @@ def episode_seed(scenario_seed: int, episode: int) -> np.random.SeedSequence:
 
 
 class CellSimulation:
-    def __init__(self, loaded: LoadedScenario, episode: int,
-                 workspace: WorkspaceChecker | None = None) -> None:
+    def __init__(
+        self, loaded: LoadedScenario, episode: int, workspace: WorkspaceChecker | None = None
+    ) -> None:
         sc = loaded.scenario
         self.loaded = loaded
         self.arms = list(loaded.arms)
         self.workspace = workspace
         self.seed = episode_seed(sc.seed, episode)
-        rngs = dict(zip(STREAMS, (np.random.default_rng(s) for s in self.seed.spawn(len(STREAMS))),
-                        strict=True))
+        rngs = dict(
+            zip(
+                STREAMS,
+                (np.random.default_rng(s) for s in self.seed.spawn(len(STREAMS))),
+                strict=True,
+            )
+        )
         self.rng = rngs
         self.dt = sc.iteration_period_s
-        self.truths = [ArmTruth.draw(rb, sc.errors, sc.effects, rngs["truth"]) for rb in loaded.robots]
+        self.truths = [
+            ArmTruth.draw(rb, sc.errors, sc.effects, rngs["truth"]) for rb in loaded.robots
+        ]
         self.programs: list[PoseProgram] = []
         self.validation_q: list[np.ndarray] = []
         self.iso_q: list[np.ndarray] = []
@@ -92,21 +100,31 @@ class CellSimulation:
             region = self.regions[i]
             try:
                 self.programs.append(PoseProgram(geom, sc.poses, region, rngs["poses"]))
-                self.validation_q.append(sample_in_region(
-                    geom, region, sc.validation.count, rngs["validation"],
-                    sc.validation.region_scale))
-                self.iso_q.append(reach_targets(geom, iso_cube_targets(geom, region), region,
-                                                rngs["validation"]))
-            except UnreachableRegion as exc:
+                self.validation_q.append(
+                    sample_in_region(
+                        geom,
+                        region,
+                        sc.validation.count,
+                        rngs["validation"],
+                        sc.validation.region_scale,
+                    )
+                )
+                self.iso_q.append(
+                    reach_targets(geom, iso_cube_targets(geom, region), region, rngs["validation"])
+                )
+            except UnreachableRegionError as exc:
                 raise loaded.doc.error(
-                    f"cell.robots.{i}", f"robot '{loaded.robot_ids[i]}': poses region "
-                    f"unreachable from its base pose and model: {exc}") from None
+                    f"cell.robots.{i}",
+                    f"robot '{loaded.robot_ids[i]}': poses region "
+                    f"unreachable from its base pose and model: {exc}",
+                ) from None
         self.n_meas = sc.poses.per_iteration
         self.n_val = sc.validation.count
         self.twin = TwinModel(self.arms, max(self.n_meas + self.n_val, 5))
         self.tracker = TrackerModel(_tracker_spec(loaded))
         self.schedule = DisturbanceSchedule(
-            sc.disturbances, loaded.robot_ids, [r.payload_kg for r in sc.cell.robots])
+            sc.disturbances, loaded.robot_ids, [r.payload_kg for r in sc.cell.robots]
+        )
         self.ambient = FirstOrderTemperature(AMBIENT_TAU_S)
         self.delay_lines = [DelayLine() for _ in self.arms]
         self.iteration = 0
@@ -118,15 +136,22 @@ class CellSimulation:
     def _advance_truth(self, cond: Conditions) -> None:
         self.ambient.target_K = cond.ambient_target_K
         self.ambient.step(self.dt)
-        for a, t in enumerate(self.truths):
+        for t in self.truths:
             t.thermal.motor.step(self.dt)
             t.wear.step(self.dt, t.backlash, self.rng["wear"])
-            self.twin.set_geometry(a, t.effective_parameters(),
-                                   t.thermal.length_scale(self.ambient.value_K))
+        self.twin.set_geometry_all(
+            np.stack([t.effective_parameters() for t in self.truths]),
+            np.array([t.thermal.length_scale(self.ambient.value_K) for t in self.truths]),
+        )
 
-    def true_positions(self, q_cmd: np.ndarray, payload: np.ndarray, fault: np.ndarray,
-                       qvel: np.ndarray | None = None, qacc: np.ndarray | None = None
-                       ) -> np.ndarray:
+    def true_positions(
+        self,
+        q_cmd: np.ndarray,
+        payload: np.ndarray,
+        fault: np.ndarray,
+        qvel: np.ndarray | None = None,
+        qacc: np.ndarray | None = None,
+    ) -> np.ndarray:
         """True tool points (A, S, 3) for encoder angles q_cmd (A, S, 6) on the twin."""
         self.twin.set_payloads(payload)
         q_enc = q_cmd + fault[:, None, :]
@@ -147,23 +172,27 @@ class CellSimulation:
         for a, prog in enumerate(self.programs):
             batch = prog.poses_for(k)
             q[a, :N] = batch.q
-            q[a, N:N + V] = self.validation_q[a]
-            q[a, N + V:] = self.validation_q[a][0]
+            q[a, N : N + V] = self.validation_q[a]
+            q[a, N + V :] = self.validation_q[a][0]
             if batch.qvel is not None:
                 qvel[a, :N], qacc[a, :N], moving = batch.qvel, batch.qacc, True
             if batch.payload_kg is not None:
                 payload[a, :N] += batch.payload_kg
-        truth = self.true_positions(q, payload, cond.fault_rad,
-                                    qvel if moving else None, qacc if moving else None)
+        truth = self.true_positions(
+            q, payload, cond.fault_rad, qvel if moving else None, qacc if moving else None
+        )
         meas_true = truth[:, :N]
-        scatter = np.stack([t.repeatability.sample((N,), self.rng["repeatability"])
-                            for t in self.truths])
+        scatter = np.stack(
+            [t.repeatability.sample((N,), self.rng["repeatability"]) for t in self.truths]
+        )
         vib = self.rng["repeatability"].standard_normal((A, N, 3)) * cond.vibration_m[:, None, None]
         reading = self.tracker.measure(
-            meas_true + scatter + vib, self.rng["tracker"],
+            meas_true + scatter + vib,
+            self.rng["tracker"],
             noise_factor=cond.noise_factor[:, None],
             extra_dropout=cond.dropout[:, None],
-            extra_outlier_rate=cond.outlier_rate[:, None])
+            extra_outlier_rate=cond.outlier_rate[:, None],
+        )
         collides = np.zeros((A, N), dtype=bool)
         occluded = np.zeros((A, N), dtype=bool)
         clearance = np.full((A, N), np.inf)
@@ -174,14 +203,18 @@ class CellSimulation:
         for a in range(A):
             m = delivered[a]
             delay = max(int(cond.delay[a]), self.tracker.spec.delay_iterations)
-            self.delay_lines[a].push(k, delay,
-                                     MeasurementBatch(k, q[a, :N][m], reading.points[a][m]))
+            self.delay_lines[a].push(
+                k, delay, MeasurementBatch(k, q[a, :N][m], reading.points[a][m])
+            )
             batches.append(self.delay_lines[a].pop_ready(k))
         temps = np.array([self.ambient.value_K + t.thermal.motor.value_K for t in self.truths])
         self.iteration += 1
         return IterationOutcome(
-            iteration=k, batches=batches, validation_truth=truth[:, N:N + V].copy(),
-            conditions=cond, temperature_K=temps,
+            iteration=k,
+            batches=batches,
+            validation_truth=truth[:, N : N + V].copy(),
+            conditions=cond,
+            temperature_K=temps,
             skipped_collision=collides.sum(axis=1),
             lost_occlusion=(occluded & ~collides).sum(axis=1),
             lost_tracker=(~reading.valid & ~collides & ~occluded).sum(axis=1),
@@ -211,9 +244,14 @@ def arm_region(loaded: LoadedScenario, i: int) -> Region:
 def _tracker_spec(loaded: LoadedScenario) -> TrackerSpec:
     t = loaded.scenario.cell.tracker
     return TrackerSpec(
-        position=t.position_m, radial_um=t.radial_um, transverse_um=t.transverse_um,
-        growth_um_per_m=t.growth_um_per_m, outlier_rate=t.outlier_rate,
-        dropout_rate=t.dropout_rate, delay_iterations=t.delay_iterations)
+        position=t.position_m,
+        radial_um=t.radial_um,
+        transverse_um=t.transverse_um,
+        growth_um_per_m=t.growth_um_per_m,
+        outlier_rate=t.outlier_rate,
+        dropout_rate=t.dropout_rate,
+        delay_iterations=t.delay_iterations,
+    )
 
 
 __all__ = ["CellSimulation", "ConfigError", "IterationOutcome", "MeasurementBatch"]

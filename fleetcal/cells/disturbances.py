@@ -34,8 +34,9 @@ def _active(d: Disturbance, k: int) -> bool:
 
 
 class DisturbanceSchedule:
-    def __init__(self, disturbances: list[Disturbance], robot_ids: list[str],
-                 base_payload_kg: np.ndarray) -> None:
+    def __init__(
+        self, disturbances: list[Disturbance], robot_ids: list[str], base_payload_kg: np.ndarray
+    ) -> None:
         self.items = disturbances
         self.ids = robot_ids
         self.base_payload = np.asarray(base_payload_kg, float)
@@ -47,8 +48,16 @@ class DisturbanceSchedule:
 
     def at(self, k: int) -> Conditions:
         A = len(self.ids)
-        c = Conditions(0.0, self.base_payload.copy(), np.zeros(A), np.zeros(A),
-                       np.zeros(A, dtype=int), np.ones(A), np.zeros(A), np.zeros((A, 6)))
+        c = Conditions(
+            0.0,
+            self.base_payload.copy(),
+            np.zeros(A),
+            np.zeros(A),
+            np.zeros(A, dtype=int),
+            np.ones(A),
+            np.zeros(A),
+            np.zeros((A, 6)),
+        )
         for d in self.items:
             if not _active(d, k):
                 continue

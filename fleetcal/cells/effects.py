@@ -27,8 +27,13 @@ class JointCompliance:
     enabled: bool = True
 
     @staticmethod
-    def draw(nominal: np.ndarray, scale: float, spread: float, rng: np.random.Generator,
-             enabled: bool = True) -> JointCompliance:
+    def draw(
+        nominal: np.ndarray,
+        scale: float,
+        spread: float,
+        rng: np.random.Generator,
+        enabled: bool = True,
+    ) -> JointCompliance:
         k = np.asarray(nominal, float) * scale * rng.uniform(1 - spread, 1 + spread, N_JOINTS)
         return JointCompliance(k, enabled)
 
@@ -49,8 +54,9 @@ class Backlash:
     enabled: bool = True
 
     @staticmethod
-    def draw(min_arcmin: float, max_arcmin: float, rng: np.random.Generator,
-             enabled: bool = True) -> Backlash:
+    def draw(
+        min_arcmin: float, max_arcmin: float, rng: np.random.Generator, enabled: bool = True
+    ) -> Backlash:
         return Backlash(rng.uniform(min_arcmin, max_arcmin, N_JOINTS) * ARCMIN, enabled)
 
     def offset(self, torque: np.ndarray) -> np.ndarray:
@@ -85,8 +91,14 @@ class ThermalExpansion:
     enabled: bool = True
 
     @staticmethod
-    def draw(alpha_per_K: float, motor_rise_K: float, tau_min_s: float, tau_max_s: float,
-             rng: np.random.Generator, enabled: bool = True) -> ThermalExpansion:
+    def draw(
+        alpha_per_K: float,
+        motor_rise_K: float,
+        tau_min_s: float,
+        tau_max_s: float,
+        rng: np.random.Generator,
+        enabled: bool = True,
+    ) -> ThermalExpansion:
         tau = rng.uniform(tau_min_s, tau_max_s)
         return ThermalExpansion(alpha_per_K, FirstOrderTemperature(tau, 0.0, motor_rise_K), enabled)
 

@@ -40,6 +40,8 @@ def link_capsules(robot: Robot) -> list[LinkCapsule]:
     for j in range(N_JOINTS):
         p1 = np.array([robot.a[j], 0.0, robot.d[j]])
         out.append(
-            LinkCapsule(j + 1, np.zeros(3), p1, float(robot.link_radii[j]), float(robot.link_masses[j]))
+            LinkCapsule(
+                j + 1, np.zeros(3), p1, float(robot.link_radii[j]), float(robot.link_masses[j])
+            )
         )
     return out

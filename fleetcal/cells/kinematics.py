@@ -146,7 +146,7 @@ def identification_jacobian(geom: ArmGeometry, x: np.ndarray, q: np.ndarray) -> 
     J[..., 30:33] = np.eye(3)
     dr = _as_batch(x, q)[0][:, 33:36]
     for r in range(R):
-        rx, ry, rz = dr[r]
+        ry, rz = dr[r, 1], dr[r, 2]
         # R = Rz(rz) Ry(ry) Rx(rx): rz turns about world z, ry about Rz ey, rx about Rz Ry ex.
         ax_z = np.array([0.0, 0.0, 1.0])
         ax_y = rot_z(rz) @ np.array([0.0, 1.0, 0.0])

@@ -19,8 +19,12 @@ TOOL = ("tool_dx", "tool_dy", "tool_dz")
 N_PARAMS = N_JOINTS * len(PER_JOINT) + len(BASE) + len(TOOL)  # 39
 BASE_SLICE = slice(30, 36)
 TOOL_SLICE = slice(36, 39)
-ANGULAR = np.array([k in (0, 3, 4) for _ in range(N_JOINTS) for k in range(5)] +
-                   [False] * 3 + [True] * 3 + [False] * 3)
+ANGULAR = np.array(
+    [k in (0, 3, 4) for _ in range(N_JOINTS) for k in range(5)]
+    + [False] * 3
+    + [True] * 3
+    + [False] * 3
+)
 
 
 def index(joint: int, name: str) -> int:

@@ -25,7 +25,7 @@ FLOOR_MARGIN_M = 0.05
 TRAJECTORY_CYCLE_S = 10.0
 
 
-class UnreachableRegion(ValueError):
+class UnreachableRegionError(ValueError):
     """The region holds too few reachable configurations for the requested poses."""
 
 
@@ -68,7 +68,7 @@ def sample_in_region(
         total += len(found[-1])
         if total >= n:
             return np.concatenate(found)[:n]
-    raise UnreachableRegion(
+    raise UnreachableRegionError(
         f"only {total} of {SAMPLES * MAX_ROUNDS} sampled configurations reach the region "
         f"(centre {[round(float(v), 3) for v in region.center_m]} m, size "
         f"{[round(float(v), 3) for v in size]} m in the base frame); {n} needed"
@@ -93,7 +93,10 @@ def iso_cube_targets(geom: ArmGeometry, region: Region) -> np.ndarray:
 
 
 def reach_targets(
-    geom: ArmGeometry, targets: np.ndarray, region: Region, rng: np.random.Generator,
+    geom: ArmGeometry,
+    targets: np.ndarray,
+    region: Region,
+    rng: np.random.Generator,
     min_reached: int | None = None,
 ) -> np.ndarray:
     """IK for each target from the nearest sampled configuration in the region.
@@ -105,16 +108,18 @@ def reach_targets(
     q, ok = solve_positions(geom, targets, seeds[nearest])
     need = len(targets) if min_reached is None else min_reached
     if int(ok.sum()) < need:
-        raise UnreachableRegion(
-            f"{int(np.sum(~ok))} of {len(targets)} targets are out of reach ({need} needed)")
+        raise UnreachableRegionError(
+            f"{int(np.sum(~ok))} of {len(targets)} targets are out of reach ({need} needed)"
+        )
     return q[ok]
 
 
 class PoseProgram:
     """Which poses each iteration measures (see module docstring)."""
 
-    def __init__(self, geom: ArmGeometry, spec: PosesSection, region: Region,
-                 rng: np.random.Generator) -> None:
+    def __init__(
+        self, geom: ArmGeometry, spec: PosesSection, region: Region, rng: np.random.Generator
+    ) -> None:
         self.spec = spec
         self.region = region
         self.geom = geom
@@ -125,8 +130,9 @@ class PoseProgram:
         elif spec.program == "grid":
             center, size = _region_world(geom, region, 1.0)
             targets = _lattice(center, size, geom.base_rotation, spec.count)
-            q = reach_targets(geom, targets, region, rng, min_reached=max(spec.per_iteration,
-                                                                            len(targets) // 2))
+            q = reach_targets(
+                geom, targets, region, rng, min_reached=max(spec.per_iteration, len(targets) // 2)
+            )
             self.poses = q[rng.permutation(len(q))]
         else:
             waypoints = sample_in_region(geom, region, max(4, min(spec.count, 12)), rng)

@@ -126,7 +126,9 @@ class Robot:
 
     @property
     def reach(self) -> float:
-        return float(np.sum(np.abs(self.a)) + np.sum(np.abs(self.d)) + np.linalg.norm(self.tool_point))
+        return float(
+            np.sum(np.abs(self.a)) + np.sum(np.abs(self.d)) + np.linalg.norm(self.tool_point)
+        )
 
 
 def _from_file(spec: _RobotFile) -> Robot:

@@ -57,6 +57,9 @@ def scenario_from_text(text: str, path: Path | None = None) -> LoadedScenario:
 def with_overrides(loaded: LoadedScenario, **changes) -> LoadedScenario:
     """Copy with top-level fields replaced (e.g. episodes from the command line)."""
     return LoadedScenario(
-        loaded.scenario.model_copy(update=changes), loaded.path, loaded.robots, loaded.arms,
+        loaded.scenario.model_copy(update=changes),
+        loaded.path,
+        loaded.robots,
+        loaded.arms,
         loaded.doc,
     )

@@ -144,8 +144,13 @@ class ValidationSection(_Strict):
 
 
 DisturbanceType = Literal[
-    "thermal_ramp", "payload_change", "sensor_dropout", "joint_fault", "vibration",
-    "comm_delay", "burst",
+    "thermal_ramp",
+    "payload_change",
+    "sensor_dropout",
+    "joint_fault",
+    "vibration",
+    "comm_delay",
+    "burst",
 ]
 
 

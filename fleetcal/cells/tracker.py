@@ -77,8 +77,11 @@ class TrackerModel:
         e_2 = np.cross(e_r, e_1)
         sr, st = self.sigmas(true_points)
         nf = np.asarray(noise_factor, float)[..., None] if np.ndim(noise_factor) else noise_factor
-        noise = (z[..., :1] * sr[..., None] * e_r + z[..., 1:2] * st[..., None] * e_1
-                 + z[..., 2:3] * st[..., None] * e_2) * nf
+        noise = (
+            z[..., :1] * sr[..., None] * e_r
+            + z[..., 1:2] * st[..., None] * e_1
+            + z[..., 2:3] * st[..., None] * e_2
+        ) * nf
         out_dir /= np.maximum(np.linalg.norm(out_dir, axis=-1, keepdims=True), 1e-12)
         outlier = u_out < (s.outlier_rate + np.asarray(extra_outlier_rate))
         gross = np.where(outlier[..., None], out_dir * out_mag[..., None], 0.0)

@@ -19,7 +19,9 @@ from fleetcal.cells.robot import N_JOINTS, Robot
 from fleetcal.cells.scenario_schema import EffectsSection, ErrorsSection
 
 
-def draw_geometric_errors(robot: Robot, errors: ErrorsSection, rng: np.random.Generator) -> np.ndarray:
+def draw_geometric_errors(
+    robot: Robot, errors: ErrorsSection, rng: np.random.Generator
+) -> np.ndarray:
     """x_true ~ N(0, diag(sigma^2)) with the scenario's 1-sigma magnitudes (39 normals drawn)."""
     z = rng.standard_normal(N_PARAMS)
     sigma = np.zeros(N_PARAMS)
@@ -47,22 +49,32 @@ class ArmTruth:
     repeatability: RepeatabilityNoise
 
     @staticmethod
-    def draw(robot: Robot, errors: ErrorsSection, effects: EffectsSection,
-             rng: np.random.Generator) -> ArmTruth:
+    def draw(
+        robot: Robot, errors: ErrorsSection, effects: EffectsSection, rng: np.random.Generator
+    ) -> ArmTruth:
         x = draw_geometric_errors(robot, errors, rng)
-        c, b, t, w, r = (effects.compliance, effects.backlash, effects.thermal, effects.wear,
-                         effects.repeatability)
+        c, b, t, w, r = (
+            effects.compliance,
+            effects.backlash,
+            effects.thermal,
+            effects.wear,
+            effects.repeatability,
+        )
         return ArmTruth(
             x_geometric=x,
-            compliance=JointCompliance.draw(robot.stiffness, c.stiffness_scale, c.spread, rng,
-                                            c.enabled),
+            compliance=JointCompliance.draw(
+                robot.stiffness, c.stiffness_scale, c.spread, rng, c.enabled
+            ),
             backlash=Backlash.draw(b.min_arcmin, b.max_arcmin, rng, b.enabled),
-            thermal=ThermalExpansion.draw(t.alpha_per_K, t.motor_rise_K, t.tau_min_s,
-                                          t.tau_max_s, rng, t.enabled),
-            wear=Wear(np.deg2rad(w.offset_deg_per_sqrt_h), w.backlash_arcmin_per_h * ARCMIN,
-                      w.enabled),
+            thermal=ThermalExpansion.draw(
+                t.alpha_per_K, t.motor_rise_K, t.tau_min_s, t.tau_max_s, rng, t.enabled
+            ),
+            wear=Wear(
+                np.deg2rad(w.offset_deg_per_sqrt_h), w.backlash_arcmin_per_h * ARCMIN, w.enabled
+            ),
             repeatability=RepeatabilityNoise(
-                robot.repeatability / 3.6 * r.scale if r.enabled else 0.0),
+                robot.repeatability / 3.6 * r.scale if r.enabled else 0.0
+            ),
         )
 
     def effective_parameters(self) -> np.ndarray:

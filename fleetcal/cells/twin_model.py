@@ -12,7 +12,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from fleetcal.cells.body_chain import body_transforms
+from fleetcal.cells.body_chain import body_transforms, body_transforms_batch, mat_to_quat
 from fleetcal.cells.geometry import link_capsules
 from fleetcal.cells.kinematics import ArmGeometry
 from fleetcal.cells.robot import N_JOINTS
@@ -95,6 +95,23 @@ class TwinModel:
                 self.payload_ids[a, s] = name2id(B, p + "payload")
         self._torque = np.zeros(m.nv)
         self.set_payloads(np.zeros(A))
+        stack = lambda attr: np.stack([getattr(g.robot, attr) for g in arms])  # noqa: E731
+        self._nominal = (
+            stack("a"),
+            stack("d"),
+            stack("alpha"),
+            stack("offset"),
+            stack("tool_point"),
+            np.stack([g.base_position for g in arms]),
+            np.stack([mat_to_quat(g.base_rotation) for g in arms]),
+        )
+
+    def set_geometry_all(self, x_true: np.ndarray, length_scale: np.ndarray) -> None:
+        """set_geometry for every arm at once: x_true (A, 39), length_scale (A,)."""
+        pos, quat, tool = body_transforms_batch(*self._nominal, x_true, length_scale)
+        self.model.body_pos[self.body_ids] = pos[:, None]
+        self.model.body_quat[self.body_ids] = quat[:, None]
+        self.model.site_pos[self.site_ids] = tool[:, None]
 
     def set_geometry(self, arm: int, x_true: np.ndarray, length_scale: float = 1.0) -> None:
         """Write arm's true geometric parameters (and thermal length scale) into the model."""
@@ -106,8 +123,9 @@ class TwinModel:
 
     def set_payloads(self, masses: np.ndarray) -> None:
         """Payload mass (kg) per arm (A,) or per arm and slot (A, S): a sphere at the flange."""
-        mm = np.maximum(np.broadcast_to(np.asarray(masses, float).T, self.payload_ids.T.shape).T,
-                        MIN_MASS)
+        mm = np.maximum(
+            np.broadcast_to(np.asarray(masses, float).T, self.payload_ids.T.shape).T, MIN_MASS
+        )
         self.model.body_mass[self.payload_ids] = mm
         self.model.body_inertia[self.payload_ids] = (0.4 * mm * PAYLOAD_RADIUS_M**2)[..., None]
 

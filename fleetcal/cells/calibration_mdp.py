@@ -1,0 +1,133 @@
+"""The calibration MDP shared by the PettingZoo env, the rsl-rl adapter and the RL calibrator.
+
+Pure numpy, no simulator state: observation layout, action -> parameter step, reward variants.
+
+Observation of one agent (OBS_DIM = 3 * P_MAX + N_GLOBAL):
+  [0, P_MAX)            damped Gauss-Newton step of each parameter slot from the latest
+                        residuals, divided by the slot's trust region, clipped to +-STEP_CLIP
+  [P_MAX, 2 P_MAX)      current deviation from nominal / datasheet prior sigma, clipped +-5
+  [2 P_MAX, 3 P_MAX)    mask bit: 1 if the slot is identifiable for this arm and pose program
+  then 7 globals:       log10 residual RMS [mm], log10 EWMA of it, fraction of points lost,
+                        temperature change / 10 K, payload / rated payload, iteration fraction,
+                        clearance to the nearest neighbour arm [m] (capped at 2)
+Slot k always means parameter k of the 39-vector (fleetcal.cells.params), padded and masked,
+so one policy serves every 6-axis arm.
+
+Action: a in [-1, 1]^P_MAX; dx = trust_region * clip(a) on identifiable slots only. The part of
+|a| beyond 1 is clipped and penalised.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fleetcal.cells.params import N_PARAMS
+
+P_MAX = N_PARAMS
+N_GLOBAL = 7
+OBS_DIM = 3 * P_MAX + N_GLOBAL
+STEP_CLIP = 5.0
+DEV_CLIP = 5.0
+GN_DAMPING = 1.0
+RESIDUAL_FLOOR_MM = 1e-3
+
+
+def gauss_newton_step(
+    r: np.ndarray, J: np.ndarray, w_prior: np.ndarray, damping: float = GN_DAMPING
+) -> np.ndarray:
+    """(J^T J + damping * diag(w^2))^-1 J^T r on the identifiable subset."""
+    H = J.T @ J + damping * np.diag(w_prior**2)
+    return np.linalg.solve(H, J.T @ r)
+
+
+@dataclass(frozen=True)
+class GlobalFeatures:
+    residual_mm: float
+    residual_ewma_mm: float
+    lost_fraction: float
+    temperature_change_K: float
+    payload_fraction: float
+    iteration_fraction: float
+    clearance_m: float
+
+    def vector(self) -> np.ndarray:
+        return np.array(
+            [
+                np.log10(max(self.residual_mm, RESIDUAL_FLOOR_MM)),
+                np.log10(max(self.residual_ewma_mm, RESIDUAL_FLOOR_MM)),
+                self.lost_fraction,
+                self.temperature_change_K / 10.0,
+                self.payload_fraction,
+                self.iteration_fraction,
+                min(self.clearance_m, 2.0),
+            ]
+        )
+
+
+def observation(
+    step_full: np.ndarray,
+    x: np.ndarray,
+    mask: np.ndarray,
+    trust: np.ndarray,
+    prior_sigma: np.ndarray,
+    g: GlobalFeatures,
+) -> np.ndarray:
+    """One agent's observation (OBS_DIM,) float32 in the layout of the module docstring."""
+    step = np.clip(np.where(mask, step_full / trust, 0.0), -STEP_CLIP, STEP_CLIP)
+    dev = np.clip(np.where(mask, x / prior_sigma, 0.0), -DEV_CLIP, DEV_CLIP)
+    return np.concatenate([step, dev, mask.astype(float), g.vector()]).astype(np.float32)
+
+
+def apply_action(
+    x: np.ndarray, action: np.ndarray, mask: np.ndarray, trust: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """New estimate and the trust-region excess (mean of |a| beyond 1 over active slots)."""
+    a = np.asarray(action, float)[:P_MAX]
+    excess = float(
+        np.sum(np.where(mask, np.maximum(np.abs(a) - 1.0, 0.0), 0.0)) / max(int(mask.sum()), 1)
+    )
+    dx = np.where(mask, trust * np.clip(a, -1.0, 1.0), 0.0)
+    return x + dx, excess
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    kind: str = "multi_objective"  # | sparse | time_weighted
+    action_cost: float = 0.01
+    trust_penalty: float = 0.1
+    collision_penalty: float = 0.5
+
+
+def reward(
+    cfg: RewardConfig,
+    e_prev_mm: float,
+    e_new_mm: float,
+    e_initial_mm: float,
+    action: np.ndarray,
+    mask: np.ndarray,
+    excess: float,
+    collision_fraction: float,
+    iteration: int,
+    horizon: int,
+) -> float:
+    """multi_objective: log-improvement of the true validation error minus costs.
+    sparse: log(E_0 / E_T) at the last iteration only, minus costs.
+    time_weighted: -(E_k / E_0) / K every iteration (the area under the convergence curve,
+    so faster convergence earns more) minus costs."""
+    a = np.asarray(action, float)[:P_MAX]
+    cost = (
+        cfg.action_cost * float(np.mean(np.where(mask, a, 0.0) ** 2))
+        + cfg.trust_penalty * excess
+        + cfg.collision_penalty * collision_fraction
+    )
+    floor = RESIDUAL_FLOOR_MM
+    if cfg.kind == "sparse":
+        last = iteration == horizon - 1
+        gain = np.log(max(e_initial_mm, floor) / max(e_new_mm, floor)) if last else 0.0
+    elif cfg.kind == "time_weighted":
+        gain = -(e_new_mm / max(e_initial_mm, floor)) / horizon
+    else:
+        gain = np.log(max(e_prev_mm, floor) / max(e_new_mm, floor))
+    return float(gain - cost)

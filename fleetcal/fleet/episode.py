@@ -1,0 +1,116 @@
+"""One episode of one calibrator on every arm of a cell: the core loop of `fleetcal run`.
+
+trace[0] is the error of the nominal model before any update; trace[k] the error after the
+k-th update. Disturbance iteration s changes the truth seen at trace index s + 1.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fleetcal.cells.cell_sim import CellSimulation, IterationOutcome
+from fleetcal.cells.metrics import e_rms_mm, iso9283
+from fleetcal.cells.scenario_loader import LoadedScenario
+from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.policies.problem import problem_for
+from fleetcal.policies.registry import make_calibrator
+
+IterationHook = Callable[
+    [int, CellSimulation, IterationOutcome, list[np.ndarray], np.ndarray], None
+]
+
+
+@dataclass
+class EpisodeResult:
+    calibrator: str
+    episode: int
+    seed_entropy: int
+    seed_spawn_key: list[int]
+    robot_ids: list[str]
+    trace_mm: np.ndarray  # (A, K + 1)
+    residual_mm: np.ndarray  # (A, K) RMS of the delivered batch vs the pre-update estimate
+    delivered: np.ndarray  # (A, K) points delivered
+    skipped_collision: np.ndarray  # (A, K)
+    lost_occlusion: np.ndarray  # (A, K)
+    temperature_K: np.ndarray  # (A, K)
+    update_ms: np.ndarray  # (A, K) wall time of the calibrator's update
+    iso_ap_mm: np.ndarray  # (A, 5)
+    iso_rp_mm: np.ndarray  # (A, 5)
+    identifiable: list[int]
+    final_x: np.ndarray  # (A, 39)
+    extra: dict = field(default_factory=dict)
+
+
+def run_episode(
+    loaded: LoadedScenario,
+    entry: CalibratorEntry,
+    episode: int,
+    workspace=None,
+    hook: IterationHook | None = None,
+) -> EpisodeResult:
+    import time
+
+    sc = loaded.scenario
+    sim = CellSimulation(loaded, episode, workspace)
+    A, K = sim.n_arms, sc.iterations
+    problems = [problem_for(sim, a) for a in range(A)]
+    cals = [make_calibrator(entry.kind, dict(entry.options), entry.name) for _ in range(A)]
+    xs = [cal.reset(pb) for cal, pb in zip(cals, problems, strict=True)]
+    trace = np.zeros((A, K + 1))
+    resid = np.full((A, K), np.nan)
+    delivered = np.zeros((A, K), dtype=int)
+    skipped = np.zeros((A, K), dtype=int)
+    occl = np.zeros((A, K), dtype=int)
+    temps = np.zeros((A, K))
+    upd_ms = np.zeros((A, K))
+    for k in range(K):
+        out = sim.step()
+        for a in range(A):
+            val_pred = problems[a].predict(xs[a], sim.validation_q[a])
+            if k == 0:
+                trace[a, 0] = e_rms_mm(out.validation_truth[a], val_pred)
+            bs = out.batches[a]
+            n = sum(len(b) for b in bs)
+            if n:
+                qs = np.concatenate([b.q for b in bs])
+                ps = np.concatenate([b.points for b in bs])
+                resid[a, k] = e_rms_mm(ps, problems[a].predict(xs[a], qs))
+            t0 = time.perf_counter()
+            xs[a] = cals[a].update(bs)
+            upd_ms[a, k] = (time.perf_counter() - t0) * 1e3
+            trace[a, k + 1] = e_rms_mm(
+                out.validation_truth[a], problems[a].predict(xs[a], sim.validation_q[a])
+            )
+            delivered[a, k] = n
+        skipped[:, k] = out.skipped_collision
+        occl[:, k] = out.lost_occlusion
+        temps[:, k] = out.temperature_K
+        if hook is not None:
+            hook(k, sim, out, xs, trace[:, k + 1])
+    attained = sim.iso_cycles(sc.validation.iso_cycles)
+    ap = np.zeros((A, 5))
+    rp = np.zeros((A, 5))
+    for a in range(A):
+        commanded = problems[a].predict(xs[a], sim.iso_q[a])
+        ap[a], rp[a] = iso9283(attained[a], commanded)
+    return EpisodeResult(
+        calibrator=entry.name,
+        episode=episode,
+        seed_entropy=int(sc.seed),
+        seed_spawn_key=[int(v) for v in sim.seed.spawn_key],
+        robot_ids=loaded.robot_ids,
+        trace_mm=trace,
+        residual_mm=resid,
+        delivered=delivered,
+        skipped_collision=skipped,
+        lost_occlusion=occl,
+        temperature_K=temps,
+        update_ms=upd_ms,
+        iso_ap_mm=ap,
+        iso_rp_mm=rp,
+        identifiable=[int(i) for i in problems[0].identifiable],
+        final_x=np.stack(xs),
+    )

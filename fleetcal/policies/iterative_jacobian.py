@@ -1,0 +1,37 @@
+"""Iterative Jacobian refinement (the paper's baseline): one damped Gauss-Newton step per
+iteration on the latest batch only, scaled by a fixed gain.
+
+dx = gain * (J^T J + lambda * D)^-1 J^T r, with D the squared inverse prior scale so the
+damping treats millimetres and milliradians alike.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fleetcal.cells.cell_sim import MeasurementBatch
+from fleetcal.policies.base import Calibrator, concat
+
+
+class IterativeJacobianCalibrator(Calibrator):
+    name = "iterative_jacobian"
+
+    def __init__(self, gain: float = 0.5, damping: float = 1.0) -> None:
+        self.gain = gain
+        self.damping = damping
+
+    def step(self, q: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """The damped Gauss-Newton step from the current estimate (identifiable entries)."""
+        pb = self.problem
+        r, J = pb.residual_and_jacobian(self.x, q, points)
+        w = pb.meas_sigma_m / pb.prior_sigma[pb.identifiable]
+        H = J.T @ J + self.damping * np.diag(w**2)
+        return np.linalg.solve(H, J.T @ r)
+
+    def update(self, batches: list[MeasurementBatch]) -> np.ndarray:
+        q, points = concat(batches)
+        if len(q) == 0:
+            return self.x.copy()
+        x_new = self.x.copy()
+        x_new[self.problem.identifiable] += self.gain * self.step(q, points)
+        return self._bounded(x_new)

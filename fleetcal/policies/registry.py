@@ -1,0 +1,49 @@
+"""Build calibrators from their scenario entries; unknown options are errors."""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any
+
+from fleetcal.policies.base import Calibrator
+from fleetcal.policies.iterative_jacobian import IterativeJacobianCalibrator
+from fleetcal.policies.kalman import KalmanCalibrator
+from fleetcal.policies.least_squares import LeastSquaresCalibrator
+from fleetcal.policies.no_calibration import NoCalibration
+
+KINDS: dict[str, type[Calibrator]] = {
+    "lm": LeastSquaresCalibrator,
+    "iterative_jacobian": IterativeJacobianCalibrator,
+    "ekf": KalmanCalibrator,
+    "none": NoCalibration,
+}
+
+
+def option_names(kind: str) -> list[str]:
+    cls = _class_for(kind)
+    return [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
+
+
+def _class_for(kind: str) -> type[Calibrator]:
+    if kind == "rl":
+        from fleetcal.policies.rl_calibrator import RLCalibrator
+
+        return RLCalibrator
+    if kind not in KINDS:
+        raise ValueError(f"unknown calibrator kind {kind!r}; known: {sorted([*KINDS, 'rl'])}")
+    return KINDS[kind]
+
+
+def make_calibrator(kind: str, options: dict[str, Any], name: str | None = None) -> Calibrator:
+    """Instantiate; raises ValueError naming an unknown option and listing the valid ones."""
+    cls = _class_for(kind)
+    valid = option_names(kind)
+    unknown = [k for k in options if k not in valid]
+    if unknown:
+        raise ValueError(
+            f"unknown option(s) {unknown} for calibrator kind {kind!r}; valid: {valid}"
+        )
+    cal = cls(**options)
+    if name:
+        cal.name = name
+    return cal
