@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fleetcal.cells.kinematics import ArmGeometry, identification_jacobian, tool_positions
 from fleetcal.cells.params import N_PARAMS
 
 P_MAX = N_PARAMS
@@ -66,6 +67,52 @@ class GlobalFeatures:
         )
 
 
+@dataclass(frozen=True)
+class IterationContext:
+    """What the cell tells every calibrator each iteration besides the measurements."""
+
+    iteration: int
+    horizon: int
+    lost_fraction: float = 0.0
+    temperature_change_K: float = 0.0
+    payload_fraction: float = 0.0
+    clearance_m: float = 2.0
+
+
+@dataclass(frozen=True)
+class AgentModel:
+    """The estimator-side facts the observation needs (no truth)."""
+
+    geom: ArmGeometry
+    identifiable: np.ndarray
+    trust: np.ndarray
+    prior_sigma: np.ndarray
+    meas_sigma_m: float
+
+    @property
+    def mask(self) -> np.ndarray:
+        m = np.zeros(P_MAX, dtype=bool)
+        m[self.identifiable] = True
+        return m
+
+
+def residual_features(
+    model: AgentModel, x: np.ndarray, q: np.ndarray, points: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """Full-length damped GN step (P_MAX,) from the residuals of (q, points), and the residual
+    RMS in mm. No measurements -> zero step and NaN residual."""
+    step = np.zeros(P_MAX)
+    if len(q) == 0:
+        return step, float("nan")
+    idx = model.identifiable
+    pred = tool_positions(model.geom, x, q)[0]
+    r = (points - pred).reshape(-1)
+    J = identification_jacobian(model.geom, x, q)[0].reshape(-1, N_PARAMS)[:, idx]
+    step[idx] = gauss_newton_step(r, J, model.meas_sigma_m / model.prior_sigma[idx])
+    rms_mm = float(np.sqrt(np.mean(np.sum((points - pred) ** 2, axis=1))) * 1e3)
+    return step, rms_mm
+
+
 def observation(
     step_full: np.ndarray,
     x: np.ndarray,
@@ -78,6 +125,34 @@ def observation(
     step = np.clip(np.where(mask, step_full / trust, 0.0), -STEP_CLIP, STEP_CLIP)
     dev = np.clip(np.where(mask, x / prior_sigma, 0.0), -DEV_CLIP, DEV_CLIP)
     return np.concatenate([step, dev, mask.astype(float), g.vector()]).astype(np.float32)
+
+
+def agent_observation(
+    model: AgentModel,
+    x: np.ndarray,
+    q: np.ndarray,
+    points: np.ndarray,
+    ewma_mm: float,
+    ctx: IterationContext,
+) -> tuple[np.ndarray, float, float]:
+    """Observation, residual RMS and updated residual EWMA (lambda 0.2) for one agent."""
+    step, rms = residual_features(model, x, q, points)
+    if np.isnan(rms):
+        rms_feat = ewma_mm if np.isfinite(ewma_mm) else 1.0
+        new_ewma = ewma_mm
+    else:
+        rms_feat = rms
+        new_ewma = rms if not np.isfinite(ewma_mm) else 0.2 * rms + 0.8 * ewma_mm
+    g = GlobalFeatures(
+        residual_mm=rms_feat,
+        residual_ewma_mm=new_ewma if np.isfinite(new_ewma) else 1.0,
+        lost_fraction=ctx.lost_fraction,
+        temperature_change_K=ctx.temperature_change_K,
+        payload_fraction=ctx.payload_fraction,
+        iteration_fraction=ctx.iteration / max(ctx.horizon, 1),
+        clearance_m=ctx.clearance_m,
+    )
+    return observation(step, x, model.mask, model.trust, model.prior_sigma, g), rms, new_ewma
 
 
 def apply_action(

@@ -160,9 +160,12 @@ def _record_from(obj: dict, cell: str) -> Telemetry:
 
 
 def _record_dict(rec: Telemetry) -> dict:
-    d = asdict(rec)
-    d.pop("cell")
-    return d
+    return {  # spelled out: dataclasses.asdict is ~10x slower and this runs per record
+        "robot_id": rec.robot_id, "sim_time_s": rec.sim_time_s, "seq": rec.seq,
+        "error_ewma_m": rec.error_ewma_m, "residual_rms_m": rec.residual_rms_m,
+        "temperature_k": rec.temperature_k, "payload_kg": rec.payload_kg, "state": rec.state,
+        "time_since_calibration_s": rec.time_since_calibration_s, "sent_at": rec.sent_at,
+    }
 
 
 def encode_telemetry(rec: Telemetry) -> bytes:

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fleetcal.cells.cell_sim import CellSimulation, IterationOutcome
+from fleetcal.cells.iteration_context import contexts_for
 from fleetcal.cells.metrics import e_rms_mm, iso9283
 from fleetcal.cells.scenario_loader import LoadedScenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
@@ -68,6 +69,7 @@ def run_episode(
     upd_ms = np.zeros((A, K))
     for k in range(K):
         out = sim.step()
+        ctxs = contexts_for(sim, out)
         for a in range(A):
             val_pred = problems[a].predict(xs[a], sim.validation_q[a])
             if k == 0:
@@ -79,7 +81,7 @@ def run_episode(
                 ps = np.concatenate([b.points for b in bs])
                 resid[a, k] = e_rms_mm(ps, problems[a].predict(xs[a], qs))
             t0 = time.perf_counter()
-            xs[a] = cals[a].update(bs)
+            xs[a] = cals[a].update(bs, ctxs[a])
             upd_ms[a, k] = (time.perf_counter() - t0) * 1e3
             trace[a, k + 1] = e_rms_mm(
                 out.validation_truth[a], problems[a].predict(xs[a], sim.validation_q[a])

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fleetcal.cells.calibration_mdp import AgentModel, IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.cells.kinematics import ArmGeometry, identification_jacobian, tool_positions
 from fleetcal.cells.params import ANGULAR, N_PARAMS
@@ -40,6 +41,11 @@ class CalibrationProblem:
         p = np.where(ANGULAR, angle_deg * DEG, length_mm * 1e-3)
         p[30:33], p[33:36] = base_mm * 1e-3, base_deg * DEG
         return p
+
+    def agent_model(self) -> AgentModel:
+        return AgentModel(
+            self.geom, self.identifiable, self.trust_region, self.prior_sigma, self.meas_sigma_m
+        )
 
     def predict(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
         return tool_positions(self.geom, x, q)[0]
@@ -70,8 +76,13 @@ class Calibrator(ABC):
         return self.x.copy()
 
     @abstractmethod
-    def update(self, batches: list[MeasurementBatch]) -> np.ndarray:
-        """Consume this iteration's delivered batches (possibly none) and return x."""
+    def update(
+        self, batches: list[MeasurementBatch], context: IterationContext | None = None
+    ) -> np.ndarray:
+        """Consume this iteration's delivered batches (possibly none) and return x.
+
+        context carries the cell's per-iteration facts (iteration, payload, temperature...);
+        classic calibrators ignore it, the RL policy observes it."""
 
     def _bounded(self, x_new: np.ndarray) -> np.ndarray:
         """Apply the trust region to the step from the current estimate; returns the new x."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.policies.base import Calibrator, concat
 
@@ -28,7 +29,9 @@ class IterativeJacobianCalibrator(Calibrator):
         H = J.T @ J + self.damping * np.diag(w**2)
         return np.linalg.solve(H, J.T @ r)
 
-    def update(self, batches: list[MeasurementBatch]) -> np.ndarray:
+    def update(
+        self, batches: list[MeasurementBatch], context: IterationContext | None = None
+    ) -> np.ndarray:
         q, points = concat(batches)
         if len(q) == 0:
             return self.x.copy()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.cells.params import ANGULAR
 from fleetcal.policies.base import DEG, CalibrationProblem, Calibrator, concat
@@ -46,7 +47,9 @@ class KalmanCalibrator(Calibrator):
         self.r_var = problem.meas_sigma_m**2 + self.model_sigma**2
         return x
 
-    def update(self, batches: list[MeasurementBatch]) -> np.ndarray:
+    def update(
+        self, batches: list[MeasurementBatch], context: IterationContext | None = None
+    ) -> np.ndarray:
         self.P = self.P + self.Q
         q, points = concat(batches)
         if len(q) == 0:

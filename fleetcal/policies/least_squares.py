@@ -13,6 +13,7 @@ from collections import deque
 import numpy as np
 from scipy.optimize import least_squares
 
+from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.policies.base import CalibrationProblem, Calibrator, concat
 
@@ -75,7 +76,9 @@ class LeastSquaresCalibrator(Calibrator):
             )
         return full(res.x)
 
-    def update(self, batches: list[MeasurementBatch]) -> np.ndarray:
+    def update(
+        self, batches: list[MeasurementBatch], context: IterationContext | None = None
+    ) -> np.ndarray:
         for b in batches:
             if len(b):
                 self.history.append(b)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.policies.base import Calibrator
 
@@ -11,5 +12,7 @@ from fleetcal.policies.base import Calibrator
 class NoCalibration(Calibrator):
     name = "none"
 
-    def update(self, batches: list[MeasurementBatch]) -> np.ndarray:
+    def update(
+        self, batches: list[MeasurementBatch], context: IterationContext | None = None
+    ) -> np.ndarray:
         return self.x.copy()

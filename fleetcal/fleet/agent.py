@@ -1,0 +1,167 @@
+"""Robot-side telemetry agent: what a simulation (or a real cell controller) calls each iteration.
+
+One agent serves the robots of one cell: it holds one liveliness token per robot, publishes
+their telemetry (one sample per robot, or one per cell with ``batch=True`` for large fleets;
+agents of several cells may share one ``transport``), and hands the caller each new command
+once. Commands re-sent by the coordinator (same
+``cmd_id``) are not handed out again; the agent re-acks them with the last status instead,
+which is what makes re-sends and coordinator restarts safe.
+
+Typical use in a runner::
+
+    agent = RobotTelemetryAgent("tcp/127.0.0.1:7447", "site", "cell1", ["r1", "r2"])
+    agent.publish([Telemetry(robot_id="r1", sim_time_s=t, seq=i, error_ewma_m=e, ...)])
+    for cmd in agent.poll_commands():
+        agent.ack(cmd, "accepted")      # then "done" when the calibration is finished
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import replace
+
+from fleetcal.fleet import keys
+from fleetcal.fleet.codec import (
+    Ack,
+    CodecError,
+    Command,
+    Telemetry,
+    decode_command,
+    encode_ack,
+    encode_batch,
+    encode_telemetry,
+)
+from fleetcal.fleet.transport import DEFAULT_ENDPOINT, Transport, make_config
+
+
+class RobotTelemetryAgent:
+    def __init__(
+        self,
+        endpoint: str | Sequence[str] = DEFAULT_ENDPOINT,
+        site: str = "site",
+        cell: str = "cell",
+        robot_ids: Sequence[str] = (),
+        *,
+        batch: bool = False,
+        mode: str = "peer",
+        user: str | None = None,
+        password: str | None = None,
+        transport: Transport | None = None,
+    ) -> None:
+        self.site = keys.check_name(site, "site")
+        self.cell = keys.check_name(cell, "cell")
+        self.robot_ids = [keys.check_name(r, "robot") for r in robot_ids]
+        self.batch = batch
+        connect = [endpoint] if isinstance(endpoint, str) else list(endpoint)
+        self._owns_transport = transport is None
+        self.transport = transport or Transport(
+            make_config(mode=mode, listen=[], connect=connect, user=user, password=password)
+        )
+        self._seq: dict[str, int] = dict.fromkeys(self.robot_ids, 0)
+        self._inbox: deque[tuple[float, bytes]] = deque()
+        #: wall-clock arrival of each command id's first delivery (for latency measurements)
+        self.received_at: dict[str, float] = {}
+        self._acked: dict[str, str | None] = {}  # cmd_id -> last status sent (None: handed out)
+        self._lock = threading.Lock()
+        self.counters = {"published": 0, "commands": 0, "duplicates": 0, "bad_commands": 0}
+        self._tokens = {r: self.transport.token(keys.liveliness(site, cell, r)) for r in robot_ids}
+        if batch:
+            self._batch_put = self.transport.publisher(keys.cell_telemetry(site, cell))
+        else:
+            self._puts = {
+                r: self.transport.publisher(keys.telemetry(site, cell, r)) for r in robot_ids
+            }
+        self.transport.subscribe(
+            keys.cell_cmds(site, cell), lambda _k, p: self._inbox.append((time.time(), p))
+        )
+
+    # ---------------------------------------------------------------- telemetry
+    def _complete(self, rec: Telemetry | Mapping, now: float) -> Telemetry:
+        if isinstance(rec, Mapping):
+            d = dict(rec)
+            if "seq" not in d:
+                d["seq"] = self._seq.get(d["robot_id"], 0)
+            rec = Telemetry(**d)
+        if rec.robot_id not in self._seq:
+            raise ValueError(f"robot {rec.robot_id!r} is not served by this agent")
+        self._seq[rec.robot_id] = max(self._seq[rec.robot_id], rec.seq + 1)
+        return replace(rec, cell=self.cell, sent_at=rec.sent_at or now)
+
+    def publish(self, records: Iterable[Telemetry | Mapping]) -> int:
+        """Publish this iteration's records (seq filled in from a per-robot counter when a
+        mapping omits it); return how many were sent."""
+        now = time.time()
+        recs = [self._complete(r, now) for r in records]
+        if not recs:
+            return 0
+        if self.batch:
+            self._batch_put(encode_batch(self.cell, recs))
+        else:
+            for r in recs:
+                self._puts[r.robot_id](encode_telemetry(r))
+        self.counters["published"] += len(recs)
+        return len(recs)
+
+    # ---------------------------------------------------------------- commands
+    def poll_commands(self) -> list[Command]:
+        """New commands for this agent's robots, each returned once."""
+        out = []
+        while self._inbox:
+            t_recv, raw = self._inbox.popleft()
+            try:
+                cmd = decode_command(raw)
+            except CodecError:
+                self.counters["bad_commands"] += 1
+                continue
+            if cmd.robot_id not in self._seq or cmd.cell != self.cell:
+                continue
+            with self._lock:
+                seen = cmd.cmd_id in self._acked
+                last = self._acked.get(cmd.cmd_id)
+                if not seen:
+                    self._acked[cmd.cmd_id] = None
+            if seen:
+                self.counters["duplicates"] += 1
+                if last is not None:
+                    self._send_ack(cmd, last)
+                continue
+            self.counters["commands"] += 1
+            self.received_at[cmd.cmd_id] = t_recv
+            out.append(cmd)
+        return out
+
+    def ack(self, cmd: Command, status: str = "accepted") -> None:
+        """Acknowledge ``cmd``: accepted (starting), done (finished) or rejected (refused)."""
+        with self._lock:
+            self._acked[cmd.cmd_id] = status
+        self._send_ack(cmd, status)
+
+    def _send_ack(self, cmd: Command, status: str) -> None:
+        ack = Ack(cmd_id=cmd.cmd_id, robot_id=cmd.robot_id, status=status, sent_at=time.time())
+        self.transport.put(
+            keys.ack(self.site, self.cell, cmd.robot_id), encode_ack(ack), command=True
+        )
+
+    # ---------------------------------------------------------------- lifecycle
+    def drop_robot(self, robot_id: str) -> None:
+        """Withdraw one robot's liveliness token (it left the fleet or died)."""
+        tok = self._tokens.pop(robot_id, None)
+        if tok is not None:
+            self.transport.drop_token(tok)
+
+    def close(self) -> None:
+        """Close the session (if this agent opened it) or withdraw this cell's tokens."""
+        if self._owns_transport:
+            self.transport.close()
+        else:
+            for r in list(self._tokens):
+                self.drop_robot(r)
+
+    def __enter__(self) -> RobotTelemetryAgent:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()

@@ -1,0 +1,76 @@
+"""CLI glue for the fleet: ``fleetcal coordinator`` and ``fleetcal bench fleet``.
+
+The main ``fleetcal`` parser calls :func:`register` and :func:`add_bench_fleet`; running this
+module directly gives the same two commands without it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _run_coordinator(args: argparse.Namespace) -> int:
+    from fleetcal.fleet.config import CoordinatorConfig
+    from fleetcal.fleet.daemon import serve
+
+    cfg = CoordinatorConfig.load(
+        args.config, listen=args.listen, connect=args.connect, db=args.db,
+        router=True if args.router else None, site=args.site, http_port=args.http_port,
+    )
+    return serve(cfg)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``coordinator``: the long-running fleet coordinator daemon."""
+    p = subparsers.add_parser(
+        "coordinator", help="run the fleet coordinator daemon (zenoh + SQLite journal)",
+        description="Run the fleet coordinator until SIGINT/SIGTERM. Command-line options "
+        "override the config file.",
+    )
+    p.add_argument("--config", metavar="FILE", help="YAML or JSON coordinator config")
+    p.add_argument("--listen", action="append", metavar="ENDPOINT",
+                   help="zenoh listen endpoint (repeatable; default tcp/127.0.0.1:7447)")
+    p.add_argument("--connect", action="append", metavar="ENDPOINT",
+                   help="zenoh endpoint to connect to, e.g. a router (repeatable)")
+    p.add_argument("--db", metavar="PATH", help="SQLite journal (default fleetcal-coordinator.db)")
+    p.add_argument("--router", action="store_true", help="run the zenoh session in router mode")
+    p.add_argument("--site", help="site name in the key expressions (default 'site')")
+    p.add_argument("--http-port", type=int, metavar="N",
+                   help="port of /metrics and the status page on 127.0.0.1 (0: off; default 9464)")
+    p.set_defaults(func=_run_coordinator)
+
+
+def _run_bench(args: argparse.Namespace) -> int:
+    from fleetcal.fleet.bench import main_from_args
+
+    return main_from_args(args)
+
+
+def add_bench_fleet(bench_subparsers: argparse._SubParsersAction) -> None:
+    """Add ``bench fleet``: telemetry throughput, loss, decision latency and CPU per fleet size."""
+    p = bench_subparsers.add_parser("fleet", help="benchmark the coordinator against fleet size")
+    p.add_argument("--robots", default="10,100,1000,5000",
+                   help="comma-separated fleet sizes (default 10,100,1000,5000)")
+    p.add_argument("--out", default="results/bench_fleet", metavar="DIR",
+                   help="output folder for JSON and PNG")
+    p.add_argument("--rate-hz", type=float, default=10.0, help="telemetry rate per robot")
+    p.add_argument("--duration-s", type=float, default=10.0, help="measured time per size")
+    p.add_argument("--cell-size", type=int, default=10, help="robots per cell")
+    p.add_argument("--no-batch", action="store_true", help="one sample per record")
+    p.add_argument("--procs", type=int, default=2, help="robot simulator processes")
+    p.set_defaults(func=_run_bench)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="fleetcal")
+    sub = parser.add_subparsers(dest="command", required=True)
+    register(sub)
+    bench = sub.add_parser("bench", help="benchmarks").add_subparsers(dest="bench", required=True)
+    add_bench_fleet(bench)
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
