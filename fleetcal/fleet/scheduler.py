@@ -7,8 +7,9 @@ replaying the journal (events via ``observe``, decisions via ``commit``) rebuild
 
 Constraints: at most ``k_per_cell`` recalibrations in flight per cell, arms whose workspaces
 overlap never together. Order: severity plus ``aging_per_s`` x waiting time. No starvation: a
-request blocked for ``reserve_after_s`` reserves its slot and its neighbours, so nothing new that
-conflicts with it can start, and in-flight work ends (done, timeout or offline) in bounded time.
+request waiting for ``reserve_after_s`` moves ahead of younger ones (oldest first) and, if
+blocked, reserves its slot and its neighbours, so nothing new that conflicts with it can start;
+in-flight work ends (done, timeout or offline) in bounded time, so it is then served.
 """
 
 from __future__ import annotations
@@ -168,8 +169,11 @@ class Scheduler:
         """Propose what to do now; nothing changes until each decision is committed."""
         out: list[Decision] = []
         cfg = self.cfg
+        aborting = {r for r, a in self.orders.items() if a == "abort"}
         for inf in self.inflight.values():
             c = inf.cmd
+            if c.robot_id in aborting:
+                continue  # its abort (below) ends this command
             if inf.accepted:
                 if now - inf.accepted_at > cfg.calibration_timeout_s:
                     out.append(Decision("timeout", c, now))
@@ -179,6 +183,7 @@ class Scheduler:
                 else:
                     out.append(Decision("resend", replace(c, attempt=c.attempt + 1), now))
         pending_ids = {d.cmd.robot_id for d in out if d.kind in ("expire", "timeout")}
+        pending_ids |= aborting
         for robot, action in self.orders.items():
             out.append(Decision("issue", self._new_cmd(robot, action, "operator", 0.0, now), now))
         busy = {r for r in self.calibrating() if r not in pending_ids}
@@ -187,7 +192,13 @@ class Scheduler:
             cell = self.robots[r].cell
             used[cell] = used.get(cell, 0) + 1
         reserved: set[str] = set()
-        order = sorted(self.requests.values(), key=lambda q: (-self.priority(q, now), q.since))
+        # Requests waiting past reserve_after_s go first, oldest first: they are served or
+        # hold their resources before anything younger may take them.
+        def rank(q: Request) -> tuple[bool, float, float]:
+            urgent = now - q.since >= cfg.reserve_after_s
+            return (not urgent, q.since if urgent else -self.priority(q, now), q.since)
+
+        order = sorted(self.requests.values(), key=rank)
         for req in order:
             info = self.robots[req.robot]
             if not info.online or req.robot in self.orders or req.robot in busy:
@@ -251,7 +262,8 @@ class Scheduler:
         s = cls(cfg)
         s.robots = {r: RobotInfo(**i) for r, i in snap.get("robots", {}).items()}
         s.requests = {r: Request(**q) for r, q in snap.get("requests", {}).items()}
-        for cid, i in snap.get("inflight", {}).items():
+        for cid, i0 in snap.get("inflight", {}).items():
+            i = dict(i0)
             req = i.pop("request")
             s.inflight[cid] = Inflight(
                 cmd=Command(**i.pop("cmd")), request=Request(**req) if req else None, **i
