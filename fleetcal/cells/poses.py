@@ -139,7 +139,7 @@ class PoseProgram:
             loop = np.vstack([waypoints, waypoints[:1]])
             period = TRAJECTORY_CYCLE_S / max(spec.speed_scale, 1e-6)
             t = np.linspace(0.0, period, len(loop))
-            self._spline = CubicSpline(t, np.unwrap(loop, axis=0), bc_type="periodic")
+            self._spline = CubicSpline(t, loop, bc_type="periodic")
             self._period = period
             self.poses = waypoints
 

@@ -6,8 +6,9 @@ k-th update. Disturbance iteration s changes the truth seen at trace index s + 1
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import time
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -19,9 +20,20 @@ from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.policies.problem import problem_for
 from fleetcal.policies.registry import make_calibrator
 
-IterationHook = Callable[
-    [int, CellSimulation, IterationOutcome, list[np.ndarray], np.ndarray], None
-]
+
+class EpisodeObserver(Protocol):
+    """Watches an episode (telemetry) and may hold calibrators back (coordinator commands)."""
+
+    def update_allowed(self, arm: int) -> bool: ...
+
+    def after_iteration(
+        self,
+        k: int,
+        sim: CellSimulation,
+        out: IterationOutcome,
+        residual_mm: np.ndarray,
+        error_mm: np.ndarray,
+    ) -> None: ...
 
 
 @dataclass
@@ -49,13 +61,16 @@ def run_episode(
     loaded: LoadedScenario,
     entry: CalibratorEntry,
     episode: int,
-    workspace=None,
-    hook: IterationHook | None = None,
+    workspace: object = "auto",
+    observer: EpisodeObserver | None = None,
 ) -> EpisodeResult:
-    import time
-
+    """workspace: "auto" lets the cell build its FCL world; None disables collision checks."""
     sc = loaded.scenario
-    sim = CellSimulation(loaded, episode, workspace)
+    sim = (
+        CellSimulation(loaded, episode)
+        if workspace == "auto"
+        else CellSimulation(loaded, episode, workspace)
+    )
     A, K = sim.n_arms, sc.iterations
     problems = [problem_for(sim, a) for a in range(A)]
     cals = [make_calibrator(entry.kind, dict(entry.options), entry.name) for _ in range(A)]
@@ -81,7 +96,8 @@ def run_episode(
                 ps = np.concatenate([b.points for b in bs])
                 resid[a, k] = e_rms_mm(ps, problems[a].predict(xs[a], qs))
             t0 = time.perf_counter()
-            xs[a] = cals[a].update(bs, ctxs[a])
+            if observer is None or observer.update_allowed(a):
+                xs[a] = cals[a].update(bs, ctxs[a])
             upd_ms[a, k] = (time.perf_counter() - t0) * 1e3
             trace[a, k + 1] = e_rms_mm(
                 out.validation_truth[a], problems[a].predict(xs[a], sim.validation_q[a])
@@ -90,8 +106,8 @@ def run_episode(
         skipped[:, k] = out.skipped_collision
         occl[:, k] = out.lost_occlusion
         temps[:, k] = out.temperature_K
-        if hook is not None:
-            hook(k, sim, out, xs, trace[:, k + 1])
+        if observer is not None:
+            observer.after_iteration(k, sim, out, resid[:, k], trace[:, k + 1])
     attained = sim.iso_cycles(sc.validation.iso_cycles)
     ap = np.zeros((A, 5))
     rp = np.zeros((A, 5))

@@ -1,0 +1,134 @@
+"""Tables for the terminal (rich) from a results document, and `fleetcal report`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from fleetcal.cells.errors import ConfigError
+from fleetcal.fleet.summary import GroupSummary, Stat, summarize
+
+
+def _ms(s: Stat, digits: int = 3) -> str:
+    if s.n == 0:
+        return "-"
+    return f"{s.mean:.{digits}f} ± {s.std:.{digits}f}"
+
+
+def _ci(s: Stat, digits: int = 3) -> str:
+    return "-" if s.n == 0 else f"[{s.lo:.{digits}f}, {s.hi:.{digits}f}]"
+
+
+def results_table(doc: dict, title: str | None = None) -> Table:
+    sc = doc["scenario"]
+    t = Table(
+        title=title
+        or f"{sc['name']}: {sc['episodes']} episodes x {sc['iterations']} "
+        "iterations (E_rms in mm on held-out validation poses)"
+    )
+    for col in (
+        "calibrator",
+        "robot",
+        "initial",
+        "final",
+        "final 95% CI",
+        "iters<1mm",
+        "E_T",
+        "Var(E)",
+        "rho",
+        "ISO AP",
+        "ISO RP",
+        "update ms",
+    ):
+        t.add_column(col, justify="left" if col in ("calibrator", "robot") else "right")
+    groups = summarize(doc)
+    best_final = {}
+    for g in groups:
+        best_final[g.model] = min(best_final.get(g.model, float("inf")), g.final.mean)
+    for g in groups:
+        final = _ms(g.final)
+        if g.final.mean == best_final[g.model]:
+            final = f"[bold green]{final}[/]"
+        sub = (
+            "-"
+            if g.sub_mm_iterations.n == 0
+            else (f"{g.sub_mm_iterations.mean:.1f} ({g.sub_mm_reached:.0%})")
+        )
+        t.add_row(
+            g.calibrator,
+            g.model,
+            _ms(g.initial),
+            final,
+            _ci(g.final),
+            sub,
+            _ms(g.e_t),
+            f"{g.var_e.mean:.4f}",
+            f"{g.rho.mean:.3f}",
+            _ms(g.iso_ap),
+            _ms(g.iso_rp),
+            f"{g.update_ms.mean:.2f}",
+        )
+    return t
+
+
+def disturbance_table(groups: list[GroupSummary]) -> Table | None:
+    if not any(g.disturbances for g in groups):
+        return None
+    t = Table(
+        title="Disturbances: worst E_rms after onset and recovery (iterations until back "
+        "under the pre-disturbance level + 0.05 mm)"
+    )
+    for col in ("calibrator", "robot", "disturbance", "at", "worst mm", "recovery", "recovered"):
+        t.add_column(col)
+    for g in groups:
+        for d in g.disturbances:
+            w, r = d["worst_mm"], d["recovery_iterations"]
+            rec = "-" if r["n"] == 0 else f"{r['mean']:.1f} ± {r['std']:.1f}"
+            t.add_row(
+                g.calibrator,
+                g.model,
+                d["type"],
+                str(d["start"]),
+                f"{w['mean']:.3f} ± {w['std']:.3f}",
+                rec,
+                f"{d['recovered_fraction']:.0%}",
+            )
+    return t
+
+
+def print_report(doc: dict, console: Console) -> None:
+    console.print(results_table(doc))
+    dt = disturbance_table(summarize(doc))
+    if dt is not None:
+        console.print(dt)
+
+
+def comparison_table(docs: list[tuple[str, dict]]) -> Table:
+    """Final E_rms per calibrator/robot across several runs (one column per run)."""
+    t = Table(title="Comparison of runs: final E_rms mm (mean ± std)")
+    t.add_column("calibrator")
+    t.add_column("robot")
+    cells: dict[tuple[str, str], dict[str, str]] = {}
+    for label, doc in docs:
+        t.add_column(label, justify="right")
+        for g in summarize(doc):
+            cells.setdefault((g.calibrator, g.model), {})[label] = _ms(g.final)
+    for (cal, model), row in cells.items():
+        t.add_row(cal, model, *[row.get(label, "-") for label, _ in docs])
+    return t
+
+
+def load_results(run_dir: Path) -> dict:
+    path = run_dir / "results.json" if run_dir.is_dir() else run_dir
+    if not path.is_file():
+        raise ConfigError(path, "", "no results.json here (run `fleetcal run` first)")
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ConfigError(path, "", f"not valid JSON: {exc.msg}", exc.lineno) from None
+    if not str(doc.get("schema", "")).startswith("fleetcal.results/"):
+        raise ConfigError(path, "schema", "not a fleetcal results file")
+    return doc

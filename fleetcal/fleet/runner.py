@@ -1,0 +1,203 @@
+"""`fleetcal run`: every calibrator x every episode of a scenario, paired by seed.
+
+Episodes run in worker processes; each episode's randomness comes only from (scenario seed,
+episode index), so results do not depend on --workers. Results are written atomically: a
+failed run leaves no results.json that looks complete.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fleetcal.cells.cell_sim import CellSimulation
+from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
+from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.fleet.episode import EpisodeResult, run_episode
+from fleetcal.fleet.provenance import stamp
+from fleetcal.policies.registry import option_names
+
+RESULTS_SCHEMA = "fleetcal.results/1"
+
+
+@dataclass(frozen=True)
+class RunRequest:
+    scenario_path: Path
+    episodes: int | None = None
+    iterations: int | None = None
+    out_dir: Path | None = None
+    calibrators: list[str] | None = None
+    workers: int = 1
+
+
+def check_calibrators(loaded: LoadedScenario, names: list[str] | None) -> list[CalibratorEntry]:
+    """Entries to run (all, or those named on the command line, built-in kinds allowed);
+    unknown names or options are ConfigErrors naming the field."""
+    entries = list(loaded.scenario.calibrators)
+    index = {e.name: i for i, e in enumerate(entries)}
+    if names:
+        builtin = ("lm", "iterative_jacobian", "ekf", "rl", "none")
+        chosen = []
+        for n in names:
+            if n in index:
+                chosen.append(entries[index[n]])
+            elif n in builtin:
+                chosen.append(CalibratorEntry(name=n, kind=n))
+            else:
+                raise ConfigError(
+                    loaded.path,
+                    "--calibrators",
+                    f"unknown calibrator '{n}'; the scenario "
+                    f"defines {sorted(index)}, built-in kinds are {list(builtin)}",
+                )
+        entries = chosen
+    for entry in entries:
+        valid = option_names(entry.kind)
+        for key in entry.options:
+            if key not in valid:
+                raise loaded.doc.error(
+                    f"calibrators.{index.get(entry.name, 0)}.options.{key}",
+                    f"unknown option for kind '{entry.kind}'; valid: {valid}",
+                )
+    return entries
+
+
+def _episode_job(path: str, overrides: dict, entry: dict, episode: int) -> EpisodeResult:
+    loaded = load_scenario(path)
+    if overrides:
+        from fleetcal.cells.scenario_loader import with_overrides
+
+        loaded = with_overrides(loaded, **overrides)
+    return run_episode(loaded, CalibratorEntry(**entry), episode)
+
+
+def episode_record(r: EpisodeResult, models: list[str]) -> dict:
+    robots = []
+    for a, rid in enumerate(r.robot_ids):
+        robots.append(
+            {
+                "id": rid,
+                "model": models[a],
+                "trace_mm": r.trace_mm[a].tolist(),
+                "residual_mm": [None if np.isnan(v) else float(v) for v in r.residual_mm[a]],
+                "delivered": r.delivered[a].tolist(),
+                "skipped_collision": r.skipped_collision[a].tolist(),
+                "lost_occlusion": r.lost_occlusion[a].tolist(),
+                "temperature_K": r.temperature_K[a].tolist(),
+                "update_ms_mean": float(np.mean(r.update_ms[a])),
+                "update_ms_max": float(np.max(r.update_ms[a])),
+                "iso_ap_mm": r.iso_ap_mm[a].tolist(),
+                "iso_rp_mm": r.iso_rp_mm[a].tolist(),
+                "final_x": r.final_x[a].tolist(),
+            }
+        )
+    return {
+        "calibrator": r.calibrator,
+        "episode": r.episode,
+        "seed": {"entropy": r.seed_entropy, "spawn_key": r.seed_spawn_key},
+        "identifiable": r.identifiable,
+        "robots": robots,
+    }
+
+
+def _run_with_telemetry(
+    loaded: LoadedScenario, e: CalibratorEntry, ep: int, endpoint: str
+) -> EpisodeResult:
+    from fleetcal.fleet.telemetry_observer import TelemetryObserver
+
+    sc = loaded.scenario
+    obs = TelemetryObserver(endpoint, sc.name, e.name, ep, loaded.robot_ids, sc.iteration_period_s)
+    try:
+        return run_episode(loaded, e, ep, observer=obs)
+    finally:
+        obs.close()
+
+
+def run_scenario(
+    req: RunRequest,
+    progress: Callable[[int, int], None] | None = None,
+    telemetry: str | None = None,
+) -> dict:
+    """Run everything, return the results document (not yet written).
+
+    With telemetry (a zenoh endpoint) episodes run in this process and stream to the
+    coordinator, obeying its commands; --workers is then ignored."""
+    loaded = load_scenario(req.scenario_path)
+    overrides = {}
+    if req.episodes is not None:
+        overrides["episodes"] = req.episodes
+    if req.iterations is not None:
+        overrides["iterations"] = req.iterations
+    if overrides:
+        from fleetcal.cells.scenario_loader import with_overrides
+
+        loaded = with_overrides(loaded, **overrides)
+    sc = loaded.scenario
+    entries = check_calibrators(loaded, req.calibrators)
+    CellSimulation(loaded, 0)  # fail fast on unreachable regions before any worker starts
+    jobs = [(e, ep) for e in entries for ep in range(sc.episodes)]
+    models = [r.name for r in loaded.robots]
+    t0 = time.perf_counter()
+    results: dict[tuple[str, int], EpisodeResult] = {}
+    done = 0
+    if req.workers <= 1 or telemetry:
+        for e, ep in jobs:
+            results[(e.name, ep)] = (
+                _run_with_telemetry(loaded, e, ep, telemetry)
+                if telemetry
+                else run_episode(loaded, e, ep)
+            )
+            done += 1
+            if progress:
+                progress(done, len(jobs))
+    else:
+        with ProcessPoolExecutor(max_workers=req.workers) as pool:
+            futs = {
+                pool.submit(_episode_job, str(req.scenario_path), overrides, e.model_dump(), ep): (
+                    e.name,
+                    ep,
+                )
+                for e, ep in jobs
+            }
+            for f in as_completed(futs):
+                results[futs[f]] = f.result()
+                done += 1
+                if progress:
+                    progress(done, len(jobs))
+    wall = time.perf_counter() - t0
+    ordered = [results[(e.name, ep)] for e, ep in jobs]
+    return {
+        "schema": RESULTS_SCHEMA,
+        "scenario_file": str(req.scenario_path),
+        "scenario": sc.model_dump(mode="json"),
+        "calibrators": [e.model_dump(mode="json") for e in entries],
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "wall_time_s": wall,
+        "workers": req.workers,
+        **stamp(),
+        "episodes": [episode_record(r, models) for r in ordered],
+    }
+
+
+def output_dir(req: RunRequest, scenario_name: str) -> Path:
+    if req.out_dir is not None:
+        return req.out_dir
+    return Path("runs") / scenario_name
+
+
+def write_results(doc: dict, out_dir: Path) -> Path:
+    """Atomic write: results.json appears only when complete."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    final = out_dir / "results.json"
+    tmp = out_dir / f".results.json.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(doc, indent=1), encoding="utf-8")
+    tmp.replace(final)
+    return final

@@ -1,0 +1,135 @@
+"""Summaries of a results document: pure functions from the saved JSON to table rows.
+
+Samples are (episode, robot) pairs, grouped by calibrator and robot model. Disturbance
+iteration s changes the truth first seen at trace index s + 1.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fleetcal.cells.metrics import (
+    bootstrap_ci,
+    contraction_ratio,
+    disturbance_response,
+    episode_mean_and_variance,
+    iterations_to,
+)
+
+
+@dataclass
+class Stat:
+    mean: float
+    std: float
+    lo: float
+    hi: float
+    n: int
+
+    @staticmethod
+    def of(values: list[float], seed: int = 0) -> Stat:
+        v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
+        if len(v) == 0:
+            return Stat(float("nan"), float("nan"), float("nan"), float("nan"), 0)
+        lo, hi = bootstrap_ci(v, seed=seed)
+        return Stat(float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0, lo, hi, len(v))
+
+    def as_dict(self) -> dict:
+        return {"mean": self.mean, "std": self.std, "ci95": [self.lo, self.hi], "n": self.n}
+
+
+@dataclass
+class GroupSummary:
+    calibrator: str
+    model: str
+    initial: Stat
+    final: Stat
+    e_t: Stat
+    var_e: Stat
+    rho: Stat
+    sub_mm_iterations: Stat
+    sub_mm_reached: float
+    iso_ap: Stat
+    iso_rp: Stat
+    update_ms: Stat
+    disturbances: list[dict] = field(default_factory=list)
+
+
+def _disturbance_rows(traces: list[np.ndarray], disturbances: list[dict]) -> list[dict]:
+    rows = []
+    for d in disturbances:
+        start = int(d["start"]) + 1
+        end = start + max(int(d.get("duration", 0)), 1)
+        resp = [disturbance_response(t, start, end, d["type"]) for t in traces]
+        rec = [r.recovery_iterations for r in resp]
+        rows.append(
+            {
+                "type": d["type"],
+                "start": int(d["start"]),
+                "worst_mm": Stat.of([r.worst_mm for r in resp]).as_dict(),
+                "recovery_iterations": Stat.of([x for x in rec if x is not None]).as_dict(),
+                "recovered_fraction": float(np.mean([x is not None for x in rec])) if rec else 0.0,
+            }
+        )
+    return rows
+
+
+def summarize(doc: dict) -> list[GroupSummary]:
+    groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    order: list[tuple[str, str]] = []
+    for ep in doc["episodes"]:
+        for rb in ep["robots"]:
+            key = (ep["calibrator"], rb["model"])
+            if key not in groups:
+                order.append(key)
+            groups[key].append(rb)
+    disturbances = doc["scenario"].get("disturbances", [])
+    out = []
+    for key in order:
+        rbs = groups[key]
+        traces = [np.asarray(r["trace_mm"], float) for r in rbs]
+        et_var = [episode_mean_and_variance(t[1:]) for t in traces]
+        sub = [iterations_to(t) for t in traces]
+        out.append(
+            GroupSummary(
+                calibrator=key[0],
+                model=key[1],
+                initial=Stat.of([t[0] for t in traces]),
+                final=Stat.of([t[-1] for t in traces]),
+                e_t=Stat.of([e for e, _ in et_var]),
+                var_e=Stat.of([v for _, v in et_var]),
+                rho=Stat.of([contraction_ratio(t) for t in traces]),
+                sub_mm_iterations=Stat.of([s for s in sub if s is not None]),
+                sub_mm_reached=float(np.mean([s is not None for s in sub])),
+                iso_ap=Stat.of([float(np.mean(r["iso_ap_mm"])) for r in rbs]),
+                iso_rp=Stat.of([float(np.mean(r["iso_rp_mm"])) for r in rbs]),
+                update_ms=Stat.of([r["update_ms_mean"] for r in rbs]),
+                disturbances=_disturbance_rows(traces, disturbances),
+            )
+        )
+    return out
+
+
+def summary_document(doc: dict) -> list[dict]:
+    rows = []
+    for g in summarize(doc):
+        rows.append(
+            {
+                "calibrator": g.calibrator,
+                "model": g.model,
+                "initial_mm": g.initial.as_dict(),
+                "final_mm": g.final.as_dict(),
+                "E_T_mm": g.e_t.as_dict(),
+                "Var_E_mm2": g.var_e.as_dict(),
+                "rho": g.rho.as_dict(),
+                "iterations_to_sub_mm": g.sub_mm_iterations.as_dict(),
+                "sub_mm_reached_fraction": g.sub_mm_reached,
+                "iso_ap_mm": g.iso_ap.as_dict(),
+                "iso_rp_mm": g.iso_rp.as_dict(),
+                "update_ms": g.update_ms.as_dict(),
+                "disturbances": g.disturbances,
+            }
+        )
+    return rows

@@ -1,0 +1,14 @@
+# Robustness: lifelong wear. Ten minutes per iteration over 80 iterations (13 h); joint offsets
+# random-walk ten times faster than the default and backlash grows 0.5 arcmin per hour.
+name: component_wear
+description: UR5, 13 h of accelerated wear, 8 grid poses every 10 minutes.
+seed: 22
+episodes: 50
+iterations: 80
+iteration_period_s: 600
+cell:
+  robots:
+    - {id: r0, model: ur5}
+effects:
+  wear: {offset_deg_per_sqrt_h: 0.03, backlash_arcmin_per_h: 0.5}
+poses: {program: grid, count: 64, per_iteration: 8}

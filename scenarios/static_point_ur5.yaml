@@ -1,0 +1,12 @@
+# Paper environment 1: static point calibration. A handful of fixed target points measured
+# every iteration; the validation poses cover the whole region, so what the fixed points do
+# not excite stays unidentified.
+name: static_point_ur5
+description: ur5, 10 fixed measurement points re-measured every iteration.
+seed: 11
+episodes: 50
+iterations: 40
+cell:
+  robots:
+    - {id: r0, model: ur5}
+poses: {program: static, count: 10, per_iteration: 10}

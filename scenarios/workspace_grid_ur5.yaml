@@ -1,0 +1,11 @@
+# Paper environment 2: workspace grid. A 4x4x4 grid over the working region, 8 points per
+# iteration in a fixed shuffled order.
+name: workspace_grid_ur5
+description: ur5, 64-point workspace grid, 8 poses per iteration.
+seed: 12
+episodes: 50
+iterations: 40
+cell:
+  robots:
+    - {id: r0, model: ur5}
+poses: {program: grid, count: 64, per_iteration: 8}
