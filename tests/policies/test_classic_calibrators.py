@@ -29,8 +29,8 @@ cell:
 @pytest.mark.parametrize("robot", ["ur5", "irb120"])
 def test_lm_on_50_poses_reaches_twice_the_tracker_noise(robot):
     text = (
-        f"name: geo\nseed: 4\niterations: 1\nposes: {{program: static, count: 50, "
-        f"per_iteration: 50}}\nvalidation: {{count: 30}}\n" + GEOMETRY_ONLY.replace("ROBOT", robot)
+        "name: geo\nseed: 4\niterations: 1\nposes: {program: static, count: 50, "
+        "per_iteration: 50}\nvalidation: {count: 30}\n" + GEOMETRY_ONLY.replace("ROBOT", robot)
     )
     sim = CellSimulation(scenario_from_text(text), 0)
     out = sim.step()
