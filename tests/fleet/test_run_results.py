@@ -1,0 +1,68 @@
+"""results.json: documented fields, independent of --workers, rebuilt by `fleetcal report`."""
+
+import json
+from pathlib import Path
+
+from fleetcal.fleet.cli import main
+from fleetcal.fleet.runner import RunRequest, run_scenario
+
+SCENARIO = """name: results_contract
+seed: 5
+episodes: 3
+iterations: 4
+cell:
+  robots:
+    - {id: r0, model: irb120}
+poses: {program: grid, count: 27, per_iteration: 6}
+validation: {count: 6}
+disturbances:
+  - {type: joint_fault, start: 2, joint: 3, offset_deg: 0.1}
+calibrators:
+  - {name: lm, kind: lm}
+  - {name: ekf, kind: ekf}
+"""
+
+
+def _scenario(tmp_path: Path) -> Path:
+    p = tmp_path / "s.yaml"
+    p.write_text(SCENARIO)
+    return p
+
+
+def test_results_do_not_depend_on_workers(tmp_path):
+    p = _scenario(tmp_path)
+    one = run_scenario(RunRequest(p, workers=1))
+    two = run_scenario(RunRequest(p, workers=2))
+    assert [e["robots"][0]["trace_mm"] for e in one["episodes"]] == [
+        e["robots"][0]["trace_mm"] for e in two["episodes"]
+    ]
+
+
+def test_run_writes_documented_results_and_report_rebuilds(tmp_path, capsys):
+    p = _scenario(tmp_path)
+    out = tmp_path / "run"
+    assert main(["run", str(p), "--out", str(out)]) == 0
+    doc = json.loads((out / "results.json").read_text())
+    for key in (
+        "schema",
+        "scenario",
+        "calibrators",
+        "git_commit",
+        "versions",
+        "machine",
+        "wall_time_s",
+        "episodes",
+    ):
+        assert key in doc
+    ep = doc["episodes"][0]
+    assert ep["seed"] == {"entropy": 5, "spawn_key": [0]}
+    assert len(ep["robots"][0]["trace_mm"]) == 5
+    for png in ("convergence.png", "final_error.png", "disturbances.png"):
+        assert (out / png).stat().st_size > 1000
+        (out / png).unlink()
+    capsys.readouterr()
+    assert main(["report", str(out), str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "lm" in text and "ekf" in text and "joint_fault" in text
+    assert "Comparison of runs" in text
+    assert (out / "convergence.png").exists()
