@@ -8,7 +8,7 @@ a calibrator does, so every calibrator given the same seed faces the same world.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 
@@ -73,11 +73,22 @@ def episode_seed(scenario_seed: int, episode: int) -> np.random.SeedSequence:
 
 class CellSimulation:
     def __init__(
-        self, loaded: LoadedScenario, episode: int, workspace: WorkspaceChecker | None = None
+        self,
+        loaded: LoadedScenario,
+        episode: int,
+        workspace: WorkspaceChecker | Literal["auto"] | None = "auto",
     ) -> None:
+        """workspace: "auto" builds the cell's FCL world (collision_world.workspace_for), None
+        checks nothing, or any WorkspaceChecker."""
         sc = loaded.scenario
         self.loaded = loaded
         self.arms = list(loaded.arms)
+        if isinstance(workspace, str):
+            if workspace != "auto":
+                raise ValueError(f"workspace must be 'auto', None or a checker, got {workspace!r}")
+            from fleetcal.cells.collision_world import workspace_for
+
+            workspace = workspace_for(loaded)
         self.workspace = workspace
         self.seed = episode_seed(sc.seed, episode)
         rngs = dict(

@@ -1,0 +1,318 @@
+"""The cell's shared workspace in python-fcl: which commanded poses collide, how much room is
+left, and whether the tracker can see the reflector.
+
+Every arm's links are the capsules of `geometry.link_capsules` (the shapes the MJCF twin is
+built from) posed by the NOMINAL kinematics at the commanded joints: the planner checks what
+it commands, it does not know the true geometry. Slot n of every arm is one instant of the
+cell (all arms move at once), so arm-arm checks pair slot n with slot n.
+
+Cost model (why it scales): a numpy sweep over the arms' bounding boxes picks the pairs that
+can matter; only those reach FCL, where each arm's links sit in their own
+DynamicAABBTreeCollisionManager. Clearance is exact below `clearance_cap_m` and found by
+branch and bound (nearest box first, stop once the next box is farther than the best
+distance), so each arm queries FCL about its few neighbours, not about every arm. Results
+are memoised on the commanded poses: static and grid programs repeat their pose sets.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+
+from fleetcal.cells.arm_stack import ArmStack
+from fleetcal.cells.geometry import link_capsules
+from fleetcal.cells.kinematics import ArmGeometry
+from fleetcal.cells.params import N_PARAMS
+from fleetcal.cells.robot import N_JOINTS
+from fleetcal.cells.scenario_loader import LoadedScenario
+from fleetcal.cells.scenario_schema import Obstacle
+
+CLEARANCE_CAP_M = 2.0  # beyond this the clearance is reported as the cap (the obs caps it too)
+BEAM_RADIUS_M = 0.002  # laser beam + reflector aperture, a thin capsule
+CACHE_ENTRIES = 4096
+
+
+@dataclass
+class WorkspaceStats:
+    """Counters for the benchmark: how much reached FCL."""
+
+    checks: int = 0
+    cache_hits: int = 0
+    distance_queries: int = 0
+    beam_queries: int = 0
+    poses_moved: int = 0
+
+
+def _box_gap(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray) -> np.ndarray:
+    """Euclidean gap between axis-aligned boxes (broadcasting on leading axes); 0 if they touch."""
+    sep = np.maximum(np.maximum(lo_b - hi_a, lo_a - hi_b), 0.0)
+    return np.sqrt(np.sum(sep * sep, axis=-1))
+
+
+class CollisionWorld:
+    """Implements cell_sim.WorkspaceChecker: check(q (A, N, 6)) -> collides, clearance, occluded."""
+
+    def __init__(
+        self,
+        arms: Sequence[ArmGeometry],
+        obstacles: Sequence[Obstacle] = (),
+        tracker_position: Sequence[float] = (2.5, 0.0, 1.0),
+        min_clearance_m: float = 0.02,
+        clearance_cap_m: float = CLEARANCE_CAP_M,
+        beam_radius_m: float = BEAM_RADIUS_M,
+        cache_entries: int = CACHE_ENTRIES,
+    ) -> None:
+        self.arms = list(arms)
+        self.stack = ArmStack(self.arms)
+        self.min_clearance = float(min_clearance_m)
+        self.cap = float(clearance_cap_m)
+        self.beam_radius = float(beam_radius_m)
+        self.tracker = np.asarray(tracker_position, float)
+        self.stats = WorkspaceStats()
+        self._cache: OrderedDict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
+        self._cache_entries = int(cache_entries)
+        caps = [link_capsules(g.robot) for g in self.arms]
+        self.radii = np.array([[c.radius for c in cs] for cs in caps])  # (A, 6)
+        # Rotation about y taking the capsule's local z to its segment (a_j, 0, d_j).
+        lengths = np.array([[c.length for c in cs] for cs in caps])
+        ends = np.array([[c.p1 for c in cs] for cs in caps])  # (A, 6, 3)
+        safe = np.where(lengths > 0, lengths, 1.0)
+        self._sin_phi = np.where(lengths > 0, ends[..., 0] / safe, 0.0)
+        self._cos_phi = np.where(lengths > 0, ends[..., 2] / safe, 1.0)
+        self.links: list[list[fcl.CollisionObject]] = []
+        self.managers: list[fcl.DynamicAABBTreeCollisionManager] = []
+        for cs in caps:
+            objs = [
+                fcl.CollisionObject(
+                    fcl.Sphere(c.radius) if c.is_sphere else fcl.Capsule(c.radius, c.length),
+                    fcl.Transform(),
+                )
+                for c in cs
+            ]
+            mgr = fcl.DynamicAABBTreeCollisionManager()
+            mgr.registerObjects(objs)
+            mgr.setup()
+            self.links.append(objs)
+            self.managers.append(mgr)
+        self.obstacle_objects = [
+            fcl.CollisionObject(
+                fcl.Box(*o.size_m), fcl.Transform(np.eye(3), np.asarray(o.center_m, float))
+            )
+            for o in obstacles
+        ]
+        c = np.array([o.center_m for o in obstacles], float).reshape(-1, 3)
+        h = np.array([o.size_m for o in obstacles], float).reshape(-1, 3) / 2
+        self.obstacle_lo, self.obstacle_hi = c - h, c + h
+        self.obstacle_manager = fcl.DynamicAABBTreeCollisionManager()
+        if self.obstacle_objects:
+            self.obstacle_manager.registerObjects(self.obstacle_objects)
+            self.obstacle_manager.setup()
+
+    @property
+    def n_arms(self) -> int:
+        return len(self.arms)
+
+    # ---- geometry -------------------------------------------------------------------------
+
+    def link_poses(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Segment end points p0, p1 (A, N, 6, 3), tool points (A, N, 3) and the capsules'
+        quaternions (A, N, 6, 4) (w, x, y, z; local z onto the segment) for commanded joints
+        q (A, N, 6) on the nominal geometry."""
+        f = self.stack.frames(np.zeros((self.n_arms, N_PARAMS)), q)
+        p0, p1 = f.origins[:, :, :N_JOINTS], f.origins[:, :, 1:]
+        # Axis in the world: R_prev Rz(theta) (sin phi, 0, cos phi) = sin phi mid_x + cos phi z.
+        z_prev = f.rotations[:, :, :N_JOINTS, :, 2]
+        u = self._sin_phi[:, None, :, None] * f.mid_x + self._cos_phi[:, None, :, None] * z_prev
+        return p0, p1, f.point, _z_to(u)
+
+    def _move(self, arm: int, centres: np.ndarray, quats: list) -> None:
+        for obj, t, qu in zip(self.links[arm], centres, quats, strict=True):
+            obj.setQuatRotation(qu)
+            obj.setTranslation(t)
+        self.managers[arm].update()
+        self.stats.poses_moved += 1
+
+    # ---- queries --------------------------------------------------------------------------
+
+    def _distance(self, a: int, b: int | None) -> float:
+        """FCL minimum distance from arm a's links to arm b's (None: the obstacles)."""
+        other = self.obstacle_manager if b is None else self.managers[b]
+        data = fcl.DistanceData()
+        self.managers[a].distance(other, data, fcl.defaultDistanceCallback)
+        self.stats.distance_queries += 1
+        return float(data.result.min_distance)
+
+    def _beam_blocked(self, start: np.ndarray, end: np.ndarray, blockers: list[int]) -> bool:
+        v = end - start
+        length = float(np.linalg.norm(v))
+        if length < 1e-9:
+            return False
+        beam = fcl.CollisionObject(
+            fcl.Capsule(self.beam_radius, length),
+            fcl.Transform(_z_to(v / length).tolist(), (start + end) / 2),
+        )
+        for b in blockers:
+            self.stats.beam_queries += 1
+            data = fcl.CollisionData()
+            if b < 0:
+                self.obstacle_manager.collide(beam, data, fcl.defaultCollisionCallback)
+            else:
+                self.managers[b].collide(beam, data, fcl.defaultCollisionCallback)
+            if data.result.is_collision:
+                return True
+        return False
+
+    def check(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For commanded joints q (A, N, 6): collides (A, N) (clearance below the cell's
+        min_clearance_m, contact included), clearance_m (A, N) to the nearest other arm or
+        obstacle (capped), occluded (A, N) (beam from the tracker to the tool point hits
+        another arm or an obstacle)."""
+        q = np.ascontiguousarray(q, dtype=float)
+        self.stats.checks += 1
+        key = q.tobytes()
+        hit = self._cache.get(key)
+        if hit is not None:
+            self._cache.move_to_end(key)
+            self.stats.cache_hits += 1
+            return tuple(v.copy() for v in hit)  # type: ignore[return-value]
+        out = self._check(q)
+        self._cache[key] = out
+        if len(self._cache) > self._cache_entries:
+            self._cache.popitem(last=False)
+        return tuple(v.copy() for v in out)  # type: ignore[return-value]
+
+    def _check(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        A, N = q.shape[:2]
+        p0, p1, tool, quats = self.link_poses(q)
+        centres = (p0 + p1) / 2
+        qlist = quats.tolist()
+        r = self.radii[:, None, :, None]
+        lo = np.minimum(p0, p1) - r
+        hi = np.maximum(p0, p1) + r
+        arm_lo, arm_hi = lo.min(axis=2), hi.max(axis=2)  # (A, N, 3)
+        # Arm-arm box gaps per slot (A, A, N); the diagonal never counts.
+        gap = _box_gap(arm_lo[:, None], arm_hi[:, None], arm_lo[None], arm_hi[None])
+        gap[np.arange(A), np.arange(A)] = np.inf
+        if len(self.obstacle_lo):
+            obs_gap = _box_gap(
+                arm_lo[:, :, None], arm_hi[:, :, None], self.obstacle_lo, self.obstacle_hi
+            ).min(axis=2)  # (A, N)
+        else:
+            obs_gap = np.full((A, N), np.inf)
+        # Beam (tracker -> tool point) against other arms' boxes and the obstacles: slab test.
+        d = tool - self.tracker  # (A, N, 3)
+        beam_gap = np.where(
+            _segment_hits_box(
+                self.tracker,
+                d[:, None],
+                arm_lo[None] - self.beam_radius,
+                arm_hi[None] + self.beam_radius,
+            ),
+            0.0,
+            np.inf,
+        )  # (A beam, A box, N)
+        beam_gap[np.arange(A), np.arange(A)] = np.inf
+        beam_obs = _segment_hits_box(
+            self.tracker,
+            d[:, :, None],
+            self.obstacle_lo - self.beam_radius,
+            self.obstacle_hi + self.beam_radius,
+        ).any(axis=2)
+        clearance = np.full((A, N), self.cap)
+        occluded = np.zeros((A, N), dtype=bool)
+        for n in range(N):
+            self._slot(
+                n,
+                centres,
+                qlist,
+                tool,
+                gap[:, :, n],
+                obs_gap[:, n],
+                beam_gap[:, :, n],
+                beam_obs[:, n],
+                clearance,
+                occluded,
+            )
+        collides = clearance < self.min_clearance
+        return collides, clearance, occluded
+
+    def _slot(
+        self,
+        n: int,
+        centres: np.ndarray,
+        quats: list,
+        tool: np.ndarray,
+        gap: np.ndarray,
+        obs_gap: np.ndarray,
+        beam_gap: np.ndarray,
+        beam_obs: np.ndarray,
+        clearance: np.ndarray,
+        occluded: np.ndarray,
+    ) -> None:
+        """Slot n of every arm: move the arms that take part, then query FCL."""
+        A = gap.shape[0]
+        near = gap < self.cap
+        beam_hits = beam_gap <= 0
+        active = near.any(axis=1) | (obs_gap < self.cap) | beam_hits.any(axis=0)
+        for a in np.flatnonzero(active):
+            self._move(int(a), centres[a, n], quats[a][n])
+        known: dict[tuple[int, int], float] = {}
+        for a in range(A):
+            best = self.cap
+            if obs_gap[a] < best:
+                best = min(best, max(self._distance(a, None), 0.0))
+            for b in np.argsort(gap[a]):
+                b = int(b)
+                if gap[a, b] >= best:
+                    break
+                key = (min(a, b), max(a, b))
+                if key not in known:
+                    known[key] = max(self._distance(a, b), 0.0)
+                best = min(best, known[key])
+            clearance[a, n] = best
+            blockers = [int(b) for b in np.flatnonzero(beam_hits[a])]
+            if beam_obs[a]:
+                blockers.append(-1)
+            if blockers:
+                occluded[a, n] = self._beam_blocked(self.tracker, tool[a, n], blockers)
+
+
+def _segment_hits_box(
+    start: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> np.ndarray:
+    """Does the segment start + t d, t in [0, 1], meet the box [lo, hi]? (broadcasting)"""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / d
+        t0, t1 = (lo - start) * inv, (hi - start) * inv
+    # A zero component: inside the slab on that axis is all or nothing.
+    inside = (start >= lo) & (start <= hi)
+    t_near = np.where(d == 0, np.where(inside, -np.inf, np.inf), np.minimum(t0, t1))
+    t_far = np.where(d == 0, np.where(inside, np.inf, -np.inf), np.maximum(t0, t1))
+    enter, leave = t_near.max(axis=-1), t_far.min(axis=-1)
+    return (enter <= leave) & (leave >= 0.0) & (enter <= 1.0)
+
+
+def _z_to(u: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) (w, x, y, z) turning the z axis onto unit vectors u (..., 3)."""
+    w = 1.0 + u[..., 2]
+    flip = w < 1e-9  # u = -z: half turn about x
+    q = np.stack([np.where(flip, 0.0, w), -u[..., 1], u[..., 0], np.zeros_like(w)], -1)
+    q[flip] = (0.0, 1.0, 0.0, 0.0)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def workspace_for(loaded: LoadedScenario) -> CollisionWorld | None:
+    """The cell's FCL world; None for a lone arm with no obstacles (nothing to hit or block)."""
+    cell = loaded.scenario.cell
+    if len(loaded.arms) == 1 and not cell.obstacles:
+        return None
+    return CollisionWorld(
+        loaded.arms,
+        cell.obstacles,
+        cell.tracker.position_m,
+        cell.min_clearance_m,
+    )
