@@ -86,7 +86,8 @@ def run_episode(
         out = sim.step()
         ctxs = contexts_for(sim, out)
         for a in range(A):
-            val_pred = problems[a].predict(xs[a], sim.validation_q[a])
+            payload = float(out.conditions.payload_kg[a])
+            val_pred = cals[a].predict(sim.validation_q[a], payload)
             if k == 0:
                 trace[a, 0] = e_rms_mm(out.validation_truth[a], val_pred)
             bs = out.batches[a]
@@ -94,13 +95,13 @@ def run_episode(
             if n:
                 qs = np.concatenate([b.q for b in bs])
                 ps = np.concatenate([b.points for b in bs])
-                resid[a, k] = e_rms_mm(ps, problems[a].predict(xs[a], qs))
+                resid[a, k] = e_rms_mm(ps, cals[a].predict(qs, payload))
             t0 = time.perf_counter()
             if observer is None or observer.update_allowed(a):
                 xs[a] = cals[a].update(bs, ctxs[a])
             upd_ms[a, k] = (time.perf_counter() - t0) * 1e3
             trace[a, k + 1] = e_rms_mm(
-                out.validation_truth[a], problems[a].predict(xs[a], sim.validation_q[a])
+                out.validation_truth[a], cals[a].predict(sim.validation_q[a], payload)
             )
             delivered[a, k] = n
         skipped[:, k] = out.skipped_collision
@@ -112,7 +113,7 @@ def run_episode(
     ap = np.zeros((A, 5))
     rp = np.zeros((A, 5))
     for a in range(A):
-        commanded = problems[a].predict(xs[a], sim.iso_q[a])
+        commanded = cals[a].predict(sim.iso_q[a], float(sim.schedule.at(K - 1).payload_kg[a]))
         ap[a], rp[a] = iso9283(attained[a], commanded)
     return EpisodeResult(
         calibrator=entry.name,

@@ -84,6 +84,12 @@ class Calibrator(ABC):
         context carries the cell's per-iteration facts (iteration, payload, temperature...);
         classic calibrators ignore it, the RL policy observes it."""
 
+    def predict(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
+        """Where this calibrator's model puts the tool for joints q (N, 6) at this payload.
+
+        Geometric calibrators ignore the payload; models with joint elasticity use it."""
+        return self.problem.predict(self.x, q)
+
     def _bounded(self, x_new: np.ndarray) -> np.ndarray:
         """Apply the trust region to the step from the current estimate; returns the new x."""
         tr = self.problem.trust_region

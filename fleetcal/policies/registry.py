@@ -6,6 +6,7 @@ import inspect
 from typing import Any
 
 from fleetcal.policies.base import Calibrator
+from fleetcal.policies.elasto_geometric import ElastoGeometricCalibrator
 from fleetcal.policies.iterative_jacobian import IterativeJacobianCalibrator
 from fleetcal.policies.kalman import KalmanCalibrator
 from fleetcal.policies.least_squares import LeastSquaresCalibrator
@@ -13,6 +14,7 @@ from fleetcal.policies.no_calibration import NoCalibration
 
 KINDS: dict[str, type[Calibrator]] = {
     "lm": LeastSquaresCalibrator,
+    "lm_elastic": ElastoGeometricCalibrator,
     "iterative_jacobian": IterativeJacobianCalibrator,
     "ekf": KalmanCalibrator,
     "none": NoCalibration,

@@ -1,0 +1,151 @@
+"""Elasto-geometric least squares: LM that also identifies joint compliance and backlash.
+
+The geometric-only calibrators cannot absorb deflection that changes with pose and payload.
+This one models what the twin's truth does, from datasheet facts only: the link angle is
+q - c * tau(q, payload) - b * sign(tau), with tau the holding torque of the NOMINAL arm
+(datasheet link masses, declared payload; computed by MuJoCo), c_j the joint compliance
+(rad/Nm) and b_j half the backlash band (rad). c and b join the identifiable geometric
+parameters in one Levenberg-Marquardt/TRF solve with a weak prior (rigid, no backlash).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from fleetcal.cells.calibration_mdp import IterationContext
+from fleetcal.cells.cell_sim import MeasurementBatch
+from fleetcal.cells.kinematics import chain, identification_jacobian
+from fleetcal.cells.params import N_PARAMS
+from fleetcal.cells.robot import N_JOINTS
+from fleetcal.cells.twin_model import TwinModel
+from fleetcal.policies.base import CalibrationProblem, Calibrator
+
+TORQUE_SLOTS = 64
+ARCMIN = np.deg2rad(1.0 / 60.0)
+
+
+class NominalTorques:
+    """Holding torques of the nominal arm (the estimator's dynamics model), batched."""
+
+    def __init__(self, problem: CalibrationProblem) -> None:
+        self.twin = TwinModel([problem.geom], TORQUE_SLOTS)
+
+    def __call__(self, q: np.ndarray, payload_kg: float) -> np.ndarray:
+        self.twin.set_payloads(np.array([payload_kg]))
+        out = np.empty((len(q), N_JOINTS))
+        for s in range(0, len(q), TORQUE_SLOTS):
+            chunk = q[s : s + TORQUE_SLOTS]
+            padded = np.zeros((1, TORQUE_SLOTS, N_JOINTS))
+            padded[0, : len(chunk)] = chunk
+            out[s : s + len(chunk)] = self.twin.joint_torques(padded)[0, : len(chunk)]
+        return out
+
+
+class ElastoGeometricCalibrator(Calibrator):
+    name = "lm_elastic"
+
+    def __init__(
+        self,
+        window: int | None = None,
+        robust: bool = True,
+        robust_scale_um: float = 60.0,
+        compliance_prior: float = 1e-4,
+        backlash_prior_arcmin: float = 2.0,
+        max_nfev: int = 30,
+    ) -> None:
+        self.window = window
+        self.robust = robust
+        self.robust_scale = robust_scale_um * 1e-6
+        self.c_prior = compliance_prior
+        self.b_prior = backlash_prior_arcmin * ARCMIN
+        self.max_nfev = max_nfev
+
+    def reset(self, problem: CalibrationProblem) -> np.ndarray:
+        self.torques = NominalTorques(problem)
+        self.history: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=self.window)
+        self.c = np.zeros(N_JOINTS)
+        self.b = np.zeros(N_JOINTS)
+        return super().reset(problem)
+
+    def _link_angles(
+        self, q: np.ndarray, tau: np.ndarray, c: np.ndarray, b: np.ndarray
+    ) -> np.ndarray:
+        return q - c * tau - b * np.sign(tau)
+
+    def predict(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
+        tau = self.torques(q, payload_kg)
+        return self.problem.predict(self.x, self._link_angles(q, tau, self.c, self.b))
+
+    def _residual_jacobian(self, x, c, b, q, tau, points):
+        pb = self.problem
+        ql = self._link_angles(q, tau, c, b)
+        ch = chain(pb.geom, x, ql)
+        p = ch.point[0]
+        r = (points - p).reshape(-1)
+        Jg = identification_jacobian(pb.geom, x, ql)[0].reshape(-1, N_PARAMS)[:, pb.identifiable]
+        z = ch.rotations[0, :, :N_JOINTS, :, 2]
+        o = ch.origins[0, :, :N_JOINTS]
+        dpdq = np.cross(z, p[:, None, :] - o) * pb.geom.robot.sign[None, :, None]  # (N, 6, 3)
+        Jc = -(dpdq * tau[:, :, None]).transpose(0, 2, 1).reshape(-1, N_JOINTS)
+        Jb = -(dpdq * np.sign(tau)[:, :, None]).transpose(0, 2, 1).reshape(-1, N_JOINTS)
+        return r, np.hstack([Jg, Jc, Jb])
+
+    def update(
+        self, batches: list[MeasurementBatch], context: IterationContext | None = None
+    ) -> np.ndarray:
+        rated = self.problem.geom.robot.rated_payload
+        payload = context.payload_fraction * rated if context is not None else 0.0
+        for bt in batches:
+            if len(bt):
+                self.history.append((bt.q, bt.points, self.torques(bt.q, payload)))
+        if not self.history:
+            return self.x.copy()
+        q = np.concatenate([h[0] for h in self.history])
+        pts = np.concatenate([h[1] for h in self.history])
+        tau = np.concatenate([h[2] for h in self.history])
+        pb = self.problem
+        idx = pb.identifiable
+        n = len(idx)
+        sig = pb.meas_sigma_m
+        w = np.concatenate(
+            [
+                sig / pb.prior_sigma[idx],
+                np.full(N_JOINTS, sig / self.c_prior),
+                np.full(N_JOINTS, sig / self.b_prior),
+            ]
+        )
+
+        def split(zz):
+            x = self.x.copy()
+            x[idx] = zz[:n]
+            return x, zz[n : n + N_JOINTS], zz[n + N_JOINTS :]
+
+        def fun(zz):
+            r, _ = self._residual_jacobian(*split(zz), q, tau, pts)
+            return np.concatenate([-r, w * zz])
+
+        def jac(zz):
+            _, J = self._residual_jacobian(*split(zz), q, tau, pts)
+            return np.vstack([J, np.diag(w)])
+
+        z0 = np.concatenate([self.x[idx], self.c, self.b])
+        scale = np.concatenate(
+            [pb.prior_sigma[idx], np.full(N_JOINTS, self.c_prior), np.full(N_JOINTS, self.b_prior)]
+        )
+        res = least_squares(
+            fun,
+            z0,
+            jac=jac,
+            method="trf",
+            loss="soft_l1" if self.robust else "linear",
+            f_scale=self.robust_scale,
+            x_scale=scale,
+            max_nfev=self.max_nfev,
+        )
+        x_new, c_new, b_new = split(res.x)
+        self.c = self.c + np.clip(c_new - self.c, -self.c_prior, self.c_prior)
+        self.b = self.b + np.clip(b_new - self.b, -self.b_prior, self.b_prior)
+        return self._bounded(x_new)
