@@ -57,12 +57,22 @@ class GroupSummary:
     disturbances: list[dict] = field(default_factory=list)
 
 
-def _disturbance_rows(traces: list[np.ndarray], disturbances: list[dict]) -> list[dict]:
+def _disturbance_rows(
+    traces: list[np.ndarray], ids: list[str], disturbances: list[dict]
+) -> list[dict]:
+    """One row per disturbance that starts inside the episode, over the robots it hits."""
     rows = []
     for d in disturbances:
         start = int(d["start"]) + 1
         end = start + max(int(d.get("duration", 0)), 1)
-        resp = [disturbance_response(t, start, end, d["type"]) for t in traces]
+        hit = [
+            t
+            for t, rid in zip(traces, ids, strict=True)
+            if d.get("robots", "all") == "all" or rid in d["robots"]
+        ]
+        if not hit or start >= len(traces[0]):
+            continue
+        resp = [disturbance_response(t, start, end, d["type"]) for t in hit]
         rec = [r.recovery_iterations for r in resp]
         rows.append(
             {
@@ -106,7 +116,7 @@ def summarize(doc: dict) -> list[GroupSummary]:
                 iso_ap=Stat.of([float(np.mean(r["iso_ap_mm"])) for r in rbs]),
                 iso_rp=Stat.of([float(np.mean(r["iso_rp_mm"])) for r in rbs]),
                 update_ms=Stat.of([r["update_ms_mean"] for r in rbs]),
-                disturbances=_disturbance_rows(traces, disturbances),
+                disturbances=_disturbance_rows(traces, [r["id"] for r in rbs], disturbances),
             )
         )
     return out
