@@ -2,7 +2,9 @@
 iteration on the latest batch only, scaled by a fixed gain.
 
 dx = gain * (J^T J + lambda * D)^-1 J^T r, with D the squared inverse prior scale so the
-damping treats millimetres and milliradians alike.
+damping treats millimetres and milliradians alike. Defaults (gain 0.35, damping 100) were
+chosen by a sweep over gain {0.2, 0.35, 0.5} x damping {1, 10, 100} on the workspace grid of
+both robots (4 seeds): the best final error without slowing the first ten iterations.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from fleetcal.policies.base import Calibrator, concat
 class IterativeJacobianCalibrator(Calibrator):
     name = "iterative_jacobian"
 
-    def __init__(self, gain: float = 0.5, damping: float = 1.0) -> None:
+    def __init__(self, gain: float = 0.35, damping: float = 100.0) -> None:
         self.gain = gain
         self.damping = damping
 
