@@ -17,6 +17,7 @@ infos count both. Truncation at the scenario's iteration count; no termination.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import replace
 
 import numpy as np
@@ -94,6 +95,7 @@ class CalibrationCell:
         self.episode = int(episode)
         self._next_episode = self.episode
         self.sim: CellSimulation | None = None
+        self._pristine: tuple[int, CellSimulation, list[AgentModel]] | None = None
         self.iteration = 0
         self.e_rms_mm = np.full(self.n_agents, np.nan)
 
@@ -104,9 +106,8 @@ class CalibrationCell:
         and return obs (A, OBS_DIM) float32 of iteration 0."""
         self.episode = self._next_episode if episode is None else int(episode)
         self._next_episode = self.episode + 1
-        self.sim = CellSimulation(self.loaded, self.episode, self.workspace)
+        self.sim, self.models = self._world(self.episode)
         A = self.n_agents
-        self.models = [agent_model_for(self.sim, a) for a in range(A)]
         self.stacked = StackedModels.of(self.models)
         self.validation_q = np.stack(self.sim.validation_q)
         self.x = np.zeros((A, P_MAX))
@@ -118,6 +119,18 @@ class CalibrationCell:
         self._trace = [self.e_rms_mm.copy()]
         self.obs = self._observe(self.contexts)
         return self.obs
+
+    def _world(self, episode: int) -> tuple[CellSimulation, list[AgentModel]]:
+        """A fresh simulation of `episode`. Building one samples every arm's poses (seconds
+        for a big cell), so the last episode's untouched world is kept and copied when the
+        same episode is reset again (seed tests, evaluation reruns)."""
+        memo = lambda: {id(self.workspace): self.workspace, id(self.loaded): self.loaded}  # noqa: E731
+        if self._pristine is not None and self._pristine[0] == episode:
+            return copy.deepcopy(self._pristine[1], memo()), self._pristine[2]
+        sim = CellSimulation(self.loaded, episode, self.workspace)
+        models = [agent_model_for(sim, a) for a in range(self.n_agents)]
+        self._pristine = (episode, copy.deepcopy(sim, memo()), models)
+        return sim, models
 
     def _advance(self) -> None:
         """One simulation iteration: new batches, new truth, E of the current estimate."""

@@ -83,16 +83,15 @@ class CollisionWorld:
         safe = np.where(lengths > 0, lengths, 1.0)
         self._sin_phi = np.where(lengths > 0, ends[..., 0] / safe, 0.0)
         self._cos_phi = np.where(lengths > 0, ends[..., 2] / safe, 1.0)
+        self.shapes: list[list[fcl.CollisionGeometry]] = []
         self.links: list[list[fcl.CollisionObject]] = []
         self.managers: list[fcl.DynamicAABBTreeCollisionManager] = []
         for cs in caps:
-            objs = [
-                fcl.CollisionObject(
-                    fcl.Sphere(c.radius) if c.is_sphere else fcl.Capsule(c.radius, c.length),
-                    fcl.Transform(),
-                )
-                for c in cs
+            shapes = [
+                fcl.Sphere(c.radius) if c.is_sphere else fcl.Capsule(c.radius, c.length) for c in cs
             ]
+            objs = [fcl.CollisionObject(g, fcl.Transform()) for g in shapes]
+            self.shapes.append(shapes)
             mgr = fcl.DynamicAABBTreeCollisionManager()
             mgr.registerObjects(objs)
             mgr.setup()

@@ -1,0 +1,71 @@
+"""work_cell_v0 passes PettingZoo's own API, parallel-API and seed tests for a 1-, 4- and
+16-arm cell, and is registered with pettingzoo."""
+
+from __future__ import annotations
+
+import numpy as np
+import pettingzoo
+import pytest
+from pettingzoo.test import api_test, parallel_api_test, seed_test
+
+from fleetcal.cells import work_cell_v0
+from fleetcal.cells.calibration_mdp import OBS_DIM, P_MAX
+from fleetcal.cells.cell_layouts import grid_cell
+
+CELLS = {
+    "quickstart_1": dict(n_robots=1),
+    "cell_4": dict(n_robots=4, spacing_m=1.2),
+    "cell_16": dict(n_robots=16, spacing_m=1.3),
+}
+_cache: dict = {}
+
+
+def _loaded(name: str):
+    if name not in _cache:
+        _cache[name] = grid_cell(
+            iterations=2, validation=3, pose_count=8, per_iteration=4, **CELLS[name]
+        )
+    return _cache[name]
+
+
+@pytest.mark.parametrize("name", list(CELLS))
+def test_parallel_api(name: str) -> None:
+    parallel_api_test(work_cell_v0.parallel_env(scenario=_loaded(name)), num_cycles=3)
+
+
+@pytest.mark.parametrize("name", list(CELLS))
+def test_aec_api(name: str) -> None:
+    api_test(work_cell_v0.env(scenario=_loaded(name)), num_cycles=3)
+
+
+@pytest.mark.parametrize("name", ["quickstart_1", "cell_4"])
+def test_seed(name: str) -> None:
+    seed_test(lambda: work_cell_v0.env(scenario=_loaded(name)), num_cycles=3)
+
+
+def test_seed_16_arms_parallel() -> None:
+    from pettingzoo.test.seed_test import parallel_seed_test
+
+    parallel_seed_test(lambda: work_cell_v0.parallel_env(scenario=_loaded("cell_16")), 2)
+
+
+def test_spaces_state_and_metadata() -> None:
+    env = work_cell_v0.parallel_env(scenario=_loaded("cell_4"))
+    assert env.metadata["name"] == "work_cell_v0"
+    assert env.possible_agents == ["r0", "r1", "r2", "r3"]
+    obs, infos = env.reset(seed=3)
+    assert infos["r0"]["episode"] == 3
+    for a in env.agents:
+        assert env.observation_space(a).shape == (OBS_DIM,)
+        assert env.action_space(a).shape == (P_MAX,)
+        assert env.observation_space(a).contains(obs[a])
+    assert env.state().shape == env.state_space.shape
+    same, _ = env.reset(seed=3)
+    np.testing.assert_array_equal(same["r2"], obs["r2"])
+
+
+def test_registered_with_pettingzoo() -> None:
+    par = pettingzoo.make("parallel", work_cell_v0.ENV_ID, scenario=_loaded("quickstart_1"))
+    assert isinstance(par, work_cell_v0.WorkCellEnv)
+    aec = pettingzoo.make("aec", work_cell_v0.ENV_ID, scenario=_loaded("quickstart_1"))
+    assert isinstance(aec, pettingzoo.AECEnv)
