@@ -12,3 +12,11 @@ cell:
 effects:
   wear: {offset_deg_per_sqrt_h: 0.03, backlash_arcmin_per_h: 0.5}
 poses: {program: grid, count: 64, per_iteration: 8}
+calibrators:
+  - {name: lm, kind: lm}
+  - {name: lm_window10, kind: lm, options: {window: 10}}
+  - {name: ekf, kind: ekf}
+  # Process noise matched to the wear rate a maintenance engineer would expect for this arm.
+  - {name: ekf_wear_tuned, kind: ekf, options: {drift_angle_deg_per_sqrt_h: 0.03, drift_length_um_per_sqrt_h: 30}}
+  - {name: iterative_jacobian, kind: iterative_jacobian}
+  - {name: lm_elastic_window20, kind: lm_elastic, options: {window: 20}}

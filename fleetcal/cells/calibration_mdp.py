@@ -77,6 +77,7 @@ class IterationContext:
     temperature_change_K: float = 0.0
     payload_fraction: float = 0.0
     clearance_m: float = 2.0
+    period_s: float = 60.0  # simulated time between iterations
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ def contexts_for(sim: CellSimulation, out: IterationOutcome) -> list[IterationCo
             IterationContext(
                 iteration=out.iteration,
                 horizon=horizon,
+                period_s=sim.dt,
                 lost_fraction=1.0 - min(delivered, n) / n,
                 temperature_change_K=float(out.temperature_K[a]),
                 payload_fraction=float(out.conditions.payload_kg[a]) / rated,

@@ -27,7 +27,7 @@ class KalmanCalibrator(Calibrator):
         model_sigma_um: float = 40.0,
         drift_length_um_per_sqrt_h: float = 10.0,
         drift_angle_deg_per_sqrt_h: float = 0.003,
-        period_s: float = 60.0,
+        period_s: float = 60.0,  # fallback when no context says
         gate: float = CHI2_3DOF_999,
         iterations: int = 2,
     ) -> None:
@@ -50,7 +50,9 @@ class KalmanCalibrator(Calibrator):
     def update(
         self, batches: list[MeasurementBatch], context: IterationContext | None = None
     ) -> np.ndarray:
-        self.P = self.P + self.Q
+        # Random walk over the time actually elapsed (the cell tells it; else period_s).
+        dt = context.period_s if context is not None else self.period_s
+        self.P = self.P + self.Q * (dt / self.period_s)
         q, points = concat(batches)
         if len(q) == 0:
             return self.x.copy()
