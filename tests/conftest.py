@@ -8,15 +8,6 @@ import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-GEOMETRY_ONLY = """
-effects:
-  compliance: {enabled: false}
-  backlash: {enabled: false}
-  thermal: {enabled: false}
-  wear: {enabled: false}
-  repeatability: {enabled: false}
-"""
-
 
 def cell_text(robot: str = "ur5", extra: str = "", iterations: int = 5, **poses) -> str:
     pose_items = {"program": "grid", "count": 27, "per_iteration": 8, **poses}
