@@ -1,0 +1,1 @@
+"""Shipped RL policy checkpoints (package data)."""

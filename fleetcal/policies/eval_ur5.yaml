@@ -1,0 +1,19 @@
+# Held-out evaluation of the RL policy on one ur5: a standard single-arm grid calibration with
+# every effect on, DESIGN.md's default validation set, a seed the training never used.
+name: rl_eval_ur5
+description: single ur5, grid program, all effects on, for paired RL vs classic evaluation
+seed: 1001
+episodes: 20
+iterations: 40
+cell:
+  robots:
+    - {id: ur5, model: ur5}
+poses:
+  program: grid
+  per_iteration: 8
+  count: 64
+calibrators:
+  - {name: lm, kind: lm}
+  - {name: iterative_jacobian, kind: iterative_jacobian}
+  - {name: ekf, kind: ekf}
+  - {name: rl, kind: rl}

@@ -1,0 +1,66 @@
+"""An rsl-rl actor whose action is a learnt, state-dependent gain on the Gauss-Newton step.
+
+mean_i = (base_gain + mlp(normalised obs)_i) * step_i * mask_i, with step_i the observation's
+damped GN step of slot i in trust-region units. Why not a plain MLP: the calibration update is
+an integrator, x_{k+1} = x_k + trust * a_k, so any bias in a plain MLP's output at step ~ 0
+walks the estimate away every iteration (the warm-started plain MLP ended 2-3x worse than
+the teacher it imitated). Here a zero step gives a zero action by construction, the policy at
+initialisation is exactly the iterative-Jacobian update with gain `base_gain` (last layer
+zeroed), and PPO learns when to trust the step more or less (early vs late, noisy vs clean
+residuals, payload, temperature).
+
+Plugs into rsl-rl through its own extension point: `class_name:
+fleetcal.policies.gain_actor:GainMLPModel` in the runner config's `actor` section.
+"""
+
+from __future__ import annotations
+
+import torch
+from rsl_rl.models import MLPModel
+from rsl_rl.modules import HiddenState
+from rsl_rl.utils import unpad_trajectories
+from tensordict import TensorDict
+from torch import nn
+
+from fleetcal.cells.calibration_mdp import P_MAX
+
+
+def gain_action(
+    gain_delta: torch.Tensor, policy_obs: torch.Tensor, base_gain: float
+) -> torch.Tensor:
+    """(base_gain + delta) * GN step * mask, all (B, P_MAX)."""
+    step = policy_obs[..., :P_MAX]
+    mask = policy_obs[..., 2 * P_MAX : 3 * P_MAX]
+    return (base_gain + gain_delta) * step * mask
+
+
+class GainMLPModel(MLPModel):
+    """MLPModel whose MLP outputs a per-slot gain correction (see module docstring)."""
+
+    def __init__(
+        self, *args, base_gain: float = 0.5, policy_group: str = "policy", **kwargs
+    ) -> None:
+        super().__init__(*args, **kwargs)
+        self.base_gain = float(base_gain)
+        self.policy_group = policy_group
+        last = self.mlp[-1]
+        assert isinstance(last, nn.Linear)
+        nn.init.zeros_(last.weight)
+        nn.init.zeros_(last.bias)
+
+    def forward(
+        self,
+        obs: TensorDict,
+        masks: torch.Tensor | None = None,
+        hidden_state: HiddenState = None,
+        stochastic_output: bool = False,
+    ) -> torch.Tensor:
+        obs = unpad_trajectories(obs, masks) if masks is not None and not self.is_recurrent else obs
+        delta = self.mlp(self.get_latent(obs, masks, hidden_state))
+        mean = gain_action(delta, obs[self.policy_group], self.base_gain)
+        if self.distribution is not None:
+            if stochastic_output:
+                self.distribution.update(mean)
+                return self.distribution.sample()
+            return self.distribution.deterministic_output(mean)
+        return mean

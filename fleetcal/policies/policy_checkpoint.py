@@ -1,0 +1,137 @@
+"""The shipped policy file: the actor's weights, its observation normaliser and metadata.
+
+A plain `torch.save` dict (no pickled classes, loads with `weights_only=True`) so the file stays
+small, readable and independent of the training run; the MLP is rebuilt from the metadata with
+rsl-rl's own `MLP`, so the deployed network is exactly the trained one.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import torch
+from rsl_rl.modules import MLP
+from torch import nn
+
+from fleetcal.cells.calibration_mdp import OBS_DIM, P_MAX
+from fleetcal.policies.gain_actor import gain_action
+
+FORMAT = "fleetcal-rl-policy/1"
+SHIPPED_NAME = "calibration_policy.pt"
+
+
+def shipped_checkpoint() -> Path:
+    """Path of the checkpoint shipped inside the package (may not exist in a dev tree)."""
+    return Path(str(importlib.resources.files("fleetcal.policies.checkpoints") / SHIPPED_NAME))
+
+
+def git_commit(cwd: Path | None = None) -> str:
+    """HEAD commit (with '+dirty' when the tree has changes), or 'unknown' outside git."""
+    here = cwd or Path(__file__).resolve().parent
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return sha + ("+dirty" if dirty else "")
+
+
+class ActorPolicy(nn.Module):
+    """Deterministic actor: normalise the observation, run the MLP, output the action mean
+    (structure "gain": the MLP output is a gain correction on the GN step, see gain_actor)."""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        hidden_dims: list[int],
+        activation: str,
+        eps: float,
+        structure: str = "mlp",
+        base_gain: float = 0.0,
+    ) -> None:
+        super().__init__()
+        if structure not in ("mlp", "gain"):
+            raise ValueError(f"unknown actor structure {structure!r}")
+        self.register_buffer("obs_mean", torch.zeros(obs_dim))
+        self.register_buffer("obs_std", torch.ones(obs_dim))
+        self.eps = eps
+        self.structure = structure
+        self.base_gain = base_gain
+        self.mlp = MLP(obs_dim, action_dim, hidden_dims, activation)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        out = self.mlp((obs - self.obs_mean) / (self.obs_std + self.eps))
+        return gain_action(out, obs, self.base_gain) if self.structure == "gain" else out
+
+
+def save_actor(actor: Any, path: str | Path, metadata: dict[str, Any]) -> Path:
+    """Write an rsl-rl MLPModel actor (its MLP + obs normaliser) with metadata to `path`."""
+    norm = actor.obs_normalizer
+    if isinstance(norm, nn.Identity):
+        mean, std, eps = torch.zeros(actor.obs_dim), torch.ones(actor.obs_dim), 0.0
+    else:
+        mean, std, eps = norm.mean, norm.std, float(norm.eps)
+    mlp_state = {
+        k: v.detach().to("cpu", torch.float32).clone() for k, v in actor.mlp.state_dict().items()
+    }
+    structure = "gain" if hasattr(actor, "base_gain") else "mlp"
+    payload = {
+        "format": FORMAT,
+        "structure": structure,
+        "base_gain": float(getattr(actor, "base_gain", 0.0)),
+        "obs_dim": int(actor.obs_dim),
+        "p_max": P_MAX,
+        "mlp": mlp_state,
+        "obs_mean": mean.detach().cpu().float(),
+        "obs_std": std.detach().cpu().float(),
+        "obs_eps": eps,
+        "metadata": metadata,
+    }
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(payload, path)
+    return path
+
+
+def load_actor(path: str | Path) -> tuple[ActorPolicy, dict[str, Any]]:
+    """Rebuild the deterministic actor; errors name the file and what does not match."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"RL policy checkpoint not found: {path} (train one with `fleetcal train`)"
+        )
+    data = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ValueError(f"{path}: not a fleetcal RL policy checkpoint (expected {FORMAT})")
+    if data["obs_dim"] != OBS_DIM or data["p_max"] != P_MAX:
+        raise ValueError(
+            f"{path}: trained for OBS_DIM={data['obs_dim']}, P_MAX={data['p_max']}; this "
+            f"fleetcal has OBS_DIM={OBS_DIM}, P_MAX={P_MAX} (retrain the policy)"
+        )
+    meta = data["metadata"]
+    policy = ActorPolicy(
+        OBS_DIM,
+        P_MAX,
+        list(meta["hidden_dims"]),
+        str(meta["activation"]),
+        data["obs_eps"],
+        data.get("structure", "mlp"),
+        float(data.get("base_gain", 0.0)),
+    )
+    policy.mlp.load_state_dict(data["mlp"])
+    policy.obs_mean.copy_(data["obs_mean"])
+    policy.obs_std.copy_(data["obs_std"])
+    policy.eval()
+    return policy, meta
