@@ -36,6 +36,24 @@ from fleetcal.fleet.codec import (
 )
 from fleetcal.fleet.transport import DEFAULT_ENDPOINT, Transport, make_config
 
+#: How long a telemetry sample may wait for room in the send queue before it is dropped. zenoh's
+#: default (1 ms) drops samples whenever the robot's process is descheduled for a moment; 20 ms
+#: stays well inside a 10 Hz period and still sheds load under real congestion.
+WAIT_BEFORE_DROP_US = 20_000
+
+
+def agent_config(
+    connect: Sequence[str], mode: str = "peer", user: str | None = None,
+    password: str | None = None,
+):
+    """zenoh config of a robot-side session: connect only, never listen."""
+    return make_config(
+        mode=mode, listen=[], connect=connect, user=user, password=password,
+        overrides={
+            "transport/link/tx/queue/congestion_control/drop/wait_before_drop": WAIT_BEFORE_DROP_US
+        },
+    )
+
 
 class RobotTelemetryAgent:
     def __init__(
@@ -57,9 +75,7 @@ class RobotTelemetryAgent:
         self.batch = batch
         connect = [endpoint] if isinstance(endpoint, str) else list(endpoint)
         self._owns_transport = transport is None
-        self.transport = transport or Transport(
-            make_config(mode=mode, listen=[], connect=connect, user=user, password=password)
-        )
+        self.transport = transport or Transport(agent_config(connect, mode, user, password))
         self._seq: dict[str, int] = dict.fromkeys(self.robot_ids, 0)
         self._inbox: deque[tuple[float, bytes]] = deque()
         #: wall-clock arrival of each command id's first delivery (for latency measurements)
@@ -88,6 +104,8 @@ class RobotTelemetryAgent:
         if rec.robot_id not in self._seq:
             raise ValueError(f"robot {rec.robot_id!r} is not served by this agent")
         self._seq[rec.robot_id] = max(self._seq[rec.robot_id], rec.seq + 1)
+        if rec.cell == self.cell and rec.sent_at:
+            return rec
         return replace(rec, cell=self.cell, sent_at=rec.sent_at or now)
 
     def publish(self, records: Iterable[Telemetry | Mapping]) -> int:

@@ -6,6 +6,11 @@ module directly gives the same two commands without it.
 
 from __future__ import annotations
 
+import os
+
+# Small linear solves only: a BLAS thread pool just fights the zenoh threads on few cores.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
 import sys
 

@@ -9,8 +9,10 @@ crash rebuilds exactly the state the last committed entry describes.
 from __future__ import annotations
 
 import math
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import asdict, dataclass
+
+import numpy as np
 
 from fleetcal.fleet.codec import Ack, Command, Telemetry
 from fleetcal.fleet.config import CoordinatorConfig
@@ -50,6 +52,9 @@ class FleetCore:
         self._violations_seen: set[tuple[str, ...]] = set()
         self._last_seq = 0
         self._dirty = False
+        self._busy: set[str] = set()  # robots holding a slot, refreshed on every state change
+        self._requested_at: dict[str, float] = {}
+        self.decision_latency_s: deque[float] = deque(maxlen=2048)
 
     # ---------------------------------------------------------------- durability
     def restore(self, now: float) -> int:
@@ -63,6 +68,7 @@ class FleetCore:
             else:
                 self.scheduler.commit(_decision(body))
         self.scheduler.resync()
+        self._busy = set(self.scheduler.calibrating())
         for robot, info in self.scheduler.robots.items():
             self.views[robot] = RobotView(cell=info.cell, last_seen=now, online=info.online)
         self.counters["restored_entries"] = len(entries)
@@ -71,6 +77,7 @@ class FleetCore:
     def _event(self, ev: dict) -> None:
         self._last_seq = self.journal.append("event", ev["t"], ev)
         self.scheduler.observe(ev)
+        self._busy = set(self.scheduler.calibrating())
         self._dirty = True
 
     def compact(self) -> None:
@@ -103,7 +110,7 @@ class FleetCore:
         v.state, v.error_m, v.residual_m = rec.state, rec.error_ewma_m, rec.residual_rms_m
         v.temperature_k, v.payload_kg = rec.temperature_k, rec.payload_kg
         v.sim_time_s = rec.sim_time_s
-        if rec.state != "producing" or rec.robot_id in self.scheduler.calibrating():
+        if rec.state != "producing" or rec.robot_id in self._busy:
             return False  # charts watch production only
         eng = self.engines.get(rec.robot_id)
         if eng is None:
@@ -114,6 +121,7 @@ class FleetCore:
         if trig is None:
             return False
         self.triggers[trig.kind] += 1
+        self._requested_at.setdefault(rec.robot_id, now)
         self._event({
             "kind": "request", "t": now, "robot": rec.robot_id, "cell": rec.cell,
             "reason": trig.kind, "severity": round(trig.severity, 6), "value": trig.value,
@@ -194,6 +202,10 @@ class FleetCore:
             self.counters[f"decisions_{d.kind}"] += 1
             if d.kind in ("issue", "resend"):
                 out.append(d.cmd)
+            t_req = self._requested_at.pop(d.cmd.robot_id, None)
+            if t_req is not None and d.kind == "issue":
+                self.decision_latency_s.append(now - t_req)
+        self._busy = set(self.scheduler.calibrating())
         return out
 
     # ---------------------------------------------------------------- views
@@ -228,9 +240,16 @@ class FleetCore:
             "robots_calibrating": len(self.scheduler.calibrating()),
             "requests_pending": len(self.scheduler.requests),
             "commands_inflight": len(self.scheduler.inflight),
+            "decision_p50_ms": _pct(self.decision_latency_s, 50),
+            "decision_p99_ms": _pct(self.decision_latency_s, 99),
             "cusum_h": self.limits.h, "ewma_L": self.limits.L,
             "arl0_samples": self.limits.arl0 if math.isfinite(self.limits.arl0) else 0.0,
         }
+
+
+def _pct(xs: deque[float], q: float) -> float:
+    """Percentile in ms of the recent request -> command times inside the coordinator."""
+    return float(np.percentile(np.asarray(xs), q) * 1e3) if xs else 0.0
 
 
 def _decision(body: dict) -> Decision:

@@ -8,6 +8,7 @@ and close the session. Logs are JSON lines on stderr.
 
 from __future__ import annotations
 
+import faulthandler
 import json
 import logging
 import queue
@@ -15,6 +16,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 
 import psutil
 
@@ -33,6 +35,8 @@ from fleetcal.fleet.store import Journal
 from fleetcal.fleet.transport import Transport, make_config
 
 MAX_QUEUE = 200_000
+CHANNEL_CAPACITY = 65_536
+MAX_BATCH_ITEMS = 20_000
 STATUS_PERIOD_S = 0.5
 WATCHDOG_PERIOD_S = 0.1
 
@@ -66,6 +70,7 @@ class Coordinator:
         self.core = FleetCore(cfg, self.journal)
         self.transport: Transport | None = None
         self.http: StatusServer | None = None
+        self._polls: list[tuple[str, Callable[[], tuple[str, bytes] | None]]] = []
         self._status_json = b"{}"
         self._status: dict = {}
         self._metrics = ""
@@ -86,9 +91,12 @@ class Coordinator:
             access_control=cfg.access_control, overrides=cfg.zenoh,
         )
         self.transport = t = Transport(zcfg)
-        t.subscribe(keys.all_robot_telemetry(site), lambda k, p: self._enqueue("tel", k, p))
-        t.subscribe(keys.all_cell_telemetry(site), lambda k, p: self._enqueue("batch", k, p))
-        t.subscribe(keys.all_acks(site), lambda k, p: self._enqueue("ack", k, p))
+        # high-rate streams go through zenoh-side FIFOs polled by the loop (no GIL per sample)
+        self._polls = [
+            ("ack", t.channel(keys.all_acks(site), 4096)),
+            ("tel", t.channel(keys.all_robot_telemetry(site), CHANNEL_CAPACITY)),
+            ("batch", t.channel(keys.all_cell_telemetry(site), CHANNEL_CAPACITY)),
+        ]
         t.watch_liveliness(
             keys.all_liveliness(site),
             lambda k, alive: self._enqueue("live", k, b"1" if alive else b""),
@@ -110,6 +118,7 @@ class Coordinator:
         if self._q.qsize() >= MAX_QUEUE:
             self.core.counters["rejected_overload"] += 1
             return
+        self.core.counters[f"queued_{tag}"] += 1
         self._q.put((tag, key, payload))
 
     def _control(self, params: str) -> bytes:
@@ -163,17 +172,26 @@ class Coordinator:
             return True
         return False
 
-    def step(self, timeout_s: float = 0.01) -> None:
-        """One loop iteration: drain the queue, decide, publish, housekeeping."""
-        try:
-            items = [self._q.get(timeout=timeout_s)]
-        except queue.Empty:
-            items = []
-        while len(items) < 20000:
-            try:
+    def _collect(self, timeout_s: float) -> list[tuple[str, str, bytes]]:
+        items: list[tuple[str, str, bytes]] = []
+        for tag, poll in self._polls:  # acks first: they free slots
+            while len(items) < MAX_BATCH_ITEMS:
+                got = poll()
+                if got is None:
+                    break
+                items.append((tag, got[0], got[1]))
+        try:  # never block in SimpleQueue.get: a plain sleep stays responsive to signals
+            for _ in range(MAX_BATCH_ITEMS):
                 items.append(self._q.get_nowait())
-            except queue.Empty:
-                break
+        except queue.Empty:
+            pass
+        if not items:
+            time.sleep(timeout_s)
+        return items
+
+    def step(self, timeout_s: float = 0.002) -> None:
+        """One loop iteration: drain the inputs, decide, publish, housekeeping."""
+        items = self._collect(timeout_s)
         now = time.time()
         for tag, key, payload in items:
             try:
@@ -232,6 +250,7 @@ class Coordinator:
 def serve(cfg: CoordinatorConfig) -> int:
     """Run until SIGINT or SIGTERM; return the process exit code."""
     coord = Coordinator(cfg)
+    faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID` dumps every thread's stack
 
     def on_signal(signum: int, _frame: object) -> None:
         coord._emit("signal received, stopping", signal=signal.Signals(signum).name)

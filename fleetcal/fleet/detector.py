@@ -12,6 +12,7 @@ error limit live in :class:`TriggerEngine`.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -82,8 +83,10 @@ def ewma_arl_markov(lam: float, L: float, shift: float = 0.0, m: int = 300) -> f
     return float(arl[0])
 
 
+@functools.lru_cache(maxsize=64)
 def ewma_limit_for_arl(arl0: float, lam: float = 0.1) -> float:
-    return _bisect(lambda L: ewma_arl_markov(lam, L, m=150), 0.5, 8.0, arl0, iters=40)
+    """L for the one-sided EWMA (150-state chain: within 1 % of 300 states at ARL0 ~ 3e7)."""
+    return _bisect(lambda L: ewma_arl_markov(lam, L, m=150), 0.5, 8.0, arl0, iters=28)
 
 
 @dataclass(frozen=True, slots=True)

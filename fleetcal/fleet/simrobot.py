@@ -11,6 +11,11 @@ Run as a process: ``python -m fleetcal.fleet.simrobot SPEC.json`` writes a JSON 
 
 from __future__ import annotations
 
+import os
+
+# Small linear solves only: a BLAS thread pool just fights the zenoh threads on few cores.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import json
 import sys
 import time
@@ -19,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fleetcal.fleet.agent import RobotTelemetryAgent
+from fleetcal.fleet.agent import RobotTelemetryAgent, agent_config
 from fleetcal.fleet.codec import Command, Telemetry
-from fleetcal.fleet.transport import Transport, make_config
+from fleetcal.fleet.transport import Transport
 
 
 @dataclass
@@ -70,9 +75,8 @@ def run(spec: dict) -> SimResult:
     freeze_at = spec.get("freeze_at_s")
     no_ack = set(spec.get("no_ack", []))
     overlaps = {frozenset(p) for p in spec.get("overlaps", [])}
-    tr = Transport(make_config(
-        mode=spec.get("mode", "peer"), listen=[], connect=[spec["endpoint"]],
-        user=spec.get("user"), password=spec.get("password"),
+    tr = Transport(agent_config(
+        [spec["endpoint"]], spec.get("mode", "peer"), spec.get("user"), spec.get("password"),
     ))
     robots: dict[str, SimRobot] = {}
     agents: list[RobotTelemetryAgent] = []
@@ -88,6 +92,9 @@ def run(spec: dict) -> SimResult:
                 step_m=p.get("step_m", 0.0),
             )
     res = SimResult()
+    # until_calibrated: stop early once every stepped robot has been calibrated (tests)
+    until = bool(spec.get("until_calibrated", False))
+    stepped = [r for r, rb in robots.items() if rb.step_at_s is not None]
     time.sleep(float(spec.get("warmup_s", 0.5)))
     t0 = time.monotonic()
     next_tick = t0
@@ -95,7 +102,8 @@ def run(spec: dict) -> SimResult:
     while True:
         now = time.monotonic()
         t = now - t0
-        if t >= duration:
+        if t >= duration or (until and all(robots[r].calibrations for r in stepped)
+                             and all(rb.state == "producing" for rb in robots.values())):
             break
         wall = time.time()
         frozen = freeze_at is not None and t >= freeze_at
@@ -122,7 +130,7 @@ def run(spec: dict) -> SimResult:
                         robot_id=r, sim_time_s=t, seq=i, error_ewma_m=min(err, 1.0),
                         residual_rms_m=min(err, 1.0), temperature_k=295.0, payload_kg=0.0,
                         state=rb.state, time_since_calibration_s=t - rb.last_cal,
-                        sent_at=wall,
+                        cell=rb.cell, sent_at=wall,
                     ))
                 res.published += ag.publish(recs)
         i += 1

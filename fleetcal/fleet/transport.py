@@ -83,6 +83,20 @@ class Transport:
 
         self._entities.append(self.session.declare_subscriber(key, cb))
 
+    def channel(self, key: str, capacity: int = 65536) -> Callable[[], tuple[str, bytes] | None]:
+        """Subscribe through a bounded FIFO filled on zenoh's side, without taking the GIL per
+        sample; return a non-blocking ``poll() -> (key, payload) | None``. A full FIFO pushes
+        back on the network instead of dropping."""
+        sub = self.session.declare_subscriber(key, zenoh.handlers.FifoChannel(capacity))
+        self._entities.append(sub)
+        try_recv = sub.handler.try_recv
+
+        def poll() -> tuple[str, bytes] | None:
+            s = try_recv()
+            return None if s is None else (str(s.key_expr), s.payload.to_bytes())
+
+        return poll
+
     def put(self, key: str, payload: bytes, *, command: bool = False) -> None:
         if command:
             self.session.put(

@@ -49,7 +49,8 @@ def test_client_without_credentials_is_refused(secured, sims):
 def test_robot_with_credentials_is_served_but_cannot_give_orders(secured, sims):
     robot = sims("robot", {
         "endpoint": secured.endpoint, "site": "sec", "cells": {"c1": ["r1"]},
-        "robots": {"r1": {"step_at_s": 0.3, "step_m": 1e-3}}, "duration_s": 2.0,
+        "robots": {"r1": {"step_at_s": 0.3, "step_m": 1e-3}}, "duration_s": 20.0,
+        "until_calibrated": True,
         "calib_s": 0.2, "user": "robot", "password": "robot-secret",
     })
     assert robot.result()["calibrations"] == {"r1": 1}

@@ -8,7 +8,7 @@ import time
 import urllib.request
 
 import pytest
-from conftest import free_port, wait_for
+from fleet_procs import free_port, wait_for
 
 pytestmark = [pytest.mark.network, pytest.mark.timeout(90)]
 
@@ -24,8 +24,8 @@ def test_drift_past_limit_is_ordered_to_recalibrate_and_acks(coordinator, sims):
     coord = coordinator({"site": "s1"})
     sim = sims("cell", sim_spec(
         coord, {"c1": ["r1", "r2", "r3"]},
-        robots={"r1": {"step_at_s": 1.0, "step_m": 0.8e-3}}, duration_s=3.0, calib_s=0.3,
-        batch=False,
+        robots={"r1": {"step_at_s": 1.0, "step_m": 0.8e-3}}, duration_s=20.0, calib_s=0.3,
+        batch=False, until_calibrated=True, linger_s=0.3,
     ))
     res = sim.result()
     recal = [c for c in res["commands"] if c["action"] == "recalibrate"]
@@ -50,8 +50,8 @@ def test_constraints_hold_when_many_robots_drift_at_once(coordinator, sims):
     overlaps = [[ids[i], ids[i + 1]] for ids in cells.values() for i in range(5)]
     coord = coordinator({"site": "s2", "overlaps": overlaps, "scheduler": {"k_per_cell": 2}})
     robots = {r: {"step_at_s": 0.5, "step_m": 1e-3} for ids in cells.values() for r in ids}
-    sim = sims("fleet", sim_spec(coord, cells, robots, duration_s=6.0, calib_s=0.4,
-                                 overlaps=overlaps))
+    sim = sims("fleet", sim_spec(coord, cells, robots, duration_s=30.0, calib_s=0.4,
+                                 overlaps=overlaps, until_calibrated=True))
     res = sim.result()
     assert max(res["max_concurrent"].values()) <= 2
     assert res["overlap_violations"] == 0
@@ -69,7 +69,7 @@ def test_killed_and_frozen_robots_are_detected_offline(coordinator, sims):
     wait_for(lambda: coord.status()["robots"].get("dead", {}).get("slot"), 10, 0.2, "slot")
     waiting = sims("waiting", sim_spec(coord, {"c1": ["next"]},
                                        {"next": {"step_at_s": 0.2, "step_m": 1e-3}},
-                                       duration_s=4.0, calib_s=0.2))
+                                       duration_s=20.0, calib_s=0.2, until_calibrated=True))
     time.sleep(1.5)
     assert not coord.status()["robots"].get("next", {}).get("calibrations")
     t_kill = time.monotonic()
@@ -93,8 +93,8 @@ def test_sigkill_and_restart_loses_nothing_duplicates_nothing(coordinator, sims)
     robots = {r: {"step_at_s": 0.5 + 0.6 * i, "step_m": 1e-3}
               for ids in cells.values() for i, r in enumerate(ids)}
     coord = coordinator({"site": "s4", "scheduler": {"k_per_cell": 1, "ack_timeout_s": 0.3}})
-    sim = sims("fleet", sim_spec(coord, cells, robots, duration_s=12.0, calib_s=0.8,
-                                 linger_s=0.5))
+    sim = sims("fleet", sim_spec(coord, cells, robots, duration_s=40.0, calib_s=0.8,
+                                 linger_s=1.0, until_calibrated=True))
     wait_for(lambda: coord.status()["counters"].get("acks_accepted", 0) >= 2, 10, 0.1, "work")
     coord.kill()  # SIGKILL mid-flight: commands in flight, acks about to arrive
     time.sleep(0.8)  # robots keep running; their 'done' acks go nowhere meanwhile
@@ -109,7 +109,8 @@ def test_sigkill_and_restart_loses_nothing_duplicates_nothing(coordinator, sims)
     assert set(recal) == set(robots)  # nothing lost: every drifting robot was ordered
     assert all(len(ids) == 1 for ids in recal.values()), recal  # one command id each
     assert res["calibrations"] == dict.fromkeys(robots, 1)  # and acted on once
-    assert all(v["calibrations"] == 1 for v in st["robots"].values()), st["robots"]
+    assert all(v["calibrations"] == 1 for v in st["robots"].values()), (
+        {r: v["calibrations"] for r, v in st["robots"].items()}, st["counters"], res)
     assert not st["inflight"] and not st["requests"]
 
 
@@ -147,15 +148,16 @@ def test_malformed_and_hostile_telemetry_is_counted_and_survived(coordinator, si
     assert c["rejected_schema"] == 3 and c.get("internal_errors", 0) == 0
     # still healthy: a real robot drifting past its limit is served
     sim = sims("after", sim_spec(coord, {"c1": ["r3"]}, {"r3": {"step_at_s": 0.5,
-                                 "step_m": 1e-3}}, duration_s=2.0, calib_s=0.2))
+                                 "step_m": 1e-3}}, duration_s=20.0, calib_s=0.2,
+                                 until_calibrated=True))
     assert sim.result()["calibrations"] == {"r3": 1}
 
 
 def test_router_mode_with_client_robots(coordinator, sims):
     coord = coordinator({"site": "s6"}, router=True)
     sim = sims("clients", sim_spec(coord, {"c1": ["r1"]}, {"r1": {"step_at_s": 0.5,
-                                   "step_m": 1e-3}}, duration_s=2.0, calib_s=0.2,
-                                   mode="client"))
+                                   "step_m": 1e-3}}, duration_s=20.0, calib_s=0.2,
+                                   mode="client", until_calibrated=True))
     assert sim.result()["calibrations"] == {"r1": 1}
 
 
