@@ -32,8 +32,9 @@ def test_drift_past_limit_is_ordered_to_recalibrate_and_acks(coordinator, sims):
     assert [(c["robot"], c["cmd_id"], c["reason"]) for c in recal] == [("r1", "r1-1", "limit")]
     assert res["calibrations"] == {"r1": 1}
     assert res["latencies_s"][0] < 0.5
-    st = coord.status()
-    assert st["robots"]["r1"]["calibrations"] == 1
+    # the status snapshot refreshes every 0.5 s
+    st = wait_for(lambda: (s := coord.status())["robots"]["r1"]["calibrations"] == 1 and s,
+                  5, 0.2, "coordinator saw the done ack")
     assert st["counters"]["acks_accepted"] == 1 and st["counters"]["acks_done"] == 1
     with urllib.request.urlopen(f"http://127.0.0.1:{coord.http_port}/metrics", timeout=5) as r:
         text = r.read().decode()
@@ -56,6 +57,7 @@ def test_constraints_hold_when_many_robots_drift_at_once(coordinator, sims):
     assert max(res["max_concurrent"].values()) <= 2
     assert res["overlap_violations"] == 0
     assert res["calibrations"] == dict.fromkeys(robots, 1)
+    time.sleep(0.6)  # one status refresh
     assert coord.status()["counters"].get("constraint_violations", 0) == 0
 
 
@@ -84,6 +86,7 @@ def test_killed_and_frozen_robots_are_detected_offline(coordinator, sims):
         frozen.kill()
     res = waiting.result()
     assert res["calibrations"] == {"next": 1}
+    time.sleep(0.6)
     st = coord.status()
     assert st["counters"]["offline_liveliness"] >= 1 and st["counters"]["offline_stale"] >= 1
 
@@ -100,7 +103,7 @@ def test_sigkill_and_restart_loses_nothing_duplicates_nothing(coordinator, sims)
     time.sleep(0.8)  # robots keep running; their 'done' acks go nowhere meanwhile
     coord.start()  # same journal, same endpoint
     res = sim.result()
-    st = coord.status()
+    st = wait_for(lambda: (s := coord.status()) and not s["inflight"] and s, 8, 0.2, "settled")
     assert st["counters"]["restored_entries"] > 0
     recal = {}
     for c in res["commands"]:
