@@ -71,18 +71,23 @@ class ArmStack:
         self.tool = st(lambda g: g.robot.tool_point)
         self.base_position = st(lambda g: g.base_position)
         self.base_rotation = st(lambda g: g.base_rotation)
+        self._coef: tuple[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
 
     @property
     def n_arms(self) -> int:
         return len(self.arms)
 
     def _local_coefficients(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Joint step j as cos/sin(theta) blends: [R | t] = C cos(theta) + S sin(theta) + K.
+        """Joint step j as a cos/sin(theta) blend of 4x4 transforms: T_j = C ct + S st + K.
 
         Columns of Rz(theta) Rx(alpha) Ry(beta) and the translation (a ct, a st, d) are
         linear in (cos theta, sin theta) with coefficients set by alpha, beta, a, d, so the
-        per-pose work is three array operations. Arrays are (A, 6, 3, 4): R columns, then t.
+        per-pose work is three array operations. Arrays are (A, 6, 4, 4); the last parameter
+        vector's are kept (the FCL world always asks for the nominal one).
         """
+        key = x.tobytes()
+        if self._coef is not None and self._coef[0] == key:
+            return self._coef[1]
         A = x.shape[0]
         xj = x[:, :30].reshape(A, N_JOINTS, 5)
         d = self.d + xj[:, :, 1]
@@ -90,9 +95,9 @@ class ArmStack:
         alpha = self.alpha + xj[:, :, 3]
         ca, sa = np.cos(alpha), np.sin(alpha)
         cb, sb = np.cos(xj[:, :, 4]), np.sin(xj[:, :, 4])
-        C = np.zeros((A, N_JOINTS, 3, 4))
-        S = np.zeros((A, N_JOINTS, 3, 4))
-        K = np.zeros((A, N_JOINTS, 3, 4))
+        C = np.zeros((A, N_JOINTS, 4, 4))
+        S = np.zeros((A, N_JOINTS, 4, 4))
+        K = np.zeros((A, N_JOINTS, 4, 4))
         # new_x = cb col_x - sb col_z; col_x = (ct, st, 0); col_z = (st sa, -ct sa, ca)
         C[..., 0, 0], S[..., 0, 0] = cb, -sb * sa
         C[..., 1, 0], S[..., 1, 0] = sb * sa, cb
@@ -103,73 +108,74 @@ class ArmStack:
         C[..., 0, 2], S[..., 0, 2] = sb, cb * sa
         C[..., 1, 2], S[..., 1, 2] = -cb * sa, sb
         K[..., 2, 2] = cb * ca
-        # t = (a ct, a st, d)
+        # t = (a ct, a st, d), homogeneous row (0, 0, 0, 1)
         C[..., 0, 3], S[..., 1, 3], K[..., 2, 3] = a, a, d
-        return C, S, K
+        K[..., 3, 3] = 1.0
+        self._coef = (key, (C[:, None], S[:, None], K[:, None]))
+        return self._coef[1]
 
     def frames(self, x: np.ndarray, q: np.ndarray) -> StackFrames:
         """All frames for parameters x (A, 39) and joints q (A, N, 6)."""
         A, N = q.shape[:2]
         theta = self.sign[:, None] * q + self.offset[:, None] + x[:, None, 0:30:5]
-        ct, st = np.cos(theta)[..., None, None], np.sin(theta)[..., None, None]
+        ct, st = np.cos(theta), np.sin(theta)
         C, S, K = self._local_coefficients(x)
-        local = ct * C[:, None] + st * S[:, None] + K[:, None]  # (A, N, 6, 3, 4)
-        Rb = rpy_matrices(x[:, 33:36]) @ self.base_rotation  # (A, 3, 3)
-        ob = self.base_position + x[:, 30:33]
-        origins = np.empty((A, N, N_JOINTS + 1, 3))
-        rotations = np.empty((A, N, N_JOINTS + 1, 3, 3))
-        origins[:, :, 0] = ob[:, None]
-        rotations[:, :, 0] = Rb[:, None]
-        Rc = rotations[:, :, 0]
+        local = ct[..., None, None] * C + st[..., None, None] * S + K  # (A, N, 6, 4, 4)
+        T = np.empty((A, N, N_JOINTS + 1, 4, 4))
+        base = np.zeros((A, 4, 4))
+        base[:, :3, :3] = rpy_matrices(x[:, 33:36]) @ self.base_rotation
+        base[:, :3, 3] = self.base_position + x[:, 30:33]
+        base[:, 3, 3] = 1.0
+        T[:, :, 0] = base[:, None]
         for j in range(N_JOINTS):
-            step = Rc @ local[:, :, j]  # (A, N, 3, 4): new rotation | rotated translation
-            origins[:, :, j + 1] = origins[:, :, j] + step[..., 3]
-            rotations[:, :, j + 1] = Rc = step[..., :3]
+            T[:, :, j + 1] = T[:, :, j] @ local[:, :, j]
+        origins, rotations = T[..., :3, 3], T[..., :3, :3]
         # x axis after Rz(theta_j) = R_{j-1} (ct, st, 0).
-        mid_x = (
-            rotations[:, :, :N_JOINTS, :, 0] * ct[..., 0]
-            + rotations[:, :, :N_JOINTS, :, 1] * st[..., 0]
-        )
-        tool = self.tool + x[:, 36:39]
-        point = origins[:, :, N_JOINTS] + (Rc @ tool[:, None, :, None])[..., 0]
+        R_prev = rotations[:, :, :N_JOINTS]
+        mid_x = R_prev[..., 0] * ct[..., None] + R_prev[..., 1] * st[..., None]
+        tool = np.ones((A, 1, 4, 1))
+        tool[:, 0, :3, 0] = self.tool + x[:, 36:39]
+        point = (T[:, :, N_JOINTS] @ tool)[..., :3, 0]
         return StackFrames(origins, rotations, mid_x, point)
 
     def points(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Tool points (A, N, 3)."""
         return self.frames(x, q).point
 
-    def jacobian(self, x: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Identification Jacobian (A, N, 3, 39) and tool points (A, N, 3)."""
+    def jacobian(
+        self, x: np.ndarray, q: np.ndarray, skip: int = 0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Identification Jacobian (A, N - skip, 3, 39) of poses q[:, skip:] and the tool
+        points (A, N, 3) of all of q: the first `skip` poses only need FK (validation poses
+        evaluated in the same pass)."""
         c = self.frames(x, q)
-        A, N = q.shape[:2]
-        p = c.point[:, :, None, :]  # (A, N, 1, 3)
-        z_prev = c.rotations[:, :, :N_JOINTS, :, 2]  # (A, N, 6, 3)
-        y_j = c.rotations[:, :, 1:, :, 1]
-        to_p_prev = p - c.origins[:, :, :N_JOINTS]
-        to_p = p - c.origins[:, :, 1:]
-        cols = np.stack(
-            [
-                _cross(z_prev, to_p_prev),
-                z_prev,
-                c.mid_x,
-                _cross(c.mid_x, to_p),
-                _cross(y_j, to_p),
-            ],
-            -1,
-        )  # (A, N, 6, 3, 5)
+        A = q.shape[0]
+        N = q.shape[1] - skip
+        p = c.point[:, skip:]
+        org, rot = c.origins[:, skip:], c.rotations[:, skip:]
+        z_prev = rot[:, :, :N_JOINTS, :, 2]  # (A, N, 6, 3)
+        y_j = rot[:, :, 1:, :, 1]
+        mid_x = c.mid_x[:, skip:]
+        to_p_prev = p[:, :, None] - org[:, :, :N_JOINTS]
+        to_p = p[:, :, None] - org[:, :, 1:]
         J = np.empty((A, N, 3, N_PARAMS))
-        J[..., :30] = cols.transpose(0, 1, 3, 2, 4).reshape(A, N, 3, 30)
+        # dtheta: z_{j-1} x (p - o_{j-1}); dalpha: x_mid x (p - o_j); dbeta: y_j x (p - o_j),
+        # in one cross product over a stacked axis.
+        crosses = _cross(np.stack([z_prev, mid_x, y_j], 2), np.stack([to_p_prev, to_p, to_p], 2))
+        J[..., 0:30:5] = crosses[:, :, 0].swapaxes(-1, -2)
+        J[..., 1:30:5] = z_prev.swapaxes(-1, -2)
+        J[..., 2:30:5] = mid_x.swapaxes(-1, -2)
+        J[..., 3:30:5] = crosses[:, :, 1].swapaxes(-1, -2)
+        J[..., 4:30:5] = crosses[:, :, 2].swapaxes(-1, -2)
         J[..., 30:33] = np.eye(3)
-        rx, ry, rz = x[:, 33], x[:, 34], x[:, 35]
-        del rx
+        ry, rz = x[:, 34], x[:, 35]
         cz, sz, cy, sy = np.cos(rz), np.sin(rz), np.cos(ry), np.sin(ry)
-        zeros = np.zeros(A)
-        ax_z = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (A, 3))
-        ax_y = np.stack([-sz, cz, zeros], -1)
-        ax_x = np.stack([cz * cy, sz * cy, -sy], -1)
-        arm = c.point - c.origins[:, :, 0]
-        J[..., 33] = _cross(ax_x[:, None], arm)
-        J[..., 34] = _cross(ax_y[:, None], arm)
-        J[..., 35] = _cross(ax_z[:, None], arm)
-        J[..., 36:39] = c.rotations[:, :, N_JOINTS]
+        # R = Rz Ry Rx: rz turns about world z, ry about Rz e_y, rx about Rz Ry e_x.
+        ax = np.zeros((A, 3, 3))
+        ax[:, 0] = np.stack([cz * cy, sz * cy, -sy], -1)
+        ax[:, 1, 0], ax[:, 1, 1] = -sz, cz
+        ax[:, 2, 2] = 1.0
+        arm = (p - org[:, :, 0])[:, :, None, :]  # (A, N, 1, 3)
+        J[..., 33:36] = _cross(ax[:, None], arm).swapaxes(-1, -2)
+        J[..., 36:39] = rot[:, :, N_JOINTS]
         return J, c.point

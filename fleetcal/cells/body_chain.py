@@ -80,6 +80,23 @@ def _axis_quat(angle: np.ndarray, axis: int) -> np.ndarray:
     return out
 
 
+STATIC_COLUMNS = np.r_[3:30:5, 4:30:5, 33:36]  # dalpha, dbeta, base rotation
+
+
+def static_quaternions(
+    alpha_nom: np.ndarray, base_quat: np.ndarray, x: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The parts of body_transforms_batch that depend only on x[:, STATIC_COLUMNS]: base
+    body quaternion (A, 4) and Rx(alpha) Ry(beta) per link (A, 6, 4). Wear and heat never
+    change them, so the twin computes them once per truth."""
+    A = x.shape[0]
+    xj = x[:, :30].reshape(A, N_JOINTS, 5)
+    rx, ry, rz = x[:, 33], x[:, 34], x[:, 35]
+    q_err = _quat_mul(_quat_mul(_axis_quat(rz, 2), _axis_quat(ry, 1)), _axis_quat(rx, 0))
+    q_ab = _quat_mul(_axis_quat(alpha_nom + xj[:, :, 3], 0), _axis_quat(xj[:, :, 4], 1))
+    return _quat_mul(q_err, base_quat), q_ab
+
+
 def body_transforms_batch(
     a_nom: np.ndarray,
     d_nom: np.ndarray,
@@ -90,23 +107,23 @@ def body_transforms_batch(
     base_quat: np.ndarray,
     x: np.ndarray,
     length_scale: np.ndarray,
+    static: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """body_transforms for A arms at once: nominal arrays (A, 6), tool (A, 3), base pose
-    (A, 3)/(A, 4), x (A, 39), scale (A,). Returns pos (A, 8, 3), quat (A, 8, 4), tool (A, 3)."""
+    (A, 3)/(A, 4), x (A, 39), scale (A,). Returns pos (A, 8, 3), quat (A, 8, 4), tool (A, 3).
+    static: static_quaternions(alpha_nom, base_quat, x) if already known."""
     A = x.shape[0]
     xj = x[:, :30].reshape(A, N_JOINTS, 5)
     s = np.asarray(length_scale, float)[:, None]
     pos = np.zeros((A, N_JOINTS + 2, 3))
     quat = np.zeros((A, N_JOINTS + 2, 4))
-    rx, ry, rz = x[:, 33], x[:, 34], x[:, 35]
-    q_err = _quat_mul(_quat_mul(_axis_quat(rz, 2), _axis_quat(ry, 1)), _axis_quat(rx, 0))
-    quat[:, 0] = _quat_mul(q_err, base_quat)
+    q_base, q_ab = static if static is not None else static_quaternions(alpha_nom, base_quat, x)
+    quat[:, 0] = q_base
     pos[:, 0] = base_pos + x[:, 30:33]
     theta0 = offset_nom + xj[:, :, 0]  # (A, 6)
     quat[:, 1] = _axis_quat(theta0[:, 0], 2)
     pos[:, 2:, 0] = a_nom * s + xj[:, :, 2]
     pos[:, 2:, 2] = d_nom * s + xj[:, :, 1]
-    q_ab = _quat_mul(_axis_quat(alpha_nom + xj[:, :, 3], 0), _axis_quat(xj[:, :, 4], 1))
     q_next = np.concatenate([_axis_quat(theta0[:, 1:], 2), _axis_quat(np.zeros((A, 1)), 2)], 1)
     quat[:, 2:] = _quat_mul(q_ab, q_next)
     return pos, quat, tool_nom * s + x[:, 36:39]

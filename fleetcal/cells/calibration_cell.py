@@ -114,10 +114,11 @@ class CalibrationCell:
         self.ewma_mm = np.full(A, np.nan)
         self.iteration = 0
         self._advance()
+        self.obs, pred = self._observe(self.contexts)
+        self.e_prev_mm = e_rms_mm(pred, self.outcome.validation_truth)
         self.e_initial_mm = self.e_prev_mm.copy()
         self.e_rms_mm = self.e_prev_mm.copy()
         self._trace = [self.e_rms_mm.copy()]
-        self.obs = self._observe(self.contexts)
         return self.obs
 
     def _world(self, episode: int) -> tuple[CellSimulation, list[AgentModel]]:
@@ -133,20 +134,23 @@ class CalibrationCell:
         return sim, models
 
     def _advance(self) -> None:
-        """One simulation iteration: new batches, new truth, E of the current estimate."""
+        """One simulation iteration: new batches and new truth."""
         self.outcome: IterationOutcome = self.sim.step()
         self.contexts: list[IterationContext] = contexts_for(self.sim, self.outcome)
-        self.e_prev_mm = self._error(self.x)
 
-    def _error(self, x: np.ndarray) -> np.ndarray:
-        pred = self.stack.points(x, self.validation_q)
-        return e_rms_mm(pred, self.outcome.validation_truth)
-
-    def _observe(self, contexts: list[IterationContext]) -> np.ndarray:
-        obs, self.residual_mm, self.ewma_mm = observations(
-            self.stack, self.stacked, self.x, self.outcome.batches, self.ewma_mm, contexts
+    def _observe(self, contexts: list[IterationContext]) -> tuple[np.ndarray, np.ndarray]:
+        """Observations of the current batches at the current estimate, and the estimate's
+        validation predictions (one FK pass serves both)."""
+        obs, self.residual_mm, self.ewma_mm, pred = observations(
+            self.stack,
+            self.stacked,
+            self.x,
+            self.outcome.batches,
+            self.ewma_mm,
+            contexts,
+            self.validation_q,
         )
-        return obs
+        return obs, pred
 
     @property
     def done(self) -> bool:
@@ -167,11 +171,18 @@ class CalibrationCell:
         if self.done:
             raise RuntimeError("episode is over (truncated); call reset()")
         actions = np.asarray(actions, float).reshape(self.n_agents, P_MAX)
-        k, out = self.iteration, self.outcome
+        k, out, ctx_k = self.iteration, self.outcome, self.contexts
         self.x, excess = apply_actions(self.x, actions, self.stacked)
-        e_new = self._error(self.x)
+        self.iteration = k + 1
+        if self.done:
+            # No further sim iteration: the last batches seen from the final estimate.
+            contexts = [replace(c, iteration=self.horizon) for c in ctx_k]
+        else:
+            self._advance()
+            contexts = self.contexts
+        self.obs, pred = self._observe(contexts)
+        e_new = e_rms_mm(pred, out.validation_truth)
         n_meas = max(self.sim.n_meas, 1)
-        collision_fraction = out.skipped_collision / n_meas
         r = rewards(
             self.reward_config,
             self.e_prev_mm,
@@ -180,7 +191,7 @@ class CalibrationCell:
             actions,
             self.stacked.mask,
             excess,
-            collision_fraction,
+            out.skipped_collision / n_meas,
             k,
             self.horizon,
         )
@@ -195,22 +206,15 @@ class CalibrationCell:
                 "lost_occlusion": int(out.lost_occlusion[a]),
                 "lost_tracker": int(out.lost_tracker[a]),
                 "delivered": int(delivered[a]),
-                "clearance_m": float(self.contexts[a].clearance_m),
+                "clearance_m": float(ctx_k[a].clearance_m),
             }
             for a in range(self.n_agents)
         ]
         self.e_rms_mm = e_new
         self._trace.append(e_new.copy())
-        self.iteration = k + 1
+        # The error the next action starts from: this estimate against the new truth.
+        self.e_prev_mm = e_new if self.done else e_rms_mm(pred, self.outcome.validation_truth)
         truncated = np.full(self.n_agents, self.done)
-        if self.done:
-            # No further sim iteration: the last batches seen from the final estimate.
-            self.e_prev_mm = e_new
-            final = [replace(c, iteration=self.horizon) for c in self.contexts]
-            self.obs = self._observe(final)
-        else:
-            self._advance()
-            self.obs = self._observe(self.contexts)
         return self.obs, r, np.zeros(self.n_agents, dtype=bool), truncated, infos
 
     # ---- centralised critic -------------------------------------------------------------

@@ -73,26 +73,32 @@ def residual_features(
     q: np.ndarray,
     points: np.ndarray,
     weight: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Damped Gauss-Newton steps (A, 39) and residual RMS (A,) in mm (NaN: no points).
+    validation_q: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Damped Gauss-Newton steps (A, 39), residual RMS (A,) in mm (NaN: no points), and the
+    predicted tool points at validation_q (A, V, 6) if given (same FK pass).
 
     Non-identifiable columns are zeroed and given a unit diagonal, which decouples them, so
     the identifiable block solves exactly calibration_mdp.gauss_newton_step's system."""
     A = x.shape[0]
-    J, pred = stack.jacobian(x, q)
+    V = 0 if validation_q is None else validation_q.shape[1]
+    q_all = q if validation_q is None else np.concatenate([validation_q, q], axis=1)
+    J, pred_all = stack.jacobian(x, q_all, skip=V)
+    pred = pred_all[:, V:]
     res = (points - pred) * weight[..., None]  # (A, M, 3)
     Jm = (J * weight[..., None, None]).reshape(A, -1, N_PARAMS) * models.mask[:, None, :]
     w_prior = models.meas_sigma_m[:, None] / models.prior_sigma
     diag = np.where(models.mask, GN_DAMPING * w_prior**2, 1.0)
-    H = np.swapaxes(Jm, 1, 2) @ Jm
+    JT = np.swapaxes(Jm, 1, 2)
+    H = JT @ Jm
     H[:, np.arange(N_PARAMS), np.arange(N_PARAMS)] += diag
-    g = (np.swapaxes(Jm, 1, 2) @ res.reshape(A, -1, 1))[..., 0]
+    g = JT @ res.reshape(A, -1, 1)
     n = weight.sum(axis=1)
     has = n > 0
-    step = np.where(has[:, None], np.linalg.solve(H, g[..., None])[..., 0], 0.0)
+    step = np.where(has[:, None], np.linalg.solve(H, g)[..., 0], 0.0)
     sq = np.sum(res * res, axis=(1, 2))
     rms = np.where(has, np.sqrt(sq / np.maximum(n, 1)) * 1e3, np.nan)
-    return step, rms
+    return step, rms, (pred_all[:, :V] if validation_q is not None else None)
 
 
 def observations(
@@ -102,11 +108,12 @@ def observations(
     batches: Sequence[Sequence[MeasurementBatch]],
     ewma_mm: np.ndarray,
     contexts: Sequence[IterationContext],
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    validation_q: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """calibration_mdp.agent_observation for every agent: obs (A, OBS_DIM) float32, residual
-    RMS (A,) and the updated EWMA (A,)."""
+    RMS (A,), the updated EWMA (A,), and validation predictions (see residual_features)."""
     q, p, w = pad_batches(batches)
-    step, rms = residual_features(stack, models, x, q, p, w)
+    step, rms, val_pred = residual_features(stack, models, x, q, p, w, validation_q)
     measured = np.isfinite(rms)
     prev_ok = np.isfinite(ewma_mm)
     rms_feat = np.where(measured, rms, np.where(prev_ok, ewma_mm, 1.0))
@@ -135,7 +142,7 @@ def observations(
     step_obs = np.clip(np.where(mask, step / models.trust, 0.0), -STEP_CLIP, STEP_CLIP)
     dev = np.clip(np.where(mask, x / models.prior_sigma, 0.0), -DEV_CLIP, DEV_CLIP)
     obs = np.concatenate([step_obs, dev, mask.astype(float), globals_], axis=1)
-    return obs.astype(np.float32), rms, new_ewma
+    return obs.astype(np.float32), rms, new_ewma, val_pred
 
 
 def apply_actions(

@@ -23,6 +23,7 @@ from fleetcal.cells.poses import (
     reach_targets,
     sample_in_region,
 )
+from fleetcal.cells.robot import N_JOINTS
 from fleetcal.cells.scenario_loader import LoadedScenario
 from fleetcal.cells.scenario_schema import Region
 from fleetcal.cells.tracker import DelayLine, TrackerModel, TrackerSpec
@@ -138,6 +139,8 @@ class CellSimulation:
         )
         self.ambient = FirstOrderTemperature(AMBIENT_TAU_S)
         self.delay_lines = [DelayLine() for _ in self.arms]
+        self._q_template: np.ndarray | None = None
+        self._compliance: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.iteration = 0
 
     @property
@@ -147,9 +150,11 @@ class CellSimulation:
     def _advance_truth(self, cond: Conditions) -> None:
         self.ambient.target_K = cond.ambient_target_K
         self.ambient.step(self.dt)
-        for t in self.truths:
+        # Every arm's wear normals in one draw: the same stream as one draw per arm in turn.
+        wear = self.rng["wear"].standard_normal((len(self.truths), N_JOINTS))
+        for t, steps in zip(self.truths, wear, strict=True):
             t.thermal.motor.step(self.dt)
-            t.wear.step(self.dt, t.backlash, self.rng["wear"])
+            t.wear.apply(self.dt, t.backlash, steps)
         self.twin.set_geometry_all(
             np.stack([t.effective_parameters() for t in self.truths]),
             np.array([t.thermal.length_scale(self.ambient.value_K) for t in self.truths]),
@@ -167,15 +172,34 @@ class CellSimulation:
         self.twin.set_payloads(payload)
         q_enc = q_cmd + fault[:, None, :]
         tau = self.twin.joint_torques(q_enc, qvel, qacc)
-        q_link = np.stack([t.link_angles(q_enc[a], tau[a]) for a, t in enumerate(self.truths)])
-        return self.twin.tool_positions(q_link)
+        return self.twin.tool_positions(self._link_angles(q_enc, tau))
+
+    def _link_angles(self, q_enc: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """ArmTruth.link_angles of every arm in one pass (same operations, same numbers)."""
+        ts = self.truths
+        if self._compliance is None:
+            self._compliance = (
+                np.array([t.compliance.enabled for t in ts])[:, None, None],
+                np.stack([t.compliance.stiffness for t in ts])[:, None, :],
+                np.array([t.backlash.enabled for t in ts])[:, None, None],
+            )
+        c_on, stiffness, b_on = self._compliance
+        band = np.stack([t.backlash.band for t in ts])[:, None, :]
+        deflection = np.where(c_on, -tau / stiffness, 0.0)
+        offset = np.where(b_on, -np.sign(tau) * band / 2.0, 0.0)
+        return q_enc + deflection + offset
 
     def step(self) -> IterationOutcome:
         k = self.iteration
         cond = self.schedule.at(k)
         self._advance_truth(cond)
         A, N, V, S = self.n_arms, self.n_meas, self.n_val, self.twin.slots
-        q = np.zeros((A, S, 6))
+        if self._q_template is None:
+            self._q_template = np.zeros((A, S, 6))
+            for a in range(A):
+                self._q_template[a, N : N + V] = self.validation_q[a]
+                self._q_template[a, N + V :] = self.validation_q[a][0]
+        q = self._q_template.copy()
         qvel = np.zeros((A, S, 6))
         qacc = np.zeros((A, S, 6))
         payload = np.repeat(cond.payload_kg[:, None], S, axis=1)
@@ -183,8 +207,6 @@ class CellSimulation:
         for a, prog in enumerate(self.programs):
             batch = prog.poses_for(k)
             q[a, :N] = batch.q
-            q[a, N : N + V] = self.validation_q[a]
-            q[a, N + V :] = self.validation_q[a][0]
             if batch.qvel is not None:
                 qvel[a, :N], qacc[a, :N], moving = batch.qvel, batch.qacc, True
             if batch.payload_kg is not None:
@@ -193,9 +215,9 @@ class CellSimulation:
             q, payload, cond.fault_rad, qvel if moving else None, qacc if moving else None
         )
         meas_true = truth[:, :N]
-        scatter = np.stack(
-            [t.repeatability.sample((N,), self.rng["repeatability"]) for t in self.truths]
-        )
+        # One draw for every arm: the generator's stream is the arms' draws back to back.
+        sigma = np.array([t.repeatability.sigma_m for t in self.truths])
+        scatter = self.rng["repeatability"].standard_normal((A, N, 3)) * sigma[:, None, None]
         vib = self.rng["repeatability"].standard_normal((A, N, 3)) * cond.vibration_m[:, None, None]
         reading = self.tracker.measure(
             meas_true + scatter + vib,

@@ -119,7 +119,10 @@ class Wear:
     offset_drift: np.ndarray = field(default_factory=lambda: np.zeros(N_JOINTS))
 
     def step(self, dt_s: float, backlash: Backlash, rng: np.random.Generator) -> None:
-        steps = rng.standard_normal(N_JOINTS)  # always drawn: keeps streams aligned
+        self.apply(dt_s, backlash, rng.standard_normal(N_JOINTS))  # always drawn: aligned
+
+    def apply(self, dt_s: float, backlash: Backlash, steps: np.ndarray) -> None:
+        """step() with its 6 normals given (a cell draws every arm's at once)."""
         if not self.enabled:
             return
         hours = dt_s / 3600.0

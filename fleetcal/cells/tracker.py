@@ -72,9 +72,9 @@ class TrackerModel:
         e_r = los / dist
         # Two unit vectors across the line of sight.
         helper = np.where(np.abs(e_r[..., 2:3]) < 0.9, [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
-        e_1 = np.cross(e_r, helper)
+        e_1 = _cross(e_r, helper)
         e_1 /= np.linalg.norm(e_1, axis=-1, keepdims=True)
-        e_2 = np.cross(e_r, e_1)
+        e_2 = _cross(e_r, e_1)
         sr, st = self.sigmas(true_points)
         nf = np.asarray(noise_factor, float)[..., None] if np.ndim(noise_factor) else noise_factor
         noise = (
@@ -87,6 +87,13 @@ class TrackerModel:
         gross = np.where(outlier[..., None], out_dir * out_mag[..., None], 0.0)
         valid = u_drop >= (s.dropout_rate + np.asarray(extra_dropout))
         return TrackerReading(true_points + noise + gross, valid)
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """np.cross on the last axis, same arithmetic, without its axis juggling."""
+    u0, u1, u2 = u[..., 0], u[..., 1], u[..., 2]
+    v0, v1, v2 = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0], -1)
 
 
 class DelayLine:

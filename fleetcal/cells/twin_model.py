@@ -12,7 +12,13 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from fleetcal.cells.body_chain import body_transforms, body_transforms_batch, mat_to_quat
+from fleetcal.cells.body_chain import (
+    STATIC_COLUMNS,
+    body_transforms,
+    body_transforms_batch,
+    mat_to_quat,
+    static_quaternions,
+)
 from fleetcal.cells.geometry import link_capsules
 from fleetcal.cells.kinematics import ArmGeometry
 from fleetcal.cells.robot import N_JOINTS
@@ -94,6 +100,7 @@ class TwinModel:
                 self.site_ids[a, s] = name2id(mujoco.mjtObj.mjOBJ_SITE, p + "tool")
                 self.payload_ids[a, s] = name2id(B, p + "payload")
         self._torque = np.zeros(m.nv)
+        self._static: tuple[bytes, tuple[np.ndarray, np.ndarray]] | None = None
         self.set_payloads(np.zeros(A))
         stack = lambda attr: np.stack([getattr(g.robot, attr) for g in arms])  # noqa: E731
         self._nominal = (
@@ -108,7 +115,13 @@ class TwinModel:
 
     def set_geometry_all(self, x_true: np.ndarray, length_scale: np.ndarray) -> None:
         """set_geometry for every arm at once: x_true (A, 39), length_scale (A,)."""
-        pos, quat, tool = body_transforms_batch(*self._nominal, x_true, length_scale)
+        key = x_true[:, STATIC_COLUMNS].tobytes()
+        if self._static is None or self._static[0] != key:
+            nominal_alpha, base_quat = self._nominal[2], self._nominal[6]
+            self._static = (key, static_quaternions(nominal_alpha, base_quat, x_true))
+        pos, quat, tool = body_transforms_batch(
+            *self._nominal, x_true, length_scale, static=self._static[1]
+        )
         self.model.body_pos[self.body_ids] = pos[:, None]
         self.model.body_quat[self.body_ids] = quat[:, None]
         self.model.site_pos[self.site_ids] = tool[:, None]
