@@ -1,0 +1,245 @@
+"""`fleetcal bench cell`: throughput of the multi-agent calibration cell against arm count.
+
+Each robot count runs in its own process pinned to one core (BLAS threads 1), so peak memory
+is that count's alone and the figure is a one-core figure. The cell is
+cells.cell_layouts.grid_cell (UR5s 1.3 m apart, grid program of 27 poses, 8 measured and 8
+validation poses per step, every truth effect on) driven by small random actions through
+CalibrationCell. Time shares come from timing the cell's own stages:
+
+  twin        CellSimulation.step minus the FCL check (disturbances, MuJoCo, tracker)
+  fcl         the shared-workspace check (collisions, clearance, sight lines)
+  observation residuals, Jacobian, Gauss-Newton step and observation layout
+  estimator   the rest of a step: action -> estimate, true E_rms, reward, infos
+
+The FCL world memoises checks on the commanded poses; a grid program repeats its poses every
+27 iterations, so after the warm-up most checks are hits. `--cold` turns that off to show the
+uncached cost (what a trajectory program pays).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_ROBOTS = "1,2,4,8,16,32,64"
+STAGES = ("twin", "fcl", "observation", "estimator")
+
+
+def _timed(fn, acc: dict, key: str):
+    def wrapper(*a, **k):
+        t0 = time.perf_counter()
+        try:
+            return fn(*a, **k)
+        finally:
+            acc[key] += time.perf_counter() - t0
+
+    return wrapper
+
+
+def measure(n_robots: int, steps: int, warmup: int, cold: bool, seed: int = 0) -> dict:
+    """One robot count, in this process: rates, stage shares, peak RSS."""
+    from fleetcal.cells.calibration_cell import CalibrationCell
+    from fleetcal.cells.calibration_mdp import P_MAX
+    from fleetcal.cells.cell_layouts import grid_cell
+
+    t0 = time.perf_counter()
+    loaded = grid_cell(n_robots, iterations=warmup + steps + 1)
+    cell = CalibrationCell(loaded)
+    cell.reset()
+    build_s = time.perf_counter() - t0
+    world = cell.workspace
+    if world is not None and cold:
+        world._cache_entries = 0
+    rng = np.random.default_rng(seed)
+    acc = dict.fromkeys(STAGES, 0.0)
+    acc["sim"] = 0.0
+
+    def act() -> np.ndarray:
+        return rng.uniform(-0.1, 0.1, (n_robots, P_MAX))
+
+    for _ in range(warmup):
+        cell.step(act())
+    if world is not None:
+        world.check = _timed(world.check, acc, "fcl")
+        hits0, checks0 = world.stats.cache_hits, world.stats.checks
+    cell.sim.step = _timed(cell.sim.step, acc, "sim")
+    cell._observe = _timed(cell._observe, acc, "observation")
+    actions = [act() for _ in range(steps)]
+    skipped = occluded = 0
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, _, _, infos = cell.step(a)
+        skipped += sum(i["skipped_collision"] for i in infos)
+        occluded += sum(i["lost_occlusion"] for i in infos)
+    total = time.perf_counter() - t0
+    acc["twin"] = acc["sim"] - acc["fcl"]
+    acc["estimator"] = total - acc["sim"] - acc["observation"]
+    hits = (world.stats.cache_hits - hits0) if world is not None else 0
+    checks = (world.stats.checks - checks0) if world is not None else 0
+    return {
+        "robots": n_robots,
+        "steps": steps,
+        "cell_steps_per_s": steps / total,
+        "agent_steps_per_s": steps * n_robots / total,
+        "step_ms": total / steps * 1e3,
+        "share": {k: acc[k] / total for k in STAGES},
+        "fcl_cache_hit_rate": hits / checks if checks else None,
+        "skipped_collision_per_step": skipped / steps,
+        "lost_occlusion_per_step": occluded / steps,
+        "build_s": build_s,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
+
+
+def _child(n: int, args: argparse.Namespace) -> dict:
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    cmd = [
+        sys.executable,
+        "-m",
+        "fleetcal.fleet.bench_cell",
+        "--child",
+        str(n),
+        "--steps",
+        str(args.steps),
+        "--warmup",
+        str(args.warmup),
+    ]
+    if args.cold:
+        cmd.append("--cold")
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        raise RuntimeError(f"bench cell child ({n} robots) failed:\n{out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _table(rows: list[dict], title: str) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=title)
+    for col in (
+        "robots",
+        "cell-steps/s",
+        "agent-steps/s",
+        "twin %",
+        "FCL %",
+        "obs %",
+        "estimator %",
+        "FCL hits",
+        "skip/step",
+        "occl/step",
+        "peak MB",
+    ):
+        t.add_column(col, justify="right")
+    for r in rows:
+        s = r["share"]
+        hit = r["fcl_cache_hit_rate"]
+        t.add_row(
+            str(r["robots"]),
+            f"{r['cell_steps_per_s']:,.0f}",
+            f"{r['agent_steps_per_s']:,.0f}",
+            *(f"{100 * s[k]:.0f}" for k in ("twin", "fcl", "observation", "estimator")),
+            "-" if hit is None else f"{100 * hit:.0f}%",
+            f"{r['skipped_collision_per_step']:.2f}",
+            f"{r['lost_occlusion_per_step']:.2f}",
+            f"{r['peak_rss_mb']:.0f}",
+        )
+    Console(width=160).print(t)
+
+
+def _plot(rows: list[dict], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = [r["robots"] for r in rows]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+    ax1.plot(n, [r["agent_steps_per_s"] for r in rows], "o-", label="agent-steps/s")
+    ax1.plot(n, [r["cell_steps_per_s"] for r in rows], "s--", label="cell-steps/s")
+    ax1.set_xscale("log", base=2)
+    ax1.set_yscale("log")
+    ax1.set_xlabel("arms per cell")
+    ax1.set_title("throughput, one core")
+    ax1.legend()
+    bottom = np.zeros(len(rows))
+    for k in STAGES:
+        v = np.array([r["share"][k] for r in rows]) * 100
+        ax2.bar([str(x) for x in n], v, bottom=bottom, label=k)
+        bottom += v
+    ax2.set_xlabel("arms per cell")
+    ax2.set_ylabel("% of step time")
+    ax2.set_title("where the time goes")
+    ax2.legend(fontsize=8)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(args: argparse.Namespace) -> int:
+    from fleetcal.fleet.provenance import stamp
+
+    counts = [int(s) for s in str(args.robots).split(",") if s.strip()]
+    rows = []
+    for n in counts:
+        rows.append(_child(n, args))
+        print(f"  {n} robots: {rows[-1]['agent_steps_per_s']:,.0f} agent-steps/s", flush=True)
+    st = stamp()
+    title = (
+        f"fleetcal bench cell ({'cold' if args.cold else 'warm'} FCL cache) "
+        f"commit {st['git_commit'][:12]} on {st['machine']['processor']}"
+    )
+    _table(rows, title)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    tag = "_cold" if args.cold else ""
+    config = {
+        "steps": args.steps,
+        "warmup": args.warmup,
+        "cold": bool(args.cold),
+        "cell": "grid_cell: ur5, 1.3 m spacing, 8 measured + 8 validation poses",
+    }
+    (out / f"bench_cell{tag}.json").write_text(
+        json.dumps({"rows": rows, "config": config, **st}, indent=1)
+    )
+    _plot(rows, out / f"bench_cell{tag}.png", title)
+    print(f"written: {out / f'bench_cell{tag}.json'} and .png")
+    return 0
+
+
+def _arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robots", default=DEFAULT_ROBOTS, help="comma list of arm counts")
+    p.add_argument("--out", type=Path, default=Path("runs/bench"))
+    p.add_argument("--steps", type=int, default=100, help="timed steps per count")
+    p.add_argument("--warmup", type=int, default=30, help="untimed steps first")
+    p.add_argument("--cold", action="store_true", help="disable the FCL check memo")
+
+
+def add_bench_cell(bench_subparsers: argparse._SubParsersAction) -> None:
+    p = bench_subparsers.add_parser("cell", help="multi-agent cell throughput vs arm count")
+    _arguments(p)
+    p.set_defaults(func=main)
+
+
+def _child_main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("--child", type=int, required=True)
+    _arguments(p)
+    a = p.parse_args(argv)
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    print(json.dumps(measure(a.child, a.steps, a.warmup, a.cold)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_child_main(sys.argv[1:]))
