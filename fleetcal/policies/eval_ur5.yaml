@@ -16,4 +16,7 @@ calibrators:
   - {name: lm, kind: lm}
   - {name: iterative_jacobian, kind: iterative_jacobian}
   - {name: ekf, kind: ekf}
+  - {name: lm_elastic, kind: lm_elastic}
+  # the RL policy's warm start (its actor before PPO): shows what PPO itself added
+  - {name: ij_warm_start, kind: iterative_jacobian, options: {gain: 0.5, damping: 1.0}}
   - {name: rl, kind: rl}

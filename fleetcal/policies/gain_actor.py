@@ -9,8 +9,14 @@ initialisation is exactly the iterative-Jacobian update with gain `base_gain` (l
 zeroed), and PPO learns when to trust the step more or less (early vs late, noisy vs clean
 residuals, payload, temperature).
 
-Plugs into rsl-rl through its own extension point: `class_name:
-fleetcal.policies.gain_actor:GainMLPModel` in the runner config's `actor` section.
+Exploration lives in gain space too: with RelativeGaussianDistribution the action noise of
+slot i is std_i * |step_i|, so a late, small step is explored as gently as an early, large one
+and PPO's KL between updates measures changes of gain, not of raw step size (with a constant
+std the KL limit froze the learning rate at its floor and the noise drowned the small steps).
+
+Plugs into rsl-rl through its own extension points: `class_name:
+fleetcal.policies.gain_actor:GainMLPModel` in the runner config's `actor` section, and
+`fleetcal.policies.gain_actor:RelativeGaussianDistribution` as its `distribution_cfg`.
 """
 
 from __future__ import annotations
@@ -18,9 +24,11 @@ from __future__ import annotations
 import torch
 from rsl_rl.models import MLPModel
 from rsl_rl.modules import HiddenState
+from rsl_rl.modules.distribution import GaussianDistribution
 from rsl_rl.utils import unpad_trajectories
 from tensordict import TensorDict
 from torch import nn
+from torch.distributions import Normal
 
 from fleetcal.cells.calibration_mdp import P_MAX
 
@@ -32,6 +40,21 @@ def gain_action(
     step = policy_obs[..., :P_MAX]
     mask = policy_obs[..., 2 * P_MAX : 3 * P_MAX]
     return (base_gain + gain_delta) * step * mask
+
+
+class RelativeGaussianDistribution(GaussianDistribution):
+    """Gaussian with std = learnt std x scale + min_std per slot; the actor sets the scale."""
+
+    def __init__(self, output_dim: int, min_std: float = 1e-4, **kwargs) -> None:
+        super().__init__(output_dim, **kwargs)
+        self.min_std = float(min_std)
+        self.scale: torch.Tensor | None = None
+
+    def update(self, mlp_output: torch.Tensor) -> None:
+        super().update(mlp_output)
+        base = self._distribution.stddev  # type: ignore[union-attr]
+        scale = torch.ones_like(mlp_output) if self.scale is None else self.scale
+        self._distribution = Normal(mlp_output, base * scale + self.min_std)
 
 
 class GainMLPModel(MLPModel):
@@ -57,9 +80,13 @@ class GainMLPModel(MLPModel):
     ) -> torch.Tensor:
         obs = unpad_trajectories(obs, masks) if masks is not None and not self.is_recurrent else obs
         delta = self.mlp(self.get_latent(obs, masks, hidden_state))
-        mean = gain_action(delta, obs[self.policy_group], self.base_gain)
+        policy_obs = obs[self.policy_group]
+        mean = gain_action(delta, policy_obs, self.base_gain)
         if self.distribution is not None:
             if stochastic_output:
+                if isinstance(self.distribution, RelativeGaussianDistribution):
+                    step = policy_obs[..., :P_MAX] * policy_obs[..., 2 * P_MAX : 3 * P_MAX]
+                    self.distribution.scale = step.abs()
                 self.distribution.update(mean)
                 return self.distribution.sample()
             return self.distribution.deterministic_output(mean)

@@ -12,6 +12,7 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from rsl_rl.modules import MLP
 from torch import nn
@@ -74,6 +75,44 @@ class ActorPolicy(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         out = self.mlp((obs - self.obs_mean) / (self.obs_std + self.eps))
         return gain_action(out, obs, self.base_gain) if self.structure == "gain" else out
+
+
+_NUMPY_ACTIVATIONS = {
+    "elu": lambda z: np.where(z > 0, z, np.expm1(np.minimum(z, 0.0))),
+    "relu": lambda z: np.maximum(z, 0.0),
+    "tanh": np.tanh,
+}
+
+
+class NumpyActor:
+    """The same deterministic actor in float32 numpy, for the control loop: one tiny
+    forward pass, no torch thread pool to wait on when the cores are busy (torch's p99 was
+    ~30 ms on a loaded 2-core machine, numpy's stays well under 1 ms)."""
+
+    def __init__(self, policy: ActorPolicy, activation: str) -> None:
+        if activation not in _NUMPY_ACTIVATIONS:
+            raise ValueError(f"no numpy form of activation {activation!r}")
+        self.act = _NUMPY_ACTIVATIONS[activation]
+        layers = [m for m in policy.mlp if isinstance(m, nn.Linear)]
+        self.weights = [
+            (m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy()) for m in layers
+        ]
+        self.mean = policy.obs_mean.numpy().copy()
+        self.scale = (policy.obs_std + policy.eps).numpy().copy()
+        self.structure = policy.structure
+        self.base_gain = np.float32(policy.base_gain)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, np.float32)
+        h = (obs - self.mean) / self.scale
+        for i, (w, b) in enumerate(self.weights):
+            h = h @ w + b
+            if i < len(self.weights) - 1:
+                h = self.act(h)
+        if self.structure == "gain":
+            step, mask = obs[..., :P_MAX], obs[..., 2 * P_MAX : 3 * P_MAX]
+            h = (self.base_gain + h) * step * mask
+        return h
 
 
 def save_actor(actor: Any, path: str | Path, metadata: dict[str, Any]) -> Path:

@@ -3,7 +3,8 @@
 Each update builds the arm's observation with `calibration_mdp.agent_observation` from the
 delivered batches, the current estimate, the residual EWMA and the cell's IterationContext,
 exactly as the training env does, runs the actor deterministically (the Gaussian's mean) and
-applies the action with `calibration_mdp.apply_action` (trust region included).
+applies the action with `calibration_mdp.apply_action` (trust region included). The actor runs
+as float32 numpy (policy_checkpoint.NumpyActor), equal to the torch actor to float precision.
 """
 
 from __future__ import annotations
@@ -12,7 +13,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from fleetcal.cells.calibration_mdp import (
     AgentModel,
@@ -22,16 +22,17 @@ from fleetcal.cells.calibration_mdp import (
 )
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.policies.base import CalibrationProblem, Calibrator, concat
-from fleetcal.policies.policy_checkpoint import ActorPolicy, load_actor, shipped_checkpoint
+from fleetcal.policies.policy_checkpoint import NumpyActor, load_actor, shipped_checkpoint
 
-_CACHE: dict[Path, tuple[ActorPolicy, dict[str, Any]]] = {}
+_CACHE: dict[Path, tuple[NumpyActor, dict[str, Any]]] = {}
 
 
-def cached_actor(path: Path) -> tuple[ActorPolicy, dict[str, Any]]:
+def cached_actor(path: Path) -> tuple[NumpyActor, dict[str, Any]]:
     """Load a checkpoint once per process: every arm of every episode shares the same net."""
     key = path.resolve()
     if key not in _CACHE:
-        _CACHE[key] = load_actor(key)
+        policy, meta = load_actor(key)
+        _CACHE[key] = (NumpyActor(policy, str(meta["activation"])), meta)
     return _CACHE[key]
 
 
@@ -56,9 +57,8 @@ class RLCalibrator(Calibrator):
         return IterationContext(iteration=self.k, horizon=max(horizon, self.k + 1))
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        with torch.inference_mode():
-            a = self.policy(torch.from_numpy(obs).unsqueeze(0))
-        return a[0].numpy().astype(float)
+        """Deterministic action (the policy's mean) for one observation."""
+        return self.policy(obs).astype(float)
 
     def update(
         self, batches: list[MeasurementBatch], context: IterationContext | None = None

@@ -18,7 +18,7 @@ runner:
     lam: 0.95
     value_loss_coef: 1.0
     entropy_coef: 0.0            # exploration noise costs accuracy: do not reward it
-    learning_rate: 1.0e-4
+    learning_rate: 3.0e-4
     max_grad_norm: 1.0
     schedule: adaptive
     desired_kl: 0.02
@@ -30,8 +30,10 @@ runner:
     activation: elu
     obs_normalization: true      # fixed from the warm-start rollouts, then frozen (training.py)
     distribution_cfg:
-      class_name: rsl_rl.modules.distribution:GaussianDistribution
-      init_std: 0.05             # in trust-region units: 0.05 x 0.25 deg is already a lot
+      # action noise std = init_std x |GN step| per slot: exploring the gain (gain_actor.py)
+      class_name: fleetcal.policies.gain_actor:RelativeGaussianDistribution
+      init_std: 0.2
+      min_std: 1.0e-4
       std_type: log
   critic:
     class_name: rsl_rl.models:MLPModel
@@ -43,7 +45,7 @@ pretrain:
   teacher_gain: 0.5              # the iterative-Jacobian baseline's gain on the damped GN step
   clone_actor: false             # GainMLPModel starts equal to the teacher; true for MLPModel
   episodes_per_cell: 3
-  exploration_std: 0.05          # noise on the teacher's actions so cloning covers off-path states
+  exploration_std: 0.2           # teacher gain jitter (x |GN step|) so off-path states are seen
   epochs: 40
   batch_size: 256
   learning_rate: 1.0e-3

@@ -87,13 +87,14 @@ def teacher_actions(obs: torch.Tensor, gain: float) -> torch.Tensor:
 def collect_teacher(
     env: CalibrationVecEnv, steps: int, gain: float, noise_std: float, gen: torch.Generator
 ) -> dict[str, Any]:
-    """Roll the teacher (plus noise) for `steps` env steps; stores obs, targets, rewards, dones."""
+    """Roll the teacher for `steps` env steps with noise of `noise_std` x |GN step| per slot
+    (a jittered gain, as the actor explores); stores obs, targets, rewards, dones."""
     obs = env.get_observations()
     seq: dict[str, list] = {"obs": [], "target": [], "reward": [], "done": []}
     for _ in range(steps):
         target = teacher_actions(obs["policy"], gain)
-        mask = obs["policy"][:, 2 * P_MAX : 3 * P_MAX]
-        noise = noise_std * torch.randn(target.shape, generator=gen) * mask
+        step = obs["policy"][:, :P_MAX] * obs["policy"][:, 2 * P_MAX : 3 * P_MAX]
+        noise = noise_std * torch.randn(target.shape, generator=gen) * step.abs()
         nxt, rew, done, _ = env.step(target + noise)
         seq["obs"].append(obs)
         seq["target"].append(target)
@@ -146,6 +147,14 @@ def freeze_normaliser(actor: Any, mean: torch.Tensor, std: torch.Tensor) -> None
     norm._var.copy_((std**2).unsqueeze(0))
     norm.count.fill_(1)
     norm.until = 0  # EmpiricalNormalization.update returns once count >= until
+
+
+def base_std(actor: Any) -> float:
+    """The distribution's learnt std (relative to |GN step| for the gain actor's noise)."""
+    dist = actor.distribution
+    if hasattr(dist, "log_std_param"):
+        return float(dist.log_std_param.detach().exp().mean())
+    return float(dist.std_param.detach().mean())
 
 
 def pretrain(
@@ -246,7 +255,7 @@ def train(
             if fin
             else float("nan"),
             "episodes": float(len(fin)),
-            "action_std": float(runner.alg.get_policy().output_std.detach().mean()),
+            "action_std": base_std(runner.alg.get_policy()),
             "learning_rate": float(runner.alg.learning_rate),
         }
         history.append(row)
