@@ -253,31 +253,34 @@ class CollisionWorld:
         occluded: np.ndarray,
     ) -> None:
         """Slot n of every arm: move the arms that take part, then query FCL."""
-        A = gap.shape[0]
         near = gap < self.cap
         beam_hits = beam_gap <= 0
         active = near.any(axis=1) | (obs_gap < self.cap) | beam_hits.any(axis=0)
-        for a in np.flatnonzero(active):
-            self._move(int(a), centres[a, n], quats[a][n])
+        for a in np.flatnonzero(active).tolist():
+            self._move(a, centres[a, n], quats[a][n])
+        order = np.argsort(gap, axis=1).tolist()
+        gaps, obs_gaps = gap.tolist(), obs_gap.tolist()
         known: dict[tuple[int, int], float] = {}
-        for a in range(A):
+        for a in np.flatnonzero(active).tolist():
             best = self.cap
-            if obs_gap[a] < best:
+            if obs_gaps[a] < best:
                 best = min(best, max(self._distance(a, None), 0.0))
-            for b in np.argsort(gap[a]):
-                b = int(b)
-                if gap[a, b] >= best:
+            row = gaps[a]
+            for b in order[a]:
+                if row[b] >= best:
                     break
-                key = (min(a, b), max(a, b))
+                key = (a, b) if a < b else (b, a)
                 if key not in known:
                     known[key] = max(self._distance(a, b), 0.0)
                 best = min(best, known[key])
             clearance[a, n] = best
-            blockers = [int(b) for b in np.flatnonzero(beam_hits[a])]
-            if beam_obs[a]:
-                blockers.append(-1)
-            if blockers:
-                occluded[a, n] = self._beam_blocked(self.tracker, tool[a, n], blockers)
+        blockers: dict[int, list[int]] = {}
+        for a, b in np.argwhere(beam_hits).tolist():
+            blockers.setdefault(a, []).append(b)
+        for a in np.flatnonzero(beam_obs).tolist():
+            blockers.setdefault(a, []).append(-1)
+        for a, bs in blockers.items():
+            occluded[a, n] = self._beam_blocked(self.tracker, tool[a, n], bs)
 
 
 def _segment_hits_box(
