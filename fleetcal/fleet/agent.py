@@ -37,9 +37,12 @@ from fleetcal.fleet.codec import (
 from fleetcal.fleet.transport import DEFAULT_ENDPOINT, Transport, make_config
 
 #: How long a telemetry sample may wait for room in the send queue before it is dropped. zenoh's
-#: default (1 ms) drops samples whenever the robot's process is descheduled for a moment; 20 ms
-#: stays well inside a 10 Hz period and still sheds load under real congestion.
-WAIT_BEFORE_DROP_US = 20_000
+#: default (1 ms) drops samples whenever the robot's process is descheduled for a moment on a
+#: busy host; 100 ms (one period at 10 Hz) drops only when the link is really congested.
+WAIT_BEFORE_DROP_US = 100_000
+#: Send-queue depth (64 KiB batches) for data priority: one cell agent process may emit a burst
+#: of hundreds of batches per tick; zenoh's default of 2 makes them wait for the socket.
+DATA_QUEUE_BATCHES = 16
 
 
 def agent_config(
@@ -50,7 +53,8 @@ def agent_config(
     return make_config(
         mode=mode, listen=[], connect=connect, user=user, password=password,
         overrides={
-            "transport/link/tx/queue/congestion_control/drop/wait_before_drop": WAIT_BEFORE_DROP_US
+            "transport/link/tx/queue/congestion_control/drop/wait_before_drop": WAIT_BEFORE_DROP_US,
+            "transport/link/tx/queue/size/data": DATA_QUEUE_BATCHES,
         },
     )
 

@@ -120,15 +120,23 @@ def _dumps(obj: dict) -> bytes:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
 
 
-def _num(obj: dict, name: str) -> float:
-    v = obj.get(name)
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise CodecError("malformed", f"{name} missing or not a number")
-    v = float(v)
-    lo, hi = RANGES[name]
-    if not (lo <= v <= hi) or math.isnan(v):
-        raise CodecError("range", f"{name}={v} outside [{lo}, {hi}]")
-    return v
+_NUMERIC = tuple((name, lo, hi) for name, (lo, hi) in RANGES.items())
+
+
+def _numbers(obj: dict) -> list[float]:
+    """The range-checked numeric fields, in RANGES order (the hot path: kept flat)."""
+    out = []
+    for name, lo, hi in _NUMERIC:
+        v = obj.get(name)
+        t = type(v)
+        if t is not float:
+            if t is not int:  # bool, str, None, ... (bool is not int here: type() is exact)
+                raise CodecError("malformed", f"{name} missing or not a number")
+            v = float(v)
+        if not lo <= v <= hi:  # NaN fails too
+            raise CodecError("range", f"{name}={v} outside [{lo}, {hi}]")
+        out.append(v)
+    return out
 
 
 def _record_from(obj: dict, cell: str) -> Telemetry:
@@ -136,26 +144,19 @@ def _record_from(obj: dict, cell: str) -> Telemetry:
     if not valid_name(rid):
         raise CodecError("malformed", "robot_id missing or invalid")
     seq = obj.get("seq")
-    if isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < MAX_SEQ:
+    if type(seq) is not int or not 0 <= seq < MAX_SEQ:
         raise CodecError("range", "seq must be an integer in [0, 2^53)")
     state = obj.get("state", "producing")
     if state not in STATES:
         raise CodecError("range", f"state {state!r} not one of {STATES}")
     sent = obj.get("sent_at", 0.0)
-    if isinstance(sent, bool) or not isinstance(sent, int | float) or not math.isfinite(sent):
+    if type(sent) not in (float, int) or not math.isfinite(sent):
         raise CodecError("malformed", "sent_at not a number")
+    t, err, res, temp, load, since = _numbers(obj)
     return Telemetry(
-        robot_id=rid,
-        sim_time_s=_num(obj, "sim_time_s"),
-        seq=seq,
-        error_ewma_m=_num(obj, "error_ewma_m"),
-        residual_rms_m=_num(obj, "residual_rms_m"),
-        temperature_k=_num(obj, "temperature_k"),
-        payload_kg=_num(obj, "payload_kg"),
-        state=state,
-        time_since_calibration_s=_num(obj, "time_since_calibration_s"),
-        cell=cell,
-        sent_at=float(sent),
+        robot_id=rid, sim_time_s=t, seq=seq, error_ewma_m=err, residual_rms_m=res,
+        temperature_k=temp, payload_kg=load, state=state, time_since_calibration_s=since,
+        cell=cell, sent_at=float(sent),
     )
 
 

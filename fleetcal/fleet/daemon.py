@@ -195,7 +195,9 @@ class Coordinator:
         now = time.time()
         for tag, key, payload in items:
             try:
-                self._handle(tag, key, payload, now)
+                if self._handle(tag, key, payload, now):
+                    # decide at once rather than after the rest of a large batch
+                    self._publish(self.core.tick(time.time()))
             except Exception as exc:  # one bad sample must never stop the fleet's coordinator
                 self.core.counters["internal_errors"] += 1
                 self._emit("item failed", logging.ERROR, tag=tag, key=key, error=repr(exc))

@@ -14,9 +14,19 @@ RESERVED = frozenset({"coordinator", "telemetry", "cmd", "ack", "status"})
 _NAME = re.compile(r"^[A-Za-z0-9_\-.]{1,64}$")
 
 
+_seen_valid: set[str] = set()  # names repeat at every record: remember the good ones
+
+
 def valid_name(name: object) -> bool:
     """A site, cell or robot id is one plain key chunk: no '/', '*', '$', '?', '#', '@'."""
-    return isinstance(name, str) and bool(_NAME.match(name)) and name not in RESERVED
+    if type(name) is not str:
+        return False
+    if name in _seen_valid:
+        return True
+    ok = bool(_NAME.match(name)) and name not in RESERVED
+    if ok and len(_seen_valid) < 1_000_000:
+        _seen_valid.add(name)
+    return ok
 
 
 def check_name(name: str, what: str) -> str:
