@@ -49,11 +49,15 @@ def _stamp() -> dict:
                 break
     except OSError:
         pass
-    import zenoh
+    try:
+        from importlib.metadata import version
 
+        zver = version("eclipse-zenoh")
+    except Exception:  # not installed as a distribution
+        zver = "unknown"
     return {"git_commit": commit or "unknown", "host": platform.node(), "cpu": cpu,
             "cpus": os.cpu_count(), "python": platform.python_version(),
-            "zenoh": getattr(zenoh, "__version__", "?"), "time": time.strftime("%Y-%m-%dT%H:%M:%S")}
+            "zenoh": zver, "time": time.strftime("%Y-%m-%dT%H:%M:%S")}
 
 
 def _status(endpoint: str, site: str) -> dict:

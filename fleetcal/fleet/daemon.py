@@ -207,7 +207,8 @@ class Coordinator:
             for r in self.core.watchdog(now):
                 self._emit("robot offline (stale)", robot=r)
         self._publish(self.core.tick(now))
-        if now - self._last_status >= STATUS_PERIOD_S:
+        # the snapshot costs O(fleet): refresh a big fleet's less often so it never stalls
+        if now - self._last_status >= max(STATUS_PERIOD_S, len(self.core.views) / 2000.0):
             self._refresh(now)
         if now - self._last_compact >= self.cfg.snapshot_every_s:
             self._last_compact = now
