@@ -235,7 +235,8 @@ class CalibrationCell:
     def state(self) -> np.ndarray:
         """Global critic state (state_dim(A),) float32: every agent's observation, then every
         agent's privileged features, agent-major."""
-        return np.concatenate([self.obs.reshape(-1), self.privileged().reshape(-1)])
+        priv = self.privileged()
+        return np.concatenate([self.obs.reshape(-1), priv.reshape(-1)])
 
     @property
     def state_dim(self) -> int:

@@ -76,28 +76,24 @@ from pettingzoo.utils.conversions import parallel_to_aec
 from pettingzoo.utils.env import AECEnv, ParallelEnv
 
 from fleetcal.cells.calibration_cell import PRIV_DIM, CalibrationCell
-from fleetcal.cells.calibration_mdp import DEV_CLIP, N_GLOBAL, OBS_DIM, P_MAX, STEP_CLIP
+from fleetcal.cells.calibration_mdp import DEV_CLIP, OBS_DIM, P_MAX, STEP_CLIP
 from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
 
 ENV_ID = "fleetcal/work_cell_v0"
 
 
+# Bounds of the 7 globals: log10 residual and its EWMA (floor 1e-3 mm), lost fraction,
+# temperature change / 10 K, payload fraction, iteration fraction, clearance (capped 2 m).
+GLOBAL_LOW = (-3.0, -3.0, 0.0, -np.inf, 0.0, 0.0, 0.0)
+GLOBAL_HIGH = (np.inf, np.inf, 1.0, np.inf, np.inf, 1.0, 2.0)
+
+
 def observation_space() -> spaces.Box:
     low = np.concatenate(
-        [
-            np.full(P_MAX, -STEP_CLIP),
-            np.full(P_MAX, -DEV_CLIP),
-            np.zeros(P_MAX),
-            np.full(N_GLOBAL, -np.inf),
-        ]
+        [np.full(P_MAX, -STEP_CLIP), np.full(P_MAX, -DEV_CLIP), np.zeros(P_MAX), GLOBAL_LOW]
     )
     high = np.concatenate(
-        [
-            np.full(P_MAX, STEP_CLIP),
-            np.full(P_MAX, DEV_CLIP),
-            np.ones(P_MAX),
-            np.full(N_GLOBAL, np.inf),
-        ]
+        [np.full(P_MAX, STEP_CLIP), np.full(P_MAX, DEV_CLIP), np.ones(P_MAX), GLOBAL_HIGH]
     )
     return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 

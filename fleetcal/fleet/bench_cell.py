@@ -11,6 +11,9 @@ CalibrationCell. Time shares come from timing the cell's own stages:
   observation residuals, Jacobian, Gauss-Newton step and observation layout
   estimator   the rest of a step: action -> estimate, true E_rms, reward, infos
 
+Rates are wall clock; "per CPU-s" divides by the process's CPU time instead, which is the
+fairer figure on a shared machine (another process on the same core inflates wall time).
+
 The FCL world memoises checks on the commanded poses; a grid program repeats its poses every
 27 iterations, so after the warm-up most checks are hits. `--cold` turns that off to show the
 uncached cost (what a trajectory program pays).
@@ -74,12 +77,13 @@ def measure(n_robots: int, steps: int, warmup: int, cold: bool, seed: int = 0) -
     cell._observe = _timed(cell._observe, acc, "observation")
     actions = [act() for _ in range(steps)]
     skipped = occluded = 0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for a in actions:
         _, _, _, _, infos = cell.step(a)
         skipped += sum(i["skipped_collision"] for i in infos)
         occluded += sum(i["lost_occlusion"] for i in infos)
     total = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     acc["twin"] = acc["sim"] - acc["fcl"]
     acc["estimator"] = total - acc["sim"] - acc["observation"]
     hits = (world.stats.cache_hits - hits0) if world is not None else 0
@@ -90,6 +94,8 @@ def measure(n_robots: int, steps: int, warmup: int, cold: bool, seed: int = 0) -
         "cell_steps_per_s": steps / total,
         "agent_steps_per_s": steps * n_robots / total,
         "step_ms": total / steps * 1e3,
+        # CPU time of this process: what the figure would be on an otherwise idle core.
+        "agent_steps_per_cpu_s": steps * n_robots / cpu,
         "share": {k: acc[k] / total for k in STAGES},
         "fcl_cache_hit_rate": hits / checks if checks else None,
         "skipped_collision_per_step": skipped / steps,
@@ -129,6 +135,7 @@ def _table(rows: list[dict], title: str) -> None:
         "robots",
         "cell-steps/s",
         "agent-steps/s",
+        "per CPU-s",
         "twin %",
         "FCL %",
         "obs %",
@@ -146,6 +153,7 @@ def _table(rows: list[dict], title: str) -> None:
             str(r["robots"]),
             f"{r['cell_steps_per_s']:,.0f}",
             f"{r['agent_steps_per_s']:,.0f}",
+            f"{r['agent_steps_per_cpu_s']:,.0f}",
             *(f"{100 * s[k]:.0f}" for k in ("twin", "fcl", "observation", "estimator")),
             "-" if hit is None else f"{100 * hit:.0f}%",
             f"{r['skipped_collision_per_step']:.2f}",
