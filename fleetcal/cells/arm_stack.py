@@ -4,7 +4,7 @@
 with its own robot type and base pose). Stacking the nominal DH tables on a leading arm axis
 makes the cost of a step independent of the arm count up to memory bandwidth, which is what
 lets the env and the FCL world scale to 64 arms. Same equations as kinematics.chain, checked
-against it to 1e-12 m in tests/cells/test_arm_stack.py.
+against it to 1e-12 m in tests/cells/test_calibration_cell_kinematics.py.
 """
 
 from __future__ import annotations
