@@ -16,6 +16,7 @@ are memoised on the commanded poses: static and grid programs repeat their pose 
 
 from __future__ import annotations
 
+import hashlib
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -33,7 +34,7 @@ from fleetcal.cells.scenario_schema import Obstacle
 
 CLEARANCE_CAP_M = 2.0  # beyond this the clearance is reported as the cap (the obs caps it too)
 BEAM_RADIUS_M = 0.002  # laser beam + reflector aperture, a thin capsule
-CACHE_ENTRIES = 4096
+CACHE_ENTRIES = 1024  # memoised checks (keyed by a 128-bit digest of the commanded poses)
 
 
 @dataclass
@@ -172,7 +173,7 @@ class CollisionWorld:
         another arm or an obstacle)."""
         q = np.ascontiguousarray(q, dtype=float)
         self.stats.checks += 1
-        key = q.tobytes()
+        key = hashlib.blake2b(q.tobytes(), digest_size=16).digest()
         hit = self._cache.get(key)
         if hit is not None:
             self._cache.move_to_end(key)
