@@ -38,15 +38,15 @@ def test_aec_api(name: str) -> None:
     api_test(work_cell_v0.env(scenario=_loaded(name)), num_cycles=3)
 
 
-@pytest.mark.parametrize("name", ["quickstart_1", "cell_4"])
+@pytest.mark.parametrize("name", list(CELLS))
 def test_seed(name: str) -> None:
     seed_test(lambda: work_cell_v0.env(scenario=_loaded(name)), num_cycles=3)
 
 
-def test_seed_16_arms_parallel() -> None:
+def test_parallel_seed_4_arms() -> None:
     from pettingzoo.test.seed_test import parallel_seed_test
 
-    parallel_seed_test(lambda: work_cell_v0.parallel_env(scenario=_loaded("cell_16")), 2)
+    parallel_seed_test(lambda: work_cell_v0.parallel_env(scenario=_loaded("cell_4")), 2)
 
 
 def test_spaces_state_and_metadata() -> None:
