@@ -98,14 +98,23 @@ def reach_targets(
     region: Region,
     rng: np.random.Generator,
     min_reached: int | None = None,
+    attempts: int = 6,
 ) -> np.ndarray:
-    """IK for each target from the nearest sampled configuration in the region.
-
-    Unreached targets are dropped while at least `min_reached` remain (all by default)."""
+    """IK for each target, started from the nearest sampled configurations in the region
+    (the next nearest on failure, up to `attempts`). Unreached targets are dropped while at
+    least `min_reached` remain (all by default)."""
     seeds = sample_in_region(geom, region, 200, rng, scale=1.2)
     p = chain(geom, np.zeros(N_PARAMS), seeds).point[0]
-    nearest = np.argmin(np.linalg.norm(targets[:, None] - p[None], axis=2), axis=1)
-    q, ok = solve_positions(geom, targets, seeds[nearest])
+    order = np.argsort(np.linalg.norm(targets[:, None] - p[None], axis=2), axis=1)
+    q = np.zeros((len(targets), 6))
+    ok = np.zeros(len(targets), dtype=bool)
+    for k in range(min(attempts, len(seeds))):
+        todo = np.flatnonzero(~ok)
+        if len(todo) == 0:
+            break
+        q_try, ok_try = solve_positions(geom, targets[todo], seeds[order[todo, k]])
+        q[todo[ok_try]] = q_try[ok_try]
+        ok[todo[ok_try]] = True
     need = len(targets) if min_reached is None else min_reached
     if int(ok.sum()) < need:
         raise UnreachableRegionError(
