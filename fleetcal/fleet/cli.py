@@ -16,7 +16,11 @@ from fleetcal.cells.errors import ConfigError
 
 EXIT_BAD_INPUT = 2
 # Subcommand providers: module -> function taking the subparsers (or bench subparsers).
-PROVIDERS = ("fleetcal.fleet.coordinator_cli", "fleetcal.fleet.train_cli")
+PROVIDERS = (
+    "fleetcal.fleet.coordinator_cli",
+    "fleetcal.fleet.train_cli",
+    "fleetcal.fleet.factory_cli",
+)
 BENCH_PROVIDERS = (
     ("fleetcal.fleet.bench_cell", "add_bench_cell"),
     ("fleetcal.fleet.coordinator_cli", "add_bench_fleet"),

@@ -1,0 +1,84 @@
+"""``fleetcal factory SCENARIO``: the fleet_factory scheduler comparison (fleet/factory.py)."""
+
+from __future__ import annotations
+
+import os
+
+# Small linear solves only: a BLAS thread pool just fights the zenoh threads on few cores.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse
+from pathlib import Path
+
+
+def _csv(text: str) -> list[str]:
+    return [s.strip() for s in text.split(",") if s.strip()]
+
+
+def _run(args: argparse.Namespace) -> int:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    from fleetcal.fleet.factory import compare, table
+    from fleetcal.fleet.factory_settings import load_settings
+    from fleetcal.fleet.run_command import make_console
+
+    console = make_console()
+    settings = load_settings(args.scenario, args.settings)
+    schedulers = args.schedulers or settings.default_schedulers
+    unknown = [s for s in schedulers if s not in settings.schedulers]
+    if unknown:
+        console.print(f"unknown scheduler(s) {unknown}; known: {sorted(settings.schedulers)}")
+        return 2
+    with Progress(
+        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), console=console
+    ) as bar:
+        tasks = {s: bar.add_task(s, total=None) for s in schedulers}
+        doc = compare(
+            args.scenario,
+            settings,
+            schedulers,
+            args.out,
+            args.iterations,
+            lambda s, d, t: bar.update(tasks[s], completed=d, total=t),
+        )
+    console.print(table(doc))
+    console.print(f"results: {args.out / 'factory.json'}  (wall {doc['wall_time_s']:.1f} s)")
+    bad = sum(r["constraint_violations"]["total"] for r in doc["schedulers"].values())
+    return 1 if bad else 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``factory``: schedulers compared end to end against the coordinator daemon."""
+    p = subparsers.add_parser(
+        "factory",
+        help="compare recalibration schedulers on a simulated factory floor",
+        description="Run a floor of cells (the scenario's cell, copied per the sibling "
+        "<stem>.factory.yml) against a fresh coordinator daemon per scheduler; report "
+        "out-of-tolerance time, downtime, calibrations and constraint violations.",
+    )
+    p.add_argument(
+        "scenario", type=Path, help="cell scenario YAML (e.g. scenarios/fleet_factory.yaml)"
+    )
+    p.add_argument("--schedulers", type=_csv, help="comma list (default: the settings' default)")
+    p.add_argument("--out", type=Path, default=Path("results/fleet_factory"), metavar="DIR")
+    p.add_argument("--iterations", type=int, help="scored iterations (default: the scenario's)")
+    p.add_argument(
+        "--settings",
+        type=Path,
+        metavar="FILE",
+        help="factory settings (default: <scenario stem>.factory.yml next to it)",
+    )
+    p.set_defaults(func=_run)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="fleetcal")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())

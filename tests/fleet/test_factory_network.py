@@ -1,0 +1,85 @@
+"""A tiny fleet_factory comparison end to end: coordinator subprocess, robots in this test's
+process, real zenoh on 127.0.0.1. Every arm drifts past a very low limit at once, so the
+scheduler must queue them under k-per-cell and the overlap pairs: nothing may be violated."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+pytestmark = [pytest.mark.network, pytest.mark.timeout(60)]
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIO = ROOT / "scenarios" / "fleet_factory.yaml"
+
+
+def test_tiny_comparison_completes_without_constraint_violations(tmp_path):
+    settings = {
+        "site": "tinyfactory",
+        "cells": [{"name": "cell1", "episode": 0}],
+        "commission_iterations": 3,
+        "calibration_iterations": 2,
+        "k_per_cell": 2,
+        "command_wait_s": 0.03,
+        "schedulers": {
+            "periodic": {
+                "triggers": {
+                    "use_limit": False,
+                    "use_cusum": False,
+                    "use_ewma": False,
+                    "payload_change_kg": None,
+                    "maintenance_period_s": 900,
+                }
+            },
+            "threshold": {
+                "triggers": {
+                    "use_limit": True,
+                    "limit_mm": 0.01,
+                    "use_cusum": False,
+                    "use_ewma": False,
+                    "payload_change_kg": None,
+                }
+            },
+        },
+    }
+    path = tmp_path / "tiny.factory.yml"
+    path.write_text(yaml.safe_dump(settings))
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "fleetcal.fleet.factory_cli",
+            "factory",
+            str(SCENARIO),
+            "--settings",
+            str(path),
+            "--iterations",
+            "12",
+            "--schedulers",
+            "periodic,threshold",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=50,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    doc = json.loads((out / "factory.json").read_text())
+    assert set(doc["schedulers"]) == {"periodic", "threshold"}
+    for name, r in doc["schedulers"].items():
+        assert r["robot_iterations"] == 3 * 12
+        assert r["constraint_violations"]["total"] == 0, name
+        assert r["coordinator_constraint_violations"] == 0, name
+        assert r["coordinator_exit"] == 0, name
+        assert r["calibrations"] >= 1, name
+    thr = doc["schedulers"]["threshold"]
+    # all three arms past the limit at once: the IRB overlaps both UR5s, so it waited
+    assert thr["calibrations_by_reason"].get("limit", 0) >= 3
+    assert thr["downtime_fraction"] > 0
+    assert "fleet_factory" in proc.stdout
