@@ -9,7 +9,7 @@ Observation of one agent (OBS_DIM = 3 * P_MAX + N_GLOBAL):
   [2 P_MAX, 3 P_MAX)    mask bit: 1 if the slot is identifiable for this arm and pose program
   then 7 globals:       log10 residual RMS [mm], log10 EWMA of it, fraction of points lost,
                         temperature change / 10 K, payload / rated payload, iteration fraction,
-                        clearance to the nearest neighbour arm [m] (capped at 2)
+                        clearance to the nearest other arm or obstacle [m] (capped at 2)
 Slot k always means parameter k of the 39-vector (fleetcal.cells.params), padded and masked,
 so one policy serves every 6-axis arm.
 
