@@ -29,4 +29,7 @@ schedulers:
   detector:                   # CUSUM + EWMA charts, product change, hard limit at the tolerance
     triggers: {use_limit: true, limit_mm: 0.5, use_cusum: true, use_ewma: true,
                payload_change_kg: 0.5}
+  detector_coarse:            # the same, charts standardised with a 50 um sigma floor: they
+    triggers: {use_limit: true, limit_mm: 0.5, use_cusum: true, use_ewma: true,   # ignore
+               payload_change_kg: 0.5, sigma_floor_um: 50}   # drifts of a few tens of um
 default_schedulers: [periodic, threshold, detector]
