@@ -1,4 +1,4 @@
-"""`fleetcal` console entry: run | report | bench | coordinator | train | evaluate.
+"""`fleetcal`: run | report | bench | coordinator | factory | train | evaluate.
 
 Bad input (ConfigError) prints one clear line naming file, line and field and exits 2.
 """
