@@ -26,43 +26,47 @@ from fleetcal.cells.calibration_mdp import (
     RewardConfig,
 )
 from fleetcal.cells.cell_sim import MeasurementBatch
-from fleetcal.cells.params import N_PARAMS
+from fleetcal.cells.mdp_kernels import observation_rows
 
 
 @dataclass(frozen=True)
 class StackedModels:
-    """AgentModel fields stacked over agents: mask, trust, prior (A, 39), meas_sigma (A,)."""
+    """AgentModel fields stacked over agents: mask, trust, prior (A, 39), meas_sigma (A,);
+    gn_diag (A, 39) is the Gauss-Newton prior damping they imply (fixed per episode)."""
 
     mask: np.ndarray
     trust: np.ndarray
     prior_sigma: np.ndarray
     meas_sigma_m: np.ndarray
+    gn_diag: np.ndarray
 
     @staticmethod
     def of(models: Sequence[AgentModel]) -> StackedModels:
-        return StackedModels(
-            np.stack([m.mask for m in models]),
-            np.stack([m.trust for m in models]),
-            np.stack([m.prior_sigma for m in models]),
-            np.array([m.meas_sigma_m for m in models]),
-        )
+        mask = np.stack([m.mask for m in models])
+        prior = np.stack([m.prior_sigma for m in models])
+        meas = np.array([m.meas_sigma_m for m in models])
+        w_prior = meas[:, None] / prior
+        diag = np.where(mask, GN_DAMPING * w_prior**2, 1.0)
+        return StackedModels(mask, np.stack([m.trust for m in models]), prior, meas, diag)
 
 
 def pad_batches(batches: Sequence[Sequence[MeasurementBatch]]) -> tuple[np.ndarray, ...]:
     """Every agent's delivered batches concatenated and zero-padded to a common length:
     q (A, M, 6), points (A, M, 3), weight (A, M) in {0, 1}; M >= 1."""
-    qs = [[b.q for b in bs if len(b)] for bs in batches]
-    counts = [sum(len(x) for x in q) for q in qs]
-    A, M = len(batches), max(max(counts, default=0), 1)
+    A = len(batches)
+    counts = [sum(len(b.q) for b in bs) for bs in batches]
+    M = max(max(counts, default=0), 1)
     q = np.zeros((A, M, 6))
     p = np.zeros((A, M, 3))
     w = np.zeros((A, M))
     for a, bs in enumerate(batches):
-        n = counts[a]
-        if n:
-            q[a, :n] = np.concatenate([b.q for b in bs if len(b)])
-            p[a, :n] = np.concatenate([b.points for b in bs if len(b)])
-            w[a, :n] = 1.0
+        start = 0
+        for b in bs:
+            end = start + len(b.q)
+            q[a, start:end] = b.q
+            p[a, start:end] = b.points
+            start = end
+        w[a, :start] = 1.0
     return q, p, w
 
 
@@ -78,27 +82,15 @@ def residual_features(
     """Damped Gauss-Newton steps (A, 39), residual RMS (A,) in mm (NaN: no points), and the
     predicted tool points at validation_q (A, V, 6) if given (same FK pass).
 
-    Non-identifiable columns are zeroed and given a unit diagonal, which decouples them, so
-    the identifiable block solves exactly calibration_mdp.gauss_newton_step's system."""
-    A = x.shape[0]
-    V = 0 if validation_q is None else validation_q.shape[1]
-    q_all = q if validation_q is None else np.concatenate([validation_q, q], axis=1)
-    J, pred_all = stack.jacobian(x, q_all, skip=V)
-    pred = pred_all[:, V:]
-    res = (points - pred) * weight[..., None]  # (A, M, 3)
-    Jm = (J * weight[..., None, None]).reshape(A, -1, N_PARAMS) * models.mask[:, None, :]
-    w_prior = models.meas_sigma_m[:, None] / models.prior_sigma
-    diag = np.where(models.mask, GN_DAMPING * w_prior**2, 1.0)
-    JT = np.swapaxes(Jm, 1, 2)
-    H = JT @ Jm
-    H[:, np.arange(N_PARAMS), np.arange(N_PARAMS)] += diag
-    g = JT @ res.reshape(A, -1, 1)
-    n = weight.sum(axis=1)
-    has = n > 0
-    step = np.where(has[:, None], np.linalg.solve(H, g)[..., 0], 0.0)
-    sq = np.sum(res * res, axis=(1, 2))
-    rms = np.where(has, np.sqrt(sq / np.maximum(n, 1)) * 1e3, np.nan)
-    return step, rms, (pred_all[:, :V] if validation_q is not None else None)
+    The kernel solves the identifiable block only, which is calibration_mdp.gauss_newton_step's
+    system (by Cholesky: last-bit differences from its LU solve); other columns step 0."""
+    val_q = np.zeros((x.shape[0], 0, 6)) if validation_q is None else validation_q
+    step, sq, n, val_pred = stack.gauss_newton(
+        x, q, points, weight, models.mask, models.gn_diag, val_q
+    )
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms = np.sqrt(sq / n) * 1e3  # NaN where nothing was measured (0 / 0)
+    return step, rms, (val_pred if validation_q is not None else None)
 
 
 def observations(
@@ -114,11 +106,6 @@ def observations(
     RMS (A,), the updated EWMA (A,), and validation predictions (see residual_features)."""
     q, p, w = pad_batches(batches)
     step, rms, val_pred = residual_features(stack, models, x, q, p, w, validation_q)
-    measured = np.isfinite(rms)
-    prev_ok = np.isfinite(ewma_mm)
-    rms_feat = np.where(measured, rms, np.where(prev_ok, ewma_mm, 1.0))
-    new_ewma = np.where(measured, np.where(prev_ok, 0.2 * rms + 0.8 * ewma_mm, rms), ewma_mm)
-    ewma_feat = np.where(np.isfinite(new_ewma), new_ewma, 1.0)
     ctx = np.array(
         [
             (
@@ -131,18 +118,20 @@ def observations(
             for c in contexts
         ]
     )
-    mask = models.mask
-    globals_ = np.column_stack(
-        [
-            np.log10(np.maximum(rms_feat, RESIDUAL_FLOOR_MM)),
-            np.log10(np.maximum(ewma_feat, RESIDUAL_FLOOR_MM)),
-            ctx,
-        ]
+    obs, new_ewma = observation_rows(
+        step,
+        x,
+        models.mask,
+        models.trust,
+        models.prior_sigma,
+        rms,
+        np.asarray(ewma_mm, float),
+        ctx,
+        STEP_CLIP,
+        DEV_CLIP,
+        RESIDUAL_FLOOR_MM,
     )
-    step_obs = np.clip(np.where(mask, step / models.trust, 0.0), -STEP_CLIP, STEP_CLIP)
-    dev = np.clip(np.where(mask, x / models.prior_sigma, 0.0), -DEV_CLIP, DEV_CLIP)
-    obs = np.concatenate([step_obs, dev, mask.astype(float), globals_], axis=1)
-    return obs.astype(np.float32), rms, new_ewma, val_pred
+    return obs, rms, new_ewma, val_pred
 
 
 def apply_actions(
@@ -151,9 +140,8 @@ def apply_actions(
     """calibration_mdp.apply_action per row: new estimates (A, 39), trust excess (A,)."""
     a = np.asarray(actions, float)[:, :P_MAX]
     mask = models.mask
-    excess = np.sum(np.where(mask, np.maximum(np.abs(a) - 1.0, 0.0), 0.0), axis=1) / np.maximum(
-        mask.sum(axis=1), 1
-    )
+    over = np.where(mask, np.maximum(np.abs(a) - 1.0, 0.0), 0.0)
+    excess = over.sum(axis=1) / np.maximum(mask.sum(axis=1), 1)
     return x + np.where(mask, models.trust * np.clip(a, -1.0, 1.0), 0.0), excess
 
 
@@ -172,7 +160,7 @@ def rewards(
     """calibration_mdp.reward per agent (A,)."""
     a = np.asarray(actions, float)[:, :P_MAX]
     cost = (
-        cfg.action_cost * np.mean(np.where(mask, a, 0.0) ** 2, axis=1)
+        cfg.action_cost * ((np.where(mask, a, 0.0) ** 2).sum(axis=1) / a.shape[1])
         + cfg.trust_penalty * excess
         + cfg.collision_penalty * collision_fraction
     )
@@ -191,4 +179,4 @@ def rewards(
 def e_rms_mm(predicted: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """metrics.e_rms_mm per agent: RMS over the validation poses of (A, V, 3) points, mm."""
     d = truth - predicted
-    return np.sqrt(np.mean(np.sum(d * d, axis=-1), axis=1)) * 1e3
+    return np.sqrt((d * d).sum(axis=-1).sum(axis=1) / d.shape[1]) * 1e3

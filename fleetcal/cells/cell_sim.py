@@ -15,6 +15,7 @@ import numpy as np
 from fleetcal.cells.disturbances import Conditions, DisturbanceSchedule
 from fleetcal.cells.effects import FirstOrderTemperature
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.poses import (
     PoseProgram,
     UnreachableRegionError,
@@ -155,9 +156,13 @@ class CellSimulation:
         for t, steps in zip(self.truths, wear, strict=True):
             t.thermal.motor.step(self.dt)
             t.wear.apply(self.dt, t.backlash, steps)
+        ambient = self.ambient.value_K
+        x_true = np.empty((len(self.truths), N_PARAMS))
+        for a, t in enumerate(self.truths):
+            x_true[a] = t.x_geometric
+            x_true[a, 0:30:5] += t.wear.offset_drift
         self.twin.set_geometry_all(
-            np.stack([t.effective_parameters() for t in self.truths]),
-            np.array([t.thermal.length_scale(self.ambient.value_K) for t in self.truths]),
+            x_true, np.array([t.thermal.length_scale(ambient) for t in self.truths])
         )
 
     def true_positions(
@@ -171,23 +176,17 @@ class CellSimulation:
         """True tool points (A, S, 3) for encoder angles q_cmd (A, S, 6) on the twin."""
         self.twin.set_payloads(payload)
         q_enc = q_cmd + fault[:, None, :]
-        tau = self.twin.joint_torques(q_enc, qvel, qacc)
-        return self.twin.tool_positions(self._link_angles(q_enc, tau))
-
-    def _link_angles(self, q_enc: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """ArmTruth.link_angles of every arm in one pass (same operations, same numbers)."""
-        ts = self.truths
         if self._compliance is None:
+            ts = self.truths
             self._compliance = (
-                np.array([t.compliance.enabled for t in ts])[:, None, None],
-                np.stack([t.compliance.stiffness for t in ts])[:, None, :],
-                np.array([t.backlash.enabled for t in ts])[:, None, None],
+                np.array([t.compliance.enabled for t in ts]),
+                np.stack([t.compliance.stiffness for t in ts]).astype(float),
+                np.array([t.backlash.enabled for t in ts]),
             )
         c_on, stiffness, b_on = self._compliance
-        band = np.stack([t.backlash.band for t in ts])[:, None, :]
-        deflection = np.where(c_on, -tau / stiffness, 0.0)
-        offset = np.where(b_on, -np.sign(tau) * band / 2.0, 0.0)
-        return q_enc + deflection + offset
+        # Wear grows the bands, so they are gathered every call.
+        band = np.stack([t.backlash.band for t in self.truths])
+        return self.twin.compliant_tool_positions(q_enc, qvel, qacc, stiffness, band, c_on, b_on)
 
     def step(self) -> IterationOutcome:
         k = self.iteration
@@ -200,25 +199,25 @@ class CellSimulation:
                 self._q_template[a, N : N + V] = self.validation_q[a]
                 self._q_template[a, N + V :] = self.validation_q[a][0]
         q = self._q_template.copy()
-        qvel = np.zeros((A, S, 6))
-        qacc = np.zeros((A, S, 6))
-        payload = np.repeat(cond.payload_kg[:, None], S, axis=1)
-        moving = False
+        qvel = qacc = None
+        payload = np.empty((A, S))
+        payload[:] = cond.payload_kg[:, None]
         for a, prog in enumerate(self.programs):
             batch = prog.poses_for(k)
             q[a, :N] = batch.q
             if batch.qvel is not None:
-                qvel[a, :N], qacc[a, :N], moving = batch.qvel, batch.qacc, True
+                if qvel is None:
+                    qvel, qacc = np.zeros((A, S, 6)), np.zeros((A, S, 6))
+                qvel[a, :N], qacc[a, :N] = batch.qvel, batch.qacc
             if batch.payload_kg is not None:
                 payload[a, :N] += batch.payload_kg
-        truth = self.true_positions(
-            q, payload, cond.fault_rad, qvel if moving else None, qacc if moving else None
-        )
+        truth = self.true_positions(q, payload, cond.fault_rad, qvel, qacc)
         meas_true = truth[:, :N]
         # One draw for every arm: the generator's stream is the arms' draws back to back.
         sigma = np.array([t.repeatability.sigma_m for t in self.truths])
-        scatter = self.rng["repeatability"].standard_normal((A, N, 3)) * sigma[:, None, None]
-        vib = self.rng["repeatability"].standard_normal((A, N, 3)) * cond.vibration_m[:, None, None]
+        normals = self.rng["repeatability"].standard_normal((2, A, N, 3))  # scatter, vibration
+        scatter = normals[0] * sigma[:, None, None]
+        vib = normals[1] * cond.vibration_m[:, None, None]
         reading = self.tracker.measure(
             meas_true + scatter + vib,
             self.rng["tracker"],
@@ -233,13 +232,13 @@ class CellSimulation:
             collides, clearance, occluded = self.workspace.check(q[:, :N])
         delivered = reading.valid & ~collides & ~occluded
         batches: list[list[MeasurementBatch]] = []
-        for a in range(A):
-            m = delivered[a]
-            delay = max(int(cond.delay[a]), self.tracker.spec.delay_iterations)
-            self.delay_lines[a].push(
-                k, delay, MeasurementBatch(k, q[a, :N][m], reading.points[a][m])
-            )
-            batches.append(self.delay_lines[a].pop_ready(k))
+        q_meas, points = q[:, :N], reading.points
+        min_delay = self.tracker.spec.delay_iterations
+        delays = cond.delay.tolist()
+        for a, (line, m) in enumerate(zip(self.delay_lines, delivered, strict=True)):
+            batch = MeasurementBatch(k, q_meas[a][m], points[a][m])
+            line.push(k, max(delays[a], min_delay), batch)
+            batches.append(line.pop_ready(k))
         temps = np.array([self.ambient.value_K + t.thermal.motor.value_K for t in self.truths])
         self.iteration += 1
         return IterationOutcome(

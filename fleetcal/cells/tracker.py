@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fleetcal.cells.twin_kernels import tracker_noise
+
 
 @dataclass(frozen=True)
 class TrackerSpec:
@@ -43,14 +45,6 @@ class TrackerModel:
         self.spec = spec
         self.origin = np.asarray(spec.position, float)
 
-    def sigmas(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        s = self.spec
-        dist = np.linalg.norm(points - self.origin, axis=-1)
-        extra = s.growth_um_per_m * (dist - s.reference_distance_m)
-        radial = np.maximum(s.radial_um + extra, 0.5 * s.radial_um) * 1e-6
-        transverse = np.maximum(s.transverse_um + extra, 0.5 * s.transverse_um) * 1e-6
-        return radial, transverse
-
     def measure(
         self,
         true_points: np.ndarray,
@@ -62,38 +56,33 @@ class TrackerModel:
         s = self.spec
         shape = true_points.shape[:-1]
         z = rng.standard_normal((*shape, 3))
-        u_drop = rng.random(shape)
-        u_out = rng.random(shape)
+        u = rng.random((2, *shape))  # dropout then outlier uniforms (one stream, in order)
         out_dir = rng.standard_normal((*shape, 3))
         out_mag = rng.uniform(s.outlier_min_mm, s.outlier_max_mm, shape) * 1e-3
+        tp = np.ascontiguousarray(true_points, dtype=float)
 
-        los = true_points - self.origin
-        dist = np.maximum(np.linalg.norm(los, axis=-1, keepdims=True), 1e-9)
-        e_r = los / dist
-        # Two unit vectors across the line of sight.
-        helper = np.where(np.abs(e_r[..., 2:3]) < 0.9, [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
-        e_1 = _cross(e_r, helper)
-        e_1 /= np.linalg.norm(e_1, axis=-1, keepdims=True)
-        e_2 = _cross(e_r, e_1)
-        sr, st = self.sigmas(true_points)
-        nf = np.asarray(noise_factor, float)[..., None] if np.ndim(noise_factor) else noise_factor
-        noise = (
-            z[..., :1] * sr[..., None] * e_r
-            + z[..., 1:2] * st[..., None] * e_1
-            + z[..., 2:3] * st[..., None] * e_2
-        ) * nf
-        out_dir /= np.maximum(np.linalg.norm(out_dir, axis=-1, keepdims=True), 1e-12)
-        outlier = u_out < (s.outlier_rate + np.asarray(extra_outlier_rate))
-        gross = np.where(outlier[..., None], out_dir * out_mag[..., None], 0.0)
-        valid = u_drop >= (s.dropout_rate + np.asarray(extra_dropout))
-        return TrackerReading(true_points + noise + gross, valid)
+        def per_point(v: float | np.ndarray) -> np.ndarray:
+            full = np.empty(shape)
+            full[...] = v
+            return full.reshape(-1)
 
-
-def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """np.cross on the last axis, same arithmetic, without its axis juggling."""
-    u0, u1, u2 = u[..., 0], u[..., 1], u[..., 2]
-    v0, v1, v2 = v[..., 0], v[..., 1], v[..., 2]
-    return np.stack([u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0], -1)
+        points, valid = tracker_noise(
+            tp.reshape(-1, 3),
+            z.reshape(-1, 3),
+            u[0].reshape(-1),
+            u[1].reshape(-1),
+            out_dir.reshape(-1, 3),
+            out_mag.reshape(-1),
+            per_point(noise_factor),
+            per_point(s.dropout_rate + np.asarray(extra_dropout)),
+            per_point(s.outlier_rate + np.asarray(extra_outlier_rate)),
+            self.origin,
+            float(s.radial_um),
+            float(s.transverse_um),
+            float(s.growth_um_per_m),
+            float(s.reference_distance_m),
+        )
+        return TrackerReading(points.reshape(tp.shape), valid.reshape(shape))
 
 
 class DelayLine:
@@ -108,6 +97,10 @@ class DelayLine:
         self._count += 1
 
     def pop_ready(self, iteration: int) -> list[object]:
-        ready = sorted(e for e in self._queue if e[0] <= iteration)
-        self._queue = [e for e in self._queue if e[0] > iteration]
+        q = self._queue
+        if len(q) == 1 and q[0][0] <= iteration:  # the usual case: no delay, one reading
+            self._queue = []
+            return [q[0][2]]
+        ready = sorted((e for e in q if e[0] <= iteration), key=lambda e: e[:2])
+        self._queue = [e for e in q if e[0] > iteration]
         return [e[2] for e in ready]

@@ -12,13 +12,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from fleetcal.cells.body_chain import (
-    STATIC_COLUMNS,
-    body_transforms,
-    body_transforms_batch,
-    mat_to_quat,
-    static_quaternions,
-)
+from fleetcal.cells import twin_kernels
+from fleetcal.cells.body_chain import body_transforms, mat_to_quat
 from fleetcal.cells.geometry import link_capsules
 from fleetcal.cells.kinematics import ArmGeometry
 from fleetcal.cells.robot import N_JOINTS
@@ -100,47 +95,57 @@ class TwinModel:
                 self.site_ids[a, s] = name2id(mujoco.mjtObj.mjOBJ_SITE, p + "tool")
                 self.payload_ids[a, s] = name2id(B, p + "payload")
         self._torque = np.zeros(m.nv)
-        self._static: tuple[bytes, tuple[np.ndarray, np.ndarray]] | None = None
         self.set_payloads(np.zeros(A))
         stack = lambda attr: np.stack([getattr(g.robot, attr) for g in arms])  # noqa: E731
-        self._nominal = (
-            stack("a"),
-            stack("d"),
-            stack("alpha"),
-            stack("offset"),
-            stack("tool_point"),
-            np.stack([g.base_position for g in arms]),
-            np.stack([mat_to_quat(g.base_rotation) for g in arms]),
+        self._nominal = tuple(
+            np.ascontiguousarray(v, dtype=float)
+            for v in (
+                stack("a"),
+                stack("d"),
+                stack("alpha"),
+                stack("offset"),
+                stack("tool_point"),
+                np.stack([g.base_position for g in arms]),
+                np.stack([mat_to_quat(g.base_rotation) for g in arms]),
+            )
         )
 
     def set_geometry_all(self, x_true: np.ndarray, length_scale: np.ndarray) -> None:
-        """set_geometry for every arm at once: x_true (A, 39), length_scale (A,)."""
-        key = x_true[:, STATIC_COLUMNS].tobytes()
-        if self._static is None or self._static[0] != key:
-            nominal_alpha, base_quat = self._nominal[2], self._nominal[6]
-            self._static = (key, static_quaternions(nominal_alpha, base_quat, x_true))
-        pos, quat, tool = body_transforms_batch(
-            *self._nominal, x_true, length_scale, static=self._static[1]
-        )
-        self.model.body_pos[self.body_ids] = pos[:, None]
-        self.model.body_quat[self.body_ids] = quat[:, None]
-        self.model.site_pos[self.site_ids] = tool[:, None]
+        """Write every arm's true parameters x_true (A, 39) and thermal length scale (A,)
+        into all its replicas (twin_kernels.write_bodies)."""
+        self._write_bodies(slice(None), x_true, length_scale)
 
     def set_geometry(self, arm: int, x_true: np.ndarray, length_scale: float = 1.0) -> None:
         """Write arm's true geometric parameters (and thermal length scale) into the model."""
-        pos, quat, tool = body_transforms(self.arms[arm], x_true, length_scale)
-        ids = self.body_ids[arm]  # (S, 8)
-        self.model.body_pos[ids] = pos
-        self.model.body_quat[ids] = quat
-        self.model.site_pos[self.site_ids[arm]] = tool
+        self._write_bodies(slice(arm, arm + 1), np.asarray(x_true)[None], np.array([length_scale]))
+
+    def _write_bodies(self, arms: slice, x: np.ndarray, scale: np.ndarray) -> None:
+        m = self.model
+        twin_kernels.write_bodies(
+            *(v[arms] for v in self._nominal),
+            np.ascontiguousarray(x, dtype=float),
+            np.ascontiguousarray(scale, dtype=float),
+            self.body_ids[arms],
+            self.site_ids[arms],
+            m.body_pos,
+            m.body_quat,
+            m.site_pos,
+        )
 
     def set_payloads(self, masses: np.ndarray) -> None:
         """Payload mass (kg) per arm (A,) or per arm and slot (A, S): a sphere at the flange."""
-        mm = np.maximum(
-            np.broadcast_to(np.asarray(masses, float).T, self.payload_ids.T.shape).T, MIN_MASS
+        mm = np.asarray(masses, float)
+        if mm.ndim == 1:
+            mm = np.repeat(mm[:, None], self.slots, axis=1)
+        m = self.model
+        twin_kernels.write_payloads(
+            np.ascontiguousarray(mm),
+            self.payload_ids,
+            MIN_MASS,
+            PAYLOAD_RADIUS_M,
+            m.body_mass,
+            m.body_inertia,
         )
-        self.model.body_mass[self.payload_ids] = mm
-        self.model.body_inertia[self.payload_ids] = (0.4 * mm * PAYLOAD_RADIUS_M**2)[..., None]
 
     def joint_torques(
         self, q: np.ndarray, qvel: np.ndarray | None = None, qacc: np.ndarray | None = None
@@ -158,6 +163,33 @@ class TwinModel:
         mujoco.mj_comPos(m, d)
         mujoco.mj_rne(m, d, int(qacc is not None), self._torque)
         return self._torque[self.qadr]
+
+    def compliant_tool_positions(
+        self,
+        q_enc: np.ndarray,
+        qvel: np.ndarray | None,
+        qacc: np.ndarray | None,
+        stiffness: np.ndarray,
+        band: np.ndarray,
+        compliance_on: np.ndarray,
+        backlash_on: np.ndarray,
+    ) -> np.ndarray:
+        """Tool points (A, S, 3) where encoders read q_enc (A, S, 6): MuJoCo's holding (or
+        inverse-dynamics) torques deflect the links by -tau / k and push them to the side of
+        the dead band (twin_kernels.write_link_angles); per-arm stiffness, band (A, 6)."""
+        self.joint_torques(q_enc, qvel, qacc)
+        twin_kernels.write_link_angles(
+            q_enc,
+            self._torque,
+            self.qadr,
+            stiffness,
+            band,
+            compliance_on,
+            backlash_on,
+            self.data.qpos,
+        )
+        mujoco.mj_kinematics(self.model, self.data)
+        return self.data.site_xpos[self.site_ids]
 
     def tool_positions(self, q: np.ndarray) -> np.ndarray:
         """True tool-site positions (A, S, 3) with the links at joint angles q (A, S, 6)."""

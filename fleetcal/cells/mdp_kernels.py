@@ -1,0 +1,46 @@
+"""Compiled per-agent MDP bookkeeping of the cell (cell_batch_mdp): observation layout.
+
+A dozen numpy calls on (A, 39) arrays per step cost more than the arithmetic; one kernel
+lays out every agent's observation row in the calibration_mdp order. IEEE arithmetic.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+JIT = {"cache": True, "nogil": True, "fastmath": False}
+
+
+@nb.njit(**JIT)
+def observation_rows(
+    step, x, mask, trust, prior_sigma, rms, ewma, ctx, step_clip, dev_clip, floor
+):  # fmt: skip
+    """obs (A, 3 P + 2 + C) float32 = [clip(step / trust), clip(x / prior), mask,
+    log10 residual RMS, log10 EWMA, ctx (A, C)], masked slots 0, and the new EWMA (A,):
+    lambda 0.2 over measured iterations (NaN RMS: nothing measured, EWMA kept; a missing
+    feature reads 1 mm)."""
+    A, P = x.shape
+    C = ctx.shape[1]
+    obs = np.empty((A, 3 * P + 2 + C), dtype=np.float32)
+    new_ewma = np.empty(A)
+    for r in range(A):
+        measured, prev_ok = np.isfinite(rms[r]), np.isfinite(ewma[r])
+        rms_feat = rms[r] if measured else (ewma[r] if prev_ok else 1.0)
+        e = ewma[r]
+        if measured:
+            e = 0.2 * rms[r] + 0.8 * ewma[r] if prev_ok else rms[r]
+        new_ewma[r] = e
+        ewma_feat = e if np.isfinite(e) else 1.0
+        for c in range(P):
+            if mask[r, c]:
+                s = min(max(step[r, c] / trust[r, c], -step_clip), step_clip)
+                d = min(max(x[r, c] / prior_sigma[r, c], -dev_clip), dev_clip)
+                obs[r, c], obs[r, P + c], obs[r, 2 * P + c] = s, d, 1.0
+            else:
+                obs[r, c], obs[r, P + c], obs[r, 2 * P + c] = 0.0, 0.0, 0.0
+        obs[r, 3 * P] = np.log10(max(rms_feat, floor))
+        obs[r, 3 * P + 1] = np.log10(max(ewma_feat, floor))
+        for c in range(C):
+            obs[r, 3 * P + 2 + c] = ctx[r, c]
+    return obs, new_ewma
