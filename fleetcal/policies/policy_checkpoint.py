@@ -18,7 +18,7 @@ from rsl_rl.modules import MLP
 from torch import nn
 
 from fleetcal.cells.calibration_mdp import OBS_DIM, P_MAX
-from fleetcal.policies.gain_actor import gain_action
+from fleetcal.policies.gain_actor import bounded_delta, gain_action
 
 FORMAT = "fleetcal-rl-policy/1"
 SHIPPED_NAME = "calibration_policy.pt"
@@ -61,6 +61,7 @@ class ActorPolicy(nn.Module):
         eps: float,
         structure: str = "mlp",
         base_gain: float = 0.0,
+        max_delta: float = 0.0,
     ) -> None:
         super().__init__()
         if structure not in ("mlp", "gain"):
@@ -70,11 +71,14 @@ class ActorPolicy(nn.Module):
         self.eps = eps
         self.structure = structure
         self.base_gain = base_gain
+        self.max_delta = max_delta
         self.mlp = MLP(obs_dim, action_dim, hidden_dims, activation)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         out = self.mlp((obs - self.obs_mean) / (self.obs_std + self.eps))
-        return gain_action(out, obs, self.base_gain) if self.structure == "gain" else out
+        if self.structure == "gain":
+            return gain_action(bounded_delta(out, self.max_delta), obs, self.base_gain)
+        return out
 
 
 _NUMPY_ACTIVATIONS = {
@@ -101,6 +105,7 @@ class NumpyActor:
         self.scale = (policy.obs_std + policy.eps).numpy().copy()
         self.structure = policy.structure
         self.base_gain = np.float32(policy.base_gain)
+        self.max_delta = np.float32(policy.max_delta)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, np.float32)
@@ -111,6 +116,8 @@ class NumpyActor:
                 h = self.act(h)
         if self.structure == "gain":
             step, mask = obs[..., :P_MAX], obs[..., 2 * P_MAX : 3 * P_MAX]
+            if self.max_delta > 0:
+                h = self.max_delta * np.tanh(h)
             h = (self.base_gain + h) * step * mask
         return h
 
@@ -130,6 +137,7 @@ def save_actor(actor: Any, path: str | Path, metadata: dict[str, Any]) -> Path:
         "format": FORMAT,
         "structure": structure,
         "base_gain": float(getattr(actor, "base_gain", 0.0)),
+        "max_delta": float(getattr(actor, "max_delta", 0.0)),
         "obs_dim": int(actor.obs_dim),
         "p_max": P_MAX,
         "mlp": mlp_state,
@@ -168,6 +176,7 @@ def load_actor(path: str | Path) -> tuple[ActorPolicy, dict[str, Any]]:
         data["obs_eps"],
         data.get("structure", "mlp"),
         float(data.get("base_gain", 0.0)),
+        float(data.get("max_delta", 0.0)),
     )
     policy.mlp.load_state_dict(data["mlp"])
     policy.obs_mean.copy_(data["obs_mean"])

@@ -57,7 +57,6 @@ class CalibrationVecEnv(VecEnv):
         self.num_cells = num_cells
         self.episode_offset = int(episode_offset)
         self.device = device
-        self._counter = 0
         self.failed_resets = 0
         self.cells = [
             CalibrationCell(loaded, episode=self.episode_offset + c) for c in range(num_cells)

@@ -21,11 +21,12 @@ runner:
     learning_rate: 3.0e-4
     max_grad_norm: 1.0
     schedule: adaptive
-    desired_kl: 0.02
+    desired_kl: 0.02             # 0.05-0.1 with gamma 0.9 moved the gains faster and made it worse
   actor:
     # a learnt per-slot gain on the damped GN step (gain_actor.py); starts as gain base_gain
     class_name: fleetcal.policies.gain_actor:GainMLPModel
     base_gain: 0.5
+    max_delta: 0.4               # learnt gain bounded to 0.1-0.9: never overshoots a GN step
     hidden_dims: [128, 128]
     activation: elu
     obs_normalization: true      # fixed from the warm-start rollouts, then frozen (training.py)

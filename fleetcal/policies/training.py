@@ -300,5 +300,6 @@ def _metadata(
         "final_reward": float(result.final_reward),
         "pretrain": {k: float(v) for k, v in result.pretrain.items()},
         "teacher_gain": float(cfg["pretrain"]["teacher_gain"]),
+        "config": cfg,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
