@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fleetcal.cells import mdp_kernels
 from fleetcal.cells.arm_stack import ArmStack
 from fleetcal.cells.calibration_mdp import (
     DEV_CLIP,
@@ -26,7 +27,6 @@ from fleetcal.cells.calibration_mdp import (
     RewardConfig,
 )
 from fleetcal.cells.cell_sim import MeasurementBatch
-from fleetcal.cells.mdp_kernels import observation_rows
 
 
 @dataclass(frozen=True)
@@ -118,7 +118,7 @@ def observations(
             for c in contexts
         ]
     )
-    obs, new_ewma = observation_rows(
+    obs, new_ewma = mdp_kernels.observation_rows(
         step,
         x,
         models.mask,
@@ -138,11 +138,8 @@ def apply_actions(
     x: np.ndarray, actions: np.ndarray, models: StackedModels
 ) -> tuple[np.ndarray, np.ndarray]:
     """calibration_mdp.apply_action per row: new estimates (A, 39), trust excess (A,)."""
-    a = np.asarray(actions, float)[:, :P_MAX]
-    mask = models.mask
-    over = np.where(mask, np.maximum(np.abs(a) - 1.0, 0.0), 0.0)
-    excess = over.sum(axis=1) / np.maximum(mask.sum(axis=1), 1)
-    return x + np.where(mask, models.trust * np.clip(a, -1.0, 1.0), 0.0), excess
+    a = np.ascontiguousarray(np.asarray(actions, float)[:, :P_MAX])
+    return mdp_kernels.apply_actions(x, a, models.mask, models.trust)
 
 
 def rewards(

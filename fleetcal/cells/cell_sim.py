@@ -15,6 +15,7 @@ import numpy as np
 from fleetcal.cells.disturbances import Conditions, DisturbanceSchedule
 from fleetcal.cells.effects import FirstOrderTemperature
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.mdp_kernels import delivery
 from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.poses import (
     PoseProgram,
@@ -225,12 +226,14 @@ class CellSimulation:
             extra_dropout=cond.dropout[:, None],
             extra_outlier_rate=cond.outlier_rate[:, None],
         )
-        collides = np.zeros((A, N), dtype=bool)
-        occluded = np.zeros((A, N), dtype=bool)
-        clearance = np.full((A, N), np.inf)
         if self.workspace is not None:
             collides, clearance, occluded = self.workspace.check(q[:, :N])
-        delivered = reading.valid & ~collides & ~occluded
+        else:
+            collides, occluded = np.zeros((A, N), dtype=bool), np.zeros((A, N), dtype=bool)
+            clearance = np.full((A, N), np.inf)
+        delivered, skipped, lost_occ, lost_trk, clear_min = delivery(
+            reading.valid, collides, occluded, clearance
+        )
         batches: list[list[MeasurementBatch]] = []
         q_meas, points = q[:, :N], reading.points
         min_delay = self.tracker.spec.delay_iterations
@@ -247,10 +250,10 @@ class CellSimulation:
             validation_truth=truth[:, N : N + V].copy(),
             conditions=cond,
             temperature_K=temps,
-            skipped_collision=collides.sum(axis=1),
-            lost_occlusion=(occluded & ~collides).sum(axis=1),
-            lost_tracker=(~reading.valid & ~collides & ~occluded).sum(axis=1),
-            clearance_m=clearance.min(axis=1),
+            skipped_collision=skipped,
+            lost_occlusion=lost_occ,
+            lost_tracker=lost_trk,
+            clearance_m=clear_min,
         )
 
     def iso_cycles(self, cycles: int) -> np.ndarray:

@@ -6,6 +6,7 @@ ambient temperature is one per cell) and steps them once per calibration iterati
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,7 +75,7 @@ class FirstOrderTemperature:
     target_K: float = 0.0
 
     def step(self, dt_s: float) -> float:
-        self.value_K = self.target_K + (self.value_K - self.target_K) * np.exp(-dt_s / self.tau_s)
+        self.value_K = self.target_K + (self.value_K - self.target_K) * math.exp(-dt_s / self.tau_s)
         return self.value_K
 
 
@@ -126,7 +127,7 @@ class Wear:
         if not self.enabled:
             return
         hours = dt_s / 3600.0
-        self.offset_drift += steps * self.offset_sigma_rad_per_sqrt_h * np.sqrt(hours)
+        self.offset_drift += steps * self.offset_sigma_rad_per_sqrt_h * math.sqrt(hours)
         backlash.band = backlash.band + self.backlash_growth_rad_per_h * hours
 
 

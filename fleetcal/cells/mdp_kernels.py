@@ -44,3 +44,45 @@ def observation_rows(
         for c in range(C):
             obs[r, 3 * P + 2 + c] = ctx[r, c]
     return obs, new_ewma
+
+
+@nb.njit(**JIT)
+def apply_actions(x, actions, mask, trust):
+    """x + trust * clip(a, -1, 1) on the masked slots (A, P), and the mean excess of |a|
+    beyond 1 over each row's masked slots (A,)."""
+    A, P = x.shape
+    out = np.empty((A, P))
+    excess = np.empty(A)
+    for r in range(A):
+        over, n = 0.0, 0
+        for c in range(P):
+            a = actions[r, c]
+            if mask[r, c]:
+                over += max(abs(a) - 1.0, 0.0)
+                n += 1
+                out[r, c] = x[r, c] + trust[r, c] * min(max(a, -1.0), 1.0)
+            else:
+                out[r, c] = x[r, c] + 0.0
+        excess[r] = over / max(n, 1)
+    return out, excess
+
+
+@nb.njit(**JIT)
+def delivery(valid, collides, occluded, clearance):
+    """Per arm of (A, N) pose flags: delivered mask (A, N), poses skipped for collision,
+    lost to occlusion (not colliding), lost by the tracker (otherwise fine), min clearance."""
+    A, N = valid.shape
+    delivered = np.empty((A, N), dtype=np.bool_)
+    counts = np.zeros((3, A), dtype=np.int64)
+    c_min = np.empty(A)
+    for r in range(A):
+        m = np.inf
+        for n in range(N):
+            col, occ, ok = collides[r, n], occluded[r, n], valid[r, n]
+            delivered[r, n] = ok and not col and not occ
+            counts[0, r] += col
+            counts[1, r] += occ and not col
+            counts[2, r] += not ok and not col and not occ
+            m = min(m, clearance[r, n])
+        c_min[r] = m
+    return delivered, counts[0], counts[1], counts[2], c_min
