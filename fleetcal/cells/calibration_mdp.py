@@ -67,7 +67,7 @@ class GlobalFeatures:
         )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class IterationContext:
     """What the cell tells every calibrator each iteration besides the measurements."""
 

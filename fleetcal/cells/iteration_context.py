@@ -11,25 +11,26 @@ from fleetcal.cells.cell_sim import CellSimulation, IterationOutcome
 CLEARANCE_CAP_M = 2.0
 
 
+def _rated_payloads(sim: CellSimulation) -> np.ndarray:
+    rated = getattr(sim, "_rated_payloads", None)
+    if rated is None:
+        rated = np.array([max(r.rated_payload, 1e-6) for r in sim.loaded.robots])
+        sim._rated_payloads = rated
+    return rated
+
+
 def contexts_for(sim: CellSimulation, out: IterationOutcome) -> list[IterationContext]:
+    """One context per arm; array maths first, then plain floats (this runs every step)."""
     horizon = sim.loaded.scenario.iterations
     n = max(sim.n_meas, 1)
-    ctxs = []
-    for a in range(sim.n_arms):
-        delivered = sum(len(b) for b in out.batches[a] if b.iteration == out.iteration)
-        rated = max(sim.loaded.robots[a].rated_payload, 1e-6)
-        clearance = float(out.clearance_m[a])
-        ctxs.append(
-            IterationContext(
-                iteration=out.iteration,
-                horizon=horizon,
-                period_s=sim.dt,
-                lost_fraction=1.0 - min(delivered, n) / n,
-                temperature_change_K=float(out.temperature_K[a]),
-                payload_fraction=float(out.conditions.payload_kg[a]) / rated,
-                clearance_m=min(clearance, CLEARANCE_CAP_M)
-                if np.isfinite(clearance)
-                else CLEARANCE_CAP_M,
-            )
-        )
-    return ctxs
+    k = out.iteration
+    delivered = [sum(len(b) for b in bs if b.iteration == k) for bs in out.batches]
+    lost = (1.0 - np.minimum(delivered, n) / n).tolist()
+    clearance = np.nan_to_num(out.clearance_m, nan=CLEARANCE_CAP_M, posinf=CLEARANCE_CAP_M)
+    clearance = np.minimum(clearance, CLEARANCE_CAP_M).tolist()
+    temps = np.asarray(out.temperature_K, float).tolist()
+    payload = (np.asarray(out.conditions.payload_kg, float) / _rated_payloads(sim)).tolist()
+    return [
+        IterationContext(k, horizon, lost[a], temps[a], payload[a], clearance[a], sim.dt)
+        for a in range(sim.n_arms)
+    ]
