@@ -196,20 +196,28 @@ class CalibrationCell:
             self.horizon,
         )
         delivered = [sum(len(b) for b in bs) for bs in out.batches]
-        infos = [
-            {
-                "iteration": k,
-                "e_rms_mm": float(e_new[a]),
-                "e_before_mm": float(self.e_prev_mm[a]),
-                "trust_excess": float(excess[a]),
-                "skipped_collision": int(out.skipped_collision[a]),
-                "lost_occlusion": int(out.lost_occlusion[a]),
-                "lost_tracker": int(out.lost_tracker[a]),
-                "delivered": int(delivered[a]),
-                "clearance_m": float(ctx_k[a].clearance_m),
-            }
-            for a in range(self.n_agents)
-        ]
+        cols = zip(
+            e_new.tolist(),
+            np.asarray(self.e_prev_mm, float).tolist(),
+            np.asarray(excess, float).tolist(),
+            np.asarray(out.skipped_collision).tolist(),
+            np.asarray(out.lost_occlusion).tolist(),
+            np.asarray(out.lost_tracker).tolist(),
+            delivered,
+            [c.clearance_m for c in ctx_k],
+            strict=True,
+        )
+        keys = (
+            "e_rms_mm",
+            "e_before_mm",
+            "trust_excess",
+            "skipped_collision",
+            "lost_occlusion",
+            "lost_tracker",
+            "delivered",
+            "clearance_m",
+        )
+        infos = [{"iteration": k, **dict(zip(keys, row, strict=True))} for row in cols]
         self.e_rms_mm = e_new
         self._trace.append(e_new.copy())
         # The error the next action starts from: this estimate against the new truth.
