@@ -221,6 +221,7 @@ def train(
 ) -> TrainResult:
     """Warm-start and PPO-train on `scenario`, export the actor to `out` (default: shipped)."""
     t_start = time.perf_counter()
+    commit = git_commit()  # the code this run imports, not whatever HEAD is when it ends
     cfg = config if isinstance(config, dict) else load_train_config(config)
     cfg = copy.deepcopy(cfg)
     tr = cfg["training"]
@@ -268,7 +269,8 @@ def train(
     wall = time.perf_counter() - t_start
     result = TrainResult(out_path, wall, iterations, pre, history)
     actor = runner.alg.get_policy()
-    save_actor(actor, out_path, _metadata(cfg, loaded, scenario_path, seed, cells, env, result))
+    meta = _metadata(cfg, loaded, scenario_path, seed, cells, env, result)
+    save_actor(actor, out_path, {**meta, "git_commit": commit})
     log(f"saved {out_path} ({out_path.stat().st_size / 1024:.0f} KiB) after {wall:.0f} s")
     return result
 

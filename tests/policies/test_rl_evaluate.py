@@ -1,0 +1,45 @@
+"""`fleetcal train` / `fleetcal evaluate` wiring and the paired evaluation table."""
+
+from __future__ import annotations
+
+import argparse
+
+from fleetcal.fleet.train_cli import evaluate, format_table, register
+
+SCENARIO = """
+name: rl_eval_tiny
+seed: 5
+episodes: 2
+iterations: 5
+cell:
+  robots:
+    - {id: r0, model: ur5}
+poses: {program: grid, per_iteration: 8, count: 16}
+validation: {count: 5, iso_cycles: 2}
+calibrators:
+  - {name: none, kind: none}
+  - {name: iterative_jacobian, kind: iterative_jacobian}
+"""
+
+
+def test_register_adds_train_and_evaluate():
+    p = argparse.ArgumentParser()
+    register(p.add_subparsers(dest="command"))
+    a = p.parse_args(["train", "--scenario", "s.yaml", "--iterations", "3", "--cells", "2"])
+    assert a.iterations == 3 and a.cells == 2 and callable(a.func)
+    e = p.parse_args(["evaluate", "--scenario", "s.yaml", "--episodes", "4"])
+    assert e.episodes == 4 and e.checkpoint is None and callable(e.func)
+
+
+def test_evaluate_is_paired_and_adds_rl(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(SCENARIO)
+    report = evaluate(path, episodes=2)
+    res = report["results"]
+    assert list(res) == ["none", "iterative_jacobian", "rl"]
+    for name in res:
+        assert res[name]["r0"]["episode"] == [0, 1]
+    # Paired: the same worlds, so the uncalibrated error is each episode's initial error.
+    assert res["rl"]["r0"]["final"][0] < res["none"]["r0"]["final"][0]
+    table = format_table(report)
+    assert "rl" in table and "vs rl" in table
