@@ -40,6 +40,7 @@ class DisturbanceSchedule:
         self.items = disturbances
         self.ids = robot_ids
         self.base_payload = np.asarray(base_payload_kg, float)
+        self._memo: dict[tuple[bool, ...], Conditions] = {}
 
     def _mask(self, d: Disturbance) -> np.ndarray:
         if d.robots == "all":
@@ -47,6 +48,15 @@ class DisturbanceSchedule:
         return np.array([r in d.robots for r in self.ids])
 
     def at(self, k: int) -> Conditions:
+        """Conditions at iteration k. They only change when a disturbance starts or ends, so
+        they are memoised on the set of active disturbances: treat the result as read-only."""
+        key = tuple(_active(d, k) for d in self.items)
+        cond = self._memo.get(key)
+        if cond is None:
+            cond = self._memo[key] = self._build(k)
+        return cond
+
+    def _build(self, k: int) -> Conditions:
         A = len(self.ids)
         c = Conditions(
             0.0,

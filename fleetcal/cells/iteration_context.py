@@ -26,8 +26,7 @@ def contexts_for(sim: CellSimulation, out: IterationOutcome) -> list[IterationCo
     k = out.iteration
     delivered = [sum(len(b) for b in bs if b.iteration == k) for bs in out.batches]
     lost = (1.0 - np.minimum(delivered, n) / n).tolist()
-    clearance = np.nan_to_num(out.clearance_m, nan=CLEARANCE_CAP_M, posinf=CLEARANCE_CAP_M)
-    clearance = np.minimum(clearance, CLEARANCE_CAP_M).tolist()
+    clearance = np.fmin(out.clearance_m, CLEARANCE_CAP_M).tolist()  # inf and NaN -> cap
     temps = np.asarray(out.temperature_K, float).tolist()
     payload = (np.asarray(out.conditions.payload_kg, float) / _rated_payloads(sim)).tolist()
     return [

@@ -133,6 +133,7 @@ class PoseProgram:
         self.region = region
         self.geom = geom
         self.per_iteration = spec.per_iteration
+        self._offsets = np.arange(spec.per_iteration)
         self._spline: CubicSpline | None = None
         if spec.program == "static":
             self.poses = sample_in_region(geom, region, spec.count, rng)
@@ -161,7 +162,7 @@ class PoseProgram:
     def poses_for(self, k: int) -> PoseBatch:
         n = self.per_iteration
         if self._spline is None:
-            idx = (k * n + np.arange(n)) % len(self.poses)
+            idx = (k * n + self._offsets) % len(self.poses)
             return PoseBatch(self.poses[idx], None, None, None)
         # Production path: n samples spread over one cycle, phase shifted every iteration.
         phase = (k * 0.37) % 1.0
