@@ -1,5 +1,8 @@
 # Paper environment 4: burst interference. Two short bursts of heavy tracker noise, outliers
 # and floor vibration hit the cell; the calibrator must not be dragged off by them.
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: burst_interference_ur5
 description: ur5 on the workspace grid with two 3-iteration interference bursts.
 seed: 14

@@ -1,5 +1,8 @@
 # Robustness: lifelong wear. Ten minutes per iteration over 80 iterations (13 h); joint offsets
 # random-walk ten times faster than the default and backlash grows 0.5 arcmin per hour.
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: component_wear
 description: UR5, 13 h of accelerated wear, 8 grid poses every 10 minutes.
 seed: 22

@@ -1,6 +1,9 @@
 # Paper environment 3: trajectory-based dynamic calibration under time-varying load. Points
 # are measured along a production path at speed (inverse dynamics drives the compliance) with
 # a 3 kg part carried on half of each cycle, while the shop warms up by 4 K.
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: dynamic_trajectory_ur5
 description: UR5 on a pick-and-place path, 3 kg part on half the cycle, +4 K ambient ramp.
 seed: 13

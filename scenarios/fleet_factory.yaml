@@ -5,6 +5,9 @@
 # IRB 120 and an encoder fault on the second UR5. The factory runs several copies of this cell
 # (other seeds, shifted disturbances; scenarios/fleet_factory.factory.yml). On its own it is an
 # ordinary cell scenario for `fleetcal run`.
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: fleet_factory
 description: UR5 + IRB 120 + UR5 in a row, 25 h of wear, thermal shifts, product change, encoder fault.
 seed: 51

@@ -1,5 +1,8 @@
 # Robustness: an encoder fault steps joint 2's offset by 0.1 deg at iteration 20 (about 1.5 mm
 # at the tool); the calibrator must detect and absorb it.
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: joint_fault
 description: UR5 on the grid, +0.1 deg encoder offset step on joint 2 at iteration 20.
 seed: 25

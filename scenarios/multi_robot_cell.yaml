@@ -1,6 +1,9 @@
 # A shared work cell: two UR5 and two IRB 120 around a table, one laser tracker in the corner.
 # The shop warms by 3 K and the floor vibrates for a while (both hit every arm at once); one
 # UR5 changes tool. Poses that would collide are skipped, blocked sight lines lose the point.
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: multi_robot_cell
 description: 2 x UR5 + 2 x IRB 120 sharing a cell, shared thermal ramp and floor vibration.
 seed: 31

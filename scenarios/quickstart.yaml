@@ -1,5 +1,8 @@
 # Quickstart: one UR5 on a workspace grid, every effect on, the classic calibrators and the
 # shipped RL policy on the same seeds. Finishes in well under a minute.
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: quickstart
 description: One UR5, 64-point workspace grid, 8 poses per iteration, all effects on.
 seed: 7

@@ -1,4 +1,7 @@
 # Robustness: the tracker loses 80 % of its points for ten iterations (beam breaks).
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: sensor_dropout
 description: UR5 on the grid, 80 % tracker dropout from iteration 15 to 25.
 seed: 24

@@ -1,4 +1,7 @@
 # Robustness: a tracker three times noisier than a Leica-class one, with 1 % outliers.
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: sensor_noise
 description: UR5 on the grid with a 3x noisier tracker and 1 % outliers.
 seed: 21

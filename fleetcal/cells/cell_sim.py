@@ -12,6 +12,7 @@ from typing import Literal, Protocol
 
 import numpy as np
 
+from fleetcal.cells.bending import bending_shift
 from fleetcal.cells.disturbances import Conditions, DisturbanceSchedule
 from fleetcal.cells.effects import FirstOrderTemperature
 from fleetcal.cells.errors import ConfigError
@@ -25,15 +26,31 @@ from fleetcal.cells.poses import (
     reach_targets,
     sample_in_region,
 )
+from fleetcal.cells.readings import TemperatureSensor
 from fleetcal.cells.robot import N_JOINTS
 from fleetcal.cells.scenario_loader import LoadedScenario
 from fleetcal.cells.scenario_schema import Region
 from fleetcal.cells.tracker import DelayLine, TrackerModel, TrackerSpec
 from fleetcal.cells.truth import ArmTruth
-from fleetcal.cells.twin_model import TwinModel
+from fleetcal.cells.twin_model import PAYLOAD_COM_M, TwinModel
+from fleetcal.cells.unmodelled import TrackerRegistration
 
 AMBIENT_TAU_S = 1800.0
-STREAMS = ("truth", "poses", "validation", "wear", "repeatability", "tracker", "iso")
+# New streams go at the end: spawned children are keyed by position, so the earlier streams
+# (and every result drawn from them) stay as they were.
+STREAMS = (
+    "truth",
+    "poses",
+    "validation",
+    "wear",
+    "repeatability",
+    "tracker",
+    "iso",
+    "unmodelled",
+    "registration",
+    "readings",
+    "extrapolation",
+)
 
 
 class WorkspaceChecker(Protocol):
@@ -62,11 +79,13 @@ class IterationOutcome:
     batches: list[list[MeasurementBatch]]  # per arm, batches delivered this iteration
     validation_truth: np.ndarray  # (A, V, 3)
     conditions: Conditions
-    temperature_K: np.ndarray  # (A,) ambient + motor
+    temperature_K: np.ndarray  # (A,) ambient + motor, TRUE (state() and reports only)
     skipped_collision: np.ndarray  # (A,)
     lost_occlusion: np.ndarray  # (A,)
     lost_tracker: np.ndarray  # (A,)
     clearance_m: np.ndarray  # (A,) minimum over this iteration's poses
+    temperature_reading_K: np.ndarray  # (A,) what the arm's one sensor says (noise, lag, bias)
+    payload_declared_kg: np.ndarray  # (A,) what the operator declared (truth differs)
     info: dict = field(default_factory=dict)
 
 
@@ -104,11 +123,13 @@ class CellSimulation:
         self.rng = rngs
         self.dt = sc.iteration_period_s
         self.truths = [
-            ArmTruth.draw(rb, sc.errors, sc.effects, rngs["truth"]) for rb in loaded.robots
+            ArmTruth.draw(rb, sc.errors, sc.effects, rngs["truth"], rngs["unmodelled"], sc.readings)
+            for rb in loaded.robots
         ]
         self.programs: list[PoseProgram] = []
         self.validation_q: list[np.ndarray] = []
         self.iso_q: list[np.ndarray] = []
+        self.extrapolation_q: list[np.ndarray] = []
         self.regions = [arm_region(loaded, i) for i in range(len(self.arms))]
         for i, geom in enumerate(self.arms):
             region = self.regions[i]
@@ -126,6 +147,9 @@ class CellSimulation:
                 self.iso_q.append(
                     reach_targets(geom, iso_cube_targets(geom, region), region, rngs["validation"])
                 )
+                self.extrapolation_q.append(
+                    _extrapolation_poses(geom, region, sc.validation, rngs["extrapolation"])
+                )
             except UnreachableRegionError as exc:
                 raise loaded.doc.error(
                     f"cell.robots.{i}",
@@ -136,18 +160,40 @@ class CellSimulation:
         self.n_val = sc.validation.count
         self.twin = TwinModel(self.arms, max(self.n_meas + self.n_val, 5))
         self.tracker = TrackerModel(_tracker_spec(loaded))
+        self.registration = _registration(loaded)
+        rd = sc.readings
+        bias = rngs["readings"].standard_normal(len(self.arms)) * rd.temperature_bias_K
+        self.sensors = [
+            TemperatureSensor(rd.temperature_lag_s, float(b), rd.temperature_noise_K) for b in bias
+        ]
+        self._write_payload_truth()
         self.schedule = DisturbanceSchedule(
             sc.disturbances, loaded.robot_ids, [r.payload_kg for r in sc.cell.robots]
         )
         self.ambient = FirstOrderTemperature(AMBIENT_TAU_S)
         self.delay_lines = [DelayLine() for _ in self.arms]
         self._q_template: np.ndarray | None = None
-        self._compliance: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._compliance: tuple[np.ndarray, np.ndarray] | None = None
         self.iteration = 0
 
     @property
     def n_arms(self) -> int:
         return len(self.arms)
+
+    def _write_payload_truth(self) -> None:
+        """The payload's true centre of mass (declared point + the truth's offset) in every
+        replica; its true mass is written with each call (true_positions)."""
+        body_pos = self.twin.model.body_pos
+        for a, t in enumerate(self.truths):
+            com = np.array([0.0, 0.0, PAYLOAD_COM_M]) + t.payload.com_offset_m
+            body_pos[self.twin.payload_ids[a]] = com
+        ts = self.truths
+        self._mass_factor = np.array([1.0 + t.payload.mass_error for t in ts])
+        self._stiffness = np.stack([t.hardening.k for t in ts])
+        self._breaks = np.stack([t.hardening.t for t in ts])
+        self._ei = np.stack([t.bending.ei for t in ts])
+        self._bend_scale = np.array([t.bending.scale if t.bending.enabled else 0.0 for t in ts])
+        self._bends = bool(np.any(self._bend_scale > 0) and np.isfinite(self._ei).any())
 
     def _advance_truth(self, cond: Conditions) -> None:
         self.ambient.target_K = cond.ambient_target_K
@@ -156,11 +202,13 @@ class CellSimulation:
         wear = self.rng["wear"].standard_normal((len(self.truths), N_JOINTS))
         for t, steps in zip(self.truths, wear, strict=True):
             t.thermal.motor.step(self.dt)
+            t.gradient.step(self.dt)
             t.wear.apply(self.dt, t.backlash, steps)
+        self.registration.step(self.dt, self.rng["registration"].standard_normal(6))
         ambient = self.ambient.value_K
         x_true = np.empty((len(self.truths), N_PARAMS))
         for a, t in enumerate(self.truths):
-            x_true[a] = t.x_geometric
+            x_true[a] = t.x_geometric + t.gradient_offsets(self.loaded.robots[a])
             x_true[a, 0:30:5] += t.wear.offset_drift
         self.twin.set_geometry_all(
             x_true, np.array([t.thermal.length_scale(ambient) for t in self.truths])
@@ -174,20 +222,34 @@ class CellSimulation:
         qvel: np.ndarray | None = None,
         qacc: np.ndarray | None = None,
     ) -> np.ndarray:
-        """True tool points (A, S, 3) for encoder angles q_cmd (A, S, 6) on the twin."""
-        self.twin.set_payloads(payload)
+        """True tool points (A, S, 3) for encoder angles q_cmd (A, S, 6) and DECLARED payloads
+        (A, S) on the twin: the true payload mass and centre of mass, the reducers'
+        transmission error, hardening stiffness, backlash and the bending of the long links."""
+        payload = np.asarray(payload, float)
+        factor = self._mass_factor.reshape((-1,) + (1,) * (payload.ndim - 1))
+        self.twin.set_payloads(payload * factor)
         q_enc = q_cmd + fault[:, None, :]
+        te = np.stack([t.transmission.offset(q_enc[a]) for a, t in enumerate(self.truths)])
+        q_enc = q_enc + te
         if self._compliance is None:
             ts = self.truths
             self._compliance = (
                 np.array([t.compliance.enabled for t in ts]),
-                np.stack([t.compliance.stiffness for t in ts]).astype(float),
                 np.array([t.backlash.enabled for t in ts]),
             )
-        c_on, stiffness, b_on = self._compliance
+        c_on, b_on = self._compliance
         # Wear grows the bands, so they are gathered every call.
         band = np.stack([t.backlash.band for t in self.truths])
-        return self.twin.compliant_tool_positions(q_enc, qvel, qacc, stiffness, band, c_on, b_on)
+        tw = self.twin
+        pos = tw.compliant_tool_positions(
+            q_enc, qvel, qacc, self._stiffness, self._breaks, band, c_on, b_on
+        )
+        if self._bends:
+            pos = pos + bending_shift(
+                tw.model, tw.data, tw.body_ids, tw.payload_ids, tw.site_ids, self._ei,
+                self._bend_scale,
+            )  # fmt: skip
+        return pos
 
     def step(self) -> IterationOutcome:
         k = self.iteration
@@ -219,8 +281,15 @@ class CellSimulation:
         normals = self.rng["repeatability"].standard_normal((2, A, N, 3))  # scatter, vibration
         scatter = normals[0] * sigma[:, None, None]
         vib = normals[1] * cond.vibration_m[:, None, None]
-        reading = self.tracker.measure(
+        seat = self.rng["registration"].standard_normal((A, N, 3))
+        seen = self.registration.apply(
             meas_true + scatter + vib,
+            np.asarray(self.tracker.spec.position, float),
+            self.ambient.value_K,
+            seat,
+        )
+        reading = self.tracker.measure(
+            seen,
             self.rng["tracker"],
             noise_factor=cond.noise_factor[:, None],
             extra_dropout=cond.dropout[:, None],
@@ -243,6 +312,10 @@ class CellSimulation:
             line.push(k, max(delays[a], min_delay), batch)
             batches.append(line.pop_ready(k))
         temps = np.array([self.ambient.value_K + t.thermal.motor.value_K for t in self.truths])
+        z = self.rng["readings"].standard_normal(A)
+        sensed = np.array(
+            [s.read(float(temps[a]), self.dt, float(z[a])) for a, s in enumerate(self.sensors)]
+        )
         self.iteration += 1
         return IterationOutcome(
             iteration=k,
@@ -254,7 +327,30 @@ class CellSimulation:
             lost_occlusion=lost_occ,
             lost_tracker=lost_trk,
             clearance_m=clear_min,
+            temperature_reading_K=sensed,
+            payload_declared_kg=np.asarray(cond.payload_kg, float).copy(),
         )
+
+    def extrapolation_truth(self) -> list[np.ndarray]:
+        """True tool points (V_a, 3) per arm at the extrapolation poses, at rest, in the state
+        of the last step (the same truth as the last trace entry)."""
+        cond = self.schedule.at(max(self.iteration - 1, 0))
+        A, S = self.n_arms, self.twin.slots
+        out = [np.zeros((len(q), 3)) for q in self.extrapolation_q]
+        longest = max((len(q) for q in self.extrapolation_q), default=0)
+        payload = np.repeat(cond.payload_kg[:, None], S, 1)
+        for s0 in range(0, longest, S):
+            q = np.zeros((A, S, 6))
+            for a, qa in enumerate(self.extrapolation_q):
+                chunk = qa[s0 : s0 + S]
+                if len(chunk):
+                    q[a, : len(chunk)] = chunk
+                    q[a, len(chunk) :] = chunk[0]
+            truth = self.true_positions(q, payload, cond.fault_rad)
+            for a, qa in enumerate(self.extrapolation_q):
+                n = len(qa[s0 : s0 + S])
+                out[a][s0 : s0 + n] = truth[a, :n]
+        return out
 
     def iso_cycles(self, cycles: int) -> np.ndarray:
         """Attained positions (A, cycles, 5, 3) at the ISO 9283 cube poses, at rest."""
@@ -274,6 +370,30 @@ def arm_region(loaded: LoadedScenario, i: int) -> Region:
     """Robot entry's region, else the scenario's poses.region, else the robot's workspace."""
     entry = loaded.scenario.cell.robots[i]
     return entry.region or loaded.scenario.poses.region or default_region(loaded.robots[i])
+
+
+def _extrapolation_poses(geom, region: Region, spec, rng: np.random.Generator) -> np.ndarray:
+    """Held-out poses in the region x extrapolation_scale box but outside the region; none
+    where the arm cannot reach that shell (its E_rms is then reported as missing)."""
+    if spec.extrapolation_count == 0:
+        return np.zeros((0, N_JOINTS))
+    try:
+        return sample_in_region(
+            geom, region, spec.extrapolation_count, rng, spec.extrapolation_scale, 1.0
+        )
+    except UnreachableRegionError:
+        return np.zeros((0, N_JOINTS))
+
+
+def _registration(loaded: LoadedScenario) -> TrackerRegistration:
+    r = loaded.scenario.effects.registration
+    return TrackerRegistration(
+        translation_sigma_m=r.drift_um_per_sqrt_h * 1e-6 * r.scale,
+        rotation_sigma_rad=r.drift_urad_per_sqrt_h * 1e-6 * r.scale,
+        stand_alpha_per_K=r.stand_alpha_per_K * r.scale,
+        seating_sigma_m=r.seating_um * 1e-6 * r.scale,
+        enabled=r.enabled,
+    )
 
 
 def _tracker_spec(loaded: LoadedScenario) -> TrackerSpec:

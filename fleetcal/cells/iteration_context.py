@@ -1,5 +1,6 @@
 """Per-arm IterationContext from a simulation step: the one definition the runner, the env
-and the RL calibrator share, so a policy sees the same features wherever it runs."""
+and the RL calibrator share, so a policy sees the same features wherever it runs. Temperature
+and payload are readings (the lagged, noisy sensor; the declared payload), never the truth."""
 
 from __future__ import annotations
 
@@ -27,8 +28,8 @@ def contexts_for(sim: CellSimulation, out: IterationOutcome) -> list[IterationCo
     delivered = [sum(len(b) for b in bs if b.iteration == k) for bs in out.batches]
     lost = (1.0 - np.minimum(delivered, n) / n).tolist()
     clearance = np.fmin(out.clearance_m, CLEARANCE_CAP_M).tolist()  # inf and NaN -> cap
-    temps = np.asarray(out.temperature_K, float).tolist()
-    payload = (np.asarray(out.conditions.payload_kg, float) / _rated_payloads(sim)).tolist()
+    temps = np.asarray(out.temperature_reading_K, float).tolist()  # the sensor, not the truth
+    payload = (np.asarray(out.payload_declared_kg, float) / _rated_payloads(sim)).tolist()
     return [
         IterationContext(k, horizon, lost[a], temps[a], payload[a], clearance[a], sim.dt)
         for a in range(sim.n_arms)

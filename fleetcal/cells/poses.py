@@ -47,11 +47,17 @@ def _region_world(geom: ArmGeometry, region: Region, scale: float) -> tuple[np.n
 
 
 def sample_in_region(
-    geom: ArmGeometry, region: Region, n: int, rng: np.random.Generator, scale: float = 1.0
+    geom: ArmGeometry,
+    region: Region,
+    n: int,
+    rng: np.random.Generator,
+    scale: float = 1.0,
+    outside_scale: float | None = None,
 ) -> np.ndarray:
-    """n joint configurations whose tool point lies in the region and whose links stay above
-    the base plane. Drawn by rejection from uniform joint samples (diverse wrist poses), in
-    rounds of SAMPLES up to MAX_ROUNDS."""
+    """n joint configurations whose tool point lies in the region (x scale) and whose links
+    stay above the base plane; with outside_scale, only points outside the region x
+    outside_scale (an extrapolation shell). Drawn by rejection from uniform joint samples
+    (diverse wrist poses), in rounds of SAMPLES up to MAX_ROUNDS."""
     rb = geom.robot
     lo, hi = np.maximum(rb.lower, -JOINT_SPAN), np.minimum(rb.upper, JOINT_SPAN)
     center, size = _region_world(geom, region, scale)
@@ -62,6 +68,9 @@ def sample_in_region(
         c = chain(geom, np.zeros(N_PARAMS), q)
         local = (c.point[0] - center) @ geom.base_rotation
         inside = np.all(np.abs(local) <= size / 2, axis=1)
+        if outside_scale is not None:
+            inner = np.asarray(region.size_m) * outside_scale
+            inside &= ~np.all(np.abs(local) <= inner / 2, axis=1)
         heights = (c.origins[0] - geom.base_position) @ geom.base_rotation[:, 2]
         above = np.all(heights[:, 2:] > -FLOOR_MARGIN_M, axis=1)
         found.append(q[inside & above])

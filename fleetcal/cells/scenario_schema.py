@@ -120,12 +120,73 @@ class RepeatabilitySection(_Strict):
     scale: NonNeg = 1.0
 
 
+class TransmissionSection(_Strict):
+    """Reducer transmission error (Harmonic Drive CSF/CSG, Nabtesco RV: ~1 arcmin p-p)."""
+
+    enabled: bool = True
+    accuracy_arcmin: NonNeg = 1.0
+    gear_ratio: Pos = 100.0
+    scale: NonNeg = 1.0
+
+
+class HardeningSection(_Strict):
+    """Three-segment stiffness K1 < K2 < K3 (catalogue shape); scale 0 = one constant k."""
+
+    enabled: bool = True
+    scale: Annotated[float, Field(ge=0, le=1)] = 1.0
+
+
+class BendingSection(_Strict):
+    """Euler-Bernoulli bending of the long links (hollow aluminium tubes)."""
+
+    enabled: bool = True
+    youngs_modulus_GPa: Pos = 70.0
+    wall_mm: Pos = 3.0
+    scale: NonNeg = 1.0
+
+
+class RegistrationSection(_Strict):
+    """Tracker-to-robot registration drift and reflector seating error."""
+
+    enabled: bool = True
+    drift_um_per_sqrt_h: NonNeg = 5.0
+    drift_urad_per_sqrt_h: NonNeg = 2.0
+    stand_alpha_per_K: NonNeg = 11.5e-6  # steel stand
+    seating_um: NonNeg = 1.5
+    scale: NonNeg = 1.0
+
+
+class GradientSection(_Strict):
+    """Links heat unequally; the one sensor sees the motor of joint 2 only."""
+
+    enabled: bool = True
+    spread: Annotated[float, Field(ge=0, le=1)] = 0.5
+
+
 class EffectsSection(_Strict):
     compliance: ComplianceSection = ComplianceSection()
     backlash: BacklashSection = BacklashSection()
     thermal: ThermalSection = ThermalSection()
     wear: WearSection = WearSection()
     repeatability: RepeatabilitySection = RepeatabilitySection()
+    transmission: TransmissionSection = TransmissionSection()
+    hardening: HardeningSection = HardeningSection()
+    bending: BendingSection = BendingSection()
+    registration: RegistrationSection = RegistrationSection()
+    gradient: GradientSection = GradientSection()
+
+
+UNMODELLED = ("transmission", "hardening", "bending", "registration", "gradient")
+
+
+class ReadingsSection(_Strict):
+    """What calibrators and policies are told: a temperature sensor and a declared payload."""
+
+    temperature_noise_K: NonNeg = 0.05
+    temperature_bias_K: NonNeg = 0.15
+    temperature_lag_s: NonNeg = 120.0
+    payload_mass_error: Annotated[float, Field(ge=0, le=0.5)] = 0.05
+    payload_com_offset_mm: NonNeg = 10.0
 
 
 class PosesSection(_Strict):
@@ -141,6 +202,10 @@ class ValidationSection(_Strict):
     count: Annotated[int, Field(ge=3, le=1000)] = 30
     region_scale: Annotated[float, Field(gt=0, le=2)] = 1.0
     iso_cycles: Annotated[int, Field(ge=2, le=100)] = 30
+    # A second held-out set outside the measured region: in the region x extrapolation_scale
+    # box but not in the region itself (0 poses: none).
+    extrapolation_count: Annotated[int, Field(ge=0, le=1000)] = 30
+    extrapolation_scale: Annotated[float, Field(gt=1, le=3)] = 1.5
 
 
 DisturbanceType = Literal[
@@ -207,6 +272,7 @@ class Scenario(_Strict):
     cell: CellSection
     errors: ErrorsSection = ErrorsSection()
     effects: EffectsSection = EffectsSection()
+    readings: ReadingsSection = ReadingsSection()
     poses: PosesSection = PosesSection()
     validation: ValidationSection = ValidationSection()
     disturbances: list[Disturbance] = []

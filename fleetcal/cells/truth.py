@@ -15,8 +15,15 @@ from fleetcal.cells.effects import (
     Wear,
 )
 from fleetcal.cells.params import N_PARAMS, candidate_mask, index
+from fleetcal.cells.readings import PayloadTruth
 from fleetcal.cells.robot import N_JOINTS, Robot
-from fleetcal.cells.scenario_schema import EffectsSection, ErrorsSection
+from fleetcal.cells.scenario_schema import EffectsSection, ErrorsSection, ReadingsSection
+from fleetcal.cells.unmodelled import (
+    HardeningStiffness,
+    LinkBending,
+    TemperatureGradient,
+    TransmissionError,
+)
 
 
 def draw_geometric_errors(
@@ -47,11 +54,23 @@ class ArmTruth:
     thermal: ThermalExpansion
     wear: Wear
     repeatability: RepeatabilityNoise
+    transmission: TransmissionError
+    hardening: HardeningStiffness
+    bending: LinkBending
+    gradient: TemperatureGradient
+    payload: PayloadTruth
 
     @staticmethod
     def draw(
-        robot: Robot, errors: ErrorsSection, effects: EffectsSection, rng: np.random.Generator
+        robot: Robot,
+        errors: ErrorsSection,
+        effects: EffectsSection,
+        rng: np.random.Generator,
+        unmodelled_rng: np.random.Generator,
+        readings: ReadingsSection,
     ) -> ArmTruth:
+        """Geometric and classic effects from rng (the truth stream); the unmodelled effects
+        and the payload's truth from unmodelled_rng, so their switches move no other draw."""
         x = draw_geometric_errors(robot, errors, rng)
         c, b, t, w, r = (
             effects.compliance,
@@ -60,11 +79,15 @@ class ArmTruth:
             effects.wear,
             effects.repeatability,
         )
+        compliance = JointCompliance.draw(
+            robot.stiffness, c.stiffness_scale, c.spread, rng, c.enabled
+        )
+        tr, hd, bd, gr = effects.transmission, effects.hardening, effects.bending, effects.gradient
+        u = unmodelled_rng
+        lengths = np.hypot(robot.a, robot.d)
         return ArmTruth(
             x_geometric=x,
-            compliance=JointCompliance.draw(
-                robot.stiffness, c.stiffness_scale, c.spread, rng, c.enabled
-            ),
+            compliance=compliance,
             backlash=Backlash.draw(b.min_arcmin, b.max_arcmin, rng, b.enabled),
             thermal=ThermalExpansion.draw(
                 t.alpha_per_K, t.motor_rise_K, t.tau_min_s, t.tau_max_s, rng, t.enabled
@@ -74,6 +97,20 @@ class ArmTruth:
             ),
             repeatability=RepeatabilityNoise(
                 robot.repeatability / 3.6 * r.scale if r.enabled else 0.0
+            ),
+            transmission=TransmissionError.draw(
+                tr.accuracy_arcmin, tr.gear_ratio, tr.scale, u, tr.enabled
+            ),
+            hardening=HardeningStiffness.of(compliance.stiffness, hd.scale, hd.enabled),
+            bending=LinkBending.of(
+                lengths, robot.link_radii, bd.youngs_modulus_GPa, bd.wall_mm, bd.scale, bd.enabled
+            ),
+            gradient=TemperatureGradient.draw(
+                t.motor_rise_K, gr.spread, t.tau_min_s, t.tau_max_s, u, gr.enabled and t.enabled
+            ),
+            payload=PayloadTruth(
+                float(u.standard_normal() * readings.payload_mass_error),
+                u.standard_normal(3) * readings.payload_com_offset_mm * 1e-3,
             ),
         )
 
@@ -85,4 +122,18 @@ class ArmTruth:
 
     def link_angles(self, q_encoder: np.ndarray, torque: np.ndarray) -> np.ndarray:
         """Where the links really are, given what the encoders say and the joint torques."""
-        return q_encoder + self.compliance.deflection(torque) + self.backlash.offset(torque)
+        q = q_encoder + self.transmission.offset(q_encoder)
+        twist = self.hardening.deflection(torque) if self.compliance.enabled else 0.0
+        return q + twist + self.backlash.offset(torque)
+
+    def gradient_offsets(self, robot: Robot) -> np.ndarray:
+        """Parameter offsets (39,) of the links' (and tool's) temperatures above the sensor's:
+        alpha * L * (T_link - T_sensor) on the nominal a, d and tool point."""
+        dx = np.zeros(N_PARAMS)
+        if not (self.thermal.enabled and self.gradient.enabled):
+            return dx
+        ex = self.gradient.excess(self.thermal.motor.value_K) * self.thermal.alpha_per_K
+        dx[2:30:5] = robot.a * ex[:N_JOINTS]
+        dx[1:30:5] = robot.d * ex[:N_JOINTS]
+        dx[36:39] = robot.tool_point * ex[N_JOINTS]
+        return dx

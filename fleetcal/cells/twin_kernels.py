@@ -103,19 +103,36 @@ def write_payloads(masses, payload_ids, min_mass, radius, body_mass, body_inerti
 
 
 @nb.njit(**JIT)
+def _torsion(tau, k1, k2, k3, t1, t2):
+    """Torsion angle of a three-segment stiffness (K1 to T1, K2 to T2, K3 beyond), sign of tau."""
+    a = abs(tau)
+    if a <= t1:
+        phi = a / k1
+    elif a <= t2:
+        phi = t1 / k1 + (a - t1) / k2
+    else:
+        phi = t1 / k1 + (t2 - t1) / k2 + (a - t2) / k3
+    return np.sign(tau) * phi
+
+
+@nb.njit(**JIT)
 def write_link_angles(
-    q_enc, torque, qadr, stiffness, band, compliance_on, backlash_on, qpos
+    q_enc, torque, qadr, stiffness, breaks, band, compliance_on, backlash_on, qpos
 ):  # fmt: skip
     """qpos[qadr] = link angles: encoder angles q_enc (A, S, 6) plus the elastic deflection
-    -tau / k (compliance) and the dead-band offset -sign(tau) b / 2 (backlash), with tau the
-    holding torques MuJoCo left in torque (nv,) and per-arm stiffness, band (A, 6)."""
+    -phi(tau) (compliance: three-segment stiffness (A, 6, 3) K1..K3 with limit torques breaks
+    (A, 6, 2); equal K is one constant k) and the dead-band offset -sign(tau) b / 2 (backlash),
+    with tau the holding torques MuJoCo left in torque (nv,) and per-arm band (A, 6)."""
     A, S = q_enc.shape[0], q_enc.shape[1]
     for r in range(A):
         for sl in range(S):
             for j in range(NJ):
                 k = qadr[r, sl, j]
                 tau = torque[k]
-                defl = -tau / stiffness[r, j] if compliance_on[r] else 0.0
+                defl = 0.0
+                if compliance_on[r]:
+                    ks, ts = stiffness[r, j], breaks[r, j]
+                    defl = -_torsion(tau, ks[0], ks[1], ks[2], ts[0], ts[1])
                 off = -np.sign(tau) * band[r, j] / 2.0 if backlash_on[r] else 0.0
                 qpos[k] = q_enc[r, sl, j] + defl + off
 

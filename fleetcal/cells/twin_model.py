@@ -170,19 +170,22 @@ class TwinModel:
         qvel: np.ndarray | None,
         qacc: np.ndarray | None,
         stiffness: np.ndarray,
+        breaks: np.ndarray,
         band: np.ndarray,
         compliance_on: np.ndarray,
         backlash_on: np.ndarray,
     ) -> np.ndarray:
         """Tool points (A, S, 3) where encoders read q_enc (A, S, 6): MuJoCo's holding (or
-        inverse-dynamics) torques deflect the links by -tau / k and push them to the side of
-        the dead band (twin_kernels.write_link_angles); per-arm stiffness, band (A, 6)."""
+        inverse-dynamics) torques twist the links (three-segment stiffness (A, 6, 3), limit
+        torques breaks (A, 6, 2)) and push them to the side of the dead band band (A, 6)
+        (twin_kernels.write_link_angles)."""
         self.joint_torques(q_enc, qvel, qacc)
         twin_kernels.write_link_angles(
             q_enc,
             self._torque,
             self.qadr,
             stiffness,
+            breaks,
             band,
             compliance_on,
             backlash_on,

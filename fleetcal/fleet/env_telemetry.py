@@ -83,8 +83,8 @@ class TelemetryParallelEnv:
                     seq=self._seq,
                     error_ewma_m=min(ewma * 1e-3, 1.0),
                     residual_rms_m=min(resid * 1e-3, 1.0),
-                    temperature_k=AMBIENT_K + float(outcome.temperature_K[i]),
-                    payload_kg=float(outcome.conditions.payload_kg[i]),
+                    temperature_k=AMBIENT_K + float(outcome.temperature_reading_K[i]),
+                    payload_kg=float(outcome.payload_declared_kg[i]),
                     state="fault" if self.held[a] else "producing",
                     time_since_calibration_s=now_s - self._last_cal_s[a],
                 )

@@ -173,7 +173,7 @@ class FactoryCell:
                     seq=self.seq,
                     error_ewma_m=min(est * 1e-3, 1.0),
                     residual_rms_m=min((resid if np.isfinite(resid) else est) * 1e-3, 1.0),
-                    temperature_k=AMBIENT_K + float(out.temperature_K[a]),
+                    temperature_k=AMBIENT_K + float(out.temperature_reading_K[a]),
                     payload_kg=payload,
                     state="calibrating" if state == CALIBRATING else "producing",
                     time_since_calibration_s=now_s - self.last_cal_s[a],

@@ -1,5 +1,8 @@
 # Held-out evaluation of the RL policy on one ur5: a standard single-arm grid calibration with
 # every effect on, DESIGN.md's default validation set, a seed the training never used.
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: rl_eval_ur5
 description: single ur5, grid program, all effects on, for paired RL vs classic evaluation
 seed: 1001

@@ -4,6 +4,9 @@
 # validation poses to keep training fast. The arms stand 3 m apart: their clearance feature sits
 # at its 2 m cap, as in a single-arm cell. Evaluation uses separate single-arm scenarios
 # (eval_ur5.yaml, eval_irb120.yaml) with another seed.
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: rl_train_ur5_irb120
 description: RL training cell, UR5 + IRB120, grid program, all effects on, payload change
 seed: 7

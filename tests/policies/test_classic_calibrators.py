@@ -20,6 +20,11 @@ effects:
   thermal: {enabled: false}
   wear: {enabled: false}
   repeatability: {enabled: false}
+  transmission: {enabled: false}
+  hardening: {enabled: false}
+  bending: {enabled: false}
+  registration: {enabled: false}
+  gradient: {enabled: false}
 cell:
   robots: [{id: r0, model: ROBOT}]
   tracker: {outlier_rate: 0.0}
