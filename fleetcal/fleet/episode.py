@@ -13,6 +13,7 @@ from typing import Protocol
 import numpy as np
 
 from fleetcal.cells.cell_sim import CellSimulation, IterationOutcome
+from fleetcal.cells.information import information_limit, predicted_e_rms_m
 from fleetcal.cells.iteration_context import contexts_for
 from fleetcal.cells.metrics import e_rms_mm, iso9283
 from fleetcal.cells.scenario_loader import LoadedScenario
@@ -54,7 +55,31 @@ class EpisodeResult:
     iso_rp_mm: np.ndarray  # (A, 5)
     identifiable: list[int]
     final_x: np.ndarray  # (A, 39)
+    # Final E_rms outside the measured region (validation.extrapolation_*), NaN without poses.
+    extrapolation_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    # Validation E_rms the Cramer-Rao bound of the pose program predicts (cells.information).
+    crb_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    crb_extrapolation_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))
     extra: dict = field(default_factory=dict)
+
+
+def information_limits(sim: CellSimulation, identifiable: list[np.ndarray], iterations: int):
+    """Per arm: (CRB-predicted interpolation E_rms, extrapolation E_rms) in mm for every pose
+    the program plans over the episode, with the tracker's covariance and the arm's scatter."""
+    crb, crb_ext = np.zeros(sim.n_arms), np.zeros(sim.n_arms)
+    for a in range(sim.n_arms):
+        prog = sim.programs[a]
+        qm = np.concatenate([prog.poses_for(k).q for k in range(iterations)])
+        scatter = sim.truths[a].repeatability.sigma_m
+        lim = information_limit(
+            sim.arms[a], identifiable[a], qm, sim.validation_q[a], sim.tracker.spec, scatter
+        )
+        crb[a] = lim.predicted_e_rms_mm
+        crb_ext[a] = (
+            predicted_e_rms_m(sim.arms[a], identifiable[a], lim.covariance, sim.extrapolation_q[a])
+            * 1e3
+        )
+    return crb, crb_ext
 
 
 def run_episode(
@@ -86,7 +111,7 @@ def run_episode(
         out = sim.step()
         ctxs = contexts_for(sim, out)
         for a in range(A):
-            payload = float(out.conditions.payload_kg[a])
+            payload = float(out.payload_declared_kg[a])  # what the controller knows
             val_pred = cals[a].predict(sim.validation_q[a], payload)
             if k == 0:
                 trace[a, 0] = e_rms_mm(out.validation_truth[a], val_pred)
@@ -109,6 +134,14 @@ def run_episode(
         temps[:, k] = out.temperature_K
         if observer is not None:
             observer.after_iteration(k, sim, out, resid[:, k], trace[:, k + 1])
+    ext_truth = sim.extrapolation_truth()
+    ext = np.full(A, np.nan)
+    last_payload = sim.schedule.at(K - 1).payload_kg
+    for a in range(A):
+        if len(sim.extrapolation_q[a]):
+            pred = cals[a].predict(sim.extrapolation_q[a], float(last_payload[a]))
+            ext[a] = e_rms_mm(ext_truth[a], pred)
+    crb, crb_ext = information_limits(sim, [pb.identifiable for pb in problems], K)
     attained = sim.iso_cycles(sc.validation.iso_cycles)
     ap = np.zeros((A, 5))
     rp = np.zeros((A, 5))
@@ -132,4 +165,7 @@ def run_episode(
         iso_rp_mm=rp,
         identifiable=[int(i) for i in problems[0].identifiable],
         final_x=np.stack(xs),
+        extrapolation_mm=ext,
+        crb_mm=crb,
+        crb_extrapolation_mm=crb_ext,
     )

@@ -18,6 +18,10 @@ def _ms(s: Stat, digits: int = 3) -> str:
     return f"{s.mean:.{digits}f} ± {s.std:.{digits}f}"
 
 
+def _mean(s: Stat, digits: int = 3) -> str:
+    return "-" if s.n == 0 else f"{s.mean:.{digits}f}"
+
+
 def _ci(s: Stat, digits: int = 3) -> str:
     return "-" if s.n == 0 else f"[{s.lo:.{digits}f}, {s.hi:.{digits}f}]"
 
@@ -35,6 +39,10 @@ def results_table(doc: dict, title: str | None = None) -> Table:
         "initial",
         "final",
         "final 95% CI",
+        "CRB",
+        "final/CRB",
+        "extrap.",
+        "extrap. CRB",
         "iters<1mm",
         "E_T",
         "Var(E)",
@@ -63,6 +71,10 @@ def results_table(doc: dict, title: str | None = None) -> Table:
             _ms(g.initial),
             final,
             _ci(g.final),
+            _mean(g.crb, 4),
+            "-" if g.crb.n == 0 or g.crb.mean <= 0 else f"{g.final.mean / g.crb.mean:.1f}",
+            _ms(g.extrapolation),
+            _mean(g.crb_extrapolation, 4),
             sub,
             _ms(g.e_t),
             f"{g.var_e.mean:.4f}",

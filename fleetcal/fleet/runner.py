@@ -79,6 +79,13 @@ def _episode_job(path: str, overrides: dict, entry: dict, episode: int) -> Episo
     return run_episode(loaded, CalibratorEntry(**entry), episode)
 
 
+def _num(values: np.ndarray, a: int) -> float | None:
+    """JSON-safe float of entry a (None where missing or NaN)."""
+    if a >= len(values) or not np.isfinite(values[a]):
+        return None
+    return float(values[a])
+
+
 def episode_record(r: EpisodeResult, models: list[str]) -> dict:
     robots = []
     for a, rid in enumerate(r.robot_ids):
@@ -97,6 +104,9 @@ def episode_record(r: EpisodeResult, models: list[str]) -> dict:
                 "iso_ap_mm": r.iso_ap_mm[a].tolist(),
                 "iso_rp_mm": r.iso_rp_mm[a].tolist(),
                 "final_x": r.final_x[a].tolist(),
+                "extrapolation_mm": _num(r.extrapolation_mm, a),
+                "crb_mm": _num(r.crb_mm, a),
+                "crb_extrapolation_mm": _num(r.crb_extrapolation_mm, a),
             }
         )
     return {

@@ -54,6 +54,9 @@ class GroupSummary:
     iso_ap: Stat
     iso_rp: Stat
     update_ms: Stat
+    extrapolation: Stat = field(default_factory=lambda: Stat.of([]))
+    crb: Stat = field(default_factory=lambda: Stat.of([]))
+    crb_extrapolation: Stat = field(default_factory=lambda: Stat.of([]))
     disturbances: list[dict] = field(default_factory=list)
 
 
@@ -116,6 +119,9 @@ def summarize(doc: dict) -> list[GroupSummary]:
                 iso_ap=Stat.of([float(np.mean(r["iso_ap_mm"])) for r in rbs]),
                 iso_rp=Stat.of([float(np.mean(r["iso_rp_mm"])) for r in rbs]),
                 update_ms=Stat.of([r["update_ms_mean"] for r in rbs]),
+                extrapolation=Stat.of([r.get("extrapolation_mm") for r in rbs]),
+                crb=Stat.of([r.get("crb_mm") for r in rbs]),
+                crb_extrapolation=Stat.of([r.get("crb_extrapolation_mm") for r in rbs]),
                 disturbances=_disturbance_rows(traces, [r["id"] for r in rbs], disturbances),
             )
         )
@@ -139,6 +145,9 @@ def summary_document(doc: dict) -> list[dict]:
                 "iso_ap_mm": g.iso_ap.as_dict(),
                 "iso_rp_mm": g.iso_rp.as_dict(),
                 "update_ms": g.update_ms.as_dict(),
+                "extrapolation_mm": g.extrapolation.as_dict(),
+                "crb_mm": g.crb.as_dict(),
+                "crb_extrapolation_mm": g.crb_extrapolation.as_dict(),
                 "disturbances": g.disturbances,
             }
         )

@@ -16,6 +16,7 @@ from fleetcal.cells.calibration_mdp import AgentModel, IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.cells.kinematics import ArmGeometry, identification_jacobian, tool_positions
 from fleetcal.cells.params import ANGULAR, N_PARAMS
+from fleetcal.cells.tracker import TrackerSpec
 
 DEG = np.pi / 180.0
 
@@ -29,6 +30,8 @@ class CalibrationProblem:
     trust_region: np.ndarray  # (39,) max |step| per update
     prior_sigma: np.ndarray  # (39,) datasheet-level prior on |x| (regularises early solves)
     meas_sigma_m: float  # tracker + repeatability, per axis
+    tracker: TrackerSpec | None = None  # datasheet noise model (None: isotropic meas_sigma_m)
+    scatter_sigma_m: float = 0.0  # datasheet repeatability scatter per axis (RP / 3.6)
 
     @staticmethod
     def default_trust(length_mm: float = 2.0, angle_deg: float = 0.25) -> np.ndarray:

@@ -3,7 +3,10 @@
 Each update re-solves over the measurement history (all of it, or a sliding window of
 batches), warm-started at the current estimate, with a weak datasheet prior as extra residual
 rows so early, under-determined solves stay well posed. `robust: true` switches to a soft-L1
-loss (scipy's TRF) so tracker outliers cannot drag the fit.
+loss (scipy's TRF) so tracker outliers cannot drag the fit. `weighting: tracker` whitens each
+point's residual with the tracker datasheet's covariance (radial along the line of sight,
+transverse across it, growing with distance, plus repeatability): the efficient estimator, which
+isotropic weighting is not (it sits about 1.3x above the Cramér-Rao bound).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from scipy.optimize import least_squares
 
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
+from fleetcal.cells.information import point_covariances
 from fleetcal.policies.base import CalibrationProblem, Calibrator, concat
 
 
@@ -28,7 +32,14 @@ class LeastSquaresCalibrator(Calibrator):
         robust_scale_um: float = 60.0,
         prior_weight: float = 1.0,
         max_nfev: int = 30,
+        weighting: str = "tracker",
+        scatter_um: float | None = None,
     ) -> None:
+        if weighting not in ("tracker", "isotropic"):
+            raise ValueError(f"weighting must be 'tracker' or 'isotropic', got {weighting!r}")
+        self.weighting = weighting
+        # Repeatability scatter the weighting assumes (None: the datasheet's RP / 3.6).
+        self.scatter = None if scatter_um is None else scatter_um * 1e-6
         self.window = window
         self.robust = robust
         self.robust_scale = robust_scale_um * 1e-6
@@ -43,6 +54,7 @@ class LeastSquaresCalibrator(Calibrator):
         pb = self.problem
         idx = pb.identifiable
         w_prior = self.prior_weight * pb.meas_sigma_m / pb.prior_sigma[idx]
+        white = self._whitening(points)
 
         def full(z: np.ndarray) -> np.ndarray:
             x = x0.copy()
@@ -51,10 +63,15 @@ class LeastSquaresCalibrator(Calibrator):
 
         def fun(z: np.ndarray) -> np.ndarray:
             r, _ = pb.residual_and_jacobian(full(z), q, points)
+            if white is not None:
+                r = np.einsum("nij,nj->ni", white, r.reshape(-1, 3)).reshape(-1)
             return np.concatenate([-r, w_prior * z])
 
         def jac(z: np.ndarray) -> np.ndarray:
             _, J = pb.residual_and_jacobian(full(z), q, points)
+            if white is not None:
+                J = np.einsum("nij,njp->nip", white, J.reshape(-1, 3, J.shape[1]))
+                J = J.reshape(-1, J.shape[2])
             return np.vstack([J, np.diag(w_prior)])
 
         z0 = x0[idx]
@@ -75,6 +92,17 @@ class LeastSquaresCalibrator(Calibrator):
                 fun, z0, jac=jac, method="lm", x_scale=scale, max_nfev=self.max_nfev * len(z0)
             )
         return full(res.x)
+
+    def _whitening(self, points: np.ndarray) -> np.ndarray | None:
+        """Per point W (N, 3, 3) with W Sigma W^T = meas_sigma^2 I, from the measured points
+        (the tracker knows its own line of sight); None for isotropic weighting."""
+        pb = self.problem
+        if self.weighting != "tracker" or pb.tracker is None:
+            return None
+        scatter = pb.scatter_sigma_m if self.scatter is None else self.scatter
+        cov = point_covariances(points, pb.tracker, scatter)
+        chol = np.linalg.cholesky(np.linalg.inv(cov))  # inv(Sigma) = L L^T
+        return np.swapaxes(chol, 1, 2) * pb.meas_sigma_m
 
     def update(
         self, batches: list[MeasurementBatch], context: IterationContext | None = None

@@ -32,4 +32,6 @@ def problem_for(
         trust_region=CalibrationProblem.default_trust(trust_length_mm, trust_angle_deg),
         prior_sigma=CalibrationProblem.default_prior(),
         meas_sigma_m=datasheet_sigma_m(sim, arm),
+        tracker=sim.tracker.spec,
+        scatter_sigma_m=sim.loaded.robots[arm].repeatability / 3.6,
     )

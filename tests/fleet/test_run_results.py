@@ -57,6 +57,9 @@ def test_run_writes_documented_results_and_report_rebuilds(tmp_path, capsys):
     ep = doc["episodes"][0]
     assert ep["seed"] == {"entropy": 5, "spawn_key": [0]}
     assert len(ep["robots"][0]["trace_mm"]) == 5
+    rb = ep["robots"][0]
+    assert 0 < rb["crb_mm"] < rb["trace_mm"][-1]  # no estimator beats the bound here
+    assert rb["extrapolation_mm"] > 0 and rb["crb_extrapolation_mm"] > rb["crb_mm"]
     for png in ("convergence.png", "final_error.png", "disturbances.png"):
         assert (out / png).stat().st_size > 1000
         (out / png).unlink()
@@ -65,4 +68,5 @@ def test_run_writes_documented_results_and_report_rebuilds(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "lm" in text and "ekf" in text and "joint_fault" in text
     assert "Comparison of runs" in text
+    assert "CRB" in text and "extrap." in text
     assert (out / "convergence.png").exists()

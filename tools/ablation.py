@@ -1,0 +1,99 @@
+"""Per-effect ablation of the calibration floors: each unmodelled effect on alone.
+
+For every robot's workspace-grid scenario, every calibrator and every variant (the classic
+effects only, each unmodelled effect added alone, all of them) runs the same seeds, so the
+rows are paired. Seeds run outermost and the JSON is rewritten after each one: a run stopped
+early still holds complete, paired figures for the seeds it finished.
+
+    python tools/ablation.py --seeds 50 --out runs/ablation
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from fleetcal.cells.metrics import bootstrap_ci
+from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario, with_overrides
+from fleetcal.cells.scenario_schema import UNMODELLED, CalibratorEntry
+from fleetcal.fleet.episode import run_episode
+
+SCENARIOS = {
+    "ur5": "scenarios/workspace_grid_ur5.yaml",
+    "irb120": "scenarios/workspace_grid_irb120.yaml",
+}
+CALIBRATORS = ("lm", "lm_elastic")
+VARIANTS = ("classic only", *(f"+ {n}" for n in UNMODELLED), "all effects")
+
+
+def variant(loaded: LoadedScenario, name: str) -> LoadedScenario:
+    """The scenario with the unmodelled effects switched as the variant says."""
+    eff = loaded.scenario.effects
+    on = (
+        set(UNMODELLED) if name == "all effects" else {name[2:]} if name.startswith("+ ") else set()
+    )
+    upd = {n: getattr(eff, n).model_copy(update={"enabled": n in on}) for n in UNMODELLED}
+    return with_overrides(loaded, effects=eff.model_copy(update=upd))
+
+
+def _job(robot: str, var: str, cal: str, seed: int) -> tuple[str, str, str, int, float]:
+    loaded = variant(load_scenario(SCENARIOS[robot]), var)
+    r = run_episode(loaded, CalibratorEntry(name=cal, kind=cal), seed)
+    return robot, var, cal, seed, float(r.trace_mm[0, -1])
+
+
+def table(finals: dict) -> str:
+    lines = [
+        "| robot | effects | LM final E_rms mm [95 % CI] "
+        "| lm_elastic final E_rms mm [95 % CI] | seeds |",
+        "|---|---|---|---|---|",
+    ]
+    for robot in SCENARIOS:
+        for var in VARIANTS:
+            cells, n = [], 0
+            for cal in CALIBRATORS:
+                v = np.asarray(finals.get(f"{robot}|{var}|{cal}", []), float)
+                n = len(v)
+                if n == 0:
+                    cells.append("-")
+                    continue
+                lo, hi = bootstrap_ci(v)
+                cells.append(f"{v.mean():.3f} [{lo:.3f}, {hi:.3f}]")
+            lines.append(f"| {robot} | {var} | {cells[0]} | {cells[1]} | {n} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=50)
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--out", type=Path, default=Path("runs/ablation"))
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    finals: dict[str, list[float]] = {}
+    t0 = time.perf_counter()
+    jobs = [(r, v, c) for r in SCENARIOS for v in VARIANTS for c in CALIBRATORS]
+    pool = ProcessPoolExecutor(args.workers) if args.workers > 1 else None
+    for seed in range(args.seeds):
+        if pool is None:
+            done = [_job(r, v, c, seed) for r, v, c in jobs]
+        else:
+            done = list(pool.map(_job, *zip(*[(r, v, c, seed) for r, v, c in jobs], strict=True)))
+        for robot, var, cal, _, e in done:
+            finals.setdefault(f"{robot}|{var}|{cal}", []).append(e)
+        doc = {"seeds_done": seed + 1, "wall_s": time.perf_counter() - t0, "final_mm": finals}
+        (args.out / "ablation.json").write_text(json.dumps(doc, indent=1), encoding="utf-8")
+        (args.out / "ablation.md").write_text(table(finals) + "\n", encoding="utf-8")
+        print(f"seed {seed + 1}/{args.seeds} done, {time.perf_counter() - t0:.0f} s", flush=True)
+    if pool is not None:
+        pool.shutdown()
+    print(table(finals))
+
+
+if __name__ == "__main__":
+    main()
