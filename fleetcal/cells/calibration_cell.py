@@ -17,7 +17,6 @@ infos count both. Truncation at the scenario's iteration count; no termination.
 
 from __future__ import annotations
 
-import copy
 from dataclasses import replace
 
 import numpy as np
@@ -95,7 +94,6 @@ class CalibrationCell:
         self.episode = int(episode)
         self._next_episode = self.episode
         self.sim: CellSimulation | None = None
-        self._pristine: tuple[int, CellSimulation, list[AgentModel]] | None = None
         self.iteration = 0
         self.e_rms_mm = np.full(self.n_agents, np.nan)
 
@@ -122,16 +120,11 @@ class CalibrationCell:
         return self.obs
 
     def _world(self, episode: int) -> tuple[CellSimulation, list[AgentModel]]:
-        """A fresh simulation of `episode`. Building one samples every arm's poses (seconds
-        for a big cell), so the last episode's untouched world is kept and copied when the
-        same episode is reset again (seed tests, evaluation reruns)."""
-        memo = lambda: {id(self.workspace): self.workspace, id(self.loaded): self.loaded}  # noqa: E731
-        if self._pristine is not None and self._pristine[0] == episode:
-            return copy.deepcopy(self._pristine[1], memo()), self._pristine[2]
+        """A fresh simulation of `episode` and its agents' models. Building one is cheap
+        (compiled pose kernels, the twin compiled once per layout), so a repeated episode is
+        simply rebuilt from its seed."""
         sim = CellSimulation(self.loaded, episode, self.workspace)
-        models = [agent_model_for(sim, a) for a in range(self.n_agents)]
-        self._pristine = (episode, copy.deepcopy(sim, memo()), models)
-        return sim, models
+        return sim, [agent_model_for(sim, a) for a in range(self.n_agents)]
 
     def _advance(self) -> None:
         """One simulation iteration: new batches and new truth."""

@@ -7,19 +7,22 @@ position-only tracker and an off-axis tool point a 6R arm yields 4R + 2P + 3 = 2
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
-import scipy.linalg
 
-from fleetcal.cells.kinematics import ArmGeometry, identification_jacobian
+from fleetcal.cells.arm_stack import ArmStack
+from fleetcal.cells.kinematics import ArmGeometry
 from fleetcal.cells.params import N_PARAMS, candidate_mask, typical_scale
 
 RANK_TOL = 1e-6
+TIE_TOL = 1e-9  # relative: rounding noise is ~1e-15, genuine differences far larger
 
 
 def stacked_jacobian(geom: ArmGeometry, x: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """(3N, 39) Jacobian of one arm over N poses."""
-    J = identification_jacobian(geom, x, q)[0]
-    return J.reshape(-1, N_PARAMS)
+    """(3N, 39) Jacobian of one arm over N poses (kinematics.identification_jacobian's,
+    from the compiled kernel)."""
+    J, _ = ArmStack([geom]).jacobian(np.asarray(x, float)[None], np.asarray(q, float)[None])
+    return J[0].reshape(-1, N_PARAMS)
 
 
 def identifiable_subset(
@@ -29,10 +32,61 @@ def identifiable_subset(
     cand = np.flatnonzero(candidate_mask(geom.robot, hayati))
     J = stacked_jacobian(geom, np.zeros(N_PARAMS), q)[:, cand] * typical_scale()[cand]
     J = J / np.maximum(np.linalg.norm(J, axis=0), 1e-300)
-    _, Rm, piv = scipy.linalg.qr(J, mode="economic", pivoting=True)
-    diag = np.abs(np.diag(Rm))
-    rank = int(np.sum(diag > tol * diag[0]))
-    return np.sort(cand[piv[:rank]])
+    return np.sort(cand[pivoted_rank_columns(J, tol)])
+
+
+def pivoted_rank_columns(J: np.ndarray, tol: float = RANK_TOL) -> np.ndarray:
+    """Columns of J kept by QR with column pivoting: each step takes the column with the
+    largest norm orthogonal to those already taken, until that norm falls below tol x the
+    first. Norms within TIE_TOL of the largest count as equal and the lowest column wins:
+    of two exactly dependent parameters (j1 dd and base z) the choice is then a property of
+    the model, not of the last bit of the poses (LAPACK's pivot breaks such ties by
+    rounding). Works on R of J = QR, whose columns have J's norms and inner products."""
+    R = np.ascontiguousarray(np.linalg.qr(J, mode="r"))
+    return _pivot_columns(R, float(tol), TIE_TOL)
+
+
+@nb.njit(cache=True, nogil=True)
+def _pivot_columns(R: np.ndarray, tol: float, tie: float) -> np.ndarray:
+    """pivoted_rank_columns' pivoting (modified Gram-Schmidt, twice) on R (L, L), in place."""
+    m, L = R.shape
+    taken = np.zeros(L, dtype=np.bool_)
+    chosen = np.empty(L, dtype=np.int64)
+    norms = np.empty(L)
+    count = 0
+    first = 0.0
+    for _ in range(L):
+        top = 0.0
+        for c in range(L):
+            if not taken[c]:
+                s = 0.0
+                for i in range(m):
+                    s += R[i, c] * R[i, c]
+                norms[c] = np.sqrt(s)
+                top = max(top, norms[c])
+        if count == 0:
+            first = top
+        if top <= tol * first or top == 0.0:
+            break
+        pick = -1
+        for c in range(L):
+            if not taken[c] and norms[c] >= top * (1.0 - tie):
+                pick = c
+                break
+        taken[pick] = True
+        chosen[count] = pick
+        count += 1
+        inv = 1.0 / norms[pick]
+        for c in range(L):
+            if taken[c]:
+                continue
+            for _rep in range(2):
+                dot = 0.0
+                for i in range(m):
+                    dot += R[i, pick] * inv * R[i, c]
+                for i in range(m):
+                    R[i, c] -= dot * R[i, pick] * inv
+    return chosen[:count].copy()
 
 
 def observability(J_scaled: np.ndarray) -> dict[str, float]:

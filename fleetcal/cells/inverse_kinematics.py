@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fleetcal.cells import pose_kernels
 from fleetcal.cells.kinematics import ArmGeometry, chain
 from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.robot import N_JOINTS
@@ -31,18 +32,19 @@ def solve_positions(
     damping: float = 1e-3,
     tol_m: float = 1e-7,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Joint configurations (N, 6) reaching targets (N, 3) from q0; second value: converged."""
+    """Joint configurations (N, 6) reaching targets (N, 3) from q0; second value: converged.
+
+    Damped least squares on joint_jacobian's equations, every target stepping until all are
+    within tol_m, each step capped at 0.5 rad; compiled (pose_kernels.solve_positions)."""
     rb = geom.robot
-    q = np.clip(np.array(q0, float), rb.lower, rb.upper)
-    for _ in range(iterations):
-        p, J = joint_jacobian(geom, q)
-        err = targets - p
-        if np.all(np.linalg.norm(err, axis=1) < tol_m):
-            break
-        JJt = J @ np.swapaxes(J, 1, 2) + damping**2 * np.eye(3)
-        dq = np.einsum("nji,nj->ni", J, np.linalg.solve(JJt, err[..., None])[..., 0])
-        step = np.linalg.norm(dq, axis=1, keepdims=True)
-        dq *= np.minimum(1.0, 0.5 / np.maximum(step, 1e-12))
-        q = np.clip(q + dq, rb.lower, rb.upper)
-    p, _ = joint_jacobian(geom, q)
-    return q, np.linalg.norm(targets - p, axis=1) < 1e-5
+    q, err = pose_kernels.solve_positions(
+        *pose_kernels.arm_table(geom),
+        np.ascontiguousarray(rb.lower, dtype=float),
+        np.ascontiguousarray(rb.upper, dtype=float),
+        np.ascontiguousarray(targets, dtype=float).reshape(-1, 3),
+        np.ascontiguousarray(q0, dtype=float).reshape(-1, N_JOINTS),
+        int(iterations),
+        float(damping),
+        float(tol_m),
+    )
+    return q, err < 1e-5

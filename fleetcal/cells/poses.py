@@ -12,14 +12,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from fleetcal.cells import pose_kernels
 from fleetcal.cells.inverse_kinematics import solve_positions
-from fleetcal.cells.kinematics import ArmGeometry, chain
-from fleetcal.cells.params import N_PARAMS
+from fleetcal.cells.kinematics import ArmGeometry
 from fleetcal.cells.robot import Robot
 from fleetcal.cells.scenario_schema import PosesSection, Region
 
 SAMPLES = 20000
 MAX_ROUNDS = 8
+CHUNK = 5000  # rows drawn and tested at a time within a round
 JOINT_SPAN = np.pi  # sample within +-180 deg even where the limits allow more
 FLOOR_MARGIN_M = 0.05
 TRAJECTORY_CYCLE_S = 10.0
@@ -51,28 +52,56 @@ def sample_in_region(
 ) -> np.ndarray:
     """n joint configurations whose tool point lies in the region and whose links stay above
     the base plane. Drawn by rejection from uniform joint samples (diverse wrist poses), in
-    rounds of SAMPLES up to MAX_ROUNDS."""
+    rounds of SAMPLES up to MAX_ROUNDS.
+
+    A round is drawn CHUNK rows at a time and tested by pose_kernels.region_mask until n
+    are accepted; the rest of the round is skipped on the generator (_skip_doubles), so the
+    result and the generator's next draws are those of testing every round in full."""
     rb = geom.robot
     lo, hi = np.maximum(rb.lower, -JOINT_SPAN), np.minimum(rb.upper, JOINT_SPAN)
+    span = hi - lo  # rng.uniform(lo, hi) is lo + (hi - lo) * rng.random(), element by element
     center, size = _region_world(geom, region, scale)
+    half = np.ascontiguousarray(size / 2, dtype=float)
+    center = np.ascontiguousarray(center, dtype=float)
+    table = pose_kernels.arm_table(geom)
     found: list[np.ndarray] = []
     total = 0
     for _ in range(MAX_ROUNDS):
-        q = rng.uniform(lo, hi, (SAMPLES, 6))
-        c = chain(geom, np.zeros(N_PARAMS), q)
-        local = (c.point[0] - center) @ geom.base_rotation
-        inside = np.all(np.abs(local) <= size / 2, axis=1)
-        heights = (c.origins[0] - geom.base_position) @ geom.base_rotation[:, 2]
-        above = np.all(heights[:, 2:] > -FLOOR_MARGIN_M, axis=1)
-        found.append(q[inside & above])
-        total += len(found[-1])
+        drawn = 0
+        while drawn < SAMPLES and total < n:
+            rows = min(CHUNK, SAMPLES - drawn)
+            q = lo + span * rng.random((rows, 6))
+            keep, hits = pose_kernels.region_mask(
+                *table, q, center, half, FLOOR_MARGIN_M, n - total
+            )
+            found.append(q[keep])
+            total += int(hits)
+            drawn += rows
         if total >= n:
+            _skip_doubles(rng, (SAMPLES - drawn) * 6)
             return np.concatenate(found)[:n]
     raise UnreachableRegionError(
         f"only {total} of {SAMPLES * MAX_ROUNDS} sampled configurations reach the region "
         f"(centre {[round(float(v), 3) for v in region.center_m]} m, size "
         f"{[round(float(v), 3) for v in size]} m in the base frame); {n} needed"
     )
+
+
+def _skip_doubles(rng: np.random.Generator, count: int) -> None:
+    """Move rng on as if `count` doubles had been drawn. PCG64 jumps ahead (one 64-bit step
+    per double) and keeps its buffered 32-bit half, which drawing doubles leaves alone;
+    other bit generators draw and discard."""
+    if count <= 0:
+        return
+    bg = rng.bit_generator
+    if not isinstance(bg, np.random.PCG64 | np.random.PCG64DXSM):
+        rng.random(count)
+        return
+    before = bg.state
+    bg.advance(count)
+    after = bg.state
+    after["has_uint32"], after["uinteger"] = before["has_uint32"], before["uinteger"]
+    bg.state = after
 
 
 def _lattice(center: np.ndarray, size: np.ndarray, rot: np.ndarray, count: int) -> np.ndarray:
@@ -104,7 +133,7 @@ def reach_targets(
     (the next nearest on failure, up to `attempts`). Unreached targets are dropped while at
     least `min_reached` remain (all by default)."""
     seeds = sample_in_region(geom, region, 200, rng, scale=1.2)
-    p = chain(geom, np.zeros(N_PARAMS), seeds).point[0]
+    p = pose_kernels.tool_points(*pose_kernels.arm_table(geom), seeds)
     order = np.argsort(np.linalg.norm(targets[:, None] - p[None], axis=2), axis=1)
     q = np.zeros((len(targets), 6))
     ok = np.zeros(len(targets), dtype=bool)

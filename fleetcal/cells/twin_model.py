@@ -9,6 +9,10 @@ MuJoCo's recursive Newton-Euler with the current payload.
 
 from __future__ import annotations
 
+import copy
+import hashlib
+from collections import OrderedDict
+
 import mujoco
 import numpy as np
 
@@ -68,32 +72,67 @@ def build_spec(arms: list[ArmGeometry], slots: int) -> mujoco.MjSpec:
     return spec
 
 
+COMPILED_LAYOUTS = 8  # compiled cell models kept (a layout = arms' geometry + slots)
+_compiled_layouts: OrderedDict[bytes, tuple[mujoco.MjModel, tuple[np.ndarray, ...]]] = OrderedDict()
+
+
+def _layout_key(arms: list[ArmGeometry], slots: int) -> bytes:
+    """Digest of everything build_spec reads: DH tables, signs, link shapes, tool, base."""
+    h = hashlib.blake2b(str(slots).encode(), digest_size=16)
+    for g in arms:
+        rb = g.robot
+        for v in (rb.a, rb.d, rb.alpha, rb.offset, rb.sign, rb.link_radii, rb.link_masses,
+                  rb.tool_point, g.base_position, g.base_rotation):  # fmt: skip
+            h.update(np.ascontiguousarray(v, dtype=float).tobytes())
+    return h.digest()
+
+
+def _compiled(arms: list[ArmGeometry], slots: int) -> tuple[mujoco.MjModel, tuple]:
+    """The layout's compiled model (never written to) and its index arrays body_ids
+    (A, S, 8), qadr (A, S, 6), site_ids (A, S), payload_ids (A, S). Compiling costs tens of
+    ms per arm, so it happens once per layout; every episode's truth is written into a copy."""
+    key = _layout_key(arms, slots)
+    hit = _compiled_layouts.get(key)
+    if hit is not None:
+        _compiled_layouts.move_to_end(key)
+        return hit
+    m = build_spec(arms, slots).compile()
+    A, S = len(arms), slots
+    name2id = lambda kind, n: mujoco.mj_name2id(m, kind, n)  # noqa: E731
+    B = mujoco.mjtObj.mjOBJ_BODY
+    body_ids = np.zeros((A, S, N_JOINTS + 2), dtype=int)
+    qadr = np.zeros((A, S, N_JOINTS), dtype=int)
+    site_ids = np.zeros((A, S), dtype=int)
+    payload_ids = np.zeros((A, S), dtype=int)
+    names = ["base"] + [f"link{j + 1}" for j in range(N_JOINTS)] + ["flange"]
+    for a in range(A):
+        for s in range(S):
+            p = f"arm{a}_s{s}/"
+            body_ids[a, s] = [name2id(B, p + n) for n in names]
+            for j in range(N_JOINTS):
+                jid = name2id(mujoco.mjtObj.mjOBJ_JOINT, f"{p}joint{j + 1}")
+                qadr[a, s, j] = m.jnt_qposadr[jid]
+            site_ids[a, s] = name2id(mujoco.mjtObj.mjOBJ_SITE, p + "tool")
+            payload_ids[a, s] = name2id(B, p + "payload")
+    _compiled_layouts[key] = (m, (body_ids, qadr, site_ids, payload_ids))
+    if len(_compiled_layouts) > COMPILED_LAYOUTS:
+        _compiled_layouts.popitem(last=False)
+    return _compiled_layouts[key]
+
+
 class TwinModel:
     """Compiled cell twin with named index arrays (arm, slot, ...)."""
 
     def __init__(self, arms: list[ArmGeometry], slots: int) -> None:
         self.arms = arms
         self.slots = slots
-        self.model = build_spec(arms, slots).compile()
+        pristine, ids = _compiled(arms, slots)
+        # A private copy of the layout's compiled model: this twin writes its truth into it.
+        self.model = copy.deepcopy(pristine)
         self.data = mujoco.MjData(self.model)
         m = self.model
-        A, S = len(arms), slots
-        name2id = lambda kind, n: mujoco.mj_name2id(m, kind, n)  # noqa: E731
-        B = mujoco.mjtObj.mjOBJ_BODY
-        self.body_ids = np.zeros((A, S, N_JOINTS + 2), dtype=int)
-        self.qadr = np.zeros((A, S, N_JOINTS), dtype=int)
-        self.site_ids = np.zeros((A, S), dtype=int)
-        self.payload_ids = np.zeros((A, S), dtype=int)
-        for a in range(A):
-            for s in range(S):
-                p = f"arm{a}_s{s}/"
-                names = ["base"] + [f"link{j + 1}" for j in range(N_JOINTS)] + ["flange"]
-                self.body_ids[a, s] = [name2id(B, p + n) for n in names]
-                for j in range(N_JOINTS):
-                    jid = name2id(mujoco.mjtObj.mjOBJ_JOINT, f"{p}joint{j + 1}")
-                    self.qadr[a, s, j] = m.jnt_qposadr[jid]
-                self.site_ids[a, s] = name2id(mujoco.mjtObj.mjOBJ_SITE, p + "tool")
-                self.payload_ids[a, s] = name2id(B, p + "payload")
+        A = len(arms)
+        self.body_ids, self.qadr, self.site_ids, self.payload_ids = (v.copy() for v in ids)
         self._torque = np.zeros(m.nv)
         self.set_payloads(np.zeros(A))
         stack = lambda attr: np.stack([getattr(g.robot, attr) for g in arms])  # noqa: E731

@@ -44,3 +44,19 @@ def test_observability_indices_prefer_spread_poses():
 
     assert o(spread)["O1"] > o(narrow)["O1"]
     assert o(spread)["O3"] > o(narrow)["O3"]
+
+
+@pytest.mark.parametrize("model", ["ur5", "irb120"])
+def test_subset_does_not_depend_on_the_last_bit_of_the_poses(model):
+    """Exactly dependent pairs (j1 dd / base z) are decided by the model, not by rounding:
+    poses moved by 1e-13 rad keep the same subset."""
+    rb = load_robot(model)
+    geom = ArmGeometry.mounted(rb, (0.3, 0.1, 0.0), (0.0, 0.0, 35.0))
+    rng = np.random.default_rng(5)
+    for seed in range(6):
+        q = _poses(rb, 24, seed)
+        want = identifiable_subset(geom, q)
+        assert len(want) == 27
+        for _ in range(4):
+            got = identifiable_subset(geom, q + rng.normal(0.0, 1e-13, q.shape))
+            np.testing.assert_array_equal(got, want)

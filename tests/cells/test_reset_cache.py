@@ -1,0 +1,56 @@
+"""Resets reuse what does not depend on the episode (the layout's compiled MuJoCo model)
+and give bitwise the episodes a from-scratch build gives."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fleetcal.cells import twin_model
+from fleetcal.cells.calibration_cell import CalibrationCell
+from fleetcal.cells.cell_layouts import grid_cell
+from fleetcal.cells.twin_model import TwinModel
+
+
+def _episode(cell: CalibrationCell, episode: int, steps: int = 6) -> list[np.ndarray]:
+    out = [cell.reset(episode).copy(), cell.state().copy()]
+    rng = np.random.default_rng(episode)
+    for _ in range(steps):
+        obs, rew, _, _, infos = cell.step(rng.uniform(-0.3, 0.3, (cell.n_agents, 39)))
+        out += [obs.copy(), rew.copy(), cell.state().copy()]
+        out.append(np.array([[i["e_rms_mm"], i["clearance_m"], i["delivered"]] for i in infos]))
+    out.append(cell.trace_mm)
+    return out
+
+
+def test_cached_reset_equals_a_build_from_scratch_bitwise() -> None:
+    loaded = grid_cell(3, iterations=10, program="trajectory")
+    warm = CalibrationCell(loaded)
+    for episode in (0, 1):
+        _episode(warm, episode)  # layout compiled, FCL memo filled, episode 1 just played
+    twin_model._compiled_layouts.clear()
+    for episode in (1, 2, 1):
+        cold = CalibrationCell(loaded)  # own FCL world, empty memo, layout compiled anew
+        twin_model._compiled_layouts.clear()
+        want = _episode(cold, episode)
+        got = _episode(warm, episode)
+        assert len(got) == len(want)
+        for g, w in zip(got, want, strict=True):
+            assert g.tobytes() == w.tobytes()
+
+
+def test_twins_of_one_layout_share_no_state() -> None:
+    loaded = grid_cell(2)
+    arms = list(loaded.arms)
+    a, b = TwinModel(arms, 3), TwinModel(arms, 3)
+    assert a.model is not b.model
+    q = np.random.default_rng(0).uniform(-1, 1, (2, 3, 6))
+    before = b.tool_positions(q)
+    x = np.zeros((2, 39))
+    x[:, 30] = 0.01  # base moved 1 cm in x
+    a.set_geometry_all(x, np.ones(2))
+    a.set_payloads(np.full(2, 3.0))
+    np.testing.assert_allclose(
+        a.tool_positions(q) - before, np.broadcast_to([0.01, 0, 0], (*q.shape[:2], 3)), atol=1e-12
+    )
+    assert b.tool_positions(q).tobytes() == before.tobytes()
+    assert np.all(b.model.body_mass[b.payload_ids] < 1e-5)
