@@ -23,8 +23,9 @@ setup: $(STAMP) ## create .venv and install fleetcal with its dependencies
 demo: $(STAMP) ## run the quickstart scenario: table in the terminal, plots in runs/quickstart
 	$(BIN)/fleetcal run scenarios/quickstart.yaml --out runs/quickstart
 
-test: $(STAMP) ## lint and run the whole test suite
+test: $(STAMP) ## lint, format check and the whole test suite (layering included)
 	$(BIN)/ruff check fleetcal tests tools
+	$(BIN)/ruff format --check fleetcal tests tools
 	$(BIN)/python -m pytest
 
 lint: $(STAMP) ## ruff check and format check

@@ -2,7 +2,7 @@
 
 import sys
 
-from fleetcal.fleet.cli import main
+from fleetcal.cli.main import main
 
 if __name__ == "__main__":
     sys.exit(main(["bench", "cell", *sys.argv[1:]]))

@@ -2,7 +2,7 @@
 
 import sys
 
-from fleetcal.fleet.cli import main
+from fleetcal.cli.main import main
 
 if __name__ == "__main__":
     sys.exit(main(["bench", "core", *sys.argv[1:]]))

@@ -1,6 +1,6 @@
 """Fleet coordinator benchmark (same as ``fleetcal bench fleet``).
 
-    python tools/bench_fleet.py --robots 10,100,1000,5000 --out results/bench_fleet
+python tools/bench_fleet.py --robots 10,100,1000,5000 --out results/bench_fleet
 """
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from fleetcal.fleet.coordinator_cli import add_bench_fleet
+from fleetcal.cli.bench import add_bench_fleet
 
 
 def main(argv: list[str] | None = None) -> int:

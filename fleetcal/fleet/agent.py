@@ -46,12 +46,18 @@ DATA_QUEUE_BATCHES = 16
 
 
 def agent_config(
-    connect: Sequence[str], mode: str = "peer", user: str | None = None,
+    connect: Sequence[str],
+    mode: str = "peer",
+    user: str | None = None,
     password: str | None = None,
 ):
     """zenoh config of a robot-side session: connect only, never listen."""
     return make_config(
-        mode=mode, listen=[], connect=connect, user=user, password=password,
+        mode=mode,
+        listen=[],
+        connect=connect,
+        user=user,
+        password=password,
         overrides={
             "transport/link/tx/queue/congestion_control/drop/wait_before_drop": WAIT_BEFORE_DROP_US,
             "transport/link/tx/queue/size/data": DATA_QUEUE_BATCHES,

@@ -154,18 +154,32 @@ def _record_from(obj: dict, cell: str) -> Telemetry:
         raise CodecError("malformed", "sent_at not a number")
     t, err, res, temp, load, since = _numbers(obj)
     return Telemetry(
-        robot_id=rid, sim_time_s=t, seq=seq, error_ewma_m=err, residual_rms_m=res,
-        temperature_k=temp, payload_kg=load, state=state, time_since_calibration_s=since,
-        cell=cell, sent_at=float(sent),
+        robot_id=rid,
+        sim_time_s=t,
+        seq=seq,
+        error_ewma_m=err,
+        residual_rms_m=res,
+        temperature_k=temp,
+        payload_kg=load,
+        state=state,
+        time_since_calibration_s=since,
+        cell=cell,
+        sent_at=float(sent),
     )
 
 
 def _record_dict(rec: Telemetry) -> dict:
     return {  # spelled out: dataclasses.asdict is ~10x slower and this runs per record
-        "robot_id": rec.robot_id, "sim_time_s": rec.sim_time_s, "seq": rec.seq,
-        "error_ewma_m": rec.error_ewma_m, "residual_rms_m": rec.residual_rms_m,
-        "temperature_k": rec.temperature_k, "payload_kg": rec.payload_kg, "state": rec.state,
-        "time_since_calibration_s": rec.time_since_calibration_s, "sent_at": rec.sent_at,
+        "robot_id": rec.robot_id,
+        "sim_time_s": rec.sim_time_s,
+        "seq": rec.seq,
+        "error_ewma_m": rec.error_ewma_m,
+        "residual_rms_m": rec.residual_rms_m,
+        "temperature_k": rec.temperature_k,
+        "payload_kg": rec.payload_kg,
+        "state": rec.state,
+        "time_since_calibration_s": rec.time_since_calibration_s,
+        "sent_at": rec.sent_at,
     }
 
 

@@ -102,10 +102,15 @@ class CoordinatorConfig(_Strict):
     def trigger_config(self) -> TriggerConfig:
         t = self.triggers
         return TriggerConfig(
-            limit_m=t.limit_mm * 1e-3, use_limit=t.use_limit, use_cusum=t.use_cusum,
-            use_ewma=t.use_ewma, payload_change_kg=t.payload_change_kg,
-            maintenance_period_s=t.maintenance_period_s, sample_period_s=t.sample_period_s,
-            baseline_n=t.baseline_n, sigma_floor_m=t.sigma_floor_um * 1e-6,
+            limit_m=t.limit_mm * 1e-3,
+            use_limit=t.use_limit,
+            use_cusum=t.use_cusum,
+            use_ewma=t.use_ewma,
+            payload_change_kg=t.payload_change_kg,
+            maintenance_period_s=t.maintenance_period_s,
+            sample_period_s=t.sample_period_s,
+            baseline_n=t.baseline_n,
+            sigma_floor_m=t.sigma_floor_um * 1e-6,
         )
 
     def chart_limits(self) -> ChartLimits:
@@ -116,7 +121,7 @@ class CoordinatorConfig(_Strict):
     def overlap_pairs(self) -> frozenset[frozenset[str]]:
         pairs = [tuple(p) for p in self.overlaps]
         for g in self.overlap_groups:
-            pairs += [(a, b) for i, a in enumerate(g) for b in g[i + 1:]]
+            pairs += [(a, b) for i, a in enumerate(g) for b in g[i + 1 :]]
         if self.workspaces:
             from fleetcal.fleet.overlap import overlapping_pairs
 
@@ -127,8 +132,11 @@ class CoordinatorConfig(_Strict):
     def scheduler_config(self) -> SchedulerConfig:
         s = self.scheduler
         return SchedulerConfig(
-            k_per_cell=s.k_per_cell, overlaps=self.overlap_pairs(),
-            ack_timeout_s=s.ack_timeout_s, max_attempts=s.max_attempts,
-            calibration_timeout_s=s.calibration_timeout_s, aging_per_s=s.aging_per_s,
+            k_per_cell=s.k_per_cell,
+            overlaps=self.overlap_pairs(),
+            ack_timeout_s=s.ack_timeout_s,
+            max_attempts=s.max_attempts,
+            calibration_timeout_s=s.calibration_timeout_s,
+            aging_per_s=s.aging_per_s,
             reserve_after_s=s.reserve_after_s,
         )

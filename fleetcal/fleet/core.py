@@ -122,10 +122,17 @@ class FleetCore:
             return False
         self.triggers[trig.kind] += 1
         self._requested_at.setdefault(rec.robot_id, now)
-        self._event({
-            "kind": "request", "t": now, "robot": rec.robot_id, "cell": rec.cell,
-            "reason": trig.kind, "severity": round(trig.severity, 6), "value": trig.value,
-        })
+        self._event(
+            {
+                "kind": "request",
+                "t": now,
+                "robot": rec.robot_id,
+                "cell": rec.cell,
+                "reason": trig.kind,
+                "severity": round(trig.severity, 6),
+                "value": trig.value,
+            }
+        )
         return True
 
     def on_ack(self, ack: Ack, now: float) -> None:
@@ -134,10 +141,15 @@ class FleetCore:
             self.counters["acks_ignored"] += 1
             return
         self.counters[f"acks_{ack.status}"] += 1
-        self._event({
-            "kind": "ack", "t": now, "cmd_id": ack.cmd_id, "robot": ack.robot_id,
-            "status": ack.status,
-        })
+        self._event(
+            {
+                "kind": "ack",
+                "t": now,
+                "cmd_id": ack.cmd_id,
+                "robot": ack.robot_id,
+                "status": ack.status,
+            }
+        )
         if ack.status in ("done", "rejected") and ack.robot_id in self.engines:
             self.engines[ack.robot_id].reset()
 
@@ -160,7 +172,8 @@ class FleetCore:
     def watchdog(self, now: float) -> list[str]:
         """Mark silent robots offline (a frozen process keeps its token alive)."""
         gone = [
-            r for r, v in self.views.items()
+            r
+            for r, v in self.views.items()
             if v.online and now - v.last_seen > self.cfg.stale_after_s
         ]
         for r in gone:
@@ -192,8 +205,9 @@ class FleetCore:
         decisions = self.scheduler.tick(now)
         if not decisions:
             return []
-        entries = [("decision", now, {"kind": d.kind, "t": d.t, "cmd": asdict(d.cmd)})
-                   for d in decisions]
+        entries = [
+            ("decision", now, {"kind": d.kind, "t": d.t, "cmd": asdict(d.cmd)}) for d in decisions
+        ]
         self._last_seq = self.journal.append_many(entries)
         self._dirty = True
         out = []
@@ -216,33 +230,42 @@ class FleetCore:
         for r, v in sorted(self.views.items()):
             info = sched.robots.get(r)
             robots[r] = {
-                "cell": v.cell, "online": v.online, "state": v.state if v.online else "offline",
-                "error_mm": round(v.error_m * 1e3, 4), "seq": v.seq,
-                "last_seen_s": round(now - v.last_seen, 3), "slot": r in calibrating,
+                "cell": v.cell,
+                "online": v.online,
+                "state": v.state if v.online else "offline",
+                "error_mm": round(v.error_m * 1e3, 4),
+                "seq": v.seq,
+                "last_seen_s": round(now - v.last_seen, 3),
+                "slot": r in calibrating,
                 "pending": sched.requests[r].reason if r in sched.requests else None,
                 "calibrations": info.calibrations if info else 0,
             }
         return {
-            "schema": "fleetcal.status/1", "site": self.cfg.site, "t": now,
+            "schema": "fleetcal.status/1",
+            "site": self.cfg.site,
+            "t": now,
             "robots": robots,
             "inflight": [
                 {**asdict(i.cmd), "accepted": i.accepted} for i in sched.inflight.values()
             ],
             "requests": [asdict(q) for q in sched.requests.values()],
-            "counters": dict(self.counters), "triggers": dict(self.triggers),
+            "counters": dict(self.counters),
+            "triggers": dict(self.triggers),
             "chart": asdict(self.limits),
         }
 
     def gauges(self) -> dict[str, float]:
         online = sum(v.online for v in self.views.values())
         return {
-            "robots_known": len(self.views), "robots_online": online,
+            "robots_known": len(self.views),
+            "robots_online": online,
             "robots_calibrating": len(self.scheduler.calibrating()),
             "requests_pending": len(self.scheduler.requests),
             "commands_inflight": len(self.scheduler.inflight),
             "decision_p50_ms": _pct(self.decision_latency_s, 50),
             "decision_p99_ms": _pct(self.decision_latency_s, 99),
-            "cusum_h": self.limits.h, "ewma_L": self.limits.L,
+            "cusum_h": self.limits.h,
+            "ewma_L": self.limits.L,
             "arl0_samples": self.limits.arl0 if math.isfinite(self.limits.arl0) else 0.0,
         }
 

@@ -43,8 +43,11 @@ WATCHDOG_PERIOD_S = 0.1
 
 class JsonFormatter(logging.Formatter):
     def format(self, record: logging.LogRecord) -> str:
-        out = {"t": round(record.created, 3), "level": record.levelname.lower(),
-               "msg": record.getMessage()}
+        out = {
+            "t": round(record.created, 3),
+            "level": record.levelname.lower(),
+            "msg": record.getMessage(),
+        }
         out.update(getattr(record, "fields", {}))
         return json.dumps(out, default=str)
 
@@ -86,9 +89,14 @@ class Coordinator:
         replayed = self.core.restore(time.time())
         a = cfg.auth
         zcfg = make_config(
-            mode="router" if cfg.router else "peer", listen=cfg.listen, connect=cfg.connect,
-            user=a.user, password=a.password, dictionary_file=a.dictionary_file,
-            access_control=cfg.access_control, overrides=cfg.zenoh,
+            mode="router" if cfg.router else "peer",
+            listen=cfg.listen,
+            connect=cfg.connect,
+            user=a.user,
+            password=a.password,
+            dictionary_file=a.dictionary_file,
+            access_control=cfg.access_control,
+            overrides=cfg.zenoh,
         )
         self.transport = t = Transport(zcfg)
         # high-rate streams go through zenoh-side FIFOs polled by the loop (no GIL per sample)
@@ -108,9 +116,15 @@ class Coordinator:
             self.http.start()
         self._refresh(time.time())
         self._emit(
-            "coordinator started", site=site, listen=cfg.listen, mode="router" if cfg.router else
-            "peer", db=cfg.db, replayed=replayed, http_port=self.http.port if self.http else None,
-            cusum_h=round(self.core.limits.h, 3), ewma_L=round(self.core.limits.L, 3),
+            "coordinator started",
+            site=site,
+            listen=cfg.listen,
+            mode="router" if cfg.router else "peer",
+            db=cfg.db,
+            replayed=replayed,
+            http_port=self.http.port if self.http else None,
+            cusum_h=round(self.core.limits.h, 3),
+            ewma_L=round(self.core.limits.L, 3),
             arl0=self.core.limits.arl0,
         )
 
@@ -217,10 +231,18 @@ class Coordinator:
     def _publish(self, cmds: list) -> None:
         assert self.transport is not None
         for c in cmds:
-            self.transport.put(keys.cmd(self.cfg.site, c.cell, c.robot_id), encode_command(c),
-                               command=True)
-            self._emit("command sent", cmd_id=c.cmd_id, robot=c.robot_id, cell=c.cell,
-                       action=c.action, reason=c.reason, attempt=c.attempt)
+            self.transport.put(
+                keys.cmd(self.cfg.site, c.cell, c.robot_id), encode_command(c), command=True
+            )
+            self._emit(
+                "command sent",
+                cmd_id=c.cmd_id,
+                robot=c.robot_id,
+                cell=c.cell,
+                action=c.action,
+                reason=c.reason,
+                attempt=c.attempt,
+            )
 
     def _refresh(self, now: float) -> None:
         self._last_status = now

@@ -47,7 +47,8 @@ def status_html(status: dict) -> str:
         f"in flight, {len(status.get('requests', []))} requests waiting</p>"
         "<table border=1 cellpadding=3><tr><th>cell</th><th>robot</th><th>state</th>"
         "<th>error mm</th><th>last seen s</th><th>pending</th><th>calibrations</th></tr>"
-        + "".join(rows) + f"</table><h2>counters</h2><ul>{counters}</ul></body></html>"
+        + "".join(rows)
+        + f"</table><h2>counters</h2><ul>{counters}</ul></body></html>"
     )
 
 

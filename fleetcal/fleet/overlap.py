@@ -27,7 +27,7 @@ def overlapping_pairs(
     names = sorted(objs)
     out = []
     for i, a in enumerate(names):
-        for b in names[i + 1:]:
+        for b in names[i + 1 :]:
             res = fcl.CollisionResult()
             if fcl.collide(objs[a], objs[b], fcl.CollisionRequest(), res) > 0:
                 out.append((a, b))

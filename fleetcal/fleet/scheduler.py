@@ -147,7 +147,8 @@ class Scheduler:
     def calibrating(self) -> dict[str, str]:
         """Robots holding a calibration slot -> their cell."""
         return {
-            i.cmd.robot_id: i.cmd.cell for i in self.inflight.values()
+            i.cmd.robot_id: i.cmd.cell
+            for i in self.inflight.values()
             if i.cmd.action == "recalibrate"
         }
 
@@ -161,8 +162,14 @@ class Scheduler:
     def _new_cmd(self, robot: str, action: str, reason: str, severity: float, now: float):
         info = self.robots[robot]
         return Command(
-            cmd_id=f"{robot}-{info.next_cmd}", robot_id=robot, cell=info.cell, action=action,
-            reason=reason, severity=round(severity, 6), attempt=1, issued_at=now,
+            cmd_id=f"{robot}-{info.next_cmd}",
+            robot_id=robot,
+            cell=info.cell,
+            action=action,
+            reason=reason,
+            severity=round(severity, 6),
+            attempt=1,
+            issued_at=now,
         )
 
     def tick(self, now: float) -> list[Decision]:
@@ -192,6 +199,7 @@ class Scheduler:
             cell = self.robots[r].cell
             used[cell] = used.get(cell, 0) + 1
         reserved: set[str] = set()
+
         # Requests waiting past reserve_after_s go first, oldest first: they are served or
         # hold their resources before anything younger may take them.
         def rank(q: Request) -> tuple[bool, float, float]:

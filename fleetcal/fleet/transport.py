@@ -100,8 +100,11 @@ class Transport:
     def put(self, key: str, payload: bytes, *, command: bool = False) -> None:
         if command:
             self.session.put(
-                key, payload, congestion_control=zenoh.CongestionControl.BLOCK,
-                priority=zenoh.Priority.INTERACTIVE_HIGH, express=True,
+                key,
+                payload,
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.INTERACTIVE_HIGH,
+                express=True,
             )
         else:
             self.session.put(key, payload, congestion_control=zenoh.CongestionControl.DROP)
@@ -110,8 +113,10 @@ class Transport:
         """A declared publisher (cheaper per put than session.put) as a plain callable."""
         if command:
             pub = self.session.declare_publisher(
-                key, congestion_control=zenoh.CongestionControl.BLOCK,
-                priority=zenoh.Priority.INTERACTIVE_HIGH, express=True,
+                key,
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.INTERACTIVE_HIGH,
+                express=True,
             )
         else:
             pub = self.session.declare_publisher(
@@ -154,6 +159,4 @@ class Transport:
         def cb(sample: zenoh.Sample) -> None:
             on_change(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
 
-        self._entities.append(
-            self.session.liveliness().declare_subscriber(key, cb, history=True)
-        )
+        self._entities.append(self.session.liveliness().declare_subscriber(key, cb, history=True))

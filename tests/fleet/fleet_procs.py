@@ -50,13 +50,27 @@ class CoordinatorProc:
     def start(self) -> CoordinatorProc:
         self.starts += 1
         self.log = self.tmp / f"coordinator{self.starts}.log"
-        cmd = [sys.executable, "-m", "fleetcal.fleet.coordinator_cli", "coordinator",
-               "--config", str(self.cfg_path), "--listen", self.endpoint, "--db", self.db,
-               "--http-port", str(self.http_port)] + (["--router"] if self.router else [])
+        cmd = [
+            sys.executable,
+            "-m",
+            "fleetcal.cli.coordinator",
+            "coordinator",
+            "--config",
+            str(self.cfg_path),
+            "--listen",
+            self.endpoint,
+            "--db",
+            self.db,
+            "--http-port",
+            str(self.http_port),
+        ] + (["--router"] if self.router else [])
         with open(self.log, "w") as f:
             self.proc = subprocess.Popen(cmd, stderr=f, stdout=f)
-        wait_for(lambda: "coordinator started" in self.log.read_text() or self.proc.poll(),
-                 20.0, what="coordinator start")
+        wait_for(
+            lambda: "coordinator started" in self.log.read_text() or self.proc.poll(),
+            20.0,
+            what="coordinator start",
+        )
         assert self.proc.poll() is None, self.log.read_text()
         return self
 
@@ -100,7 +114,7 @@ class CoordinatorProc:
 
 
 class SimProc:
-    """Scripted robots (fleetcal.fleet.simrobot) in a subprocess."""
+    """Scripted robots (fleetcal.experiments.simrobot) in a subprocess."""
 
     def __init__(self, tmp: Path, name: str, spec: dict):
         self.out = tmp / f"{name}.out.json"
@@ -108,8 +122,9 @@ class SimProc:
         self.spec_path.write_text(json.dumps({**spec, "out": str(self.out)}))
         self.err = open(tmp / f"{name}.log", "w")  # noqa: SIM115 - closed in result()
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "fleetcal.fleet.simrobot", str(self.spec_path)],
-            stderr=self.err, stdout=self.err,
+            [sys.executable, "-m", "fleetcal.experiments.simrobot", str(self.spec_path)],
+            stderr=self.err,
+            stdout=self.err,
         )
 
     def result(self, timeout_s: float = 40.0) -> dict:

@@ -9,9 +9,19 @@ from fleetcal.fleet.codec import Ack, CodecError, Command, Telemetry
 
 
 def rec(**kw) -> Telemetry:
-    base = dict(robot_id="r1", sim_time_s=12.5, seq=7, error_ewma_m=3.2e-4, residual_rms_m=2e-4,
-                temperature_k=296.0, payload_kg=2.5, state="producing",
-                time_since_calibration_s=60.0, cell="c1", sent_at=1.5)
+    base = dict(
+        robot_id="r1",
+        sim_time_s=12.5,
+        seq=7,
+        error_ewma_m=3.2e-4,
+        residual_rms_m=2e-4,
+        temperature_k=296.0,
+        payload_kg=2.5,
+        state="producing",
+        time_since_calibration_s=60.0,
+        cell="c1",
+        sent_at=1.5,
+    )
     base.update(kw)
     return Telemetry(**base)
 

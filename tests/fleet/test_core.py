@@ -7,9 +7,18 @@ from fleetcal.fleet.store import Journal
 
 
 def rec(robot, seq, err, cell="c1", state="producing"):
-    return Telemetry(robot_id=robot, sim_time_s=seq * 0.1, seq=seq, error_ewma_m=err,
-                     residual_rms_m=err, temperature_k=295.0, payload_kg=0.0, state=state,
-                     time_since_calibration_s=seq * 0.1, cell=cell)
+    return Telemetry(
+        robot_id=robot,
+        sim_time_s=seq * 0.1,
+        seq=seq,
+        error_ewma_m=err,
+        residual_rms_m=err,
+        temperature_k=295.0,
+        payload_kg=0.0,
+        state=state,
+        time_since_calibration_s=seq * 0.1,
+        cell=cell,
+    )
 
 
 def test_drift_past_limit_issues_one_command(tmp_path):

@@ -52,7 +52,7 @@ def test_tiny_comparison_completes_without_constraint_violations(tmp_path):
         [
             sys.executable,
             "-m",
-            "fleetcal.fleet.factory_cli",
+            "fleetcal.cli.factory",
             "factory",
             str(SCENARIO),
             "--settings",

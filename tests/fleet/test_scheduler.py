@@ -16,8 +16,16 @@ def online(s: Scheduler, robots, cell="c1", t=0.0):
 
 
 def request(s, robot, severity, t, cell="c1", reason="limit"):
-    s.observe({"kind": "request", "t": t, "robot": robot, "cell": cell, "reason": reason,
-               "severity": severity})
+    s.observe(
+        {
+            "kind": "request",
+            "t": t,
+            "robot": robot,
+            "cell": cell,
+            "reason": reason,
+            "severity": severity,
+        }
+    )
 
 
 def step(s: Scheduler, now: float):
@@ -168,8 +176,16 @@ def test_snapshot_round_trip_and_replay_are_identical():
     for r in "abc":
         ev({"kind": "online", "t": 0.0, "robot": r, "cell": "c1"})
     for r, sev in zip("abc", (1.0, 2.0, 3.0), strict=True):
-        ev({"kind": "request", "t": 0.0, "robot": r, "cell": "c1", "reason": "limit",
-            "severity": sev})
+        ev(
+            {
+                "kind": "request",
+                "t": 0.0,
+                "robot": r,
+                "cell": "c1",
+                "reason": "limit",
+                "severity": sev,
+            }
+        )
     for d in s.tick(1.0):
         log.append(("decision", d))
         s.commit(d)

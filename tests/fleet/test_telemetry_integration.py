@@ -29,7 +29,7 @@ def test_fleetcal_run_with_telemetry_reaches_the_coordinator(coordinator, tmp_pa
         [
             sys.executable,
             "-m",
-            "fleetcal.fleet.cli",
+            "fleetcal.cli.main",
             "run",
             str(QUICKSTART),
             "--episodes",
@@ -65,7 +65,7 @@ def test_fleetcal_run_with_telemetry_reaches_the_coordinator(coordinator, tmp_pa
 
 def test_env_wrapper_publishes_and_obeys(coordinator):
     from fleetcal.cells import work_cell_v0
-    from fleetcal.fleet.env_telemetry import TelemetryParallelEnv
+    from fleetcal.experiments.env_telemetry import TelemetryParallelEnv
 
     # a limit no arm meets: the coordinator orders a recalibration, the wrapper acks it
     coord = coordinator(

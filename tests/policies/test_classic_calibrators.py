@@ -9,7 +9,7 @@ from fleetcal.cells.kinematics import tool_positions
 from fleetcal.cells.metrics import e_rms_mm
 from fleetcal.cells.scenario_loader import scenario_from_text
 from fleetcal.cells.scenario_schema import CalibratorEntry
-from fleetcal.fleet.episode import run_episode
+from fleetcal.experiments.episode import run_episode
 from fleetcal.policies.least_squares import LeastSquaresCalibrator
 from fleetcal.policies.problem import problem_for
 

@@ -2,7 +2,7 @@
 
 from fleetcal.cells.scenario_loader import scenario_from_text
 from fleetcal.cells.scenario_schema import CalibratorEntry
-from fleetcal.fleet.episode import run_episode
+from fleetcal.experiments.episode import run_episode
 
 
 def test_elastic_model_beats_geometric_lm_under_5kg(scenario_text):

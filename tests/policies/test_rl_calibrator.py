@@ -12,7 +12,7 @@ from fleetcal.cells.calibration_cell import CalibrationCell
 from fleetcal.cells.calibration_mdp import GN_DAMPING, OBS_DIM, P_MAX
 from fleetcal.cells.scenario_loader import scenario_from_text
 from fleetcal.cells.scenario_schema import CalibratorEntry
-from fleetcal.fleet.episode import run_episode
+from fleetcal.experiments.episode import run_episode
 from fleetcal.policies.gain_actor import GainMLPModel
 from fleetcal.policies.policy_checkpoint import (
     NumpyActor,

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from fleetcal.fleet.train_cli import evaluate, format_table, register
+from fleetcal.cli import evaluate as evaluate_cli
+from fleetcal.cli import train as train_cli
+from fleetcal.experiments.evaluation import evaluate, format_table
 
 SCENARIO = """
 name: rl_eval_tiny
@@ -24,7 +26,9 @@ calibrators:
 
 def test_register_adds_train_and_evaluate():
     p = argparse.ArgumentParser()
-    register(p.add_subparsers(dest="command"))
+    sub = p.add_subparsers(dest="command")
+    train_cli.register(sub)
+    evaluate_cli.register(sub)
     a = p.parse_args(["train", "--scenario", "s.yaml", "--iterations", "3", "--cells", "2"])
     assert a.iterations == 3 and a.cells == 2 and callable(a.func)
     e = p.parse_args(["evaluate", "--scenario", "s.yaml", "--episodes", "4"])

@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 
 from fleetcal.cells.scenario_loader import load_scenario
-from fleetcal.fleet.factory import coordinator_config, floor_workspaces, violations
-from fleetcal.fleet.factory_floor import CALIBRATING, CellLog, FloorResult, shifted
-from fleetcal.fleet.factory_settings import FactorySettings, deep_merge, load_settings
+from fleetcal.experiments.factory import coordinator_config, floor_workspaces, violations
+from fleetcal.experiments.factory_floor import CALIBRATING, CellLog, FloorResult, shifted
+from fleetcal.experiments.factory_settings import FactorySettings, deep_merge, load_settings
 from fleetcal.fleet.overlap import overlapping_pairs
 
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "fleet_factory.yaml"

@@ -21,8 +21,8 @@ from fleetcal.cells.cell_sim import CellSimulation
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
-from fleetcal.fleet.episode import EpisodeResult, run_episode
-from fleetcal.fleet.provenance import stamp
+from fleetcal.experiments.episode import EpisodeResult, run_episode
+from fleetcal.experiments.provenance import stamp
 from fleetcal.policies.registry import option_names
 
 RESULTS_SCHEMA = "fleetcal.results/1"
@@ -111,7 +111,7 @@ def episode_record(r: EpisodeResult, models: list[str]) -> dict:
 def _run_with_telemetry(
     loaded: LoadedScenario, e: CalibratorEntry, ep: int, endpoint: str
 ) -> EpisodeResult:
-    from fleetcal.fleet.telemetry_observer import TelemetryObserver
+    from fleetcal.experiments.telemetry_observer import TelemetryObserver
 
     sc = loaded.scenario
     obs = TelemetryObserver(endpoint, sc.name, e.name, ep, loaded.robot_ids, sc.iteration_period_s)

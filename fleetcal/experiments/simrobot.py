@@ -6,7 +6,7 @@ benchmark know exactly when a limit is crossed. Robots obey commands the way the
 says: recalibrate -> ack accepted, state calibrating for ``calib_s``, error back to baseline,
 ack done; abort -> stop calibrating at once; resume -> back to producing.
 
-Run as a process: ``python -m fleetcal.fleet.simrobot SPEC.json`` writes a JSON result file.
+Run as a process: ``python -m fleetcal.experiments.simrobot SPEC.json`` writes a JSON result file.
 """
 
 from __future__ import annotations
@@ -75,20 +75,35 @@ def run(spec: dict) -> SimResult:
     freeze_at = spec.get("freeze_at_s")
     no_ack = set(spec.get("no_ack", []))
     overlaps = {frozenset(p) for p in spec.get("overlaps", [])}
-    tr = Transport(agent_config(
-        [spec["endpoint"]], spec.get("mode", "peer"), spec.get("user"), spec.get("password"),
-    ))
+    tr = Transport(
+        agent_config(
+            [spec["endpoint"]],
+            spec.get("mode", "peer"),
+            spec.get("user"),
+            spec.get("password"),
+        )
+    )
     robots: dict[str, SimRobot] = {}
     agents: list[RobotTelemetryAgent] = []
     for cell, ids in spec["cells"].items():
-        agents.append(RobotTelemetryAgent(
-            spec["endpoint"], spec["site"], cell, ids, batch=spec.get("batch", True), transport=tr,
-        ))
+        agents.append(
+            RobotTelemetryAgent(
+                spec["endpoint"],
+                spec["site"],
+                cell,
+                ids,
+                batch=spec.get("batch", True),
+                transport=tr,
+            )
+        )
         for r in ids:
             p = spec.get("robots", {}).get(r, {})
             robots[r] = SimRobot(
-                r, cell, base_m=p.get("base_m", spec.get("base_m", 1e-4)),
-                drift_m_per_s=p.get("drift_m_per_s", 0.0), step_at_s=p.get("step_at_s"),
+                r,
+                cell,
+                base_m=p.get("base_m", spec.get("base_m", 1e-4)),
+                drift_m_per_s=p.get("drift_m_per_s", 0.0),
+                step_at_s=p.get("step_at_s"),
                 step_m=p.get("step_m", 0.0),
             )
     res = SimResult()
@@ -102,8 +117,11 @@ def run(spec: dict) -> SimResult:
     while True:
         now = time.monotonic()
         t = now - t0
-        if t >= duration or (until and all(robots[r].calibrations for r in stepped)
-                             and all(rb.state == "producing" for rb in robots.values())):
+        if t >= duration or (
+            until
+            and all(robots[r].calibrations for r in stepped)
+            and all(rb.state == "producing" for rb in robots.values())
+        ):
             break
         wall = time.time()
         frozen = freeze_at is not None and t >= freeze_at
@@ -126,12 +144,21 @@ def run(spec: dict) -> SimResult:
                     err = rb.error(t, rng, noise) if rb.state != "calibrating" else rb.base_m
                     if err > limit and rb.crossed_at is None and rb.state == "producing":
                         rb.crossed_at = wall
-                    recs.append(Telemetry(
-                        robot_id=r, sim_time_s=t, seq=i, error_ewma_m=min(err, 1.0),
-                        residual_rms_m=min(err, 1.0), temperature_k=295.0, payload_kg=0.0,
-                        state=rb.state, time_since_calibration_s=t - rb.last_cal,
-                        cell=rb.cell, sent_at=wall,
-                    ))
+                    recs.append(
+                        Telemetry(
+                            robot_id=r,
+                            sim_time_s=t,
+                            seq=i,
+                            error_ewma_m=min(err, 1.0),
+                            residual_rms_m=min(err, 1.0),
+                            temperature_k=295.0,
+                            payload_kg=0.0,
+                            state=rb.state,
+                            time_since_calibration_s=t - rb.last_cal,
+                            cell=rb.cell,
+                            sent_at=wall,
+                        )
+                    )
                 res.published += ag.publish(recs)
         i += 1
         next_tick += 1.0 / rate
@@ -159,10 +186,26 @@ def _agent_of(agents: list[RobotTelemetryAgent], cell: str) -> RobotTelemetryAge
     return next(a for a in agents if a.cell == cell)
 
 
-def _obey(ag, rb: SimRobot, cmd: Command, t: float, wall: float, res: SimResult,
-          no_ack: set[str], limit: float) -> None:
-    res.commands.append({"cmd_id": cmd.cmd_id, "robot": cmd.robot_id, "action": cmd.action,
-                         "reason": cmd.reason, "attempt": cmd.attempt, "t_recv": wall})
+def _obey(
+    ag,
+    rb: SimRobot,
+    cmd: Command,
+    t: float,
+    wall: float,
+    res: SimResult,
+    no_ack: set[str],
+    limit: float,
+) -> None:
+    res.commands.append(
+        {
+            "cmd_id": cmd.cmd_id,
+            "robot": cmd.robot_id,
+            "action": cmd.action,
+            "reason": cmd.reason,
+            "attempt": cmd.attempt,
+            "t_recv": wall,
+        }
+    )
     if cmd.action == "recalibrate" and rb.crossed_at is not None:
         res.latencies_s.append(ag.received_at.get(cmd.cmd_id, wall) - rb.crossed_at)
         rb.crossed_at = None

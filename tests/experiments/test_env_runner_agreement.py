@@ -12,7 +12,7 @@ from fleetcal.cells.calibration_mdp import P_MAX
 from fleetcal.cells.cell_layouts import grid_cell
 from fleetcal.cells.collision_world import workspace_for
 from fleetcal.cells.scenario_schema import CalibratorEntry
-from fleetcal.fleet.episode import run_episode
+from fleetcal.experiments.episode import run_episode
 from fleetcal.policies.problem import problem_for
 from fleetcal.policies.registry import make_calibrator
 

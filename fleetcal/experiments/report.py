@@ -9,7 +9,7 @@ from rich.console import Console
 from rich.table import Table
 
 from fleetcal.cells.errors import ConfigError
-from fleetcal.fleet.summary import GroupSummary, Stat, summarize
+from fleetcal.experiments.summary import GroupSummary, Stat, summarize
 
 
 def _ms(s: Stat, digits: int = 3) -> str:

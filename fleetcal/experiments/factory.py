@@ -37,8 +37,8 @@ import numpy as np
 import yaml
 
 from fleetcal.cells.scenario_loader import load_scenario
-from fleetcal.fleet.factory_floor import CALIBRATING, PRODUCING, FloorResult, run_floor
-from fleetcal.fleet.factory_settings import FactorySettings, deep_merge
+from fleetcal.experiments.factory_floor import CALIBRATING, PRODUCING, FloorResult, run_floor
+from fleetcal.experiments.factory_settings import FactorySettings, deep_merge
 from fleetcal.fleet.overlap import overlapping_pairs
 
 
@@ -64,7 +64,7 @@ class CoordinatorProcess:
         cmd = [
             sys.executable,
             "-m",
-            "fleetcal.fleet.coordinator_cli",
+            "fleetcal.cli.coordinator",
             "coordinator",
             "--config",
             str(self.config_path),
@@ -236,7 +236,7 @@ def compare(
     progress: Callable[[str, int, int], None] | None = None,
 ) -> dict:
     """Run each scheduler against its own coordinator; return (and write) the results doc."""
-    from fleetcal.fleet.provenance import stamp
+    from fleetcal.experiments.provenance import stamp
 
     loaded = load_scenario(scenario)
     K = iterations or settings.iterations or loaded.scenario.iterations

@@ -3,8 +3,8 @@
 import json
 from pathlib import Path
 
-from fleetcal.fleet.cli import main
-from fleetcal.fleet.runner import RunRequest, run_scenario
+from fleetcal.cli.main import main
+from fleetcal.experiments.runner import RunRequest, run_scenario
 
 SCENARIO = """name: results_contract
 seed: 5

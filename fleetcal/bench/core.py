@@ -19,7 +19,7 @@ from rich.table import Table
 from fleetcal.cells.cell_sim import CellSimulation
 from fleetcal.cells.kinematics import tool_positions
 from fleetcal.cells.scenario_loader import scenario_from_text
-from fleetcal.fleet.provenance import stamp
+from fleetcal.experiments.provenance import stamp
 from fleetcal.policies.iterative_jacobian import IterativeJacobianCalibrator
 from fleetcal.policies.kalman import KalmanCalibrator
 from fleetcal.policies.least_squares import LeastSquaresCalibrator

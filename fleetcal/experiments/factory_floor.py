@@ -29,10 +29,10 @@ from fleetcal.cells.cell_sim import CellSimulation
 from fleetcal.cells.iteration_context import contexts_for
 from fleetcal.cells.metrics import e_rms_mm
 from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario, with_overrides
+from fleetcal.experiments.factory_settings import CellSpec, FactorySettings
 from fleetcal.fleet import keys
 from fleetcal.fleet.agent import RobotTelemetryAgent, agent_config
 from fleetcal.fleet.codec import Command, Telemetry
-from fleetcal.fleet.factory_settings import CellSpec, FactorySettings
 from fleetcal.fleet.transport import Transport
 from fleetcal.policies.base import Calibrator
 from fleetcal.policies.problem import problem_for

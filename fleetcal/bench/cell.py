@@ -110,7 +110,7 @@ def _child(n: int, args: argparse.Namespace) -> dict:
     cmd = [
         sys.executable,
         "-m",
-        "fleetcal.fleet.bench_cell",
+        "fleetcal.bench.cell",
         "--child",
         str(n),
         "--steps",
@@ -194,7 +194,7 @@ def _plot(rows: list[dict], path: Path, title: str) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from fleetcal.fleet.provenance import stamp
+    from fleetcal.experiments.provenance import stamp
 
     counts = [int(s) for s in str(args.robots).split(",") if s.strip()]
     rows = []

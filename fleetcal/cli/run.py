@@ -1,4 +1,4 @@
-"""The `run` and `report` commands: glue between the CLI, the runner, tables and plots."""
+"""`fleetcal run`: run a cell scenario, print its table, write results.json and plots."""
 
 from __future__ import annotations
 
@@ -10,9 +10,30 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_loader import load_scenario
-from fleetcal.fleet.plots import write_all
-from fleetcal.fleet.report import comparison_table, load_results, print_report
-from fleetcal.fleet.runner import RunRequest, run_scenario, write_results
+from fleetcal.experiments.plots import write_all
+from fleetcal.experiments.report import print_report
+from fleetcal.experiments.runner import RunRequest, run_scenario, write_results
+
+
+def _csv(text: str) -> list[str]:
+    return [s.strip() for s in text.split(",") if s.strip()]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    r = subparsers.add_parser("run", help="run a cell scenario YAML: tables, results.json, plots")
+    r.add_argument("scenario", type=Path)
+    r.add_argument("--episodes", type=int, help="seeds per calibrator (overrides the file)")
+    r.add_argument("--iterations", type=int, help="iterations per episode (overrides the file)")
+    r.add_argument("--out", type=Path, help="output directory (default: the scenario's output.dir)")
+    r.add_argument("--calibrators", type=_csv, help="comma list of calibrator names to run")
+    r.add_argument("--workers", type=int, default=1, help="worker processes (results unchanged)")
+    r.add_argument(
+        "--telemetry",
+        metavar="ENDPOINT",
+        help="publish robot telemetry to a coordinator, e.g. tcp/127.0.0.1:7447",
+    )
+    r.add_argument("--no-plots", action="store_true")
+    r.set_defaults(func=run_command)
 
 
 def _check_numbers(args: argparse.Namespace) -> None:
@@ -64,19 +85,4 @@ def run_command(args: argparse.Namespace) -> int:
     console.print(
         f"results: {path}  (wall {doc['wall_time_s']:.1f} s, {len(doc['episodes'])} episode runs)"
     )
-    return 0
-
-
-def report_command(args: argparse.Namespace) -> int:
-    console = make_console()
-    docs = [(str(d), load_results(d)) for d in args.dirs]
-    for label, doc in docs:
-        console.rule(label)
-        print_report(doc, console)
-        if not args.no_plots:
-            base = Path(label)
-            for p in write_all(doc, base if base.is_dir() else base.parent):
-                console.print(f"plot: {p}")
-    if len(docs) > 1:
-        console.print(comparison_table(docs))
     return 0

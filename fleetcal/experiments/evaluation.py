@@ -1,17 +1,13 @@
-"""`fleetcal train` and `fleetcal evaluate`: train the RL policy, then compare it, paired, with
-the classic calibrators on the same seeds.
+"""Paired evaluation of the learned calibrator against the classic ones.
 
-evaluate runs every calibrator of the scenario plus `rl` (the given or shipped checkpoint) on
-episodes 0..N-1; every calibrator of an episode faces the same world (common random numbers).
-An episode whose world cannot be built (a pose region out of reach) is skipped for all of
-them and reported, so the comparison stays paired.
+Every calibrator of the scenario plus `rl` (the given or shipped checkpoint) runs on episodes
+0..N-1; every calibrator of an episode faces the same world (common random numbers). An episode
+whose world cannot be built (a pose region out of reach) is skipped for all of them and
+reported, so the comparison stays paired.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import time
 from pathlib import Path
 
 import numpy as np
@@ -20,32 +16,6 @@ from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.metrics import SUB_MM, bootstrap_ci, iterations_to
 from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
-
-
-def register(subparsers: argparse._SubParsersAction) -> None:
-    t = subparsers.add_parser("train", help="train the RL calibration policy (rsl-rl PPO)")
-    t.add_argument("--scenario", type=Path, help="training scenario (default: the shipped one)")
-    t.add_argument("--iterations", type=int, help="PPO iterations (default: train_config.yaml)")
-    t.add_argument("--cells", type=int, help="parallel cells (default: train_config.yaml)")
-    t.add_argument("--out", type=Path, help="checkpoint path (default: the shipped checkpoint)")
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--config", type=Path, help="training config YAML (rsl-rl runner format)")
-    t.set_defaults(func=_train)
-    e = subparsers.add_parser("evaluate", help="paired comparison of rl with the classic methods")
-    e.add_argument("--scenario", type=Path, required=True)
-    e.add_argument("--checkpoint", type=Path, help="policy file (default: the shipped one)")
-    e.add_argument("--episodes", type=int, help="seeds (default: the scenario's episodes)")
-    e.add_argument("--json", type=Path, help="also write the per-episode results here")
-    e.set_defaults(func=_evaluate)
-
-
-def _train(args: argparse.Namespace) -> int:
-    from fleetcal.policies.training import train
-
-    res = train(args.scenario, args.iterations, args.cells, args.out, args.seed, args.config)
-    print(f"trained in {res.wall_s:.0f} s; final mean episode return {res.final_reward:.3f}")
-    print(f"checkpoint: {res.checkpoint}")
-    return 0
 
 
 def calibrator_entries(
@@ -59,7 +29,7 @@ def calibrator_entries(
 
 def evaluate(scenario: Path, checkpoint: Path | None = None, episodes: int | None = None) -> dict:
     """Per calibrator and robot: final E_rms, iterations to sub-mm, update time, per episode."""
-    from fleetcal.fleet.episode import run_episode
+    from fleetcal.experiments.episode import run_episode
 
     loaded = load_scenario(scenario)
     n = episodes or loaded.scenario.episodes
@@ -108,13 +78,3 @@ def format_table(report: dict) -> str:
             )
     lines.append("vs rl: mean paired (calibrator - rl) final E_rms; > 0 means rl is better")
     return "\n".join(lines)
-
-
-def _evaluate(args: argparse.Namespace) -> int:
-    t0 = time.perf_counter()
-    report = evaluate(args.scenario, args.checkpoint, args.episodes)
-    print(format_table(report))
-    print(f"({time.perf_counter() - t0:.0f} s)")
-    if args.json:
-        args.json.write_text(json.dumps(report, indent=1))
-    return 0

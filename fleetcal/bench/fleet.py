@@ -2,7 +2,7 @@
 against fleet size, with real processes on 127.0.0.1.
 
 For each size a fresh coordinator process runs against ``procs`` scripted-robot processes
-(fleetcal.fleet.simrobot) publishing at ``rate_hz`` with per-cell batching. A few robots per
+(fleetcal.experiments.simrobot) publishing at ``rate_hz`` with per-cell batching. A few robots per
 second step past their error limit, spread so that no cell queues two of them; decision latency
 is the time from the first published record over the limit to the command's arrival at the
 robot's agent (both wall clock on this machine). A size "holds" when nothing is lost, p99
@@ -37,8 +37,9 @@ def _free_port() -> int:
 
 def _stamp() -> dict:
     try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                                text=True, timeout=5).stdout.strip()
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         commit = "unknown"
     cpu = platform.processor()
@@ -55,9 +56,15 @@ def _stamp() -> dict:
         zver = version("eclipse-zenoh")
     except Exception:  # not installed as a distribution
         zver = "unknown"
-    return {"git_commit": commit or "unknown", "host": platform.node(), "cpu": cpu,
-            "cpus": os.cpu_count(), "python": platform.python_version(),
-            "zenoh": zver, "time": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    return {
+        "git_commit": commit or "unknown",
+        "host": platform.node(),
+        "cpu": cpu,
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "zenoh": zver,
+        "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }
 
 
 def _status(endpoint: str, site: str) -> dict:
@@ -73,30 +80,60 @@ def _status(endpoint: str, site: str) -> dict:
     raise RuntimeError("coordinator status query got no reply")
 
 
-def run_size(n: int, *, rate_hz: float, duration_s: float, cell_size: int, batch: bool,
-             procs: int, workdir: Path) -> dict:
+def run_size(
+    n: int,
+    *,
+    rate_hz: float,
+    duration_s: float,
+    cell_size: int,
+    batch: bool,
+    procs: int,
+    workdir: Path,
+) -> dict:
     """Benchmark one fleet size; return its row."""
     site, port = "bench", _free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     n_cells = max(1, -(-n // cell_size))
-    cells = {f"c{c:04d}": [f"c{c:04d}r{i:02d}" for i in range(cell_size) if c * cell_size + i < n]
-             for c in range(n_cells)}
+    cells = {
+        f"c{c:04d}": [f"c{c:04d}r{i:02d}" for i in range(cell_size) if c * cell_size + i < n]
+        for c in range(n_cells)
+    }
     # crossings: ~20 per second fleet-wide, at most one per robot, round-robin over cells
     warm = 2.0 + n / 2000.0
     order = [ids[i] for i in range(cell_size) for ids in cells.values() if i < len(ids)]
     n_cross = min(n, int(20 * (duration_s - 1.0)))
-    cross = {r: 1.0 + warm + i * (duration_s - 1.5) / max(n_cross, 1)
-             for i, r in enumerate(order[:n_cross])}
+    cross = {
+        r: 1.0 + warm + i * (duration_s - 1.5) / max(n_cross, 1)
+        for i, r in enumerate(order[:n_cross])
+    }
     cfg = workdir / f"coord{n}.json"
-    cfg.write_text(json.dumps({
-        "site": site, "db": str(workdir / f"coord{n}.db"), "http_port": 0,
-        "scheduler": {"k_per_cell": 2}, "stale_after_s": 5.0,
-        "budget": {"fleet_size": max(n, 1)},
-    }))
+    cfg.write_text(
+        json.dumps(
+            {
+                "site": site,
+                "db": str(workdir / f"coord{n}.db"),
+                "http_port": 0,
+                "scheduler": {"k_per_cell": 2},
+                "stale_after_s": 5.0,
+                "budget": {"fleet_size": max(n, 1)},
+            }
+        )
+    )
     log = open(workdir / f"coord{n}.log", "w")  # noqa: SIM115 - closed below
     coord = subprocess.Popen(
-        [sys.executable, "-m", "fleetcal.fleet.coordinator_cli", "coordinator", "--config",
-         str(cfg), "--listen", endpoint], stderr=log, stdout=log)
+        [
+            sys.executable,
+            "-m",
+            "fleetcal.cli.coordinator",
+            "coordinator",
+            "--config",
+            str(cfg),
+            "--listen",
+            endpoint,
+        ],
+        stderr=log,
+        stdout=log,
+    )
     try:
         _status(endpoint, site)
         cp = psutil.Process(coord.pid)
@@ -107,17 +144,31 @@ def run_size(n: int, *, rate_hz: float, duration_s: float, cell_size: int, batch
             if not part:
                 continue
             spec = {
-                "endpoint": endpoint, "site": site, "cells": part, "rate_hz": rate_hz,
-                "duration_s": warm + duration_s, "batch": batch, "calib_s": 0.5,
-                "robots": {r: {"step_at_s": t, "step_m": 1e-3} for r, t in cross.items()
-                           if any(r in ids for ids in part.values())},
-                "warmup_s": 0.5, "linger_s": 0.5, "seed": p,
+                "endpoint": endpoint,
+                "site": site,
+                "cells": part,
+                "rate_hz": rate_hz,
+                "duration_s": warm + duration_s,
+                "batch": batch,
+                "calib_s": 0.5,
+                "robots": {
+                    r: {"step_at_s": t, "step_m": 1e-3}
+                    for r, t in cross.items()
+                    if any(r in ids for ids in part.values())
+                },
+                "warmup_s": 0.5,
+                "linger_s": 0.5,
+                "seed": p,
                 "out": str(workdir / f"sim{n}_{p}.json"),
             }
             sp = workdir / f"sim{n}_{p}.spec.json"
             sp.write_text(json.dumps(spec))
-            sims.append(subprocess.Popen([sys.executable, "-m", "fleetcal.fleet.simrobot",
-                                          str(sp)], stderr=subprocess.DEVNULL))
+            sims.append(
+                subprocess.Popen(
+                    [sys.executable, "-m", "fleetcal.experiments.simrobot", str(sp)],
+                    stderr=subprocess.DEVNULL,
+                )
+            )
         time.sleep(0.5 + warm)
         c0, t0 = cp.cpu_times(), time.monotonic()
         s0 = _status(endpoint, site)["counters"].get("records_ingested", 0)
@@ -143,14 +194,20 @@ def run_size(n: int, *, rate_hz: float, duration_s: float, cell_size: int, batch
     ticks = (warm + duration_s) * rate_hz
     late = max(r["ticks_late"] for r in res) / ticks if res else 0.0
     row = {
-        "robots": n, "cells": n_cells, "offered_per_s": n * rate_hz,
-        "ingested_per_s": ingested / (warm + duration_s), "window_per_s": (s1 - s0) / (t1 - t0),
-        "published": published, "ingested": ingested,
+        "robots": n,
+        "cells": n_cells,
+        "offered_per_s": n * rate_hz,
+        "ingested_per_s": ingested / (warm + duration_s),
+        "window_per_s": (s1 - s0) / (t1 - t0),
+        "published": published,
+        "ingested": ingested,
         "lost": published - ingested,
         "loss": (published - ingested) / published if published else 0.0,
-        "seq_gaps": c.get("records_missing", 0), "overload": c.get("rejected_overload", 0),
+        "seq_gaps": c.get("records_missing", 0),
+        "overload": c.get("rejected_overload", 0),
         "rejected": sum(v for k, v in c.items() if k.startswith("rejected_")),
-        "decisions": len(lat), "p50_ms": float(np.percentile(lat, 50) * 1e3) if len(lat) else None,
+        "decisions": len(lat),
+        "p50_ms": float(np.percentile(lat, 50) * 1e3) if len(lat) else None,
         "p99_ms": float(np.percentile(lat, 99) * 1e3) if len(lat) else None,
         "max_ms": float(lat.max() * 1e3) if len(lat) else None,
         "coordinator_internal_p99_ms": st.get("gauges", {}).get("decision_p99_ms"),
@@ -158,8 +215,12 @@ def run_size(n: int, *, rate_hz: float, duration_s: float, cell_size: int, batch
         "late_tick_fraction": late,
         "load_avg_1m": os.getloadavg()[0],
     }
-    row["holds"] = bool(row["lost"] == 0 and row["p99_ms"] is not None
-                        and row["p99_ms"] < P99_TARGET_S * 1e3 and late < 0.05)
+    row["holds"] = bool(
+        row["lost"] == 0
+        and row["p99_ms"] is not None
+        and row["p99_ms"] < P99_TARGET_S * 1e3
+        and late < 0.05
+    )
     return row
 
 
@@ -187,29 +248,55 @@ def plot(rows: list[dict], stamp: dict, path: Path) -> None:
     for a in ax.flat:
         a.set_xlabel("robots")
         a.grid(True, which="both", alpha=0.3)
-    fig.suptitle(f"fleetcal bench fleet - {stamp['git_commit']} - {stamp['cpu']} x{stamp['cpus']}",
-                 fontsize=9)
+    fig.suptitle(
+        f"fleetcal bench fleet - {stamp['git_commit']} - {stamp['cpu']} x{stamp['cpus']}",
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def run(sizes: list[int], out: Path, *, rate_hz: float = 10.0, duration_s: float = 10.0,
-        cell_size: int = 10, batch: bool = True, procs: int = 2) -> dict:
+def run(
+    sizes: list[int],
+    out: Path,
+    *,
+    rate_hz: float = 10.0,
+    duration_s: float = 10.0,
+    cell_size: int = 10,
+    batch: bool = True,
+    procs: int = 2,
+) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     stamp = _stamp()
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench_fleet_") as tmp:
         for n in sizes:
-            row = run_size(n, rate_hz=rate_hz, duration_s=duration_s, cell_size=cell_size,
-                           batch=batch, procs=procs, workdir=Path(tmp))
+            row = run_size(
+                n,
+                rate_hz=rate_hz,
+                duration_s=duration_s,
+                cell_size=cell_size,
+                batch=batch,
+                procs=procs,
+                workdir=Path(tmp),
+            )
             rows.append(row)
             print(_fmt(row), flush=True)
     holding = [r["robots"] for r in rows if r["holds"]]
-    result = {"stamp": stamp, "settings": {"rate_hz": rate_hz, "duration_s": duration_s,
-              "cell_size": cell_size, "batch": batch, "procs": procs,
-              "p99_target_ms": P99_TARGET_S * 1e3}, "rows": rows,
-              "largest_holding": max(holding) if holding else None}
+    result = {
+        "stamp": stamp,
+        "settings": {
+            "rate_hz": rate_hz,
+            "duration_s": duration_s,
+            "cell_size": cell_size,
+            "batch": batch,
+            "procs": procs,
+            "p99_target_ms": P99_TARGET_S * 1e3,
+        },
+        "rows": rows,
+        "largest_holding": max(holding) if holding else None,
+    }
     (out / "bench_fleet.json").write_text(json.dumps(result, indent=2))
     plot(rows, stamp, out / "bench_fleet.png")
     return result
@@ -218,17 +305,26 @@ def run(sizes: list[int], out: Path, *, rate_hz: float = 10.0, duration_s: float
 def _fmt(r: dict) -> str:
     p50 = f"{r['p50_ms']:.1f}" if r["p50_ms"] is not None else "-"
     p99 = f"{r['p99_ms']:.1f}" if r["p99_ms"] is not None else "-"
-    return (f"robots={r['robots']:>6} records/s={r['ingested_per_s']:>9.0f} "
-            f"(offered {r['offered_per_s']:.0f}) lost={r['lost']} ({100 * r['loss']:.3f}%) "
-            f"p50={p50} ms p99={p99} ms (n={r['decisions']}) "
-            f"cpu={r['coordinator_cpu_pct']:.0f}% late={100 * r['late_tick_fraction']:.1f}% "
-            f"holds={r['holds']}")
+    return (
+        f"robots={r['robots']:>6} records/s={r['ingested_per_s']:>9.0f} "
+        f"(offered {r['offered_per_s']:.0f}) lost={r['lost']} ({100 * r['loss']:.3f}%) "
+        f"p50={p50} ms p99={p99} ms (n={r['decisions']}) "
+        f"cpu={r['coordinator_cpu_pct']:.0f}% late={100 * r['late_tick_fraction']:.1f}% "
+        f"holds={r['holds']}"
+    )
 
 
 def main_from_args(args: argparse.Namespace) -> int:
     sizes = [int(x) for x in str(args.robots).split(",") if x.strip()]
-    res = run(sizes, Path(args.out), rate_hz=args.rate_hz, duration_s=args.duration_s,
-              cell_size=args.cell_size, batch=not args.no_batch, procs=args.procs)
+    res = run(
+        sizes,
+        Path(args.out),
+        rate_hz=args.rate_hz,
+        duration_s=args.duration_s,
+        cell_size=args.cell_size,
+        batch=not args.no_batch,
+        procs=args.procs,
+    )
     print(f"largest fleet holding zero loss and p99 < 100 ms: {res['largest_holding']}")
     print(f"wrote {Path(args.out) / 'bench_fleet.json'} and bench_fleet.png")
     return 0

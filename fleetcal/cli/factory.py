@@ -18,9 +18,9 @@ def _csv(text: str) -> list[str]:
 def _run(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
-    from fleetcal.fleet.factory import compare, table
-    from fleetcal.fleet.factory_settings import load_settings
-    from fleetcal.fleet.run_command import make_console
+    from fleetcal.cli.run import make_console
+    from fleetcal.experiments.factory import compare, table
+    from fleetcal.experiments.factory_settings import load_settings
 
     console = make_console()
     settings = load_settings(args.scenario, args.settings)

@@ -26,7 +26,7 @@ def _run(tmp_path: Path, text: str, *extra: str):
         [
             sys.executable,
             "-m",
-            "fleetcal.fleet.cli",
+            "fleetcal.cli.main",
             "run",
             str(path),
             "--out",
@@ -49,7 +49,7 @@ def test_good_scenario_runs(tmp_path):
         [
             sys.executable,
             "-m",
-            "fleetcal.fleet.cli",
+            "fleetcal.cli.main",
             "run",
             str(_write(tmp_path, GOOD)),
             "--out",

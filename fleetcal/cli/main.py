@@ -1,0 +1,51 @@
+"""`fleetcal`: run | report | bench | coordinator | factory | train | evaluate.
+
+Bad input (ConfigError) prints one clear line naming file, line and field and exits 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from rich.console import Console
+
+from fleetcal.cells.errors import ConfigError
+
+EXIT_BAD_INPUT = 2
+# One module per command, in the order `fleetcal --help` lists them; each has `register`.
+COMMANDS = (
+    "fleetcal.cli.run",
+    "fleetcal.cli.report",
+    "fleetcal.cli.bench",
+    "fleetcal.cli.coordinator",
+    "fleetcal.cli.train",
+    "fleetcal.cli.evaluate",
+    "fleetcal.cli.factory",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="fleetcal", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    for module in COMMANDS:
+        importlib.import_module(module).register(sub)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    console = Console(stderr=True)
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as exc:
+        console.print(f"[bold red]error:[/] {exc.describe()}", highlight=False, soft_wrap=True)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        console.print("interrupted")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,34 @@
+"""`fleetcal report`: rebuild tables and plots from saved results, and compare runs."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from fleetcal.cli.run import make_console
+from fleetcal.experiments.plots import write_all
+from fleetcal.experiments.report import comparison_table, load_results, print_report
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    rep = subparsers.add_parser(
+        "report", help="rebuild tables and plots from saved results; compare runs"
+    )
+    rep.add_argument("dirs", type=Path, nargs="+")
+    rep.add_argument("--no-plots", action="store_true")
+    rep.set_defaults(func=report_command)
+
+
+def report_command(args: argparse.Namespace) -> int:
+    console = make_console()
+    docs = [(str(d), load_results(d)) for d in args.dirs]
+    for label, doc in docs:
+        console.rule(label)
+        print_report(doc, console)
+        if not args.no_plots:
+            base = Path(label)
+            for p in write_all(doc, base if base.is_dir() else base.parent):
+                console.print(f"plot: {p}")
+    if len(docs) > 1:
+        console.print(comparison_table(docs))
+    return 0

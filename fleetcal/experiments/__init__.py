@@ -1,0 +1,6 @@
+"""Experiments: scenario runs and what they produce.
+
+Paired episodes, the scenario runner, summaries, reports, plots, provenance, the paired
+evaluation of the learned calibrator, and the fleet_factory scheduler comparison (cells with
+lifelong drift run against the real coordinator). May import fleet, policies and cells.
+"""
