@@ -7,11 +7,14 @@ it commands, it does not know the true geometry. Slot n of every arm is one inst
 cell (all arms move at once), so arm-arm checks pair slot n with slot n.
 
 Cost model (why it scales): a numpy sweep over the arms' bounding boxes picks the pairs that
-can matter; only those reach FCL, where each arm's links sit in their own
-DynamicAABBTreeCollisionManager. Clearance is exact below `clearance_cap_m` and found by
-branch and bound (nearest box first, stop once the next box is farther than the best
-distance), so each arm queries FCL about its few neighbours, not about every arm. Results
-are memoised on the commanded poses: static and grid programs repeat their pose sets.
+can matter. Arm-arm clearance and sight lines are capsule against capsule, so they go to one
+compiled call (capsule_kernels: segment distances minus radii, FCL's own formula) that runs
+the branch and bound per arm (nearest box first, stop once the next box is farther than the
+best distance): each arm looks at its few neighbours, not at every arm. Obstacles stay in
+FCL (each arm's links in a DynamicAABBTreeCollisionManager), queried only where an
+obstacle's box is nearer than the arm clearance already found. Clearance is exact below
+`clearance_cap_m`. Results are memoised on the commanded poses: static and grid programs
+repeat their pose sets.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
+from fleetcal.cells import capsule_kernels
 from fleetcal.cells.arm_stack import ArmStack
 from fleetcal.cells.geometry import link_capsules
 from fleetcal.cells.kinematics import ArmGeometry
@@ -78,6 +82,7 @@ class CollisionWorld:
         self._cache_entries = int(cache_entries)
         caps = [link_capsules(g.robot) for g in self.arms]
         self.radii = np.array([[c.radius for c in cs] for cs in caps])  # (A, 6)
+        self._sphere = np.array([[c.is_sphere for c in cs] for cs in caps])  # (A, 6)
         # Rotation about y taking the capsule's local z to its segment (a_j, 0, d_j).
         lengths = np.array([[c.length for c in cs] for cs in caps])
         ends = np.array([[c.p1 for c in cs] for cs in caps])  # (A, 6, 3)
@@ -189,7 +194,6 @@ class CollisionWorld:
         A, N = q.shape[:2]
         p0, p1, tool, quats = self.link_poses(q)
         centres = (p0 + p1) / 2
-        qlist = quats.tolist()
         r = self.radii[:, None, :, None]
         lo = np.minimum(p0, p1) - r
         hi = np.maximum(p0, p1) + r
@@ -222,66 +226,26 @@ class CollisionWorld:
             self.obstacle_lo - self.beam_radius,
             self.obstacle_hi + self.beam_radius,
         ).any(axis=2)
-        clearance = np.full((A, N), self.cap)
-        occluded = np.zeros((A, N), dtype=bool)
-        for n in range(N):
-            self._slot(
-                n,
-                centres,
-                qlist,
-                tool,
-                gap[:, :, n],
-                obs_gap[:, n],
-                beam_gap[:, :, n],
-                beam_obs[:, n],
-                clearance,
-                occluded,
-            )
+        # Arm-arm: exact capsule distances and sight lines, one compiled call for all slots.
+        seg0 = np.where(self._sphere[:, None, :, None], centres, p0)
+        seg1 = np.where(self._sphere[:, None, :, None], centres, p1)
+        clearance, pairs = capsule_kernels.arm_clearances(seg0, seg1, self.radii, gap, self.cap)
+        self.stats.distance_queries += int(pairs)
+        occluded = capsule_kernels.beams_blocked(
+            self.tracker, tool, seg0, seg1, self.radii, beam_gap <= 0, self.beam_radius
+        )
+        self.stats.beam_queries += int(np.count_nonzero(beam_gap <= 0))
+        # Obstacles (any FCL shape): only where the box gap could beat the arm clearance.
+        need = obs_gap < clearance
+        for n in np.flatnonzero(need.any(axis=0)).tolist():
+            for a in np.flatnonzero(need[:, n]).tolist():
+                self._move(a, centres[a, n], quats[a, n].tolist())
+                d = max(self._distance(a, None), 0.0)
+                clearance[a, n] = min(clearance[a, n], d)
+        for a, n in np.argwhere(beam_obs & ~occluded).tolist():
+            occluded[a, n] = self._beam_blocked(self.tracker, tool[a, n], [-1])
         collides = clearance < self.min_clearance
         return collides, clearance, occluded
-
-    def _slot(
-        self,
-        n: int,
-        centres: np.ndarray,
-        quats: list,
-        tool: np.ndarray,
-        gap: np.ndarray,
-        obs_gap: np.ndarray,
-        beam_gap: np.ndarray,
-        beam_obs: np.ndarray,
-        clearance: np.ndarray,
-        occluded: np.ndarray,
-    ) -> None:
-        """Slot n of every arm: move the arms that take part, then query FCL."""
-        near = gap < self.cap
-        beam_hits = beam_gap <= 0
-        active = near.any(axis=1) | (obs_gap < self.cap) | beam_hits.any(axis=0)
-        for a in np.flatnonzero(active).tolist():
-            self._move(a, centres[a, n], quats[a][n])
-        order = np.argsort(gap, axis=1).tolist()
-        gaps, obs_gaps = gap.tolist(), obs_gap.tolist()
-        known: dict[tuple[int, int], float] = {}
-        for a in np.flatnonzero(active).tolist():
-            best = self.cap
-            if obs_gaps[a] < best:
-                best = min(best, max(self._distance(a, None), 0.0))
-            row = gaps[a]
-            for b in order[a]:
-                if row[b] >= best:
-                    break
-                key = (a, b) if a < b else (b, a)
-                if key not in known:
-                    known[key] = max(self._distance(a, b), 0.0)
-                best = min(best, known[key])
-            clearance[a, n] = best
-        blockers: dict[int, list[int]] = {}
-        for a, b in np.argwhere(beam_hits).tolist():
-            blockers.setdefault(a, []).append(b)
-        for a in np.flatnonzero(beam_obs).tolist():
-            blockers.setdefault(a, []).append(-1)
-        for a, bs in blockers.items():
-            occluded[a, n] = self._beam_blocked(self.tracker, tool[a, n], bs)
 
 
 def _segment_hits_box(

@@ -192,3 +192,55 @@ def test_broadphase_keeps_fcl_work_per_arm_bounded() -> None:
     world.check(q)
     per_arm_slot = world.stats.distance_queries / q.shape[0] / q.shape[1]
     assert per_arm_slot < 2.0
+
+
+def test_capsule_kernel_equals_fcl_distance_and_contact() -> None:
+    """The compiled arm-arm path against FCL itself: capsules and spheres, apart, touching
+    and overlapping, random and parallel."""
+    from fleetcal.cells.capsule_kernels import segment_distance
+
+    rng = np.random.default_rng(7)
+    checked = 0
+    for trial in range(400):
+        radii = rng.uniform(0.02, 0.08, 2)
+        ends = rng.normal(0.0, 0.3, (2, 2, 3))
+        if trial % 5 == 0:
+            ends[1, 1] = ends[1, 0] + (ends[0, 1] - ends[0, 0])  # parallel
+        if trial % 7 == 0:
+            ends[0, 1] = ends[0, 0]  # a sphere
+        objs = []
+        for (p, q), r in zip(ends, radii, strict=True):
+            length = float(np.linalg.norm(q - p))
+            if length < 1e-9:
+                shape, rot = fcl.Sphere(r), np.eye(3)
+            else:
+                z = (q - p) / length
+                x = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+                x /= np.linalg.norm(x)
+                shape, rot = fcl.Capsule(r, length), np.stack([x, np.cross(z, x), z], axis=1)
+            objs.append(fcl.CollisionObject(shape, fcl.Transform(rot, (p + q) / 2)))
+        d_fcl = fcl.distance(objs[0], objs[1], fcl.DistanceRequest(), fcl.DistanceResult())
+        d = segment_distance(ends[0, 0], ends[0, 1], ends[1, 0], ends[1, 1]) - radii.sum()
+        contact = fcl.collide(objs[0], objs[1], fcl.CollisionRequest(), fcl.CollisionResult())
+        assert (d < 0) == bool(contact)
+        if d > 0:
+            checked += 1
+            assert d == pytest.approx(d_fcl, abs=1e-9)
+    assert checked > 200
+
+
+def test_sight_lines_blocked_exactly_where_fcl_says() -> None:
+    loaded = grid_cell(6, spacing_m=0.9, iterations=2)
+    world = workspace_for(loaded)
+    q = np.random.default_rng(3).uniform(-2.5, 2.5, (6, 16, 6))
+    _, _, occluded = world.check(q)
+    p0, p1, tool, quats = world.link_poses(q)
+    want = np.zeros_like(occluded)
+    for a in range(6):
+        for n in range(16):
+            others = [b for b in range(6) if b != a]
+            for b in others:
+                world._move(b, ((p0 + p1) / 2)[b, n], quats[b, n].tolist())
+            want[a, n] = world._beam_blocked(world.tracker, tool[a, n], others)
+    assert want.any() and not want.all()
+    np.testing.assert_array_equal(occluded, want)
