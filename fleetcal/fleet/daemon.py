@@ -39,6 +39,8 @@ CHANNEL_CAPACITY = 65_536
 MAX_BATCH_ITEMS = 20_000
 STATUS_PERIOD_S = 0.5
 WATCHDOG_PERIOD_S = 0.1
+LIVE_AFTER_S = 10.0  # /healthz fails when the loop has not turned for this long
+READY_AFTER_S = 2.0  # /readyz fails sooner: a stalled loop should get no new work
 
 
 class JsonFormatter(logging.Formatter):
@@ -79,6 +81,8 @@ class Coordinator:
         self._metrics = ""
         self._proc = psutil.Process()
         self._last_watchdog = self._last_compact = self._last_status = time.time()
+        self._beat = time.monotonic()  # last loop iteration, for /healthz and /readyz
+        self._ready = False
 
     def _emit(self, msg: str, level: int = logging.INFO, **fields: object) -> None:
         self.log.log(level, msg, extra={"fields": fields})
@@ -112,9 +116,12 @@ class Coordinator:
         t.queryable(keys.status(site), lambda _params: self._status_json)
         t.queryable(f"{keys.ROOT}/{site}/coordinator/control", self._control)
         if cfg.http_port:
-            self.http = StatusServer(cfg.http_port, lambda: self._status, lambda: self._metrics)
+            self.http = StatusServer(
+                cfg.http_port, lambda: self._status, lambda: self._metrics, self.health
+            )
             self.http.start()
         self._refresh(time.time())
+        self._ready = True
         self._emit(
             "coordinator started",
             site=site,
@@ -127,6 +134,17 @@ class Coordinator:
             ewma_L=round(self.core.limits.L, 3),
             arl0=self.core.limits.arl0,
         )
+
+    def health(self) -> dict:
+        """Liveness: the loop turned within LIVE_AFTER_S. Readiness: started and not stalled."""
+        age = time.monotonic() - self._beat
+        live = age < LIVE_AFTER_S and not self.stop_event.is_set()
+        return {
+            "live": live,
+            "ready": live and self._ready and age < READY_AFTER_S,
+            "loop_age_s": round(age, 3),
+            "started": self._ready,
+        }
 
     def _enqueue(self, tag: str, key: str, payload: bytes) -> None:
         if self._q.qsize() >= MAX_QUEUE:
@@ -205,6 +223,7 @@ class Coordinator:
 
     def step(self, timeout_s: float = 0.002) -> None:
         """One loop iteration: drain the inputs, decide, publish, housekeeping."""
+        self._beat = time.monotonic()
         items = self._collect(timeout_s)
         now = time.time()
         for tag, key, payload in items:

@@ -14,11 +14,11 @@ from fleet_procs import CoordinatorProc, SimProc
 
 @pytest.fixture
 def coordinator(tmp_path):
-    """Factory: coordinator(config_dict, router=False) -> started CoordinatorProc."""
+    """Factory: coordinator(config_dict, router=False, nofile=None) -> started CoordinatorProc."""
     made: list[CoordinatorProc] = []
 
-    def make(config: dict, router: bool = False) -> CoordinatorProc:
-        c = CoordinatorProc(tmp_path, config, router=router).start()
+    def make(config: dict, router: bool = False, **kw) -> CoordinatorProc:
+        c = CoordinatorProc(tmp_path, config, router=router, **kw).start()
         made.append(c)
         return c
 

@@ -35,8 +35,16 @@ def wait_for(pred, timeout_s: float, every_s: float = 0.05, what: str = "conditi
 class CoordinatorProc:
     """``fleetcal coordinator`` in a subprocess, JSON logs to a file."""
 
-    def __init__(self, tmp: Path, config: dict, port: int | None = None, router: bool = False):
+    def __init__(
+        self,
+        tmp: Path,
+        config: dict,
+        port: int | None = None,
+        router: bool = False,
+        nofile: int | None = None,
+    ):
         self.tmp, self.port = tmp, port or free_port()
+        self.nofile = nofile  # RLIMIT_NOFILE of the child (soft and hard), None: inherited
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self.http_port = free_port()
         self.db = str(tmp / "coordinator.db")
@@ -65,7 +73,7 @@ class CoordinatorProc:
             str(self.http_port),
         ] + (["--router"] if self.router else [])
         with open(self.log, "w") as f:
-            self.proc = subprocess.Popen(cmd, stderr=f, stdout=f)
+            self.proc = subprocess.Popen(cmd, stderr=f, stdout=f, preexec_fn=self._limits)
         wait_for(
             lambda: "coordinator started" in self.log.read_text() or self.proc.poll(),
             20.0,
@@ -73,6 +81,12 @@ class CoordinatorProc:
         )
         assert self.proc.poll() is None, self.log.read_text()
         return self
+
+    def _limits(self) -> None:
+        if self.nofile is not None:
+            import resource
+
+            resource.setrlimit(resource.RLIMIT_NOFILE, (self.nofile, self.nofile))
 
     def logs(self) -> list[dict]:
         out = []
