@@ -21,7 +21,7 @@ import numpy as np
 from fleetcal.cells.metrics import bootstrap_ci
 from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario, with_overrides
 from fleetcal.cells.scenario_schema import UNMODELLED, CalibratorEntry
-from fleetcal.fleet.episode import run_episode
+from fleetcal.experiments.episode import run_episode
 
 SCENARIOS = {
     "ur5": "scenarios/workspace_grid_ur5.yaml",

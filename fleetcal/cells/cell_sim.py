@@ -16,6 +16,7 @@ from fleetcal.cells.bending import bending_shift
 from fleetcal.cells.disturbances import Conditions, DisturbanceSchedule
 from fleetcal.cells.effects import FirstOrderTemperature
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.kinematics import tool_positions
 from fleetcal.cells.mdp_kernels import delivery
 from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.poses import (
@@ -377,12 +378,19 @@ def _extrapolation_poses(geom, region: Region, spec, rng: np.random.Generator) -
     where the arm cannot reach that shell (its E_rms is then reported as missing)."""
     if spec.extrapolation_count == 0:
         return np.zeros((0, N_JOINTS))
-    try:
-        return sample_in_region(
-            geom, region, spec.extrapolation_count, rng, spec.extrapolation_scale, 1.0
-        )
-    except UnreachableRegionError:
-        return np.zeros((0, N_JOINTS))
+    n = spec.extrapolation_count
+    inner = np.asarray(region.size_m) / 2
+    center = geom.base_position + geom.base_rotation @ np.asarray(region.center_m)
+    for factor in (4, 16):
+        try:
+            q = sample_in_region(geom, region, factor * n, rng, spec.extrapolation_scale)
+        except UnreachableRegionError:
+            break
+        local = (tool_positions(geom, np.zeros(N_PARAMS), q)[0] - center) @ geom.base_rotation
+        outside = q[~np.all(np.abs(local) <= inner, axis=1)]
+        if len(outside) >= n:
+            return outside[:n]
+    return np.zeros((0, N_JOINTS))
 
 
 def _registration(loaded: LoadedScenario) -> TrackerRegistration:

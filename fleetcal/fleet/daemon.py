@@ -39,12 +39,17 @@ CHANNEL_CAPACITY = 65_536
 MAX_BATCH_ITEMS = 20_000
 STATUS_PERIOD_S = 0.5
 WATCHDOG_PERIOD_S = 0.1
+LIVE_AFTER_S = 10.0  # /healthz fails when the loop has not turned for this long
+READY_AFTER_S = 2.0  # /readyz fails sooner: a stalled loop should get no new work
 
 
 class JsonFormatter(logging.Formatter):
     def format(self, record: logging.LogRecord) -> str:
-        out = {"t": round(record.created, 3), "level": record.levelname.lower(),
-               "msg": record.getMessage()}
+        out = {
+            "t": round(record.created, 3),
+            "level": record.levelname.lower(),
+            "msg": record.getMessage(),
+        }
         out.update(getattr(record, "fields", {}))
         return json.dumps(out, default=str)
 
@@ -76,6 +81,8 @@ class Coordinator:
         self._metrics = ""
         self._proc = psutil.Process()
         self._last_watchdog = self._last_compact = self._last_status = time.time()
+        self._beat = time.monotonic()  # last loop iteration, for /healthz and /readyz
+        self._ready = False
 
     def _emit(self, msg: str, level: int = logging.INFO, **fields: object) -> None:
         self.log.log(level, msg, extra={"fields": fields})
@@ -86,9 +93,14 @@ class Coordinator:
         replayed = self.core.restore(time.time())
         a = cfg.auth
         zcfg = make_config(
-            mode="router" if cfg.router else "peer", listen=cfg.listen, connect=cfg.connect,
-            user=a.user, password=a.password, dictionary_file=a.dictionary_file,
-            access_control=cfg.access_control, overrides=cfg.zenoh,
+            mode="router" if cfg.router else "peer",
+            listen=cfg.listen,
+            connect=cfg.connect,
+            user=a.user,
+            password=a.password,
+            dictionary_file=a.dictionary_file,
+            access_control=cfg.access_control,
+            overrides=cfg.zenoh,
         )
         self.transport = t = Transport(zcfg)
         # high-rate streams go through zenoh-side FIFOs polled by the loop (no GIL per sample)
@@ -104,15 +116,35 @@ class Coordinator:
         t.queryable(keys.status(site), lambda _params: self._status_json)
         t.queryable(f"{keys.ROOT}/{site}/coordinator/control", self._control)
         if cfg.http_port:
-            self.http = StatusServer(cfg.http_port, lambda: self._status, lambda: self._metrics)
+            self.http = StatusServer(
+                cfg.http_port, lambda: self._status, lambda: self._metrics, self.health
+            )
             self.http.start()
         self._refresh(time.time())
+        self._ready = True
         self._emit(
-            "coordinator started", site=site, listen=cfg.listen, mode="router" if cfg.router else
-            "peer", db=cfg.db, replayed=replayed, http_port=self.http.port if self.http else None,
-            cusum_h=round(self.core.limits.h, 3), ewma_L=round(self.core.limits.L, 3),
+            "coordinator started",
+            site=site,
+            listen=cfg.listen,
+            mode="router" if cfg.router else "peer",
+            db=cfg.db,
+            replayed=replayed,
+            http_port=self.http.port if self.http else None,
+            cusum_h=round(self.core.limits.h, 3),
+            ewma_L=round(self.core.limits.L, 3),
             arl0=self.core.limits.arl0,
         )
+
+    def health(self) -> dict:
+        """Liveness: the loop turned within LIVE_AFTER_S. Readiness: started and not stalled."""
+        age = time.monotonic() - self._beat
+        live = age < LIVE_AFTER_S and not self.stop_event.is_set()
+        return {
+            "live": live,
+            "ready": live and self._ready and age < READY_AFTER_S,
+            "loop_age_s": round(age, 3),
+            "started": self._ready,
+        }
 
     def _enqueue(self, tag: str, key: str, payload: bytes) -> None:
         if self._q.qsize() >= MAX_QUEUE:
@@ -191,6 +223,7 @@ class Coordinator:
 
     def step(self, timeout_s: float = 0.002) -> None:
         """One loop iteration: drain the inputs, decide, publish, housekeeping."""
+        self._beat = time.monotonic()
         items = self._collect(timeout_s)
         now = time.time()
         for tag, key, payload in items:
@@ -217,10 +250,18 @@ class Coordinator:
     def _publish(self, cmds: list) -> None:
         assert self.transport is not None
         for c in cmds:
-            self.transport.put(keys.cmd(self.cfg.site, c.cell, c.robot_id), encode_command(c),
-                               command=True)
-            self._emit("command sent", cmd_id=c.cmd_id, robot=c.robot_id, cell=c.cell,
-                       action=c.action, reason=c.reason, attempt=c.attempt)
+            self.transport.put(
+                keys.cmd(self.cfg.site, c.cell, c.robot_id), encode_command(c), command=True
+            )
+            self._emit(
+                "command sent",
+                cmd_id=c.cmd_id,
+                robot=c.robot_id,
+                cell=c.cell,
+                action=c.action,
+                reason=c.reason,
+                attempt=c.attempt,
+            )
 
     def _refresh(self, now: float) -> None:
         self._last_status = now

@@ -35,8 +35,16 @@ def wait_for(pred, timeout_s: float, every_s: float = 0.05, what: str = "conditi
 class CoordinatorProc:
     """``fleetcal coordinator`` in a subprocess, JSON logs to a file."""
 
-    def __init__(self, tmp: Path, config: dict, port: int | None = None, router: bool = False):
+    def __init__(
+        self,
+        tmp: Path,
+        config: dict,
+        port: int | None = None,
+        router: bool = False,
+        nofile: int | None = None,
+    ):
         self.tmp, self.port = tmp, port or free_port()
+        self.nofile = nofile  # RLIMIT_NOFILE of the child (soft and hard), None: inherited
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self.http_port = free_port()
         self.db = str(tmp / "coordinator.db")
@@ -50,15 +58,35 @@ class CoordinatorProc:
     def start(self) -> CoordinatorProc:
         self.starts += 1
         self.log = self.tmp / f"coordinator{self.starts}.log"
-        cmd = [sys.executable, "-m", "fleetcal.fleet.coordinator_cli", "coordinator",
-               "--config", str(self.cfg_path), "--listen", self.endpoint, "--db", self.db,
-               "--http-port", str(self.http_port)] + (["--router"] if self.router else [])
+        cmd = [
+            sys.executable,
+            "-m",
+            "fleetcal.cli.coordinator",
+            "coordinator",
+            "--config",
+            str(self.cfg_path),
+            "--listen",
+            self.endpoint,
+            "--db",
+            self.db,
+            "--http-port",
+            str(self.http_port),
+        ] + (["--router"] if self.router else [])
         with open(self.log, "w") as f:
-            self.proc = subprocess.Popen(cmd, stderr=f, stdout=f)
-        wait_for(lambda: "coordinator started" in self.log.read_text() or self.proc.poll(),
-                 20.0, what="coordinator start")
+            self.proc = subprocess.Popen(cmd, stderr=f, stdout=f, preexec_fn=self._limits)
+        wait_for(
+            lambda: "coordinator started" in self.log.read_text() or self.proc.poll(),
+            20.0,
+            what="coordinator start",
+        )
         assert self.proc.poll() is None, self.log.read_text()
         return self
+
+    def _limits(self) -> None:
+        if self.nofile is not None:
+            import resource
+
+            resource.setrlimit(resource.RLIMIT_NOFILE, (self.nofile, self.nofile))
 
     def logs(self) -> list[dict]:
         out = []
@@ -100,7 +128,7 @@ class CoordinatorProc:
 
 
 class SimProc:
-    """Scripted robots (fleetcal.fleet.simrobot) in a subprocess."""
+    """Scripted robots (fleetcal.experiments.simrobot) in a subprocess."""
 
     def __init__(self, tmp: Path, name: str, spec: dict):
         self.out = tmp / f"{name}.out.json"
@@ -108,8 +136,9 @@ class SimProc:
         self.spec_path.write_text(json.dumps({**spec, "out": str(self.out)}))
         self.err = open(tmp / f"{name}.log", "w")  # noqa: SIM115 - closed in result()
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "fleetcal.fleet.simrobot", str(self.spec_path)],
-            stderr=self.err, stdout=self.err,
+            [sys.executable, "-m", "fleetcal.experiments.simrobot", str(self.spec_path)],
+            stderr=self.err,
+            stdout=self.err,
         )
 
     def result(self, timeout_s: float = 40.0) -> dict:
