@@ -35,6 +35,7 @@ from fleetcal.cells.tracker import DelayLine, TrackerModel, TrackerSpec
 from fleetcal.cells.truth import ArmTruth
 from fleetcal.cells.twin_model import PAYLOAD_COM_M, TwinModel
 from fleetcal.cells.unmodelled import TrackerRegistration
+from fleetcal.cells.unmodelled_kernels import transmission_offsets
 
 AMBIENT_TAU_S = 1800.0
 # New streams go at the end: spawned children are keyed by position, so the earlier streams
@@ -195,6 +196,13 @@ class CellSimulation:
         self._ei = np.stack([t.bending.ei for t in ts])
         self._bend_scale = np.array([t.bending.scale if t.bending.enabled else 0.0 for t in ts])
         self._bends = bool(np.any(self._bend_scale > 0) and np.isfinite(self._ei).any())
+        tr = [t.transmission for t in ts]
+        self._te = (
+            np.ascontiguousarray(tr[0].orders, dtype=float),
+            np.ascontiguousarray(np.stack([t.amplitude for t in tr]), dtype=float),
+            np.ascontiguousarray(np.stack([t.phase for t in tr]), dtype=float),
+            np.array([t.enabled for t in tr]),
+        )
 
     def _advance_truth(self, cond: Conditions) -> None:
         self.ambient.target_K = cond.ambient_target_K
@@ -230,8 +238,8 @@ class CellSimulation:
         factor = self._mass_factor.reshape((-1,) + (1,) * (payload.ndim - 1))
         self.twin.set_payloads(payload * factor)
         q_enc = q_cmd + fault[:, None, :]
-        te = np.stack([t.transmission.offset(q_enc[a]) for a, t in enumerate(self.truths)])
-        q_enc = q_enc + te
+        if self._te[3].any():
+            q_enc = q_enc + transmission_offsets(np.ascontiguousarray(q_enc), *self._te)
         if self._compliance is None:
             ts = self.truths
             self._compliance = (
