@@ -47,24 +47,37 @@ def _job(robot: str, var: str, cal: str, seed: int) -> tuple[str, str, str, int,
     return robot, var, cal, seed, float(r.trace_mm[0, -1])
 
 
+def _cell(v: np.ndarray) -> str:
+    lo, hi = bootstrap_ci(v)
+    return f"{v.mean():.3f} [{lo:.3f}, {hi:.3f}]"
+
+
+def _delta(v: np.ndarray, base: np.ndarray) -> str:
+    """Paired difference to the classic-only floor of the same seeds, mean [95 % CI]."""
+    d = v - base[: len(v)]
+    lo, hi = bootstrap_ci(d)
+    return f"{d.mean():+.3f} [{lo:+.3f}, {hi:+.3f}]"
+
+
 def table(finals: dict) -> str:
     lines = [
-        "| robot | effects | LM final E_rms mm [95 % CI] "
-        "| lm_elastic final E_rms mm [95 % CI] | seeds |",
-        "|---|---|---|---|---|",
+        "| robot | effects | LM final E_rms mm [95 % CI] | LM paired change mm "
+        "| lm_elastic final E_rms mm [95 % CI] | lm_elastic paired change mm | seeds |",
+        "|---|---|---|---|---|---|---|",
     ]
     for robot in SCENARIOS:
         for var in VARIANTS:
             cells, n = [], 0
             for cal in CALIBRATORS:
                 v = np.asarray(finals.get(f"{robot}|{var}|{cal}", []), float)
-                n = len(v)
+                base = np.asarray(finals.get(f"{robot}|{VARIANTS[0]}|{cal}", []), float)
+                n = min(len(v), len(base)) if var != VARIANTS[0] else len(v)
                 if n == 0:
-                    cells.append("-")
+                    cells += ["-", "-"]
                     continue
-                lo, hi = bootstrap_ci(v)
-                cells.append(f"{v.mean():.3f} [{lo:.3f}, {hi:.3f}]")
-            lines.append(f"| {robot} | {var} | {cells[0]} | {cells[1]} | {n} |")
+                v = v[:n]
+                cells += [_cell(v), "-" if var == VARIANTS[0] else _delta(v, base)]
+            lines.append(f"| {robot} | {var} | {' | '.join(cells)} | {n} |")
     return "\n".join(lines)
 
 
@@ -73,7 +86,11 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=50)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", type=Path, default=Path("runs/ablation"))
+    ap.add_argument("--table-from", type=Path, help="print the table of a saved ablation.json")
     args = ap.parse_args()
+    if args.table_from is not None:
+        print(table(json.loads(args.table_from.read_text(encoding="utf-8"))["final_mm"]))
+        return
     args.out.mkdir(parents=True, exist_ok=True)
     finals: dict[str, list[float]] = {}
     t0 = time.perf_counter()
