@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import asdict, dataclass, field
 
 from fleetcal.fleet.keys import valid_name
@@ -23,10 +24,18 @@ MAX_RECORD_BYTES = 2048
 MAX_BATCH_BYTES = 1 << 20
 MAX_BATCH_RECORDS = 4096
 MAX_SEQ = 1 << 53
+#: Longest integer literal kept as an integer: 2^53 has 16 digits. Longer ones parse as inf,
+#: before Python builds (or refuses to build) a huge integer.
+MAX_INT_DIGITS = 20
+MAX_ATTEMPT = 1000
+MAX_SEVERITY = 1e6  # limit severity is 1 + error/limit: 2001 at 1 m over 0.5 mm
 
 STATES = ("producing", "calibrating", "fault", "offline")
 ACTIONS = ("recalibrate", "abort", "resume")
 ACK_STATUSES = ("accepted", "done", "rejected")
+REASONS = ("", "limit", "cusum", "ewma", "payload_change", "maintenance", "operator")
+#: A command id is ``<robot>-<n>``: the robot's name and a decimal counter.
+_CMD_ID = re.compile(r"^[A-Za-z0-9_\-.]{1,64}-[0-9]{1,15}$")
 
 #: field -> (low, high), inclusive; SI units, the suffix names the unit.
 RANGES: dict[str, tuple[float, float]] = {
@@ -41,7 +50,7 @@ RANGES: dict[str, tuple[float, float]] = {
 
 class CodecError(ValueError):
     """A payload that must be dropped; ``reason`` is one of: malformed, oversized, schema,
-    range, identity."""
+    range, identity, key (a key expression that is not a plain fleet key)."""
 
     def __init__(self, reason: str, detail: str = "") -> None:
         super().__init__(f"{reason}: {detail}" if detail else reason)
@@ -68,6 +77,10 @@ class Telemetry:
     time_since_calibration_s: float = 0.0
     cell: str = ""
     sent_at: float = 0.0
+    #: the last command this robot acted on and its last ack status, so a coordinator that
+    #: restarts learns of calibrations finished while it was down ("" when none yet)
+    last_cmd_id: str = ""
+    last_cmd_status: str = ""
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,14 +115,32 @@ def _reject_constant(name: str) -> float:
     raise CodecError("malformed", f"non-finite number {name}")
 
 
+def _parse_int(text: str) -> int | float:
+    """An over-long integer becomes inf, which every field check refuses, so one bad number
+    costs its record, not the whole batch (and never Python's 4300-digit ValueError)."""
+    return int(text) if len(text) <= MAX_INT_DIGITS else math.inf
+
+
+def valid_cmd_id(cmd_id: object) -> bool:
+    return type(cmd_id) is str and bool(_CMD_ID.match(cmd_id))
+
+
 def _loads(data: bytes | str, limit: int) -> dict:
+    if not isinstance(data, bytes | str):
+        raise CodecError("malformed", "payload is not bytes")
     if len(data) > limit:
         raise CodecError("oversized", f"{len(data)} > {limit} bytes")
     try:
-        obj = json.loads(data, parse_constant=_reject_constant)
+        obj = json.loads(
+            data,
+            parse_constant=_reject_constant,
+            parse_int=_parse_int,  # floats like 1e400 parse as inf: refused per field
+        )
     except CodecError:
         raise
-    except (ValueError, UnicodeDecodeError) as exc:
+    except RecursionError:  # [[[[...]]]]: the C scanner recurses once per level
+        raise CodecError("malformed", "nesting too deep") from None
+    except (ValueError, UnicodeDecodeError, TypeError) as exc:
         raise CodecError("malformed", str(exc)[:80]) from None
     if not isinstance(obj, dict):
         raise CodecError("malformed", "payload is not a JSON object")
@@ -152,6 +183,10 @@ def _record_from(obj: dict, cell: str) -> Telemetry:
     sent = obj.get("sent_at", 0.0)
     if type(sent) not in (float, int) or not math.isfinite(sent):
         raise CodecError("malformed", "sent_at not a number")
+    last_id = obj.get("last_cmd_id", "")
+    last_status = obj.get("last_cmd_status", "")
+    if (last_id or last_status) and (not valid_cmd_id(last_id) or last_status not in ACK_STATUSES):
+        raise CodecError("malformed", "last_cmd_id or last_cmd_status invalid")
     t, err, res, temp, load, since = _numbers(obj)
     return Telemetry(
         robot_id=rid,
@@ -165,11 +200,13 @@ def _record_from(obj: dict, cell: str) -> Telemetry:
         time_since_calibration_s=since,
         cell=cell,
         sent_at=float(sent),
+        last_cmd_id=last_id,
+        last_cmd_status=last_status,
     )
 
 
 def _record_dict(rec: Telemetry) -> dict:
-    return {  # spelled out: dataclasses.asdict is ~10x slower and this runs per record
+    d = {  # spelled out: dataclasses.asdict is ~10x slower and this runs per record
         "robot_id": rec.robot_id,
         "sim_time_s": rec.sim_time_s,
         "seq": rec.seq,
@@ -181,6 +218,9 @@ def _record_dict(rec: Telemetry) -> dict:
         "time_since_calibration_s": rec.time_since_calibration_s,
         "sent_at": rec.sent_at,
     }
+    if rec.last_cmd_id:
+        d["last_cmd_id"], d["last_cmd_status"] = rec.last_cmd_id, rec.last_cmd_status
+    return d
 
 
 def encode_telemetry(rec: Telemetry) -> bytes:
@@ -191,8 +231,11 @@ def decode_telemetry(data: bytes | str, key_cell: str, key_robot: str) -> Teleme
     """Decode one record published on ``.../<key_cell>/<key_robot>/telemetry``.
 
     A record whose robot id or cell disagrees with its key is an identity claim on the wrong
-    key and is rejected (reason ``identity``).
+    key and is rejected (reason ``identity``); a key whose cell or robot chunk is not a plain
+    name (``*``, ``**``, ``coordinator``, 1000 characters, ...) is rejected (reason ``key``).
     """
+    if not valid_name(key_cell) or not valid_name(key_robot):
+        raise CodecError("key", "cell or robot chunk of the key is not a plain name")
     obj = _loads(data, MAX_RECORD_BYTES)
     if obj.get("schema") != SCHEMA_TELEMETRY:
         raise CodecError("schema", f"expected {SCHEMA_TELEMETRY}")
@@ -216,6 +259,8 @@ def decode_batch(data: bytes | str, key_cell: str) -> BatchResult:
 
     A whole batch that is malformed, oversized, of another schema or for another cell raises.
     """
+    if not valid_name(key_cell):
+        raise CodecError("key", "cell chunk of the key is not a plain name")
     obj = _loads(data, MAX_BATCH_BYTES)
     if obj.get("schema") != SCHEMA_BATCH:
         raise CodecError("schema", f"expected {SCHEMA_BATCH}")
@@ -229,6 +274,8 @@ def decode_batch(data: bytes | str, key_cell: str) -> BatchResult:
         try:
             if not isinstance(r, dict):
                 raise CodecError("malformed", "record is not an object")
+            if r.get("cell", key_cell) != key_cell:
+                raise CodecError("identity", "record of another cell inside a batch")
             out.records.append(_record_from(r, key_cell))
         except CodecError as exc:
             out.rejected[exc.reason] = out.rejected.get(exc.reason, 0) + 1
@@ -239,28 +286,41 @@ def encode_command(cmd: Command) -> bytes:
     return _dumps({"schema": SCHEMA_COMMAND, **asdict(cmd)})
 
 
+def _finite(obj: dict, name: str, default: float, lo: float, hi: float) -> float:
+    v = obj.get(name, default)
+    if type(v) not in (int, float) or not lo <= v <= hi:  # NaN fails too
+        raise CodecError("range", f"{name} not a number in [{lo}, {hi}]")
+    return float(v)
+
+
 def decode_command(data: bytes | str) -> Command:
+    """Decode a command strictly: exact types, bounded numbers, known actions and reasons. A
+    robot's control loop runs this on whatever arrives on its key, so nothing may raise but
+    :class:`CodecError`."""
     obj = _loads(data, MAX_RECORD_BYTES)
     if obj.get("schema") != SCHEMA_COMMAND:
         raise CodecError("schema", f"expected {SCHEMA_COMMAND}")
-    try:
-        cmd = Command(
-            cmd_id=str(obj["cmd_id"]),
-            robot_id=str(obj["robot_id"]),
-            cell=str(obj["cell"]),
-            action=str(obj["action"]),
-            reason=str(obj.get("reason", "")),
-            severity=float(obj.get("severity", 0.0)),
-            attempt=int(obj.get("attempt", 1)),
-            issued_at=float(obj.get("issued_at", 0.0)),
-        )
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CodecError("malformed", str(exc)[:80]) from None
-    if cmd.action not in ACTIONS:
-        raise CodecError("range", f"action {cmd.action!r} not one of {ACTIONS}")
-    if not cmd.cmd_id or not valid_name(cmd.robot_id) or not valid_name(cmd.cell):
+    cmd_id, rid, cell = obj.get("cmd_id"), obj.get("robot_id"), obj.get("cell")
+    action, reason = obj.get("action"), obj.get("reason", "")
+    if not valid_cmd_id(cmd_id) or not valid_name(rid) or not valid_name(cell):
         raise CodecError("malformed", "cmd_id, robot_id or cell invalid")
-    return cmd
+    if action not in ACTIONS:
+        raise CodecError("range", f"action not one of {ACTIONS}")
+    if reason not in REASONS:
+        raise CodecError("range", f"reason not one of {REASONS}")
+    attempt = obj.get("attempt", 1)
+    if type(attempt) is not int or not 1 <= attempt <= MAX_ATTEMPT:
+        raise CodecError("range", f"attempt not an integer in [1, {MAX_ATTEMPT}]")
+    return Command(
+        cmd_id=cmd_id,
+        robot_id=rid,
+        cell=cell,
+        action=action,
+        reason=reason,
+        severity=_finite(obj, "severity", 0.0, 0.0, MAX_SEVERITY),
+        attempt=attempt,
+        issued_at=_finite(obj, "issued_at", 0.0, -1e12, 1e12),
+    )
 
 
 def encode_ack(ack: Ack) -> bytes:
@@ -272,13 +332,13 @@ def decode_ack(data: bytes | str, key_robot: str) -> Ack:
     if obj.get("schema") != SCHEMA_ACK:
         raise CodecError("schema", f"expected {SCHEMA_ACK}")
     cmd_id, rid, status = obj.get("cmd_id"), obj.get("robot_id"), obj.get("status")
-    if not isinstance(cmd_id, str) or not cmd_id or not isinstance(rid, str):
-        raise CodecError("malformed", "cmd_id or robot_id missing")
+    if not valid_cmd_id(cmd_id) or not valid_name(rid):
+        raise CodecError("malformed", "cmd_id or robot_id missing or invalid")
     if status not in ACK_STATUSES:
         raise CodecError("range", f"status {status!r} not one of {ACK_STATUSES}")
     if rid != key_robot:
         raise CodecError("identity", f"ack from {rid!r} on key of {key_robot!r}")
     sent = obj.get("sent_at", 0.0)
-    if isinstance(sent, bool) or not isinstance(sent, int | float):
+    if type(sent) not in (int, float) or not math.isfinite(sent):
         raise CodecError("malformed", "sent_at not a number")
     return Ack(cmd_id=cmd_id, robot_id=rid, status=status, sent_at=float(sent))

@@ -75,6 +75,9 @@ class CoordinatorConfig(_Strict):
     http_port: int = Field(9464, ge=0, le=65535, description="0 turns the HTTP page off")
     stale_after_s: float = Field(3.0, gt=0)
     snapshot_every_s: float = Field(10.0, gt=0)
+    log_interval_s: float = Field(
+        10.0, gt=0, description="at most one log line per rejection reason per interval"
+    )
     triggers: TriggerSettings = Field(default_factory=TriggerSettings)
     budget: FalseAlarmBudget = Field(default_factory=FalseAlarmBudget)
     scheduler: SchedulerSettings = Field(default_factory=SchedulerSettings)

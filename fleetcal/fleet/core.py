@@ -9,6 +9,7 @@ crash rebuilds exactly the state the last committed entry describes.
 from __future__ import annotations
 
 import math
+import time
 from collections import Counter, deque
 from dataclasses import asdict, dataclass
 
@@ -17,6 +18,7 @@ import numpy as np
 from fleetcal.fleet.codec import Ack, Command, Telemetry
 from fleetcal.fleet.config import CoordinatorConfig
 from fleetcal.fleet.detector import TriggerEngine
+from fleetcal.fleet.rejections import ReportLimiter, clip
 from fleetcal.fleet.scheduler import Decision, Scheduler
 from fleetcal.fleet.store import Journal
 
@@ -55,6 +57,9 @@ class FleetCore:
         self._busy: set[str] = set()  # robots holding a slot, refreshed on every state change
         self._requested_at: dict[str, float] = {}
         self.decision_latency_s: deque[float] = deque(maxlen=2048)
+        #: rejections worth a log line: (reason, key, detail, suppressed since the last line)
+        self.reports: list[tuple[str, str, str, int]] = []
+        self._limiter = ReportLimiter(cfg.log_interval_s)
 
     # ---------------------------------------------------------------- durability
     def restore(self, now: float) -> int:
@@ -86,14 +91,23 @@ class FleetCore:
             self._dirty = False
 
     # ---------------------------------------------------------------- inputs
-    def reject(self, reason: str, n: int = 1) -> None:
+    def reject(
+        self, reason: str, n: int = 1, key: str = "", detail: str = "", now: float = 0.0
+    ) -> None:
+        """Count ``n`` rejected inputs; the first of each reason per ``log_interval_s`` is
+        queued in :attr:`reports` with its key for the daemon to log."""
         self.counters[f"rejected_{reason}"] += n
+        suppressed = self._limiter.offer(reason, now or time.time(), n)
+        if suppressed is not None and len(self.reports) < 1024:
+            self.reports.append((reason, clip(key), clip(detail), suppressed))
 
     def ingest(self, rec: Telemetry, now: float) -> bool:
         """Take one validated record; return True if it raised a recalibration request."""
         v = self.views.get(rec.robot_id)
-        if v is not None and v.cell != rec.cell:
-            self.reject("identity")  # a robot id is bound to the cell it was first seen in
+        if v is not None and v.cell != rec.cell:  # a robot id is bound to its first cell
+            self.reject(
+                "identity", key=f"{rec.cell}/{rec.robot_id}", detail=f"bound to {v.cell}", now=now
+            )
             return False
         if v is None:
             v = self.views[rec.robot_id] = RobotView(cell=rec.cell, last_seen=now)
@@ -135,10 +149,15 @@ class FleetCore:
         )
         return True
 
-    def on_ack(self, ack: Ack, now: float) -> None:
+    def on_ack(self, ack: Ack, now: float, cell: str | None = None) -> None:
+        """An ack from ``.../<cell>/<robot>/ack``; one for a command of another robot or cell
+        (a forgery, or a stale one) changes nothing."""
         inf = self.scheduler.inflight.get(ack.cmd_id)
         if inf is None or inf.cmd.robot_id != ack.robot_id:
             self.counters["acks_ignored"] += 1
+            return
+        if cell is not None and cell != inf.cmd.cell:
+            self.reject("ack_identity", key=f"{cell}/{ack.robot_id}", detail=ack.cmd_id, now=now)
             return
         self.counters[f"acks_{ack.status}"] += 1
         self._event(
@@ -153,9 +172,11 @@ class FleetCore:
         if ack.status in ("done", "rejected") and ack.robot_id in self.engines:
             self.engines[ack.robot_id].reset()
 
-    def on_liveliness(self, robot: str, alive: bool, now: float) -> None:
+    def on_liveliness(self, robot: str, alive: bool, now: float, cell: str | None = None) -> None:
         v = self.views.get(robot)
-        if not alive and v is not None and v.online:
+        if v is None or (cell is not None and cell != v.cell):
+            return  # not a robot of this fleet, or a token in another robot's cell
+        if not alive and v.online:
             self._offline(robot, now, "liveliness")
 
     def order(self, robot: str, action: str, now: float) -> None:

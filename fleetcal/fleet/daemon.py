@@ -31,6 +31,7 @@ from fleetcal.fleet.codec import (
 from fleetcal.fleet.config import CoordinatorConfig
 from fleetcal.fleet.core import FleetCore
 from fleetcal.fleet.http_status import StatusServer, prometheus_text
+from fleetcal.fleet.rejections import ReportLimiter, clip
 from fleetcal.fleet.store import Journal
 from fleetcal.fleet.transport import Transport, make_config
 
@@ -39,6 +40,13 @@ CHANNEL_CAPACITY = 65_536
 MAX_BATCH_ITEMS = 20_000
 STATUS_PERIOD_S = 0.5
 WATCHDOG_PERIOD_S = 0.1
+#: chunks after the site and the literal last chunk of each input's key
+_KEY_SHAPE = {
+    "tel": (2, "telemetry"),
+    "batch": (1, "telemetry"),
+    "ack": (2, "ack"),
+    "live": (2, None),
+}
 
 
 class JsonFormatter(logging.Formatter):
@@ -79,6 +87,7 @@ class Coordinator:
         self._metrics = ""
         self._proc = psutil.Process()
         self._last_watchdog = self._last_compact = self._last_status = time.time()
+        self._side_limiter = ReportLimiter(cfg.log_interval_s)
 
     def _emit(self, msg: str, level: int = logging.INFO, **fields: object) -> None:
         self.log.log(level, msg, extra={"fields": fields})
@@ -113,8 +122,9 @@ class Coordinator:
         t.queryable(f"{keys.ROOT}/{site}/coordinator/control", self._control)
         if cfg.http_port:
             self.http = StatusServer(cfg.http_port, lambda: self._status, lambda: self._metrics)
-            self.http.start()
-        self._refresh(time.time())
+            if self._side("http", self.http.start) is False:
+                self.http = None
+        self._side("status", self._refresh, time.time())
         self._emit(
             "coordinator started",
             site=site,
@@ -145,42 +155,57 @@ class Coordinator:
         return json.dumps({"ok": True, "queued": {"action": action, "robot": robot}}).encode()
 
     # ---------------------------------------------------------------- loop
+    def _key_parts(self, tag: str, key: str) -> tuple[str, ...] | None:
+        """(site, cell[, robot]) of a fleet key of the right shape, else None: wildcard keys
+        (``**``), other sites and reserved or overlong chunks all reach the subscriptions."""
+        n, last = _KEY_SHAPE[tag]
+        parts = keys.parse(key)
+        if len(parts) != 1 + n + (last is not None) or parts[0] != self.cfg.site:
+            return None
+        if last is not None and parts[-1] != last:
+            return None
+        names = parts[1 : 1 + n]
+        return names if all(keys.valid_name(x) for x in names) else None
+
     def _handle(self, tag: str, key: str, payload: bytes, now: float) -> bool:
         """Process one queued item; True if the scheduler may have something new to decide."""
         core = self.core
-        parts = keys.parse(key)
+        if tag in _KEY_SHAPE:
+            names = self._key_parts(tag, key)
+            if names is None:
+                if tag != "live":  # tokens of other shapes are simply not robots
+                    core.reject("key", key=key, detail=tag, now=now)
+                return False
         if tag == "tel":
-            _site, cell, robot, _ = parts
             try:
-                rec = decode_telemetry(payload, cell, robot)
+                rec = decode_telemetry(payload, names[0], names[1])
             except CodecError as exc:
-                core.reject(exc.reason)
+                core.reject(exc.reason, key=key, detail=str(exc), now=now)
                 return False
             return core.ingest(rec, now)
         if tag == "batch":
             try:
-                res = decode_batch(payload, parts[1])
+                res = decode_batch(payload, names[0])
             except CodecError as exc:
-                core.reject(exc.reason)
+                core.reject(exc.reason, key=key, detail=str(exc), now=now)
                 return False
             for reason, n in res.rejected.items():
-                core.reject(reason, n)
+                core.reject(reason, n, key=key, detail="record inside a batch", now=now)
             hit = False
             for rec in res.records:
                 hit |= core.ingest(rec, now)
             return hit
         if tag == "ack":
             try:
-                ack = decode_ack(payload, parts[2])
+                ack = decode_ack(payload, names[1])
             except CodecError as exc:
-                core.reject(f"ack_{exc.reason}")
+                core.reject(f"ack_{exc.reason}", key=key, detail=str(exc), now=now)
                 return False
-            core.on_ack(ack, now)
+            core.on_ack(ack, now, cell=names[0])
             return True
         if tag == "live":
-            if len(parts) == 3:
-                core.on_liveliness(parts[2], bool(payload), now)
-            return not payload
+            core.on_liveliness(names[1], bool(payload), now, cell=names[0])
+            return True
         if tag == "order":
             core.order(key, payload.decode(), now)
             return True
@@ -214,25 +239,64 @@ class Coordinator:
                     self._publish(self.core.tick(time.time()))
             except Exception as exc:  # one bad sample must never stop the fleet's coordinator
                 self.core.counters["internal_errors"] += 1
-                self._emit("item failed", logging.ERROR, tag=tag, key=key, error=repr(exc))
+                self._side_report("item", exc, tag=tag, key=clip(key))
         now = time.time()
         if now - self._last_watchdog >= WATCHDOG_PERIOD_S:
             self._last_watchdog = now
-            for r in self.core.watchdog(now):
+            for r in self._side("watchdog", self.core.watchdog, now) or ():
                 self._emit("robot offline (stale)", robot=r)
-        self._publish(self.core.tick(now))
+        self._side("tick", lambda: self._publish(self.core.tick(now)))
+        self._log_reports()
         # the snapshot costs O(fleet): refresh a big fleet's less often so it never stalls
         if now - self._last_status >= max(STATUS_PERIOD_S, len(self.core.views) / 2000.0):
-            self._refresh(now)
+            self._last_status = now
+            self._side("status", self._refresh, now)
         if now - self._last_compact >= self.cfg.snapshot_every_s:
             self._last_compact = now
-            self.core.compact()
+            self._side("snapshot", self.core.compact)
+
+    def _side(self, name: str, fn: Callable, *args: object) -> object:
+        """Run one side service (status page, psutil, snapshot, HTTP, watchdog); an exception
+        is counted as ``side_errors_<name>``, logged at most once per interval, and the loop
+        goes on serving. Returns ``fn``'s result, or False when it raised."""
+        try:
+            return fn(*args)
+        except Exception as exc:
+            self.core.counters[f"side_errors_{name}"] += 1
+            self._side_report(name, exc)
+            return False
+
+    def _side_report(self, name: str, exc: BaseException, **fields: object) -> None:
+        suppressed = self._side_limiter.offer(name, time.time())
+        if suppressed is not None:
+            self._emit(
+                f"{name} failed",
+                logging.ERROR,
+                error=clip(repr(exc)),
+                suppressed=suppressed,
+                **fields,
+            )
+
+    def _log_reports(self) -> None:
+        """One line for the first rejection of each reason per interval, with its key."""
+        reports, self.core.reports = self.core.reports, []
+        for reason, key, detail, suppressed in reports:
+            self._emit(
+                "input rejected",
+                logging.WARNING,
+                reason=reason,
+                key=key,
+                detail=detail,
+                suppressed=suppressed,
+                total=self.core.counters[f"rejected_{reason}"],
+            )
 
     def _publish(self, cmds: list) -> None:
         assert self.transport is not None
         for c in cmds:
-            self.transport.put(
-                keys.cmd(self.cfg.site, c.cell, c.robot_id), encode_command(c), command=True
+            key = keys.cmd(self.cfg.site, c.cell, c.robot_id)
+            self._side(
+                "publish", lambda k=key, c=c: self.transport.put(k, encode_command(c), command=True)
             )
             self._emit(
                 "command sent",
@@ -245,7 +309,6 @@ class Coordinator:
             )
 
     def _refresh(self, now: float) -> None:
-        self._last_status = now
         st = self.core.status(now)
         gauges = self.core.gauges()
         gauges["queue_depth"] = self._q.qsize()
@@ -258,11 +321,12 @@ class Coordinator:
 
     def run(self) -> None:
         while not self.stop_event.is_set():
-            self.step()
+            if self._side("loop", self.step) is False:
+                time.sleep(0.01)  # a failing step must not spin the CPU
 
     def close(self) -> None:
         try:
-            self.core.compact()
+            self._side("snapshot", self.core.compact)
         finally:
             if self.http is not None:
                 self.http.stop()
