@@ -4,6 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+#: Longest field name or message echoed: the values in them come from user files.
+MAX_FIELD = 120
+MAX_MESSAGE = 400
+
+
+def _cut(text: str, limit: int) -> str:
+    return text if len(text) <= limit else f"{text[:limit]}...(+{len(text) - limit} chars)"
+
 
 class ConfigError(ValueError):
     """Bad user input: names the file, the line where known, the field and what was expected."""
@@ -11,11 +19,14 @@ class ConfigError(ValueError):
     def __init__(
         self, file: str | Path | None, field: str, message: str, line: int | None = None
     ) -> None:
-        self.file = str(file) if file is not None else None
-        self.field = field
-        self.message = message
+        self.file = _cut(str(file), MAX_MESSAGE) if file is not None else None
+        self.field = _cut(field, MAX_FIELD)
+        self.message = _cut(message, MAX_MESSAGE)
         self.line = line
         super().__init__(self.describe())
+
+    def __reduce__(self):  # picklable, so errors from worker processes keep their fields
+        return (type(self), (self.file, self.field, self.message, self.line))
 
     def describe(self) -> str:
         where = self.file or "<input>"

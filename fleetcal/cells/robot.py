@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -24,14 +25,21 @@ BUILTIN_ROBOTS = ("ur5", "irb120")
 PARALLEL_TOL_RAD = np.deg2rad(1.0)
 
 
+# Every float is finite (allow_inf_nan=False) and within what a 6-axis arm can be.
+Length = Annotated[float, Field(ge=-10.0, le=10.0)]
+Angle = Annotated[float, Field(ge=-360.0, le=360.0)]
+Limit = Annotated[float, Field(ge=-720.0, le=720.0)]
+_STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
 class _JointFile(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    a_m: float
-    alpha_deg: float
-    d_m: float
-    offset_deg: float = 0.0
+    model_config = _STRICT
+    a_m: Length
+    alpha_deg: Angle
+    d_m: Length
+    offset_deg: Angle = 0.0
     sign: int = 1
-    limits_deg: tuple[float, float]
+    limits_deg: tuple[Limit, Limit]
 
     @field_validator("sign")
     @classmethod
@@ -48,18 +56,23 @@ class _JointFile(BaseModel):
         return v
 
 
-def _six_positive(v: list[float]) -> list[float]:
-    if len(v) != N_JOINTS:
-        raise ValueError(f"expected {N_JOINTS} values, one per joint, got {len(v)}")
-    if any(x <= 0 for x in v):
-        raise ValueError("every value must be > 0")
-    return v
+def _six_within(lo: float, hi: float):
+    """Six values, one per joint, each in [lo, hi] (lo > 0)."""
+
+    def check(v: list[float]) -> list[float]:
+        if len(v) != N_JOINTS:
+            raise ValueError(f"expected {N_JOINTS} values, one per joint, got {len(v)}")
+        if any(not lo <= x <= hi for x in v):
+            raise ValueError(f"every value must be in [{lo:g}, {hi:g}]")
+        return v
+
+    return check
 
 
 class _Workspace(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    center_m: tuple[float, float, float]
-    size_m: tuple[float, float, float]
+    model_config = _STRICT
+    center_m: tuple[Length, Length, Length]
+    size_m: tuple[Length, Length, Length]
 
     @field_validator("size_m")
     @classmethod
@@ -70,17 +83,17 @@ class _Workspace(BaseModel):
 
 
 class _RobotFile(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    name: str
+    model_config = _STRICT
+    name: str = Field(max_length=200)
     source: str = ""
-    joints: list[_JointFile]
-    link_radii_m: list[float]
-    link_masses_kg: list[float]
-    joint_stiffness_nm_per_rad: list[float]
-    max_effort_nm: list[float] | None = None
-    rated_payload_kg: float = Field(ge=0)
-    repeatability_mm: float = Field(gt=0)
-    tool_point_m: tuple[float, float, float]
+    joints: list[_JointFile] = Field(max_length=64)
+    link_radii_m: list[float] = Field(max_length=64)
+    link_masses_kg: list[float] = Field(max_length=64)
+    joint_stiffness_nm_per_rad: list[float] = Field(max_length=64)
+    max_effort_nm: list[Annotated[float, Field(gt=0, le=1e6)]] | None = Field(None, max_length=64)
+    rated_payload_kg: float = Field(ge=0, le=2000.0)
+    repeatability_mm: float = Field(gt=0, le=100.0)
+    tool_point_m: tuple[Length, Length, Length]
     workspace: _Workspace
 
     @field_validator("joints")
@@ -90,9 +103,10 @@ class _RobotFile(BaseModel):
             raise ValueError(f"expected {N_JOINTS} joints (6-axis serial arm), got {len(v)}")
         return v
 
-    _radii = field_validator("link_radii_m")(_six_positive)
-    _masses = field_validator("link_masses_kg")(_six_positive)
-    _stiff = field_validator("joint_stiffness_nm_per_rad")(_six_positive)
+    # 1e-320 m radii once reached MuJoCo as a ValueError: 1 mm .. 1 m is any real arm
+    _radii = field_validator("link_radii_m")(_six_within(1e-3, 1.0))
+    _masses = field_validator("link_masses_kg")(_six_within(1e-3, 1e4))
+    _stiff = field_validator("joint_stiffness_nm_per_rad")(_six_within(1.0, 1e10))
 
 
 @dataclass(frozen=True)
@@ -173,9 +187,13 @@ def load_robot(model: str, relative_to: Path | None = None) -> Robot:
     if model in BUILTIN_ROBOTS:
         return _builtin(model)
     p = Path(model)
-    if not p.is_absolute() and relative_to is not None and not p.exists():
-        p = relative_to / p
-    if not p.exists():
+    try:
+        if not p.is_absolute() and relative_to is not None and not p.exists():
+            p = relative_to / p
+        found = p.exists()
+    except OSError as exc:  # e.g. a 1000-character name: "File name too long"
+        raise ConfigError(None, "model", f"unusable robot file path: {exc.strerror}") from None
+    if not found:
         raise ConfigError(
             p, "model", f"robot file not found (built-in robots: {', '.join(BUILTIN_ROBOTS)})"
         )

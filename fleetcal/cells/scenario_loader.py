@@ -36,6 +36,8 @@ def _resolve(doc: YamlDocument, scenario: Scenario) -> LoadedScenario:
         except ConfigError as exc:
             if exc.file and doc.path and exc.message.startswith("robot file not found"):
                 raise doc.error(field, f"{exc.message}: {exc.file}") from None
+            if exc.file is None:  # a path that cannot even be looked up: point at the field
+                raise doc.error(field, exc.message) from None
             raise
     arms = tuple(
         ArmGeometry.mounted(rb, e.base.position_m, e.base.rpy_deg)

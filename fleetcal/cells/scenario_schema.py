@@ -11,46 +11,55 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-Vec3 = tuple[float, float, float]
-NonNeg = Annotated[float, Field(ge=0)]
-Pos = Annotated[float, Field(gt=0)]
+# Every float is finite (allow_inf_nan=False below) and bounded: a user file may hold 1e308.
+Metres = Annotated[float, Field(ge=-100.0, le=100.0)]
+Vec3 = tuple[Metres, Metres, Metres]
+Degrees = Annotated[float, Field(ge=-360.0, le=360.0)]
+Size = Annotated[float, Field(gt=0, le=100.0)]
+NonNeg = Annotated[float, Field(ge=0, le=1e6)]
+Pos = Annotated[float, Field(gt=0, le=1e9)]
+Kg = Annotated[float, Field(ge=0, le=2000.0)]
+Microns = Annotated[float, Field(gt=0, le=1e4)]
+ErrDeg = Annotated[float, Field(ge=0, le=10.0)]
+ErrMm = Annotated[float, Field(ge=0, le=100.0)]
+Arcmin = Annotated[float, Field(ge=0, le=600.0)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class BasePose(_Strict):
     position_m: Vec3 = (0.0, 0.0, 0.0)
-    rpy_deg: Vec3 = (0.0, 0.0, 0.0)
+    rpy_deg: tuple[Degrees, Degrees, Degrees] = (0.0, 0.0, 0.0)
 
 
 class Region(_Strict):
     """Box in the robot's base frame where the measured tool points lie."""
 
     center_m: Vec3
-    size_m: tuple[Pos, Pos, Pos]
+    size_m: tuple[Size, Size, Size]
 
 
 class RobotEntry(_Strict):
     id: str = Field(pattern=r"^[A-Za-z0-9_\-]+$")
-    model: str = "ur5"
+    model: str = Field("ur5", min_length=1, max_length=1024)
     base: BasePose = BasePose()
-    payload_kg: NonNeg = 0.0
+    payload_kg: Kg = 0.0
     region: Region | None = None  # overrides poses.region for this arm
 
 
 class Obstacle(_Strict):
     name: str = "obstacle"
     center_m: Vec3
-    size_m: tuple[Pos, Pos, Pos]
+    size_m: tuple[Size, Size, Size]
 
 
 class TrackerSection(_Strict):
     position_m: Vec3 = (2.5, 0.0, 1.0)
-    radial_um: Pos = 5.0
-    transverse_um: Pos = 10.0
-    growth_um_per_m: NonNeg = 6.0
+    radial_um: Microns = 5.0
+    transverse_um: Microns = 10.0
+    growth_um_per_m: Annotated[float, Field(ge=0, le=1e3)] = 6.0
     outlier_rate: Annotated[float, Field(ge=0, le=0.5)] = 0.001
     dropout_rate: Annotated[float, Field(ge=0, lt=1)] = 0.0
     delay_iterations: Annotated[int, Field(ge=0, le=50)] = 0
@@ -60,7 +69,7 @@ class CellSection(_Strict):
     robots: list[RobotEntry] = Field(min_length=1)
     obstacles: list[Obstacle] = []
     tracker: TrackerSection = TrackerSection()
-    min_clearance_m: NonNeg = 0.02
+    min_clearance_m: Annotated[float, Field(ge=0, le=10.0)] = 0.02
 
     @field_validator("robots")
     @classmethod
@@ -74,25 +83,25 @@ class CellSection(_Strict):
 class ErrorsSection(_Strict):
     """1-sigma magnitudes of the initial (unknown) geometric errors."""
 
-    joint_offset_deg: NonNeg = 0.05
-    length_mm: NonNeg = 0.3
-    twist_deg: NonNeg = 0.05
-    beta_deg: NonNeg = 0.05
-    base_position_mm: NonNeg = 2.0
-    base_rotation_deg: NonNeg = 0.1
-    tool_mm: NonNeg = 0.5
+    joint_offset_deg: ErrDeg = 0.05
+    length_mm: ErrMm = 0.3
+    twist_deg: ErrDeg = 0.05
+    beta_deg: ErrDeg = 0.05
+    base_position_mm: ErrMm = 2.0
+    base_rotation_deg: ErrDeg = 0.1
+    tool_mm: ErrMm = 0.5
 
 
 class ComplianceSection(_Strict):
     enabled: bool = True
-    stiffness_scale: Pos = 1.0
+    stiffness_scale: Annotated[float, Field(gt=0, le=1e3)] = 1.0
     spread: Annotated[float, Field(ge=0, lt=1)] = 0.2
 
 
 class BacklashSection(_Strict):
     enabled: bool = True
-    min_arcmin: NonNeg = 0.5
-    max_arcmin: NonNeg = 2.0
+    min_arcmin: Arcmin = 0.5
+    max_arcmin: Arcmin = 2.0
 
     @model_validator(mode="after")
     def _order(self) -> BacklashSection:
@@ -103,8 +112,8 @@ class BacklashSection(_Strict):
 
 class ThermalSection(_Strict):
     enabled: bool = True
-    alpha_per_K: NonNeg = 23e-6
-    motor_rise_K: NonNeg = 5.0
+    alpha_per_K: Annotated[float, Field(ge=0, le=1e-3)] = 23e-6
+    motor_rise_K: Annotated[float, Field(ge=0, le=200.0)] = 5.0
     tau_min_s: Pos = 1200.0
     tau_max_s: Pos = 3600.0
 
@@ -117,7 +126,7 @@ class WearSection(_Strict):
 
 class RepeatabilitySection(_Strict):
     enabled: bool = True
-    scale: NonNeg = 1.0
+    scale: Annotated[float, Field(ge=0, le=1e3)] = 1.0
 
 
 class EffectsSection(_Strict):
@@ -134,7 +143,7 @@ class PosesSection(_Strict):
     count: Annotated[int, Field(ge=1, le=4096)] = 64
     region: Region | None = None  # default: the robot file's workspace box
     speed_scale: Annotated[float, Field(ge=0, le=2)] = 1.0
-    cycle_payload_kg: NonNeg = 0.0
+    cycle_payload_kg: Kg = 0.0
 
 
 class ValidationSection(_Strict):
@@ -159,14 +168,14 @@ class Disturbance(_Strict):
     start: Annotated[int, Field(ge=0)]
     duration: Annotated[int, Field(ge=0)] = 0
     robots: list[str] | Literal["all"] = "all"
-    delta_K: float = 0.0
-    payload_kg: NonNeg = 0.0
+    delta_K: Annotated[float, Field(ge=-200.0, le=200.0)] = 0.0
+    payload_kg: Kg = 0.0
     dropout_rate: Annotated[float, Field(ge=0, le=1)] = 0.5
     joint: Annotated[int, Field(ge=1, le=6)] = 2
-    offset_deg: float = 0.05
-    amplitude_um: NonNeg = 50.0
+    offset_deg: Annotated[float, Field(ge=-180.0, le=180.0)] = 0.05
+    amplitude_um: Annotated[float, Field(ge=0, le=1e4)] = 50.0
     delay_iterations: Annotated[int, Field(ge=0, le=50)] = 2
-    noise_factor: Annotated[float, Field(ge=1)] = 5.0
+    noise_factor: Annotated[float, Field(ge=1, le=1e3)] = 5.0
     outlier_rate: Annotated[float, Field(ge=0, le=1)] = 0.05
 
 
@@ -199,10 +208,10 @@ def _default_calibrators() -> list[CalibratorEntry]:
 class Scenario(_Strict):
     name: str = Field(pattern=r"^[A-Za-z0-9_\-]+$")
     description: str = ""
-    seed: Annotated[int, Field(ge=0)] = 0
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
     episodes: Annotated[int, Field(ge=1, le=10000)] = 10
     iterations: Annotated[int, Field(ge=1, le=100000)] = 40
-    iteration_period_s: Pos = 60.0
+    iteration_period_s: Annotated[float, Field(gt=0, le=1e6)] = 60.0
     hayati: bool = True
     cell: CellSection
     errors: ErrorsSection = ErrorsSection()

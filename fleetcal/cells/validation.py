@@ -10,6 +10,7 @@ from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.yaml_source import YamlDocument
 
 M = TypeVar("M", bound=BaseModel)
+MAX_ECHO = 80
 
 
 def _explain(err: dict) -> str:
@@ -21,7 +22,10 @@ def _explain(err: dict) -> str:
     msg = str(err.get("msg", "invalid value"))
     got = err.get("input")
     if got is not None and not isinstance(got, dict | list):
-        msg += f" (got {got!r})"
+        text = repr(got)  # user input: a 1 MB string must not become a 1 MB error line
+        if len(text) > MAX_ECHO:
+            text = f"{text[:MAX_ECHO]}...(+{len(text) - MAX_ECHO} chars)"
+        msg += f" (got {text})"
     return msg
 
 

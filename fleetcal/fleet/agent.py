@@ -26,7 +26,6 @@ from dataclasses import replace
 from fleetcal.fleet import keys
 from fleetcal.fleet.codec import (
     Ack,
-    CodecError,
     Command,
     Telemetry,
     decode_command,
@@ -43,6 +42,10 @@ WAIT_BEFORE_DROP_US = 100_000
 #: Send-queue depth (64 KiB batches) for data priority: one cell agent process may emit a burst
 #: of hundreds of batches per tick; zenoh's default of 2 makes them wait for the socket.
 DATA_QUEUE_BATCHES = 16
+#: Reconnection back-off to a restarted coordinator: zenoh's default grows to 4 s, which alone
+#: exceeds a 3 s staleness limit; 100 ms doubling to 1 s finds it again within about a second.
+RETRY_INIT_MS = 100
+RETRY_MAX_MS = 1000
 
 
 def agent_config(
@@ -50,8 +53,10 @@ def agent_config(
     mode: str = "peer",
     user: str | None = None,
     password: str | None = None,
+    overrides: dict | None = None,
 ):
-    """zenoh config of a robot-side session: connect only, never listen."""
+    """zenoh config of a robot-side session: connect only, never listen. ``overrides`` adds
+    raw zenoh settings (TLS certificates, for example)."""
     return make_config(
         mode=mode,
         listen=[],
@@ -61,6 +66,12 @@ def agent_config(
         overrides={
             "transport/link/tx/queue/congestion_control/drop/wait_before_drop": WAIT_BEFORE_DROP_US,
             "transport/link/tx/queue/size/data": DATA_QUEUE_BATCHES,
+            "connect/retry": {
+                "period_init_ms": RETRY_INIT_MS,
+                "period_max_ms": RETRY_MAX_MS,
+                "period_increase_factor": 2,
+            },
+            **(overrides or {}),
         },
     )
 
@@ -91,6 +102,8 @@ class RobotTelemetryAgent:
         #: wall-clock arrival of each command id's first delivery (for latency measurements)
         self.received_at: dict[str, float] = {}
         self._acked: dict[str, str | None] = {}  # cmd_id -> last status sent (None: handed out)
+        #: robot -> (cmd_id, status) of the last ack it sent, reported in its telemetry
+        self._last: dict[str, tuple[str, str]] = {}
         self._lock = threading.Lock()
         self.counters = {"published": 0, "commands": 0, "duplicates": 0, "bad_commands": 0}
         self._tokens = {r: self.transport.token(keys.liveliness(site, cell, r)) for r in robot_ids}
@@ -114,9 +127,16 @@ class RobotTelemetryAgent:
         if rec.robot_id not in self._seq:
             raise ValueError(f"robot {rec.robot_id!r} is not served by this agent")
         self._seq[rec.robot_id] = max(self._seq[rec.robot_id], rec.seq + 1)
-        if rec.cell == self.cell and rec.sent_at:
+        last = self._last.get(rec.robot_id, ("", ""))
+        if rec.cell == self.cell and rec.sent_at and (rec.last_cmd_id, rec.last_cmd_status) == last:
             return rec
-        return replace(rec, cell=self.cell, sent_at=rec.sent_at or now)
+        return replace(
+            rec,
+            cell=self.cell,
+            sent_at=rec.sent_at or now,
+            last_cmd_id=last[0],
+            last_cmd_status=last[1],
+        )
 
     def publish(self, records: Iterable[Telemetry | Mapping]) -> int:
         """Publish this iteration's records (seq filled in from a per-robot counter when a
@@ -141,8 +161,8 @@ class RobotTelemetryAgent:
             t_recv, raw = self._inbox.popleft()
             try:
                 cmd = decode_command(raw)
-            except CodecError:
-                self.counters["bad_commands"] += 1
+            except Exception:  # CodecError, or anything a hostile payload may still provoke:
+                self.counters["bad_commands"] += 1  # the robot's control loop never dies here
                 continue
             if cmd.robot_id not in self._seq or cmd.cell != self.cell:
                 continue
@@ -165,6 +185,7 @@ class RobotTelemetryAgent:
         """Acknowledge ``cmd``: accepted (starting), done (finished) or rejected (refused)."""
         with self._lock:
             self._acked[cmd.cmd_id] = status
+            self._last[cmd.robot_id] = (cmd.cmd_id, status)
         self._send_ack(cmd, status)
 
     def _send_ack(self, cmd: Command, status: str) -> None:

@@ -73,7 +73,14 @@ class CoordinatorConfig(_Strict):
     db: str = "fleetcal-coordinator.db"
     fsync: bool = False
     http_port: int = Field(9464, ge=0, le=65535, description="0 turns the HTTP page off")
-    stale_after_s: float = Field(3.0, gt=0)
+    stale_after_s: float = Field(
+        3.0, gt=0, description="longest silence before a robot is offline (the cap)"
+    )
+    stale_periods: float = Field(5.0, gt=1, description="silence in the robot's own periods")
+    stale_floor_s: float = Field(1.0, gt=0, description="shortest silence that is offline")
+    restart_grace_s: float = Field(
+        10.0, ge=0, description="after a restart, time for robots to reconnect before stale"
+    )
     snapshot_every_s: float = Field(10.0, gt=0)
     log_interval_s: float = Field(
         10.0, gt=0, description="at most one log line per rejection reason per interval"

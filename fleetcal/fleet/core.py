@@ -38,6 +38,17 @@ class RobotView:
     sim_time_s: float = 0.0
     records: int = 0
     online: bool = True
+    heard: bool = True  # False for robots restored from the journal until they speak again
+    gap_s: float = 0.0  # EWMA of the wall time between this robot's records
+    gap_max_s: float = 0.0  # slowly decaying maximum of that gap
+
+
+#: per record, the remembered maximum gap shrinks by this factor (forgets a stall in ~100)
+GAP_MAX_DECAY = 0.98
+#: records needed before a robot's own period sets its staleness
+MIN_GAPS = 5
+#: largest forward seq step accepted from an online robot (10 Hz for almost 3 hours)
+MAX_SEQ_JUMP = 100_000
 
 
 class FleetCore:
@@ -75,7 +86,9 @@ class FleetCore:
         self.scheduler.resync()
         self._busy = set(self.scheduler.calibrating())
         for robot, info in self.scheduler.robots.items():
-            self.views[robot] = RobotView(cell=info.cell, last_seen=now, online=info.online)
+            self.views[robot] = RobotView(
+                cell=info.cell, last_seen=now, online=info.online, heard=False
+            )
         self.counters["restored_entries"] = len(entries)
         return len(entries)
 
@@ -115,6 +128,18 @@ class FleetCore:
         elif not v.online:
             v.online = True
             self._event({"kind": "online", "t": now, "robot": rec.robot_id, "cell": rec.cell})
+        if v.online and v.seq >= 0 and rec.seq > v.seq + MAX_SEQ_JUMP:
+            # a spoofer setting seq near 2^53 would make every real record "out of order"
+            self.reject("seq_jump", key=f"{rec.cell}/{rec.robot_id}", detail=str(rec.seq), now=now)
+            return False
+        if not v.heard:
+            self._heard(rec.robot_id, now)
+        elif v.records:
+            gap = now - v.last_seen
+            v.gap_s = gap if v.records == 1 else 0.9 * v.gap_s + 0.1 * gap
+            v.gap_max_s = max(gap, v.gap_max_s * GAP_MAX_DECAY)
+        if rec.last_cmd_id and rec.last_cmd_id in self.scheduler.inflight:
+            self._reconcile(rec, now)
         if rec.seq <= v.seq:
             self.counters["records_out_of_order"] += 1
         elif v.seq >= 0 and rec.seq > v.seq + 1:
@@ -178,6 +203,40 @@ class FleetCore:
             return  # not a robot of this fleet, or a token in another robot's cell
         if not alive and v.online:
             self._offline(robot, now, "liveliness")
+        elif alive and not v.heard:
+            self._heard(robot, now)
+
+    def _heard(self, robot: str, now: float) -> None:
+        """First sign of life since a restart: release (re-send) its held commands."""
+        v = self.views[robot]
+        v.heard, v.last_seen = True, now
+        if robot in self.scheduler.held_robots():
+            self.counters["resent_on_reconnect"] += 1
+            self._event({"kind": "reachable", "t": now, "robot": robot})
+
+    def _reconcile(self, rec: Telemetry, now: float) -> None:
+        """The robot reports the last command it acted on: a 'done' or 'rejected' ack lost
+        while the coordinator was down is recovered from telemetry."""
+        inf = self.scheduler.inflight[rec.last_cmd_id]
+        if inf.cmd.robot_id != rec.robot_id or rec.last_cmd_status not in ("done", "rejected"):
+            return
+        self.counters["acks_from_telemetry"] += 1
+        self.on_ack(
+            Ack(rec.last_cmd_id, rec.robot_id, rec.last_cmd_status, rec.sent_at), now, rec.cell
+        )
+
+    def stale_limit(self, v: RobotView) -> float:
+        """Silence after which a robot is offline: ``stale_periods`` of its own telemetry
+        period (the larger of the gap's EWMA and its decaying maximum), floored at
+        ``stale_floor_s`` and capped at ``stale_after_s``; ``restart_grace_s`` for robots not
+        heard from since a restart, so they have time to reconnect."""
+        cfg = self.cfg
+        if not v.heard:
+            return max(cfg.restart_grace_s, cfg.stale_after_s)
+        if v.records < MIN_GAPS:
+            return cfg.stale_after_s
+        period = max(v.gap_s, v.gap_max_s)
+        return min(cfg.stale_after_s, max(cfg.stale_floor_s, cfg.stale_periods * period))
 
     def order(self, robot: str, action: str, now: float) -> None:
         """An operator's abort or resume for ``robot``."""
@@ -193,9 +252,7 @@ class FleetCore:
     def watchdog(self, now: float) -> list[str]:
         """Mark silent robots offline (a frozen process keeps its token alive)."""
         gone = [
-            r
-            for r, v in self.views.items()
-            if v.online and now - v.last_seen > self.cfg.stale_after_s
+            r for r, v in self.views.items() if v.online and now - v.last_seen > self.stale_limit(v)
         ]
         for r in gone:
             self._offline(r, now, "stale")

@@ -50,6 +50,9 @@ class Inflight:
     accepted: bool = False
     accepted_at: float = 0.0
     request: Request | None = None  # restored if the command expires unacknowledged
+    #: after a coordinator restart: not re-sent (nor expired, nor timed out) until the robot is
+    #: heard from again, so re-sends to a robot that has not reconnected burn no attempts
+    held: bool = False
 
 
 @dataclass(slots=True)
@@ -96,6 +99,8 @@ class Scheduler:
             if ev["robot"] in self.robots and ev["action"] in ("abort", "resume"):
                 self.orders[ev["robot"]] = ev["action"]
             return []
+        if kind == "reachable":
+            return self._reachable(ev["robot"])
         raise ValueError(f"unknown event kind {kind!r}")
 
     def _request(self, req: Request) -> list[str]:
@@ -120,6 +125,18 @@ class Scheduler:
                 del self.inflight[cid]
                 notes.append(f"{robot}: offline, {cid} dropped, slot freed")
         return notes
+
+    def _reachable(self, robot: str) -> list[str]:
+        """The robot was heard from after a restart: re-send its held commands now."""
+        notes = []
+        for cid, inf in self.inflight.items():
+            if inf.cmd.robot_id == robot and inf.held:
+                inf.held, inf.accepted, inf.sent_at = False, False, float("-inf")
+                notes.append(f"{robot}: {cid} re-sent on reconnection")
+        return notes
+
+    def held_robots(self) -> set[str]:
+        return {i.cmd.robot_id for i in self.inflight.values() if i.held}
 
     def _ack(self, cmd_id: str, status: str, t: float) -> list[str]:
         inf = self.inflight.get(cmd_id)
@@ -179,8 +196,8 @@ class Scheduler:
         aborting = {r for r, a in self.orders.items() if a == "abort"}
         for inf in self.inflight.values():
             c = inf.cmd
-            if c.robot_id in aborting:
-                continue  # its abort (below) ends this command
+            if c.robot_id in aborting or inf.held:
+                continue  # its abort (below) ends this command; held: robot not back yet
             if inf.accepted:
                 if now - inf.accepted_at > cfg.calibration_timeout_s:
                     out.append(Decision("timeout", c, now))
@@ -251,10 +268,13 @@ class Scheduler:
             raise ValueError(f"unknown decision kind {d.kind!r}")
 
     def resync(self) -> None:
-        """After a coordinator restart: re-send every in-flight command (same id, so robots act
-        once) to learn acks that arrived while it was down; a 'done' is simply re-acked."""
+        """After a coordinator restart: hold every in-flight command until its robot is heard
+        from again (liveliness or telemetry: a ``reachable`` event), then re-send it with its
+        own id, so robots act once and a 'done' that arrived while the coordinator was down is
+        simply re-acked. Sending at start-up would reach robots that have not reconnected yet
+        and burn an attempt each restart."""
         for inf in self.inflight.values():
-            inf.accepted, inf.sent_at = False, float("-inf")
+            inf.held = True
 
     # ---------------------------------------------------------------- snapshot
     def snapshot(self) -> dict:

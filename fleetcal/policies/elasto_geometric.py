@@ -22,6 +22,7 @@ from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.robot import N_JOINTS
 from fleetcal.cells.twin_model import TwinModel
 from fleetcal.policies.base import CalibrationProblem, Calibrator
+from fleetcal.policies.options import check_options
 
 TORQUE_SLOTS = 64
 ARCMIN = np.deg2rad(1.0 / 60.0)
@@ -56,6 +57,7 @@ class ElastoGeometricCalibrator(Calibrator):
         backlash_prior_arcmin: float = 2.0,
         max_nfev: int = 30,
     ) -> None:
+        check_options("lm_elastic", {k: v for k, v in locals().items() if k != "self"})
         self.window = window
         self.robust = robust
         self.robust_scale = robust_scale_um * 1e-6

@@ -14,12 +14,14 @@ import numpy as np
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.policies.base import Calibrator, concat
+from fleetcal.policies.options import check_options
 
 
 class IterativeJacobianCalibrator(Calibrator):
     name = "iterative_jacobian"
 
     def __init__(self, gain: float = 0.35, damping: float = 100.0) -> None:
+        check_options("iterative_jacobian", {"gain": gain, "damping": damping})
         self.gain = gain
         self.damping = damping
 

@@ -15,6 +15,7 @@ from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.cells.params import ANGULAR
 from fleetcal.policies.base import DEG, CalibrationProblem, Calibrator, concat
+from fleetcal.policies.options import check_options
 
 CHI2_3DOF_999 = 16.27
 
@@ -31,6 +32,7 @@ class KalmanCalibrator(Calibrator):
         gate: float = CHI2_3DOF_999,
         iterations: int = 2,
     ) -> None:
+        check_options("ekf", {k: v for k, v in locals().items() if k != "self"})
         self.model_sigma = model_sigma_um * 1e-6
         self.q_len = drift_length_um_per_sqrt_h * 1e-6
         self.q_ang = drift_angle_deg_per_sqrt_h * DEG

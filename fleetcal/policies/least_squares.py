@@ -16,6 +16,7 @@ from scipy.optimize import least_squares
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.policies.base import CalibrationProblem, Calibrator, concat
+from fleetcal.policies.options import check_options
 
 
 class LeastSquaresCalibrator(Calibrator):
@@ -29,6 +30,7 @@ class LeastSquaresCalibrator(Calibrator):
         prior_weight: float = 1.0,
         max_nfev: int = 30,
     ) -> None:
+        check_options("lm", {k: v for k, v in locals().items() if k != "self"})
         self.window = window
         self.robust = robust
         self.robust_scale = robust_scale_um * 1e-6

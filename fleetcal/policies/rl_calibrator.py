@@ -22,6 +22,7 @@ from fleetcal.cells.calibration_mdp import (
 )
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.policies.base import CalibrationProblem, Calibrator, concat
+from fleetcal.policies.options import check_options
 from fleetcal.policies.policy_checkpoint import NumpyActor, load_actor, shipped_checkpoint
 
 _CACHE: dict[Path, tuple[NumpyActor, dict[str, Any]]] = {}
@@ -40,6 +41,7 @@ class RLCalibrator(Calibrator):
     name = "rl"
 
     def __init__(self, checkpoint: str | None = None) -> None:
+        check_options("rl", {"checkpoint": checkpoint})
         self.checkpoint = Path(checkpoint) if checkpoint else shipped_checkpoint()
         self.policy, self.metadata = cached_actor(self.checkpoint)
 

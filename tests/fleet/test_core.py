@@ -77,12 +77,13 @@ def test_restart_restores_same_state(tmp_path):
     core2 = FleetCore(cfg, Journal(db))
     core2.restore(1.0)
     after = core2.scheduler.snapshot()
-    for inf in after["inflight"].values():  # resync only forces a re-send of in-flight work
-        inf["sent_at"], inf["accepted"] = before["inflight"][inf["cmd"]["cmd_id"]]["sent_at"], False
-    for inf in before["inflight"].values():
-        inf["accepted"] = False
+    for inf in after["inflight"].values():  # resync only holds in-flight work
+        assert inf["held"]
+        inf["held"] = False
     assert after == before
-    resent = core2.tick(1.0)
+    assert core2.tick(5.0) == []  # held: no re-send (and no attempt burnt) before it is back
+    core2.on_liveliness(cmd.robot_id, True, 5.1, cell="c1")
+    resent = core2.tick(5.2)
     assert [(c.cmd_id, c.attempt) for c in resent] == [(cmd.cmd_id, 2)]
     ids = [r["cmd_id"] for r in core2.journal.commands()]
     assert len(ids) == len(set(ids)) == 2

@@ -205,8 +205,10 @@ def test_resync_resends_with_same_id():
     step(s, 0.0)
     ack(s, "a-1", "accepted", 0.1)
     s.resync()
-    (d,) = step(s, 0.2)
-    assert (d.kind, d.cmd.cmd_id) == ("resend", "a-1")
+    assert step(s, 100.0) == []  # held until the robot is back: no attempt burnt, no expiry
+    s.observe({"kind": "reachable", "t": 100.1, "robot": "a"})
+    (d,) = step(s, 100.2)
+    assert (d.kind, d.cmd.cmd_id, d.cmd.attempt) == ("resend", "a-1", 2)
 
 
 @pytest.mark.parametrize("k", [1, 2, 3])

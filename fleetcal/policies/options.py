@@ -1,0 +1,106 @@
+"""Typed option models of every calibrator kind: the scenario's ``calibrators.N.options``.
+
+Options come from user files, so each kind has a pydantic model with unknown keys forbidden,
+exact types (an integer option refuses 1.5: ``max_nfev: 1.5`` once made scipy loop for minutes)
+and finite, physically sensible bounds. Constructors call :func:`check_options`, so a bad value
+is a :class:`ConfigError` naming the option (the CLI prints it and exits 2), never a
+``TypeError`` deep inside scipy.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from fleetcal.cells.errors import ConfigError
+
+#: Longest echoed option value in an error message (user input may be megabytes long).
+MAX_ECHO = 80
+
+
+class _Options(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+
+Window = Annotated[int, Field(ge=1, le=100_000)] | None
+Nfev = Annotated[int, Field(ge=1, le=10_000)]
+
+
+class LMOptions(_Options):
+    """``lm``: Levenberg-Marquardt / TRF over the measurement history."""
+
+    window: Window = None
+    robust: bool = True
+    robust_scale_um: Annotated[float, Field(gt=0, le=1e5)] = 60.0
+    prior_weight: Annotated[float, Field(ge=0, le=1e6)] = 1.0
+    max_nfev: Nfev = 30
+
+
+class ElasticLMOptions(_Options):
+    """``lm_elastic``: LM with joint compliance and backlash parameters."""
+
+    window: Window = None
+    robust: bool = True
+    robust_scale_um: Annotated[float, Field(gt=0, le=1e5)] = 60.0
+    compliance_prior: Annotated[float, Field(gt=0, le=1.0)] = 1e-4
+    backlash_prior_arcmin: Annotated[float, Field(gt=0, le=600.0)] = 2.0
+    max_nfev: Nfev = 30
+
+
+class IterativeJacobianOptions(_Options):
+    """``iterative_jacobian``: damped Gauss-Newton steps."""
+
+    gain: Annotated[float, Field(gt=0, le=2.0)] = 0.35
+    damping: Annotated[float, Field(ge=0, le=1e9)] = 100.0
+
+
+class EKFOptions(_Options):
+    """``ekf``: extended Kalman filter with random-walk drift."""
+
+    model_sigma_um: Annotated[float, Field(ge=0, le=1e5)] = 40.0
+    drift_length_um_per_sqrt_h: Annotated[float, Field(ge=0, le=1e5)] = 10.0
+    drift_angle_deg_per_sqrt_h: Annotated[float, Field(ge=0, le=10.0)] = 0.003
+    period_s: Annotated[float, Field(gt=0, le=1e7)] = 60.0
+    gate: Annotated[float, Field(gt=0, le=1e6)] = 16.27
+    iterations: Annotated[int, Field(ge=1, le=100)] = 2
+
+
+class RLOptions(_Options):
+    """``rl``: the learned calibrator; ``checkpoint`` is a path (default: the shipped one)."""
+
+    checkpoint: Annotated[str, Field(min_length=1, max_length=4096)] | None = None
+
+
+class NoOptions(_Options):
+    """``none``: no options."""
+
+
+MODELS: dict[str, type[_Options]] = {
+    "lm": LMOptions,
+    "lm_elastic": ElasticLMOptions,
+    "iterative_jacobian": IterativeJacobianOptions,
+    "ekf": EKFOptions,
+    "rl": RLOptions,
+    "none": NoOptions,
+}
+
+
+def _echo(value: object) -> str:
+    s = repr(value)
+    return s if len(s) <= MAX_ECHO else f"{s[:MAX_ECHO]}...(+{len(s) - MAX_ECHO} chars)"
+
+
+def check_options(kind: str, options: dict[str, Any]) -> BaseModel:
+    """Validate ``options`` of calibrator ``kind``; raise ConfigError on the first bad one."""
+    model = MODELS[kind]
+    try:
+        return model.model_validate(options)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        field = ".".join(str(p) for p in err["loc"])
+        if err.get("type") == "extra_forbidden":
+            msg = f"unknown option for kind '{kind}'; valid: {list(model.model_fields)}"
+        else:
+            msg = f"{err.get('msg', 'invalid value')} (got {_echo(err.get('input'))})"
+        raise ConfigError(None, f"options.{field}", msg) from None
