@@ -16,18 +16,33 @@ import sys
 
 
 def _run_coordinator(args: argparse.Namespace) -> int:
+    import yaml
+    from pydantic import ValidationError
+
     from fleetcal.fleet.config import CoordinatorConfig
     from fleetcal.fleet.daemon import serve
 
-    cfg = CoordinatorConfig.load(
-        args.config,
-        listen=args.listen,
-        connect=args.connect,
-        db=args.db,
-        router=True if args.router else None,
-        site=args.site,
-        http_port=args.http_port,
-    )
+    try:
+        cfg = CoordinatorConfig.load(
+            args.config,
+            listen=args.listen,
+            connect=args.connect,
+            db=args.db,
+            router=True if args.router else None,
+            site=args.site,
+            http_port=args.http_port,
+        )
+    except ValidationError as exc:  # one line naming the field, exit 2 (bad input)
+        err = exc.errors()[0]
+        field = ".".join(str(p) for p in err["loc"]) or "(config)"
+        print(
+            f"error: {args.config or 'options'}: field '{field}' {err['msg']}"[:500],
+            file=sys.stderr,
+        )
+        return 2
+    except (OSError, ValueError, yaml.YAMLError) as exc:  # unreadable file, YAML/JSON syntax
+        print(f"error: {args.config}: {exc}"[:500], file=sys.stderr)
+        return 2
     return serve(cfg)
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from fleetcal.fleet.detector import ChartLimits, TriggerConfig, fleet_arl0
 from fleetcal.fleet.keys import check_name
@@ -65,6 +65,42 @@ class AuthSettings(_Strict):
     dictionary_file: str | None = None
 
 
+class TlsSettings(_Strict):
+    """zenoh ``transport/link/tls`` (file paths, PEM). With ``enable_mtls`` every connecting
+    session must show a certificate signed by ``root_ca_certificate``; its common name is the
+    subject the access-control policy matches (``cert_common_names``)."""
+
+    root_ca_certificate: str | None = None
+    listen_private_key: str | None = None
+    listen_certificate: str | None = None
+    enable_mtls: bool = False
+    connect_private_key: str | None = None
+    connect_certificate: str | None = None
+    verify_name_on_connect: bool = True
+
+    def zenoh_keys(self) -> dict[str, Any]:
+        return {k: v for k, v in self.model_dump().items() if v is not None}
+
+
+class AdmissionSettings(_Strict):
+    """Which robot ids get a place in the registry (and the journal). With a declared
+    ``fleet`` only those ids, each in its own cell; otherwise enrolment of unknown ids, at most
+    ``max_robots`` in all and ``enrol_per_s`` new ones a second (bursts of ``enrol_burst``)."""
+
+    max_robots: int = Field(10_000, ge=1, le=1_000_000)
+    enrol_per_s: float = Field(500.0, gt=0)
+    enrol_burst: int = Field(5_000, ge=1)
+
+
+def _loopback(endpoint: str) -> bool:
+    """tcp/127.0.0.1:7447, tls/localhost:7447, tcp/[::1]:7447, unixsock-stream/... are local."""
+    proto, _, rest = endpoint.partition("/")
+    if proto.startswith("unixsock"):
+        return True
+    host = rest.split("#", 1)[0].rsplit(":", 1)[0].strip("[]")
+    return host == "localhost" or host == "::1" or host.startswith("127.")
+
+
 class CoordinatorConfig(_Strict):
     site: str = "site"
     listen: list[str] = Field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
@@ -92,13 +128,56 @@ class CoordinatorConfig(_Strict):
     overlap_groups: list[list[str]] = Field(default_factory=list)
     workspaces: dict[str, Workspace] = Field(default_factory=dict)
     auth: AuthSettings = Field(default_factory=AuthSettings)
+    tls: TlsSettings | None = None
     access_control: dict[str, Any] | None = None
+    fleet: dict[str, list[str]] | None = Field(
+        None, description="declared fleet, cell -> robot ids: only these are admitted"
+    )
+    admission: AdmissionSettings = Field(default_factory=AdmissionSettings)
     zenoh: dict[str, Any] = Field(default_factory=dict, description="raw zenoh config overrides")
 
     @field_validator("site")
     @classmethod
     def _site(cls, v: str) -> str:
         return check_name(v, "site")
+
+    @field_validator("fleet")
+    @classmethod
+    def _fleet(cls, v: dict[str, list[str]] | None) -> dict[str, list[str]] | None:
+        if v is None:
+            return v
+        seen: set[str] = set()
+        for cell, robots in v.items():
+            check_name(cell, "cell")
+            for r in robots:
+                if check_name(r, "robot") in seen:
+                    raise ValueError(f"robot {r!r} declared in two cells")
+                seen.add(r)
+        return v
+
+    @property
+    def authenticated(self) -> bool:
+        """Connecting sessions must prove who they are (usrpwd dictionary or mutual TLS)."""
+        return bool(self.auth.dictionary_file) or bool(self.tls and self.tls.enable_mtls)
+
+    @model_validator(mode="after")
+    def _unauthenticated_is_loopback_only(self) -> CoordinatorConfig:
+        """Without authentication anyone who reaches the port can act as any robot, so the
+        unauthenticated mode is for development on 127.0.0.1 only."""
+        if not self.authenticated:
+            exposed = [e for e in self.listen if not _loopback(e)]
+            if exposed:
+                raise ValueError(
+                    f"listen endpoint(s) {exposed} are not loopback: turn on auth "
+                    "(auth.dictionary_file or tls.enable_mtls) before listening beyond 127.0.0.1"
+                )
+        return self
+
+    def declared(self) -> dict[str, str] | None:
+        """Declared robot -> cell, or None when robots enrol."""
+        if self.fleet is None:
+            return None
+        return {r: cell for cell, robots in self.fleet.items() for r in robots}
 
     @classmethod
     def load(cls, path: str | Path | None, **overrides: Any) -> CoordinatorConfig:

@@ -71,6 +71,10 @@ class FleetCore:
         #: rejections worth a log line: (reason, key, detail, suppressed since the last line)
         self.reports: list[tuple[str, str, str, int]] = []
         self._limiter = ReportLimiter(cfg.log_interval_s)
+        self._declared = cfg.declared()
+        adm = cfg.admission
+        self._tokens, self._token_t = float(adm.enrol_burst), 0.0
+        self._pending: list[dict] = []  # events journaled together at the next flush
 
     # ---------------------------------------------------------------- durability
     def restore(self, now: float) -> int:
@@ -93,12 +97,23 @@ class FleetCore:
         return len(entries)
 
     def _event(self, ev: dict) -> None:
-        self._last_seq = self.journal.append("event", ev["t"], ev)
-        self.scheduler.observe(ev)
+        """Queue a scheduler input; :meth:`flush` journals the queue in one transaction, then
+        applies it (thousands of robots coming online cost one commit, not thousands)."""
+        self._pending.append(ev)
+
+    def flush(self) -> None:
+        if not self._pending:
+            return
+        evs, self._pending = self._pending, []
+        self._last_seq = self.journal.append_many([("event", ev["t"], ev) for ev in evs])
+        for ev in evs:
+            self.scheduler.observe(ev)
         self._busy = set(self.scheduler.calibrating())
         self._dirty = True
+        self.counters["journal_commits"] += 1
 
     def compact(self) -> None:
+        self.flush()
         if self._dirty and self._last_seq:
             self.journal.compact(self.scheduler.snapshot(), self._last_seq)
             self._dirty = False
@@ -123,6 +138,8 @@ class FleetCore:
             )
             return False
         if v is None:
+            if not self._admit(rec, now):
+                return False
             v = self.views[rec.robot_id] = RobotView(cell=rec.cell, last_seen=now)
             self._event({"kind": "online", "t": now, "robot": rec.robot_id, "cell": rec.cell})
         elif not v.online:
@@ -174,6 +191,33 @@ class FleetCore:
         )
         return True
 
+    def _admit(self, rec: Telemetry, now: float) -> bool:
+        """Admission of an id never seen: the declared fleet, or enrolment under a cap and a
+        token-bucket rate. Refused ids leave no trace but a counter (nothing is journaled)."""
+        key = f"{rec.cell}/{rec.robot_id}"
+        if self._declared is not None:
+            cell = self._declared.get(rec.robot_id)
+            if cell is None:
+                self.reject("admission_unknown", key=key, now=now)
+                return False
+            if cell != rec.cell:
+                self.reject("identity", key=key, detail=f"declared in {cell}", now=now)
+                return False
+            return True
+        adm = self.cfg.admission
+        if len(self.views) >= adm.max_robots:
+            self.reject("admission_cap", key=key, detail=f"{adm.max_robots} robots", now=now)
+            return False
+        self._tokens = min(
+            float(adm.enrol_burst), self._tokens + (now - self._token_t) * adm.enrol_per_s
+        )
+        self._token_t = now
+        if self._tokens < 1.0:
+            self.reject("admission_rate", key=key, detail=f"{adm.enrol_per_s}/s", now=now)
+            return False
+        self._tokens -= 1.0
+        return True
+
     def on_ack(self, ack: Ack, now: float, cell: str | None = None) -> None:
         """An ack from ``.../<cell>/<robot>/ack``; one for a command of another robot or cell
         (a forgery, or a stale one) changes nothing."""
@@ -194,6 +238,7 @@ class FleetCore:
                 "status": ack.status,
             }
         )
+        self.flush()  # acks are rare and free slots: applied at once
         if ack.status in ("done", "rejected") and ack.robot_id in self.engines:
             self.engines[ack.robot_id].reset()
 
@@ -241,6 +286,7 @@ class FleetCore:
     def order(self, robot: str, action: str, now: float) -> None:
         """An operator's abort or resume for ``robot``."""
         self._event({"kind": "order", "t": now, "robot": robot, "action": action})
+        self.flush()
 
     def _offline(self, robot: str, now: float, why: str) -> None:
         self.views[robot].online = False
@@ -256,6 +302,7 @@ class FleetCore:
         ]
         for r in gone:
             self._offline(r, now, "stale")
+        self.flush()
         self._check_constraints()
         return gone
 
@@ -280,6 +327,7 @@ class FleetCore:
     # ---------------------------------------------------------------- decisions
     def tick(self, now: float) -> list[Command]:
         """Journal, then commit, this moment's decisions; return the commands to publish."""
+        self.flush()
         decisions = self.scheduler.tick(now)
         if not decisions:
             return []

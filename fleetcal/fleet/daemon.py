@@ -40,6 +40,8 @@ CHANNEL_CAPACITY = 65_536
 MAX_BATCH_ITEMS = 20_000
 STATUS_PERIOD_S = 0.5
 WATCHDOG_PERIOD_S = 0.1
+#: robots per status page (zenoh queryable ``?offset=N;limit=M``, HTTP shows the first page)
+STATUS_PAGE = 500
 LIVE_AFTER_S = 10.0  # /healthz fails when the loop has not turned for this long
 READY_AFTER_S = 2.0  # /readyz fails sooner: a stalled loop should get no new work
 #: chunks after the site and the literal last chunk of each input's key
@@ -86,6 +88,7 @@ class Coordinator:
         self._polls: list[tuple[str, Callable[[], tuple[str, bytes] | None]]] = []
         self._status_json = b"{}"
         self._status: dict = {}
+        self._rows: list[tuple[str, dict]] = []
         self._metrics = ""
         self._proc = psutil.Process()
         self._last_watchdog = self._last_compact = self._last_status = time.time()
@@ -122,7 +125,7 @@ class Coordinator:
             keys.all_liveliness(site),
             lambda k, alive: self._enqueue("live", k, b"1" if alive else b""),
         )
-        t.queryable(keys.status(site), lambda _params: self._status_json)
+        t.queryable(keys.status(site), self._status_query)
         t.queryable(f"{keys.ROOT}/{site}/coordinator/control", self._control)
         if cfg.http_port:
             self.http = StatusServer(
@@ -132,6 +135,14 @@ class Coordinator:
                 self.http = None
         self._side("status", self._refresh, time.time())
         self._ready = True
+        if not cfg.authenticated:
+            self._emit(
+                "UNAUTHENTICATED MODE: any local process can publish as any robot and order "
+                "recalibrations; for development on 127.0.0.1 only (see docs/fleet.md, "
+                "'Threat model')",
+                logging.WARNING,
+                listen=cfg.listen,
+            )
         self._emit(
             "coordinator started",
             site=site,
@@ -162,6 +173,20 @@ class Coordinator:
             return
         self.core.counters[f"queued_{tag}"] += 1
         self._q.put((tag, key, payload))
+
+    def _status_query(self, params: str) -> bytes:
+        """The snapshot; ``offset=N;limit=M`` pages through the robots (sorted by id)."""
+        kv = dict(p.split("=", 1) for p in params.split(";") if "=" in p)
+        if "offset" not in kv and "limit" not in kv:
+            return self._status_json
+        try:
+            off = max(0, int(kv.get("offset", "0")[:9]))
+            lim = min(STATUS_PAGE, max(1, int(kv.get("limit", str(STATUS_PAGE))[:9])))
+        except ValueError:
+            return json.dumps({"ok": False, "error": "offset and limit are integers"}).encode()
+        st, rows = self._status, self._rows
+        page = {**st, "robots": dict(rows[off : off + lim]), "page": {"offset": off, "limit": lim}}
+        return json.dumps(page).encode()
 
     def _control(self, params: str) -> bytes:
         """``.../coordinator/control?action=abort;robot=r1``: queue an operator order."""
@@ -329,6 +354,11 @@ class Coordinator:
 
     def _refresh(self, now: float) -> None:
         st = self.core.status(now)
+        rows = list(st["robots"].items())  # sorted by id; the snapshot holds one page of them
+        st["robots"] = dict(rows[:STATUS_PAGE])
+        st["robots_total"] = len(rows)
+        st["page"] = {"offset": 0, "limit": STATUS_PAGE}
+        self._rows = rows
         gauges = self.core.gauges()
         gauges["queue_depth"] = self._q.qsize()
         gauges["process_cpu_seconds"] = sum(self._proc.cpu_times()[:2])

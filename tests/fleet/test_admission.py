@@ -1,0 +1,95 @@
+"""Admission of robot ids, batched journal commits, bounded status pages and the loopback-only
+unauthenticated mode: what 100 000 fresh robot ids can make the coordinator do."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+from pydantic import ValidationError
+
+from fleetcal.fleet.codec import Telemetry
+from fleetcal.fleet.config import CoordinatorConfig
+from fleetcal.fleet.core import FleetCore
+from fleetcal.fleet.store import Journal
+
+
+def rec(robot, seq=0, err=1e-4, cell="c1", payload=0.0):
+    return Telemetry(
+        robot_id=robot,
+        sim_time_s=seq * 0.1,
+        seq=seq,
+        error_ewma_m=err,
+        residual_rms_m=err,
+        temperature_k=295.0,
+        payload_kg=payload,
+        state="producing",
+        time_since_calibration_s=seq * 0.1,
+        cell=cell,
+    )
+
+
+def make(tmp_path, **cfg) -> FleetCore:
+    c = CoordinatorConfig(db=str(tmp_path / "j.db"), **cfg)
+    return FleetCore(c, Journal(c.db))
+
+
+def test_declared_fleet_admits_only_its_robots_in_their_cells(tmp_path):
+    core = make(tmp_path, fleet={"c1": ["r1", "r2"], "c2": ["r9"]})
+    core.ingest(rec("r1"), 0.0)
+    core.ingest(rec("x" * 64), 0.0)  # a stranger's fresh id
+    core.ingest(rec("r9", cell="evil"), 0.0)  # squatting a declared id from another cell
+    core.ingest(rec("r9", cell="c2"), 0.1)  # the real r9 is still welcome
+    core.tick(0.2)
+    assert set(core.views) == {"r1", "r9"}
+    assert core.counters["rejected_admission_unknown"] == 1
+    assert core.counters["rejected_identity"] == 1
+    assert set(core.scheduler.robots) == {"r1", "r9"}  # nothing journaled for strangers
+
+
+def test_enrolment_is_capped_and_rate_limited_and_journaled_in_batches(tmp_path):
+    core = make(tmp_path, admission={"max_robots": 1000, "enrol_per_s": 100, "enrol_burst": 200})
+    t0 = time.perf_counter()
+    for i in range(100_000):
+        core.ingest(rec(f"{i:064d}"), 1.0 + i * 1e-4)  # 100 000 ids in 10 s
+    core.tick(11.0)
+    elapsed = time.perf_counter() - t0
+    known = len(core.views)
+    assert known <= 200 + 100 * 10 + 1 and known <= 1000
+    assert core.counters["rejected_admission_cap"] + core.counters["rejected_admission_rate"] == (
+        100_000 - known
+    )
+    assert core.counters["journal_commits"] <= 2  # one commit for every online event of a step
+    assert core.journal.journal_length() == known
+    assert len(core.reports) <= 3  # one report per reason, not one per id
+    assert elapsed < 30.0
+
+
+def test_status_page_is_bounded(tmp_path):
+    from fleetcal.fleet.daemon import STATUS_PAGE, Coordinator
+
+    c = Coordinator(
+        CoordinatorConfig(db=str(tmp_path / "c.db"), http_port=0, admission={"max_robots": 2000})
+    )
+    for i in range(1500):
+        c.core.ingest(rec(f"r{i:05d}"), 0.0)
+    c.core.tick(0.0)
+    c._refresh(0.0)
+    assert len(c._status["robots"]) == STATUS_PAGE and c._status["robots_total"] == 1500
+    page = json.loads(c._status_query("offset=1400;limit=500"))
+    assert next(iter(page["robots"])) == "r01400" and len(page["robots"]) == 100
+    assert len(json.loads(c._status_query("limit=99999"))["robots"]) == STATUS_PAGE
+    c.journal.close()
+
+
+@pytest.mark.parametrize("endpoint", ["tcp/0.0.0.0:7447", "tcp/192.168.1.5:7447", "tls/[::]:7447"])
+def test_unauthenticated_mode_refuses_non_loopback_endpoints(tmp_path, endpoint):
+    with pytest.raises(ValidationError, match="not loopback"):
+        CoordinatorConfig(listen=[endpoint])
+    dictionary = tmp_path / "creds.txt"
+    dictionary.write_text("r1:secret\n")
+    ok = CoordinatorConfig(listen=[endpoint], auth={"dictionary_file": str(dictionary)})
+    assert ok.authenticated
+    for local in ("tcp/127.0.0.1:7447", "tcp/localhost:1", "tcp/[::1]:7447"):
+        assert not CoordinatorConfig(listen=[local]).authenticated
