@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help setup demo test fuzz lint bench clean
+.PHONY: help setup demo test fuzz restarts lint bench clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-8s %s\n", $$1, $$2}'
@@ -30,6 +30,9 @@ test: $(STAMP) ## lint, format check and the whole test suite (layering included
 
 fuzz: $(STAMP) ## 100k fuzz examples per parser (codec, scenario and robot files)
 	FLEETCAL_FUZZ_EXAMPLES=100000 $(BIN)/python -m pytest tests/fuzz -p no:cacheprovider --timeout 0
+
+restarts: $(STAMP) ## the 20-kill coordinator restart test (make test runs 8 kills)
+	FLEETCAL_KILLS=20 $(BIN)/python -m pytest tests/fleet/test_restarts.py -p no:cacheprovider -s
 
 lint: $(STAMP) ## ruff check and format check
 	$(BIN)/ruff check fleetcal tests tools

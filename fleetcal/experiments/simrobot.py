@@ -62,6 +62,7 @@ class SimResult:
     max_concurrent: dict[str, int] = field(default_factory=dict)
     overlap_violations: int = 0
     ticks_late: int = 0
+    executed: list[str] = field(default_factory=list)  # recalibrations carried out, by cmd id
 
 
 def run(spec: dict) -> SimResult:
@@ -81,6 +82,7 @@ def run(spec: dict) -> SimResult:
             spec.get("mode", "peer"),
             spec.get("user"),
             spec.get("password"),
+            overrides=spec.get("zenoh"),
         )
     )
     robots: dict[str, SimRobot] = {}
@@ -132,6 +134,8 @@ def run(spec: dict) -> SimResult:
             if rb.state == "calibrating" and t - rb.cal_started >= calib_s:
                 rb.state, rb.last_cal, rb.step_done = "producing", t, True
                 rb.calibrations += 1
+                if rb.cmd is not None:
+                    res.executed.append(rb.cmd.cmd_id)
                 if rb.cmd is not None and rb.robot_id not in no_ack:
                     _agent_of(agents, rb.cell).ack(rb.cmd, "done")
                 rb.cmd = None
