@@ -1,10 +1,11 @@
 """Compiled kernels of the pose programs: the region test of rejection sampling and the
 damped least-squares IK, on the nominal model of one arm.
 
-Why compiled: a reset samples tens of thousands of joint configurations per arm and runs 60
-IK iterations over the grid targets; as numpy over kinematics.chain that was most of a
-cell's reset (hundreds of ms for four arms). Here each pose is one pass of kin_kernels'
-frame recursion, and the region test stops as soon as enough configurations are accepted.
+Why compiled: a pose library (pose_library) tests hundreds of thousands of joint draws
+against its region and runs 60 IK iterations for every target and seed; as numpy over
+kinematics.chain that cost hundreds of ms per arm. Here each pose is one pass of
+kin_kernels' frame recursion, and the region test leaves a chain at its first failed
+necessary condition.
 The equations are kinematics.chain / inverse_kinematics.solve_positions's; the tests check
 the kernels against them (same accept decisions, IK to 1e-12 rad).
 

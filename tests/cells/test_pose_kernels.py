@@ -1,5 +1,4 @@
-"""The compiled pose programs give the numpy definitions' answers, and leave the generator
-exactly where drawing every round in full would."""
+"""The compiled pose kernels give the numpy definitions' answers."""
 
 from __future__ import annotations
 
@@ -10,19 +9,9 @@ from fleetcal.cells import pose_kernels
 from fleetcal.cells.inverse_kinematics import joint_jacobian, solve_positions
 from fleetcal.cells.kinematics import ArmGeometry, chain
 from fleetcal.cells.params import N_PARAMS
-from fleetcal.cells.poses import (
-    FLOOR_MARGIN_M,
-    JOINT_SPAN,
-    MAX_ROUNDS,
-    SAMPLES,
-    UnreachableRegionError,
-    _region_world,
-    _skip_doubles,
-    default_region,
-    sample_in_region,
-)
+from fleetcal.cells.pose_library import FLOOR_MARGIN_M
+from fleetcal.cells.poses import default_region, sample_in_region
 from fleetcal.cells.robot import load_robot
-from fleetcal.cells.scenario_schema import Region
 
 
 def _geom(model: str) -> ArmGeometry:
@@ -38,26 +27,12 @@ def _numpy_accept(geom: ArmGeometry, q: np.ndarray, center, size) -> np.ndarray:
     return inside & np.all(heights[:, 2:] > -FLOOR_MARGIN_M, axis=1)
 
 
-def _numpy_sample(geom, region, n, rng, scale=1.0) -> np.ndarray:
-    """sample_in_region as first written: every round drawn and tested in full."""
-    rb = geom.robot
-    lo, hi = np.maximum(rb.lower, -JOINT_SPAN), np.minimum(rb.upper, JOINT_SPAN)
-    center, size = _region_world(geom, region, scale)
-    found, total = [], 0
-    for _ in range(MAX_ROUNDS):
-        q = rng.uniform(lo, hi, (SAMPLES, 6))
-        found.append(q[_numpy_accept(geom, q, center, size)])
-        total += len(found[-1])
-        if total >= n:
-            return np.concatenate(found)[:n]
-    raise UnreachableRegionError("unreachable")
-
-
 @pytest.mark.parametrize("model", ["ur5", "irb120"])
 def test_region_mask_makes_the_numpy_decisions(model: str) -> None:
     geom = _geom(model)
     region = default_region(geom.robot)
-    center, size = _region_world(geom, region, 1.2)
+    center = geom.base_position + geom.base_rotation @ np.asarray(region.center_m)
+    size = np.asarray(region.size_m) * 1.2
     q = np.random.default_rng(3).uniform(-np.pi, np.pi, (40000, 6))
     want = _numpy_accept(geom, q, center, size)
     keep, hits = pose_kernels.region_mask(
@@ -66,33 +41,6 @@ def test_region_mask_makes_the_numpy_decisions(model: str) -> None:
     assert 50 < want.sum() < len(q)  # the test sees both answers
     np.testing.assert_array_equal(keep, want)
     assert hits == want.sum()
-
-
-@pytest.mark.parametrize("model", ["ur5", "irb120"])
-def test_sampling_equals_full_rounds_and_leaves_the_stream_in_place(model: str) -> None:
-    geom = _geom(model)
-    region = default_region(geom.robot)
-    a, b = np.random.default_rng(11), np.random.default_rng(11)
-    for rng in (a, b):  # a buffered 32-bit half must survive the skip
-        rng.permutation(7)
-    for n, scale in ((200, 1.2), (20, 1.0), (5, 0.6)):
-        np.testing.assert_array_equal(
-            sample_in_region(geom, region, n, a, scale), _numpy_sample(geom, region, n, b, scale)
-        )
-    np.testing.assert_array_equal(a.integers(0, 1000, 9), b.integers(0, 1000, 9))
-    np.testing.assert_array_equal(a.random(5), b.random(5))
-    assert a.bit_generator.state == b.bit_generator.state
-
-
-@pytest.mark.parametrize("bit_generator", [np.random.PCG64, np.random.PCG64DXSM, np.random.MT19937])
-def test_skip_doubles_is_drawing_them(bit_generator) -> None:
-    a, b = np.random.Generator(bit_generator(5)), np.random.Generator(bit_generator(5))
-    a.integers(0, 3, 3)
-    b.integers(0, 3, 3)
-    _skip_doubles(a, 12345)
-    b.random(12345)
-    np.testing.assert_array_equal(a.integers(0, 2**31, 4), b.integers(0, 2**31, 4))
-    np.testing.assert_array_equal(a.random(4), b.random(4))
 
 
 def _numpy_ik(geom, targets, q0, iterations=60, damping=1e-3, tol_m=1e-7):
@@ -131,10 +79,3 @@ def test_ik_kernel_follows_the_numpy_iteration(model: str) -> None:
     np.testing.assert_allclose(reached, targets[ok], atol=1e-6)
     p_kernel = pose_kernels.tool_points(*pose_kernels.arm_table(geom), goal)
     np.testing.assert_allclose(p_kernel, chain(geom, np.zeros(N_PARAMS), goal).point[0], atol=1e-12)
-
-
-def test_unreachable_region_still_raises() -> None:
-    geom = _geom("ur5")
-    far = Region(center_m=(5.0, 0.0, 0.0), size_m=(0.1, 0.1, 0.1))
-    with pytest.raises(UnreachableRegionError, match="reach the region"):
-        sample_in_region(geom, far, 3, np.random.default_rng(0))

@@ -1,11 +1,11 @@
-"""Resets reuse what does not depend on the episode (the layout's compiled MuJoCo model)
-and give bitwise the episodes a from-scratch build gives."""
+"""Resets reuse what does not depend on the episode (the layout's compiled MuJoCo model, the
+pose libraries) and give bitwise the episodes a from-scratch build gives."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from fleetcal.cells import twin_model
+from fleetcal.cells import pose_library, twin_model
 from fleetcal.cells.calibration_cell import CalibrationCell
 from fleetcal.cells.cell_layouts import grid_cell
 from fleetcal.cells.twin_model import TwinModel
@@ -23,14 +23,14 @@ def _episode(cell: CalibrationCell, episode: int, steps: int = 6) -> list[np.nda
 
 
 def test_cached_reset_equals_a_build_from_scratch_bitwise() -> None:
-    loaded = grid_cell(3, iterations=10, program="trajectory")
+    loaded = grid_cell(3, iterations=10, program="trajectory")  # every pose new: cold FCL
     warm = CalibrationCell(loaded)
     for episode in (0, 1):
         _episode(warm, episode)  # layout compiled, FCL memo filled, episode 1 just played
-    twin_model._compiled_layouts.clear()
     for episode in (1, 2, 1):
-        cold = CalibrationCell(loaded)  # own FCL world, empty memo, layout compiled anew
+        cold = CalibrationCell(loaded)  # own FCL world, empty memo, everything built anew
         twin_model._compiled_layouts.clear()
+        pose_library.clear()
         want = _episode(cold, episode)
         got = _episode(warm, episode)
         assert len(got) == len(want)
