@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter, deque
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -55,6 +56,7 @@ class FleetCore:
         self._busy: set[str] = set()  # robots holding a slot, refreshed on every state change
         self._requested_at: dict[str, float] = {}
         self.decision_latency_s: deque[float] = deque(maxlen=2048)
+        self.on_decision_latency: Callable[[float], None] | None = None  # e.g. a histogram
 
     # ---------------------------------------------------------------- durability
     def restore(self, now: float) -> int:
@@ -219,6 +221,8 @@ class FleetCore:
             t_req = self._requested_at.pop(d.cmd.robot_id, None)
             if t_req is not None and d.kind == "issue":
                 self.decision_latency_s.append(now - t_req)
+                if self.on_decision_latency is not None:
+                    self.on_decision_latency(now - t_req)
         self._busy = set(self.scheduler.calibrating())
         return out
 

@@ -18,8 +18,6 @@ import threading
 import time
 from collections.abc import Callable
 
-import psutil
-
 from fleetcal.fleet import keys
 from fleetcal.fleet.codec import (
     CodecError,
@@ -30,7 +28,8 @@ from fleetcal.fleet.codec import (
 )
 from fleetcal.fleet.config import CoordinatorConfig
 from fleetcal.fleet.core import FleetCore
-from fleetcal.fleet.http_status import StatusServer, prometheus_text
+from fleetcal.fleet.http_status import StatusServer
+from fleetcal.fleet.metrics import CoordinatorMetrics
 from fleetcal.fleet.store import Journal
 from fleetcal.fleet.transport import Transport, make_config
 
@@ -79,7 +78,14 @@ class Coordinator:
         self._status_json = b"{}"
         self._status: dict = {}
         self._metrics = ""
-        self._proc = psutil.Process()
+        self._gauges: dict[str, float] = {}
+        self.metrics = CoordinatorMetrics(
+            self._metric_counters,
+            lambda: self._gauges,
+            lambda: ((r, v.cell, v.error_m, v.online) for r, v in self.core.views.items()),
+            limit_m=cfg.triggers.limit_mm * 1e-3,
+        )
+        self.core.on_decision_latency = self.metrics.observe_latency
         self._last_watchdog = self._last_compact = self._last_status = time.time()
         self._beat = time.monotonic()  # last loop iteration, for /healthz and /readyz
         self._ready = False
@@ -145,6 +151,13 @@ class Coordinator:
             "loop_age_s": round(age, 3),
             "started": self._ready,
         }
+
+    def _metric_counters(self) -> dict[str, float]:
+        out: dict[str, float] = dict(self.core.counters)
+        if self.http is not None:
+            srv = self.http.server
+            out.update(http_refused=srv.refused, http_reaped=srv.reaped, http_errors=srv.errors)
+        return out
 
     def _enqueue(self, tag: str, key: str, payload: bytes) -> None:
         if self._q.qsize() >= MAX_QUEUE:
@@ -268,12 +281,15 @@ class Coordinator:
         st = self.core.status(now)
         gauges = self.core.gauges()
         gauges["queue_depth"] = self._q.qsize()
-        gauges["process_cpu_seconds"] = sum(self._proc.cpu_times()[:2])
+        gauges["process_cpu_seconds"] = time.process_time()  # opens no file, unlike psutil
         gauges["journal_entries"] = self.journal.journal_length()
+        if self.http is not None:
+            gauges["http_connections_active"] = self.http.server.active
         st["gauges"] = gauges
         self._status = st
         self._status_json = json.dumps(st).encode()
-        self._metrics = prometheus_text(self.core.counters, gauges)
+        self._gauges = gauges
+        self._metrics = self.metrics.text()
 
     def run(self) -> None:
         while not self.stop_event.is_set():

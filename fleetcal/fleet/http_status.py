@@ -17,7 +17,7 @@ import json
 import socket
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
 from urllib.parse import urlsplit
@@ -29,16 +29,6 @@ LISTEN_BACKLOG = 1024
 BUSY = b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
 
 _STATIC: dict[str, tuple[str, str]] = {}
-
-
-def prometheus_text(counters: Mapping[str, float], gauges: Mapping[str, float]) -> str:
-    """Prometheus exposition format, ``fleetcal_`` prefixed."""
-    lines = []
-    for name, val in sorted(counters.items()):
-        lines += [f"# TYPE fleetcal_{name}_total counter", f"fleetcal_{name}_total {val}"]
-    for name, val in sorted(gauges.items()):
-        lines += [f"# TYPE fleetcal_{name} gauge", f"fleetcal_{name} {val}"]
-    return "\n".join(lines) + "\n"
 
 
 _COLORS = {"producing": "#dfd", "calibrating": "#ffd", "fault": "#fdd"}

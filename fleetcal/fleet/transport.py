@@ -16,6 +16,7 @@ from typing import Any
 import zenoh
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+JSON = zenoh.Encoding.APPLICATION_JSON  # every payload of the contract is JSON, and says so
 
 
 def make_config(
@@ -102,35 +103,40 @@ class Transport:
             self.session.put(
                 key,
                 payload,
+                encoding=JSON,
                 congestion_control=zenoh.CongestionControl.BLOCK,
                 priority=zenoh.Priority.INTERACTIVE_HIGH,
                 express=True,
             )
         else:
-            self.session.put(key, payload, congestion_control=zenoh.CongestionControl.DROP)
+            self.session.put(
+                key, payload, encoding=JSON, congestion_control=zenoh.CongestionControl.DROP
+            )
 
     def publisher(self, key: str, *, command: bool = False) -> Callable[[bytes], None]:
         """A declared publisher (cheaper per put than session.put) as a plain callable."""
         if command:
             pub = self.session.declare_publisher(
                 key,
+                encoding=JSON,
                 congestion_control=zenoh.CongestionControl.BLOCK,
                 priority=zenoh.Priority.INTERACTIVE_HIGH,
                 express=True,
             )
         else:
             pub = self.session.declare_publisher(
-                key, congestion_control=zenoh.CongestionControl.DROP
+                key, encoding=JSON, congestion_control=zenoh.CongestionControl.DROP
             )
         self._entities.append(pub)
         return pub.put
 
     def queryable(self, key: str, answer: Callable[[str], bytes]) -> None:
-        """Reply to every query on ``key`` with ``answer(parameters)`` (JSON bytes)."""
+        """Reply to every query on ``key`` with ``answer(parameters)`` (JSON bytes), on the
+        concrete ``key`` itself, not on the (possibly wildcard) key of the query."""
 
         def cb(query: zenoh.Query) -> None:
             try:
-                query.reply(query.key_expr, answer(str(query.parameters)))
+                query.reply(key, answer(str(query.parameters)), encoding=JSON)
             except Exception as exc:  # a failing snapshot must not kill zenoh's thread
                 query.reply_err(str(exc).encode())
 
