@@ -10,13 +10,19 @@ STAMP  := $(VENV)/.installed
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-8s %s\n", $$1, $$2}'
 
-$(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	# CPU torch first, pinned: a plain `torch` requirement would pull a multi-GB CUDA build.
-	$(BIN)/pip install --quiet torch==2.13.0
-	$(BIN)/pip install --quiet -e '.[dev]'
-	touch $(STAMP)
+# One line per step, so a first install (a few minutes) never looks stuck.
+$(STAMP): pyproject.toml setup.py
+	@echo "[1/4] creating $(VENV) with $$($(PYTHON) --version)"
+	@$(PYTHON) -m venv $(VENV)
+	@echo "[2/4] upgrading pip"
+	@$(BIN)/pip install --quiet --upgrade pip
+	@# CPU torch first, pinned: a plain `torch` requirement would pull a multi-GB CUDA build.
+	@echo "[3/4] installing torch 2.13.0, CPU build (the largest download)"
+	@$(BIN)/pip install --quiet torch==2.13.0
+	@echo "[4/4] installing fleetcal and its dependencies (MuJoCo, FCL, zenoh, rsl-rl, ...)"
+	@$(BIN)/pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+	@echo "installed: $(BIN)/fleetcal ($$($(BIN)/fleetcal --version))"
 
 setup: $(STAMP) ## create .venv and install fleetcal with its dependencies
 
@@ -37,5 +43,5 @@ bench: $(STAMP) ## core, cell and fleet scaling benchmarks into runs/bench
 	$(BIN)/fleetcal bench cell --out runs/bench
 	$(BIN)/fleetcal bench fleet --out runs/bench
 
-clean: ## remove run outputs and caches (keeps .venv)
-	rm -rf runs .pytest_cache .ruff_cache
+clean: ## remove run outputs (runs/, where every command writes by default) and caches; keeps .venv
+	rm -rf runs build dist .pytest_cache .ruff_cache

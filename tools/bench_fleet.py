@@ -1,6 +1,6 @@
 """Fleet coordinator benchmark (same as ``fleetcal bench fleet``).
 
-python tools/bench_fleet.py --robots 10,100,1000,5000 --out results/bench_fleet
+python tools/bench_fleet.py --robots 10,100,1000,5000 --out runs/bench
 """
 
 from __future__ import annotations

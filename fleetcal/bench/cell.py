@@ -194,9 +194,10 @@ def _plot(rows: list[dict], path: Path, title: str) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from fleetcal.cells.option_values import int_list
     from fleetcal.experiments.provenance import stamp
 
-    counts = [int(s) for s in str(args.robots).split(",") if s.strip()]
+    counts = int_list(args.robots, "--robots")
     rows = []
     for n in counts:
         rows.append(_child(n, args))
@@ -225,8 +226,14 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--robots", default=DEFAULT_ROBOTS, help="comma list of arm counts")
-    p.add_argument("--out", type=Path, default=Path("runs/bench"))
+    p.add_argument(
+        "--robots",
+        default=DEFAULT_ROBOTS,
+        help=f"comma list of arm counts (default {DEFAULT_ROBOTS})",
+    )
+    p.add_argument(
+        "--out", type=Path, default=Path("runs/bench"), help="folder for JSON and PNG (runs/bench)"
+    )
     p.add_argument("--steps", type=int, default=100, help="timed steps per count")
     p.add_argument("--warmup", type=int, default=30, help="untimed steps first")
     p.add_argument("--cold", action="store_true", help="disable the FCL check memo")

@@ -1,4 +1,4 @@
-"""`fleetcal bench core`: the calibration core's costs, printed and saved as JSON.
+"""`fleetcal bench core`: the calibration core's costs, printed and saved as JSON and PNG.
 
 FK poses/s (batched numpy vs MuJoCo), one twin measurement of 8 poses with every effect on,
 one cell-simulation step, one LM solve, one EKF update, one iterative-Jacobian step.
@@ -105,7 +105,48 @@ def _stack(batches):
     return np.concatenate([b.q for b in batches]), np.concatenate([b.points for b in batches])
 
 
+def _plot(rows: list[dict], path: Path, title: str) -> None:
+    """Per-call costs in microseconds (log axis) and FK throughput, one bar per robot."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    costs = [k for k in rows[0] if k.endswith(("_us", "_ms"))]
+    rates = [k for k in rows[0] if k.endswith("_per_s")]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [3, 1]})
+    width = 0.8 / len(rows)
+    for i, r in enumerate(rows):
+        us = [r[k] * (1e3 if k.endswith("_ms") else 1.0) for k in costs]
+        a.barh(np.arange(len(costs)) + i * width, us, width, label=r["robot"])
+        b.barh(np.arange(len(rates)) + i * width, [r[k] for k in rates], width, label=r["robot"])
+    a.set_yticks(np.arange(len(costs)) + 0.4 - width / 2, [k.rsplit("_", 1)[0] for k in costs])
+    a.set_xscale("log")
+    a.set_xlabel("time per call (µs, log scale)")
+    b.set_yticks(np.arange(len(rates)) + 0.4 - width / 2, [k[: -len("_per_s")] for k in rates])
+    b.set_xscale("log")
+    b.set_xlabel("poses per second (log scale)")
+    a.legend(fontsize=8)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _check_robots(robots: list[str]) -> list[str]:
+    from fleetcal.cells.errors import ConfigError
+    from fleetcal.cells.robot import BUILTIN_ROBOTS
+
+    bad = [r for r in robots if r not in BUILTIN_ROBOTS]
+    if bad or not robots:
+        raise ConfigError(
+            None, "--robots", f"unknown robot(s) {bad}; built-in robots: {list(BUILTIN_ROBOTS)}"
+        )
+    return robots
+
+
 def main(robots: list[str], out: Path | None) -> int:
+    _check_robots(robots)
     console = Console(width=150)
     rows = [bench_robot(r) for r in robots]
     t = Table(title="fleetcal core benchmark (one core, median of repeated calls)")
@@ -118,13 +159,26 @@ def main(robots: list[str], out: Path | None) -> int:
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         path = out / "bench_core.json"
-        path.write_text(json.dumps({"rows": rows, **stamp()}, indent=1))
-        console.print(f"written: {path}")
+        st = stamp()
+        path.write_text(json.dumps({"rows": rows, **st}, indent=1))
+        png = out / "bench_core.png"
+        title = (
+            f"fleetcal bench core, commit {st['git_commit'][:12]} on {st['machine']['processor']}"
+        )
+        _plot(rows, png, title)
+        console.print(f"written: {path} and {png}")
     return 0
 
 
 def add_bench_core(bench_subparsers: argparse._SubParsersAction) -> None:
     p = bench_subparsers.add_parser("core", help="costs of FK, twin, LM, EKF")
-    p.add_argument("--robots", default="ur5,irb120")
-    p.add_argument("--out", type=Path, default=Path("runs/bench"))
+    p.add_argument(
+        "--robots", default="ur5,irb120", help="comma list of built-in robots (default ur5,irb120)"
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("runs/bench"),
+        help="folder for bench_core.json and .png (default runs/bench)",
+    )
     p.set_defaults(func=lambda a: main([s for s in a.robots.split(",") if s], a.out))

@@ -315,7 +315,9 @@ def _fmt(r: dict) -> str:
 
 
 def main_from_args(args: argparse.Namespace) -> int:
-    sizes = [int(x) for x in str(args.robots).split(",") if x.strip()]
+    from fleetcal.cells.option_values import int_list
+
+    sizes = int_list(args.robots, "--robots")
     res = run(
         sizes,
         Path(args.out),

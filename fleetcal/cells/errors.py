@@ -18,6 +18,8 @@ class ConfigError(ValueError):
         super().__init__(self.describe())
 
     def describe(self) -> str:
+        if self.file is None and self.field.startswith("--"):
+            return f"{self.field}: {self.message}"  # a command-line option
         where = self.file or "<input>"
         if self.line is not None:
             where += f":{self.line}"

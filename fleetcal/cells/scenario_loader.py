@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.kinematics import ArmGeometry
 from fleetcal.cells.robot import Robot, load_robot
+from fleetcal.cells.scenario_catalog import resolve
 from fleetcal.cells.scenario_schema import Scenario
 from fleetcal.cells.validation import validate_document
 from fleetcal.cells.yaml_source import YamlDocument, load_yaml, parse_yaml
@@ -44,8 +47,13 @@ def _resolve(doc: YamlDocument, scenario: Scenario) -> LoadedScenario:
     return LoadedScenario(scenario, doc.path, tuple(robots), arms, doc)
 
 
-def load_scenario(path: str | Path) -> LoadedScenario:
-    doc = load_yaml(path)
+def load_scenario(source: str | Path | Mapping[str, Any]) -> LoadedScenario:
+    """A scenario from a YAML file, a shipped scenario's name (``"quickstart"``) or a dict
+    with the file's keys (relative robot files then resolve against the working directory)."""
+    if isinstance(source, Mapping):
+        doc = YamlDocument(dict(source), {}, None)
+    else:
+        doc = load_yaml(resolve(source))
     return _resolve(doc, validate_document(doc, Scenario))
 
 

@@ -24,7 +24,10 @@ def add_bench_fleet(bench_subparsers: argparse._SubParsersAction) -> None:
         help="comma-separated fleet sizes (default 10,100,1000,5000)",
     )
     p.add_argument(
-        "--out", default="results/bench_fleet", metavar="DIR", help="output folder for JSON and PNG"
+        "--out",
+        default="runs/bench",
+        metavar="DIR",
+        help="output folder for JSON and PNG (default runs/bench)",
     )
     p.add_argument("--rate-hz", type=float, default=10.0, help="telemetry rate per robot")
     p.add_argument("--duration-s", type=float, default=10.0, help="measured time per size")

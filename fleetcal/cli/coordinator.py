@@ -16,9 +16,14 @@ import sys
 
 
 def _run_coordinator(args: argparse.Namespace) -> int:
+    from fleetcal.cells.errors import ConfigError
+    from fleetcal.cells.option_values import endpoint
     from fleetcal.fleet.config import CoordinatorConfig
     from fleetcal.fleet.daemon import serve
 
+    for option, values in (("--listen", args.listen), ("--connect", args.connect)):
+        for value in values or ():
+            endpoint(value, option)
     cfg = CoordinatorConfig.load(
         args.config,
         listen=args.listen,
@@ -28,7 +33,39 @@ def _run_coordinator(args: argparse.Namespace) -> int:
         site=args.site,
         http_port=args.http_port,
     )
-    return serve(cfg)
+    if cfg.http_port:
+        # checked before zenoh starts: a failure after that would leave its threads running
+        _check_http_port(cfg.http_port, ConfigError)
+    try:
+        return serve(cfg)
+    except Exception as exc:
+        # zenoh raises its own ZError (this layer never imports zenoh): a listen endpoint taken
+        # by another process, or one that cannot be bound at all
+        if type(exc).__name__ != "ZError":
+            raise
+        text = " ".join(str(exc).split())
+        why = "address already in use" if "already in use" in text else text[:160]
+        raise ConfigError(
+            None,
+            "--listen",
+            f"cannot listen on {', '.join(cfg.listen)}: {why} (another coordinator running? "
+            "pick a free port with --listen tcp/127.0.0.1:PORT)",
+        ) from None
+
+
+def _check_http_port(port: int, error: type) -> None:
+    import socket
+
+    with socket.socket() as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError as exc:
+            raise error(
+                None,
+                "--http-port",
+                f"cannot serve the status page on 127.0.0.1:{port}: {exc.strerror}; "
+                "pick another port, or 0 to turn the page off",
+            ) from None
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -69,7 +106,13 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     register(sub)
     args = parser.parse_args(argv)
-    return int(args.func(args))
+    from fleetcal.cells.errors import ConfigError
+
+    try:
+        return int(args.func(args))
+    except ConfigError as exc:
+        print(f"error: {exc.describe()}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
+import sys
 from pathlib import Path
 
 
@@ -18,17 +19,30 @@ def _csv(text: str) -> list[str]:
 def _run(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
+    from fleetcal.cells.errors import ConfigError
+    from fleetcal.cells.scenario_catalog import resolve
     from fleetcal.cli.run import make_console
     from fleetcal.experiments.factory import compare, table
-    from fleetcal.experiments.factory_settings import load_settings
+    from fleetcal.experiments.factory_settings import load_settings, settings_path
 
     console = make_console()
+    args.scenario = resolve(args.scenario)
+    if args.settings is not None and not args.settings.is_file():
+        raise ConfigError(args.settings, "--settings", "file not found")
     settings = load_settings(args.scenario, args.settings)
+    if args.settings is None and not settings_path(args.scenario).is_file():
+        console.print(
+            f"[bold yellow]note:[/] no {settings_path(args.scenario)}: using the built-in floor "
+            f"({len(settings.cells)} cells, schedulers {settings.default_schedulers}); give "
+            "--settings FILE or copy one with `fleetcal scenarios --copy fleet_factory`",
+            highlight=False,
+        )
     schedulers = args.schedulers or settings.default_schedulers
     unknown = [s for s in schedulers if s not in settings.schedulers]
     if unknown:
-        console.print(f"unknown scheduler(s) {unknown}; known: {sorted(settings.schedulers)}")
-        return 2
+        raise ConfigError(
+            None, "--schedulers", f"unknown {unknown}; known: {sorted(settings.schedulers)}"
+        )
     with Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), console=console
     ) as bar:
@@ -57,10 +71,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "out-of-tolerance time, downtime, calibrations and constraint violations.",
     )
     p.add_argument(
-        "scenario", type=Path, help="cell scenario YAML (e.g. scenarios/fleet_factory.yaml)"
+        "scenario",
+        help="cell scenario YAML or shipped name (e.g. fleet_factory)",
     )
     p.add_argument("--schedulers", type=_csv, help="comma list (default: the settings' default)")
-    p.add_argument("--out", type=Path, default=Path("results/fleet_factory"), metavar="DIR")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("runs/fleet_factory"),
+        metavar="DIR",
+        help="folder for factory.json and traces.json (default runs/fleet_factory)",
+    )
     p.add_argument("--iterations", type=int, help="scored iterations (default: the scenario's)")
     p.add_argument(
         "--settings",
@@ -75,10 +96,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="fleetcal")
     register(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(argv)
-    return int(args.func(args))
+    from fleetcal.cells.errors import ConfigError
+
+    try:
+        return int(args.func(args))
+    except ConfigError as exc:
+        print(f"error: {exc.describe()}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
-    import sys
-
     sys.exit(main())

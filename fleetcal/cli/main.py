@@ -1,4 +1,4 @@
-"""`fleetcal`: run | report | bench | coordinator | factory | train | evaluate.
+"""`fleetcal`: run | scenarios | report | bench | coordinator | factory | train | evaluate.
 
 Bad input (ConfigError) prints one clear line naming file, line and field and exits 2.
 """
@@ -17,6 +17,7 @@ EXIT_BAD_INPUT = 2
 # One module per command, in the order `fleetcal --help` lists them; each has `register`.
 COMMANDS = (
     "fleetcal.cli.run",
+    "fleetcal.cli.scenarios",
     "fleetcal.cli.report",
     "fleetcal.cli.bench",
     "fleetcal.cli.coordinator",
@@ -27,7 +28,10 @@ COMMANDS = (
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from fleetcal import __version__
+
     p = argparse.ArgumentParser(prog="fleetcal", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"fleetcal {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     for module in COMMANDS:
         importlib.import_module(module).register(sub)

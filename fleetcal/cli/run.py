@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from fleetcal.cells import option_values as checks
 from fleetcal.cells.errors import ConfigError
-from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.experiments.plots import write_all
 from fleetcal.experiments.report import print_report
-from fleetcal.experiments.runner import RunRequest, run_scenario, write_results
+from fleetcal.experiments.runner import RunRequest, prepare, run_scenario, write_results
 
 
 def _csv(text: str) -> list[str]:
@@ -21,7 +22,10 @@ def _csv(text: str) -> list[str]:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     r = subparsers.add_parser("run", help="run a cell scenario YAML: tables, results.json, plots")
-    r.add_argument("scenario", type=Path)
+    r.add_argument(
+        "scenario",
+        help="a scenario YAML file, or the name of a shipped one (`fleetcal scenarios` lists them)",
+    )
     r.add_argument("--episodes", type=int, help="seeds per calibrator (overrides the file)")
     r.add_argument("--iterations", type=int, help="iterations per episode (overrides the file)")
     r.add_argument("--out", type=Path, help="output directory (default: the scenario's output.dir)")
@@ -32,7 +36,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="ENDPOINT",
         help="publish robot telemetry to a coordinator, e.g. tcp/127.0.0.1:7447",
     )
-    r.add_argument("--no-plots", action="store_true")
+    r.add_argument(
+        "--site",
+        help="coordinator site the telemetry goes to (default: the coordinator's default, 'site')",
+    )
+    r.add_argument("--no-plots", action="store_true", help="skip convergence.png/final_error.png")
     r.set_defaults(func=run_command)
 
 
@@ -43,6 +51,10 @@ def _check_numbers(args: argparse.Namespace) -> None:
         raise ConfigError(None, "--iterations", f"must be >= 1 (got {args.iterations})")
     if args.workers < 1:
         raise ConfigError(None, "--workers", f"must be >= 1 (got {args.workers})")
+    if args.telemetry is not None:
+        checks.endpoint(args.telemetry, "--telemetry")
+    if args.site is not None and args.telemetry is None:
+        raise ConfigError(None, "--site", "only means something with --telemetry ENDPOINT")
 
 
 def make_console() -> Console:
@@ -54,15 +66,16 @@ def make_console() -> Console:
 
 
 def run_command(args: argparse.Namespace) -> int:
+    t_start = time.perf_counter()
     console = make_console()
     _check_numbers(args)
-    loaded = load_scenario(args.scenario)
-    sc = loaded.scenario
-    out = args.out or Path(sc.output.dir.format(name=sc.name))
     req = RunRequest(
-        args.scenario, args.episodes, args.iterations, out, args.calibrators, args.workers
+        args.scenario, args.episodes, args.iterations, args.out, args.calibrators, args.workers
     )
-    telemetry = getattr(args, "telemetry", None)
+    with console.status("loading the scenario and compiling kernels"):
+        prep = prepare(req)
+    sc = prep.loaded.scenario
+    out = args.out or Path(sc.output.dir.format(name=sc.name))
     with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -71,18 +84,25 @@ def run_command(args: argparse.Namespace) -> int:
         console=console,
         transient=False,
     ) as bar:
-        task = bar.add_task(f"{sc.name}", total=None)
+        task = bar.add_task(f"{sc.name} episodes", total=None)
 
         def progress(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
 
-        doc = run_scenario(req, progress, telemetry=telemetry)
+        def warn(message: str) -> None:
+            console.print(f"[bold yellow]warning:[/] {message}", highlight=False)
+
+        doc = run_scenario(
+            req, progress, telemetry=args.telemetry, site=args.site, warn=warn, prepared=prep
+        )
     path = write_results(doc, out)
     print_report(doc, console)
     if sc.output.plots and not args.no_plots:
         for p in write_all(doc, out):
             console.print(f"plot: {p}")
     console.print(
-        f"results: {path}  (wall {doc['wall_time_s']:.1f} s, {len(doc['episodes'])} episode runs)"
+        f"results: {path}  ({len(doc['episodes'])} episode runs in {doc['wall_time_s']:.1f} s, "
+        f"as the bar shows; {time.perf_counter() - t_start:.1f} s in all with loading, "
+        "kernel compilation, tables and plots)"
     )
     return 0

@@ -17,8 +17,10 @@ import numpy as np
 
 from fleetcal.fleet.agent import RobotTelemetryAgent
 from fleetcal.fleet.codec import Telemetry
+from fleetcal.fleet.config import CoordinatorConfig
 
 AMBIENT_K = 293.15
+DEFAULT_SITE: str = CoordinatorConfig.model_fields["site"].default  # the coordinator's default
 
 
 class TelemetryParallelEnv:
@@ -30,7 +32,7 @@ class TelemetryParallelEnv:
         env: Any,
         endpoint: str | None = None,
         *,
-        site: str = "sim",
+        site: str = DEFAULT_SITE,
         cell: str | None = None,
         agent: RobotTelemetryAgent | None = None,
         batch: bool = True,

@@ -270,7 +270,8 @@ def table(doc: dict):
     s = doc["settings"]
     t = Table(
         title=(
-            f"fleet_factory: {len(s['cells'])} cells, {doc['iterations']} iterations "
+            f"{Path(doc['scenario']).stem}: {len(s['cells'])} cells, "
+            f"{doc['iterations']} iterations "
             f"({doc['sim_hours']:.1f} h sim), tolerance {s['tolerance_mm']} mm, "
             f"k = {s['k_per_cell']}"
         )

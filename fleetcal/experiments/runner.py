@@ -10,15 +10,17 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from fleetcal.cells.cell_sim import CellSimulation
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.scenario_catalog import resolve
 from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.episode import EpisodeResult, run_episode
@@ -30,7 +32,7 @@ RESULTS_SCHEMA = "fleetcal.results/1"
 
 @dataclass(frozen=True)
 class RunRequest:
-    scenario_path: Path
+    scenario_path: str | Path | Mapping[str, Any]  # a file, a shipped name or a dict
     episodes: int | None = None
     iterations: int | None = None
     out_dir: Path | None = None
@@ -70,8 +72,10 @@ def check_calibrators(loaded: LoadedScenario, names: list[str] | None) -> list[C
     return entries
 
 
-def _episode_job(path: str, overrides: dict, entry: dict, episode: int) -> EpisodeResult:
-    loaded = load_scenario(path)
+def _episode_job(
+    source: str | Mapping[str, Any], overrides: dict, entry: dict, episode: int
+) -> EpisodeResult:
+    loaded = load_scenario(source)
     if overrides:
         from fleetcal.cells.scenario_loader import with_overrides
 
@@ -109,28 +113,51 @@ def episode_record(r: EpisodeResult, models: list[str]) -> dict:
 
 
 def _run_with_telemetry(
-    loaded: LoadedScenario, e: CalibratorEntry, ep: int, endpoint: str
-) -> EpisodeResult:
-    from fleetcal.experiments.telemetry_observer import TelemetryObserver
+    loaded: LoadedScenario,
+    jobs: list[tuple[CalibratorEntry, int]],
+    endpoint: str,
+    site: str | None,
+    warn: Callable[[str], None] | None,
+    progress: Callable[[int, int], None] | None,
+) -> dict[tuple[str, int], EpisodeResult]:
+    """Every job in this process, as successive sessions of one cell's robots."""
+    from fleetcal.experiments.telemetry_observer import DEFAULT_SITE, TelemetryObserver
 
     sc = loaded.scenario
-    obs = TelemetryObserver(endpoint, sc.name, e.name, ep, loaded.robot_ids, sc.iteration_period_s)
+    obs = TelemetryObserver(
+        endpoint, sc.name, loaded.robot_ids, sc.iteration_period_s, site or DEFAULT_SITE
+    )
+    results = {}
     try:
-        return run_episode(loaded, e, ep, observer=obs)
+        problem = obs.check_coordinator()
+        if problem and warn:
+            warn(problem)
+        for i, (e, ep) in enumerate(jobs):
+            obs.start_session(e.name, ep)
+            results[(e.name, ep)] = run_episode(loaded, e, ep, observer=obs)
+            if progress:
+                progress(i + 1, len(jobs))
     finally:
         obs.close()
+    return results
 
 
-def run_scenario(
-    req: RunRequest,
-    progress: Callable[[int, int], None] | None = None,
-    telemetry: str | None = None,
-) -> dict:
-    """Run everything, return the results document (not yet written).
+@dataclass(frozen=True)
+class PreparedRun:
+    """A checked request: the scenario with overrides applied and the calibrators to run."""
 
-    With telemetry (a zenoh endpoint) episodes run in this process and stream to the
-    coordinator, obeying its commands; --workers is then ignored."""
-    loaded = load_scenario(req.scenario_path)
+    source: Path | Mapping[str, Any]
+    loaded: LoadedScenario
+    overrides: dict
+    entries: list[CalibratorEntry]
+
+
+def prepare(req: RunRequest) -> PreparedRun:
+    """Load and check everything a run needs (bad input fails here, before any episode)."""
+    source = (
+        req.scenario_path if isinstance(req.scenario_path, Mapping) else resolve(req.scenario_path)
+    )
+    loaded = load_scenario(source)
     overrides = {}
     if req.episodes is not None:
         overrides["episodes"] = req.episodes
@@ -140,28 +167,46 @@ def run_scenario(
         from fleetcal.cells.scenario_loader import with_overrides
 
         loaded = with_overrides(loaded, **overrides)
-    sc = loaded.scenario
     entries = check_calibrators(loaded, req.calibrators)
     CellSimulation(loaded, 0)  # fail fast on unreachable regions before any worker starts
+    return PreparedRun(source, loaded, overrides, entries)
+
+
+def run_scenario(
+    req: RunRequest,
+    progress: Callable[[int, int], None] | None = None,
+    telemetry: str | None = None,
+    *,
+    site: str | None = None,
+    warn: Callable[[str], None] | None = None,
+    prepared: PreparedRun | None = None,
+) -> dict:
+    """Run everything, return the results document (not yet written).
+
+    With telemetry (a zenoh endpoint) episodes run in this process and stream to the
+    coordinator of ``site``, obeying its commands; --workers is then ignored. ``warn`` gets a
+    one-line message when no coordinator answers. ``wall_time_s`` covers the episodes only
+    (not :func:`prepare`)."""
+    prep = prepared or prepare(req)
+    source, loaded, overrides, entries = prep.source, prep.loaded, prep.overrides, prep.entries
+    sc = loaded.scenario
     jobs = [(e, ep) for e in entries for ep in range(sc.episodes)]
     models = [r.name for r in loaded.robots]
     t0 = time.perf_counter()
     results: dict[tuple[str, int], EpisodeResult] = {}
     done = 0
-    if req.workers <= 1 or telemetry:
+    if telemetry:
+        results = _run_with_telemetry(loaded, jobs, telemetry, site, warn, progress)
+    elif req.workers <= 1:
         for e, ep in jobs:
-            results[(e.name, ep)] = (
-                _run_with_telemetry(loaded, e, ep, telemetry)
-                if telemetry
-                else run_episode(loaded, e, ep)
-            )
+            results[(e.name, ep)] = run_episode(loaded, e, ep)
             done += 1
             if progress:
                 progress(done, len(jobs))
     else:
         with ProcessPoolExecutor(max_workers=req.workers) as pool:
             futs = {
-                pool.submit(_episode_job, str(req.scenario_path), overrides, e.model_dump(), ep): (
+                pool.submit(_episode_job, _picklable(source), overrides, e.model_dump(), ep): (
                     e.name,
                     ep,
                 )
@@ -176,7 +221,7 @@ def run_scenario(
     ordered = [results[(e.name, ep)] for e, ep in jobs]
     return {
         "schema": RESULTS_SCHEMA,
-        "scenario_file": str(req.scenario_path),
+        "scenario_file": None if isinstance(source, Mapping) else str(source),
         "scenario": sc.model_dump(mode="json"),
         "calibrators": [e.model_dump(mode="json") for e in entries],
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
@@ -185,6 +230,10 @@ def run_scenario(
         **stamp(),
         "episodes": [episode_record(r, models) for r in ordered],
     }
+
+
+def _picklable(source: Path | Mapping[str, Any]) -> str | dict:
+    return dict(source) if isinstance(source, Mapping) else str(source)
 
 
 def output_dir(req: RunRequest, scenario_name: str) -> Path:

@@ -24,7 +24,7 @@ def _http_status(coord) -> dict:
 
 
 def test_fleetcal_run_with_telemetry_reaches_the_coordinator(coordinator, tmp_path):
-    coord = coordinator({"site": "sim", "stale_after_s": 30.0})
+    coord = coordinator({"stale_after_s": 30.0})  # the default site on both sides
     proc = subprocess.run(
         [
             sys.executable,
@@ -53,14 +53,16 @@ def test_fleetcal_run_with_telemetry_reaches_the_coordinator(coordinator, tmp_pa
 
     def seen():
         st = _http_status(coord)
-        return st if "r0" in st["robots"] and st["robots"]["r0"]["seq"] >= 1 else None
+        r0 = st["robots"].get("quickstart.r0")
+        return st if r0 and r0["seq"] >= 1 else None
 
-    st = wait_for(seen, 10.0, what="r0 in /status.json")
-    r0 = st["robots"]["r0"]
-    assert r0["cell"] == "quickstart-lm-ep0"
+    st = wait_for(seen, 10.0, what="quickstart.r0 in /status.json")
+    r0 = st["robots"]["quickstart.r0"]
+    assert r0["cell"] == "quickstart"
     assert r0["error_mm"] > 0
     assert st["counters"]["records_ingested"] >= 2
-    assert coord.status()["robots"]["r0"]["cell"] == "quickstart-lm-ep0"  # queryable agrees
+    assert coord.status()["robots"]["quickstart.r0"]["cell"] == "quickstart"  # queryable agrees
+    assert "warning" not in proc.stdout + proc.stderr
 
 
 def test_env_wrapper_publishes_and_obeys(coordinator):

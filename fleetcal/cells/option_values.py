@@ -1,0 +1,52 @@
+"""Command-line values checked before any work starts, so a typo costs one line, not a run.
+
+Here, at the bottom of the layering, so the benchmarks and the CLI share one spelling."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from fleetcal.cells.errors import ConfigError
+
+_IP_PROTOS = ("tcp", "udp", "tls", "quic", "ws")
+_ENDPOINT = re.compile(
+    r"^(?P<proto>[a-z-]+)/(?P<host>\[[0-9A-Fa-f:]+\]|[A-Za-z0-9.\-]+):(?P<port>\d+)$"
+)
+
+
+def endpoint(text: str, option: str) -> str:
+    """A zenoh locator such as ``tcp/127.0.0.1:7447`` (or ``unixsock-stream/PATH``)."""
+    if text.startswith("unixsock-stream/") and len(text) > len("unixsock-stream/"):
+        return text
+    m = _ENDPOINT.match(text)
+    if m is None or m["proto"] not in _IP_PROTOS or not 1 <= int(m["port"]) <= 65535:
+        raise ConfigError(
+            None,
+            option,
+            f"'{text}' is not a zenoh endpoint; expected PROTO/HOST:PORT with PROTO one of "
+            f"{', '.join(_IP_PROTOS)} and PORT 1-65535, e.g. tcp/127.0.0.1:7447",
+        )
+    return text
+
+
+def int_list(text: str, option: str, minimum: int = 1) -> list[int]:
+    """A comma list of integers, each >= ``minimum``, e.g. ``1,2,4``."""
+    out = []
+    for part in (p.strip() for p in str(text).split(",")):
+        if not part:
+            continue
+        if not part.isdigit() or int(part) < minimum:
+            raise ConfigError(
+                None, option, f"'{part}' is not an integer >= {minimum}; expected e.g. 1,2,4,8"
+            )
+        out.append(int(part))
+    if not out:
+        raise ConfigError(None, option, "empty list; expected comma-separated integers, e.g. 1,2,4")
+    return out
+
+
+def existing_file(path: Path | None, option: str) -> Path | None:
+    if path is not None and not Path(path).is_file():
+        raise ConfigError(path, option, "file not found")
+    return path

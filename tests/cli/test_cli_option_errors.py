@@ -1,0 +1,101 @@
+"""Ordinary command-line mistakes: one line naming the option and what was expected, exit 2,
+no traceback, and no work (no progress bar, no episode) before the error."""
+
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
+
+
+def _fail(*argv: str, cwd: Path | None = None, timeout: float = 120) -> str:
+    t0 = time.monotonic()
+    proc = subprocess.run(
+        [FLEETCAL, *argv], capture_output=True, text=True, timeout=timeout, cwd=cwd
+    )
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 2, out
+    assert "Traceback" not in out, out
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    assert "━" not in out and "episodes" not in proc.stdout, out  # no progress bar first
+    return " ".join(lines[0].split()) + f" ({time.monotonic() - t0:.1f} s)"
+
+
+def test_busy_coordinator_port(tmp_path):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        err = _fail(
+            "coordinator", "--listen", f"tcp/127.0.0.1:{port}", "--db", "c.db",
+            "--http-port", "0", cwd=tmp_path, timeout=30,
+        )  # fmt: skip
+    assert "--listen" in err and "already in use" in err and str(port) in err
+
+
+def test_busy_status_page_port(tmp_path):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        with socket.socket() as z:
+            z.bind(("127.0.0.1", 0))
+            free = z.getsockname()[1]
+        err = _fail(
+            "coordinator", "--listen", f"tcp/127.0.0.1:{free}", "--db", "c.db",
+            "--http-port", str(port), cwd=tmp_path, timeout=30,
+        )  # fmt: skip
+    assert "--http-port" in err and str(port) in err
+
+
+@pytest.mark.parametrize("bad", ["bogus", "tcp/127.0.0.1", "tcp/127.0.0.1:99999", "http://x:1"])
+def test_malformed_telemetry_endpoint(bad):
+    err = _fail("run", "quickstart", "--telemetry", bad)
+    assert "--telemetry" in err and f"'{bad}'" in err and "tcp/127.0.0.1:7447" in err
+
+
+def test_malformed_listen_endpoint(tmp_path):
+    err = _fail("coordinator", "--listen", "bogus", "--db", "c.db", cwd=tmp_path)
+    assert "--listen" in err and "'bogus'" in err
+
+
+def test_non_numeric_robot_list():
+    err = _fail("bench", "cell", "--robots", "1,abc")
+    assert "--robots" in err and "'abc'" in err
+
+
+def test_unknown_bench_core_robot():
+    err = _fail("bench", "core", "--robots", "ur5,ur6")
+    assert "--robots" in err and "ur6" in err and "irb120" in err
+
+
+def test_missing_checkpoint():
+    err = _fail("evaluate", "--scenario", "quickstart", "--checkpoint", "/nope.pt")
+    assert "/nope.pt" in err and "--checkpoint" in err and "not found" in err
+
+
+def test_not_a_checkpoint(tmp_path):
+    bogus = tmp_path / "policy.pt"
+    bogus.write_text("not a checkpoint")
+    err = _fail("evaluate", "--scenario", "quickstart", "--checkpoint", str(bogus))
+    assert "--checkpoint" in err and "not a usable policy checkpoint" in err
+
+
+def test_unknown_calibrator_before_any_progress():
+    err = _fail("run", "quickstart", "--calibrators", "lm,foo", "--no-plots")
+    assert "--calibrators" in err and "'foo'" in err and "ekf" in err
+
+
+def test_unknown_scenario_name():
+    err = _fail("run", "quickstrat")
+    assert "quickstrat" in err and "quickstart" in err
+
+
+def test_unknown_factory_scheduler():
+    err = _fail("factory", "fleet_factory", "--schedulers", "detector,magic")
+    assert "--schedulers" in err and "magic" in err
