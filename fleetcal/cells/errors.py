@@ -29,6 +29,8 @@ class ConfigError(ValueError):
         return (type(self), (self.file, self.field, self.message, self.line))
 
     def describe(self) -> str:
+        if self.file is None and self.field.startswith("--"):
+            return f"{self.field}: {self.message}"  # a command-line option
         where = self.file or "<input>"
         if self.line is not None:
             where += f":{self.line}"

@@ -19,9 +19,14 @@ def _run_coordinator(args: argparse.Namespace) -> int:
     import yaml
     from pydantic import ValidationError
 
+    from fleetcal.cells.errors import ConfigError
+    from fleetcal.cells.option_values import endpoint
     from fleetcal.fleet.config import CoordinatorConfig
     from fleetcal.fleet.daemon import serve
 
+    for option, values in (("--listen", args.listen), ("--connect", args.connect)):
+        for value in values or ():
+            endpoint(value, option)
     try:
         cfg = CoordinatorConfig.load(
             args.config,
@@ -34,16 +39,43 @@ def _run_coordinator(args: argparse.Namespace) -> int:
         )
     except ValidationError as exc:  # one line naming the field, exit 2 (bad input)
         err = exc.errors()[0]
-        field = ".".join(str(p) for p in err["loc"]) or "(config)"
-        print(
-            f"error: {args.config or 'options'}: field '{field}' {err['msg']}"[:500],
-            file=sys.stderr,
-        )
-        return 2
+        field = ".".join(str(p) for p in err["loc"])
+        raise ConfigError(args.config, field, str(err["msg"])) from None
     except (OSError, ValueError, yaml.YAMLError) as exc:  # unreadable file, YAML/JSON syntax
-        print(f"error: {args.config}: {exc}"[:500], file=sys.stderr)
-        return 2
-    return serve(cfg)
+        raise ConfigError(args.config, "", f"cannot read the config: {exc}") from None
+    if cfg.http_port:
+        # checked before zenoh starts: a failure after that would leave its threads running
+        _check_http_port(cfg.http_port, ConfigError)
+    try:
+        return serve(cfg)
+    except Exception as exc:
+        # zenoh raises its own ZError (this layer never imports zenoh): a listen endpoint taken
+        # by another process, or one that cannot be bound at all
+        if type(exc).__name__ != "ZError":
+            raise
+        text = " ".join(str(exc).split())
+        why = "address already in use" if "already in use" in text else text[:160]
+        raise ConfigError(
+            None,
+            "--listen",
+            f"cannot listen on {', '.join(cfg.listen)}: {why} (another coordinator running? "
+            "pick a free port with --listen tcp/127.0.0.1:PORT)",
+        ) from None
+
+
+def _check_http_port(port: int, error: type) -> None:
+    import socket
+
+    with socket.socket() as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError as exc:
+            raise error(
+                None,
+                "--http-port",
+                f"cannot serve the status page on 127.0.0.1:{port}: {exc.strerror}; "
+                "pick another port, or 0 to turn the page off",
+            ) from None
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -84,7 +116,13 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     register(sub)
     args = parser.parse_args(argv)
-    return int(args.func(args))
+    from fleetcal.cells.errors import ConfigError
+
+    try:
+        return int(args.func(args))
+    except ConfigError as exc:
+        print(f"error: {exc.describe()}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

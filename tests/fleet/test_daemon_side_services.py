@@ -1,6 +1,6 @@
-"""The daemon's loop outlives any failing side service (psutil at fd exhaustion, the status
-snapshot, the journal snapshot): it counts the failure, logs it once per interval and goes on
-serving."""
+"""The daemon's loop outlives any failing side service (a gauge read at fd exhaustion, the
+status snapshot, the journal snapshot): it counts the failure, logs it once per interval and
+goes on serving."""
 
 from __future__ import annotations
 
@@ -16,11 +16,9 @@ from fleetcal.fleet.daemon import Coordinator
 pytestmark = [pytest.mark.network, pytest.mark.timeout(60)]
 
 
-class _NoFds:
-    """Stands in for psutil.Process when the process has run out of file descriptors."""
-
-    def cpu_times(self):
-        raise OSError(errno.EMFILE, "Too many open files")
+def _no_fds():
+    """What a gauge read (once psutil's) raises when the process has no file descriptor left."""
+    raise OSError(errno.EMFILE, "Too many open files")
 
 
 def test_loop_survives_failing_side_services(tmp_path, caplog):
@@ -34,8 +32,8 @@ def test_loop_survives_failing_side_services(tmp_path, caplog):
     )
     log = logging.getLogger("fleetcal.test.side")
     coord = Coordinator(cfg, log=log)
-    coord._proc = _NoFds()
     coord.start()
+    coord.journal.journal_length = _no_fds
     try:
         broken = coord.core.compact
 
