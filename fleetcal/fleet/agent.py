@@ -113,9 +113,17 @@ class RobotTelemetryAgent:
             self._puts = {
                 r: self.transport.publisher(keys.telemetry(site, cell, r)) for r in robot_ids
             }
-        self.transport.subscribe(
-            keys.cell_cmds(site, cell), lambda _k, p: self._inbox.append((time.time(), p))
-        )
+        inbox = self._inbox
+
+        def on_cmd(_key: str, payload: bytes) -> None:
+            inbox.append((time.time(), payload))
+
+        # a batching cell gateway listens to its cell's commands; a robot with its own
+        # credential only to its own key, which is all its access-control rules allow
+        for key in (
+            [keys.cell_cmds(site, cell)] if batch else [keys.cmd(site, cell, r) for r in robot_ids]
+        ):
+            self.transport.subscribe(key, on_cmd)
 
     # ---------------------------------------------------------------- telemetry
     def _complete(self, rec: Telemetry | Mapping, now: float) -> Telemetry:

@@ -117,7 +117,8 @@ class Coordinator:
             user=a.user,
             password=a.password,
             dictionary_file=a.dictionary_file,
-            access_control=cfg.access_control,
+            access_control=cfg.access_policy(),
+            tls=cfg.tls.zenoh_keys() if cfg.tls else None,
             overrides=cfg.zenoh,
         )
         self.transport = t = Transport(zcfg)

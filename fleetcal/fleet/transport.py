@@ -28,9 +28,11 @@ def make_config(
     password: str | None = None,
     dictionary_file: str | None = None,
     access_control: dict[str, Any] | None = None,
+    tls: dict[str, Any] | None = None,
     overrides: dict[str, Any] | None = None,
 ) -> zenoh.Config:
-    """A zenoh Config with explicit endpoints, multicast scouting off and optional usrpwd auth."""
+    """A zenoh Config with explicit endpoints, multicast scouting off, optional usrpwd auth,
+    access control and TLS (``tls``: keys of ``transport/link/tls``, e.g. certificates)."""
     if mode not in ("peer", "router", "client"):
         raise ValueError(f"zenoh mode must be peer, router or client, not {mode!r}")
     cfg = zenoh.Config()
@@ -46,6 +48,8 @@ def make_config(
         ins("transport/auth/usrpwd/dictionary_file", json.dumps(str(dictionary_file)))
     if access_control is not None:
         ins("access_control", json.dumps(access_control))
+    for key, value in (tls or {}).items():
+        ins(f"transport/link/tls/{key}", json.dumps(value))
     for key, value in (overrides or {}).items():
         ins(key, json.dumps(value))
     return cfg
