@@ -56,6 +56,11 @@ def test_enrolment_is_capped_and_rate_limited_and_journaled_in_batches(tmp_path)
     core.tick(11.0)
     elapsed = time.perf_counter() - t0
     known = len(core.views)
+    print(
+        f"100000 fresh ids: admitted {known}, journal rows {core.journal.journal_length()}, "
+        f"commits {core.counters['journal_commits']}, reports {len(core.reports)}, "
+        f"{elapsed:.1f} s"
+    )
     assert known <= 200 + 100 * 10 + 1 and known <= 1000
     assert core.counters["rejected_admission_cap"] + core.counters["rejected_admission_rate"] == (
         100_000 - known
