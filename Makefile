@@ -30,13 +30,13 @@ demo: $(STAMP) ## run the quickstart scenario: table in the terminal, plots in r
 	$(BIN)/fleetcal run scenarios/quickstart.yaml --out runs/quickstart
 
 test: $(STAMP) ## lint, format check and the whole test suite (layering included)
-	$(BIN)/ruff check fleetcal tests tools
-	$(BIN)/ruff format --check fleetcal tests tools
+	$(BIN)/ruff check fleetcal tests tools examples
+	$(BIN)/ruff format --check fleetcal tests tools examples
 	$(BIN)/python -m pytest
 
 lint: $(STAMP) ## ruff check and format check
-	$(BIN)/ruff check fleetcal tests tools
-	$(BIN)/ruff format --check fleetcal tests tools
+	$(BIN)/ruff check fleetcal tests tools examples
+	$(BIN)/ruff format --check fleetcal tests tools examples
 
 bench: $(STAMP) ## core, cell and fleet scaling benchmarks into runs/bench
 	$(BIN)/fleetcal bench core --out runs/bench

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -77,7 +78,7 @@ class _RobotFile(BaseModel):
     link_radii_m: list[float]
     link_masses_kg: list[float]
     joint_stiffness_nm_per_rad: list[float]
-    max_effort_nm: list[float] | None = None
+    max_effort_nm: Any = None  # rejected below: the twin never limits joint torque
     rated_payload_kg: float = Field(ge=0)
     repeatability_mm: float = Field(gt=0)
     tool_point_m: tuple[float, float, float]
@@ -89,6 +90,16 @@ class _RobotFile(BaseModel):
         if len(v) != N_JOINTS:
             raise ValueError(f"expected {N_JOINTS} joints (6-axis serial arm), got {len(v)}")
         return v
+
+    @field_validator("max_effort_nm")
+    @classmethod
+    def _unused(cls, v: Any) -> None:
+        if v is not None:
+            raise ValueError(
+                "not used by fleetcal (the twin does not limit joint torque; joint compliance "
+                "comes from joint_stiffness_nm_per_rad): remove the key"
+            )
+        return None
 
     _radii = field_validator("link_radii_m")(_six_positive)
     _masses = field_validator("link_masses_kg")(_six_positive)

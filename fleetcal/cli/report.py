@@ -14,8 +14,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     rep = subparsers.add_parser(
         "report", help="rebuild tables and plots from saved results; compare runs"
     )
-    rep.add_argument("dirs", type=Path, nargs="+")
-    rep.add_argument("--no-plots", action="store_true")
+    rep.add_argument(
+        "dirs", type=Path, nargs="+", help="run folders (or results.json files); several: compared"
+    )
+    rep.add_argument("--no-plots", action="store_true", help="tables only; rewrite no PNG")
     rep.set_defaults(func=report_command)
 
 

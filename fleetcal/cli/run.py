@@ -61,7 +61,7 @@ def make_console() -> Console:
     """Tables are wide: give pipes and CI logs room instead of rich's 80-column default."""
     console = Console()
     if not console.is_terminal:
-        console = Console(width=170)
+        console = Console(width=200)
     return console
 
 

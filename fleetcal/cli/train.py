@@ -11,8 +11,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     t.add_argument("--scenario", type=Path, help="training scenario (default: the shipped one)")
     t.add_argument("--iterations", type=int, help="PPO iterations (default: train_config.yaml)")
     t.add_argument("--cells", type=int, help="parallel cells (default: train_config.yaml)")
-    t.add_argument("--out", type=Path, help="checkpoint path (default: the shipped checkpoint)")
-    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--out", type=Path, default=Path("runs/train/policy.pt"), help="%(default)s")
+    t.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     t.add_argument("--config", type=Path, help="training config YAML (rsl-rl runner format)")
     t.set_defaults(func=_train)
 

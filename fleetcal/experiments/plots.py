@@ -10,6 +10,17 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.lines import Line2D
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+#: Errors span 0.05 to 10 mm: ticks at 1, 2, 3 and 5 per decade, written as plain millimetres.
+_MM = FuncFormatter(lambda v, _pos: f"{v:g}")
+
+
+def _mm_log_axis(axis) -> None:
+    axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 3.0, 5.0)))
+    axis.set_major_formatter(_MM)
+    axis.set_minor_formatter(NullFormatter())
 
 
 def _traces(doc: dict) -> dict[tuple[str, str], np.ndarray]:
@@ -23,6 +34,7 @@ def _traces(doc: dict) -> dict[tuple[str, str], np.ndarray]:
 def convergence(doc: dict, path: Path) -> Path:
     traces = _traces(doc)
     models = sorted({m for _, m in traces})
+    seeds = len({ep["episode"] for ep in doc["episodes"]})
     fig, axes = plt.subplots(1, len(models), figsize=(6 * len(models), 4.2), squeeze=False)
     for ax, model in zip(axes[0], models, strict=True):
         for (cal, m), t in traces.items():
@@ -31,16 +43,19 @@ def convergence(doc: dict, path: Path) -> Path:
             k = np.arange(t.shape[1])
             mean = t.mean(axis=0)
             lo, hi = np.percentile(t, [2.5, 97.5], axis=0)
-            ax.plot(k, mean, label=cal)
-            ax.fill_between(k, lo, hi, alpha=0.2)
-        ax.axhline(1.0, color="grey", ls="--", lw=0.8)
-        for d in doc["scenario"].get("disturbances", []):
-            ax.axvline(d["start"] + 1, color="red", ls=":", lw=0.8)
+            (line,) = ax.plot(k, mean, label=cal)
+            ax.fill_between(k, lo, hi, alpha=0.2, color=line.get_color())
+        ax.axhline(1.0, color="grey", ls="--", lw=0.8, label="1 mm")
+        for i, d in enumerate(doc["scenario"].get("disturbances", [])):
+            label = "disturbance onset" if i == 0 else None
+            ax.axvline(d["start"] + 1, color="red", ls=":", lw=0.8, label=label)
         ax.set_yscale("log")
+        _mm_log_axis(ax.yaxis)
         ax.set_xlabel("iteration")
         ax.set_ylabel("E_rms on validation poses [mm]")
-        ax.set_title(f"{doc['scenario']['name']} - {model} (mean, 95% band)")
-        ax.legend()
+        ax.set_title(f"{doc['scenario']['name']} - {model} (mean, 2.5-97.5 % band)")
+        band = f"band from {seeds} seeds" if seeds < 10 else None
+        ax.legend(title=band, fontsize=8, title_fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -73,11 +88,29 @@ def final_distribution(doc: dict, path: Path) -> Path:
     traces = _traces(doc)
     labels = [f"{c}\n{m}" for c, m in traces]
     data = [t[:, -1] for t in traces.values()]
-    fig, ax = plt.subplots(figsize=(max(5, 1.4 * len(labels)), 4))
-    ax.boxplot(data, tick_labels=labels, showmeans=True)
+    fig, ax = plt.subplots(figsize=(max(6, 1.4 * len(labels)), 4.2))
+    ax.boxplot(
+        data,
+        tick_labels=labels,
+        showmeans=True,
+        meanprops={"marker": "^", "markerfacecolor": "C2", "markeredgecolor": "C2"},
+        medianprops={"color": "C1"},
+    )
     ax.set_yscale("log")
-    ax.set_ylabel("final E_rms [mm]")
-    ax.set_title(f"{doc['scenario']['name']}: final error over episodes")
+    _mm_log_axis(ax.yaxis)
+    ax.set_ylabel("final E_rms on validation poses [mm]")
+    ax.set_xlabel("calibrator, robot model")
+    n = min(len(d) for d in data)
+    ax.set_title(f"{doc['scenario']['name']}: final error, {n} episode(s) per box")
+    ax.legend(
+        handles=[
+            Line2D([], [], marker="^", ls="", color="C2", label="mean"),
+            Line2D([], [], color="C1", label="median"),
+            Line2D([], [], color="black", lw=0.8, label="box: quartiles, whiskers: 1.5 IQR"),
+        ],
+        fontsize=8,
+        loc="best",
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

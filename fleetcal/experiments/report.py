@@ -35,7 +35,9 @@ def results_table(doc: dict, title: str | None = None) -> Table:
         "initial",
         "final",
         "final 95% CI",
-        "iters<1mm",
+        "iters to <1mm",
+        "ever <1mm",
+        "ends <1mm",
         "E_T",
         "Var(E)",
         "rho",
@@ -44,26 +46,26 @@ def results_table(doc: dict, title: str | None = None) -> Table:
         "update ms",
     ):
         t.add_column(col, justify="left" if col in ("calibrator", "robot") else "right")
-    groups = summarize(doc)
+    groups = by_robot(summarize(doc))
     best_final = {}
     for g in groups:
-        best_final[g.model] = min(best_final.get(g.model, float("inf")), g.final.mean)
-    for g in groups:
+        best_final[g.robot] = min(best_final.get(g.robot, float("inf")), g.final.mean)
+    for i, g in enumerate(groups):
+        if i and g.robot != groups[i - 1].robot and len(best_final) > 1:
+            t.add_section()
         final = _ms(g.final)
-        if g.final.mean == best_final[g.model]:
+        if g.final.mean == best_final[g.robot]:
             final = f"[bold green]{final}[/]"
-        sub = (
-            "-"
-            if g.sub_mm_iterations.n == 0
-            else (f"{g.sub_mm_iterations.mean:.1f} ({g.sub_mm_reached:.0%})")
-        )
+        sub = "-" if g.sub_mm_iterations.n == 0 else f"{g.sub_mm_iterations.mean:.1f}"
         t.add_row(
             g.calibrator,
-            g.model,
+            g.robot,
             _ms(g.initial),
             final,
             _ci(g.final),
             sub,
+            f"{g.sub_mm_reached:.0%}",
+            f"{g.sub_mm_final:.0%}",
             _ms(g.e_t),
             f"{g.var_e.mean:.4f}",
             f"{g.rho.mean:.3f}",
@@ -74,29 +76,61 @@ def results_table(doc: dict, title: str | None = None) -> Table:
     return t
 
 
+def by_robot(groups: list[GroupSummary]) -> list[GroupSummary]:
+    """Rows of one robot together (calibrators in run order), robots in cell order."""
+    robots = list(dict.fromkeys(g.robot for g in groups))
+    return sorted(groups, key=lambda g: robots.index(g.robot))
+
+
+def _recovery(r: dict) -> str:
+    if r["n"] == 0:
+        return "-"
+    if r["mean"] == 0 and r["std"] == 0:
+        return "0 (at once)"
+    return f"{r['mean']:.1f} ± {r['std']:.1f}"
+
+
 def disturbance_table(groups: list[GroupSummary]) -> Table | None:
     if not any(g.disturbances for g in groups):
         return None
     t = Table(
-        title="Disturbances: worst E_rms after onset and recovery (iterations until back "
-        "under the pre-disturbance level + 0.05 mm)"
+        title="Disturbances: worst E_rms after onset; recovered = back under the "
+        "pre-disturbance level + 0.05 mm before the episode ends; iterations to recover "
+        "counted from the disturbance's end (a step change: its onset), over those that "
+        "recovered"
     )
-    for col in ("calibrator", "robot", "disturbance", "at", "worst mm", "recovery", "recovered"):
-        t.add_column(col)
-    for g in groups:
+    for col in (
+        "calibrator",
+        "robot",
+        "disturbance",
+        "at",
+        "worst mm",
+        "recovered",
+        "iters to recover",
+    ):
+        t.add_column(
+            col, justify="left" if col in ("calibrator", "robot", "disturbance") else "right"
+        )
+    groups = by_robot(groups)
+    for i, g in enumerate(groups):
+        if i and g.robot != groups[i - 1].robot:
+            t.add_section()
         for d in g.disturbances:
             w, r = d["worst_mm"], d["recovery_iterations"]
-            rec = "-" if r["n"] == 0 else f"{r['mean']:.1f} ± {r['std']:.1f}"
             t.add_row(
                 g.calibrator,
-                g.model,
+                g.robot,
                 d["type"],
                 str(d["start"]),
                 f"{w['mean']:.3f} ± {w['std']:.3f}",
-                rec,
-                f"{d['recovered_fraction']:.0%}",
+                _recovered(d["recovered_fraction"], w["n"]),
+                _recovery(r),
             )
     return t
+
+
+def _recovered(fraction: float, n: int) -> str:
+    return f"{fraction:.0%} ({round(fraction * n)}/{n})"
 
 
 def print_report(doc: dict, console: Console) -> None:
@@ -115,7 +149,7 @@ def comparison_table(docs: list[tuple[str, dict]]) -> Table:
     for label, doc in docs:
         t.add_column(label, justify="right")
         for g in summarize(doc):
-            cells.setdefault((g.calibrator, g.model), {})[label] = _ms(g.final)
+            cells.setdefault((g.calibrator, g.robot), {})[label] = _ms(g.final)
     for (cal, model), row in cells.items():
         t.add_row(cal, model, *[row.get(label, "-") for label, _ in docs])
     return t

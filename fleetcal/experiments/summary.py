@@ -1,7 +1,8 @@
 """Summaries of a results document: pure functions from the saved JSON to table rows.
 
-Samples are (episode, robot) pairs, grouped by calibrator and robot model. Disturbance
-iteration s changes the truth first seen at trace index s + 1.
+Samples are (episode, robot) pairs, grouped by calibrator and robot model; in a cell with
+several arms of one model, by calibrator and arm (``robot`` then reads ``ur5_a (ur5)``).
+Disturbance iteration s changes the truth first seen at trace index s + 1.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fleetcal.cells.metrics import (
+    SUB_MM,
     bootstrap_ci,
     contraction_ratio,
     disturbance_response,
@@ -49,12 +51,14 @@ class GroupSummary:
     e_t: Stat
     var_e: Stat
     rho: Stat
-    sub_mm_iterations: Stat
-    sub_mm_reached: float
+    sub_mm_iterations: Stat  # iterations to first get below 1 mm, over those that did
+    sub_mm_reached: float  # fraction that was ever below 1 mm
+    sub_mm_final: float  # fraction that ends below 1 mm
     iso_ap: Stat
     iso_rp: Stat
     update_ms: Stat
     disturbances: list[dict] = field(default_factory=list)
+    robot: str = ""  # the row label: the model, or "arm (model)" when a model has several arms
 
 
 def _disturbance_rows(
@@ -86,12 +90,22 @@ def _disturbance_rows(
     return rows
 
 
+def _robot_labels(doc: dict) -> dict[str, str]:
+    """Arm id -> row label: the model alone unless the cell has several arms of that model."""
+    arms = {rb["id"]: rb["model"] for ep in doc["episodes"][:1] for rb in ep["robots"]}
+    per_model = defaultdict(int)
+    for model in arms.values():
+        per_model[model] += 1
+    return {a: (m if per_model[m] == 1 else f"{a} ({m})") for a, m in arms.items()}
+
+
 def summarize(doc: dict) -> list[GroupSummary]:
     groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
     order: list[tuple[str, str]] = []
+    labels = _robot_labels(doc)
     for ep in doc["episodes"]:
         for rb in ep["robots"]:
-            key = (ep["calibrator"], rb["model"])
+            key = (ep["calibrator"], labels.get(rb["id"], rb["model"]))
             if key not in groups:
                 order.append(key)
             groups[key].append(rb)
@@ -105,7 +119,7 @@ def summarize(doc: dict) -> list[GroupSummary]:
         out.append(
             GroupSummary(
                 calibrator=key[0],
-                model=key[1],
+                model=rbs[0]["model"],
                 initial=Stat.of([t[0] for t in traces]),
                 final=Stat.of([t[-1] for t in traces]),
                 e_t=Stat.of([e for e, _ in et_var]),
@@ -113,10 +127,12 @@ def summarize(doc: dict) -> list[GroupSummary]:
                 rho=Stat.of([contraction_ratio(t) for t in traces]),
                 sub_mm_iterations=Stat.of([s for s in sub if s is not None]),
                 sub_mm_reached=float(np.mean([s is not None for s in sub])),
+                sub_mm_final=float(np.mean([t[-1] < SUB_MM for t in traces])),
                 iso_ap=Stat.of([float(np.mean(r["iso_ap_mm"])) for r in rbs]),
                 iso_rp=Stat.of([float(np.mean(r["iso_rp_mm"])) for r in rbs]),
                 update_ms=Stat.of([r["update_ms_mean"] for r in rbs]),
                 disturbances=_disturbance_rows(traces, [r["id"] for r in rbs], disturbances),
+                robot=key[1],
             )
         )
     return out
@@ -129,6 +145,7 @@ def summary_document(doc: dict) -> list[dict]:
             {
                 "calibrator": g.calibrator,
                 "model": g.model,
+                "robot": g.robot,
                 "initial_mm": g.initial.as_dict(),
                 "final_mm": g.final.as_dict(),
                 "E_T_mm": g.e_t.as_dict(),
@@ -136,6 +153,7 @@ def summary_document(doc: dict) -> list[dict]:
                 "rho": g.rho.as_dict(),
                 "iterations_to_sub_mm": g.sub_mm_iterations.as_dict(),
                 "sub_mm_reached_fraction": g.sub_mm_reached,
+                "sub_mm_final_fraction": g.sub_mm_final,
                 "iso_ap_mm": g.iso_ap.as_dict(),
                 "iso_rp_mm": g.iso_rp.as_dict(),
                 "update_ms": g.update_ms.as_dict(),

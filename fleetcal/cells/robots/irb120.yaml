@@ -14,7 +14,8 @@ joints:
 link_radii_m: [0.065, 0.050, 0.045, 0.040, 0.035, 0.025]
 link_masses_kg: [3.067, 3.909, 2.944, 1.328, 0.547, 0.013]
 joint_stiffness_nm_per_rad: [8.0e4, 8.0e4, 6.0e4, 1.0e4, 1.0e4, 1.0e4]
-max_effort_nm: [50, 50, 30, 8, 8, 4]
+# rated joint torques (N m), for reference only: fleetcal does not limit torque
+# (max_effort_nm in a robot file is rejected): [50, 50, 30, 8, 8, 4]
 rated_payload_kg: 3.0
 repeatability_mm: 0.01
 tool_point_m: [0.025, 0.015, 0.040]

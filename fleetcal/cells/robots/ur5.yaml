@@ -16,7 +16,8 @@ link_radii_m: [0.060, 0.054, 0.045, 0.040, 0.040, 0.035]
 link_masses_kg: [3.761, 8.058, 2.846, 1.37, 1.3, 0.365]
 # Elastic transmission stiffness per joint (DESIGN.md: 3e4-3e5 Nm/rad on axes 1-3, ~1e4 on the wrist).
 joint_stiffness_nm_per_rad: [1.0e5, 1.0e5, 1.0e5, 2.0e4, 2.0e4, 2.0e4]
-max_effort_nm: [150, 150, 150, 28, 28, 28]
+# rated joint torques (N m), for reference only: fleetcal does not limit torque
+# (max_effort_nm in a robot file is rejected): [150, 150, 150, 28, 28, 28]
 rated_payload_kg: 5.0
 repeatability_mm: 0.1
 # Measured point (tracker reflector) in the flange frame, mounted off the flange axis.

@@ -1,0 +1,105 @@
+"""The notebook API: ``fleetcal.run(...)`` returns a :class:`Results` and writes nothing unless
+asked. The same runner as ``fleetcal run``; results are the same document (``results.json``).
+
+    import fleetcal
+    res = fleetcal.run("quickstart", episodes=4, calibrators=["lm", "ekf"])
+    res.table()            # list of plain dicts, one per calibrator and robot
+    res.write("runs/mine") # results.json + plots, only when you ask
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
+from fleetcal.experiments.runner import RunRequest, run_scenario, write_results
+from fleetcal.experiments.summary import summary_document
+
+__all__ = ["Results", "load_scenario", "run"]
+
+
+@dataclass(frozen=True)
+class Results:
+    """One run: ``doc`` is exactly what ``fleetcal run`` writes to ``results.json``."""
+
+    doc: dict[str, Any]
+
+    @property
+    def episodes(self) -> list[dict[str, Any]]:
+        """Per calibrator and episode: seed, and per robot the E_rms trace and more (mm)."""
+        return self.doc["episodes"]
+
+    @property
+    def scenario(self) -> dict[str, Any]:
+        return self.doc["scenario"]
+
+    def table(self) -> list[dict[str, Any]]:
+        """The summary table as plain dicts (no pandas needed): one row per calibrator and
+        robot, each statistic as ``{"mean", "std", "ci95", "n"}``."""
+        return summary_document(self.doc)
+
+    def final_mm(self) -> dict[str, float]:
+        """Mean final E_rms per ``calibrator/robot``: the headline numbers at a glance."""
+        return {f"{r['calibrator']}/{r['model']}": r["final_mm"]["mean"] for r in self.table()}
+
+    def to_json(self, path: str | Path | None = None) -> str:
+        """The results document as JSON text; also written to ``path`` when given."""
+        text = json.dumps(self.doc, indent=1)
+        if path is not None:
+            Path(path).write_text(text, encoding="utf-8")
+        return text
+
+    def plot(self, out_dir: str | Path) -> list[Path]:
+        """convergence.png, final_error.png (and disturbances.png) into ``out_dir``."""
+        from fleetcal.experiments.plots import write_all
+
+        return write_all(self.doc, Path(out_dir))
+
+    def write(self, out_dir: str | Path, plots: bool = True) -> Path:
+        """results.json (and the plots) into ``out_dir``, as ``fleetcal run --out`` does."""
+        path = write_results(self.doc, Path(out_dir))
+        if plots:
+            self.plot(out_dir)
+        return path
+
+    def __repr__(self) -> str:
+        sc = self.scenario
+        lines = [f"Results({sc['name']}: {len(self.episodes)} episode runs, final E_rms mm)"]
+        lines += [f"  {k:<28} {v:.3f}" for k, v in self.final_mm().items()]
+        return "\n".join(lines)
+
+
+def run(
+    scenario: str | Path | Mapping[str, Any] | LoadedScenario,
+    *,
+    episodes: int | None = None,
+    iterations: int | None = None,
+    calibrators: Sequence[str] | None = None,
+    workers: int = 1,
+    out: str | Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Results:
+    """Run a scenario (a shipped name, a YAML path or a dict of the file's keys) and return its
+    results; with ``out`` also write results.json and the plots there."""
+    if isinstance(scenario, LoadedScenario):  # its file when it has one (relative robot files)
+        source = scenario.path if scenario.path is not None else scenario.doc.data
+    else:
+        source = scenario
+    if isinstance(source, Mapping):
+        load_scenario(source)  # errors name the field before any work
+    req = RunRequest(
+        source,
+        episodes,
+        iterations,
+        Path(out) if out is not None else None,
+        list(calibrators) if calibrators is not None else None,
+        workers,
+    )
+    res = Results(run_scenario(req, progress))
+    if out is not None:
+        res.write(out)
+    return res

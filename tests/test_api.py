@@ -1,0 +1,88 @@
+"""The notebook API: `fleetcal.run` returns results without writing; the example script runs;
+`import fleetcal` stays cheap and `import fleetcal.cells` never pulls the upper layers in."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_run_returns_results_and_writes_nothing(tmp_path, monkeypatch):
+    import fleetcal
+
+    monkeypatch.chdir(tmp_path)
+    res = fleetcal.run("quickstart", episodes=2, iterations=4, calibrators=["lm", "ekf"])
+    assert list(tmp_path.iterdir()) == []  # nothing written unless asked
+    assert [(e["calibrator"], e["episode"]) for e in res.episodes] == [
+        ("lm", 0), ("lm", 1), ("ekf", 0), ("ekf", 1),
+    ]  # fmt: skip
+    rows = res.table()
+    assert [r["calibrator"] for r in rows] == ["lm", "ekf"]
+    assert all(r["final_mm"]["n"] == 2 and r["final_mm"]["mean"] < r["initial_mm"]["mean"]
+               for r in rows)  # fmt: skip
+    doc = json.loads(res.to_json())
+    assert doc["schema"] == "fleetcal.results/1" and len(doc["episodes"]) == 4
+    assert "lm/ur5" in repr(res)
+    path = res.write(tmp_path / "out", plots=False)
+    assert json.loads(path.read_text())["episodes"] == doc["episodes"]
+
+
+def test_same_seeds_same_numbers_as_the_cli_runner():
+    import fleetcal
+    from fleetcal.experiments.runner import RunRequest, run_scenario
+
+    a = fleetcal.run("quickstart", episodes=1, iterations=3, calibrators=["lm"])
+    b = run_scenario(RunRequest("quickstart", 1, 3, None, ["lm"]))
+    assert a.episodes[0]["robots"][0]["trace_mm"] == b["episodes"][0]["robots"][0]["trace_mm"]
+
+
+def test_load_scenario_accepts_a_dict():
+    import fleetcal
+    from fleetcal.cells.errors import ConfigError
+
+    sc = {
+        "name": "from_a_dict",
+        "episodes": 1,
+        "iterations": 2,
+        "cell": {"robots": [{"id": "r0", "model": "irb120"}]},
+        "poses": {"program": "grid", "count": 27, "per_iteration": 4},
+        "validation": {"count": 5},
+    }
+    loaded = fleetcal.load_scenario(sc)
+    assert loaded.scenario.name == "from_a_dict" and loaded.robots[0].name == "irb120"
+    with pytest.raises(ConfigError, match="iterations"):
+        fleetcal.load_scenario({**sc, "iterations": "many"})
+    res = fleetcal.run(sc, calibrators=["lm"])
+    assert res.doc["scenario_file"] is None and len(res.episodes) == 1
+
+
+def test_example_script_runs(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "two_calibrators.py"), str(tmp_path / "plots")],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "lm   ur5: final E_rms" in proc.stdout and "ekf  ur5: final E_rms" in proc.stdout
+    assert (tmp_path / "plots" / "convergence.png").is_file()
+
+
+def test_import_is_lazy():
+    code = (
+        "import sys, fleetcal, fleetcal.cells.scenario_loader\n"
+        "print(fleetcal.__version__)\n"
+        "print(sorted(m for m in sys.modules if m.startswith('fleetcal.')))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    ).stdout
+    assert out.splitlines()[0] == "0.1.0"
+    loaded = out.splitlines()[1]
+    for upper in ("fleetcal.experiments", "fleetcal.bench", "fleetcal.cli", "fleetcal.api"):
+        assert upper not in loaded, loaded
