@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -90,7 +90,7 @@ class _RobotFile(BaseModel):
     link_radii_m: list[float] = Field(max_length=64)
     link_masses_kg: list[float] = Field(max_length=64)
     joint_stiffness_nm_per_rad: list[float] = Field(max_length=64)
-    max_effort_nm: list[Annotated[float, Field(gt=0, le=1e6)]] | None = Field(None, max_length=64)
+    max_effort_nm: Any = None  # rejected below: the twin never limits joint torque
     rated_payload_kg: float = Field(ge=0, le=2000.0)
     repeatability_mm: float = Field(gt=0, le=100.0)
     tool_point_m: tuple[Length, Length, Length]
@@ -102,6 +102,16 @@ class _RobotFile(BaseModel):
         if len(v) != N_JOINTS:
             raise ValueError(f"expected {N_JOINTS} joints (6-axis serial arm), got {len(v)}")
         return v
+
+    @field_validator("max_effort_nm")
+    @classmethod
+    def _unused(cls, v: Any) -> None:
+        if v is not None:
+            raise ValueError(
+                "not used by fleetcal (the twin does not limit joint torque; joint compliance "
+                "comes from joint_stiffness_nm_per_rad): remove the key"
+            )
+        return None
 
     # 1e-320 m radii once reached MuJoCo as a ValueError: 1 mm .. 1 m is any real arm
     _radii = field_validator("link_radii_m")(_six_within(1e-3, 1.0))
