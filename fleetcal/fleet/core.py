@@ -9,7 +9,9 @@ crash rebuilds exactly the state the last committed entry describes.
 from __future__ import annotations
 
 import math
+import time
 from collections import Counter, deque
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -17,6 +19,7 @@ import numpy as np
 from fleetcal.fleet.codec import Ack, Command, Telemetry
 from fleetcal.fleet.config import CoordinatorConfig
 from fleetcal.fleet.detector import TriggerEngine
+from fleetcal.fleet.rejections import ReportLimiter, clip
 from fleetcal.fleet.scheduler import Decision, Scheduler
 from fleetcal.fleet.store import Journal
 
@@ -36,6 +39,17 @@ class RobotView:
     sim_time_s: float = 0.0
     records: int = 0
     online: bool = True
+    heard: bool = True  # False for robots restored from the journal until they speak again
+    gap_s: float = 0.0  # EWMA of the wall time between this robot's records
+    gap_max_s: float = 0.0  # slowly decaying maximum of that gap
+
+
+#: per record, the remembered maximum gap shrinks by this factor (forgets a stall in ~100)
+GAP_MAX_DECAY = 0.98
+#: records needed before a robot's own period sets its staleness
+MIN_GAPS = 5
+#: largest forward seq step accepted from an online robot (10 Hz for almost 3 hours)
+MAX_SEQ_JUMP = 100_000
 
 
 class FleetCore:
@@ -55,6 +69,14 @@ class FleetCore:
         self._busy: set[str] = set()  # robots holding a slot, refreshed on every state change
         self._requested_at: dict[str, float] = {}
         self.decision_latency_s: deque[float] = deque(maxlen=2048)
+        self.on_decision_latency: Callable[[float], None] | None = None  # e.g. a histogram
+        #: rejections worth a log line: (reason, key, detail, suppressed since the last line)
+        self.reports: list[tuple[str, str, str, int]] = []
+        self._limiter = ReportLimiter(cfg.log_interval_s)
+        self._declared = cfg.declared()
+        adm = cfg.admission
+        self._tokens, self._token_t = float(adm.enrol_burst), 0.0
+        self._pending: list[dict] = []  # events journaled together at the next flush
 
     # ---------------------------------------------------------------- durability
     def restore(self, now: float) -> int:
@@ -70,37 +92,73 @@ class FleetCore:
         self.scheduler.resync()
         self._busy = set(self.scheduler.calibrating())
         for robot, info in self.scheduler.robots.items():
-            self.views[robot] = RobotView(cell=info.cell, last_seen=now, online=info.online)
+            self.views[robot] = RobotView(
+                cell=info.cell, last_seen=now, online=info.online, heard=False
+            )
         self.counters["restored_entries"] = len(entries)
         return len(entries)
 
     def _event(self, ev: dict) -> None:
-        self._last_seq = self.journal.append("event", ev["t"], ev)
-        self.scheduler.observe(ev)
+        """Queue a scheduler input; :meth:`flush` journals the queue in one transaction, then
+        applies it (thousands of robots coming online cost one commit, not thousands)."""
+        self._pending.append(ev)
+
+    def flush(self) -> None:
+        if not self._pending:
+            return
+        evs, self._pending = self._pending, []
+        self._last_seq = self.journal.append_many([("event", ev["t"], ev) for ev in evs])
+        for ev in evs:
+            self.scheduler.observe(ev)
         self._busy = set(self.scheduler.calibrating())
         self._dirty = True
+        self.counters["journal_commits"] += 1
 
     def compact(self) -> None:
+        self.flush()
         if self._dirty and self._last_seq:
             self.journal.compact(self.scheduler.snapshot(), self._last_seq)
             self._dirty = False
 
     # ---------------------------------------------------------------- inputs
-    def reject(self, reason: str, n: int = 1) -> None:
+    def reject(
+        self, reason: str, n: int = 1, key: str = "", detail: str = "", now: float = 0.0
+    ) -> None:
+        """Count ``n`` rejected inputs; the first of each reason per ``log_interval_s`` is
+        queued in :attr:`reports` with its key for the daemon to log."""
         self.counters[f"rejected_{reason}"] += n
+        suppressed = self._limiter.offer(reason, now or time.time(), n)
+        if suppressed is not None and len(self.reports) < 1024:
+            self.reports.append((reason, clip(key), clip(detail), suppressed))
 
     def ingest(self, rec: Telemetry, now: float) -> bool:
         """Take one validated record; return True if it raised a recalibration request."""
         v = self.views.get(rec.robot_id)
-        if v is not None and v.cell != rec.cell:
-            self.reject("identity")  # a robot id is bound to the cell it was first seen in
+        if v is not None and v.cell != rec.cell:  # a robot id is bound to its first cell
+            self.reject(
+                "identity", key=f"{rec.cell}/{rec.robot_id}", detail=f"bound to {v.cell}", now=now
+            )
             return False
         if v is None:
+            if not self._admit(rec, now):
+                return False
             v = self.views[rec.robot_id] = RobotView(cell=rec.cell, last_seen=now)
             self._event({"kind": "online", "t": now, "robot": rec.robot_id, "cell": rec.cell})
         elif not v.online:
             v.online = True
             self._event({"kind": "online", "t": now, "robot": rec.robot_id, "cell": rec.cell})
+        if v.online and v.seq >= 0 and rec.seq > v.seq + MAX_SEQ_JUMP:
+            # a spoofer setting seq near 2^53 would make every real record "out of order"
+            self.reject("seq_jump", key=f"{rec.cell}/{rec.robot_id}", detail=str(rec.seq), now=now)
+            return False
+        if not v.heard:
+            self._heard(rec.robot_id, now)
+        elif v.records:
+            gap = now - v.last_seen
+            v.gap_s = gap if v.records == 1 else 0.9 * v.gap_s + 0.1 * gap
+            v.gap_max_s = max(gap, v.gap_max_s * GAP_MAX_DECAY)
+        if rec.last_cmd_id and rec.last_cmd_id in self.scheduler.inflight:
+            self._reconcile(rec, now)
         if rec.seq <= v.seq:
             self.counters["records_out_of_order"] += 1
         elif v.seq >= 0 and rec.seq > v.seq + 1:
@@ -135,10 +193,42 @@ class FleetCore:
         )
         return True
 
-    def on_ack(self, ack: Ack, now: float) -> None:
+    def _admit(self, rec: Telemetry, now: float) -> bool:
+        """Admission of an id never seen: the declared fleet, or enrolment under a cap and a
+        token-bucket rate. Refused ids leave no trace but a counter (nothing is journaled)."""
+        key = f"{rec.cell}/{rec.robot_id}"
+        if self._declared is not None:
+            cell = self._declared.get(rec.robot_id)
+            if cell is None:
+                self.reject("admission_unknown", key=key, now=now)
+                return False
+            if cell != rec.cell:
+                self.reject("identity", key=key, detail=f"declared in {cell}", now=now)
+                return False
+            return True
+        adm = self.cfg.admission
+        if len(self.views) >= adm.max_robots:
+            self.reject("admission_cap", key=key, detail=f"{adm.max_robots} robots", now=now)
+            return False
+        self._tokens = min(
+            float(adm.enrol_burst), self._tokens + (now - self._token_t) * adm.enrol_per_s
+        )
+        self._token_t = now
+        if self._tokens < 1.0:
+            self.reject("admission_rate", key=key, detail=f"{adm.enrol_per_s}/s", now=now)
+            return False
+        self._tokens -= 1.0
+        return True
+
+    def on_ack(self, ack: Ack, now: float, cell: str | None = None) -> None:
+        """An ack from ``.../<cell>/<robot>/ack``; one for a command of another robot or cell
+        (a forgery, or a stale one) changes nothing."""
         inf = self.scheduler.inflight.get(ack.cmd_id)
         if inf is None or inf.cmd.robot_id != ack.robot_id:
             self.counters["acks_ignored"] += 1
+            return
+        if cell is not None and cell != inf.cmd.cell:
+            self.reject("ack_identity", key=f"{cell}/{ack.robot_id}", detail=ack.cmd_id, now=now)
             return
         self.counters[f"acks_{ack.status}"] += 1
         self._event(
@@ -150,17 +240,55 @@ class FleetCore:
                 "status": ack.status,
             }
         )
+        self.flush()  # acks are rare and free slots: applied at once
         if ack.status in ("done", "rejected") and ack.robot_id in self.engines:
             self.engines[ack.robot_id].reset()
 
-    def on_liveliness(self, robot: str, alive: bool, now: float) -> None:
+    def on_liveliness(self, robot: str, alive: bool, now: float, cell: str | None = None) -> None:
         v = self.views.get(robot)
-        if not alive and v is not None and v.online:
+        if v is None or (cell is not None and cell != v.cell):
+            return  # not a robot of this fleet, or a token in another robot's cell
+        if not alive and v.online:
             self._offline(robot, now, "liveliness")
+        elif alive and not v.heard:
+            self._heard(robot, now)
+
+    def _heard(self, robot: str, now: float) -> None:
+        """First sign of life since a restart: release (re-send) its held commands."""
+        v = self.views[robot]
+        v.heard, v.last_seen = True, now
+        if robot in self.scheduler.held_robots():
+            self.counters["resent_on_reconnect"] += 1
+            self._event({"kind": "reachable", "t": now, "robot": robot})
+
+    def _reconcile(self, rec: Telemetry, now: float) -> None:
+        """The robot reports the last command it acted on: a 'done' or 'rejected' ack lost
+        while the coordinator was down is recovered from telemetry."""
+        inf = self.scheduler.inflight[rec.last_cmd_id]
+        if inf.cmd.robot_id != rec.robot_id or rec.last_cmd_status not in ("done", "rejected"):
+            return
+        self.counters["acks_from_telemetry"] += 1
+        self.on_ack(
+            Ack(rec.last_cmd_id, rec.robot_id, rec.last_cmd_status, rec.sent_at), now, rec.cell
+        )
+
+    def stale_limit(self, v: RobotView) -> float:
+        """Silence after which a robot is offline: ``stale_periods`` of its own telemetry
+        period (the larger of the gap's EWMA and its decaying maximum), floored at
+        ``stale_floor_s`` and capped at ``stale_after_s``; ``restart_grace_s`` for robots not
+        heard from since a restart, so they have time to reconnect."""
+        cfg = self.cfg
+        if not v.heard:
+            return max(cfg.restart_grace_s, cfg.stale_after_s)
+        if v.records < MIN_GAPS:
+            return cfg.stale_after_s
+        period = max(v.gap_s, v.gap_max_s)
+        return min(cfg.stale_after_s, max(cfg.stale_floor_s, cfg.stale_periods * period))
 
     def order(self, robot: str, action: str, now: float) -> None:
         """An operator's abort or resume for ``robot``."""
         self._event({"kind": "order", "t": now, "robot": robot, "action": action})
+        self.flush()
 
     def _offline(self, robot: str, now: float, why: str) -> None:
         self.views[robot].online = False
@@ -172,12 +300,11 @@ class FleetCore:
     def watchdog(self, now: float) -> list[str]:
         """Mark silent robots offline (a frozen process keeps its token alive)."""
         gone = [
-            r
-            for r, v in self.views.items()
-            if v.online and now - v.last_seen > self.cfg.stale_after_s
+            r for r, v in self.views.items() if v.online and now - v.last_seen > self.stale_limit(v)
         ]
         for r in gone:
             self._offline(r, now, "stale")
+        self.flush()
         self._check_constraints()
         return gone
 
@@ -202,6 +329,7 @@ class FleetCore:
     # ---------------------------------------------------------------- decisions
     def tick(self, now: float) -> list[Command]:
         """Journal, then commit, this moment's decisions; return the commands to publish."""
+        self.flush()
         decisions = self.scheduler.tick(now)
         if not decisions:
             return []
@@ -219,6 +347,8 @@ class FleetCore:
             t_req = self._requested_at.pop(d.cmd.robot_id, None)
             if t_req is not None and d.kind == "issue":
                 self.decision_latency_s.append(now - t_req)
+                if self.on_decision_latency is not None:
+                    self.on_decision_latency(now - t_req)
         self._busy = set(self.scheduler.calibrating())
         return out
 

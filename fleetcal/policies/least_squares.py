@@ -20,6 +20,7 @@ from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.cells.information import point_covariances
 from fleetcal.policies.base import CalibrationProblem, Calibrator, concat
+from fleetcal.policies.options import check_options
 
 
 class LeastSquaresCalibrator(Calibrator):
@@ -35,8 +36,7 @@ class LeastSquaresCalibrator(Calibrator):
         weighting: str = "tracker",
         scatter_um: float | None = None,
     ) -> None:
-        if weighting not in ("tracker", "isotropic"):
-            raise ValueError(f"weighting must be 'tracker' or 'isotropic', got {weighting!r}")
+        check_options("lm", {k: v for k, v in locals().items() if k != "self"})
         self.weighting = weighting
         # Repeatability scatter the weighting assumes (None: the datasheet's RP / 3.6).
         self.scatter = None if scatter_um is None else scatter_um * 1e-6
