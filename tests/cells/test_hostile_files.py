@@ -45,7 +45,8 @@ def test_deep_nesting_is_refused(depth):
 
 def test_huge_integer_is_refused():
     err = refused(QUICK.replace("seed: 7", "seed: " + "9" * 5000))
-    assert "digits" in err.message and err.line == 5
+    line = QUICK.splitlines().index("seed: 7") + 1
+    assert "digits" in err.message and err.line == line
 
 
 def test_non_utf8_and_huge_files(tmp_path):
