@@ -199,6 +199,7 @@ def _default_calibrators() -> list[CalibratorEntry]:
 class Scenario(_Strict):
     name: str = Field(pattern=r"^[A-Za-z0-9_\-]+$")
     description: str = ""
+    tags: list[Annotated[str, Field(pattern=r"^[a-z0-9_]+$")]] = []  # suite categories
     seed: Annotated[int, Field(ge=0)] = 0
     episodes: Annotated[int, Field(ge=1, le=10000)] = 10
     iterations: Annotated[int, Field(ge=1, le=100000)] = 40

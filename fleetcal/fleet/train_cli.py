@@ -32,11 +32,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     t.add_argument("--config", type=Path, help="training config YAML (rsl-rl runner format)")
     t.set_defaults(func=_train)
     e = subparsers.add_parser("evaluate", help="paired comparison of rl with the classic methods")
-    e.add_argument("--scenario", type=Path, required=True)
+    what = e.add_mutually_exclusive_group(required=True)
+    what.add_argument("--scenario", type=Path)
+    what.add_argument(
+        "--suite",
+        type=Path,
+        nargs="?",
+        const=Path("scenarios/suite"),
+        metavar="DIR",
+        help="the regime suite: every scenario in DIR (default scenarios/suite), every row",
+    )
     e.add_argument("--checkpoint", type=Path, help="policy file (default: the shipped one)")
     e.add_argument("--episodes", type=int, help="seeds (default: the scenario's episodes)")
     e.add_argument("--json", type=Path, help="also write the per-episode results here")
+    e.add_argument("--seeds", type=int, default=50, help="suite: paired seeds per scenario")
+    e.add_argument("--scenarios", type=_csv, help="suite: comma list of scenario file stems")
+    e.add_argument("--workers", type=int, default=1, help="suite: worker processes")
+    e.add_argument("--out", type=Path, default=Path("runs/suite"), help="suite: output folder")
+    e.add_argument("--resume", action="store_true", help="suite: keep rows already run in --out")
+    e.add_argument("--no-rl", dest="rl", action="store_false", help="suite: classics only")
     e.set_defaults(func=_evaluate)
+
+
+def _csv(text: str) -> list[str]:
+    return [s.strip() for s in text.split(",") if s.strip()]
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -110,7 +129,34 @@ def format_table(report: dict) -> str:
     return "\n".join(lines)
 
 
+def _evaluate_suite(args: argparse.Namespace) -> int:
+    from fleetcal.experiments.suite import TABLE_FILE, SuiteRequest, evaluate_suite
+    from fleetcal.experiments.suite_markdown import overview, verdict_table
+
+    if args.seeds < 1:
+        raise ConfigError(None, "--seeds", f"expected a positive count, got {args.seeds}")
+    req = SuiteRequest(
+        suite_dir=args.suite,
+        out_dir=args.out,
+        seeds=args.seeds,
+        scenarios=args.scenarios,
+        include_rl=args.rl,
+        checkpoint=args.checkpoint,
+        workers=args.workers,
+        resume=args.resume,
+    )
+    t0 = time.perf_counter()
+    summary = evaluate_suite(req)
+    print(overview(summary))
+    print()
+    print(verdict_table(summary))
+    print(f"table: {args.out / TABLE_FILE} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
 def _evaluate(args: argparse.Namespace) -> int:
+    if args.suite is not None:
+        return _evaluate_suite(args)
     t0 = time.perf_counter()
     report = evaluate(args.scenario, args.checkpoint, args.episodes)
     print(format_table(report))

@@ -1,0 +1,252 @@
+"""`fleetcal evaluate --suite`: every calibrator row on every suite scenario, paired by seed.
+
+Seeds: suite seed i is episode SUITE_EPISODE_OFFSET + i of each scenario, i.e. the world drawn
+from SeedSequence(scenario seed, spawn_key=(900000 + i,)). Training draws its worlds from
+episode numbers at or above the training config's `episode_offset` (1 000 000, plus 100 000 per
+training seed, training.py), so no suite world was ever trained on, whichever scenario file
+training used. A test checks the two ranges stay disjoint.
+
+Rows: the classics at their default tuning, every point of the oracle's tuning grid
+(policies/tuning_grid.py) and, unless left out, `rl` on one checkpoint. All rows of a seed run
+on the same world (common random numbers); a seed whose world cannot be built is skipped for
+every row and recorded. Seeds run outer, scenarios inner, so a run stopped early still has the
+same seeds for every scenario.
+
+Results go to `episodes.jsonl` (one line per scenario and seed, flushed as it completes). With
+`resume`, rows already there for the same scenario file contents and the same row definition
+(rl: the same checkpoint bytes) are kept and only missing rows run: adding `rl` to a finished
+classics run costs only the rl episodes and stays paired.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.scenario_loader import load_scenario
+from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.fleet.episode import run_episode
+from fleetcal.policies.tuning_grid import DEFAULT_CLASSICS, oracle_grid
+
+SUITE_EPISODE_OFFSET = 900_000
+MAX_SEEDS = 100_000  # keeps the suite below the training offset
+EPISODES_FILE = "episodes.jsonl"
+RECORD_SCHEMA = "fleetcal.suite-episode/1"
+TRACE_DECIMALS = 5  # 0.01 um: far below any difference the table shows
+
+Log = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class SuiteRequest:
+    suite_dir: Path
+    out_dir: Path
+    seeds: int = 50
+    scenarios: list[str] | None = None  # file stems; None: every *.yaml in suite_dir
+    include_rl: bool = True
+    checkpoint: Path | None = None
+    workers: int = 1
+    resume: bool = False
+
+
+def suite_episode(seed_index: int) -> int:
+    if not 0 <= seed_index < MAX_SEEDS:
+        raise ValueError(f"suite seed index {seed_index} outside [0, {MAX_SEEDS})")
+    return SUITE_EPISODE_OFFSET + seed_index
+
+
+def suite_files(suite_dir: Path, names: list[str] | None = None) -> list[Path]:
+    """The suite's scenario files, sorted; unknown names are ConfigErrors."""
+    files = sorted(Path(suite_dir).glob("*.yaml"))
+    if not files:
+        raise ConfigError(
+            Path(suite_dir), "--suite", "expected a folder holding scenario *.yaml files"
+        )
+    if names:
+        stems = {p.stem: p for p in files}
+        unknown = [n for n in names if n not in stems]
+        if unknown:
+            raise ConfigError(
+                Path(suite_dir),
+                "--scenarios",
+                f"expected names from {sorted(stems)}, got {unknown}",
+            )
+        files = [stems[n] for n in names]
+    return files
+
+
+def suite_rows(include_rl: bool = True, checkpoint: Path | None = None) -> list[CalibratorEntry]:
+    rows = [*DEFAULT_CLASSICS, *oracle_grid()]
+    if include_rl:
+        opts = {"checkpoint": str(checkpoint)} if checkpoint else {}
+        rows.append(CalibratorEntry(name="rl", kind="rl", options=opts))
+    return rows
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+def row_identity(entry: CalibratorEntry) -> str:
+    """What makes two runs of a row the same: kind, options, and for rl the checkpoint bytes."""
+    ident: dict[str, Any] = {"kind": entry.kind, "options": dict(entry.options)}
+    if entry.kind == "rl":
+        from fleetcal.policies.policy_checkpoint import shipped_checkpoint
+
+        ckpt = Path(entry.options.get("checkpoint") or shipped_checkpoint())
+        ident = {"kind": "rl", "checkpoint_sha256": _digest(ckpt)}
+    return json.dumps(ident, sort_keys=True)
+
+
+def _disturbances(loaded: Any) -> list[dict]:
+    return [d.model_dump(mode="json") for d in loaded.scenario.disturbances]
+
+
+def run_seed(
+    path: Path, entries: list[CalibratorEntry], identities: list[str], seed_index: int
+) -> dict[str, Any]:
+    """One scenario x one seed: every given row on the same world."""
+    loaded = load_scenario(path)
+    episode = suite_episode(seed_index)
+    rec: dict[str, Any] = {
+        "schema": RECORD_SCHEMA,
+        "file": path.stem,
+        "file_sha256": _digest(path),
+        "scenario": loaded.scenario.name,
+        "tags": list(loaded.scenario.tags),
+        "disturbances": _disturbances(loaded),
+        "iterations": loaded.scenario.iterations,
+        "seed_index": seed_index,
+        "episode": episode,
+        "robot_ids": list(loaded.robot_ids),
+        "skipped": None,
+        "rows": {},
+    }
+    for entry, ident in zip(entries, identities, strict=True):
+        t0 = time.perf_counter()
+        try:
+            res = run_episode(loaded, entry, episode)
+        except ConfigError as exc:  # the world is not buildable: skip this seed for all rows
+            rec["skipped"] = str(exc)
+            rec["rows"] = {}
+            return rec
+        rec["rows"][entry.name] = {
+            "identity": ident,
+            "trace_mm": np.round(res.trace_mm, TRACE_DECIMALS).tolist(),
+            "update_ms": float(np.mean(res.update_ms)),
+            "wall_s": time.perf_counter() - t0,
+        }
+    return rec
+
+
+def read_records(path: Path) -> dict[tuple[str, int], dict[str, Any]]:
+    """(file stem, seed index) -> merged record; later lines add or replace rows. A truncated
+    last line (a run stopped mid-write) is ignored."""
+    out: dict[tuple[str, int], dict[str, Any]] = {}
+    if not path.exists():
+        return out
+    for line in path.read_text().splitlines():
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        key = (rec["file"], int(rec["seed_index"]))
+        old = out.get(key)
+        if old is None or old["file_sha256"] != rec["file_sha256"] or rec["skipped"]:
+            out[key] = rec
+        else:
+            old["rows"].update(rec["rows"])
+    return out
+
+
+def _missing(
+    old: dict[str, Any] | None, path: Path, entries: list[CalibratorEntry], idents: list[str]
+) -> list[int]:
+    """Indices of the rows still to run for one scenario and seed."""
+    if old is None or old["file_sha256"] != _digest(path):
+        return list(range(len(entries)))
+    if old["skipped"]:
+        return []
+    rows = old["rows"]
+    return [
+        i
+        for i, (e, ident) in enumerate(zip(entries, idents, strict=True))
+        if e.name not in rows or rows[e.name]["identity"] != ident
+    ]
+
+
+def _job(args: tuple[Path, list[CalibratorEntry], list[str], int]) -> dict[str, Any]:
+    return run_seed(*args)
+
+
+def run_suite(req: SuiteRequest, log: Log = print) -> Path:
+    """Run what is missing; returns the episodes file."""
+    files = suite_files(req.suite_dir, req.scenarios)
+    for f in files:
+        load_scenario(f)  # bad input fails before any episode runs
+    entries = suite_rows(req.include_rl, req.checkpoint)
+    idents = [row_identity(e) for e in entries]
+    req.out_dir.mkdir(parents=True, exist_ok=True)
+    out = req.out_dir / EPISODES_FILE
+    if not req.resume and out.exists():
+        out.unlink()
+    have = read_records(out)
+    jobs = []
+    for i in range(req.seeds):
+        for f in files:
+            todo = _missing(have.get((f.stem, i)), f, entries, idents)
+            if todo:
+                jobs.append((f, [entries[j] for j in todo], [idents[j] for j in todo], i))
+    log(f"suite: {len(files)} scenarios x {req.seeds} seeds, {len(entries)} rows; {len(jobs)} jobs")
+    t0 = time.perf_counter()
+    with open(out, "a") as fh:
+
+        def write(rec: dict[str, Any], n: int) -> None:
+            fh.write(json.dumps(rec) + "\n")
+            fh.flush()
+            log(
+                f"[{n}/{len(jobs)}] {rec['file']} seed {rec['seed_index']}"
+                + (" skipped" if rec["skipped"] else "")
+                + f" ({time.perf_counter() - t0:.0f} s)"
+            )
+
+        if req.workers <= 1:
+            for n, job in enumerate(jobs, 1):
+                write(_job(job), n)
+        else:
+            with ProcessPoolExecutor(req.workers) as pool:
+                for n, rec in enumerate(pool.map(_job, jobs), 1):
+                    write(rec, n)
+    return out
+
+
+RESULTS_FILE = "suite.json"
+TABLE_FILE = "suite.md"
+
+
+def evaluate_suite(req: SuiteRequest, log: Log = print) -> dict[str, Any]:
+    """Run what is missing, then write the summary JSON and the markdown table to out_dir."""
+    from fleetcal.experiments.suite_markdown import suite_markdown
+    from fleetcal.experiments.suite_report import suite_summary
+    from fleetcal.fleet.provenance import stamp
+
+    episodes = run_suite(req, log)
+    wanted = {f.stem for f in suite_files(req.suite_dir, req.scenarios)}
+    records = {
+        k: v for k, v in read_records(episodes).items() if k[0] in wanted and k[1] < req.seeds
+    }
+    summary = suite_summary(records)
+    summary["episode_offset"] = SUITE_EPISODE_OFFSET
+    summary["provenance"] = stamp()
+    (req.out_dir / RESULTS_FILE).write_text(json.dumps(summary, indent=1))
+    (req.out_dir / TABLE_FILE).write_text(suite_markdown(summary))
+    return summary

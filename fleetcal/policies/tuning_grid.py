@@ -1,0 +1,72 @@
+"""The classic calibrators at their one default tuning, and the tuning grid the regime suite's
+oracle row searches.
+
+A real user picks one tuning and keeps it; the oracle picks, per scenario, the grid point with
+the lowest time-averaged error E_T over the very seeds it is scored on. It is a ceiling for
+what tuning a classic can reach, not a method anyone can deploy. Each grid axis is the knob
+that sets the estimator's memory or step, the quantity whose right value changes with the
+regime:
+
+- lm: sliding window of batches (default: the whole history).
+- lm_elastic: sliding window of batches (default: the whole history).
+- iterative_jacobian: step gain on the damped Gauss-Newton step (default 0.35).
+- ekf: process noise, both random-walk rates scaled together (default 10 um and 0.003 deg per
+  sqrt(h)); larger means shorter memory.
+
+The default of every axis is a grid point too, so the oracle is never worse than the best
+default on E_T.
+"""
+
+from __future__ import annotations
+
+from fleetcal.cells.scenario_schema import CalibratorEntry
+
+DEFAULT_CLASSICS: tuple[CalibratorEntry, ...] = (
+    CalibratorEntry(name="lm", kind="lm"),
+    CalibratorEntry(name="lm_elastic", kind="lm_elastic"),
+    CalibratorEntry(name="iterative_jacobian", kind="iterative_jacobian"),
+    CalibratorEntry(name="ekf", kind="ekf"),
+)
+
+LM_WINDOWS = (5, 10, 20)
+LM_ELASTIC_WINDOWS = (10, 20)
+IJ_GAINS = (0.2, 0.5, 0.8)
+EKF_NOISE_SCALES = (3.0, 10.0, 30.0, 100.0)
+EKF_LENGTH_UM_PER_SQRT_H = 10.0  # KalmanCalibrator's defaults, scaled together
+EKF_ANGLE_DEG_PER_SQRT_H = 0.003
+
+
+def _ekf(scale: float) -> CalibratorEntry:
+    return CalibratorEntry(
+        name=f"ekf[noise x{scale:g}]",
+        kind="ekf",
+        options={
+            "drift_length_um_per_sqrt_h": EKF_LENGTH_UM_PER_SQRT_H * scale,
+            "drift_angle_deg_per_sqrt_h": EKF_ANGLE_DEG_PER_SQRT_H * scale,
+        },
+    )
+
+
+def oracle_grid() -> tuple[CalibratorEntry, ...]:
+    """Non-default grid points; with DEFAULT_CLASSICS they are the oracle's candidates."""
+    return (
+        *(
+            CalibratorEntry(name=f"lm[window {w}]", kind="lm", options={"window": w})
+            for w in LM_WINDOWS
+        ),
+        *(
+            CalibratorEntry(
+                name=f"lm_elastic[window {w}]", kind="lm_elastic", options={"window": w}
+            )
+            for w in LM_ELASTIC_WINDOWS
+        ),
+        *(
+            CalibratorEntry(
+                name=f"iterative_jacobian[gain {g:g}]",
+                kind="iterative_jacobian",
+                options={"gain": g},
+            )
+            for g in IJ_GAINS
+        ),
+        *(_ekf(s) for s in EKF_NOISE_SCALES),
+    )

@@ -1,0 +1,14 @@
+# Tests reaction to a sudden fault: joint 2's encoder offset steps by 0.1 deg at iteration 20
+# (about 1.5 mm at the tool) after the estimate has converged. Long memory averages the step
+# away slowly; the target is recovery in at most half the best classic's iterations.
+name: suite_joint_fault_ur5
+description: UR5 on the grid, +0.1 deg encoder offset step on joint 2 at iteration 20.
+tags: [drift_fault, step_fault]
+seed: 1501
+iterations: 40
+cell:
+  robots:
+    - {id: r0, model: ur5}
+poses: {program: grid, count: 64, per_iteration: 8}
+disturbances:
+  - {type: joint_fault, start: 20, joint: 2, offset_deg: 0.1, robots: [r0]}

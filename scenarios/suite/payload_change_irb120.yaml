@@ -1,0 +1,14 @@
+# Tests a product change: the IRB 120 picks up a 2.5 kg tool at iteration 20; the compliance under
+# the new load moves the tool point by tenths of a millimetre, which a geometric model can only
+# absorb by re-fitting (recovery is scored from the change).
+name: suite_payload_change_irb120
+description: IRB 120 on the grid, payload 0 -> 2.5 kg at iteration 20.
+tags: [drift_fault]
+seed: 1802
+iterations: 40
+cell:
+  robots:
+    - {id: r0, model: irb120}
+poses: {program: grid, count: 64, per_iteration: 8}
+disturbances:
+  - {type: payload_change, start: 20, payload_kg: 2.5, robots: [r0]}

@@ -1,0 +1,12 @@
+# Tests data starvation mid-episode: the tracker loses 80 % of its points from iteration 15 to
+# 25 (beam breaks); the estimate must neither wander on the few points left nor stall after.
+name: suite_sensor_dropout_ur5
+description: UR5 on the grid, 80 % tracker dropout from iteration 15 to 25.
+seed: 1901
+iterations: 40
+cell:
+  robots:
+    - {id: r0, model: ur5}
+poses: {program: grid, count: 64, per_iteration: 8}
+disturbances:
+  - {type: sensor_dropout, start: 15, duration: 10, dropout_rate: 0.8}

@@ -1,0 +1,11 @@
+# Tests steady-state accuracy with a well-conditioned pose set: a 64-point workspace grid, eight
+# points per iteration, no disturbance. The regime where full-history LM should be hard to beat.
+name: suite_workspace_grid_ur5
+description: UR5, 64-point workspace grid, 8 poses per iteration, no disturbance.
+tags: [static]
+seed: 1201
+iterations: 40
+cell:
+  robots:
+    - {id: r0, model: ur5}
+poses: {program: grid, count: 64, per_iteration: 8}
