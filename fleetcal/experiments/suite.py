@@ -34,7 +34,7 @@ import numpy as np
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
-from fleetcal.fleet.episode import run_episode
+from fleetcal.experiments.episode import run_episode
 from fleetcal.policies.tuning_grid import DEFAULT_CLASSICS, oracle_grid
 
 SUITE_EPISODE_OFFSET = 900_000
@@ -235,9 +235,9 @@ TABLE_FILE = "suite.md"
 
 def evaluate_suite(req: SuiteRequest, log: Log = print) -> dict[str, Any]:
     """Run what is missing, then write the summary JSON and the markdown table to out_dir."""
+    from fleetcal.experiments.provenance import stamp
     from fleetcal.experiments.suite_markdown import suite_markdown
     from fleetcal.experiments.suite_report import suite_summary
-    from fleetcal.fleet.provenance import stamp
 
     episodes = run_suite(req, log)
     wanted = {f.stem for f in suite_files(req.suite_dir, req.scenarios)}

@@ -9,8 +9,8 @@ import yaml
 
 from fleetcal.cells.scenario_loader import load_scenario, with_overrides
 from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.experiments.episode import run_episode
 from fleetcal.experiments.suite import MAX_SEEDS, SUITE_EPISODE_OFFSET, suite_episode
-from fleetcal.fleet.episode import run_episode
 
 SUITE = Path(__file__).resolve().parents[2] / "scenarios" / "suite"
 FILES = sorted(SUITE.glob("*.yaml"))

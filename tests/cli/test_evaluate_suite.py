@@ -3,7 +3,7 @@
 import json
 from pathlib import Path
 
-from fleetcal.fleet.cli import main
+from fleetcal.cli.main import main
 
 TINY = """# Tests {what}
 name: {name}

@@ -1,0 +1,79 @@
+"""`fleetcal evaluate`: paired comparison of the learned calibrator with the classic ones, on
+one scenario (--scenario) or on the regime suite (--suite)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from fleetcal.cells.errors import ConfigError
+from fleetcal.experiments.evaluation import evaluate, format_table
+
+DEFAULT_SUITE = Path("scenarios/suite")
+
+
+def _csv(text: str) -> list[str]:
+    return [s.strip() for s in text.split(",") if s.strip()]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    e = subparsers.add_parser("evaluate", help="paired comparison of rl with the classic methods")
+    what = e.add_mutually_exclusive_group(required=True)
+    what.add_argument("--scenario", type=Path)
+    what.add_argument(
+        "--suite",
+        type=Path,
+        nargs="?",
+        const=DEFAULT_SUITE,
+        metavar="DIR",
+        help="the regime suite: every scenario in DIR (default scenarios/suite), every row",
+    )
+    e.add_argument("--checkpoint", type=Path, help="policy file (default: the shipped one)")
+    e.add_argument("--episodes", type=int, help="seeds (default: the scenario's episodes)")
+    e.add_argument("--json", type=Path, help="also write the per-episode results here")
+    e.add_argument("--seeds", type=int, default=50, help="suite: paired seeds per scenario")
+    e.add_argument("--scenarios", type=_csv, help="suite: comma list of scenario file stems")
+    e.add_argument("--workers", type=int, default=1, help="suite: worker processes")
+    e.add_argument("--out", type=Path, default=Path("runs/suite"), help="suite: output folder")
+    e.add_argument("--resume", action="store_true", help="suite: keep rows already run in --out")
+    e.add_argument("--no-rl", dest="rl", action="store_false", help="suite: classics only")
+    e.set_defaults(func=_evaluate)
+
+
+def _evaluate_suite(args: argparse.Namespace) -> int:
+    from fleetcal.experiments.suite import TABLE_FILE, SuiteRequest, evaluate_suite
+    from fleetcal.experiments.suite_markdown import overview, verdict_table
+
+    if args.seeds < 1:
+        raise ConfigError(None, "--seeds", f"expected a positive count, got {args.seeds}")
+    req = SuiteRequest(
+        suite_dir=args.suite,
+        out_dir=args.out,
+        seeds=args.seeds,
+        scenarios=args.scenarios,
+        include_rl=args.rl,
+        checkpoint=args.checkpoint,
+        workers=args.workers,
+        resume=args.resume,
+    )
+    t0 = time.perf_counter()
+    summary = evaluate_suite(req)
+    print(overview(summary))
+    print()
+    print(verdict_table(summary))
+    print(f"table: {args.out / TABLE_FILE} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    if args.suite is not None:
+        return _evaluate_suite(args)
+    t0 = time.perf_counter()
+    report = evaluate(args.scenario, args.checkpoint, args.episodes)
+    print(format_table(report))
+    print(f"({time.perf_counter() - t0:.0f} s)")
+    if args.json:
+        args.json.write_text(json.dumps(report, indent=1))
+    return 0
