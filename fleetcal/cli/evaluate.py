@@ -9,9 +9,9 @@ import time
 from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.scenario_catalog import resolve
+from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.experiments.evaluation import evaluate, format_table
-
-DEFAULT_SUITE = Path("scenarios/suite")
 
 
 def _csv(text: str) -> list[str]:
@@ -21,14 +21,13 @@ def _csv(text: str) -> list[str]:
 def register(subparsers: argparse._SubParsersAction) -> None:
     e = subparsers.add_parser("evaluate", help="paired comparison of rl with the classic methods")
     what = e.add_mutually_exclusive_group(required=True)
-    what.add_argument("--scenario", type=Path)
+    what.add_argument("--scenario", help="scenario YAML file or shipped scenario name")
     what.add_argument(
         "--suite",
-        type=Path,
         nargs="?",
-        const=DEFAULT_SUITE,
+        const="",
         metavar="DIR",
-        help="the regime suite: every scenario in DIR (default scenarios/suite), every row",
+        help="the regime suite: every scenario in DIR (default: the shipped scenarios/suite)",
     )
     e.add_argument("--checkpoint", type=Path, help="policy file (default: the shipped one)")
     e.add_argument("--episodes", type=int, help="seeds (default: the scenario's episodes)")
@@ -42,14 +41,57 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.set_defaults(func=_evaluate)
 
 
+def _check_checkpoint(args: argparse.Namespace) -> None:
+    if args.checkpoint is None:
+        return
+    from fleetcal.policies.policy_checkpoint import load_actor
+
+    if not args.checkpoint.is_file():
+        raise ConfigError(
+            args.checkpoint, "--checkpoint", "file not found (train one with `fleetcal train`)"
+        )
+    try:
+        load_actor(args.checkpoint)
+    except ValueError as exc:  # the loader's own one-line reasons
+        why = str(exc).removeprefix(f"{args.checkpoint}: ")
+        raise ConfigError(
+            args.checkpoint, "--checkpoint", f"not a usable policy checkpoint: {why}"
+        ) from None
+    except Exception as exc:  # torch's unpickling errors run to many lines
+        first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ""
+        raise ConfigError(
+            args.checkpoint,
+            "--checkpoint",
+            f"not a usable policy checkpoint (torch cannot load it: {first})",
+        ) from None
+
+
+def _check(args: argparse.Namespace) -> Path:
+    """Every input, before the first episode: the scenario, the checkpoint, the numbers."""
+    if args.episodes is not None and args.episodes < 1:
+        raise ConfigError(None, "--episodes", f"must be >= 1 (got {args.episodes})")
+    scenario = resolve(args.scenario)
+    load_scenario(scenario)
+    _check_checkpoint(args)
+    if args.json is not None and not args.json.parent.is_dir():
+        raise ConfigError(args.json, "--json", "its folder does not exist")
+    return scenario
+
+
 def _evaluate_suite(args: argparse.Namespace) -> int:
     from fleetcal.experiments.suite import TABLE_FILE, SuiteRequest, evaluate_suite
     from fleetcal.experiments.suite_markdown import overview, verdict_table
 
     if args.seeds < 1:
-        raise ConfigError(None, "--seeds", f"expected a positive count, got {args.seeds}")
+        raise ConfigError(None, "--seeds", f"must be >= 1 (got {args.seeds})")
+    if args.workers < 1:
+        raise ConfigError(None, "--workers", f"must be >= 1 (got {args.workers})")
+    if args.rl:
+        _check_checkpoint(args)
+    from fleetcal.cells.scenario_catalog import scenarios_dir
+
     req = SuiteRequest(
-        suite_dir=args.suite,
+        suite_dir=Path(args.suite) if args.suite else scenarios_dir() / "suite",
         out_dir=args.out,
         seeds=args.seeds,
         scenarios=args.scenarios,
@@ -71,7 +113,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.suite is not None:
         return _evaluate_suite(args)
     t0 = time.perf_counter()
-    report = evaluate(args.scenario, args.checkpoint, args.episodes)
+    scenario = _check(args)
+    report = evaluate(scenario, args.checkpoint, args.episodes)
     print(format_table(report))
     print(f"({time.perf_counter() - t0:.0f} s)")
     if args.json:

@@ -15,7 +15,9 @@ same seeds for every scenario.
 Results go to `episodes.jsonl` (one line per scenario and seed, flushed as it completes). With
 `resume`, rows already there for the same scenario file contents and the same row definition
 (rl: the same checkpoint bytes) are kept and only missing rows run: adding `rl` to a finished
-classics run costs only the rl episodes and stays paired.
+classics run costs only the rl episodes and stays paired. If the new rows did not face the
+same world as the kept ones (the code changed between the runs), every row of that scenario and
+seed is run again.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.episode import run_episode
+from fleetcal.experiments.provenance import git_commit
 from fleetcal.policies.tuning_grid import DEFAULT_CLASSICS, oracle_grid
 
 SUITE_EPISODE_OFFSET = 900_000
@@ -131,6 +134,7 @@ def run_seed(
         "skipped": None,
         "rows": {},
     }
+    rec["git_commit"] = git_commit()
     for entry, ident in zip(entries, identities, strict=True):
         t0 = time.perf_counter()
         try:
@@ -219,14 +223,34 @@ def run_suite(req: SuiteRequest, log: Log = print) -> Path:
                 + f" ({time.perf_counter() - t0:.0f} s)"
             )
 
+        def checked(job: tuple, rec: dict[str, Any], n: int) -> None:
+            old = have.get((job[0].stem, job[3]))
+            if not same_world(old, rec):  # the code moved under the kept rows: redo them all
+                log(f"{rec['file']} seed {rec['seed_index']}: world changed, rerunning every row")
+                rec = run_seed(job[0], entries, idents, job[3])
+            write(rec, n)
+
         if req.workers <= 1:
             for n, job in enumerate(jobs, 1):
-                write(_job(job), n)
+                checked(job, _job(job), n)
         else:
             with ProcessPoolExecutor(req.workers) as pool:
-                for n, rec in enumerate(pool.map(_job, jobs), 1):
-                    write(rec, n)
+                for n, (job, rec) in enumerate(zip(jobs, pool.map(_job, jobs), strict=True), 1):
+                    checked(job, rec, n)
     return out
+
+
+def same_world(old: dict[str, Any] | None, new: dict[str, Any]) -> bool:
+    """Rows added to a kept record must have faced the same world: the nominal model's error
+    (trace[:, 0], the same for every row of a world) must match. It would not after a change
+    to the twin, the pose sampling or the seeding between the two runs."""
+    if old is None or old["skipped"] or new["skipped"] or not old["rows"] or not new["rows"]:
+        return True
+    if old["file_sha256"] != new["file_sha256"]:
+        return True  # a full rerun replaces the record anyway
+    a = np.asarray(next(iter(old["rows"].values()))["trace_mm"])[:, 0]
+    b = np.asarray(next(iter(new["rows"].values()))["trace_mm"])[:, 0]
+    return bool(np.array_equal(a, b))
 
 
 RESULTS_FILE = "suite.json"

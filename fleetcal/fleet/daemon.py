@@ -18,8 +18,6 @@ import threading
 import time
 from collections.abc import Callable
 
-import psutil
-
 from fleetcal.fleet import keys
 from fleetcal.fleet.codec import (
     CodecError,
@@ -30,7 +28,8 @@ from fleetcal.fleet.codec import (
 )
 from fleetcal.fleet.config import CoordinatorConfig
 from fleetcal.fleet.core import FleetCore
-from fleetcal.fleet.http_status import StatusServer, prometheus_text
+from fleetcal.fleet.http_status import StatusServer
+from fleetcal.fleet.metrics import CoordinatorMetrics
 from fleetcal.fleet.store import Journal
 from fleetcal.fleet.transport import Transport, make_config
 
@@ -39,6 +38,8 @@ CHANNEL_CAPACITY = 65_536
 MAX_BATCH_ITEMS = 20_000
 STATUS_PERIOD_S = 0.5
 WATCHDOG_PERIOD_S = 0.1
+LIVE_AFTER_S = 10.0  # /healthz fails when the loop has not turned for this long
+READY_AFTER_S = 2.0  # /readyz fails sooner: a stalled loop should get no new work
 
 
 class JsonFormatter(logging.Formatter):
@@ -77,8 +78,17 @@ class Coordinator:
         self._status_json = b"{}"
         self._status: dict = {}
         self._metrics = ""
-        self._proc = psutil.Process()
+        self._gauges: dict[str, float] = {}
+        self.metrics = CoordinatorMetrics(
+            self._metric_counters,
+            lambda: self._gauges,
+            lambda: ((r, v.cell, v.error_m, v.online) for r, v in self.core.views.items()),
+            limit_m=cfg.triggers.limit_mm * 1e-3,
+        )
+        self.core.on_decision_latency = self.metrics.observe_latency
         self._last_watchdog = self._last_compact = self._last_status = time.time()
+        self._beat = time.monotonic()  # last loop iteration, for /healthz and /readyz
+        self._ready = False
 
     def _emit(self, msg: str, level: int = logging.INFO, **fields: object) -> None:
         self.log.log(level, msg, extra={"fields": fields})
@@ -112,9 +122,12 @@ class Coordinator:
         t.queryable(keys.status(site), lambda _params: self._status_json)
         t.queryable(f"{keys.ROOT}/{site}/coordinator/control", self._control)
         if cfg.http_port:
-            self.http = StatusServer(cfg.http_port, lambda: self._status, lambda: self._metrics)
+            self.http = StatusServer(
+                cfg.http_port, lambda: self._status, lambda: self._metrics, self.health
+            )
             self.http.start()
         self._refresh(time.time())
+        self._ready = True
         self._emit(
             "coordinator started",
             site=site,
@@ -127,6 +140,24 @@ class Coordinator:
             ewma_L=round(self.core.limits.L, 3),
             arl0=self.core.limits.arl0,
         )
+
+    def health(self) -> dict:
+        """Liveness: the loop turned within LIVE_AFTER_S. Readiness: started and not stalled."""
+        age = time.monotonic() - self._beat
+        live = age < LIVE_AFTER_S and not self.stop_event.is_set()
+        return {
+            "live": live,
+            "ready": live and self._ready and age < READY_AFTER_S,
+            "loop_age_s": round(age, 3),
+            "started": self._ready,
+        }
+
+    def _metric_counters(self) -> dict[str, float]:
+        out: dict[str, float] = dict(self.core.counters)
+        if self.http is not None:
+            srv = self.http.server
+            out.update(http_refused=srv.refused, http_reaped=srv.reaped, http_errors=srv.errors)
+        return out
 
     def _enqueue(self, tag: str, key: str, payload: bytes) -> None:
         if self._q.qsize() >= MAX_QUEUE:
@@ -205,6 +236,7 @@ class Coordinator:
 
     def step(self, timeout_s: float = 0.002) -> None:
         """One loop iteration: drain the inputs, decide, publish, housekeeping."""
+        self._beat = time.monotonic()
         items = self._collect(timeout_s)
         now = time.time()
         for tag, key, payload in items:
@@ -249,12 +281,15 @@ class Coordinator:
         st = self.core.status(now)
         gauges = self.core.gauges()
         gauges["queue_depth"] = self._q.qsize()
-        gauges["process_cpu_seconds"] = sum(self._proc.cpu_times()[:2])
+        gauges["process_cpu_seconds"] = time.process_time()  # opens no file, unlike psutil
         gauges["journal_entries"] = self.journal.journal_length()
+        if self.http is not None:
+            gauges["http_connections_active"] = self.http.server.active
         st["gauges"] = gauges
         self._status = st
         self._status_json = json.dumps(st).encode()
-        self._metrics = prometheus_text(self.core.counters, gauges)
+        self._gauges = gauges
+        self._metrics = self.metrics.text()
 
     def run(self) -> None:
         while not self.stop_event.is_set():
