@@ -59,7 +59,8 @@ def _score(rec: dict[str, Any], row: str) -> EpisodeScore:
 def summarize_scenario(records: list[dict[str, Any]]) -> dict[str, Any]:
     """One scenario's records (one per seed) -> its table rows, references and ratios."""
     ok = [r for r in records if not r["skipped"]]
-    names = set().union(*(set(r["rows"]) for r in ok)) if ok else set()
+    known = {*DEFAULTS, *(e.name for e in oracle_grid()), "rl"}  # rows of another grid: ignored
+    names = known & set().union(*(set(r["rows"]) for r in ok)) if ok else set()
     ok = [r for r in ok if names <= set(r["rows"])]
     if not ok:
         raise ValueError(f"{records[0]['file']}: no seed where every row ran")
