@@ -16,6 +16,9 @@ import sys
 
 
 def _run_coordinator(args: argparse.Namespace) -> int:
+    import yaml
+    from pydantic import ValidationError
+
     from fleetcal.cells.errors import ConfigError
     from fleetcal.cells.option_values import endpoint
     from fleetcal.fleet.config import CoordinatorConfig
@@ -24,15 +27,22 @@ def _run_coordinator(args: argparse.Namespace) -> int:
     for option, values in (("--listen", args.listen), ("--connect", args.connect)):
         for value in values or ():
             endpoint(value, option)
-    cfg = CoordinatorConfig.load(
-        args.config,
-        listen=args.listen,
-        connect=args.connect,
-        db=args.db,
-        router=True if args.router else None,
-        site=args.site,
-        http_port=args.http_port,
-    )
+    try:
+        cfg = CoordinatorConfig.load(
+            args.config,
+            listen=args.listen,
+            connect=args.connect,
+            db=args.db,
+            router=True if args.router else None,
+            site=args.site,
+            http_port=args.http_port,
+        )
+    except ValidationError as exc:  # one line naming the field, exit 2 (bad input)
+        err = exc.errors()[0]
+        field = ".".join(str(p) for p in err["loc"])
+        raise ConfigError(args.config, field, str(err["msg"])) from None
+    except (OSError, ValueError, yaml.YAMLError) as exc:  # unreadable file, YAML/JSON syntax
+        raise ConfigError(args.config, "", f"cannot read the config: {exc}") from None
     if cfg.http_port:
         # checked before zenoh starts: a failure after that would leave its threads running
         _check_http_port(cfg.http_port, ConfigError)
