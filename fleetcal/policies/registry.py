@@ -5,6 +5,7 @@ from __future__ import annotations
 import inspect
 from typing import Any
 
+from fleetcal.cells.errors import ConfigError
 from fleetcal.policies.base import Calibrator
 from fleetcal.policies.elasto_geometric import ElastoGeometricCalibrator
 from fleetcal.policies.iterative_jacobian import IterativeJacobianCalibrator
@@ -45,7 +46,11 @@ def make_calibrator(kind: str, options: dict[str, Any], name: str | None = None)
         raise ValueError(
             f"unknown option(s) {unknown} for calibrator kind {kind!r}; valid: {valid}"
         )
-    cal = cls(**options)
+    try:
+        cal = cls(**options)
+    except ConfigError as exc:  # from the options model: say which calibrator entry it was
+        where = f"calibrators[{name or kind}]"
+        raise ConfigError(exc.file, f"{where}.{exc.field}", exc.message, exc.line) from None
     if name:
         cal.name = name
     return cal

@@ -127,7 +127,7 @@ def test_robot_file_bounds(tmp_path, old, new):
 def test_calibrator_options_are_type_checked(kind, options):
     with pytest.raises(ConfigError) as err:
         make_calibrator(kind, options)
-    assert err.value.field == f"options.{next(iter(options))}"
+    assert err.value.field == f"calibrators[{kind}].options.{next(iter(options))}"
 
 
 def test_cli_prints_one_line_and_exits_2(tmp_path):

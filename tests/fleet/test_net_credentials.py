@@ -144,6 +144,7 @@ def test_credentials_are_bound_to_their_robots(secured, sims):
     assert outcome["status"] == [] and outcome["control"] == []  # status query refused
     assert res1["calibrations"] == {"r1": 1}  # what the policy allows works
     assert st["robots"]["r2"]["seq"] < 1000  # spoof refused: seq never jumped to 2^53
+    assert "rejected_seq_jump" not in c  # ... by the policy, before the coordinator saw it
     assert st["robots"]["r2"]["calibrations"] == 0 and not res2["commands"]
     assert "r9" not in st["robots"] and "rejected_identity" not in c  # squat refused
     assert "acks_ignored" not in c  # the forged ack never reached the coordinator

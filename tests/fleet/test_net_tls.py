@@ -164,6 +164,7 @@ def test_mutual_tls_with_common_names_as_subjects(tmp_path, sims):
         st = coord.status(**op)
         assert res1["calibrations"] == {"r1": 1}
         assert st["robots"]["r2"]["seq"] < 1000 and not res2["commands"]
+        assert "rejected_seq_jump" not in st["counters"]  # refused by the policy itself
         assert coord.stop() == 0
     finally:
         coord.stop()
