@@ -57,21 +57,31 @@ def test_random_kills_lose_no_command(coordinator, sims):
     time.sleep(0.5)
     assert coord.stop() == 0
     db = sqlite3.connect(coord.db)
-    rows = db.execute("SELECT cmd_id, robot, action, status, sends FROM commands").fetchall()
+    rows = db.execute(
+        "SELECT cmd_id, robot, action, status, sends, issued_at FROM commands"
+    ).fetchall()
     db.close()
+    # the robots keep drifting to the end, so the coordinator may issue a command as they quit:
+    # those (issued within 1 s of the robots' result file) had no one left to deliver it to
+    robots_gone = sim.out.stat().st_mtime - 1.0
+    at_end = [r[0] for r in rows if r[2] == "recalibrate" and r[5] >= robots_gone]
     recal = {
-        cid: (robot, status) for cid, robot, action, status, _ in rows if action == "recalibrate"
+        cid: (robot, status)
+        for cid, robot, action, status, _, issued in rows
+        if action == "recalibrate" and issued < robots_gone
     }
     executed = res["executed"]
     delivered = {c["cmd_id"] for c in res["commands"]}
     dup = len(executed) - len(set(executed))
-    unrecorded = [c for c in executed if recal.get(c, (None, None))[1] != "done"]
+    status_of = {r[0]: r[3] for r in rows}
+    unrecorded = [c for c in executed if status_of.get(c) != "done"]
     lost = [c for c, (_r, st) in recal.items() if st != "done" and c not in delivered]
     unfinished = [c for c, (_r, st) in recal.items() if st not in ("done", "rejected")]
     print(
         f"kills={kills} commands={len(recal)} executed={len(executed)} delivered={len(delivered)} "
         f"lost={len(lost)} unrecorded={len(unrecorded)} duplicates={dup} "
-        f"unfinished={len(unfinished)} max_sends={max((r[4] for r in rows), default=0)}"
+        f"unfinished={len(unfinished)} issued_as_robots_quit={len(at_end)} "
+        f"max_sends={max((r[4] for r in rows), default=0)}"
     )
     assert kills >= min(KILLS, 10)
     assert len(recal) >= kills  # the fleet kept working through the restarts
