@@ -16,14 +16,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from fleetcal.cells.cell_sim import CellSimulation
-from fleetcal.cells.kinematics import tool_positions
-from fleetcal.cells.scenario_loader import scenario_from_text
-from fleetcal.experiments.provenance import stamp
-from fleetcal.policies.iterative_jacobian import IterativeJacobianCalibrator
-from fleetcal.policies.kalman import KalmanCalibrator
-from fleetcal.policies.least_squares import LeastSquaresCalibrator
-from fleetcal.policies.problem import problem_for
+# The simulation and calibrators load on first use, so building the `fleetcal` parser stays cheap.
 
 SCENARIO = """
 name: bench_core
@@ -52,6 +45,14 @@ def _time(fn: Callable[[], object], min_s: float = 0.5) -> float:
 
 
 def bench_robot(robot: str) -> dict:
+    from fleetcal.cells.cell_sim import CellSimulation
+    from fleetcal.cells.kinematics import tool_positions
+    from fleetcal.cells.scenario_loader import scenario_from_text
+    from fleetcal.policies.iterative_jacobian import IterativeJacobianCalibrator
+    from fleetcal.policies.kalman import KalmanCalibrator
+    from fleetcal.policies.least_squares import LeastSquaresCalibrator
+    from fleetcal.policies.problem import problem_for
+
     sim = CellSimulation(scenario_from_text(SCENARIO.replace("ROBOT", robot)), 0)
     geom = sim.arms[0]
     rng = np.random.default_rng(0)
@@ -157,6 +158,8 @@ def main(robots: list[str], out: Path | None) -> int:
         t.add_row(k, *[f"{r[k]:,.1f}" for r in rows])
     console.print(t)
     if out is not None:
+        from fleetcal.experiments.provenance import stamp
+
         out.mkdir(parents=True, exist_ok=True)
         path = out / "bench_core.json"
         st = stamp()

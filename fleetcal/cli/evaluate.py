@@ -8,9 +8,6 @@ import time
 from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
-from fleetcal.cells.scenario_catalog import resolve
-from fleetcal.cells.scenario_loader import load_scenario
-from fleetcal.experiments.evaluation import evaluate, format_table
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -24,6 +21,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _check(args: argparse.Namespace) -> Path:
     """Every input, before the first episode: the scenario, the checkpoint, the numbers."""
+    from fleetcal.cells.scenario_catalog import resolve
+    from fleetcal.cells.scenario_loader import load_scenario
+
     if args.episodes is not None and args.episodes < 1:
         raise ConfigError(None, "--episodes", f"must be >= 1 (got {args.episodes})")
     scenario = resolve(args.scenario)
@@ -57,6 +57,8 @@ def _check(args: argparse.Namespace) -> Path:
 def _evaluate(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     scenario = _check(args)
+    from fleetcal.experiments.evaluation import evaluate, format_table
+
     report = evaluate(scenario, args.checkpoint, args.episodes)
     print(format_table(report))
     print(f"({time.perf_counter() - t0:.0f} s)")

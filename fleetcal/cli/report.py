@@ -6,8 +6,6 @@ import argparse
 from pathlib import Path
 
 from fleetcal.cli.run import make_console
-from fleetcal.experiments.plots import write_all
-from fleetcal.experiments.report import comparison_table, load_results, print_report
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -22,6 +20,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def report_command(args: argparse.Namespace) -> int:
+    from fleetcal.experiments.plots import write_all
+    from fleetcal.experiments.report import comparison_table, load_results, print_report
+
     console = make_console()
     docs = [(str(d), load_results(d)) for d in args.dirs]
     for label, doc in docs:

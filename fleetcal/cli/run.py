@@ -7,13 +7,11 @@ import time
 from pathlib import Path
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from fleetcal.cells import option_values as checks
 from fleetcal.cells.errors import ConfigError
-from fleetcal.experiments.plots import write_all
-from fleetcal.experiments.report import print_report
-from fleetcal.experiments.runner import RunRequest, prepare, run_scenario, write_results
+
+# The runner, plots and tables load in run_command: `fleetcal --help` and option errors stay fast.
 
 
 def _csv(text: str) -> list[str]:
@@ -69,6 +67,18 @@ def run_command(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
     console = make_console()
     _check_numbers(args)
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+
+    from fleetcal.experiments.plots import write_all
+    from fleetcal.experiments.report import print_report
+    from fleetcal.experiments.runner import RunRequest, prepare, run_scenario, write_results
+
     req = RunRequest(
         args.scenario, args.episodes, args.iterations, args.out, args.calibrators, args.workers
     )
