@@ -9,9 +9,6 @@ import time
 from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
-from fleetcal.cells.scenario_catalog import resolve
-from fleetcal.cells.scenario_loader import load_scenario
-from fleetcal.experiments.evaluation import evaluate, format_table
 
 
 def _csv(text: str) -> list[str]:
@@ -68,6 +65,9 @@ def _check_checkpoint(args: argparse.Namespace) -> None:
 
 def _check(args: argparse.Namespace) -> Path:
     """Every input, before the first episode: the scenario, the checkpoint, the numbers."""
+    from fleetcal.cells.scenario_catalog import resolve
+    from fleetcal.cells.scenario_loader import load_scenario
+
     if args.episodes is not None and args.episodes < 1:
         raise ConfigError(None, "--episodes", f"must be >= 1 (got {args.episodes})")
     scenario = resolve(args.scenario)
@@ -114,6 +114,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         return _evaluate_suite(args)
     t0 = time.perf_counter()
     scenario = _check(args)
+    from fleetcal.experiments.evaluation import evaluate, format_table
+
     report = evaluate(scenario, args.checkpoint, args.episodes)
     print(format_table(report))
     print(f"({time.perf_counter() - t0:.0f} s)")
