@@ -115,9 +115,14 @@ def _disturbances(loaded: Any) -> list[dict]:
 
 
 def run_seed(
-    path: Path, entries: list[CalibratorEntry], identities: list[str], seed_index: int
+    path: Path,
+    entries: list[CalibratorEntry],
+    identities: list[str],
+    seed_index: int,
+    commit: str = "unknown",
 ) -> dict[str, Any]:
-    """One scenario x one seed: every given row on the same world."""
+    """One scenario x one seed: every given row on the same world. `commit`: the code the
+    run imported (taken when the run starts, not when the record is written)."""
     loaded = load_scenario(path)
     episode = suite_episode(seed_index)
     rec: dict[str, Any] = {
@@ -134,7 +139,7 @@ def run_seed(
         "skipped": None,
         "rows": {},
     }
-    rec["git_commit"] = git_commit()
+    rec["git_commit"] = commit
     for entry, ident in zip(entries, identities, strict=True):
         t0 = time.perf_counter()
         try:
@@ -188,12 +193,13 @@ def _missing(
     ]
 
 
-def _job(args: tuple[Path, list[CalibratorEntry], list[str], int]) -> dict[str, Any]:
+def _job(args: tuple[Path, list[CalibratorEntry], list[str], int, str]) -> dict[str, Any]:
     return run_seed(*args)
 
 
 def run_suite(req: SuiteRequest, log: Log = print) -> Path:
     """Run what is missing; returns the episodes file."""
+    commit = git_commit()  # the code this run imports, before anything can change the tree
     files = suite_files(req.suite_dir, req.scenarios)
     for f in files:
         load_scenario(f)  # bad input fails before any episode runs
@@ -209,7 +215,7 @@ def run_suite(req: SuiteRequest, log: Log = print) -> Path:
         for f in files:
             todo = _missing(have.get((f.stem, i)), f, entries, idents)
             if todo:
-                jobs.append((f, [entries[j] for j in todo], [idents[j] for j in todo], i))
+                jobs.append((f, [entries[j] for j in todo], [idents[j] for j in todo], i, commit))
     log(f"suite: {len(files)} scenarios x {req.seeds} seeds, {len(entries)} rows; {len(jobs)} jobs")
     t0 = time.perf_counter()
     with open(out, "a") as fh:
@@ -227,7 +233,7 @@ def run_suite(req: SuiteRequest, log: Log = print) -> Path:
             old = have.get((job[0].stem, job[3]))
             if not same_world(old, rec):  # the code moved under the kept rows: redo them all
                 log(f"{rec['file']} seed {rec['seed_index']}: world changed, rerunning every row")
-                rec = run_seed(job[0], entries, idents, job[3])
+                rec = run_seed(job[0], entries, idents, job[3], commit)
             write(rec, n)
 
         if req.workers <= 1:
@@ -270,6 +276,7 @@ def evaluate_suite(req: SuiteRequest, log: Log = print) -> dict[str, Any]:
     }
     summary = suite_summary(records)
     summary["episode_offset"] = SUITE_EPISODE_OFFSET
+    summary["episode_commits"] = sorted({str(r.get("git_commit")) for r in records.values()})
     summary["provenance"] = stamp()
     (req.out_dir / RESULTS_FILE).write_text(json.dumps(summary, indent=1))
     (req.out_dir / TABLE_FILE).write_text(suite_markdown(summary))

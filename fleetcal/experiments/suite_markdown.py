@@ -29,6 +29,8 @@ def _num(x: float | None, digits: int = 3) -> str:
 def _cell(st: dict[str, Any], digits: int = 3) -> str:
     if st["mean"] is None:
         return "n/a"
+    if st["n"] < 2:  # one seed: no interval to show
+        return f"{st['mean']:.{digits}f}"
     lo, hi = st["ci95"]
     return f"{st['mean']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
@@ -36,6 +38,8 @@ def _cell(st: dict[str, Any], digits: int = 3) -> str:
 def _ratio(r: dict[str, Any]) -> str:
     if r["ratio"] is None:
         return "n/a"
+    if r["n"] < 2:
+        return f"{r['ratio']:.2f}"
     lo, hi = r["ci95"]
     return f"{r['ratio']:.2f} [{lo:.2f}, {hi:.2f}]"
 
