@@ -94,6 +94,8 @@ def test_hostile_keys_and_payloads_are_counted_rejections(coordinator, sims):
         "key rejections",
     )
     counters = st["counters"]
+    rejected = {k: v for k, v in counters.items() if k.startswith("rejected_")}
+    print(f"sent {20 * len(attack)} hostile samples in {len(attack)} classes: {rejected}")
     assert counters.get("internal_errors", 0) == 0
     assert not any(k.startswith("side_errors") for k in counters), counters
     for reason in ("key", "malformed", "range"):
