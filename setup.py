@@ -11,7 +11,7 @@ from pathlib import Path
 from setuptools import setup
 from setuptools.command.build_py import build_py
 
-SCENARIO_FILES = ("*.yaml", "*.yml", "robots/*.yaml")
+SCENARIO_FILES = ("*.yaml", "*.yml", "robots/*.yaml", "suite/*.yaml")
 
 
 class build_py_with_scenarios(build_py):  # noqa: N801 (setuptools command naming)
