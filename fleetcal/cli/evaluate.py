@@ -1,4 +1,5 @@
-"""`fleetcal evaluate`: paired comparison of the learned calibrator with the classic ones."""
+"""`fleetcal evaluate`: paired comparison of the learned calibrator with the classic ones, on
+one scenario (--scenario) or on the regime suite (--suite)."""
 
 from __future__ import annotations
 
@@ -8,55 +9,113 @@ import time
 from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
-from fleetcal.cells.scenario_catalog import resolve
-from fleetcal.cells.scenario_loader import load_scenario
-from fleetcal.experiments.evaluation import evaluate, format_table
+
+
+def _csv(text: str) -> list[str]:
+    return [s.strip() for s in text.split(",") if s.strip()]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     e = subparsers.add_parser("evaluate", help="paired comparison of rl with the classic methods")
-    e.add_argument("--scenario", required=True, help="scenario YAML file or shipped scenario name")
+    what = e.add_mutually_exclusive_group(required=True)
+    what.add_argument("--scenario", help="scenario YAML file or shipped scenario name")
+    what.add_argument(
+        "--suite",
+        nargs="?",
+        const="",
+        metavar="DIR",
+        help="the regime suite: every scenario in DIR (default: the shipped scenarios/suite)",
+    )
     e.add_argument("--checkpoint", type=Path, help="policy file (default: the shipped one)")
     e.add_argument("--episodes", type=int, help="seeds (default: the scenario's episodes)")
     e.add_argument("--json", type=Path, help="also write the per-episode results here")
+    e.add_argument("--seeds", type=int, default=50, help="suite: paired seeds per scenario")
+    e.add_argument("--scenarios", type=_csv, help="suite: comma list of scenario file stems")
+    e.add_argument("--workers", type=int, default=1, help="suite: worker processes")
+    e.add_argument("--out", type=Path, default=Path("runs/suite"), help="suite: output folder")
+    e.add_argument("--resume", action="store_true", help="suite: keep rows already run in --out")
+    e.add_argument("--no-rl", dest="rl", action="store_false", help="suite: classics only")
     e.set_defaults(func=_evaluate)
+
+
+def _check_checkpoint(args: argparse.Namespace) -> None:
+    if args.checkpoint is None:
+        return
+    from fleetcal.policies.policy_checkpoint import load_actor
+
+    if not args.checkpoint.is_file():
+        raise ConfigError(
+            args.checkpoint, "--checkpoint", "file not found (train one with `fleetcal train`)"
+        )
+    try:
+        load_actor(args.checkpoint)
+    except ValueError as exc:  # the loader's own one-line reasons
+        why = str(exc).removeprefix(f"{args.checkpoint}: ")
+        raise ConfigError(
+            args.checkpoint, "--checkpoint", f"not a usable policy checkpoint: {why}"
+        ) from None
+    except Exception as exc:  # torch's unpickling errors run to many lines
+        first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ""
+        raise ConfigError(
+            args.checkpoint,
+            "--checkpoint",
+            f"not a usable policy checkpoint (torch cannot load it: {first})",
+        ) from None
 
 
 def _check(args: argparse.Namespace) -> Path:
     """Every input, before the first episode: the scenario, the checkpoint, the numbers."""
+    from fleetcal.cells.scenario_catalog import resolve
+    from fleetcal.cells.scenario_loader import load_scenario
+
     if args.episodes is not None and args.episodes < 1:
         raise ConfigError(None, "--episodes", f"must be >= 1 (got {args.episodes})")
     scenario = resolve(args.scenario)
     load_scenario(scenario)
-    if args.checkpoint is not None:
-        from fleetcal.policies.policy_checkpoint import load_actor
-
-        if not args.checkpoint.is_file():
-            raise ConfigError(
-                args.checkpoint, "--checkpoint", "file not found (train one with `fleetcal train`)"
-            )
-        try:
-            load_actor(args.checkpoint)
-        except ValueError as exc:  # the loader's own one-line reasons
-            why = str(exc).removeprefix(f"{args.checkpoint}: ")
-            raise ConfigError(
-                args.checkpoint, "--checkpoint", f"not a usable policy checkpoint: {why}"
-            ) from None
-        except Exception as exc:  # torch's unpickling errors run to many lines
-            first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ""
-            raise ConfigError(
-                args.checkpoint,
-                "--checkpoint",
-                f"not a usable policy checkpoint (torch cannot load it: {first})",
-            ) from None
+    _check_checkpoint(args)
     if args.json is not None and not args.json.parent.is_dir():
         raise ConfigError(args.json, "--json", "its folder does not exist")
     return scenario
 
 
+def _evaluate_suite(args: argparse.Namespace) -> int:
+    from fleetcal.experiments.suite import TABLE_FILE, SuiteRequest, evaluate_suite
+    from fleetcal.experiments.suite_markdown import overview, verdict_table
+
+    if args.seeds < 1:
+        raise ConfigError(None, "--seeds", f"must be >= 1 (got {args.seeds})")
+    if args.workers < 1:
+        raise ConfigError(None, "--workers", f"must be >= 1 (got {args.workers})")
+    if args.rl:
+        _check_checkpoint(args)
+    from fleetcal.cells.scenario_catalog import scenarios_dir
+
+    req = SuiteRequest(
+        suite_dir=Path(args.suite) if args.suite else scenarios_dir() / "suite",
+        out_dir=args.out,
+        seeds=args.seeds,
+        scenarios=args.scenarios,
+        include_rl=args.rl,
+        checkpoint=args.checkpoint,
+        workers=args.workers,
+        resume=args.resume,
+    )
+    t0 = time.perf_counter()
+    summary = evaluate_suite(req)
+    print(overview(summary))
+    print()
+    print(verdict_table(summary))
+    print(f"table: {args.out / TABLE_FILE} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
 def _evaluate(args: argparse.Namespace) -> int:
+    if args.suite is not None:
+        return _evaluate_suite(args)
     t0 = time.perf_counter()
     scenario = _check(args)
+    from fleetcal.experiments.evaluation import evaluate, format_table
+
     report = evaluate(scenario, args.checkpoint, args.episodes)
     print(format_table(report))
     print(f"({time.perf_counter() - t0:.0f} s)")
