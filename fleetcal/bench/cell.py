@@ -4,7 +4,18 @@ Each robot count runs in its own process pinned to one core (BLAS threads 1), so
 is that count's alone and the figure is a one-core figure. The cell is
 cells.cell_layouts.grid_cell (UR5s 1.3 m apart, grid program of 27 poses, 8 measured and 8
 validation poses per step, every truth effect on) driven by small random actions through
-CalibrationCell. Time shares come from timing the cell's own stages:
+CalibrationCell. Per count it reports:
+
+  step-only    agent-steps/s over `--steps` steps after `--warmup`, warm (the FCL memo on:
+               a grid program re-measures its 27 poses, so after the warm-up most checks
+               are hits) and cold (memo off: what a trajectory program, whose poses never
+               repeat, pays)
+  episodes     agent-steps/s over `--episodes` whole episodes (reset + 40 iterations), warm
+               and cold (bench.cell_episodes), their ratio to step-only, the reset time
+  PettingZoo   pettingzoo.test.performance_benchmark's turns/s on the AEC env (resets
+               included; `--no-pettingzoo` skips its 5 s per count)
+
+Time shares of the cold step come from timing the cell's own stages:
 
   twin        CellSimulation.step minus the FCL check (disturbances, MuJoCo, tracker)
   fcl         the shared-workspace check (collisions, clearance, sight lines)
@@ -13,10 +24,6 @@ CalibrationCell. Time shares come from timing the cell's own stages:
 
 Rates are wall clock; "per CPU-s" divides by the process's CPU time instead, which is the
 fairer figure on a shared machine (another process on the same core inflates wall time).
-
-The FCL world memoises checks on the commanded poses; a grid program repeats its poses every
-27 iterations, so after the warm-up most checks are hits. `--cold` turns that off to show the
-uncached cost (what a trajectory program pays).
 """
 
 from __future__ import annotations
@@ -34,6 +41,7 @@ import numpy as np
 
 DEFAULT_ROBOTS = "1,2,4,8,16,32,64"
 STAGES = ("twin", "fcl", "observation", "estimator")
+EPISODE_ITERATIONS = 40
 
 
 def _timed(fn, acc: dict, key: str):
@@ -107,23 +115,30 @@ def measure(n_robots: int, steps: int, warmup: int, cold: bool, seed: int = 0) -
 
 def _child(n: int, args: argparse.Namespace) -> dict:
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    cmd = [
-        sys.executable,
-        "-m",
-        "fleetcal.bench.cell",
-        "--child",
-        str(n),
-        "--steps",
-        str(args.steps),
-        "--warmup",
-        str(args.warmup),
-    ]
-    if args.cold:
-        cmd.append("--cold")
+    cmd = [sys.executable, "-m", "fleetcal.bench.cell", "--child", str(n)]
+    cmd += ["--steps", str(args.steps), "--warmup", str(args.warmup)]
+    cmd += ["--episodes", str(args.episodes)]
+    if args.no_pettingzoo:
+        cmd.append("--no-pettingzoo")
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
     if out.returncode != 0:
         raise RuntimeError(f"bench cell child ({n} robots) failed:\n{out.stderr[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def measure_all(n: int, steps: int, warmup: int, n_episodes: int, pettingzoo: bool) -> dict:
+    """Every figure of one robot count (see the module docstring), in this process."""
+    from fleetcal.bench.cell_episodes import episodes, pettingzoo_rate
+
+    row = {"robots": n, "step": {}, "episodes": {}}
+    for mode in ("warm", "cold"):
+        row["step"][mode] = measure(n, steps, warmup, mode == "cold")
+        row["episodes"][mode] = episodes(n, n_episodes, mode == "cold", EPISODE_ITERATIONS)
+        ep, st = row["episodes"][mode], row["step"][mode]
+        ep["vs_step_only"] = ep["agent_steps_per_cpu_s"] / st["agent_steps_per_cpu_s"]
+    row["pettingzoo"] = pettingzoo_rate(n, EPISODE_ITERATIONS) if pettingzoo else None
+    row["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return row
 
 
 def _table(rows: list[dict], title: str) -> None:
@@ -131,36 +146,34 @@ def _table(rows: list[dict], title: str) -> None:
     from rich.table import Table
 
     t = Table(title=title)
-    for col in (
-        "robots",
-        "cell-steps/s",
-        "agent-steps/s",
-        "per CPU-s",
-        "twin %",
-        "FCL %",
-        "obs %",
-        "estimator %",
-        "FCL hits",
-        "skip/step",
-        "occl/step",
-        "peak MB",
-    ):
+    cols = ("robots", "step warm /s", "per CPU-s", "step cold /s", "per CPU-s",
+            "episodes warm /CPU-s", "episodes cold /CPU-s", "ep/step warm", "ep/step cold",
+            "reset ms", "PettingZoo turns/s (CPU-s)", "FCL % cold", "skip/step", "occl/step",
+            "peak MB")  # fmt: skip
+    for col in cols:
         t.add_column(col, justify="right")
     for r in rows:
-        s = r["share"]
-        hit = r["fcl_cache_hit_rate"]
+        w, c = r["step"]["warm"], r["step"]["cold"]
+        ew, ec = r["episodes"]["warm"], r["episodes"]["cold"]
+        pz = r["pettingzoo"]
         t.add_row(
             str(r["robots"]),
-            f"{r['cell_steps_per_s']:,.0f}",
-            f"{r['agent_steps_per_s']:,.0f}",
-            f"{r['agent_steps_per_cpu_s']:,.0f}",
-            *(f"{100 * s[k]:.0f}" for k in ("twin", "fcl", "observation", "estimator")),
-            "-" if hit is None else f"{100 * hit:.0f}%",
-            f"{r['skipped_collision_per_step']:.2f}",
-            f"{r['lost_occlusion_per_step']:.2f}",
+            f"{w['agent_steps_per_s']:,.0f}",
+            f"{w['agent_steps_per_cpu_s']:,.0f}",
+            f"{c['agent_steps_per_s']:,.0f}",
+            f"{c['agent_steps_per_cpu_s']:,.0f}",
+            f"{ew['agent_steps_per_cpu_s']:,.0f}",
+            f"{ec['agent_steps_per_cpu_s']:,.0f}",
+            f"{ew['vs_step_only']:.2f}",
+            f"{ec['vs_step_only']:.2f}",
+            f"{ec['reset_cpu_ms']:.1f}",
+            "-" if pz is None else f"{pz['turns_per_s']:,.0f} ({pz['turns_per_cpu_s']:,.0f})",
+            f"{100 * c['share']['fcl']:.0f}",
+            f"{c['skipped_collision_per_step']:.2f}",
+            f"{c['lost_occlusion_per_step']:.2f}",
             f"{r['peak_rss_mb']:.0f}",
         )
-    Console(width=160).print(t)
+    Console(width=200).print(t)
 
 
 def _plot(rows: list[dict], path: Path, title: str) -> None:
@@ -171,21 +184,24 @@ def _plot(rows: list[dict], path: Path, title: str) -> None:
 
     n = [r["robots"] for r in rows]
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
-    ax1.plot(n, [r["agent_steps_per_s"] for r in rows], "o-", label="agent-steps/s")
-    ax1.plot(n, [r["cell_steps_per_s"] for r in rows], "s--", label="cell-steps/s")
+    for mode, mark in (("warm", "o-"), ("cold", "s-")):
+        rate = [r["step"][mode]["agent_steps_per_cpu_s"] for r in rows]
+        ax1.plot(n, rate, mark, label=f"step-only, {mode}")
+        rate = [r["episodes"][mode]["agent_steps_per_cpu_s"] for r in rows]
+        ax1.plot(n, rate, mark.replace("-", "--"), label=f"episodes, {mode}")
     ax1.set_xscale("log", base=2)
     ax1.set_yscale("log")
     ax1.set_xlabel("arms per cell")
-    ax1.set_title("throughput, one core")
-    ax1.legend()
+    ax1.set_title("agent-steps per CPU-s, one core")
+    ax1.legend(fontsize=8)
     bottom = np.zeros(len(rows))
     for k in STAGES:
-        v = np.array([r["share"][k] for r in rows]) * 100
+        v = np.array([r["step"]["cold"]["share"][k] for r in rows]) * 100
         ax2.bar([str(x) for x in n], v, bottom=bottom, label=k)
         bottom += v
     ax2.set_xlabel("arms per cell")
     ax2.set_ylabel("% of step time")
-    ax2.set_title("where the time goes")
+    ax2.set_title("where a cold step's time goes")
     ax2.legend(fontsize=8)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
@@ -201,27 +217,33 @@ def main(args: argparse.Namespace) -> int:
     rows = []
     for n in counts:
         rows.append(_child(n, args))
-        print(f"  {n} robots: {rows[-1]['agent_steps_per_s']:,.0f} agent-steps/s", flush=True)
+        r = rows[-1]
+        print(
+            f"  {n} robots: step-only {r['step']['warm']['agent_steps_per_cpu_s']:,.0f} warm / "
+            f"{r['step']['cold']['agent_steps_per_cpu_s']:,.0f} cold, episodes "
+            f"{r['episodes']['cold']['agent_steps_per_cpu_s']:,.0f} cold agent-steps per CPU-s",
+            flush=True,
+        )
     st = stamp()
     title = (
-        f"fleetcal bench cell ({'cold' if args.cold else 'warm'} FCL cache) "
-        f"commit {st['git_commit'][:12]} on {st['machine']['processor']}"
+        f"fleetcal bench cell, commit {st['git_commit'][:12]} on {st['machine']['processor']} "
+        f"({os.cpu_count()} cores)"
     )
     _table(rows, title)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    tag = "_cold" if args.cold else ""
     config = {
         "steps": args.steps,
         "warmup": args.warmup,
-        "cold": bool(args.cold),
+        "episodes": args.episodes,
+        "episode_iterations": EPISODE_ITERATIONS,
         "cell": "grid_cell: ur5, 1.3 m spacing, 8 measured + 8 validation poses",
     }
-    (out / f"bench_cell{tag}.json").write_text(
+    (out / "bench_cell.json").write_text(
         json.dumps({"rows": rows, "config": config, **st}, indent=1)
     )
-    _plot(rows, out / f"bench_cell{tag}.png", title)
-    print(f"written: {out / f'bench_cell{tag}.json'} and .png")
+    _plot(rows, out / "bench_cell.png", title)
+    print(f"written: {out / 'bench_cell.json'} and .png")
     return 0
 
 
@@ -234,9 +256,10 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--out", type=Path, default=Path("runs/bench"), help="folder for JSON and PNG (runs/bench)"
     )
-    p.add_argument("--steps", type=int, default=100, help="timed steps per count")
+    p.add_argument("--steps", type=int, default=100, help="timed steps per count and mode")
     p.add_argument("--warmup", type=int, default=30, help="untimed steps first")
-    p.add_argument("--cold", action="store_true", help="disable the FCL check memo")
+    p.add_argument("--episodes", type=int, default=5, help="timed episodes per count and mode")
+    p.add_argument("--no-pettingzoo", action="store_true", help="skip performance_benchmark")
 
 
 def add_bench_cell(bench_subparsers: argparse._SubParsersAction) -> None:
@@ -252,7 +275,7 @@ def _child_main(argv: list[str]) -> int:
     a = p.parse_args(argv)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    print(json.dumps(measure(a.child, a.steps, a.warmup, a.cold)))
+    print(json.dumps(measure_all(a.child, a.steps, a.warmup, a.episodes, not a.no_pettingzoo)))
     return 0
 
 

@@ -4,9 +4,10 @@ Why compiled: every link of every arm is a capsule (geometry.link_capsules), and
 capsule-capsule distance is the closest-points-of-two-segments formula minus the radii. Asked
 through FCL, each pair of neighbouring arms costs a python round trip, a tree update per moved
 arm and a manager-to-manager query; a cold step (poses never seen before) spent 70-80 % of its
-time there. Here one call takes every slot and arm: the same broadphase (box gaps, nearest box
-first, stop once the next box is farther than the best distance), then the exact segment
-distances. FCL stays the reference (tests compare the two) and the path for obstacles.
+time there. Here one call (check_arms) takes every slot and arm: link boxes, the same
+broadphase (box gaps, nearest box first, stop once the next box is farther than the best
+distance), the exact segment distances, and slab tests that pick which beams need an exact
+test. FCL stays the reference (tests compare the two) and the path for obstacles.
 Sphere links (zero-length segments) arrive with both end points at the centre.
 """
 
@@ -67,22 +68,77 @@ def _arm_pair(p0, p1, radius, a, b, n) -> float:
     return best
 
 
+@nb.njit(**{**JIT, "inline": "always"})
+def _box_gap(lo_a, hi_a, lo_b, hi_b) -> float:
+    """Euclidean gap between two axis-aligned boxes (0 if they touch)."""
+    s = 0.0
+    for k in range(3):
+        e = max(lo_b[k] - hi_a[k], lo_a[k] - hi_b[k], 0.0)
+        s += e * e
+    return np.sqrt(s)
+
+
+@nb.njit(**{**JIT, "inline": "always"})
+def _segment_meets_box(start, end, lo, hi, pad) -> bool:
+    """Does the segment start -> end meet the box [lo - pad, hi + pad]? (slab test)"""
+    t_in, t_out = 0.0, 1.0
+    for k in range(3):
+        d = end[k] - start[k]
+        a, b = lo[k] - pad, hi[k] + pad
+        if d == 0.0:
+            if start[k] < a or start[k] > b:
+                return False
+        else:
+            t0, t1 = (a - start[k]) / d, (b - start[k]) / d
+            if t0 > t1:
+                t0, t1 = t1, t0
+            t_in, t_out = max(t_in, t0), min(t_out, t1)
+            if t_in > t_out:
+                return False
+    return True
+
+
 @nb.njit(**JIT)
-def arm_clearances(p0, p1, radius, gap, cap):
-    """Clearance (A, N) of every arm to the nearest other arm, capped at cap, from link
-    segments p0, p1 (A, N, 6, 3), radii (A, 6) and box gaps (A, A, N) (diagonal inf).
-    Second value: arm pairs whose exact distance was computed (each once per slot)."""
-    A, N = p0.shape[0], p0.shape[1]
-    out = np.full((A, N), cap)
+def check_arms(origins, sphere, radius, tool, tracker, beam_radius, cap, obs_lo, obs_hi):
+    """The whole arm-arm part of CollisionWorld.check for frames origins (A, N, 7, 3) (links
+    j = segments origins[j] -> origins[j + 1], sphere links at their centre), radii (A, 6),
+    tool points (A, N, 3): clearance (A, N) to the nearest other arm (capped), occluded
+    (A, N) by another arm, the gap from each arm's box to the nearest obstacle box (A, N),
+    whether each beam's path meets an obstacle box (A, N), and the counts of exact arm-pair
+    distances and beam-arm tests."""
+    A, N = origins.shape[0], origins.shape[1]
+    p0 = np.empty((A, N, NL, 3))
+    p1 = np.empty((A, N, NL, 3))
+    lo = np.empty((A, N, 3))
+    hi = np.empty((A, N, 3))
+    for a in range(A):
+        for n in range(N):
+            lo[a, n] = np.inf
+            hi[a, n] = -np.inf
+            for j in range(NL):
+                r = radius[a, j]
+                for k in range(3):
+                    u, v = origins[a, n, j, k], origins[a, n, j + 1, k]
+                    lo[a, n, k] = min(lo[a, n, k], min(u, v) - r)
+                    hi[a, n, k] = max(hi[a, n, k], max(u, v) + r)
+                    if sphere[a, j]:
+                        u = v = 0.5 * (u + v)
+                    p0[a, n, j, k], p1[a, n, j, k] = u, v
+    clear = np.full((A, N), cap)
+    occluded = np.zeros((A, N), dtype=np.bool_)
+    obs_gap = np.full((A, N), np.inf)
+    beam_obs = np.zeros((A, N), dtype=np.bool_)
     known = np.empty((A, A))
-    pairs = 0
+    gap = np.empty(A)
+    pairs = beams = 0
     for n in range(N):
         known[:] = np.nan
         for a in range(A):
-            row = gap[a, :, n]
+            for b in range(A):
+                gap[b] = np.inf if b == a else _box_gap(lo[a, n], hi[a, n], lo[b, n], hi[b, n])
             best = cap
-            for b in np.argsort(row):
-                if row[b] >= best:
+            for b in np.argsort(gap):
+                if gap[b] >= best:
                     break
                 if np.isnan(known[a, b]):
                     d = max(_arm_pair(p0, p1, radius, a, b, n), 0.0)
@@ -90,26 +146,22 @@ def arm_clearances(p0, p1, radius, gap, cap):
                     known[b, a] = d
                     pairs += 1
                 best = min(best, known[a, b])
-            out[a, n] = best
-    return out, pairs
-
-
-@nb.njit(**JIT)
-def beams_blocked(tracker, tool, p0, p1, radius, beam_hits, beam_radius):
-    """occluded (A, N): the beam tracker -> tool[a, n] (a capsule of beam_radius) meets a
-    link of an arm b with beam_hits[a, b, n] (its box is on the beam's path)."""
-    A, N = tool.shape[0], tool.shape[1]
-    out = np.zeros((A, N), dtype=np.bool_)
-    for a in range(A):
-        for n in range(N):
+            clear[a, n] = best
+            for o in range(obs_lo.shape[0]):
+                obs_gap[a, n] = min(
+                    obs_gap[a, n], _box_gap(lo[a, n], hi[a, n], obs_lo[o], obs_hi[o])
+                )
+                if _segment_meets_box(tracker, tool[a, n], obs_lo[o], obs_hi[o], beam_radius):
+                    beam_obs[a, n] = True
             for b in range(A):
-                if not beam_hits[a, b, n]:
+                if b == a or occluded[a, n]:
                     continue
+                if not _segment_meets_box(tracker, tool[a, n], lo[b, n], hi[b, n], beam_radius):
+                    continue
+                beams += 1
                 for j in range(NL):
                     d = segment_distance(tracker, tool[a, n], p0[b, n, j], p1[b, n, j])
                     if d - (beam_radius + radius[b, j]) < 0.0:
-                        out[a, n] = True
+                        occluded[a, n] = True
                         break
-                if out[a, n]:
-                    break
-    return out
+    return clear, occluded, obs_gap, beam_obs, pairs, beams

@@ -52,12 +52,6 @@ class WorkspaceStats:
     poses_moved: int = 0
 
 
-def _box_gap(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray) -> np.ndarray:
-    """Euclidean gap between axis-aligned boxes (broadcasting on leading axes); 0 if they touch."""
-    sep = np.maximum(np.maximum(lo_b - hi_a, lo_a - hi_b), 0.0)
-    return np.sqrt(np.sum(sep * sep, axis=-1))
-
-
 class CollisionWorld:
     """Implements cell_sim.WorkspaceChecker: check(q (A, N, 6)) -> collides, clearance, occluded."""
 
@@ -191,76 +185,28 @@ class CollisionWorld:
         return tuple(v.copy() for v in out)  # type: ignore[return-value]
 
     def _check(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        A, N = q.shape[:2]
-        p0, p1, tool, quats = self.link_poses(q)
-        centres = (p0 + p1) / 2
-        r = self.radii[:, None, :, None]
-        lo = np.minimum(p0, p1) - r
-        hi = np.maximum(p0, p1) + r
-        arm_lo, arm_hi = lo.min(axis=2), hi.max(axis=2)  # (A, N, 3)
-        # Arm-arm box gaps per slot (A, A, N); the diagonal never counts.
-        gap = _box_gap(arm_lo[:, None], arm_hi[:, None], arm_lo[None], arm_hi[None])
-        gap[np.arange(A), np.arange(A)] = np.inf
-        if len(self.obstacle_lo):
-            obs_gap = _box_gap(
-                arm_lo[:, :, None], arm_hi[:, :, None], self.obstacle_lo, self.obstacle_hi
-            ).min(axis=2)  # (A, N)
-        else:
-            obs_gap = np.full((A, N), np.inf)
-        # Beam (tracker -> tool point) against other arms' boxes and the obstacles: slab test.
-        d = tool - self.tracker  # (A, N, 3)
-        beam_gap = np.where(
-            _segment_hits_box(
-                self.tracker,
-                d[:, None],
-                arm_lo[None] - self.beam_radius,
-                arm_hi[None] + self.beam_radius,
-            ),
-            0.0,
-            np.inf,
-        )  # (A beam, A box, N)
-        beam_gap[np.arange(A), np.arange(A)] = np.inf
-        beam_obs = _segment_hits_box(
-            self.tracker,
-            d[:, :, None],
-            self.obstacle_lo - self.beam_radius,
-            self.obstacle_hi + self.beam_radius,
-        ).any(axis=2)
-        # Arm-arm: exact capsule distances and sight lines, one compiled call for all slots.
-        seg0 = np.where(self._sphere[:, None, :, None], centres, p0)
-        seg1 = np.where(self._sphere[:, None, :, None], centres, p1)
-        clearance, pairs = capsule_kernels.arm_clearances(seg0, seg1, self.radii, gap, self.cap)
+        A = q.shape[0]
+        f = self.stack.frames(np.zeros((A, N_PARAMS)), q)
+        clearance, occluded, obs_gap, beam_obs, pairs, beams = capsule_kernels.check_arms(
+            f.origins, self._sphere, self.radii, f.point, self.tracker, self.beam_radius,
+            self.cap, self.obstacle_lo, self.obstacle_hi,
+        )  # fmt: skip
         self.stats.distance_queries += int(pairs)
-        occluded = capsule_kernels.beams_blocked(
-            self.tracker, tool, seg0, seg1, self.radii, beam_gap <= 0, self.beam_radius
-        )
-        self.stats.beam_queries += int(np.count_nonzero(beam_gap <= 0))
+        self.stats.beam_queries += int(beams)
         # Obstacles (any FCL shape): only where the box gap could beat the arm clearance.
         need = obs_gap < clearance
-        for n in np.flatnonzero(need.any(axis=0)).tolist():
-            for a in np.flatnonzero(need[:, n]).tolist():
-                self._move(a, centres[a, n], quats[a, n].tolist())
-                d = max(self._distance(a, None), 0.0)
-                clearance[a, n] = min(clearance[a, n], d)
+        if need.any():
+            p0, p1, _, quats = self.link_poses(q)
+            centres = (p0 + p1) / 2
+            for n in np.flatnonzero(need.any(axis=0)).tolist():
+                for a in np.flatnonzero(need[:, n]).tolist():
+                    self._move(a, centres[a, n], quats[a, n].tolist())
+                    d = max(self._distance(a, None), 0.0)
+                    clearance[a, n] = min(clearance[a, n], d)
         for a, n in np.argwhere(beam_obs & ~occluded).tolist():
-            occluded[a, n] = self._beam_blocked(self.tracker, tool[a, n], [-1])
+            occluded[a, n] = self._beam_blocked(self.tracker, f.point[a, n], [-1])
         collides = clearance < self.min_clearance
         return collides, clearance, occluded
-
-
-def _segment_hits_box(
-    start: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray
-) -> np.ndarray:
-    """Does the segment start + t d, t in [0, 1], meet the box [lo, hi]? (broadcasting)"""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / d
-        t0, t1 = (lo - start) * inv, (hi - start) * inv
-    # A zero component: inside the slab on that axis is all or nothing.
-    inside = (start >= lo) & (start <= hi)
-    t_near = np.where(d == 0, np.where(inside, -np.inf, np.inf), np.minimum(t0, t1))
-    t_far = np.where(d == 0, np.where(inside, np.inf, -np.inf), np.maximum(t0, t1))
-    enter, leave = t_near.max(axis=-1), t_far.min(axis=-1)
-    return (enter <= leave) & (leave >= 0.0) & (enter <= 1.0)
 
 
 def _z_to(u: np.ndarray) -> np.ndarray:
