@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from fleetcal.cells.arm_stack import ArmStack
+from fleetcal.cells import kin_kernels, pose_kernels
 from fleetcal.cells.kinematics import ArmGeometry
 from fleetcal.cells.params import N_PARAMS, candidate_mask, typical_scale
 
@@ -21,7 +21,9 @@ TIE_TOL = 1e-9  # relative: rounding noise is ~1e-15, genuine differences far la
 def stacked_jacobian(geom: ArmGeometry, x: np.ndarray, q: np.ndarray) -> np.ndarray:
     """(3N, 39) Jacobian of one arm over N poses (kinematics.identification_jacobian's,
     from the compiled kernel)."""
-    J, _ = ArmStack([geom]).jacobian(np.asarray(x, float)[None], np.asarray(q, float)[None])
+    table = tuple(v[None] for v in pose_kernels.arm_table(geom))
+    x = np.ascontiguousarray(x, dtype=float)[None]
+    J, _ = kin_kernels.jacobian(*table, x, np.ascontiguousarray(q, dtype=float)[None], 0)
     return J[0].reshape(-1, N_PARAMS)
 
 

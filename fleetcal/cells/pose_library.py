@@ -44,11 +44,27 @@ def clear() -> None:
 
 
 def _key(robot: Robot, region: Region, scale: float, *extra: np.ndarray) -> bytes:
-    h = hashlib.blake2b(digest_size=16)
-    for v in (robot.a, robot.d, robot.alpha, robot.offset, robot.sign, robot.lower, robot.upper,
-              robot.tool_point, region.center_m, region.size_m, [scale], *extra):  # fmt: skip
+    h = _robot_hash(robot).copy()
+    for v in (region.center_m, region.size_m, [scale], *extra):
         h.update(np.ascontiguousarray(v, dtype=float).tobytes())
     return h.digest()
+
+
+_robot_hashes: dict[int, tuple[Robot, object]] = {}
+
+
+def _robot_hash(robot: Robot):
+    """The key's hash fed with what a library depends on of the robot (DH table, signs,
+    limits, tool point), kept per robot object (held here, so its id cannot be reused)."""
+    hit = _robot_hashes.get(id(robot))
+    if hit is not None and hit[0] is robot:
+        return hit[1]
+    h = hashlib.blake2b(digest_size=16)
+    for v in (robot.a, robot.d, robot.alpha, robot.offset, robot.sign, robot.lower, robot.upper,
+              robot.tool_point):  # fmt: skip
+        h.update(np.ascontiguousarray(v, dtype=float).tobytes())
+    _robot_hashes[id(robot)] = (robot, h)
+    return h
 
 
 class RegionPool:

@@ -9,6 +9,7 @@ payload carried at each sample.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,11 +59,19 @@ def sample_in_region(
     return q[rng.choice(len(q), n, replace=False)]
 
 
-def _lattice(center: np.ndarray, size: np.ndarray, count: int) -> np.ndarray:
-    """About `count` points on a cubic lattice over 90 % of the box (base frame)."""
+def _lattice(center, size, count: int) -> np.ndarray:
+    """About `count` points on a cubic lattice over 90 % of the box (base frame); computed
+    once per box and count (read-only)."""
+    return _lattice_of(tuple(map(float, center)), tuple(map(float, size)), int(count))
+
+
+@functools.lru_cache(maxsize=64)
+def _lattice_of(center: tuple, size: tuple, count: int) -> np.ndarray:
     n = max(2, round(count ** (1 / 3)))
-    axes = [np.linspace(-s / 2, s / 2, n) for s in size * 0.9]
-    return center + np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    axes = [np.linspace(-s / 2, s / 2, n) for s in np.asarray(size) * 0.9]
+    g = np.asarray(center) + np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    g.flags.writeable = False
+    return g
 
 
 def iso_cube_targets(geom: ArmGeometry, region: Region) -> np.ndarray:
