@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help setup demo test lint bench clean
+.PHONY: help setup demo test fuzz restarts lint bench clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-8s %s\n", $$1, $$2}'
@@ -30,13 +30,19 @@ demo: $(STAMP) ## run the quickstart scenario: table in the terminal, plots in r
 	$(BIN)/fleetcal run scenarios/quickstart.yaml --out runs/quickstart
 
 test: $(STAMP) ## lint, format check and the whole test suite (layering included)
-	$(BIN)/ruff check fleetcal tests tools
-	$(BIN)/ruff format --check fleetcal tests tools
+	$(BIN)/ruff check fleetcal tests tools examples
+	$(BIN)/ruff format --check fleetcal tests tools examples
 	$(BIN)/python -m pytest
 
+fuzz: $(STAMP) ## 100k fuzz examples per parser (codec, scenario and robot files)
+	FLEETCAL_FUZZ_EXAMPLES=100000 $(BIN)/python -m pytest tests/fuzz -p no:cacheprovider --timeout 0
+
+restarts: $(STAMP) ## the 20-kill coordinator restart test (make test runs 8 kills)
+	FLEETCAL_KILLS=20 $(BIN)/python -m pytest tests/fleet/test_restarts.py -p no:cacheprovider -s
+
 lint: $(STAMP) ## ruff check and format check
-	$(BIN)/ruff check fleetcal tests tools
-	$(BIN)/ruff format --check fleetcal tests tools
+	$(BIN)/ruff check fleetcal tests tools examples
+	$(BIN)/ruff format --check fleetcal tests tools examples
 
 bench: $(STAMP) ## core, cell and fleet scaling benchmarks into runs/bench
 	$(BIN)/fleetcal bench core --out runs/bench

@@ -6,20 +6,23 @@ import argparse
 from pathlib import Path
 
 from fleetcal.cli.run import make_console
-from fleetcal.experiments.plots import write_all
-from fleetcal.experiments.report import comparison_table, load_results, print_report
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     rep = subparsers.add_parser(
         "report", help="rebuild tables and plots from saved results; compare runs"
     )
-    rep.add_argument("dirs", type=Path, nargs="+")
-    rep.add_argument("--no-plots", action="store_true")
+    rep.add_argument(
+        "dirs", type=Path, nargs="+", help="run folders (or results.json files); several: compared"
+    )
+    rep.add_argument("--no-plots", action="store_true", help="tables only; rewrite no PNG")
     rep.set_defaults(func=report_command)
 
 
 def report_command(args: argparse.Namespace) -> int:
+    from fleetcal.experiments.plots import write_all
+    from fleetcal.experiments.report import comparison_table, load_results, print_report
+
     console = make_console()
     docs = [(str(d), load_results(d)) for d in args.dirs]
     for label, doc in docs:
