@@ -150,3 +150,58 @@ def test_credentials_are_bound_to_their_robots(secured, sims):
     assert "acks_ignored" not in c  # the forged ack never reached the coordinator
     assert {x["cmd_id"] for x in res3["commands"]}.isdisjoint({"r3-99", "boom-1"})
     assert c.get("internal_errors", 0) == 0
+
+
+def test_cell_gateway_credentials_are_bound_to_their_cell(tmp_path, coordinator, sims):
+    """``per: cell``: one batching agent per cell with the cell's credential; c1's gateway can
+    run c1 but cannot publish for c2."""
+    creds = {"c1": "c1-secret", "c2": "c2-secret", "operator": "op-secret"}
+    dictionary = tmp_path / "gateways.txt"
+    dictionary.write_text("".join(f"{u}:{p}\n" for u, p in creds.items()))
+    dictionary.chmod(0o600)
+    coord = coordinator(
+        {
+            "site": SITE,
+            "fleet": FLEET,
+            "acl": {"per": "cell", "operators": ["operator"]},
+            "auth": {"user": "coordinator", "password": "c", "dictionary_file": str(dictionary)},
+            "scheduler": {"ack_timeout_s": 0.3},
+        }
+    )
+    gw = {}
+    for cell, robots in FLEET.items():
+        step = {robots[0]: {"step_at_s": 3.0, "step_m": 1e-3}} if cell == "c1" else {}
+        gw[cell] = sims(
+            cell,
+            {
+                "endpoint": coord.endpoint,
+                "site": SITE,
+                "cells": {cell: robots},
+                "robots": step,
+                "batch": True,
+                "user": cell,
+                "password": creds[cell],
+                "limit_m": 0.5e-3,
+                "rate_hz": 10,
+                "calib_s": 0.3,
+                "duration_s": 10.0,
+            },
+        )
+    op = {"user": "operator", "password": creds["operator"]}
+    wait_for(lambda: set(FLEET["c2"]) <= set(coord.status(**op)["robots"]), 20, 0.2, "online")
+    batch = {"schema": codec.SCHEMA_BATCH, "cell": "c2", "records": [record("r3", "c2", 5, 2e-3)]}
+    with Transport(
+        make_config(listen=[], connect=[coord.endpoint], user="c1", password=creds["c1"])
+    ) as t:
+        time.sleep(0.5)
+        for _ in range(10):
+            t.put(f"fleetcal/{SITE}/c2/telemetry", json.dumps(batch).encode())
+            t.put(
+                f"fleetcal/{SITE}/c2/r3/telemetry", json.dumps(record("r3", "c2", 5, 2e-3)).encode()
+            )
+            time.sleep(0.1)
+    res = {cell: g.result() for cell, g in gw.items()}
+    assert res["c1"]["calibrations"] == {"r1": 1}  # the gateway runs its own cell
+    # healthy r3 was never ordered to recalibrate by c1's forged 2 mm records
+    assert res["c2"]["calibrations"] == {} and res["c2"]["commands"] == []
+    assert coord.status(**op)["counters"].get("internal_errors", 0) == 0
