@@ -7,6 +7,7 @@ import os
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen pictures (render_scene.py), before dm_control
 
 
 def cell_text(robot: str = "ur5", extra: str = "", iterations: int = 5, **poses) -> str:

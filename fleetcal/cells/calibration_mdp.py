@@ -67,6 +67,27 @@ class GlobalFeatures:
         )
 
 
+# (feature, low, high) of the globals in observation order: the env's space bounds, and what
+# it clips to. Beyond them a value means nothing physical (a 1 m residual, a 200 K change).
+GLOBAL_BOUNDS: tuple[tuple[str, float, float], ...] = (
+    ("log10_residual_mm", float(np.log10(RESIDUAL_FLOOR_MM)), 3.0),
+    ("log10_residual_ewma_mm", float(np.log10(RESIDUAL_FLOOR_MM)), 3.0),
+    ("lost_fraction", 0.0, 1.0),
+    ("temperature_change_per_10K", -20.0, 20.0),
+    ("payload_fraction", 0.0, 10.0),
+    ("iteration_fraction", 0.0, 1.0),
+    ("clearance_m", 0.0, 2.0),
+)
+
+
+def observation_bounds() -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of one agent's observation (OBS_DIM,), block by block of the layout."""
+    g_lo, g_hi = (np.array([b[i] for b in GLOBAL_BOUNDS]) for i in (1, 2))
+    low = np.concatenate([np.full(P_MAX, -STEP_CLIP), np.full(P_MAX, -DEV_CLIP), np.zeros(P_MAX)])
+    high = np.concatenate([np.full(P_MAX, STEP_CLIP), np.full(P_MAX, DEV_CLIP), np.ones(P_MAX)])
+    return np.concatenate([low, g_lo]), np.concatenate([high, g_hi])
+
+
 @dataclass(frozen=True, slots=True)
 class IterationContext:
     """What the cell tells every calibrator each iteration besides the measurements."""

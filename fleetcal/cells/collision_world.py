@@ -71,6 +71,15 @@ class CollisionWorld:
         beam_radius_m: float = BEAM_RADIUS_M,
         cache_entries: int = CACHE_ENTRIES,
     ) -> None:
+        self._init_args = dict(
+            arms=list(arms),
+            obstacles=list(obstacles),
+            tracker_position=tuple(float(v) for v in tracker_position),
+            min_clearance_m=min_clearance_m,
+            clearance_cap_m=clearance_cap_m,
+            beam_radius_m=beam_radius_m,
+            cache_entries=cache_entries,
+        )
         self.arms = list(arms)
         self.stack = ArmStack(self.arms)
         self.min_clearance = float(min_clearance_m)
@@ -116,6 +125,15 @@ class CollisionWorld:
         if self.obstacle_objects:
             self.obstacle_manager.registerObjects(self.obstacle_objects)
             self.obstacle_manager.setup()
+
+    def __getstate__(self) -> dict:
+        """FCL objects do not pickle: keep the constructor inputs, rebuild on unpickle (the
+        memo cache starts empty; its results are a pure function of the poses)."""
+        return {"init": self._init_args, "stats": self.stats}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(**state["init"])
+        self.stats = state["stats"]
 
     @property
     def n_arms(self) -> int:

@@ -8,19 +8,23 @@ Env card
 | import            | `from fleetcal.cells import work_cell_v0`                          |
 | registered id     | `fleetcal/work_cell_v0`, "parallel" and "aec" registries (on import) |
 | API               | Parallel (`parallel_env`); AEC via `env` (parallel_to_aec)         |
-| agents            | one per arm, named by the scenario's robot ids (`r0`, `r1`, ...)   |
+| agents            | one per arm, `arm_0`, `arm_1`, ... in scenario order; the robot id  |
+|                   | is `env.robot_ids[agent]` and every info's `robot_id`              |
 | action space      | Box(-1, 1, (39,), float32): parameter correction / trust region    |
-| observation space | Box((124,), float32), layout below                                 |
-| state space       | Box((A * (124 + 40),), float32): all observations, then privileged |
+| observation space | Box((124,), float32), finite bounds, layout below                  |
+| state space       | Box((A * (124 + 40),), float32), finite: observations, privileged  |
 | reward            | scenario `reward.kind`: multi_objective, sparse or time_weighted   |
 | truncation        | after the scenario's `iterations` steps; never terminates          |
 | seeding           | `reset(seed=s)` is episode s of the scenario, the world that       |
 |                   | `fleetcal run` episode s sees (SeedSequence(seed, spawn_key=(s,))) |
 | determinism       | same scenario + seed + actions -> same everything                  |
+| render modes      | rgb_array (960x640 through dm_control), human (matplotlib window)  |
+| pickling          | pickle, cloudpickle and deepcopy (the FCL world is rebuilt)        |
 | simulation        | fleetcal.cells.calibration_cell.CalibrationCell (MuJoCo twin, FCL  |
 |                   | workspace, tracker, shared disturbances); this module adapts it    |
 
-Make: `pettingzoo.make("parallel", "fleetcal/work_cell_v0", scenario="scenarios/x.yaml")`.
+Make: `pettingzoo.make("parallel", "fleetcal/work_cell_v0", scenario="scenarios/x.yaml")`;
+`work_cell_v0.parallel_env()` with no arguments is the quickstart cell (one UR5).
 
 Observation (per agent; slot k = parameter k of fleetcal.cells.params, identical for every
 6-axis arm so one policy serves all):
@@ -42,16 +46,19 @@ Observation (per agent; slot k = parameter k of fleetcal.cells.params, identical
 Slot order within each block of 39: j1..j6 x (dtheta, dd, da, dalpha, dbeta), then base
 (dx, dy, dz, rx, ry, rz), then tool (dx, dy, dz). Privileged block (state only, 40 per
 agent): (x_true - x) / prior sigma on identifiable slots, then log10 true E_rms [mm].
+Bounds: the blocks above are clipped as stated; the globals to
+calibration_mdp.GLOBAL_BOUNDS (log10 mm in [-3, 3], temperature change / 10 K in [-20, 20],
+payload fraction in [0, 10]); the env clips observation and state into their spaces.
 
 Arguments (`parallel_env(...)` and `env(...)`):
 
 | name       | default  | meaning                                                            |
 |------------|----------|--------------------------------------------------------------------|
-| scenario   | required | a scenario YAML path or a LoadedScenario                           |
+| scenario   | quickstart | a scenario YAML path or a LoadedScenario                         |
 | episode    | 0        | the episode of the first reset() without a seed                    |
 | workspace  | "auto"   | "auto": the cell's FCL world; None: no collision/occlusion checks  |
 | max_cycles | None     | cut episodes shorter than the scenario's iterations                |
-| render_mode| None     | no rendering is offered                                            |
+| render_mode| None     | "rgb_array" or "human"                                             |
 
 Infos per agent after each step: iteration, e_rms_mm (true validation error after the
 update), e_before_mm, trust_excess, skipped_collision, lost_occlusion, lost_tracker,
@@ -62,6 +69,7 @@ Version history:
 | version | change                                   |
 |---------|------------------------------------------|
 | v0      | first release (fleetcal 0.1)             |
+| v0      | agents `arm_<i>`, finite bounds, render, pickle, default scenario |
 """
 
 from __future__ import annotations
@@ -69,33 +77,44 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, ClassVar
 
+import gymnasium
 import numpy as np
 import pettingzoo
 from gymnasium import spaces
 from pettingzoo.utils.conversions import parallel_to_aec
 from pettingzoo.utils.env import AECEnv, ParallelEnv
 
-from fleetcal.cells.calibration_cell import PRIV_DIM, CalibrationCell
-from fleetcal.cells.calibration_mdp import DEV_CLIP, OBS_DIM, P_MAX, STEP_CLIP
+from fleetcal.cells.calibration_cell import CalibrationCell
+from fleetcal.cells.calibration_mdp import (
+    DEV_CLIP,
+    GLOBAL_BOUNDS,
+    P_MAX,
+    RESIDUAL_FLOOR_MM,
+    observation_bounds,
+)
+from fleetcal.cells.scenario_catalog import scenarios_dir
 from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
 
 ENV_ID = "fleetcal/work_cell_v0"
-
-
-# Bounds of the 7 globals: log10 residual and its EWMA (floor 1e-3 mm), lost fraction,
-# temperature change / 10 K, payload fraction, iteration fraction, clearance (capped 2 m).
-GLOBAL_LOW = (-3.0, -3.0, 0.0, -np.inf, 0.0, 0.0, 0.0)
-GLOBAL_HIGH = (np.inf, np.inf, 1.0, np.inf, np.inf, 1.0, 2.0)
+AGENT_PREFIX = "arm"
 
 
 def observation_space() -> spaces.Box:
-    low = np.concatenate(
-        [np.full(P_MAX, -STEP_CLIP), np.full(P_MAX, -DEV_CLIP), np.zeros(P_MAX), GLOBAL_LOW]
-    )
-    high = np.concatenate(
-        [np.full(P_MAX, STEP_CLIP), np.full(P_MAX, DEV_CLIP), np.ones(P_MAX), GLOBAL_HIGH]
-    )
+    low, high = observation_bounds()
     return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
+
+def state_bounds(n_agents: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every agent's observation bounds, then its privileged block: parameter error clipped
+    +-DEV_CLIP per slot and log10 true E_rms [mm] within the residual feature's bounds."""
+    o_lo, o_hi = observation_bounds()
+    e_lo, e_hi = GLOBAL_BOUNDS[0][1:]
+    p_lo = np.concatenate([np.full(P_MAX, -DEV_CLIP), [max(e_lo, np.log10(RESIDUAL_FLOOR_MM))]])
+    p_hi = np.concatenate([np.full(P_MAX, DEV_CLIP), [e_hi]])
+    return (
+        np.concatenate([np.tile(o_lo, n_agents), np.tile(p_lo, n_agents)]),
+        np.concatenate([np.tile(o_hi, n_agents), np.tile(p_hi, n_agents)]),
+    )
 
 
 class WorkCellEnv(ParallelEnv):
@@ -103,32 +122,40 @@ class WorkCellEnv(ParallelEnv):
 
     metadata: ClassVar[dict] = {
         "name": "work_cell_v0",
-        "render_modes": [],
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 4,
         "is_parallelizable": True,
     }
 
     def __init__(
         self,
-        scenario: str | Path | LoadedScenario,
+        scenario: str | Path | LoadedScenario | None = None,
         episode: int = 0,
         workspace: Any = "auto",
         max_cycles: int | None = None,
         render_mode: str | None = None,
     ) -> None:
+        if scenario is None:
+            scenario = scenarios_dir() / "quickstart.yaml"
         loaded = scenario if isinstance(scenario, LoadedScenario) else load_scenario(scenario)
-        if render_mode is not None:
-            raise ValueError("work_cell_v0 has no render modes")
-        self.render_mode = None
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            modes = self.metadata["render_modes"]
+            raise ValueError(f"render_mode must be None or one of {modes}, not {render_mode!r}")
+        self.render_mode = render_mode
+        self._renderer: Any = None
+        self._figure: Any = None
         self.cell = CalibrationCell(loaded, episode, workspace)
-        self.possible_agents = list(self.cell.agent_ids)
+        self.possible_agents = [f"{AGENT_PREFIX}_{i}" for i in range(self.cell.n_agents)]
+        self.robot_ids = dict(zip(self.possible_agents, self.cell.agent_ids, strict=True))
         self.agents: list[str] = []
         self.max_cycles = max_cycles
         self._obs_space = {a: observation_space() for a in self.possible_agents}
         self._act_space = {
             a: spaces.Box(-1.0, 1.0, (P_MAX,), dtype=np.float32) for a in self.possible_agents
         }
-        n = self.cell.n_agents * (OBS_DIM + PRIV_DIM)
-        self.state_space = spaces.Box(-np.inf, np.inf, (n,), dtype=np.float32)
+        lo, hi = state_bounds(self.cell.n_agents)
+        self.state_space = spaces.Box(lo.astype(np.float32), hi.astype(np.float32))
+        self._obs_lo, self._obs_hi = (b.astype(np.float32) for b in observation_bounds())
         self._steps = 0
 
     def observation_space(self, agent: str) -> spaces.Box:
@@ -151,7 +178,10 @@ class WorkCellEnv(ParallelEnv):
         obs = self.cell.reset(episode)
         self.agents = list(self.possible_agents)
         self._steps = 0
-        return self._split(obs), {a: {"episode": self.cell.episode} for a in self.agents}
+        infos = {
+            a: {"episode": self.cell.episode, "robot_id": self.robot_ids[a]} for a in self.agents
+        }
+        return self._split(obs), infos
 
     def step(self, actions: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
@@ -170,30 +200,64 @@ class WorkCellEnv(ParallelEnv):
             {a: float(rew[i]) for i, a in enumerate(ids)},
             {a: bool(term[i]) for i, a in enumerate(ids)},
             {a: bool(trunc[i]) for i, a in enumerate(ids)},
-            {a: infos[i] for i, a in enumerate(ids)},
+            {a: {**infos[i], "robot_id": self.robot_ids[a]} for i, a in enumerate(ids)},
         )
         if trunc.any() or term.any():
             self.agents = []
         return out
 
     def _split(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        obs = np.clip(obs, self._obs_lo, self._obs_hi)
         return {a: obs[i] for i, a in enumerate(self.possible_agents)}
 
     def state(self) -> np.ndarray:
-        return self.cell.state()
+        return np.clip(self.cell.state(), self.state_space.low, self.state_space.high)
 
-    def render(self) -> None:
+    def render(self) -> np.ndarray | None:
+        """rgb_array: (640, 960, 3) uint8 of the cell (render_scene.py); human: the same picture
+        in a matplotlib window (any backend; headless Agg draws it off screen)."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() without a render_mode: pass render_mode='rgb_array'")
+            return None
+        from fleetcal.cells.render_scene import cell_frame, renderer_for
+
+        if self._renderer is None:
+            self._renderer = renderer_for(self.cell.loaded)
+        frame = cell_frame(self._renderer, self.cell)
+        if self.render_mode == "rgb_array":
+            return frame
+        import matplotlib.pyplot as plt
+
+        if self._figure is None:
+            self._figure = plt.figure(figsize=(9.6, 6.4))
+            self._image = self._figure.add_axes((0, 0, 1, 1)).imshow(frame)
+            self._figure.axes[0].set_axis_off()
+        self._image.set_data(frame)
+        self._figure.canvas.draw_idle()
+        plt.pause(1.0 / self.metadata["render_fps"])
         return None
 
     def close(self) -> None:
-        return None
+        if self._figure is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._figure)
+            self._figure = None
+        self._renderer = None
+
+    def __getstate__(self) -> dict:
+        """A GL context and a window do not pickle: the copy renders with its own."""
+        state = self.__dict__.copy()
+        state.update(_renderer=None, _figure=None)
+        state.pop("_image", None)
+        return state
 
 
-def parallel_env(scenario: str | Path | LoadedScenario, **kwargs: Any) -> WorkCellEnv:
+def parallel_env(scenario: str | Path | LoadedScenario | None = None, **kwargs: Any) -> WorkCellEnv:
     return WorkCellEnv(scenario, **kwargs)
 
 
-def env(scenario: str | Path | LoadedScenario, **kwargs: Any) -> AECEnv:
+def env(scenario: str | Path | LoadedScenario | None = None, **kwargs: Any) -> AECEnv:
     return parallel_to_aec(parallel_env(scenario, **kwargs))
 
 

@@ -1,4 +1,4 @@
-"""`fleetcal`: run | scenarios | report | bench | coordinator | factory | train | evaluate.
+"""`fleetcal`: run | scenarios | report | bench | coordinator | factory | train | evaluate | render.
 
 Bad input (ConfigError) prints one clear line naming file, line and field and exits 2.
 """
@@ -24,6 +24,7 @@ COMMANDS = (
     "fleetcal.cli.train",
     "fleetcal.cli.evaluate",
     "fleetcal.cli.factory",
+    "fleetcal.cli.render",
 )
 
 

@@ -39,7 +39,9 @@ class TelemetryParallelEnv:
     ) -> None:
         self.env = env
         self.cell_name = cell or env.cell.loaded.scenario.name.replace("_", "-")
-        ids = list(env.possible_agents)
+        # telemetry speaks robot ids (the scenario's), the env's agents are arm_<i>
+        self.robot_of = dict(getattr(env, "robot_ids", {a: a for a in env.possible_agents}))
+        ids = [self.robot_of[a] for a in env.possible_agents]
         if agent is None:
             if endpoint is None:
                 raise ValueError("give an endpoint or an agent")
@@ -61,7 +63,7 @@ class TelemetryParallelEnv:
 
     def step(self, actions: dict[str, np.ndarray]):
         acts = {
-            a: (np.zeros_like(np.asarray(v, float)) if self.held.get(a) else v)
+            a: (np.zeros_like(np.asarray(v, float)) if self.held.get(self.robot_of[a]) else v)
             for a, v in actions.items()
         }
         out = self.env.step(acts)
@@ -74,7 +76,8 @@ class TelemetryParallelEnv:
         now_s = cell.iteration * cell.loaded.scenario.iteration_period_s
         outcome = cell.outcome
         records = []
-        for i, a in enumerate(self.env.possible_agents):
+        for i, agent in enumerate(self.env.possible_agents):
+            a = self.robot_of[agent]
             ewma = float(cell.ewma_mm[i]) if np.isfinite(cell.ewma_mm[i]) else 0.0
             resid = float(cell.residual_mm[i]) if np.isfinite(cell.residual_mm[i]) else ewma
             records.append(

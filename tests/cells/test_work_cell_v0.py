@@ -52,16 +52,17 @@ def test_parallel_seed_4_arms() -> None:
 def test_spaces_state_and_metadata() -> None:
     env = work_cell_v0.parallel_env(scenario=_loaded("cell_4"))
     assert env.metadata["name"] == "work_cell_v0"
-    assert env.possible_agents == ["r0", "r1", "r2", "r3"]
+    assert env.possible_agents == ["arm_0", "arm_1", "arm_2", "arm_3"]
+    assert env.robot_ids == {"arm_0": "r0", "arm_1": "r1", "arm_2": "r2", "arm_3": "r3"}
     obs, infos = env.reset(seed=3)
-    assert infos["r0"]["episode"] == 3
+    assert infos["arm_0"]["episode"] == 3 and infos["arm_1"]["robot_id"] == "r1"
     for a in env.agents:
         assert env.observation_space(a).shape == (OBS_DIM,)
         assert env.action_space(a).shape == (P_MAX,)
         assert env.observation_space(a).contains(obs[a])
     assert env.state().shape == env.state_space.shape
     same, _ = env.reset(seed=3)
-    np.testing.assert_array_equal(same["r2"], obs["r2"])
+    np.testing.assert_array_equal(same["arm_2"], obs["arm_2"])
 
 
 def test_registered_with_pettingzoo() -> None:

@@ -1,0 +1,87 @@
+"""`fleetcal render SCENARIO --out cell.png [--gif episode.gif]`: pictures of a cell.
+
+The cell runs ``--iteration`` iterations of episode ``--episode`` before the still is taken.
+The arms follow the damped Gauss-Newton step their observation carries (work_cell_v0
+indices 0-38), clipped to the trust region: a plain built-in calibrator, so the colours
+(render_scene.py: green in tolerance, amber above, red when poses collided) change as it
+converges. ``--gif`` also writes every iteration of the episode as an animation (imageio).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from fleetcal.cells.calibration_mdp import P_MAX
+from fleetcal.cells.errors import ConfigError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("render", help="render a picture (and an animation) of a cell")
+    p.add_argument("scenario", type=Path)
+    p.add_argument("--out", type=Path, default=Path("cell.png"), help="PNG still (cell.png)")
+    p.add_argument("--iteration", type=int, default=0, help="iterations to run before the still")
+    p.add_argument("--episode", type=int, default=0)
+    p.add_argument("--width", type=int, default=960)
+    p.add_argument("--height", type=int, default=640)
+    p.add_argument("--gif", type=Path, default=None, help="also write the episode as a GIF")
+    p.add_argument("--gif-width", type=int, default=480)
+    p.add_argument("--fps", type=float, default=4.0)
+    p.set_defaults(func=render_command)
+
+
+def _check(args: argparse.Namespace, horizon: int) -> None:
+    if not 0 <= args.iteration <= horizon:
+        raise ConfigError(None, "--iteration", f"must be in 0..{horizon} (got {args.iteration})")
+    if args.out.suffix.lower() != ".png":
+        raise ConfigError(None, "--out", f"must end in .png (got {args.out})")
+    if args.gif is not None and args.gif.suffix.lower() != ".gif":
+        raise ConfigError(None, "--gif", f"must end in .gif (got {args.gif})")
+    for name in ("width", "height", "gif_width"):
+        if not 16 <= getattr(args, name) <= 4096:
+            raise ConfigError(None, f"--{name.replace('_', '-')}", "must be in 16..4096 pixels")
+    if not 0 < args.fps <= 60:
+        raise ConfigError(None, "--fps", f"must be in (0, 60] (got {args.fps})")
+
+
+def gauss_newton_actions(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The observed GN step (already divided by the trust region), clipped to [-1, 1]."""
+    return {a: np.clip(o[:P_MAX], -1.0, 1.0).astype(np.float32) for a, o in obs.items()}
+
+
+def render_command(args: argparse.Namespace) -> int:
+    import imageio.v3 as iio
+
+    from fleetcal.cells.render_scene import cell_frame, renderer_for
+    from fleetcal.cells.scenario_loader import load_scenario
+    from fleetcal.cells.work_cell_v0 import WorkCellEnv
+
+    loaded = load_scenario(args.scenario)
+    env = WorkCellEnv(loaded, episode=args.episode)
+    _check(args, env.cell.horizon)
+    still = renderer_for(loaded, args.width, args.height)
+    gif_h = max(16, round(args.gif_width * args.height / args.width))
+    small = renderer_for(loaded, args.gif_width, gif_h) if args.gif else None
+    obs, _ = env.reset(seed=args.episode)
+    frames = []
+    horizon = env.cell.horizon if args.gif else args.iteration
+    for k in range(horizon + 1):
+        if k == args.iteration:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            iio.imwrite(args.out, cell_frame(still, env.cell))
+            print(f"still: {args.out} (iteration {k}, e_rms_mm {_fmt(env.cell.e_rms_mm)})")
+        if small is not None:
+            frames.append(cell_frame(small, env.cell))
+        if k < horizon:
+            obs, *_ = env.step(gauss_newton_actions(obs))
+    if args.gif is not None:
+        args.gif.parent.mkdir(parents=True, exist_ok=True)
+        iio.imwrite(args.gif, np.stack(frames), duration=1000.0 / args.fps, loop=0)
+        print(f"animation: {args.gif} ({len(frames)} frames)")
+    return 0
+
+
+def _fmt(e: np.ndarray) -> str:
+    return "[" + ", ".join(f"{v:.3f}" for v in np.asarray(e, float)) + "]"
