@@ -32,6 +32,8 @@ from fleetcal.fleet.http_status import StatusServer
 from fleetcal.fleet.metrics import CoordinatorMetrics
 from fleetcal.fleet.store import Journal
 from fleetcal.fleet.transport import Transport, make_config
+from fleetcal.fleet.trends import Trends
+from fleetcal.fleet.waits import waiting
 
 MAX_QUEUE = 200_000
 CHANNEL_CAPACITY = 65_536
@@ -86,6 +88,7 @@ class Coordinator:
             limit_m=cfg.triggers.limit_mm * 1e-3,
         )
         self.core.on_decision_latency = self.metrics.observe_latency
+        self.trends = Trends()
         self._last_watchdog = self._last_compact = self._last_status = time.time()
         self._beat = time.monotonic()  # last loop iteration, for /healthz and /readyz
         self._ready = False
@@ -123,7 +126,11 @@ class Coordinator:
         t.queryable(f"{keys.ROOT}/{site}/coordinator/control", self._control)
         if cfg.http_port:
             self.http = StatusServer(
-                cfg.http_port, lambda: self._status, lambda: self._metrics, self.health
+                cfg.http_port,
+                lambda: self._status,
+                lambda: self._metrics,
+                self.health,
+                lambda: self.trends.snapshot,
             )
             self.http.start()
         self._refresh(time.time())
@@ -286,6 +293,13 @@ class Coordinator:
         if self.http is not None:
             gauges["http_connections_active"] = self.http.server.active
         st["gauges"] = gauges
+        st["waiting"] = waiting(self.core.scheduler, now)
+        st["limits"] = {
+            "error_mm": self.cfg.triggers.limit_mm,
+            "stale_after_s": self.cfg.stale_after_s,
+            "k_per_cell": self.cfg.scheduler.k_per_cell,
+        }
+        self.trends.update(st, now)
         self._status = st
         self._status_json = json.dumps(st).encode()
         self._gauges = gauges

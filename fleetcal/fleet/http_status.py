@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import html
 import json
 import socket
 import threading
@@ -28,36 +27,12 @@ REQUEST_DEADLINE_S = 10.0  # a whole request, however slowly it trickles in
 LISTEN_BACKLOG = 1024
 BUSY = b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
 
-_STATIC: dict[str, tuple[str, str]] = {}
-
-
-_COLORS = {"producing": "#dfd", "calibrating": "#ffd", "fault": "#fdd"}
-
-
-def status_html(status: dict) -> str:
-    rows = []
-    for r, v in status.get("robots", {}).items():
-        color = _COLORS.get(v["state"], "#ddd")
-        rows.append(
-            f"<tr style='background:{color}'><td>{html.escape(v['cell'])}</td>"
-            f"<td>{html.escape(r)}</td><td>{html.escape(v['state'])}</td>"
-            f"<td>{v['error_mm']:.3f}</td><td>{v['last_seen_s']:.1f}</td>"
-            f"<td>{html.escape(str(v['pending'] or ''))}</td><td>{v['calibrations']}</td></tr>"
-        )
-    counters = "".join(
-        f"<li>{html.escape(k)}: {v}</li>" for k, v in sorted(status.get("counters", {}).items())
-    )
-    return (
-        "<!doctype html><html><head><meta charset='utf-8'><meta http-equiv='refresh' content='2'>"
-        f"<title>fleetcal coordinator {html.escape(status.get('site', ''))}</title></head><body>"
-        f"<h1>fleetcal coordinator: site {html.escape(status.get('site', ''))}</h1>"
-        f"<p>{len(status.get('robots', {}))} robots, {len(status.get('inflight', []))} commands "
-        f"in flight, {len(status.get('requests', []))} requests waiting</p>"
-        "<table border=1 cellpadding=3><tr><th>cell</th><th>robot</th><th>state</th>"
-        "<th>error mm</th><th>last seen s</th><th>pending</th><th>calibrations</th></tr>"
-        + "".join(rows)
-        + f"</table><h2>counters</h2><ul>{counters}</ul></body></html>"
-    )
+_STATIC = {
+    "/": ("dashboard.html", "text/html; charset=utf-8"),
+    "/index.html": ("dashboard.html", "text/html; charset=utf-8"),
+    "/dashboard.js": ("dashboard.js", "text/javascript; charset=utf-8"),
+    "/dashboard.css": ("dashboard.css", "text/css; charset=utf-8"),
+}
 
 
 def _static(name: str) -> bytes:
@@ -178,8 +153,6 @@ class StatusServer:
                     ok = bool(h.get("live" if path == "/healthz" else "ready"))
                     status, ctype = (200 if ok else 503), "application/json"
                     body = json.dumps(h).encode()
-                elif path in ("/", "/index.html"):
-                    body, ctype = status_html(outer.get_status()).encode(), "text/html"
                 elif path in _STATIC:
                     name, ctype = _STATIC[path]
                     body = _static(name)

@@ -59,7 +59,9 @@ def test_drift_past_limit_is_ordered_to_recalibrate_and_acks(coordinator, sims):
         text = r.read().decode()
     assert "fleetcal_records_ingested_total" in text and "fleetcal_robots_known 3" in text
     with urllib.request.urlopen(f"http://127.0.0.1:{coord.http_port}/", timeout=5) as r:
-        assert "r1" in r.read().decode()
+        assert "dashboard.js" in r.read().decode()  # the page fills itself from /status.json
+    with urllib.request.urlopen(f"http://127.0.0.1:{coord.http_port}/status.json", timeout=5) as r:
+        assert "r1" in json.loads(r.read())["robots"]
     assert coord.stop() == 0
     msgs = [e["msg"] for e in coord.logs()]
     assert "command sent" in msgs and msgs[-1] == "coordinator stopped"
