@@ -8,6 +8,7 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -59,6 +60,10 @@ def test_wheel_installs_and_runs_a_shipped_scenario_outside_the_repo(tmp_path):
         cwd=tmp_path,
     )
     (wheel,) = dist.glob("fleetcal-*.whl")
+    with zipfile.ZipFile(wheel) as zf:  # the dashboard is package data
+        files = set(zf.namelist())
+    for name in ("dashboard.html", "dashboard.js", "dashboard.css"):
+        assert f"fleetcal/fleet/web/{name}" in files, name
 
     venv = tmp_path / "venv"
     _run([sys.executable, "-m", "venv", "--without-pip", str(venv)], cwd=tmp_path)
