@@ -83,7 +83,7 @@ PLAIN_COUNTERS = {
     "internal_errors": "Inputs that raised an unexpected exception in the loop (a bug).",
     "http_refused": "HTTP connections answered 503 and closed: the connection cap was reached.",
     "http_reaped": "HTTP connections shut by the server after the request deadline.",
-    "http_errors": "HTTP requests that ended in a socket error or timeout.",
+    "http_errors": "HTTP requests whose handler raised (a client hanging up mid-reply, say).",
 }
 GAUGE_HELP = {
     "robots_known": "Robots the coordinator has heard of.",
