@@ -86,7 +86,7 @@ def scene_xml(
         "<mujoco model='fleetcal_cell_picture'>",
         f"<visual><global offwidth='{width}' offheight='{height}'/>"
         "<headlight ambient='0.4 0.4 0.4' diffuse='0.35 0.35 0.35' specular='0.05 0.05 0.05'/>"
-        "<quality shadowsize='4096'/></visual>",
+        "<quality shadowsize='2048'/></visual>",
         "<asset><texture name='grid' type='2d' builtin='checker' width='512' height='512' "
         "rgb1='0.86 0.87 0.89' rgb2='0.78 0.79 0.82'/>"
         "<material name='floor' texture='grid' texrepeat='8 8' reflectance='0' specular='0.1'/>"

@@ -31,13 +31,24 @@ LABELLED: tuple[tuple[str, str, str, tuple[str, ...], str], ...] = (
         "fleetcal_rejected",
         "reason",
         (
-            *("malformed", "oversized", "schema", "range", "identity", "overload"),
+            *("malformed", "oversized", "schema", "range", "identity", "overload", "key"),
+            *("seq_jump", "admission_unknown", "admission_cap", "admission_rate"),
             *("ack_malformed", "ack_schema", "ack_range", "ack_identity"),
         ),
         "Inputs dropped, by reason: malformed (not JSON), oversized, schema (wrong or missing "
         "fields), range (a value outside its accepted range), identity (robot or cell differs "
         "from the key, or a robot id claimed from a second cell), overload (the loop's queue "
-        "was full); ack_* are the same checks on acks.",
+        "was full), key (not a plain fleet key), seq_jump (a robot's seq jumped too far), "
+        "admission_* (an id the admission policy refused: unknown, over the cap, over the "
+        "enrolment rate); ack_* are the same checks on acks.",
+    ),
+    (
+        "side_errors_",
+        "fleetcal_side_errors",
+        "service",
+        ("loop", "watchdog", "tick", "status", "snapshot", "publish", "http"),
+        "Exceptions of the loop's side services (the loop keeps serving): loop, watchdog, tick, "
+        "status snapshot, journal snapshot, publish, HTTP start.",
     ),
     (
         "decisions_",

@@ -11,6 +11,11 @@ const REJECTED = {
   range: "a value outside its accepted range (see docs/fleet.md, Payloads)",
   identity: "robot or cell differs from the key, or a robot id claimed from a second cell",
   overload: "the coordinator's input queue was full: it is falling behind",
+  key: "published on a key that is not a plain fleet key (wildcards, another site, bad names)",
+  seq_jump: "a robot's sequence number jumped implausibly far (spoofing or a reset robot)",
+  admission_unknown: "a robot id that is not in the declared fleet",
+  admission_cap: "a new robot id beyond the admission cap",
+  admission_rate: "new robot ids arriving faster than the enrolment rate",
 };
 const BLOCKED = {
   k_per_cell: "cell slot limit",
@@ -96,16 +101,18 @@ function render(st) {
   $("#limit").textContent = `(${limitMm} mm)`;
   $("#updated").textContent = `snapshot ${clock(now)}`;
   document.title = `fleetcal ${st.site}`;
-  const robots = Object.entries(st.robots || {});
+  const robots = Object.entries(st.robots || {}); // one page of the fleet (robots_total)
+  const total = st.robots_total ?? robots.length;
+  const g = st.gauges || {};
   const count = (s) => robots.filter(([, v]) => v.state === s).length;
   const over = robots.filter(([, v]) => v.online && v.error_mm > limitMm).length;
   const rejected = Object.entries(st.counters || {}).filter(([k]) => k.startsWith("rejected_"));
   const nRejected = rejected.reduce((a, [, v]) => a + v, 0);
   $("#summary").replaceChildren(
-    card("robots", robots.length),
-    card("producing", count("producing")),
-    card("calibrating", count("calibrating")),
-    card("offline", count("offline")),
+    card("robots", total),
+    card("online", g.robots_online ?? robots.length - count("offline")),
+    card("calibrating", g.robots_calibrating ?? count("calibrating")),
+    card("offline", total - (g.robots_online ?? robots.length - count("offline"))),
     card("over the limit", over, `reported error above ${limitMm} mm`),
     card("commands in flight", (st.inflight || []).length),
     card("waiting", (st.waiting || st.requests || []).length),
@@ -117,7 +124,7 @@ function render(st) {
   robots.sort(([a, x], [b, y]) => (x.cell + "/" + a).localeCompare(y.cell + "/" + b));
   const shown = robots.slice(0, MAX_ROWS);
   $("#robot-note").textContent =
-    robots.length > shown.length ? `showing ${shown.length} of ${robots.length} robots` : "";
+    total > shown.length ? `showing ${shown.length} of ${total} robots (the first by id)` : "";
   fill(
     $("#robots tbody"),
     shown.map(([id, v]) => {
