@@ -20,15 +20,15 @@ from fleetcal.cells.errors import ConfigError
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("render", help="render a picture (and an animation) of a cell")
-    p.add_argument("scenario", type=Path)
+    p.add_argument("scenario", type=Path, help="scenario YAML path")
     p.add_argument("--out", type=Path, default=Path("cell.png"), help="PNG still (cell.png)")
     p.add_argument("--iteration", type=int, default=0, help="iterations to run before the still")
-    p.add_argument("--episode", type=int, default=0)
-    p.add_argument("--width", type=int, default=960)
-    p.add_argument("--height", type=int, default=640)
+    p.add_argument("--episode", type=int, default=0, help="episode (seed) to show (0)")
+    p.add_argument("--width", type=int, default=960, help="still width in pixels (960)")
+    p.add_argument("--height", type=int, default=640, help="still height in pixels (640)")
     p.add_argument("--gif", type=Path, default=None, help="also write the episode as a GIF")
-    p.add_argument("--gif-width", type=int, default=480)
-    p.add_argument("--fps", type=float, default=4.0)
+    p.add_argument("--gif-width", type=int, default=480, help="animation width in pixels (480)")
+    p.add_argument("--fps", type=float, default=4.0, help="animation frames per second (4)")
     p.set_defaults(func=render_command)
 
 
