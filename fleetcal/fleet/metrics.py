@@ -31,13 +31,24 @@ LABELLED: tuple[tuple[str, str, str, tuple[str, ...], str], ...] = (
         "fleetcal_rejected",
         "reason",
         (
-            *("malformed", "oversized", "schema", "range", "identity", "overload"),
+            *("malformed", "oversized", "schema", "range", "identity", "overload", "key"),
+            *("seq_jump", "admission_unknown", "admission_cap", "admission_rate"),
             *("ack_malformed", "ack_schema", "ack_range", "ack_identity"),
         ),
         "Inputs dropped, by reason: malformed (not JSON), oversized, schema (wrong or missing "
         "fields), range (a value outside its accepted range), identity (robot or cell differs "
         "from the key, or a robot id claimed from a second cell), overload (the loop's queue "
-        "was full); ack_* are the same checks on acks.",
+        "was full), key (not a plain fleet key), seq_jump (a robot's seq jumped too far), "
+        "admission_* (an id the admission policy refused: unknown, over the cap, over the "
+        "enrolment rate); ack_* are the same checks on acks.",
+    ),
+    (
+        "side_errors_",
+        "fleetcal_side_errors",
+        "service",
+        ("loop", "watchdog", "tick", "status", "snapshot", "publish", "http"),
+        "Exceptions of the loop's side services (the loop keeps serving): loop, watchdog, tick, "
+        "status snapshot, journal snapshot, publish, HTTP start.",
     ),
     (
         "decisions_",
@@ -83,7 +94,7 @@ PLAIN_COUNTERS = {
     "internal_errors": "Inputs that raised an unexpected exception in the loop (a bug).",
     "http_refused": "HTTP connections answered 503 and closed: the connection cap was reached.",
     "http_reaped": "HTTP connections shut by the server after the request deadline.",
-    "http_errors": "HTTP requests that ended in a socket error or timeout.",
+    "http_errors": "HTTP requests whose handler raised (a client hanging up mid-reply, say).",
 }
 GAUGE_HELP = {
     "robots_known": "Robots the coordinator has heard of.",
