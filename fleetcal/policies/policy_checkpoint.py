@@ -17,10 +17,9 @@ import torch
 from rsl_rl.modules import MLP
 from torch import nn
 
-from fleetcal.cells.calibration_mdp import OBS_DIM, P_MAX
-from fleetcal.policies.gain_actor import bounded_delta, gain_action
+from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM
 
-FORMAT = "fleetcal-rl-policy/1"
+FORMAT = "fleetcal-rl-policy/2"
 SHIPPED_NAME = "calibration_policy.pt"
 
 
@@ -50,35 +49,19 @@ def git_commit(cwd: Path | None = None) -> str:
 
 class ActorPolicy(nn.Module):
     """Deterministic actor: normalise the observation, run the MLP, output the action mean
-    (structure "gain": the MLP output is a gain correction on the GN step, see gain_actor)."""
+    (the EKF steering of steered_mdp; zero = the default EKF)."""
 
     def __init__(
-        self,
-        obs_dim: int,
-        action_dim: int,
-        hidden_dims: list[int],
-        activation: str,
-        eps: float,
-        structure: str = "mlp",
-        base_gain: float = 0.0,
-        max_delta: float = 0.0,
+        self, obs_dim: int, action_dim: int, hidden_dims: list[int], activation: str, eps: float
     ) -> None:
         super().__init__()
-        if structure not in ("mlp", "gain"):
-            raise ValueError(f"unknown actor structure {structure!r}")
         self.register_buffer("obs_mean", torch.zeros(obs_dim))
         self.register_buffer("obs_std", torch.ones(obs_dim))
         self.eps = eps
-        self.structure = structure
-        self.base_gain = base_gain
-        self.max_delta = max_delta
         self.mlp = MLP(obs_dim, action_dim, hidden_dims, activation)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        out = self.mlp((obs - self.obs_mean) / (self.obs_std + self.eps))
-        if self.structure == "gain":
-            return gain_action(bounded_delta(out, self.max_delta), obs, self.base_gain)
-        return out
+        return self.mlp((obs - self.obs_mean) / (self.obs_std + self.eps))
 
 
 _NUMPY_ACTIVATIONS = {
@@ -103,9 +86,6 @@ class NumpyActor:
         ]
         self.mean = policy.obs_mean.numpy().copy()
         self.scale = (policy.obs_std + policy.eps).numpy().copy()
-        self.structure = policy.structure
-        self.base_gain = np.float32(policy.base_gain)
-        self.max_delta = np.float32(policy.max_delta)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, np.float32)
@@ -114,11 +94,6 @@ class NumpyActor:
             h = h @ w + b
             if i < len(self.weights) - 1:
                 h = self.act(h)
-        if self.structure == "gain":
-            step, mask = obs[..., :P_MAX], obs[..., 2 * P_MAX : 3 * P_MAX]
-            if self.max_delta > 0:
-                h = self.max_delta * np.tanh(h)
-            h = (self.base_gain + h) * step * mask
         return h
 
 
@@ -132,14 +107,10 @@ def save_actor(actor: Any, path: str | Path, metadata: dict[str, Any]) -> Path:
     mlp_state = {
         k: v.detach().to("cpu", torch.float32).clone() for k, v in actor.mlp.state_dict().items()
     }
-    structure = "gain" if hasattr(actor, "base_gain") else "mlp"
     payload = {
         "format": FORMAT,
-        "structure": structure,
-        "base_gain": float(getattr(actor, "base_gain", 0.0)),
-        "max_delta": float(getattr(actor, "max_delta", 0.0)),
         "obs_dim": int(actor.obs_dim),
-        "p_max": P_MAX,
+        "action_dim": ACTION_DIM,
         "mlp": mlp_state,
         "obs_mean": mean.detach().cpu().float(),
         "obs_std": std.detach().cpu().float(),
@@ -162,21 +133,14 @@ def load_actor(path: str | Path) -> tuple[ActorPolicy, dict[str, Any]]:
     data = torch.load(path, map_location="cpu", weights_only=True)
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{path}: not a fleetcal RL policy checkpoint (expected {FORMAT})")
-    if data["obs_dim"] != OBS_DIM or data["p_max"] != P_MAX:
+    if data["obs_dim"] != OBS_DIM or data["action_dim"] != ACTION_DIM:
         raise ValueError(
-            f"{path}: trained for OBS_DIM={data['obs_dim']}, P_MAX={data['p_max']}; this "
-            f"fleetcal has OBS_DIM={OBS_DIM}, P_MAX={P_MAX} (retrain the policy)"
+            f"{path}: trained for OBS_DIM={data['obs_dim']}, ACTION_DIM={data['action_dim']}; "
+            f"this fleetcal has OBS_DIM={OBS_DIM}, ACTION_DIM={ACTION_DIM} (retrain the policy)"
         )
     meta = data["metadata"]
     policy = ActorPolicy(
-        OBS_DIM,
-        P_MAX,
-        list(meta["hidden_dims"]),
-        str(meta["activation"]),
-        data["obs_eps"],
-        data.get("structure", "mlp"),
-        float(data.get("base_gain", 0.0)),
-        float(data.get("max_delta", 0.0)),
+        OBS_DIM, ACTION_DIM, list(meta["hidden_dims"]), str(meta["activation"]), data["obs_eps"]
     )
     policy.mlp.load_state_dict(data["mlp"])
     policy.obs_mean.copy_(data["obs_mean"])

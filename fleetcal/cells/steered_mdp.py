@@ -1,0 +1,248 @@
+"""The calibration MDP of the learned calibrator: a policy that steers each arm's EKF.
+
+Pure numpy over a leading row axis (one row per arm); the training env, the rsl-rl adapter and
+the deployed `rl` calibrator all build observations with `FeatureState.observe`, so a policy
+sees the same features wherever it runs.
+
+Action (ACTION_DIM = 4 per arm, each clipped to [-1, 1]; zero = the default EKF):
+  0  process noise x 10^(Q_LOG10 a)        forgetting: track faster or average longer
+  1  chi-square gate x 10^(GATE_LOG10 a)   reject more or fewer points
+  2  Kalman gain x 2^(GAIN_LOG2 a)         take more or less of the correction
+  3  forget now: covariance moved max(a, 0)^2 of the way back to its prior
+
+Observation of one arm (OBS_DIM = 3 * P_MAX + N_OWN + N_NEIGHBOUR), slot k = parameter k:
+  [0, P)        last update's step of each slot / trust region, clipped +-5
+  [P, 2P)       log10(posterior / prior std) of each slot / 2
+  [2P, 3P)      mask: 1 where the slot is identifiable for this arm and pose program
+  3P + 0..21    own globals (OWN_NAMES): innovation statistics of this iteration's batch at
+                the prior (mean NIS / 3 dof, max NIS / gate, fraction over the gate), residual
+                vs its EWMA, NIS EWMA, iterations since the last jump, accepted fraction of the
+                last update, points delivered, covariance log-det and trace summaries,
+                auxiliary readings (temperature change, declared payload), iteration, lost
+                fraction, clearance, iteration period, previous action
+  3P + 22..25   neighbours (NEIGHBOUR_NAMES): whether the arm has cell neighbours, mean and
+                max of their NIS feature, fraction of them in a jump this iteration. Zero for
+                a single arm, or when the feature is switched off (ablation).
+A "jump" is a batch with at least half of its points over the default gate.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from fleetcal.cells.calibration_mdp import RESIDUAL_FLOOR_MM, IterationContext, RewardConfig
+from fleetcal.cells.params import N_PARAMS
+from fleetcal.cells.steered_ekf import Innovations, SteeredEKF, Steering
+
+P_MAX = N_PARAMS
+ACTION_DIM = 4
+Q_LOG10, GATE_LOG10, GAIN_LOG2 = 2.0, 1.0, 1.0
+OWN_NAMES = (
+    "nis_mean",
+    "nis_max_over_gate",
+    "over_gate_fraction",
+    "log_residual_mm",
+    "residual_vs_ewma",
+    "nis_ewma",
+    "since_jump",
+    "accepted_fraction",
+    "points_delivered",
+    "no_points",
+    "logdet_per_slot",
+    "log_trace_ratio",
+    "temperature_change",
+    "payload_fraction",
+    "iteration",
+    "lost_fraction",
+    "clearance",
+    "log_period",
+    "prev_q",
+    "prev_gate",
+    "prev_gain",
+    "prev_forget",
+)
+NEIGHBOUR_NAMES = ("has_neighbours", "neighbour_nis_mean", "neighbour_nis_max", "shared_jump")
+N_OWN, N_NEIGHBOUR = len(OWN_NAMES), len(NEIGHBOUR_NAMES)
+OBS_DIM = 3 * P_MAX + N_OWN + N_NEIGHBOUR
+STEP_CLIP = 5.0
+JUMP_FRACTION = 0.5
+SINCE_JUMP_CAP = 20.0
+POINTS_SCALE = 8.0
+ITERATION_SCALE = 100.0
+
+
+def steering(actions: np.ndarray) -> Steering:
+    """Map actions (R, ACTION_DIM) to the filter's steering; zero action -> neutral exactly."""
+    a = np.clip(np.asarray(actions, float).reshape(-1, ACTION_DIM), -1.0, 1.0)
+    return Steering(
+        q_scale=10.0 ** (Q_LOG10 * a[:, 0]),
+        gate_scale=10.0 ** (GATE_LOG10 * a[:, 1]),
+        gain=2.0 ** (GAIN_LOG2 * a[:, 2]),
+        forget=np.maximum(a[:, 3], 0.0) ** 2,
+    )
+
+
+def context_arrays(contexts: Sequence[IterationContext]) -> np.ndarray:
+    """(R, 6): temperature change / 10 K, payload fraction, iteration / 100 (capped at 1),
+    lost fraction, clearance / 2 m (capped at 1), log10(period / 60 s)."""
+    return np.array(
+        [
+            (
+                c.temperature_change_K / 10.0,
+                c.payload_fraction,
+                min(c.iteration / ITERATION_SCALE, 1.0),
+                c.lost_fraction,
+                min(c.clearance_m, 2.0) / 2.0,
+                np.log10(max(c.period_s, 1e-3) / 60.0),
+            )
+            for c in contexts
+        ]
+    ).reshape(-1, 6)
+
+
+def _log10(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    return np.clip(np.log10(np.maximum(v, 10.0**lo)), lo, hi)
+
+
+class FeatureState:
+    """Per-row memory the observation needs beyond the filter: residual and NIS EWMAs,
+    iterations since the last jump, last step, last accepted fraction, previous action."""
+
+    def __init__(self, rows: int) -> None:
+        self.ewma_mm = np.full(rows, np.nan)
+        self.nis_ewma = np.full(rows, np.nan)
+        self.since_jump = np.full(rows, SINCE_JUMP_CAP)
+        self.step = np.zeros((rows, P_MAX))
+        self.accepted = np.ones(rows)
+        self.prev_action = np.zeros((rows, ACTION_DIM))
+        self.jump = np.zeros(rows, bool)
+        self.nis_feature = np.zeros(rows)
+
+    def reset_rows(self, rows: slice | np.ndarray) -> None:
+        self.ewma_mm[rows], self.nis_ewma[rows] = np.nan, np.nan
+        self.since_jump[rows] = SINCE_JUMP_CAP
+        self.step[rows], self.accepted[rows], self.prev_action[rows] = 0.0, 1.0, 0.0
+        self.jump[rows], self.nis_feature[rows] = False, 0.0
+
+    def after_update(
+        self, x_before: np.ndarray, ekf: SteeredEKF, accepted: np.ndarray, actions: np.ndarray
+    ) -> None:
+        """Remember what the last (steered) update did."""
+        self.step = np.where(ekf.mask, (ekf.x - x_before) / ekf.trust, 0.0)
+        self.accepted = np.where(np.isfinite(accepted), accepted, self.accepted)
+        self.prev_action = np.clip(np.asarray(actions, float).reshape(-1, ACTION_DIM), -1, 1)
+
+    def observe(
+        self,
+        inn: Innovations,
+        ekf: SteeredEKF,
+        ctx: np.ndarray,
+        groups: Sequence[np.ndarray] | None,
+    ) -> np.ndarray:
+        """Observation (R, OBS_DIM) float32 of the current batch; updates the EWMAs and the
+        jump counter. groups: row indices of each cell (None: no neighbour features)."""
+        R = inn.w.shape[0]
+        n = inn.n_points
+        measured = n > 0
+        gate = ekf.tuning.gate
+        with np.errstate(invalid="ignore", divide="ignore"):
+            nis_mean = np.where(measured, inn.d2.sum(axis=1) / np.maximum(n, 1) / 3.0, np.nan)
+            over = np.where(measured, ((inn.d2 >= gate) & (inn.w > 0)).sum(axis=1) / n, 0.0)
+        nis_max = np.where(measured, inn.d2.max(axis=1) / gate, np.nan)
+        resid = inn.residual_mm()
+        prev_ewma = self.ewma_mm
+        self.ewma_mm = np.where(
+            measured,
+            np.where(np.isfinite(prev_ewma), 0.2 * resid + 0.8 * prev_ewma, resid),
+            prev_ewma,
+        )
+        self.nis_ewma = np.where(
+            measured,
+            np.where(np.isfinite(self.nis_ewma), 0.2 * nis_mean + 0.8 * self.nis_ewma, nis_mean),
+            self.nis_ewma,
+        )
+        self.jump = measured & (over >= JUMP_FRACTION)
+        self.since_jump = np.where(self.jump, 0.0, np.minimum(self.since_jump + 1, SINCE_JUMP_CAP))
+        ref = np.where(np.isfinite(prev_ewma), prev_ewma, resid)
+        resid_feat = np.where(measured, resid, np.where(np.isfinite(prev_ewma), prev_ewma, 1.0))
+        std = ekf.std_ratio()
+        m = ekf.mask
+        log_std = np.where(m, _log10(std, -4.0, 1.0), 0.0)
+        k = np.maximum(m.sum(axis=1), 1)
+        var = np.diagonal(ekf.P, axis1=1, axis2=2).sum(axis=1)
+        var0 = np.diagonal(ekf.P0, axis1=1, axis2=2).sum(axis=1)
+        self.nis_feature = np.where(measured, _log10(nis_mean, -2.0, 4.0) / 2.0, 0.0)
+        own = np.zeros((R, N_OWN))
+        own[:, 0] = self.nis_feature
+        own[:, 1] = np.where(measured, _log10(nis_max, -3.0, 4.0) / 2.0, 0.0)
+        own[:, 2] = over
+        own[:, 3] = _log10(resid_feat, np.log10(RESIDUAL_FLOOR_MM), 2.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = np.where(measured & np.isfinite(ref), resid / np.maximum(ref, 1e-9), 1.0)
+        own[:, 4] = np.clip(np.log10(np.maximum(ratio, 1e-3)), -2.0, 2.0)
+        own[:, 5] = np.where(
+            np.isfinite(self.nis_ewma), _log10(self.nis_ewma, -2.0, 4.0) / 2.0, 0.0
+        )
+        own[:, 6] = self.since_jump / SINCE_JUMP_CAP
+        own[:, 7] = self.accepted
+        own[:, 8] = n / POINTS_SCALE
+        own[:, 9] = ~measured
+        own[:, 10] = log_std.sum(axis=1) / k / 2.0
+        own[:, 11] = _log10(var / np.maximum(var0, 1e-300), -8.0, 2.0) / 2.0
+        own[:, 12:18] = ctx
+        own[:, 18:22] = self.prev_action
+        neigh = np.zeros((R, N_NEIGHBOUR))
+        if groups is not None:
+            for g in groups:
+                g = np.asarray(g)
+                if len(g) < 2:
+                    continue
+                for r in g:
+                    others = g[g != r]
+                    f = self.nis_feature[others]
+                    neigh[r] = (1.0, f.mean(), f.max(), self.jump[others].mean())
+        slots = np.concatenate(
+            [np.clip(self.step, -STEP_CLIP, STEP_CLIP), log_std / 2.0, m.astype(float)], axis=1
+        )
+        return np.concatenate([slots, own, neigh], axis=1).astype(np.float32)
+
+
+def rewards(
+    cfg: RewardConfig,
+    e_prev_mm: np.ndarray,
+    e_new_mm: np.ndarray,
+    e_initial_mm: np.ndarray,
+    actions: np.ndarray,
+    iteration: np.ndarray,
+    horizon: np.ndarray,
+) -> np.ndarray:
+    """multi_objective: log-improvement of the true validation error over this update (the
+    truth's own drift is not the agent's) minus action_cost * mean(a^2); sparse:
+    log(E_0 / E_K) at the last update only; time_weighted: -(E_k+1 / E_0) / K every update."""
+    a = np.clip(np.asarray(actions, float).reshape(-1, ACTION_DIM), -1.0, 1.0)
+    cost = cfg.action_cost * (a**2).mean(axis=1)
+    floor = RESIDUAL_FLOOR_MM
+    e_prev, e_new = np.maximum(e_prev_mm, floor), np.maximum(e_new_mm, floor)
+    if cfg.kind == "sparse":
+        last = np.asarray(iteration) >= np.asarray(horizon) - 1
+        gain = np.where(last, np.log(np.maximum(e_initial_mm, floor) / e_new), 0.0)
+    elif cfg.kind == "time_weighted":
+        gain = -(e_new / np.maximum(e_initial_mm, floor)) / np.asarray(horizon, float)
+    else:
+        gain = np.log(e_prev / e_new)
+    return gain - cost
+
+
+@dataclass(frozen=True)
+class CriticLayout:
+    """Privileged features appended to the policy observation for the critic."""
+
+    own: int = P_MAX + 4  # true slot error / prior, log10 true E_rms, fault, burst, dropout
+    cell: int = 5  # arms / 4, mean and max log10 E_rms, any fault, mean burst
+
+    @property
+    def dim(self) -> int:
+        return self.own + self.cell

@@ -1,0 +1,195 @@
+"""Training regimes: every training episode draws its own world, so one policy learns when the
+default EKF's memory is right and when it is not.
+
+`random_regime(n_arms, episode, cfg)` builds a scenario from a generator seeded by the episode
+number: 1-4 arms of the built-in robots (UR5, IRB 120; robot files such as
+scenarios/robots/example_arm.yaml never appear, so they measure transfer), a pose program
+(static, grid or trajectory), 2-8 points per iteration, a horizon and an iteration period, wear
+rates, tracker outlier rates, and a random subset of disturbances: step joint faults of
+0.02-0.3 deg, thermal ramps, payload changes, bursts, sensor dropouts, shared vibration. The
+ranges live in `RegimeRanges` (the training config may override them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+import yaml
+
+from fleetcal.cells.scenario_loader import LoadedScenario, scenario_from_text
+
+ROBOTS = ("ur5", "irb120")
+RATED_KG = {"ur5": 5.0, "irb120": 3.0}
+
+
+@dataclass(frozen=True)
+class RegimeRanges:
+    horizon: tuple[int, int] = (30, 80)
+    per_iteration: tuple[int, int] = (2, 8)
+    programs: tuple[str, ...] = ("grid", "grid", "static", "trajectory")
+    periods_s: tuple[float, ...] = (60.0, 60.0, 600.0)
+    fault_deg: tuple[float, float] = (0.02, 0.3)
+    wear_deg_per_sqrt_h: tuple[float, float] = (0.001, 0.05)
+    thermal_K: tuple[float, float] = (2.0, 12.0)
+    outlier_rate: tuple[float, float] = (0.0005, 0.01)
+    p_fault: float = 0.45
+    p_second_fault: float = 0.15
+    p_thermal: float = 0.35
+    p_payload: float = 0.35
+    p_burst: float = 0.3
+    p_dropout: float = 0.25
+    p_vibration: float = 0.2
+    validation_count: int = 12
+    spacing_m: tuple[float, float] = (1.3, 2.2)
+
+    @staticmethod
+    def from_dict(d: dict[str, Any] | None) -> RegimeRanges:
+        base = RegimeRanges()
+        if not d:
+            return base
+        known = asdict(base)
+        unknown = sorted(set(d) - set(known))
+        if unknown:
+            raise ValueError(f"regimes: unknown key(s) {unknown}; valid: {sorted(known)}")
+        return replace(base, **{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+
+def regime_dict(n_arms: int, episode: int, r: RegimeRanges = RegimeRanges()) -> dict[str, Any]:
+    """The scenario document (plain dict) of one training episode."""
+    rng = np.random.default_rng(np.random.SeedSequence(entropy=episode, spawn_key=(n_arms, 11)))
+    K = int(rng.integers(r.horizon[0], r.horizon[1] + 1))
+    models = [str(rng.choice(ROBOTS)) for _ in range(n_arms)]
+    spacing = float(rng.uniform(*r.spacing_m))
+    robots = []
+    for i, m in enumerate(models):
+        y = (i - (n_arms - 1) / 2) * spacing
+        yaw = float(rng.choice([0.0, 90.0, 180.0, -90.0]))
+        payload = float(rng.uniform(0, 0.6 * RATED_KG[m])) if rng.random() < 0.3 else 0.0
+        robots.append(
+            {
+                "id": f"a{i}",
+                "model": m,
+                "base": {"position_m": [0.0, y, 0.0], "rpy_deg": [0.0, 0.0, yaw]},
+                "payload_kg": round(payload, 3),
+            }
+        )
+    ids = [rb["id"] for rb in robots]
+    program = str(rng.choice(r.programs))
+    period = float(rng.choice(r.periods_s))
+    wear = float(np.exp(rng.uniform(*np.log(r.wear_deg_per_sqrt_h))))
+    dist: list[dict[str, Any]] = []
+
+    def start(lo: int = 3, tail: int = 8) -> int:
+        return int(rng.integers(lo, max(lo + 1, K - tail)))
+
+    n_faults = int(rng.random() < r.p_fault) + int(rng.random() < r.p_second_fault)
+    for _ in range(n_faults):
+        dist.append(
+            {
+                "type": "joint_fault",
+                "start": start(),
+                "joint": int(rng.integers(1, 7)),
+                "offset_deg": float(
+                    rng.choice([-1, 1]) * np.exp(rng.uniform(*np.log(r.fault_deg)))
+                ),
+                "robots": [str(rng.choice(ids))],
+            }
+        )
+    if rng.random() < r.p_thermal:
+        dist.append(
+            {"type": "thermal_ramp", "start": start(0), "delta_K": float(rng.uniform(*r.thermal_K))}
+        )
+    if rng.random() < r.p_payload:
+        who = [str(rng.choice(ids))]
+        m = models[ids.index(who[0])]
+        dist.append(
+            {
+                "type": "payload_change",
+                "start": start(),
+                "robots": who,
+                "payload_kg": round(float(rng.uniform(0.0, RATED_KG[m])), 3),
+            }
+        )
+    if rng.random() < r.p_burst:
+        dist.append(
+            {
+                "type": "burst",
+                "start": start(),
+                "duration": int(rng.integers(2, 9)),
+                "noise_factor": float(rng.uniform(3.0, 10.0)),
+                "outlier_rate": float(rng.uniform(0.02, 0.15)),
+                "amplitude_um": float(rng.uniform(10.0, 80.0)),
+            }
+        )
+    if rng.random() < r.p_dropout:
+        dist.append(
+            {
+                "type": "sensor_dropout",
+                "start": start(),
+                "duration": int(rng.integers(3, 12)),
+                "dropout_rate": float(rng.uniform(0.3, 0.95)),
+            }
+        )
+    if rng.random() < r.p_vibration:
+        dist.append(
+            {
+                "type": "vibration",
+                "start": start(),
+                "duration": int(rng.integers(3, 10)),
+                "amplitude_um": float(rng.uniform(10.0, 60.0)),
+            }
+        )
+    return {
+        "name": f"regime_{n_arms}arm_{episode}",
+        "seed": int(episode % 2**31),
+        "episodes": 1,
+        "iterations": K,
+        "iteration_period_s": period,
+        "cell": {
+            "robots": robots,
+            "tracker": {
+                "outlier_rate": float(np.exp(rng.uniform(*np.log(r.outlier_rate)))),
+                "position_m": [2.5, 0.0, 1.0],
+            },
+        },
+        "effects": {
+            "wear": {
+                "offset_deg_per_sqrt_h": wear,
+                "backlash_arcmin_per_h": float(rng.uniform(0.0, 0.5)),
+            }
+        },
+        "poses": {
+            "program": program,
+            "count": 64,
+            "per_iteration": int(rng.integers(r.per_iteration[0], r.per_iteration[1] + 1)),
+        },
+        "validation": {"count": r.validation_count, "iso_cycles": 2},
+        "disturbances": dist,
+        "calibrators": [{"name": "ekf", "kind": "ekf"}],
+    }
+
+
+def random_regime(n_arms: int, episode: int, r: RegimeRanges = RegimeRanges()) -> LoadedScenario:
+    return scenario_from_text(yaml.safe_dump(regime_dict(n_arms, episode, r), sort_keys=False))
+
+
+class RegimeWorld:
+    """The SteeredCells world callable: cell slot c with n arms gets random_regime(n, episode)."""
+
+    def __init__(self, arms_per_cell: list[int], ranges: RegimeRanges = RegimeRanges()) -> None:
+        self.arms_per_cell, self.ranges = arms_per_cell, ranges
+
+    def __call__(self, cell: int, episode: int) -> LoadedScenario:
+        return random_regime(self.arms_per_cell[cell], episode, self.ranges)
+
+
+class FixedWorld:
+    """Every cell slot runs the same scenario on fresh episodes (evaluation, ablations)."""
+
+    def __init__(self, loaded: LoadedScenario) -> None:
+        self.loaded = loaded
+
+    def __call__(self, cell: int, episode: int) -> LoadedScenario:
+        return self.loaded
