@@ -68,13 +68,14 @@ class SteeredCells:
         neighbours: bool = True,
         cell_critic: bool = True,
         reward: RewardConfig | None = None,
-        tuning: EkfTuning = EkfTuning(),
+        tuning: EkfTuning | None = None,
         collisions: bool = True,
     ) -> None:
         self.world, self.counts = world, [int(n) for n in arms_per_cell]
         self.episode_offset = int(episode_offset)
         self.neighbours, self.cell_critic = neighbours, cell_critic
-        self.reward_cfg, self.tuning, self.collisions = reward, tuning, collisions
+        self.reward_cfg, self.collisions = reward, collisions
+        self.tuning = tuning or EkfTuning()
         starts = np.cumsum([0, *self.counts])
         self.rows = [np.arange(starts[c], starts[c + 1]) for c in range(len(self.counts))]
         self.R = int(starts[-1])

@@ -107,6 +107,20 @@ def _log10(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return np.clip(np.log10(np.maximum(v, 10.0**lo)), lo, hi)
 
 
+def neighbour_block(nis_feature: np.ndarray, jump: np.ndarray) -> np.ndarray:
+    """NEIGHBOUR_NAMES for each arm of one cell (n, 4), from every arm's NIS feature and jump
+    flag: what the others report (over the cell's telemetry in a real cell)."""
+    n = len(nis_feature)
+    out = np.zeros((n, N_NEIGHBOUR))
+    if n < 2:
+        return out
+    for r in range(n):
+        others = np.arange(n) != r
+        f = nis_feature[others]
+        out[r] = (1.0, f.mean(), f.max(), jump[others].mean())
+    return out
+
+
 class FeatureState:
     """Per-row memory the observation needs beyond the filter: residual and NIS EWMAs,
     iterations since the last jump, last step, last accepted fraction, previous action."""
@@ -195,15 +209,9 @@ class FeatureState:
         own[:, 12:18] = ctx
         own[:, 18:22] = self.prev_action
         neigh = np.zeros((R, N_NEIGHBOUR))
-        if groups is not None:
-            for g in groups:
-                g = np.asarray(g)
-                if len(g) < 2:
-                    continue
-                for r in g:
-                    others = g[g != r]
-                    f = self.nis_feature[others]
-                    neigh[r] = (1.0, f.mean(), f.max(), self.jump[others].mean())
+        for g in groups or ():
+            g = np.asarray(g)
+            neigh[g] = neighbour_block(self.nis_feature[g], self.jump[g])
         slots = np.concatenate(
             [np.clip(self.step, -STEP_CLIP, STEP_CLIP), log_std / 2.0, m.astype(float)], axis=1
         )

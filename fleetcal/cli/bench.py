@@ -38,6 +38,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``bench`` with its three benchmarks."""
     from fleetcal.bench.cell import add_bench_cell
     from fleetcal.bench.core import add_bench_core
+    from fleetcal.bench.policy import add_bench_policy
 
     bench = subparsers.add_parser("bench", help="scaling benchmarks").add_subparsers(
         dest="bench", required=True
@@ -45,3 +46,4 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_bench_cell(bench)
     add_bench_fleet(bench)
     add_bench_core(bench)
+    add_bench_policy(bench)

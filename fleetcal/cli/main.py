@@ -1,4 +1,4 @@
-"""`fleetcal`: run | report | bench | coordinator | factory | train | evaluate.
+"""`fleetcal`: run | report | bench | coordinator | factory | train | evaluate | export.
 
 Bad input (ConfigError) prints one clear line naming file, line and field and exits 2.
 """
@@ -22,6 +22,7 @@ COMMANDS = (
     "fleetcal.cli.coordinator",
     "fleetcal.cli.train",
     "fleetcal.cli.evaluate",
+    "fleetcal.cli.export",
     "fleetcal.cli.factory",
 )
 

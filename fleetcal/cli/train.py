@@ -1,4 +1,4 @@
-"""`fleetcal train`: train the RL calibration policy with rsl-rl's PPO runner."""
+"""`fleetcal train`: train the EKF-steering calibration policy with rsl-rl's PPO runner."""
 
 from __future__ import annotations
 
@@ -8,19 +8,27 @@ from pathlib import Path
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     t = subparsers.add_parser("train", help="train the RL calibration policy (rsl-rl PPO)")
-    t.add_argument("--scenario", type=Path, help="training scenario (default: the shipped one)")
-    t.add_argument("--iterations", type=int, help="PPO iterations (default: train_config.yaml)")
-    t.add_argument("--cells", type=int, help="parallel cells (default: train_config.yaml)")
-    t.add_argument("--out", type=Path, help="checkpoint path (default: the shipped checkpoint)")
+    t.add_argument("--config", type=Path, help="training config YAML (default: the shipped one)")
+    t.add_argument("--iterations", type=int, help="PPO iterations (default: from the config)")
+    t.add_argument(
+        "--log-dir", type=Path, help="TensorBoard logs and model_*.pt (default: runs/train/<time>)"
+    )
+    t.add_argument(
+        "--out", type=Path, help="exported policy (default: <log-dir>/calibration_policy.pt)"
+    )
+    t.add_argument("--resume", type=Path, help="an rsl-rl model_*.pt to continue from")
     t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--config", type=Path, help="training config YAML (rsl-rl runner format)")
     t.set_defaults(func=_train)
 
 
 def _train(args: argparse.Namespace) -> int:
     from fleetcal.policies.training import train
 
-    res = train(args.scenario, args.iterations, args.cells, args.out, args.seed, args.config)
+    for p, what in ((args.config, "--config"), (args.resume, "--resume")):
+        if p is not None and not p.is_file():
+            print(f"{p}: {what} file not found")
+            return 2
+    res = train(args.config, args.iterations, args.out, args.log_dir, args.seed, args.resume)
     print(f"trained in {res.wall_s:.0f} s; final mean episode return {res.final_reward:.3f}")
     print(f"checkpoint: {res.checkpoint}")
     return 0

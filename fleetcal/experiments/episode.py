@@ -75,6 +75,8 @@ def run_episode(
     problems = [problem_for(sim, a) for a in range(A)]
     cals = [make_calibrator(entry.kind, dict(entry.options), entry.name) for _ in range(A)]
     xs = [cal.reset(pb) for cal, pb in zip(cals, problems, strict=True)]
+    # Calibrators that use their cell neighbours' statistics see the whole cell first.
+    observe_cell = getattr(cals[0], "observe_cell", None)
     trace = np.zeros((A, K + 1))
     resid = np.full((A, K), np.nan)
     delivered = np.zeros((A, K), dtype=int)
@@ -85,6 +87,8 @@ def run_episode(
     for k in range(K):
         out = sim.step()
         ctxs = contexts_for(sim, out)
+        if observe_cell is not None:
+            observe_cell(cals, out.batches, ctxs)
         for a in range(A):
             payload = float(out.conditions.payload_kg[a])
             val_pred = cals[a].predict(sim.validation_q[a], payload)

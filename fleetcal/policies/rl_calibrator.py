@@ -6,9 +6,10 @@ env does), runs the actor deterministically (the Gaussian's mean, float32 numpy)
 action steer the filter's update of that batch. With a policy that outputs zero the calibrator
 is the default EKF (tests/policies/test_rl_calibrator.py).
 
-Neighbour features need the cell's other arms: calibrators of one cell that are linked with
-`link_cell` share a board on which each posts its batch statistics; without a link (or when the
-policy was trained without them) the neighbour block is zero, as for a single arm.
+Neighbour features need the cell's other arms: the episode loop calls `observe_cell` on the
+first arm's calibrator with the whole cell's calibrators and batches before the updates of an
+iteration (as the env does, every arm's statistics of the same iteration). Without that call,
+or when the policy was trained without them, the neighbour block is zero, as for a single arm.
 """
 
 from __future__ import annotations
@@ -23,7 +24,14 @@ from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_batch_mdp import pad_batches
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.cells.steered_ekf import SteeredEKF
-from fleetcal.cells.steered_mdp import ACTION_DIM, FeatureState, context_arrays, steering
+from fleetcal.cells.steered_mdp import (
+    ACTION_DIM,
+    N_NEIGHBOUR,
+    FeatureState,
+    context_arrays,
+    neighbour_block,
+    steering,
+)
 from fleetcal.policies.base import CalibrationProblem, Calibrator
 from fleetcal.policies.policy_checkpoint import NumpyActor, load_actor, shipped_checkpoint
 
@@ -66,13 +74,39 @@ class RLCalibrator(Calibrator):
         """Deterministic action (the policy's mean) for observations (n, OBS_DIM)."""
         return self.policy(obs).astype(float)
 
+    def _observe(self, batches: list[MeasurementBatch], ctx: IterationContext) -> None:
+        q, p, w = pad_batches([batches])
+        self._inn = self.ekf.innovations(q, p, w, np.array([ctx.period_s]))
+        self._obs = self.features.observe(self._inn, self.ekf, context_arrays([ctx]), None)
+        self._for = batches
+
+    def observe_cell(
+        self,
+        cell: list[Calibrator],
+        batches: list[list[MeasurementBatch]],
+        contexts: list[IterationContext],
+    ) -> None:
+        """Observe every RL arm of the cell on this iteration's batches and fill in the
+        neighbour block (see module docstring); each arm's next `update` uses it."""
+        rl = [(a, c) for a, c in enumerate(cell) if isinstance(c, RLCalibrator)]
+        for a, c in rl:
+            c._observe(batches[a], contexts[a])
+        if len(rl) < 2 or not self.metadata.get("neighbours", True):
+            return
+        nis = np.array([c.features.nis_feature[0] for _, c in rl])
+        jump = np.array([c.features.jump[0] for _, c in rl])
+        block = neighbour_block(nis, jump)
+        for i, (_, c) in enumerate(rl):
+            c._obs[0, -N_NEIGHBOUR:] = block[i]
+
     def update(
         self, batches: list[MeasurementBatch], context: IterationContext | None = None
     ) -> np.ndarray:
         ctx = context if context is not None else IterationContext(iteration=self.k, horizon=0)
-        q, p, w = pad_batches([batches])
-        inn = self.ekf.innovations(q, p, w, np.array([ctx.period_s]))
-        obs = self.features.observe(inn, self.ekf, context_arrays([ctx]), None)
+        if getattr(self, "_for", None) is not batches:
+            self._observe(batches, ctx)
+        inn, obs = self._inn, self._obs
+        self._for = None
         action = self.act(obs)
         x_before = self.ekf.x.copy()
         accepted = self.ekf.update(inn, steering(action))

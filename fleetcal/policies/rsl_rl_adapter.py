@@ -80,7 +80,7 @@ class CalibrationVecEnv(VecEnv):
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         act = actions.detach().to("cpu", torch.float64).numpy().reshape(self.num_envs, -1)
-        obs, rew, done, finished = self.cells.step(act)
+        _obs, rew, done, finished = self.cells.step(act)
         self.agent_steps += self.num_envs
         self._return += rew
         self.episode_length_buf += 1

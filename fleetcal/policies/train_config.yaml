@@ -21,7 +21,7 @@ runner:
     learning_rate: 3.0e-4
     max_grad_norm: 1.0
     schedule: adaptive
-    desired_kl: 0.01
+    desired_kl: 0.02
   actor:
     class_name: fleetcal.policies.steering_actor:SteeringMLPModel   # mean action 0 = default EKF
     hidden_dims: [64, 64]
@@ -38,7 +38,8 @@ runner:
     obs_normalization: true
 training:
   arms_per_cell: [1, 1, 1, 1, 1, 1, 2, 2, 2, 3, 3, 4]   # 24 arms; each reset draws a new regime
-  iterations: 400
+  iterations: 600
+  max_wall_s: 1140               # the shipped run's budget: 19 min wall, then export
   guard_every: 10                # divergence-guard check and native checkpoint every N its
   collapse_drop: 0.6             # roll back when the mean return falls this far below the best
   baseline_steps: 40
@@ -48,4 +49,5 @@ training:
 reward:
   kind: multi_objective
   action_cost: 0.005
-regimes: {}
+regimes:
+  horizon: [40, 100]             # long episodes: fewer world builds per sample

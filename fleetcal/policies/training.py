@@ -139,6 +139,7 @@ def train(
     seed: int = 0,
     resume: str | Path | None = None,
     log: Log = print,
+    threads: int = 1,
 ) -> TrainResult:
     """Train per the config (module docstring); export the actor to `out`
     (default: <log_dir>/calibration_policy.pt)."""
@@ -153,6 +154,9 @@ def train(
     out_path = Path(out) if out else log_path / "calibration_policy.pt"
     torch.manual_seed(seed)
     np.random.seed(seed)
+    # One intra-op thread: the nets are tiny, and on a shared 2-core machine two threads made
+    # each PPO minibatch ~35x slower (3.7 ms vs 134 ms measured under load).
+    torch.set_num_threads(threads)
     env = make_env(cfg, seed)
     runner = OnPolicyRunner(env, copy.deepcopy(cfg["runner"]), log_dir=str(log_path), device="cpu")
     update_s = [0.0]
@@ -185,7 +189,11 @@ def train(
     samples_per_it = int(cfg["runner"]["num_steps_per_env"]) * env.num_envs
     t_collect0, steps0 = time.perf_counter(), env.agent_steps
     done_its = 0
+    max_wall = float(tr.get("max_wall_s", float("inf")))
     while done_its < iterations:
+        if time.perf_counter() - t_start > max_wall:
+            log(f"wall-clock budget of {max_wall:.0f} s reached after {done_its} iterations")
+            break
         n = min(every, iterations - done_its)
         t0, u0 = time.perf_counter(), update_s[0]
         error = ""
@@ -211,7 +219,7 @@ def train(
             "learning_rate": float(runner.alg.learning_rate),
         }
         collapsed = np.isfinite(ret) and np.isfinite(best) and ret < best - drop
-        if error or not _weights_finite(runner) or not np.isfinite(ret) and fin or collapsed:
+        if error or not _weights_finite(runner) or (not np.isfinite(ret) and fin) or collapsed:
             why = error or ("non-finite weights" if not _weights_finite(runner) else "collapse")
             it = runner.current_learning_iteration
             runner.load(str(good))
@@ -227,6 +235,7 @@ def train(
             if np.isfinite(ret):
                 best = max(best, ret)
             runner.save(str(good))
+        row["learning_rate"] = float(runner.alg.learning_rate)
         result.history.append(row)
         log(
             f"ppo {runner.current_learning_iteration}/{iterations}: return {ret:.3f}, final "
@@ -238,10 +247,11 @@ def train(
     result.collect_samples_per_s = (env.agent_steps - steps0) / max(total - update_s[0], 1e-9)
     result.update_samples_per_s = (env.agent_steps - steps0) / max(update_s[0], 1e-9)
     result.wall_s = time.perf_counter() - t_start
+    result.iterations = done_its
     meta = _metadata(cfg, seed, env, result, commit)
     save_actor(runner.alg.get_policy(), out_path, meta)
     log(
-        f"trained {iterations} iterations in {result.wall_s:.0f} s: collection "
+        f"trained {done_its} iterations in {result.wall_s:.0f} s: collection "
         f"{result.collect_samples_per_s:.0f} samples/s, update "
         f"{result.update_samples_per_s:.0f} samples/s, {len(result.rollbacks)} rollback(s)"
     )

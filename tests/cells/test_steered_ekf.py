@@ -78,7 +78,10 @@ def test_forget_resets_covariance_and_q_scale_inflates_it() -> None:
     grown = np.diagonal(ekf.P[0]) - np.diagonal(P_before[0])
     assert np.allclose(grown, 100.0 * np.diagonal(ekf.Q[0]))
     ekf.update(inn, Steering(np.ones(1), np.ones(1), np.ones(1), np.ones(1)))
-    assert np.allclose(ekf.std_ratio()[0][ekf.mask[0]], np.sqrt(1 + np.diagonal(ekf.Q[0])[ekf.mask[0]] / np.diagonal(ekf.P0[0])[ekf.mask[0]]))
+    assert np.allclose(
+        ekf.std_ratio()[0][ekf.mask[0]],
+        np.sqrt(1 + np.diagonal(ekf.Q[0])[ekf.mask[0]] / np.diagonal(ekf.P0[0])[ekf.mask[0]]),
+    )
 
 
 def test_tuning_defaults_match_the_classic_ekf() -> None:

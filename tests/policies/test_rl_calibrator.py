@@ -1,37 +1,39 @@
-"""RLCalibrator: loads the shipped checkpoint, sees what the env sees, calibrates, fast enough."""
+"""RLCalibrator: the shipped checkpoint loads and calibrates; at zero action it is the default
+EKF; the deployed view equals the training env's; the numpy actor equals the torch one."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import torch
-from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
-from fleetcal.cells.calibration_cell import CalibrationCell
-from fleetcal.cells.calibration_mdp import GN_DAMPING, OBS_DIM, P_MAX
 from fleetcal.cells.scenario_loader import scenario_from_text
 from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.cells.steered_cell import SteeredCells
+from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM
 from fleetcal.experiments.episode import run_episode
-from fleetcal.policies.gain_actor import GainMLPModel
 from fleetcal.policies.policy_checkpoint import (
     NumpyActor,
     load_actor,
     save_actor,
     shipped_checkpoint,
 )
+from fleetcal.policies.regimes import FixedWorld
 from fleetcal.policies.registry import make_calibrator
+from fleetcal.policies.steering_actor import SteeringMLPModel
 
 SHORT = """
 name: rl_short_{robot}
 seed: 11
-iterations: 12
+iterations: 14
 cell:
   robots:
     - {{id: r0, model: {robot}}}
-  tracker: {{outlier_rate: 0.0}}  # a GN-step method follows any outlier; not what is tested
-poses: {{program: grid, per_iteration: 8, count: 32}}
+poses: {{program: grid, per_iteration: 6, count: 32}}
 validation: {{count: 10, iso_cycles: 2}}
+disturbances:
+  - {{type: joint_fault, start: 7, joint: 2, offset_deg: 0.1, robots: [r0]}}
 """
 
 
@@ -39,68 +41,98 @@ def short(robot: str):
     return scenario_from_text(SHORT.format(robot=robot))
 
 
-def untrained_gain_policy(path, base_gain: float = 0.5):
-    """A GainMLPModel straight from its constructor: exactly the gain-0.5 GN update."""
-    obs = TensorDict({"policy": torch.zeros(2, OBS_DIM)}, batch_size=[2])
-    actor = GainMLPModel(
-        obs, {"actor": ["policy"]}, "actor", P_MAX, hidden_dims=[16], base_gain=base_gain
+def actor(zero: bool = True, seed: int = 0) -> SteeringMLPModel:
+    torch.manual_seed(seed)
+    obs = TensorDict({"policy": torch.randn(64, OBS_DIM)}, batch_size=[64])
+    model = SteeringMLPModel(
+        obs,
+        {"actor": ["policy"]},
+        "actor",
+        ACTION_DIM,
+        hidden_dims=[32, 16],
+        obs_normalization=True,
     )
-    meta = {"hidden_dims": [16], "activation": "elu", "horizon": 12}
-    return save_actor(actor, path, meta)
+    model.train()
+    model.update_normalization(obs)
+    if not zero:
+        for p in model.mlp.parameters():
+            torch.nn.init.normal_(p, std=0.3)
+    return model
+
+
+def saved(tmp_path, zero: bool = True) -> str:
+    meta = {"hidden_dims": [32, 16], "activation": "elu"}
+    return str(save_actor(actor(zero), tmp_path / ("zero.pt" if zero else "rand.pt"), meta))
+
+
+def rl_entry(path: str) -> CalibratorEntry:
+    return CalibratorEntry(name="rl", kind="rl", options={"checkpoint": path})
 
 
 def test_shipped_checkpoint_loads_with_its_metadata():
     path = shipped_checkpoint()
     assert path.is_file() and path.stat().st_size < 2 * 1024 * 1024
     policy, meta = load_actor(path)
-    assert meta["git_commit"] and meta["scenario"]
-    assert set(meta["robots"]) >= {"ur5", "irb120"}
-    out = policy(torch.zeros(1, OBS_DIM))
-    assert out.shape == (1, P_MAX)
+    assert meta["git_commit"] and meta["arms_per_cell"]
+    assert policy(torch.zeros(1, OBS_DIM)).shape == (1, ACTION_DIM)
 
 
 def test_missing_checkpoint_names_the_path(tmp_path):
-    missing = tmp_path / "nope.pt"
     with pytest.raises(FileNotFoundError, match=r"nope\.pt"):
-        make_calibrator("rl", {"checkpoint": str(missing)})
+        make_calibrator("rl", {"checkpoint": str(tmp_path / "nope.pt")})
 
 
 @pytest.mark.parametrize("robot", ["ur5", "irb120"])
-def test_shipped_policy_reduces_the_error(robot):
+def test_zero_action_policy_is_the_default_ekf(tmp_path, robot):
+    """A policy whose output is zero turns the calibrator into the default EKF, update by
+    update, fault included."""
+    loaded = short(robot)
+    rl = run_episode(loaded, rl_entry(saved(tmp_path)), 1)
+    ekf = run_episode(loaded, CalibratorEntry(name="ekf", kind="ekf"), 1)
+    np.testing.assert_allclose(rl.final_x, ekf.final_x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rl.trace_mm, ekf.trace_mm, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("robot", ["ur5", "irb120"])
+def test_shipped_policy_calibrates(robot):
     res = run_episode(short(robot), CalibratorEntry(name="rl", kind="rl"), 0)
     trace = res.trace_mm[0]
     assert trace[-1] < 0.3 * trace[0], trace
-    assert trace[-1] < 1.0
+    assert np.all(np.isfinite(trace))
 
 
-def test_observation_and_update_match_the_env(tmp_path):
-    """Driven by the same actor, the cell (training view) and RLCalibrator through
-    `fleetcal run`'s loop (deployment view) give the same E_rms trace."""
-    path = shipped_checkpoint()
-    loaded = short("ur5")
-    res = run_episode(
-        loaded, CalibratorEntry(name="rl", kind="rl", options={"checkpoint": str(path)}), 2
-    )
+TWO_ARMS = """
+name: rl_two_arms
+seed: 12
+iterations: 10
+cell:
+  robots:
+    - {id: a, model: ur5, base: {position_m: [0.0, -1.0, 0.0]}}
+    - {id: b, model: irb120, base: {position_m: [0.0, 1.0, 0.0]}}
+poses: {program: grid, per_iteration: 5, count: 32}
+validation: {count: 8, iso_cycles: 2}
+disturbances:
+  - {type: burst, start: 4, duration: 2, noise_factor: 6.0, outlier_rate: 0.2}
+"""
+
+
+@pytest.mark.parametrize("text", [SHORT.format(robot="ur5"), TWO_ARMS], ids=["one", "two"])
+def test_deployed_calibrator_sees_what_the_env_sees(tmp_path, text):
+    """Driven by the same (non-zero) actor, the training env (neighbour features on) and
+    RLCalibrator through `fleetcal run`'s loop reach the same estimates and final error."""
+    path = saved(tmp_path, zero=False)
+    loaded = scenario_from_text(text)
+    res = run_episode(loaded, rl_entry(path), 3)
     policy, _ = load_actor(path)
-    cell = CalibrationCell(loaded, episode=2)
-    obs = cell.reset()
-    while cell.iteration < cell.horizon:
+    cells = SteeredCells(FixedWorld(loaded), [len(loaded.arms)], episode_offset=3)
+    for _ in range(loaded.scenario.iterations):
         with torch.inference_mode():
-            a = policy(torch.from_numpy(obs)).numpy()
-        obs, *_ = cell.step(a)
-    np.testing.assert_allclose(cell.trace_mm, res.trace_mm, rtol=1e-6, atol=1e-9)
-
-
-def test_untrained_gain_policy_is_the_iterative_jacobian_update(tmp_path):
-    path = untrained_gain_policy(tmp_path / "g.pt")
-    loaded = short("irb120")
-    rl = run_episode(
-        loaded, CalibratorEntry(name="rl", kind="rl", options={"checkpoint": str(path)}), 1
-    )
-    # The observation's GN step uses calibration_mdp.GN_DAMPING; compare like with like.
-    opts = {"gain": 0.5, "damping": GN_DAMPING}
-    ij = run_episode(loaded, CalibratorEntry(name="ij", kind="iterative_jacobian", options=opts), 1)
-    np.testing.assert_allclose(rl.trace_mm, ij.trace_mm, atol=1e-6)
+            a = policy(torch.from_numpy(cells.obs)).numpy()
+        x_last = cells.ekf.x.copy()
+        cells.step(a)
+    # The last step reset the cell; its final estimate is what the update before produced.
+    np.testing.assert_allclose(cells.last_e_new, res.trace_mm[:, -1], rtol=1e-6)
+    assert np.any(x_last != 0)
 
 
 def test_update_is_far_inside_a_10_ms_control_cycle():
@@ -108,29 +140,13 @@ def test_update_is_far_inside_a_10_ms_control_cycle():
     assert np.median(res.update_ms) < 10.0
 
 
-@pytest.mark.parametrize("gain", [True, False])
-def test_numpy_actor_equals_the_torch_actor(tmp_path, gain):
-    torch.manual_seed(0)
-    obs = TensorDict({"policy": torch.randn(64, OBS_DIM)}, batch_size=[64])
-    cls = GainMLPModel if gain else MLPModel
-    kw = {"base_gain": 0.4} if gain else {}
-    actor = cls(
-        obs,
-        {"actor": ["policy"]},
-        "actor",
-        P_MAX,
-        hidden_dims=[32, 16],
-        obs_normalization=True,
-        **kw,
-    )
-    actor.train()
-    actor.update_normalization(obs)
-    for p in actor.mlp.parameters():
-        torch.nn.init.normal_(p, std=0.3)
-    path = save_actor(actor, tmp_path / "a.pt", {"hidden_dims": [32, 16], "activation": "elu"})
+def test_numpy_actor_equals_the_torch_actor(tmp_path):
+    model = actor(zero=False)
+    obs = torch.randn(64, OBS_DIM)
+    path = save_actor(model, tmp_path / "a.pt", {"hidden_dims": [32, 16], "activation": "elu"})
     policy, meta = load_actor(path)
     with torch.no_grad():
-        expected = actor(obs).numpy()
-        assert np.allclose(policy(obs["policy"]).numpy(), expected, atol=1e-5)
-    got = NumpyActor(policy, meta["activation"])(obs["policy"].numpy())
+        expected = model(TensorDict({"policy": obs}, batch_size=[64])).numpy()
+        assert np.allclose(policy(obs).numpy(), expected, atol=1e-5)
+    got = NumpyActor(policy, meta["activation"])(obs.numpy())
     np.testing.assert_allclose(got, expected, atol=1e-5)

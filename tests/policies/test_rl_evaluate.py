@@ -29,8 +29,8 @@ def test_register_adds_train_and_evaluate():
     sub = p.add_subparsers(dest="command")
     train_cli.register(sub)
     evaluate_cli.register(sub)
-    a = p.parse_args(["train", "--scenario", "s.yaml", "--iterations", "3", "--cells", "2"])
-    assert a.iterations == 3 and a.cells == 2 and callable(a.func)
+    a = p.parse_args(["train", "--iterations", "3", "--log-dir", "runs/x", "--resume", "m.pt"])
+    assert a.iterations == 3 and str(a.resume) == "m.pt" and callable(a.func)
     e = p.parse_args(["evaluate", "--scenario", "s.yaml", "--episodes", "4"])
     assert e.episodes == 4 and e.checkpoint is None and callable(e.func)
 

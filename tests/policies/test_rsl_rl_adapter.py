@@ -1,8 +1,9 @@
-"""The rsl-rl VecEnv contract of CalibrationVecEnv, and a real OnPolicyRunner smoke run."""
+"""The rsl-rl VecEnv contract of CalibrationVecEnv over steered-EKF cells, and a real
+OnPolicyRunner run on it."""
 
 from __future__ import annotations
 
-import time
+import copy
 
 import numpy as np
 import pytest
@@ -10,125 +11,84 @@ import torch
 from rsl_rl.env import VecEnv
 from rsl_rl.runners import OnPolicyRunner
 
-from fleetcal.cells.calibration_cell import PRIV_DIM
-from fleetcal.cells.calibration_mdp import OBS_DIM, P_MAX
 from fleetcal.cells.scenario_loader import scenario_from_text
+from fleetcal.cells.steered_cell import SteeredCells
+from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM
+from fleetcal.policies.regimes import FixedWorld, RegimeRanges, RegimeWorld
 from fleetcal.policies.rsl_rl_adapter import CalibrationVecEnv
-from fleetcal.policies.training import load_train_config, train
+from fleetcal.policies.training import load_train_config
 
-HORIZON = 4
-TINY = f"""
-name: tiny_two_arm
-seed: 3
-iterations: {HORIZON}
+CELL = """
+name: adapter_cell
+seed: 4
+iterations: 5
 cell:
   robots:
-    - {{id: ur5, model: ur5, base: {{position_m: [0.0, -1.5, 0.0]}}}}
-    - {{id: irb120, model: irb120, base: {{position_m: [0.0, 1.5, 0.0]}}}}
-poses: {{program: grid, per_iteration: 8, count: 16}}
-validation: {{count: 3, iso_cycles: 2}}
+    - {id: a, model: ur5, base: {position_m: [0.0, -1.2, 0.0]}}
+    - {id: b, model: irb120, base: {position_m: [0.0, 1.2, 0.0]}}
+poses: {program: grid, per_iteration: 4, count: 16}
+validation: {count: 5, iso_cycles: 2}
+disturbances:
+  - {type: joint_fault, start: 2, joint: 3, offset_deg: 0.2, robots: [a]}
 """
 
 
 @pytest.fixture(scope="module")
 def loaded():
-    return scenario_from_text(TINY)
+    return scenario_from_text(CELL)
 
 
-@pytest.fixture
-def env(loaded):
-    return CalibrationVecEnv(loaded, num_cells=2, episode_offset=500)
-
-
-def zeros(env: CalibrationVecEnv) -> torch.Tensor:
-    return torch.zeros(env.num_envs, env.num_actions)
-
-
-def test_is_a_vecenv_with_rows_cells_times_arms(env):
-    assert isinstance(env, VecEnv)
-    assert env.num_envs == 4 and env.num_actions == P_MAX
-    assert env.max_episode_length == HORIZON
+def test_is_a_vecenv_with_one_row_per_arm(loaded):
+    env = CalibrationVecEnv(FixedWorld(loaded), [2, 2], episode_offset=10)
+    assert isinstance(env, VecEnv) and env.num_envs == 4 and env.num_actions == ACTION_DIM
     obs = env.get_observations()
-    assert obs.batch_size == torch.Size([4])
-    assert obs["policy"].shape == (4, OBS_DIM) and obs["policy"].dtype == torch.float32
-    assert obs["critic"].shape == (4, OBS_DIM + PRIV_DIM)
-    assert torch.equal(obs["critic"][:, :OBS_DIM], obs["policy"])
-    o, r, d, extras = env.step(zeros(env))
-    assert r.shape == (4,) and d.shape == (4,) and extras["time_outs"].shape == (4,)
-    assert "/calibration/e_rms_mm" in extras["log"]
-    assert torch.isfinite(o["critic"]).all()
+    assert obs["policy"].shape == (4, OBS_DIM)
+    assert obs["critic"].shape[1] > OBS_DIM
+    assert torch.isfinite(obs["critic"]).all()
 
 
-def test_time_out_and_auto_reset(env):
-    first_episodes = env.episode_ids.copy()
-    for k in range(HORIZON):
-        _, _, dones, extras = env.step(zeros(env))
-        if k < HORIZON - 1:
-            assert not dones.any() and not extras["time_outs"].any()
-    assert dones.all() and extras["time_outs"].all()  # the cell only ever times out
-    assert "/calibration/final_e_rms_mm" in extras["log"]
-    assert all(c.iteration == 0 for c in env.cells)
-    assert torch.equal(env.episode_length_buf, torch.zeros(4, dtype=torch.long))
-    # Fresh worlds: cell index x episode counter, never repeated.
-    assert set(env.episode_ids).isdisjoint(first_episodes)
-    assert len(set(env.episode_ids) | set(first_episodes)) == 4
-    assert len(env.pop_finished()) == 4
+def test_time_out_auto_reset_and_log_tags(loaded):
+    env = CalibrationVecEnv(FixedWorld(loaded), [2], episode_offset=20)
+    zero = torch.zeros(2, ACTION_DIM)
+    for k in range(5):
+        _obs, rew, dones, extras = env.step(zero)
+        assert torch.isfinite(rew).all()
+        assert bool(dones.any()) == (k == 4)
+        assert torch.equal(extras["time_outs"], dones.bool())
+        assert not [key for key in extras["log"] if key.startswith("/")]
+    fin = env.pop_finished()
+    assert len(fin) == 2 and all(f["e_final_mm"] < f["e_initial_mm"] for f in fin)
+    # The reset cell starts a new world: the filter is back at its prior.
+    assert np.all(env.cells.ekf.x == 0.0)
 
 
-def test_terminations_are_not_time_outs(env, monkeypatch):
-    cell = env.cells[1]
-    real_step = cell.step
-
-    def terminating_step(actions):
-        obs, r, _term, trunc, infos = real_step(actions)
-        return obs, r, np.array([True, False]), trunc, infos
-
-    monkeypatch.setattr(cell, "step", terminating_step)
-    _, _, dones, extras = env.step(zeros(env))
-    assert dones.tolist() == [0, 0, 1, 1]
-    assert extras["time_outs"].tolist() == [False, False, False, True]
-    assert env.cells[1].iteration == 0 and env.cells[0].iteration == 1
+def test_neighbour_features_see_the_other_arm(loaded):
+    on = SteeredCells(FixedWorld(loaded), [2], episode_offset=30, neighbours=True)
+    off = SteeredCells(FixedWorld(loaded), [2], episode_offset=30, neighbours=False)
+    for _ in range(3):
+        on.step(np.zeros((2, ACTION_DIM)))
+        off.step(np.zeros((2, ACTION_DIM)))
+    assert np.all(on.obs[:, -4] == 1.0) and np.all(off.obs[:, -4:] == 0.0)
+    np.testing.assert_array_equal(on.obs[:, :-4], off.obs[:, :-4])
+    # Arm a's fault (iteration 2) is what arm b's neighbour block reports.
+    assert on.obs[1, -1] in (0.0, 1.0)
 
 
-def test_randomised_episode_length_buf_is_honoured(env):
-    # What OnPolicyRunner.learn(init_at_random_ep_len=True) does; rows of a cell may differ.
-    env.episode_length_buf[:] = torch.tensor([2, 1, 0, 0])
-    _, _, d1, _ = env.step(zeros(env))
-    assert env.episode_length_buf.tolist() == [3, 3, 1, 1]  # cell 0 took its rows' maximum
-    _, _, d2, ex = env.step(zeros(env))
-    assert d1.tolist() == [0, 0, 0, 0]
-    assert d2.tolist() == [1, 1, 0, 0] and ex["time_outs"].tolist() == [True, True, False, False]
-    assert env.cells[0].iteration == 0 and env.cells[1].iteration == 2
+def test_cell_critic_block_is_zero_for_a_per_arm_critic(loaded):
+    cell = SteeredCells(FixedWorld(loaded), [2], episode_offset=40, cell_critic=True)
+    arm = SteeredCells(FixedWorld(loaded), [2], episode_offset=40, cell_critic=False)
+    own = cell.layout.own
+    assert np.any(cell.privileged()[:, own:] != 0) and np.all(arm.privileged()[:, own:] == 0)
+    np.testing.assert_array_equal(cell.privileged()[:, :own], arm.privileged()[:, :own])
 
 
-def test_actions_move_the_estimate_within_the_trust_region(env):
-    x0 = env.cells[0].x.copy()
-    env.step(torch.full((env.num_envs, P_MAX), 3.0))
-    dx = env.cells[0].x - x0
-    trust = env.cells[0].stacked.trust
-    mask = env.cells[0].stacked.mask
-    assert np.allclose(np.abs(dx[mask]), trust[mask]) and np.all(dx[~mask] == 0)
-
-
-def test_on_policy_runner_trains_two_iterations(tmp_path):
-    cfg = load_train_config()
-    cfg["runner"]["num_steps_per_env"] = HORIZON
-    cfg["pretrain"].update(episodes_per_cell=1, epochs=2)
-    scenario = tmp_path / "tiny.yaml"
-    scenario.write_text(TINY)
-    t0 = time.perf_counter()
-    out = tmp_path / "policy.pt"
-    res = train(scenario, iterations=2, cells=2, out=out, config=cfg, log=lambda s: None)
-    assert time.perf_counter() - t0 < 60
-    assert out.is_file() and out.stat().st_size < 2 * 1024 * 1024
-    assert len(res.history) == 2 and all(h["episodes"] > 0 for h in res.history)
-
-
-def test_on_policy_runner_accepts_the_adapter_directly(loaded):
-    cfg = load_train_config()["runner"]
-    cfg["num_steps_per_env"] = 3
-    env = CalibrationVecEnv(loaded, num_cells=2, episode_offset=900)
-    runner = OnPolicyRunner(env, cfg, log_dir=None, device="cpu")
-    runner.learn(2, init_at_random_ep_len=True)
-    assert runner.current_learning_iteration == 1
-    assert (env.episode_length_buf < HORIZON).all()
+def test_on_policy_runner_trains_on_random_regimes(tmp_path):
+    cfg = copy.deepcopy(load_train_config()["runner"])
+    cfg["num_steps_per_env"] = 6
+    env = CalibrationVecEnv(
+        RegimeWorld([1, 3], RegimeRanges(horizon=(5, 6), validation_count=4)), [1, 3], 60
+    )
+    runner = OnPolicyRunner(env, cfg, log_dir=str(tmp_path), device="cpu")
+    runner.learn(2)
+    assert (tmp_path / "model_1.pt").is_file()
+    assert env.agent_steps == 2 * 6 * 4

@@ -1,0 +1,176 @@
+"""`fleetcal bench policy`: the learned calibrator's costs, printed and saved as JSON.
+
+1. Decision latency per robot, p50/p99: the actor alone in torch and in onnxruntime (the
+   exported file, dynamic batch) at batch 1 and batch 64 (per robot = call time / batch).
+2. The full update at batch 1: one arm's RLCalibrator.update (steered EKF + features + policy)
+   on real batches of a UR5 episode, p50/p99.
+3. Training env throughput against K cells: agent-steps/s of the batched env (one filter call
+   across every arm of K cells) and of K one-cell envs stepped one after another, steady state
+   with zero actions (world builds at episode resets, ~0.4 s each, and the policy excluded).
+Timings share the CPU with whatever else runs; ratios within one run are the robust part.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from fleetcal.cells.cell_sim import CellSimulation
+from fleetcal.cells.iteration_context import contexts_for
+from fleetcal.cells.scenario_loader import scenario_from_text
+from fleetcal.cells.steered_cell import SteeredCells
+from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM
+from fleetcal.experiments.provenance import stamp
+from fleetcal.policies.onnx_export import export_onnx
+from fleetcal.policies.policy_checkpoint import load_actor, shipped_checkpoint
+from fleetcal.policies.problem import problem_for
+from fleetcal.policies.regimes import FixedWorld
+from fleetcal.policies.rl_calibrator import RLCalibrator
+
+UPDATE_SCENARIO = """
+name: bench_policy
+seed: 3
+iterations: 200
+cell:
+  robots:
+    - {id: r0, model: ur5}
+poses: {program: grid, per_iteration: 8, count: 64}
+validation: {count: 5, iso_cycles: 2}
+"""
+
+
+def _percentiles(samples_s: list[float], per: int) -> dict[str, float]:
+    us = np.asarray(samples_s) * 1e6 / per
+    return {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99))}
+
+
+def decision_latency(checkpoint: Path, onnx_path: Path, reps: int) -> dict[str, dict]:
+    import onnxruntime as ort
+
+    policy, _ = load_actor(checkpoint)
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = 1
+    sess = ort.InferenceSession(str(onnx_path), opts, providers=["CPUExecutionProvider"])
+    rng = np.random.default_rng(0)
+    out: dict[str, dict] = {}
+    torch.set_num_threads(1)
+    for batch in (1, 64):
+        x = rng.standard_normal((batch, OBS_DIM)).astype(np.float32)
+        xt = torch.from_numpy(x)
+        for name, fn in (
+            ("torch", lambda xt=xt: policy(xt)),
+            ("onnxruntime", lambda x=x: sess.run(None, {"obs": x})),
+        ):
+            with torch.inference_mode():
+                for _ in range(50):
+                    fn()
+                ts = []
+                for _ in range(reps):
+                    t0 = time.perf_counter()
+                    fn()
+                    ts.append(time.perf_counter() - t0)
+            out[f"{name}_batch{batch}"] = _percentiles(ts, batch)
+    return out
+
+
+def update_latency(checkpoint: Path, iterations: int) -> dict[str, float]:
+    loaded = scenario_from_text(UPDATE_SCENARIO)
+    sim = CellSimulation(loaded, 0, None)
+    cal = RLCalibrator(str(checkpoint))
+    cal.reset(problem_for(sim, 0))
+    ts = []
+    for _ in range(iterations):
+        out = sim.step()
+        ctx = contexts_for(sim, out)[0]
+        t0 = time.perf_counter()
+        cal.update(out.batches[0], ctx)
+        ts.append(time.perf_counter() - t0)
+    return _percentiles(ts[5:], 1)
+
+
+STEADY = """
+name: bench_env
+seed: 5
+iterations: 100000
+cell:
+  robots:
+    - {id: a, model: ur5, base: {position_m: [0.0, -1.5, 0.0]}}
+    - {id: b, model: irb120, base: {position_m: [0.0, 1.5, 0.0]}}
+poses: {program: grid, per_iteration: 8, count: 64}
+validation: {count: 12, iso_cycles: 2}
+"""
+
+
+def env_throughput(ks: list[int], steps: int) -> list[dict[str, float]]:
+    """Steady-state agent-steps/s (no world is rebuilt inside the timed window) of K two-arm
+    cells: one SteeredCells (one filter call across all 2K arms per step) against K separate
+    one-cell envs stepped one after another (K filter calls)."""
+    world = FixedWorld(scenario_from_text(STEADY))
+    rows = []
+    for k in ks:
+        batched = SteeredCells(world, [2] * k, episode_offset=77_000_000)
+        singles = [SteeredCells(world, [2], episode_offset=77_000_000 + c) for c in range(k)]
+        zero = np.zeros((2 * k, ACTION_DIM))
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            batched.step(zero)
+        t_batched = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            for env in singles:
+                env.step(zero[:2])
+        t_seq = time.perf_counter() - t0
+        n = 2 * k * steps
+        rows.append(
+            {
+                "cells": k,
+                "arms": 2 * k,
+                "batched_agent_steps_per_s": n / t_batched,
+                "sequential_agent_steps_per_s": n / t_seq,
+            }
+        )
+    return rows
+
+
+def add_bench_policy(bench_subparsers: argparse._SubParsersAction) -> None:
+    p = bench_subparsers.add_parser("policy", help="learned calibrator latency and env speed")
+    p.add_argument("--checkpoint", type=Path, help="policy file (default: the shipped one)")
+    p.add_argument("--reps", type=int, default=2000, help="timed decisions per case")
+    p.add_argument("--updates", type=int, default=200, help="timed full updates")
+    p.add_argument("--cells", default="1,4,16", help="env throughput: comma-separated K")
+    p.add_argument("--env-steps", type=int, default=60, help="env steps per K")
+    p.add_argument("--out", type=Path, default=Path("results/bench_policy"), metavar="DIR")
+    p.set_defaults(func=main_from_args)
+
+
+def main_from_args(args: argparse.Namespace) -> int:
+    ckpt = args.checkpoint or shipped_checkpoint()
+    args.out.mkdir(parents=True, exist_ok=True)
+    onnx_path = export_onnx(ckpt, args.out / "policy.onnx")
+    report = {
+        "provenance": stamp(),
+        "checkpoint": str(ckpt),
+        "decision": decision_latency(ckpt, onnx_path, args.reps),
+        "update_batch1": update_latency(ckpt, args.updates),
+        "env": env_throughput([int(k) for k in args.cells.split(",")], args.env_steps),
+    }
+    for case, v in report["decision"].items():
+        print(f"decision {case:<20} p50 {v['p50_us']:8.2f} us/robot  p99 {v['p99_us']:8.2f}")
+    u = report["update_batch1"]
+    print(
+        f"full update (EKF + policy), batch 1: p50 {u['p50_us'] / 1e3:.3f} ms, "
+        f"p99 {u['p99_us'] / 1e3:.3f} ms"
+    )
+    for r in report["env"]:
+        print(
+            f"env K={r['cells']:>3} cells ({r['arms']:>3} arms): "
+            f"{r['agent_steps_per_s']:8.0f} agent-steps/s"
+        )
+    (args.out / "bench_policy.json").write_text(json.dumps(report, indent=1))
+    print(f"wrote {args.out / 'bench_policy.json'}")
+    return 0

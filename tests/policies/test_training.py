@@ -1,0 +1,62 @@
+"""`fleetcal train` as rsl-rl users expect it: TensorBoard logs without leading-slash tags,
+native model_*.pt checkpoints, --resume, and a divergence guard that rolls back."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from fleetcal.policies.policy_checkpoint import load_actor
+from fleetcal.policies.training import load_train_config, train
+
+pytestmark = pytest.mark.slow
+
+
+def tiny(**training) -> dict:
+    cfg = copy.deepcopy(load_train_config())
+    cfg["runner"]["num_steps_per_env"] = 10
+    cfg["runner"]["actor"]["hidden_dims"] = [16, 16]
+    cfg["runner"]["critic"]["hidden_dims"] = [16, 16]
+    cfg["training"].update(
+        {"arms_per_cell": [1, 2], "iterations": 2, "guard_every": 1, "baseline_steps": 10}
+    )
+    cfg["training"].update(training)
+    cfg["regimes"] = {"horizon": [8, 10], "validation_count": 5}
+    return cfg
+
+
+def test_logs_checkpoints_and_resume(tmp_path: Path) -> None:
+    res = train(tiny(), log_dir=tmp_path / "run", log=lambda s: None)
+    models = sorted(p.name for p in (tmp_path / "run").glob("model_*.pt"))
+    assert "model_0.pt" in models and len(models) >= 2
+    acc = EventAccumulator(str(tmp_path / "run"))
+    acc.Reload()
+    tags = acc.Tags()["scalars"]
+    assert "calibration/e_rms_mm" in tags and "Train/mean_reward" in tags
+    assert not [t for t in tags if t.startswith("/")]
+    _policy, meta = load_actor(res.checkpoint)
+    assert meta["ppo_iterations"] == 2 and meta["collect_samples_per_s"] > 0
+    assert res.collect_samples_per_s > 0 and res.update_samples_per_s > 0
+    last = max((tmp_path / "run").glob("model_[0-9]*.pt"), key=lambda p: int(p.stem[6:]))
+    res2 = train(tiny(), log_dir=tmp_path / "resumed", resume=last, log=lambda s: None)
+    saved = torch.load(res2.log_dir / "model_good.pt", weights_only=False)
+    assert saved["iter"] > torch.load(last, weights_only=False)["iter"]
+
+
+def test_divergence_guard_rolls_back_an_absurd_learning_rate(tmp_path: Path) -> None:
+    cfg = tiny(iterations=3)
+    cfg["runner"]["algorithm"].update({"learning_rate": 1.0e4, "schedule": "fixed"})
+    lines: list[str] = []
+    res = train(cfg, log_dir=tmp_path / "run", log=lines.append)
+    assert res.rollbacks, lines
+    assert any("divergence guard" in s and "rolled back" in s for s in lines)
+    policy, _ = load_actor(res.checkpoint)
+    out = policy(torch.zeros(4, policy.obs_mean.numel()))
+    assert torch.isfinite(out).all()
+    assert np.isfinite(res.history[-1]["learning_rate"])
+    assert res.history[-1]["learning_rate"] < 1.0e4
