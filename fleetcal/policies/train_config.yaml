@@ -41,7 +41,7 @@ training:
   iterations: 600
   max_wall_s: 1140               # the shipped run's budget: 19 min wall, then export
   guard_every: 10                # divergence-guard check and native checkpoint every N its
-  collapse_drop: 0.6             # roll back when the mean return falls this far below the best
+  collapse_drop: 1.0             # roll back when the mean return falls this far below the median
   baseline_steps: 40
   episode_offset: 5000000        # training worlds never coincide with evaluation episodes
   neighbours: true

@@ -9,9 +9,9 @@
 2. PPO with OnPolicyRunner.learn in chunks of `guard_every` iterations, each chunk ending in
    an rsl-rl native `model_<it>.pt` in log_dir (TensorBoard logs beside it). The divergence
    guard checks after every chunk: a NaN/Inf in the weights, an exception from the rollout
-   (rsl-rl's NaN check), or a collapse of the mean episode return (below the best chunk's by
-   more than `collapse_drop`) rolls the runner back to the last good checkpoint and halves
-   the learning rate.
+   (rsl-rl's NaN check), or a collapse of the mean episode return (below the median of the
+   good chunks' by more than `collapse_drop`; regimes differ, so single chunks are noisy)
+   rolls the runner back to the last good checkpoint and halves the learning rate.
 3. Export: the deterministic actor (normaliser + MLP) to a small weights-only file
    (policy_checkpoint), the shipped format.
 """
@@ -185,7 +185,7 @@ def train(
     drop = float(tr.get("collapse_drop", 0.5))
     good = log_path / "model_good.pt"
     runner.save(str(good))
-    best = float("-inf")
+    good_returns: list[float] = []
     samples_per_it = int(cfg["runner"]["num_steps_per_env"]) * env.num_envs
     t_collect0, steps0 = time.perf_counter(), env.agent_steps
     done_its = 0
@@ -218,22 +218,23 @@ def train(
             "update_samples_per_s": n * samples_per_it / max(upd, 1e-9),
             "learning_rate": float(runner.alg.learning_rate),
         }
-        collapsed = np.isfinite(ret) and np.isfinite(best) and ret < best - drop
+        ref = float(np.median(good_returns)) if good_returns else float("nan")
+        collapsed = np.isfinite(ret) and np.isfinite(ref) and ret < ref - drop
         if error or not _weights_finite(runner) or (not np.isfinite(ret) and fin) or collapsed:
             why = error or ("non-finite weights" if not _weights_finite(runner) else "collapse")
             it = runner.current_learning_iteration
             runner.load(str(good))
             runner.current_learning_iteration = it
             _set_lr(runner, float(runner.alg.learning_rate) * 0.5)
-            result.rollbacks.append({"iteration": float(it), "return": ret, "best": best})
+            result.rollbacks.append({"iteration": float(it), "return": ret, "reference": ref})
             log(
-                f"divergence guard: {why} at iteration {it} (return {ret:.3f}, best "
-                f"{best:.3f}); rolled back to {good.name}, learning rate now "
+                f"divergence guard: {why} at iteration {it} (return {ret:.3f}, reference "
+                f"{ref:.3f}); rolled back to {good.name}, learning rate now "
                 f"{runner.alg.learning_rate:.1e}"
             )
         else:
             if np.isfinite(ret):
-                best = max(best, ret)
+                good_returns.append(ret)
             runner.save(str(good))
         row["learning_rate"] = float(runner.alg.learning_rate)
         result.history.append(row)
