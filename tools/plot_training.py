@@ -12,9 +12,9 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from fleetcal.policies.policy_checkpoint import load_actor  # noqa: E402
+from fleetcal.policies.policy_checkpoint import load_actor
 
 
 def main() -> int:

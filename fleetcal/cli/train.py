@@ -18,17 +18,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     t.add_argument("--resume", type=Path, help="an rsl-rl model_*.pt to continue from")
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--max-wall-s", type=float, help="stop after this wall time (then export)")
+    t.add_argument("--reward", choices=["multi_objective", "sparse", "time_weighted"])
+    t.add_argument("--no-neighbours", action="store_true", help="ablation: no neighbour stats")
+    t.add_argument("--per-arm-critic", action="store_true", help="ablation: no cell critic")
     t.set_defaults(func=_train)
 
 
 def _train(args: argparse.Namespace) -> int:
-    from fleetcal.policies.training import train
+    from fleetcal.policies.training import load_train_config, train
 
     for p, what in ((args.config, "--config"), (args.resume, "--resume")):
         if p is not None and not p.is_file():
             print(f"{p}: {what} file not found")
             return 2
-    res = train(args.config, args.iterations, args.out, args.log_dir, args.seed, args.resume)
+    cfg = load_train_config(args.config)
+    tr = cfg["training"]
+    if args.max_wall_s is not None:
+        tr["max_wall_s"] = args.max_wall_s
+    if args.reward:
+        cfg.setdefault("reward", {})["kind"] = args.reward
+    tr["neighbours"] = tr.get("neighbours", True) and not args.no_neighbours
+    tr["cell_critic"] = tr.get("cell_critic", True) and not args.per_arm_critic
+    res = train(cfg, args.iterations, args.out, args.log_dir, args.seed, args.resume)
     print(f"trained in {res.wall_s:.0f} s; final mean episode return {res.final_reward:.3f}")
     print(f"checkpoint: {res.checkpoint}")
     return 0

@@ -3,13 +3,13 @@
 The action steers the EKF (steered_mdp), and zero is the untouched filter, so zeroing the last
 layer makes the initial policy *be* the strongest classic; PPO then departs only where that
 pays. Plugs into rsl-rl through its own extension point: `class_name:
-fleetcal.policies.steering_actor:SteeringMLPModel` (or `SteeringRNNModel`) in the runner
+fleetcal.policies.steering_actor:SteeringMLPModel` in the runner
 config's `actor` section.
 """
 
 from __future__ import annotations
 
-from rsl_rl.models import MLPModel, RNNModel
+from rsl_rl.models import MLPModel
 from torch import nn
 
 
@@ -21,14 +21,6 @@ def zero_last_layer(mlp: nn.Module) -> None:
 
 class SteeringMLPModel(MLPModel):
     """rsl-rl MLPModel with a zeroed output layer (mean action 0 at initialisation)."""
-
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        zero_last_layer(self.mlp)
-
-
-class SteeringRNNModel(RNNModel):
-    """rsl-rl RNNModel (GRU/LSTM before the MLP head) with a zeroed output layer."""
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)

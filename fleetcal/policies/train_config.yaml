@@ -42,7 +42,7 @@ training:
   max_wall_s: 1140               # the shipped run's budget: 19 min wall, then export
   guard_every: 10                # divergence-guard check and native checkpoint every N its
   collapse_drop: 1.0             # roll back when the mean return falls this far below the median
-  baseline_steps: 40
+  baseline_steps: 100             # the longest horizon: the default EKF's return is logged
   episode_offset: 5000000        # training worlds never coincide with evaluation episodes
   neighbours: true
   cell_critic: true
