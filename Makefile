@@ -5,18 +5,24 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help setup demo test lint bench clean
+.PHONY: help setup demo test fuzz restarts lint bench clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-8s %s\n", $$1, $$2}'
 
-$(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	# CPU torch first, pinned: a plain `torch` requirement would pull a multi-GB CUDA build.
-	$(BIN)/pip install --quiet torch==2.13.0
-	$(BIN)/pip install --quiet -e '.[dev]'
-	touch $(STAMP)
+# One line per step, so a first install (a few minutes) never looks stuck.
+$(STAMP): pyproject.toml setup.py
+	@echo "[1/4] creating $(VENV) with $$($(PYTHON) --version)"
+	@$(PYTHON) -m venv $(VENV)
+	@echo "[2/4] upgrading pip"
+	@$(BIN)/pip install --quiet --upgrade pip
+	@# CPU torch first, pinned: a plain `torch` requirement would pull a multi-GB CUDA build.
+	@echo "[3/4] installing torch 2.13.0, CPU build (the largest download)"
+	@$(BIN)/pip install --quiet torch==2.13.0
+	@echo "[4/4] installing fleetcal and its dependencies (MuJoCo, FCL, zenoh, rsl-rl, ...)"
+	@$(BIN)/pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+	@echo "installed: $(BIN)/fleetcal ($$($(BIN)/fleetcal --version))"
 
 setup: $(STAMP) ## create .venv and install fleetcal with its dependencies
 
@@ -24,18 +30,24 @@ demo: $(STAMP) ## run the quickstart scenario: table in the terminal, plots in r
 	$(BIN)/fleetcal run scenarios/quickstart.yaml --out runs/quickstart
 
 test: $(STAMP) ## lint, format check and the whole test suite (layering included)
-	$(BIN)/ruff check fleetcal tests tools
-	$(BIN)/ruff format --check fleetcal tests tools
+	$(BIN)/ruff check fleetcal tests tools examples
+	$(BIN)/ruff format --check fleetcal tests tools examples
 	$(BIN)/python -m pytest
 
+fuzz: $(STAMP) ## 100k fuzz examples per parser (codec, scenario and robot files)
+	FLEETCAL_FUZZ_EXAMPLES=100000 $(BIN)/python -m pytest tests/fuzz -p no:cacheprovider --timeout 0
+
+restarts: $(STAMP) ## the 20-kill coordinator restart test (make test runs 8 kills)
+	FLEETCAL_KILLS=20 $(BIN)/python -m pytest tests/fleet/test_restarts.py -p no:cacheprovider -s
+
 lint: $(STAMP) ## ruff check and format check
-	$(BIN)/ruff check fleetcal tests tools
-	$(BIN)/ruff format --check fleetcal tests tools
+	$(BIN)/ruff check fleetcal tests tools examples
+	$(BIN)/ruff format --check fleetcal tests tools examples
 
 bench: $(STAMP) ## core, cell and fleet scaling benchmarks into runs/bench
 	$(BIN)/fleetcal bench core --out runs/bench
 	$(BIN)/fleetcal bench cell --out runs/bench
 	$(BIN)/fleetcal bench fleet --out runs/bench
 
-clean: ## remove run outputs and caches (keeps .venv)
-	rm -rf runs .pytest_cache .ruff_cache
+clean: ## remove run outputs (runs/, where every command writes by default) and caches; keeps .venv
+	rm -rf runs build dist .pytest_cache .ruff_cache
