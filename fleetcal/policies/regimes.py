@@ -34,6 +34,10 @@ class RegimeRanges:
     wear_deg_per_sqrt_h: tuple[float, float] = (0.001, 0.05)
     thermal_K: tuple[float, float] = (2.0, 12.0)
     outlier_rate: tuple[float, float] = (0.0005, 0.01)
+    # Bursts up to the paper's burst environment (noise x20, 20 % outliers, 200 um shake).
+    burst_noise_factor: tuple[float, float] = (3.0, 25.0)
+    burst_outlier_rate: tuple[float, float] = (0.02, 0.3)
+    burst_amplitude_um: tuple[float, float] = (10.0, 250.0)
     p_fault: float = 0.45
     p_second_fault: float = 0.15
     p_thermal: float = 0.35
@@ -118,9 +122,9 @@ def regime_dict(n_arms: int, episode: int, r: RegimeRanges = RegimeRanges()) -> 
                 "type": "burst",
                 "start": start(),
                 "duration": int(rng.integers(2, 9)),
-                "noise_factor": float(rng.uniform(3.0, 10.0)),
-                "outlier_rate": float(rng.uniform(0.02, 0.15)),
-                "amplitude_um": float(rng.uniform(10.0, 80.0)),
+                "noise_factor": float(np.exp(rng.uniform(*np.log(r.burst_noise_factor)))),
+                "outlier_rate": float(rng.uniform(*r.burst_outlier_rate)),
+                "amplitude_um": float(np.exp(rng.uniform(*np.log(r.burst_amplitude_um)))),
             }
         )
     if rng.random() < r.p_dropout:

@@ -10,7 +10,8 @@
    an rsl-rl native `model_<it>.pt` in log_dir (TensorBoard logs beside it). The divergence
    guard checks after every chunk: a NaN/Inf in the weights, an exception from the rollout
    (rsl-rl's NaN check), or a collapse of the mean episode return (below the median of the
-   good chunks' by more than `collapse_drop`; regimes differ, so single chunks are noisy)
+   good chunks' by more than `collapse_drop`, once MIN_GOOD_CHUNKS are in; regimes differ,
+   so single chunks are noisy)
    rolls the runner back to the last good checkpoint and halves the learning rate.
 3. Export: the deterministic actor (normaliser + MLP) to a small weights-only file
    (policy_checkpoint), the shipped format.
@@ -41,6 +42,9 @@ HERE = Path(__file__).resolve().parent
 DEFAULT_CONFIG = HERE / "train_config.yaml"
 SEED_STRIDE = 10_000_000  # episode numbers per training seed
 MIN_STD = 0.05
+# Chunks see different random regimes: one chunk's mean return is no reference (a single
+# hard draw once rolled back a healthy run), the median of a few is.
+MIN_GOOD_CHUNKS = 3
 
 Log = Callable[[str], None]
 
@@ -218,7 +222,8 @@ def train(
             "update_samples_per_s": n * samples_per_it / max(upd, 1e-9),
             "learning_rate": float(runner.alg.learning_rate),
         }
-        ref = float(np.median(good_returns)) if good_returns else float("nan")
+        enough = len(good_returns) >= MIN_GOOD_CHUNKS
+        ref = float(np.median(good_returns)) if enough else float("nan")
         collapsed = np.isfinite(ret) and np.isfinite(ref) and ret < ref - drop
         if error or not _weights_finite(runner) or (not np.isfinite(ret) and fin) or collapsed:
             why = error or ("non-finite weights" if not _weights_finite(runner) else "collapse")

@@ -131,7 +131,8 @@ def test_deployed_calibrator_sees_what_the_env_sees(tmp_path, text):
         x_last = cells.ekf.x.copy()
         cells.step(a)
     # The last step reset the cell; its final estimate is what the update before produced.
-    np.testing.assert_allclose(cells.last_e_new, res.trace_mm[:, -1], rtol=1e-6)
+    # float32 observations: last-bit differences reach the final error at ~1e-6 relative
+    np.testing.assert_allclose(cells.last_e_new, res.trace_mm[:, -1], rtol=1e-5)
     assert np.any(x_last != 0)
 
 
