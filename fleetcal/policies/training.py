@@ -10,8 +10,8 @@
    an rsl-rl native `model_<it>.pt` in log_dir (TensorBoard logs beside it). The divergence
    guard checks after every chunk: a NaN/Inf in the weights, an exception from the rollout
    (rsl-rl's NaN check), or a collapse of the mean episode return (below the median of the
-   good chunks' by more than `collapse_drop`, once MIN_GOOD_CHUNKS are in; regimes differ,
-   so single chunks are noisy)
+   good chunks' by more than `collapse_drop`, or below the default EKF's baseline return
+   until MIN_GOOD_CHUNKS are in; regimes differ, so single chunks are noisy)
    rolls the runner back to the last good checkpoint and halves the learning rate.
 3. Export: the deterministic actor (normaliser + MLP) to a small weights-only file
    (policy_checkpoint), the shipped format.
@@ -223,7 +223,7 @@ def train(
             "learning_rate": float(runner.alg.learning_rate),
         }
         enough = len(good_returns) >= MIN_GOOD_CHUNKS
-        ref = float(np.median(good_returns)) if enough else float("nan")
+        ref = float(np.median(good_returns)) if enough else result.baseline_return
         collapsed = np.isfinite(ret) and np.isfinite(ref) and ret < ref - drop
         if error or not _weights_finite(runner) or (not np.isfinite(ret) and fin) or collapsed:
             why = error or ("non-finite weights" if not _weights_finite(runner) else "collapse")
