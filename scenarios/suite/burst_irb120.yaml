@@ -1,6 +1,9 @@
 # Tests robustness after convergence: two 3-iteration bursts of 20x tracker noise, 20 %
 # outliers and 200 um floor vibration. A calibrator that follows the bursts shows it in the
 # worst error after first convergence; recovery is scored after the first burst.
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: suite_burst_irb120
 description: IRB 120 on the grid, interference bursts at iterations 15 and 28.
 tags: [burst]

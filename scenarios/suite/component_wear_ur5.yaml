@@ -1,6 +1,9 @@
 # Tests tracking of slow continuous drift: ten minutes per iteration (6.7 h in all), joint
 # offsets random-walk ten times faster than the default and backlash grows 0.5 arcmin per
 # hour. No discrete disturbance: the right memory length is short, not infinite.
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: suite_component_wear_ur5
 description: UR5, 6.7 h of accelerated wear, 8 grid poses every 10 minutes.
 tags: [drift_fault]

@@ -3,6 +3,9 @@
 # iteration 12 (the scored disturbance, listed first), the shop warms by 6 K from 20 (every arm
 # again), and only ur5_b's joint 3 encoder steps by 0.08 deg at 30. Neighbour statistics are
 # what can tell the shared events (ignore the burst, follow the ramp) from the own fault.
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: suite_shared_disturbance_cell
 description: 2 x UR5 + IRB 120, shared +6 K ramp and burst, own joint fault on ur5_b.
 tags: [shared_disturbance]

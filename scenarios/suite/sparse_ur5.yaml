@@ -1,5 +1,8 @@
 # Tests calibration from sparse data: two grid points per iteration (6 equations for 27
 # parameters), no disturbance. One batch identifies nothing; only history does.
+# Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
+# tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
+# them too, and calibrators see a lagged noisy temperature and the declared payload only.
 name: suite_sparse_ur5
 description: UR5 on the grid, 2 poses per iteration, no disturbance.
 tags: [static]
