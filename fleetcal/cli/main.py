@@ -1,5 +1,5 @@
 """`fleetcal`: run | scenarios | report | bench | coordinator | factory | train | evaluate |
-export.
+export | render.
 
 Bad input (ConfigError) prints one clear line naming file, line and field and exits 2.
 """
@@ -26,6 +26,7 @@ COMMANDS = (
     "fleetcal.cli.evaluate",
     "fleetcal.cli.export",
     "fleetcal.cli.factory",
+    "fleetcal.cli.render",
 )
 
 

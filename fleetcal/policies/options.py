@@ -9,7 +9,7 @@ is a :class:`ConfigError` naming the option (the CLI prints it and exits 2), nev
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -35,6 +35,8 @@ class LMOptions(_Options):
     robust_scale_um: Annotated[float, Field(gt=0, le=1e5)] = 60.0
     prior_weight: Annotated[float, Field(ge=0, le=1e6)] = 1.0
     max_nfev: Nfev = 30
+    weighting: Literal["tracker", "isotropic"] = "tracker"
+    scatter_um: Annotated[float, Field(ge=0, le=1e4)] | None = None
 
 
 class ElasticLMOptions(_Options):

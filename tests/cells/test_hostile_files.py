@@ -45,7 +45,8 @@ def test_deep_nesting_is_refused(depth):
 
 def test_huge_integer_is_refused():
     err = refused(QUICK.replace("seed: 7", "seed: " + "9" * 5000))
-    assert "digits" in err.message and err.line == 5
+    line = QUICK.splitlines().index("seed: 7") + 1
+    assert "digits" in err.message and err.line == line
 
 
 def test_non_utf8_and_huge_files(tmp_path):
@@ -127,7 +128,7 @@ def test_robot_file_bounds(tmp_path, old, new):
 def test_calibrator_options_are_type_checked(kind, options):
     with pytest.raises(ConfigError) as err:
         make_calibrator(kind, options)
-    assert err.value.field == f"options.{next(iter(options))}"
+    assert err.value.field == f"calibrators[{kind}].options.{next(iter(options))}"
 
 
 def test_cli_prints_one_line_and_exits_2(tmp_path):
