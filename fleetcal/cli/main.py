@@ -1,4 +1,5 @@
-"""`fleetcal`: run | scenarios | report | bench | coordinator | factory | train | evaluate | render.
+"""`fleetcal`: run | scenarios | report | bench | coordinator | factory | train | evaluate |
+export | render.
 
 Bad input (ConfigError) prints one clear line naming file, line and field and exits 2.
 """
@@ -23,6 +24,7 @@ COMMANDS = (
     "fleetcal.cli.coordinator",
     "fleetcal.cli.train",
     "fleetcal.cli.evaluate",
+    "fleetcal.cli.export",
     "fleetcal.cli.factory",
     "fleetcal.cli.render",
 )
