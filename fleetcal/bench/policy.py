@@ -168,8 +168,9 @@ def main_from_args(args: argparse.Namespace) -> int:
     )
     for r in report["env"]:
         print(
-            f"env K={r['cells']:>3} cells ({r['arms']:>3} arms): "
-            f"{r['agent_steps_per_s']:8.0f} agent-steps/s"
+            f"env K={r['cells']:>3} cells ({r['arms']:>3} arms): batched "
+            f"{r['batched_agent_steps_per_s']:7.0f} agent-steps/s, one cell at a time "
+            f"{r['sequential_agent_steps_per_s']:7.0f}"
         )
     (args.out / "bench_policy.json").write_text(json.dumps(report, indent=1))
     print(f"wrote {args.out / 'bench_policy.json'}")
