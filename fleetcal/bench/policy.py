@@ -144,7 +144,9 @@ def add_bench_policy(bench_subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--updates", type=int, default=200, help="timed full updates")
     p.add_argument("--cells", default="1,4,16", help="env throughput: comma-separated K")
     p.add_argument("--env-steps", type=int, default=60, help="env steps per K")
-    p.add_argument("--out", type=Path, default=Path("results/bench_policy"), metavar="DIR")
+    p.add_argument(
+        "--out", type=Path, default=Path("runs/bench_policy"), metavar="DIR", help="%(default)s"
+    )
     p.set_defaults(func=main_from_args)
 
 

@@ -14,12 +14,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--log-dir", type=Path, help="TensorBoard logs and model_*.pt (default: runs/train/<time>)"
     )
     t.add_argument(
-        "--out", type=Path, help="exported policy (default: <log-dir>/calibration_policy.pt)"
+        "--out",
+        type=Path,
+        default=Path("runs/train/calibration_policy.pt"),
+        help="exported policy (%(default)s)",
     )
     t.add_argument("--resume", type=Path, help="an rsl-rl model_*.pt to continue from")
-    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     t.add_argument("--max-wall-s", type=float, help="stop after this wall time (then export)")
-    t.add_argument("--reward", choices=["multi_objective", "sparse", "time_weighted"])
+    t.add_argument(
+        "--reward",
+        choices=["multi_objective", "sparse", "time_weighted"],
+        help="reward variant (default: the config's)",
+    )
     t.add_argument("--no-neighbours", action="store_true", help="ablation: no neighbour stats")
     t.add_argument("--per-arm-critic", action="store_true", help="ablation: no cell critic")
     t.set_defaults(func=_train)
