@@ -144,7 +144,9 @@ def add_bench_policy(bench_subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--updates", type=int, default=200, help="timed full updates")
     p.add_argument("--cells", default="1,4,16", help="env throughput: comma-separated K")
     p.add_argument("--env-steps", type=int, default=60, help="env steps per K")
-    p.add_argument("--out", type=Path, default=Path("results/bench_policy"), metavar="DIR")
+    p.add_argument(
+        "--out", type=Path, default=Path("runs/bench_policy"), metavar="DIR", help="%(default)s"
+    )
     p.set_defaults(func=main_from_args)
 
 
@@ -168,8 +170,9 @@ def main_from_args(args: argparse.Namespace) -> int:
     )
     for r in report["env"]:
         print(
-            f"env K={r['cells']:>3} cells ({r['arms']:>3} arms): "
-            f"{r['agent_steps_per_s']:8.0f} agent-steps/s"
+            f"env K={r['cells']:>3} cells ({r['arms']:>3} arms): batched "
+            f"{r['batched_agent_steps_per_s']:7.0f} agent-steps/s, one cell at a time "
+            f"{r['sequential_agent_steps_per_s']:7.0f}"
         )
     (args.out / "bench_policy.json").write_text(json.dumps(report, indent=1))
     print(f"wrote {args.out / 'bench_policy.json'}")
