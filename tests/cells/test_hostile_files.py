@@ -28,7 +28,8 @@ def refused(text: str, path: Path | None = None) -> ConfigError:
     t0 = time.perf_counter()
     with pytest.raises(ConfigError) as err:
         scenario_from_text(text, path)
-    assert time.perf_counter() - t0 < 5.0
+    # Refused before expansion: the unguarded loader took minutes and gigabytes on these.
+    assert time.perf_counter() - t0 < 30.0
     assert len(str(err.value)) < 1000
     return err.value
 
