@@ -93,16 +93,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="fleetcal")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    from fleetcal.cells.errors import ConfigError
+    from fleetcal.cli.standalone import run_standalone
 
-    try:
-        return int(args.func(args))
-    except ConfigError as exc:
-        print(f"error: {exc.describe()}", file=sys.stderr)
-        return 2
+    return run_standalone(register, argv)
 
 
 if __name__ == "__main__":
