@@ -246,7 +246,7 @@ class Disturbance(_Strict):
 
 class CalibratorEntry(_Strict):
     name: str
-    kind: Literal["lm", "lm_elastic", "iterative_jacobian", "ekf", "rl", "none"]
+    kind: Literal["lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "rl", "none"]
     options: dict[str, Any] = {}
 
 

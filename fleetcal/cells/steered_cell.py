@@ -26,11 +26,12 @@ from fleetcal.cells.calibration_mdp import RESIDUAL_FLOOR_MM, RewardConfig
 from fleetcal.cells.cell_batch_mdp import pad_batches
 from fleetcal.cells.cell_sim import CellSimulation, IterationOutcome
 from fleetcal.cells.collision_world import workspace_for
+from fleetcal.cells.elastic_states import ElasticModel
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.iteration_context import contexts_for
 from fleetcal.cells.poses import UnreachableRegionError
 from fleetcal.cells.scenario_loader import LoadedScenario
-from fleetcal.cells.steered_ekf import EkfTuning, SteeredEKF
+from fleetcal.cells.steered_ekf import ELASTIC_TUNING, EkfTuning, SteeredEKF
 from fleetcal.cells.steered_mdp import (
     P_MAX,
     CriticLayout,
@@ -70,12 +71,14 @@ class SteeredCells:
         reward: RewardConfig | None = None,
         tuning: EkfTuning | None = None,
         collisions: bool = True,
+        elastic: bool = False,
     ) -> None:
         self.world, self.counts = world, [int(n) for n in arms_per_cell]
         self.episode_offset = int(episode_offset)
         self.neighbours, self.cell_critic = neighbours, cell_critic
         self.reward_cfg, self.collisions = reward, collisions
-        self.tuning = tuning or EkfTuning()
+        self.elastic = bool(elastic)
+        self.tuning = tuning or (ELASTIC_TUNING if self.elastic else EkfTuning())
         starts = np.cumsum([0, *self.counts])
         self.rows = [np.arange(starts[c], starts[c + 1]) for c in range(len(self.counts))]
         self.R = int(starts[-1])
@@ -145,7 +148,8 @@ class SteeredCells:
         prior = np.stack([m.prior_sigma for m in models])
         trust = np.stack([m.trust for m in models])
         meas = np.array([m.meas_sigma_m for m in models])
-        fresh = SteeredEKF(ArmStack(self._arms), mask, prior, trust, meas, self.tuning)
+        el = ElasticModel(self._arms) if self.elastic else None
+        fresh = SteeredEKF(ArmStack(self._arms), mask, prior, trust, meas, self.tuning, el)
         old = getattr(self, "ekf", None)
         if old is not None:
             keep = np.setdiff1d(np.arange(self.R), np.asarray(list(new_rows), int))
@@ -181,7 +185,10 @@ class SteeredCells:
         q, p, w = pad_batches(batches)
         ctxs = [ctx for s in self.slots for ctx in s.contexts]
         dt = np.array([ctx.period_s for ctx in ctxs])
-        self.inn = self.ekf.innovations(q, p, w, dt)
+        payload = None
+        if self.ekf.elastic is not None:
+            payload = np.array([c.payload_fraction for c in ctxs]) * self.ekf.elastic.rated
+        self.inn = self.ekf.innovations(q, p, w, dt, payload)
         groups = self.rows if self.neighbours else None
         self.obs = self.features.observe(self.inn, self.ekf, context_arrays(ctxs), groups)
         self.val_q, self.val_truth = self._val_truth()
@@ -246,7 +253,7 @@ class SteeredCells:
             x_true = np.stack([t.effective_parameters() for t in s.sim.truths])
             m = self.ekf.mask[rows]
             prior = np.stack([self._models[r].prior_sigma for r in rows])
-            err = np.where(m, (x_true - self.ekf.x[rows]) / prior, 0.0)
+            err = np.where(m[:, :P_MAX], (x_true - self.ekf.geometric_x[rows]) / prior, 0.0)
             cond = s.outcome.conditions
             fault = np.abs(cond.fault_rad).sum(axis=1) / FAULT_SCALE_RAD
             burst = np.log10(np.maximum(cond.noise_factor, 1.0))

@@ -15,6 +15,10 @@ An update is two calls, so a policy can look at the new batch before it steers:
   gate_scale  chi-square gate multiplier
   gain        multiplier on the Kalman gain, before the trust-region shrink
   forget      fraction of the way the covariance is reset to its prior, now ("forget now")
+
+With an ElasticModel (cells/elastic_states.py) each arm's state also carries its joint
+compliance and backlash (51 slots instead of 39): the elasto-geometric filter, lm_elastic's
+model with a Kalman memory. Without one it is exactly the geometric EKF above.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fleetcal.cells.arm_stack import ArmStack
+from fleetcal.cells.elastic_states import N_ELASTIC, ElasticModel
 from fleetcal.cells.params import ANGULAR, N_PARAMS
 
 DEG = np.pi / 180.0
@@ -40,6 +45,9 @@ class EkfTuning:
     period_s: float = 60.0
     gate: float = CHI2_3DOF_999
     iterations: int = 2
+
+
+ELASTIC_TUNING = EkfTuning(model_sigma_um=15.0)  # ekf_elastic's defaults (policies/options.py)
 
 
 @dataclass
@@ -80,7 +88,8 @@ class Innovations:
 
 
 class SteeredEKF:
-    """B filters; x (B, 39), P (B, 39, 39), all in the full parameter layout."""
+    """B filters; x (B, n), P (B, n, n), n = 39 (geometric) or 51 (elastic), all in the full
+    parameter layout; x[:, :39] is the geometric estimate."""
 
     def __init__(
         self,
@@ -90,20 +99,31 @@ class SteeredEKF:
         trust: np.ndarray,
         meas_sigma_m: np.ndarray,
         tuning: EkfTuning = EkfTuning(),
+        elastic: ElasticModel | None = None,
     ) -> None:
-        self.stack, self.tuning = stack, tuning
-        self.mask = np.asarray(mask, bool)
-        self.trust = np.asarray(trust, float)
-        B = self.mask.shape[0]
-        self.x = np.zeros((B, N_PARAMS))
-        var0 = np.where(self.mask, np.asarray(prior_sigma, float) ** 2, 0.0)
-        self.P0 = var0[:, :, None] * np.eye(N_PARAMS)
-        self.P = self.P0.copy()
+        self.stack, self.tuning, self.elastic = stack, tuning, elastic
+        mask, prior_sigma = np.asarray(mask, bool), np.asarray(prior_sigma, float)
+        trust = np.asarray(trust, float)
+        B = mask.shape[0]
         rate = np.where(ANGULAR, tuning.drift_angle_deg_per_sqrt_h * DEG, 0.0) + np.where(
             ANGULAR, 0.0, tuning.drift_length_um_per_sqrt_h * 1e-6
         )
+        if elastic is not None:
+            el_sigma = np.broadcast_to(elastic.prior.sigma(), (B, N_ELASTIC))
+            mask = np.concatenate([mask, np.ones((B, N_ELASTIC), bool)], axis=1)
+            prior_sigma = np.concatenate([prior_sigma, el_sigma], axis=1)
+            trust = np.concatenate([trust, el_sigma], axis=1)
+            rate = np.concatenate([rate, elastic.prior.drift_per_sqrt_h()])
+        self.n = mask.shape[1]
+        self.mask, self.trust = mask, trust
+        self.x = np.zeros((B, self.n))
+        var0 = np.where(self.mask, prior_sigma**2, 0.0)
+        self.P0 = var0[:, :, None] * np.eye(self.n)
+        self.P = self.P0.copy()
         q_diag = np.where(self.mask, rate**2 * tuning.period_s / 3600.0, 0.0)
-        self.Q = q_diag[:, :, None] * np.eye(N_PARAMS)
+        self.Q = q_diag[:, :, None] * np.eye(self.n)
+        self.payload_kg = np.zeros(B)
+        self._tau: np.ndarray | None = None
         model_sigma = tuning.model_sigma_um * 1e-6
         self.r_var = np.asarray(meas_sigma_m, float) ** 2 + model_sigma**2
 
@@ -111,14 +131,36 @@ class SteeredEKF:
     def batch(self) -> int:
         return self.x.shape[0]
 
+    @property
+    def geometric_x(self) -> np.ndarray:
+        return self.x[:, :N_PARAMS]
+
+    def _jacobian(self, x: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """J (B, M, 3, n) and predicted points (B, M, 3) at states x (B, n), joints q."""
+        if self.elastic is None:
+            return self.stack.jacobian(x, q)
+        ql = self.elastic.link_angles(q, self._tau, x)
+        J, pred = self.stack.jacobian(x[:, :N_PARAMS], ql)
+        return np.concatenate([J, self.elastic.columns(J, self._tau)], axis=-1), pred
+
     def innovations(
-        self, q: np.ndarray, points: np.ndarray, weight: np.ndarray, dt_s: np.ndarray
+        self,
+        q: np.ndarray,
+        points: np.ndarray,
+        weight: np.ndarray,
+        dt_s: np.ndarray,
+        payload_kg: np.ndarray | None = None,
     ) -> Innovations:
         """Residuals, Jacobians and the default-gate NIS of the padded batch (q (B, M, 6),
-        points (B, M, 3), weight (B, M)) at the current estimate."""
+        points (B, M, 3), weight (B, M)) at the current estimate; payload_kg (B,) is the
+        declared payload (used by the elastic states' torques only)."""
         dt_ratio = np.asarray(dt_s, float) / self.tuning.period_s
         self._q, self._points = q, points  # what `update` relinearises on
-        J, pred = self.stack.jacobian(self.x, q)
+        if payload_kg is not None:
+            self.payload_kg = np.asarray(payload_kg, float)
+        if self.elastic is not None:
+            self._tau = self.elastic.torques(q, self.payload_kg)
+        J, pred = self._jacobian(self.x, q)
         w = np.asarray(weight, float)
         r = (points - pred) * w[:, :, None]
         J = J * (w[:, :, None, None] * self.mask[:, None, None, :])
@@ -162,14 +204,14 @@ class SteeredEKF:
         x_it = self.x.copy()
         eye_rows = np.eye(3 * M)
         r = (inn.r * wk[:, :, None]).reshape(B, 3 * M)
-        H = (inn.J * wk[:, :, None, None]).reshape(B, 3 * M, N_PARAMS)
-        K = np.zeros((B, N_PARAMS, 3 * M))
+        H = (inn.J * wk[:, :, None, None]).reshape(B, 3 * M, self.n)
+        K = np.zeros((B, self.n, 3 * M))
         for it in range(self.tuning.iterations):
             if it > 0:
-                Jn, pred = self.stack.jacobian(x_it, self._q)
+                Jn, pred = self._jacobian(x_it, self._q)
                 r = ((self._points - pred) * wk[:, :, None]).reshape(B, 3 * M)
                 H = (Jn * (wk[:, :, None, None] * self.mask[:, None, None, :])).reshape(
-                    B, 3 * M, N_PARAMS
+                    B, 3 * M, self.n
                 )
             innov = r + np.einsum("bij,bj->bi", H, x_it - x_prior)
             HP = H @ P
@@ -183,7 +225,7 @@ class SteeredEKF:
         )
         shrink = np.minimum(1.0, ratio)
         K = np.where(active[:, None, None], (gain * shrink)[:, None, None] * K, 0.0)
-        I_KH = np.eye(N_PARAMS) - K @ H
+        I_KH = np.eye(self.n) - K @ H
         self.P = I_KH @ P @ np.swapaxes(I_KH, 1, 2) + self.r_var[:, None, None] * (
             K @ np.swapaxes(K, 1, 2)
         )
@@ -193,12 +235,17 @@ class SteeredEKF:
         return accepted
 
     def std_ratio(self) -> np.ndarray:
-        """Posterior / prior std per slot (B, 39), 0 on masked-out slots."""
+        """Posterior / prior std per slot (B, n), 0 on masked-out slots."""
         var = np.diagonal(self.P, axis1=1, axis2=2)
         var0 = np.diagonal(self.P0, axis1=1, axis2=2)
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(self.mask, np.sqrt(np.maximum(var, 0.0) / var0), 0.0)
 
-    def predict(self, q: np.ndarray) -> np.ndarray:
-        """Tool points (B, N, 3) of the current estimates at joints q (B, N, 6)."""
-        return self.stack.points(self.x, q)
+    def predict(self, q: np.ndarray, payload_kg: np.ndarray | None = None) -> np.ndarray:
+        """Tool points (B, N, 3) of the current estimates at joints q (B, N, 6) (and, for the
+        elastic states, the declared payload (B,) kg; default: the last batch's)."""
+        if self.elastic is None:
+            return self.stack.points(self.x, q)
+        payload = self.payload_kg if payload_kg is None else np.asarray(payload_kg, float)
+        tau = self.elastic.torques(q, payload)
+        return self.stack.points(self.x[:, :N_PARAMS], self.elastic.link_angles(q, tau, self.x))

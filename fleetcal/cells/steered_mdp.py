@@ -6,7 +6,9 @@ sees the same features wherever it runs.
 
 Action (ACTION_DIM = 4 per arm, each clipped to [-1, 1]; zero = the default EKF):
   0  process noise x 10^(Q_LOG10 a)        forgetting: track faster or average longer
-  1  chi-square gate x 10^(GATE_LOG10 a)   reject more or fewer points
+  1  chi-square gate x 10^(GATE_UP_LOG10 a) for a > 0, x 10^(GATE_LOG10 a) for a < 0:
+     open the gate up to 1000x (a fault or wear moves every point of a batch at once, and
+     the default gate then rejects the very evidence of it), or tighten it 10x (bursts)
   2  Kalman gain x 2^(GAIN_LOG2 a)         take more or less of the correction
   3  forget now: covariance moved max(a, 0)^2 of the way back to its prior
 
@@ -39,7 +41,7 @@ from fleetcal.cells.steered_ekf import Innovations, SteeredEKF, Steering
 
 P_MAX = N_PARAMS
 ACTION_DIM = 4
-Q_LOG10, GATE_LOG10, GAIN_LOG2 = 2.0, 1.0, 1.0
+Q_LOG10, GATE_LOG10, GATE_UP_LOG10, GAIN_LOG2 = 2.0, 1.0, 3.0, 1.0
 OWN_NAMES = (
     "nis_mean",
     "nis_max_over_gate",
@@ -79,7 +81,7 @@ def steering(actions: np.ndarray) -> Steering:
     a = np.clip(np.asarray(actions, float).reshape(-1, ACTION_DIM), -1.0, 1.0)
     return Steering(
         q_scale=10.0 ** (Q_LOG10 * a[:, 0]),
-        gate_scale=10.0 ** (GATE_LOG10 * a[:, 1]),
+        gate_scale=10.0 ** (np.where(a[:, 1] > 0, GATE_UP_LOG10, GATE_LOG10) * a[:, 1]),
         gain=2.0 ** (GAIN_LOG2 * a[:, 2]),
         forget=np.maximum(a[:, 3], 0.0) ** 2,
     )
@@ -144,8 +146,10 @@ class FeatureState:
     def after_update(
         self, x_before: np.ndarray, ekf: SteeredEKF, accepted: np.ndarray, actions: np.ndarray
     ) -> None:
-        """Remember what the last (steered) update did."""
-        self.step = np.where(ekf.mask, (ekf.x - x_before) / ekf.trust, 0.0)
+        """Remember what the last (steered) update did (geometric slots; an elastic filter's
+        compliance and backlash states are not observed slot by slot)."""
+        g = slice(0, P_MAX)
+        self.step = np.where(ekf.mask[:, g], (ekf.x[:, g] - x_before[:, g]) / ekf.trust[:, g], 0.0)
         self.accepted = np.where(np.isfinite(accepted), accepted, self.accepted)
         self.prev_action = np.clip(np.asarray(actions, float).reshape(-1, ACTION_DIM), -1, 1)
 
@@ -182,12 +186,12 @@ class FeatureState:
         self.since_jump = np.where(self.jump, 0.0, np.minimum(self.since_jump + 1, SINCE_JUMP_CAP))
         ref = np.where(np.isfinite(prev_ewma), prev_ewma, resid)
         resid_feat = np.where(measured, resid, np.where(np.isfinite(prev_ewma), prev_ewma, 1.0))
-        std = ekf.std_ratio()
-        m = ekf.mask
+        std = ekf.std_ratio()[:, :P_MAX]
+        m = ekf.mask[:, :P_MAX]
         log_std = np.where(m, _log10(std, -4.0, 1.0), 0.0)
         k = np.maximum(m.sum(axis=1), 1)
-        var = np.diagonal(ekf.P, axis1=1, axis2=2).sum(axis=1)
-        var0 = np.diagonal(ekf.P0, axis1=1, axis2=2).sum(axis=1)
+        var = np.diagonal(ekf.P, axis1=1, axis2=2)[:, :P_MAX].sum(axis=1)
+        var0 = np.diagonal(ekf.P0, axis1=1, axis2=2)[:, :P_MAX].sum(axis=1)
         self.nis_feature = np.where(measured, _log10(nis_mean, -2.0, 4.0) / 2.0, 0.0)
         own = np.zeros((R, N_OWN))
         own[:, 0] = self.nis_feature

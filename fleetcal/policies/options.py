@@ -68,6 +68,15 @@ class EKFOptions(_Options):
     iterations: Annotated[int, Field(ge=1, le=100)] = 2
 
 
+class ElasticEKFOptions(EKFOptions):
+    """``ekf_elastic``: the EKF with joint compliance and backlash states."""
+
+    model_sigma_um: Annotated[float, Field(ge=0, le=1e5)] = 15.0
+    compliance_prior: Annotated[float, Field(gt=0, le=1.0)] = 1e-4
+    backlash_prior_arcmin: Annotated[float, Field(gt=0, le=600.0)] = 2.0
+    backlash_drift_arcmin_per_sqrt_h: Annotated[float, Field(ge=0, le=600.0)] = 0.3
+
+
 class RLOptions(_Options):
     """``rl``: the learned calibrator; ``checkpoint`` is a path (default: the shipped one)."""
 
@@ -83,6 +92,7 @@ MODELS: dict[str, type[_Options]] = {
     "lm_elastic": ElasticLMOptions,
     "iterative_jacobian": IterativeJacobianOptions,
     "ekf": EKFOptions,
+    "ekf_elastic": ElasticEKFOptions,
     "rl": RLOptions,
     "none": NoOptions,
 }

@@ -7,6 +7,7 @@ from typing import Any
 
 from fleetcal.cells.errors import ConfigError
 from fleetcal.policies.base import Calibrator
+from fleetcal.policies.elastic_kalman import ElasticKalmanCalibrator
 from fleetcal.policies.elasto_geometric import ElastoGeometricCalibrator
 from fleetcal.policies.iterative_jacobian import IterativeJacobianCalibrator
 from fleetcal.policies.kalman import KalmanCalibrator
@@ -18,6 +19,7 @@ KINDS: dict[str, type[Calibrator]] = {
     "lm_elastic": ElastoGeometricCalibrator,
     "iterative_jacobian": IterativeJacobianCalibrator,
     "ekf": KalmanCalibrator,
+    "ekf_elastic": ElasticKalmanCalibrator,
     "none": NoCalibration,
 }
 

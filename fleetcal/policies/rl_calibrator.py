@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from fleetcal.cells.arm_stack import ArmStack
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_batch_mdp import pad_batches
 from fleetcal.cells.cell_sim import MeasurementBatch
-from fleetcal.cells.steered_ekf import SteeredEKF
+from fleetcal.cells.elastic_states import ElasticPrior
+from fleetcal.cells.steered_ekf import ELASTIC_TUNING, EkfTuning
 from fleetcal.cells.steered_mdp import (
     ACTION_DIM,
     N_NEIGHBOUR,
@@ -33,6 +33,7 @@ from fleetcal.cells.steered_mdp import (
     steering,
 )
 from fleetcal.policies.base import CalibrationProblem, Calibrator
+from fleetcal.policies.elastic_kalman import build_filter
 from fleetcal.policies.options import check_options
 from fleetcal.policies.policy_checkpoint import NumpyActor, load_actor, shipped_checkpoint
 
@@ -58,15 +59,10 @@ class RLCalibrator(Calibrator):
 
     def reset(self, problem: CalibrationProblem) -> np.ndarray:
         x = super().reset(problem)
-        mask = np.zeros((1, len(x)), bool)
-        mask[0, problem.identifiable] = True
-        self.ekf = SteeredEKF(
-            ArmStack([problem.geom]),
-            mask,
-            problem.prior_sigma[None],
-            problem.trust_region[None],
-            np.array([problem.meas_sigma_m]),
-        )
+        # Checkpoints from before the elastic filter carry no "estimator": they steer the EKF.
+        elastic = self.metadata.get("estimator", "ekf") == "ekf_elastic"
+        tuning = ELASTIC_TUNING if elastic else EkfTuning()
+        self.ekf = build_filter(problem, tuning, ElasticPrior() if elastic else None)
         self.features = FeatureState(1)
         self.last_action = np.zeros(ACTION_DIM)
         self.k = 0
@@ -78,7 +74,10 @@ class RLCalibrator(Calibrator):
 
     def _observe(self, batches: list[MeasurementBatch], ctx: IterationContext) -> None:
         q, p, w = pad_batches([batches])
-        self._inn = self.ekf.innovations(q, p, w, np.array([ctx.period_s]))
+        payload = None
+        if self.ekf.elastic is not None:
+            payload = np.array([ctx.payload_fraction]) * self.ekf.elastic.rated
+        self._inn = self.ekf.innovations(q, p, w, np.array([ctx.period_s]), payload)
         self._obs = self.features.observe(self._inn, self.ekf, context_arrays([ctx]), None)
         self._for = batches
 
@@ -115,5 +114,8 @@ class RLCalibrator(Calibrator):
         self.features.after_update(x_before, self.ekf, accepted, action)
         self.last_action = action[0]
         self.k += 1
-        self.x = self.ekf.x[0].copy()
+        self.x = self.ekf.geometric_x[0].copy()
         return self.x.copy()
+
+    def predict(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
+        return self.ekf.predict(np.asarray(q, float)[None], np.array([payload_kg]))[0]

@@ -33,6 +33,7 @@ from fleetcal.cells.steered_cell import SteeredCells, World
 from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM
 
 SUB_MM = 1.0
+ESTIMATORS = ("ekf", "ekf_elastic")  # the filter the policy steers (steered_ekf.py)
 
 
 class CalibrationVecEnv(VecEnv):
@@ -48,9 +49,18 @@ class CalibrationVecEnv(VecEnv):
         reward: RewardConfig | None = None,
         max_episode_length: int = 80,
         device: str = "cpu",
+        estimator: str = "ekf",
     ) -> None:
+        if estimator not in ESTIMATORS:
+            raise ValueError(f"estimator {estimator!r}: expected one of {ESTIMATORS}")
         self.cells = SteeredCells(
-            world, arms_per_cell, episode_offset, neighbours, cell_critic, reward
+            world,
+            arms_per_cell,
+            episode_offset,
+            neighbours,
+            cell_critic,
+            reward,
+            elastic=estimator == "ekf_elastic",
         )
         self.device = device
         self.num_envs = self.cells.R
@@ -64,6 +74,7 @@ class CalibrationVecEnv(VecEnv):
             "action_dim": ACTION_DIM,
             "neighbours": neighbours,
             "cell_critic": cell_critic,
+            "estimator": estimator,
         }
         self._return = np.zeros(self.num_envs)
         self._finished: list[dict[str, float]] = []

@@ -46,6 +46,7 @@ training:
   episode_offset: 5000000        # training worlds never coincide with evaluation episodes
   neighbours: true
   cell_critic: true
+  estimator: ekf_elastic         # the filter the policy steers: ekf (geometric) or ekf_elastic
 reward:
   kind: multi_objective
   action_cost: 0.005

@@ -131,6 +131,7 @@ def make_env(cfg: dict[str, Any], seed: int) -> CalibrationVecEnv:
         neighbours=bool(tr.get("neighbours", True)),
         cell_critic=bool(tr.get("cell_critic", True)),
         reward=reward,
+        estimator=str(tr.get("estimator", "ekf")),
         max_episode_length=int(RegimeRanges.from_dict(cfg.get("regimes")).horizon[1]),
     )
 
@@ -279,6 +280,7 @@ def _metadata(
         "arms_per_cell": env.cfg["arms_per_cell"],
         "neighbours": env.cfg["neighbours"],
         "cell_critic": env.cfg["cell_critic"],
+        "estimator": env.cfg["estimator"],
         "ppo_iterations": int(res.iterations),
         "agent_steps": int(env.agent_steps),
         "train_wall_s": float(res.wall_s),

@@ -12,6 +12,9 @@ regime:
 - iterative_jacobian: step gain on the damped Gauss-Newton step (default 0.35).
 - ekf: process noise, both random-walk rates scaled together (default 10 um and 0.003 deg per
   sqrt(h)); larger means shorter memory.
+- ekf_elastic: the chi-square gate (default 16.27, the 99.9 % point of 3 dof): a fault or wear
+  moves every point of a batch, which a tight gate rejects, while bursts need it tight; and
+  the process noise, as for ekf.
 
 The default of every axis is a grid point too, so the oracle is never worse than the best
 default on E_T.
@@ -26,6 +29,7 @@ DEFAULT_CLASSICS: tuple[CalibratorEntry, ...] = (
     CalibratorEntry(name="lm_elastic", kind="lm_elastic"),
     CalibratorEntry(name="iterative_jacobian", kind="iterative_jacobian"),
     CalibratorEntry(name="ekf", kind="ekf"),
+    CalibratorEntry(name="ekf_elastic", kind="ekf_elastic"),
 )
 
 LM_WINDOWS = (5, 10, 20)
@@ -34,12 +38,14 @@ IJ_GAINS = (0.2, 0.5, 0.8)
 EKF_NOISE_SCALES = (3.0, 10.0, 30.0, 100.0)
 EKF_LENGTH_UM_PER_SQRT_H = 10.0  # KalmanCalibrator's defaults, scaled together
 EKF_ANGLE_DEG_PER_SQRT_H = 0.003
+EKF_ELASTIC_GATES = (100.0, 1e6)
+EKF_ELASTIC_NOISE_SCALES = (10.0,)
 
 
-def _ekf(scale: float) -> CalibratorEntry:
+def _ekf(scale: float, kind: str = "ekf") -> CalibratorEntry:
     return CalibratorEntry(
-        name=f"ekf[noise x{scale:g}]",
-        kind="ekf",
+        name=f"{kind}[noise x{scale:g}]",
+        kind=kind,
         options={
             "drift_length_um_per_sqrt_h": EKF_LENGTH_UM_PER_SQRT_H * scale,
             "drift_angle_deg_per_sqrt_h": EKF_ANGLE_DEG_PER_SQRT_H * scale,
@@ -69,4 +75,11 @@ def oracle_grid() -> tuple[CalibratorEntry, ...]:
             for g in IJ_GAINS
         ),
         *(_ekf(s) for s in EKF_NOISE_SCALES),
+        *(
+            CalibratorEntry(
+                name=f"ekf_elastic[gate {g:g}]", kind="ekf_elastic", options={"gate": g}
+            )
+            for g in EKF_ELASTIC_GATES
+        ),
+        *(_ekf(s, "ekf_elastic") for s in EKF_ELASTIC_NOISE_SCALES),
     )

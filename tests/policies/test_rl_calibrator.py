@@ -1,5 +1,6 @@
 """RLCalibrator: the shipped checkpoint loads and calibrates; at zero action it is the default
-EKF; the deployed view equals the training env's; the numpy actor equals the torch one."""
+filter it steers; the deployed view equals the training env's; the numpy actor equals the
+torch one."""
 
 from __future__ import annotations
 
@@ -60,9 +61,10 @@ def actor(zero: bool = True, seed: int = 0) -> SteeringMLPModel:
     return model
 
 
-def saved(tmp_path, zero: bool = True) -> str:
-    meta = {"hidden_dims": [32, 16], "activation": "elu"}
-    return str(save_actor(actor(zero), tmp_path / ("zero.pt" if zero else "rand.pt"), meta))
+def saved(tmp_path, zero: bool = True, estimator: str = "ekf") -> str:
+    meta = {"hidden_dims": [32, 16], "activation": "elu", "estimator": estimator}
+    name = f"{'zero' if zero else 'rand'}_{estimator}.pt"
+    return str(save_actor(actor(zero), tmp_path / name, meta))
 
 
 def rl_entry(path: str) -> CalibratorEntry:
@@ -82,13 +84,14 @@ def test_missing_checkpoint_names_the_path(tmp_path):
         make_calibrator("rl", {"checkpoint": str(tmp_path / "nope.pt")})
 
 
+@pytest.mark.parametrize("estimator", ["ekf", "ekf_elastic"])
 @pytest.mark.parametrize("robot", ["ur5", "irb120"])
-def test_zero_action_policy_is_the_default_ekf(tmp_path, robot):
-    """A policy whose output is zero turns the calibrator into the default EKF, update by
-    update, fault included."""
+def test_zero_action_policy_is_the_default_filter(tmp_path, robot, estimator):
+    """A policy whose output is zero turns the calibrator into the default filter it steers
+    (the EKF, or the elasto-geometric EKF), update by update, fault included."""
     loaded = short(robot)
-    rl = run_episode(loaded, rl_entry(saved(tmp_path)), 1)
-    ekf = run_episode(loaded, CalibratorEntry(name="ekf", kind="ekf"), 1)
+    rl = run_episode(loaded, rl_entry(saved(tmp_path, estimator=estimator)), 1)
+    ekf = run_episode(loaded, CalibratorEntry(name=estimator, kind=estimator), 1)
     np.testing.assert_allclose(rl.final_x, ekf.final_x, rtol=0, atol=1e-12)
     np.testing.assert_allclose(rl.trace_mm, ekf.trace_mm, rtol=0, atol=1e-9)
 
@@ -116,15 +119,17 @@ disturbances:
 """
 
 
+@pytest.mark.parametrize("estimator", ["ekf", "ekf_elastic"])
 @pytest.mark.parametrize("text", [SHORT.format(robot="ur5"), TWO_ARMS], ids=["one", "two"])
-def test_deployed_calibrator_sees_what_the_env_sees(tmp_path, text):
+def test_deployed_calibrator_sees_what_the_env_sees(tmp_path, text, estimator):
     """Driven by the same (non-zero) actor, the training env (neighbour features on) and
     RLCalibrator through `fleetcal run`'s loop reach the same estimates and final error."""
-    path = saved(tmp_path, zero=False)
+    path = saved(tmp_path, zero=False, estimator=estimator)
     loaded = scenario_from_text(text)
     res = run_episode(loaded, rl_entry(path), 3)
     policy, _ = load_actor(path)
-    cells = SteeredCells(FixedWorld(loaded), [len(loaded.arms)], episode_offset=3)
+    elastic = estimator == "ekf_elastic"
+    cells = SteeredCells(FixedWorld(loaded), [len(loaded.arms)], episode_offset=3, elastic=elastic)
     for _ in range(loaded.scenario.iterations):
         with torch.inference_mode():
             a = policy(torch.from_numpy(cells.obs)).numpy()

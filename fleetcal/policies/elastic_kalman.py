@@ -1,0 +1,89 @@
+"""Elasto-geometric EKF: the EKF's random-walk memory over lm_elastic's model.
+
+The state is the identifiable geometry plus each joint's compliance c and backlash b, with
+link angles q - c * tau - b * sign(tau) from the nominal arm's torques at the declared payload
+(cells/elastic_states.py). It is the steered filter of the learned calibrator at zero action,
+run on its own: the classic the policy starts from and is judged against.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fleetcal.cells.arm_stack import ArmStack
+from fleetcal.cells.calibration_mdp import IterationContext
+from fleetcal.cells.cell_batch_mdp import pad_batches
+from fleetcal.cells.cell_sim import MeasurementBatch
+from fleetcal.cells.elastic_states import ElasticModel, ElasticPrior
+from fleetcal.cells.params import N_PARAMS
+from fleetcal.cells.steered_ekf import CHI2_3DOF_999, EkfTuning, SteeredEKF, Steering
+from fleetcal.policies.base import CalibrationProblem, Calibrator
+from fleetcal.policies.options import check_options
+
+
+def build_filter(
+    problem: CalibrationProblem, tuning: EkfTuning, prior: ElasticPrior | None
+) -> SteeredEKF:
+    """One arm's steered filter (elastic when prior is given) over the problem's subset."""
+    mask = np.zeros((1, N_PARAMS), bool)
+    mask[0, problem.identifiable] = True
+    elastic = ElasticModel([problem.geom], prior) if prior is not None else None
+    return SteeredEKF(
+        ArmStack([problem.geom]),
+        mask,
+        problem.prior_sigma[None],
+        problem.trust_region[None],
+        np.array([problem.meas_sigma_m]),
+        tuning,
+        elastic,
+    )
+
+
+class ElasticKalmanCalibrator(Calibrator):
+    name = "ekf_elastic"
+
+    def __init__(
+        self,
+        model_sigma_um: float = 15.0,
+        drift_length_um_per_sqrt_h: float = 10.0,
+        drift_angle_deg_per_sqrt_h: float = 0.003,
+        period_s: float = 60.0,
+        gate: float = CHI2_3DOF_999,
+        iterations: int = 2,
+        compliance_prior: float = 1e-4,
+        backlash_prior_arcmin: float = 2.0,
+        backlash_drift_arcmin_per_sqrt_h: float = 0.3,
+    ) -> None:
+        check_options("ekf_elastic", {k: v for k, v in locals().items() if k != "self"})
+        self.tuning = EkfTuning(
+            model_sigma_um,
+            drift_length_um_per_sqrt_h,
+            drift_angle_deg_per_sqrt_h,
+            period_s,
+            gate,
+            iterations,
+        )
+        self.prior = ElasticPrior(
+            compliance_sigma=compliance_prior,
+            backlash_sigma_arcmin=backlash_prior_arcmin,
+            backlash_drift_arcmin_per_sqrt_h=backlash_drift_arcmin_per_sqrt_h,
+        )
+
+    def reset(self, problem: CalibrationProblem) -> np.ndarray:
+        x = super().reset(problem)
+        self.ekf = build_filter(problem, self.tuning, self.prior)
+        return x
+
+    def update(
+        self, batches: list[MeasurementBatch], context: IterationContext | None = None
+    ) -> np.ndarray:
+        period = context.period_s if context is not None else self.tuning.period_s
+        payload = context.payload_fraction * self.ekf.elastic.rated if context else np.zeros(1)
+        q, p, w = pad_batches([batches])
+        inn = self.ekf.innovations(q, p, w, np.array([period]), np.atleast_1d(payload))
+        self.ekf.update(inn, Steering.neutral(1))
+        self.x = self.ekf.geometric_x[0].copy()
+        return self.x.copy()
+
+    def predict(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
+        return self.ekf.predict(np.asarray(q, float)[None], np.array([payload_kg]))[0]
