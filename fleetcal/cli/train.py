@@ -29,11 +29,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     t.add_argument("--no-neighbours", action="store_true", help="ablation: no neighbour stats")
     t.add_argument("--per-arm-critic", action="store_true", help="ablation: no cell critic")
+    t.add_argument(
+        "--actor",
+        choices=["mlp", "gru"],
+        default="mlp",
+        help="actor network: feed-forward (mlp, the config's) or recurrent (gru)",
+    )
+    t.add_argument(
+        "--estimator",
+        choices=["ekf", "ekf_elastic"],
+        help="the filter the policy steers (default: the config's)",
+    )
     t.set_defaults(func=_train)
 
 
 def _train(args: argparse.Namespace) -> int:
-    from fleetcal.policies.training import load_train_config, train
+    from fleetcal.policies.training import load_train_config, recurrent_actor, train
 
     for p, what in ((args.config, "--config"), (args.resume, "--resume")):
         if p is not None and not p.is_file():
@@ -47,6 +58,10 @@ def _train(args: argparse.Namespace) -> int:
         cfg.setdefault("reward", {})["kind"] = args.reward
     tr["neighbours"] = tr.get("neighbours", True) and not args.no_neighbours
     tr["cell_critic"] = tr.get("cell_critic", True) and not args.per_arm_critic
+    if args.estimator:
+        tr["estimator"] = args.estimator
+    if args.actor == "gru":
+        cfg["runner"]["actor"] = recurrent_actor(cfg["runner"]["actor"])
     res = train(cfg, args.iterations, args.out, args.log_dir, args.seed, args.resume)
     print(f"trained in {res.wall_s:.0f} s; final mean episode return {res.final_reward:.3f}")
     print(f"checkpoint: {res.checkpoint}")

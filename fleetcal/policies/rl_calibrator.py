@@ -64,12 +64,17 @@ class RLCalibrator(Calibrator):
         tuning = ELASTIC_TUNING if elastic else EkfTuning()
         self.ekf = build_filter(problem, tuning, ElasticPrior() if elastic else None)
         self.features = FeatureState(1)
+        self.hidden = self.policy.initial_state(1) if self.policy.recurrent else None
         self.last_action = np.zeros(ACTION_DIM)
         self.k = 0
         return x
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """Deterministic action (the policy's mean) for observations (n, OBS_DIM)."""
+        """Deterministic action (the policy's mean) for observations (n, OBS_DIM); a recurrent
+        policy carries its hidden state from update to update of the episode."""
+        if self.hidden is not None:
+            action, self.hidden = self.policy.step(obs, self.hidden)
+            return action.astype(float)
         return self.policy(obs).astype(float)
 
     def _observe(self, batches: list[MeasurementBatch], ctx: IterationContext) -> None:

@@ -4,12 +4,13 @@ The action steers the EKF (steered_mdp), and zero is the untouched filter, so ze
 layer makes the initial policy *be* the strongest classic; PPO then departs only where that
 pays. Plugs into rsl-rl through its own extension point: `class_name:
 fleetcal.policies.steering_actor:SteeringMLPModel` in the runner
-config's `actor` section.
+config's `actor` section. SteeringRNNModel is the recurrent variant (a GRU in front of the
+MLP head), for the memory comparison in the model card.
 """
 
 from __future__ import annotations
 
-from rsl_rl.models import MLPModel
+from rsl_rl.models import MLPModel, RNNModel
 from torch import nn
 
 
@@ -21,6 +22,14 @@ def zero_last_layer(mlp: nn.Module) -> None:
 
 class SteeringMLPModel(MLPModel):
     """rsl-rl MLPModel with a zeroed output layer (mean action 0 at initialisation)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        zero_last_layer(self.mlp)
+
+
+class SteeringRNNModel(RNNModel):
+    """rsl-rl RNNModel (GRU or LSTM, then an MLP head) with a zeroed output layer."""
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)

@@ -77,6 +77,20 @@ class TrainResult:
         return float(np.mean(tail)) if tail else float("nan")
 
 
+def recurrent_actor(actor_cfg: dict[str, Any], hidden: int = 64) -> dict[str, Any]:
+    """The recurrent variant of an actor config: a GRU of `hidden` units in front of one MLP
+    layer of the same width, same activation, normaliser and distribution."""
+    out = copy.deepcopy(actor_cfg)
+    out.update(
+        class_name="fleetcal.policies.steering_actor:SteeringRNNModel",
+        rnn_type="gru",
+        rnn_hidden_dim=hidden,
+        rnn_num_layers=1,
+        hidden_dims=[hidden],
+    )
+    return out
+
+
 def fixed_normaliser(obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Mean and std for the actor input (see module docstring)."""
     mean, std = obs.mean(0), obs.std(0)
