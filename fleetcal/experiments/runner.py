@@ -25,6 +25,7 @@ from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.episode import EpisodeResult, run_episode
 from fleetcal.experiments.provenance import stamp
+from fleetcal.policies.options import check_options
 from fleetcal.policies.registry import option_names
 
 RESULTS_SCHEMA = "fleetcal.results/1"
@@ -63,12 +64,17 @@ def check_calibrators(loaded: LoadedScenario, names: list[str] | None) -> list[C
         entries = chosen
     for entry in entries:
         valid = option_names(entry.kind)
+        where = f"calibrators.{index.get(entry.name, 0)}"
         for key in entry.options:
             if key not in valid:
                 raise loaded.doc.error(
-                    f"calibrators.{index.get(entry.name, 0)}.options.{key}",
+                    f"{where}.options.{key}",
                     f"unknown option for kind '{entry.kind}'; valid: {valid}",
                 )
+        try:  # values too, before any episode runs: the error names the file and line
+            check_options(entry.kind, dict(entry.options))
+        except ConfigError as exc:
+            raise loaded.doc.error(f"{where}.{exc.field}", exc.message) from None
     return entries
 
 

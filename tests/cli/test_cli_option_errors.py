@@ -99,3 +99,14 @@ def test_unknown_scenario_name():
 def test_unknown_factory_scheduler():
     err = _fail("factory", "fleet_factory", "--schedulers", "detector,magic")
     assert "--schedulers" in err and "magic" in err
+
+
+def test_bad_calibrator_option_value_names_file_and_line(tmp_path):
+    """A wrong option value is caught before any episode, with the file and line of the key."""
+    path = tmp_path / "bad_opt.yaml"
+    path.write_text(
+        "name: bad_opt\niterations: 3\ncell:\n  robots:\n    - {id: r0, model: ur5}\n"
+        "calibrators:\n  - name: lm\n    kind: lm\n    options:\n      max_nfev: 1.5\n"
+    )
+    err = _fail("run", str(path), "--no-plots", cwd=tmp_path)
+    assert f"{path}:10:" in err and "calibrators.0.options.max_nfev" in err and "1.5" in err

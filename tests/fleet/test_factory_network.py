@@ -2,7 +2,10 @@
 process, real zenoh on 127.0.0.1. Every arm drifts past a very low limit at once, so the
 scheduler must queue them under k-per-cell and the overlap pairs: nothing may be violated."""
 
+import contextlib
 import json
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -48,28 +51,27 @@ def test_tiny_comparison_completes_without_constraint_violations(tmp_path):
     path = tmp_path / "tiny.factory.yml"
     path.write_text(yaml.safe_dump(settings))
     out = tmp_path / "out"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "fleetcal.cli.factory",
-            "factory",
-            str(SCENARIO),
-            "--settings",
-            str(path),
-            "--iterations",
-            "12",
-            "--schedulers",
-            "periodic,threshold",
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
+    argv = [sys.executable, "-m", "fleetcal.cli.factory", "factory", str(SCENARIO)]
+    argv += ["--settings", str(path), "--iterations", "12", "--schedulers", "periodic,threshold"]
+    # Its own process group: on a timeout the coordinator it started dies with it.
+    proc = subprocess.Popen(
+        [*argv, "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
         text=True,
-        timeout=50,
         cwd=ROOT,
+        start_new_session=True,
     )
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    try:
+        stdout, stderr = proc.communicate(timeout=50)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        stdout, stderr = proc.communicate()
+        pytest.fail("fleetcal factory took over 50 s: " + stderr[-2000:])
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0, stdout[-3000:] + stderr[-3000:]
     doc = json.loads((out / "factory.json").read_text())
     assert set(doc["schedulers"]) == {"periodic", "threshold"}
     for name, r in doc["schedulers"].items():
@@ -82,4 +84,4 @@ def test_tiny_comparison_completes_without_constraint_violations(tmp_path):
     # all three arms past the limit at once: the IRB overlaps both UR5s, so it waited
     assert thr["calibrations_by_reason"].get("limit", 0) >= 3
     assert thr["downtime_fraction"] > 0
-    assert "fleet_factory" in proc.stdout
+    assert "fleet_factory" in stdout
