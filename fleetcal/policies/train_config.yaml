@@ -1,4 +1,4 @@
-# Training configuration of the shipped EKF-steering policy.
+# Training configuration of the shipped policy: it steers the elasto-geometric EKF.
 # `runner` is passed unchanged to rsl-rl's OnPolicyRunner (its own format: `class_name` picks
 # each class, everything else is that class's keyword arguments; a typo raises).
 # `training`, `reward` and `regimes` are fleetcal's (training.py, regimes.RegimeRanges).
@@ -41,14 +41,16 @@ training:
   iterations: 600
   max_wall_s: 1140               # the shipped run's budget: 19 min wall, then export
   guard_every: 10                # divergence-guard check and native checkpoint every N its
-  collapse_drop: 1.0             # roll back when the mean return falls this far below the median
+  collapse_drop: 0.1             # roll back when the mean return falls this far below the median
+                                 # (time_weighted returns are ~ -0.1; the shipped run's largest
+                                 # chunk-to-median drop was 0.028)
   baseline_steps: 100             # the longest horizon: the default EKF's return is logged
   episode_offset: 5000000        # training worlds never coincide with evaluation episodes
   neighbours: true
   cell_critic: true
   estimator: ekf_elastic         # the filter the policy steers: ekf (geometric) or ekf_elastic
 reward:
-  kind: multi_objective
+  kind: time_weighted            # -E_k+1 / E_0 / K per update: the return is -E_T / E_0
   action_cost: 0.005
 regimes:
   horizon: [40, 100]             # long episodes: fewer world builds per sample
