@@ -35,6 +35,7 @@ def _run_coordinator(args: argparse.Namespace) -> int:
             db=args.db,
             router=True if args.router else None,
             site=args.site,
+            group=args.group,
             http_port=args.http_port,
         )
     except ValidationError as exc:  # one line naming the field, exit 2 (bad input)
@@ -102,6 +103,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--db", metavar="PATH", help="SQLite journal (default fleetcal-coordinator.db)")
     p.add_argument("--router", action="store_true", help="run the zenoh session in router mode")
     p.add_argument("--site", help="site name in the key expressions (default 'site')")
+    p.add_argument(
+        "--group",
+        help="cell group: this coordinator is the shard fleetcal/SITE/GROUP/** (default: none)",
+    )
     p.add_argument(
         "--http-port",
         type=int,

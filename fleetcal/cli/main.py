@@ -1,5 +1,5 @@
-"""`fleetcal`: run | scenarios | report | bench | coordinator | factory | train | evaluate |
-export | render.
+"""`fleetcal`: run | scenarios | report | bench | coordinator | router | status | factory | train
+| evaluate | export | render.
 
 Bad input (ConfigError) prints one clear line naming file, line and field and exits 2.
 """
@@ -22,12 +22,22 @@ COMMANDS = (
     "fleetcal.cli.report",
     "fleetcal.cli.bench",
     "fleetcal.cli.coordinator",
+    "fleetcal.cli.router",
+    "fleetcal.cli.status",
     "fleetcal.cli.train",
     "fleetcal.cli.evaluate",
     "fleetcal.cli.export",
     "fleetcal.cli.factory",
     "fleetcal.cli.render",
 )
+
+#: commands that parse and run without the rest of the CLI: a daemon or a status probe should
+#: not wait seconds for torch, which other commands' options import
+STANDALONE = {
+    "coordinator": "fleetcal.cli.coordinator",
+    "router": "fleetcal.cli.router",
+    "status": "fleetcal.cli.status",
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,6 +52,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] in STANDALONE:
+        from fleetcal.cli.standalone import run_standalone
+
+        return run_standalone(importlib.import_module(STANDALONE[argv[0]]).register, argv)
     console = Console(stderr=True)
     args = build_parser().parse_args(argv)
     try:

@@ -24,8 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fleetcal.fleet.agent import RobotTelemetryAgent, agent_config
+from fleetcal.fleet.agent import CoordinatorPresence, RobotTelemetryAgent, agent_config
 from fleetcal.fleet.codec import Command, Telemetry
+from fleetcal.fleet.keys import shard_prefix
 from fleetcal.fleet.transport import Transport
 
 
@@ -63,6 +64,11 @@ class SimResult:
     overlap_violations: int = 0
     ticks_late: int = 0
     executed: list[str] = field(default_factory=list)  # recalibrations carried out, by cmd id
+    #: records published while the shard's coordinator token was absent (kept producing)
+    published_coordinator_down: int = 0
+    coordinator_outages: int = 0
+    #: robot -> [cmd_id, status] its telemetry reported last (its last calibration)
+    last_reported: dict[str, list[str]] = field(default_factory=dict)
 
 
 def run(spec: dict) -> SimResult:
@@ -87,6 +93,8 @@ def run(spec: dict) -> SimResult:
     )
     robots: dict[str, SimRobot] = {}
     agents: list[RobotTelemetryAgent] = []
+    prefix = shard_prefix(spec["site"], spec.get("group"))
+    presence = CoordinatorPresence(tr, prefix)
     for cell, ids in spec["cells"].items():
         agents.append(
             RobotTelemetryAgent(
@@ -96,6 +104,8 @@ def run(spec: dict) -> SimResult:
                 ids,
                 batch=spec.get("batch", True),
                 transport=tr,
+                group=spec.get("group"),
+                presence=presence,
             )
         )
         for r in ids:
@@ -163,7 +173,10 @@ def run(spec: dict) -> SimResult:
                             sent_at=wall,
                         )
                     )
-                res.published += ag.publish(recs)
+                sent = ag.publish(recs)
+                res.published += sent
+                if not presence.online:
+                    res.published_coordinator_down += sent
         i += 1
         next_tick += 1.0 / rate
         delay = next_tick - time.monotonic()
@@ -180,6 +193,10 @@ def run(spec: dict) -> SimResult:
         time.sleep(0.01)
     res.duplicates = sum(a.counters["duplicates"] for a in agents)
     res.calibrations = {r: rb.calibrations for r, rb in robots.items() if rb.calibrations}
+    res.coordinator_outages = presence.outages
+    res.last_reported = {
+        r: list(ag.last_command(r)) for ag in agents for r in ag.robot_ids if ag.last_command(r)[0]
+    }
     for ag in agents:
         ag.close()
     tr.close()

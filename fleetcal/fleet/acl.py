@@ -12,7 +12,9 @@ cell gateway) has its own subject, matched by username (usrpwd) or by certificat
   does not filter; toward each robot only that robot's ``cmd`` key is let out);
 - operators may query the status and control queryables; robots may not;
 - declarations the coordinator sends (its subscriptions, its liveliness watch, its
-  queryables) are allowed out, so routing works.
+  queryables) are allowed out, so routing works;
+- robots may watch the coordinator's own liveliness token (``<prefix>/coordinator``), so they
+  know when their coordinator is gone.
 
 The result is the ``access_control`` section of the coordinator's zenoh config.
 """
@@ -59,6 +61,13 @@ def fleet_acl(
     root = f"fleetcal/{site}"
     rules = [
         _rule("coordinator-declarations", COORDINATOR_OUT, ["egress"], [f"{root}/**"]),
+        _rule("coordinator-presence", ["liveliness_token"], ["egress"], [f"{root}/coordinator"]),
+        _rule(
+            "coordinator-watch",
+            ["declare_liveliness_subscriber", "liveliness_query"],
+            ["ingress"],
+            [f"{root}/coordinator"],
+        ),
     ]
     subjects: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
@@ -81,7 +90,13 @@ def fleet_acl(
         policies.append(
             {
                 "id": f"policy-{name}",
-                "rules": [f"in-{name}", f"cmd-to-{name}", "coordinator-declarations"],
+                "rules": [
+                    f"in-{name}",
+                    f"cmd-to-{name}",
+                    "coordinator-declarations",
+                    "coordinator-presence",
+                    "coordinator-watch",
+                ],
                 "subjects": [f"subject-{name}"],
             }
         )

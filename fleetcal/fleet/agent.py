@@ -7,6 +7,12 @@ once. Commands re-sent by the coordinator (same
 ``cmd_id``) are not handed out again; the agent re-acks them with the last status instead,
 which is what makes re-sends and coordinator restarts safe.
 
+When the coordinator is gone (its liveliness token ``<prefix>/coordinator`` vanished) nothing
+changes for the robots: they keep producing with their last calibration, keep publishing (zenoh
+routes the samples to nobody) and keep reporting the last command they acked, so a restarted
+coordinator learns from the first records which calibrations finished meanwhile.
+``coordinator_online`` and ``coordinator_outages`` tell the caller what happened.
+
 Typical use in a runner::
 
     agent = RobotTelemetryAgent("tcp/127.0.0.1:7447", "site", "cell1", ["r1", "r2"])
@@ -76,6 +82,21 @@ def agent_config(
     )
 
 
+class CoordinatorPresence:
+    """Whether a shard's coordinator is up, from its liveliness token: one watch per session,
+    however many cells the session's agents serve."""
+
+    def __init__(self, transport: Transport, prefix: str) -> None:
+        self.online = False
+        self.outages = 0  # times the token went away while watched
+        transport.watch_liveliness(keys.coordinator_token(prefix), self._on_change)
+
+    def _on_change(self, _key: str, alive: bool) -> None:
+        if self.online and not alive:
+            self.outages += 1
+        self.online = alive
+
+
 class RobotTelemetryAgent:
     def __init__(
         self,
@@ -89,8 +110,12 @@ class RobotTelemetryAgent:
         user: str | None = None,
         password: str | None = None,
         transport: Transport | None = None,
+        group: str | None = None,
+        presence: CoordinatorPresence | None = None,
     ) -> None:
-        self.site = keys.check_name(site, "site")
+        keys.check_name(site, "site")
+        #: the shard prefix of every key (``site`` or ``site/group``)
+        self.site = site = keys.shard_prefix(site, group)
         self.cell = keys.check_name(cell, "cell")
         self.robot_ids = [keys.check_name(r, "robot") for r in robot_ids]
         self.batch = batch
@@ -124,6 +149,16 @@ class RobotTelemetryAgent:
             [keys.cell_cmds(site, cell)] if batch else [keys.cmd(site, cell, r) for r in robot_ids]
         ):
             self.transport.subscribe(key, on_cmd)
+        #: the coordinator's presence (agents of several cells on one session may share one)
+        self.presence = presence or CoordinatorPresence(self.transport, site)
+
+    @property
+    def coordinator_online(self) -> bool:
+        return self.presence.online
+
+    @property
+    def coordinator_outages(self) -> int:
+        return self.presence.outages
 
     # ---------------------------------------------------------------- telemetry
     def _complete(self, rec: Telemetry | Mapping, now: float) -> Telemetry:
@@ -208,6 +243,10 @@ class RobotTelemetryAgent:
         tok = self._tokens.pop(robot_id, None)
         if tok is not None:
             self.transport.drop_token(tok)
+
+    def last_command(self, robot_id: str) -> tuple[str, str]:
+        """(cmd_id, status) of the last ack ``robot_id`` sent: what its telemetry reports."""
+        return self._last.get(robot_id, ("", ""))
 
     def close(self) -> None:
         """Close the session (if this agent opened it) or withdraw this cell's tokens."""

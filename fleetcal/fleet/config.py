@@ -11,7 +11,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from fleetcal.fleet.detector import ChartLimits, TriggerConfig, fleet_arl0
-from fleetcal.fleet.keys import check_name
+from fleetcal.fleet.keys import check_name, shard_prefix
 from fleetcal.fleet.scheduler import SchedulerConfig
 
 
@@ -92,7 +92,7 @@ class AdmissionSettings(_Strict):
     enrol_burst: int = Field(5_000, ge=1)
 
 
-def _loopback(endpoint: str) -> bool:
+def is_loopback(endpoint: str) -> bool:
     """tcp/127.0.0.1:7447, tls/localhost:7447, tcp/[::1]:7447, unixsock-stream/... are local."""
     proto, _, rest = endpoint.partition("/")
     if proto.startswith("unixsock"):
@@ -113,6 +113,9 @@ class AclSettings(_Strict):
 
 class CoordinatorConfig(_Strict):
     site: str = "site"
+    group: str | None = Field(
+        None, description="cell group of a sharded site: this coordinator owns its cells only"
+    )
     listen: list[str] = Field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
     connect: list[str] = Field(default_factory=list)
     router: bool = False
@@ -152,6 +155,16 @@ class CoordinatorConfig(_Strict):
     def _site(cls, v: str) -> str:
         return check_name(v, "site")
 
+    @field_validator("group")
+    @classmethod
+    def _group(cls, v: str | None) -> str | None:
+        return v if v is None else check_name(v, "group")
+
+    @property
+    def prefix(self) -> str:
+        """The shard prefix of every key this coordinator serves (``site`` or ``site/group``)."""
+        return shard_prefix(self.site, self.group)
+
     @field_validator("fleet")
     @classmethod
     def _fleet(cls, v: dict[str, list[str]] | None) -> dict[str, list[str]] | None:
@@ -178,7 +191,7 @@ class CoordinatorConfig(_Strict):
         if self.acl is not None and (self.fleet is None or self.access_control is not None):
             raise ValueError("acl needs a declared fleet and replaces access_control")
         if not self.authenticated:
-            exposed = [e for e in self.listen if not _loopback(e)]
+            exposed = [e for e in self.listen if not is_loopback(e)]
             if exposed:
                 raise ValueError(
                     f"listen endpoint(s) {exposed} are not loopback: turn on auth "
@@ -193,7 +206,7 @@ class CoordinatorConfig(_Strict):
         from fleetcal.fleet.acl import fleet_acl
 
         return fleet_acl(
-            self.site,
+            self.prefix,
             self.fleet or {},
             per=self.acl.per,
             subject=self.acl.subject,

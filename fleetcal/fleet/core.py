@@ -77,6 +77,8 @@ class FleetCore:
         adm = cfg.admission
         self._tokens, self._token_t = float(adm.enrol_burst), 0.0
         self._pending: list[dict] = []  # events journaled together at the next flush
+        #: the latest decision (kind, robot, reason, t) for the fleet table
+        self.last_decision: dict | None = None
 
     # ---------------------------------------------------------------- durability
     def restore(self, now: float) -> int:
@@ -344,6 +346,12 @@ class FleetCore:
             self.counters[f"decisions_{d.kind}"] += 1
             if d.kind in ("issue", "resend"):
                 out.append(d.cmd)
+            self.last_decision = {
+                "t": now,
+                "kind": d.kind,
+                "robot": d.cmd.robot_id,
+                "reason": d.cmd.reason,
+            }
             t_req = self._requested_at.pop(d.cmd.robot_id, None)
             if t_req is not None and d.kind == "issue":
                 self.decision_latency_s.append(now - t_req)
@@ -373,6 +381,8 @@ class FleetCore:
         return {
             "schema": "fleetcal.status/1",
             "site": self.cfg.site,
+            "group": self.cfg.group,
+            "prefix": self.cfg.prefix,
             "t": now,
             "robots": robots,
             "inflight": [
@@ -380,6 +390,7 @@ class FleetCore:
             ],
             "requests": [asdict(q) for q in sched.requests.values()],
             "counters": dict(self.counters),
+            "last_decision": self.last_decision,
             "triggers": dict(self.triggers),
             "chart": asdict(self.limits),
         }

@@ -31,6 +31,7 @@ from fleetcal.fleet.core import FleetCore
 from fleetcal.fleet.http_status import StatusServer
 from fleetcal.fleet.metrics import CoordinatorMetrics
 from fleetcal.fleet.rejections import ReportLimiter, clip
+from fleetcal.fleet.shard_status import shard_summary
 from fleetcal.fleet.store import Journal
 from fleetcal.fleet.transport import Transport, make_config
 from fleetcal.fleet.trends import Trends
@@ -45,7 +46,7 @@ WATCHDOG_PERIOD_S = 0.1
 STATUS_PAGE = 500
 LIVE_AFTER_S = 10.0  # /healthz fails when the loop has not turned for this long
 READY_AFTER_S = 2.0  # /readyz fails sooner: a stalled loop should get no new work
-#: chunks after the site and the literal last chunk of each input's key
+#: chunks after the shard prefix and the literal last chunk of each input's key
 _KEY_SHAPE = {
     "tel": (2, "telemetry"),
     "batch": (1, "telemetry"),
@@ -88,6 +89,7 @@ class Coordinator:
         self.http: StatusServer | None = None
         self._polls: list[tuple[str, Callable[[], tuple[str, bytes] | None]]] = []
         self._status_json = b"{}"
+        self._summary_json = b"{}"
         self._status: dict = {}
         self._rows: list[tuple[str, dict]] = []
         self._metrics = ""
@@ -110,7 +112,7 @@ class Coordinator:
 
     # ---------------------------------------------------------------- setup
     def start(self) -> None:
-        cfg, site = self.cfg, self.cfg.site
+        cfg, site = self.cfg, self.cfg.prefix
         replayed = self.core.restore(time.time())
         a = cfg.auth
         zcfg = make_config(
@@ -136,6 +138,7 @@ class Coordinator:
             lambda k, alive: self._enqueue("live", k, b"1" if alive else b""),
         )
         t.queryable(keys.status(site), self._status_query)
+        t.token(keys.coordinator_token(site))  # robots watch it: their coordinator is up
         t.queryable(f"{keys.ROOT}/{site}/coordinator/control", self._control)
         if cfg.http_port:
             self.http = StatusServer(
@@ -159,7 +162,8 @@ class Coordinator:
             )
         self._emit(
             "coordinator started",
-            site=site,
+            site=cfg.site,
+            group=cfg.group,
             listen=cfg.listen,
             mode="router" if cfg.router else "peer",
             db=cfg.db,
@@ -196,8 +200,11 @@ class Coordinator:
         self._q.put((tag, key, payload))
 
     def _status_query(self, params: str) -> bytes:
-        """The snapshot; ``offset=N;limit=M`` pages through the robots (sorted by id)."""
+        """The snapshot; ``offset=N;limit=M`` pages through the robots (sorted by id);
+        ``robots=0`` gives the shard's summary only (what a fleet-wide query gathers)."""
         kv = dict(p.split("=", 1) for p in params.split(";") if "=" in p)
+        if kv.get("robots") == "0":
+            return self._summary_json
         if "offset" not in kv and "limit" not in kv:
             return self._status_json
         try:
@@ -220,15 +227,16 @@ class Coordinator:
 
     # ---------------------------------------------------------------- loop
     def _key_parts(self, tag: str, key: str) -> tuple[str, ...] | None:
-        """(site, cell[, robot]) of a fleet key of the right shape, else None: wildcard keys
-        (``**``), other sites and reserved or overlong chunks all reach the subscriptions."""
+        """(cell[, robot]) of a fleet key of the right shape under this shard's prefix, else
+        None: wildcard keys (``**``), other shards and reserved or overlong chunks all reach
+        the subscriptions."""
         n, last = _KEY_SHAPE[tag]
-        parts = keys.parse(key)
-        if len(parts) != 1 + n + (last is not None) or parts[0] != self.cfg.site:
+        parts = keys.parse(key, self.cfg.prefix)
+        if len(parts) != n + (last is not None):
             return None
         if last is not None and parts[-1] != last:
             return None
-        names = parts[1 : 1 + n]
+        names = parts[:n]
         return names if all(keys.valid_name(x) for x in names) else None
 
     def _handle(self, tag: str, key: str, payload: bytes, now: float) -> bool:
@@ -359,7 +367,7 @@ class Coordinator:
     def _publish(self, cmds: list) -> None:
         assert self.transport is not None
         for c in cmds:
-            key = keys.cmd(self.cfg.site, c.cell, c.robot_id)
+            key = keys.cmd(self.cfg.prefix, c.cell, c.robot_id)
             self._side(
                 "publish", lambda k=key, c=c: self.transport.put(k, encode_command(c), command=True)
             )
@@ -396,6 +404,7 @@ class Coordinator:
         self.trends.update(st, now)
         self._status = st
         self._status_json = json.dumps(st).encode()
+        self._summary_json = json.dumps(shard_summary(st, self.transport)).encode()
         self._gauges = gauges
         self._metrics = self.metrics.text()
 

@@ -1,7 +1,9 @@
 """Zenoh key expressions of the fleet contract (DESIGN.md "Fleet contracts"), as pure strings.
 
 Kept apart from transport.py so the codec, agent, daemon and tests agree on one spelling
-without importing zenoh.
+without importing zenoh. Every key starts with a shard prefix: the site (``site1``), or the site
+and a cell group (``site1/g1``) when a site's cells are split between coordinators; a shard's
+subscriptions match its own prefix only, so no key of one shard reaches another.
 """
 
 from __future__ import annotations
@@ -35,6 +37,12 @@ def check_name(name: str, what: str) -> str:
     return name
 
 
+def shard_prefix(site: str, group: str | None = None) -> str:
+    """``site`` or ``site/group``: the chunks every key of one coordinator's shard starts with."""
+    check_name(site, "site")
+    return site if group is None else f"{site}/{check_name(group, 'group')}"
+
+
 def telemetry(site: str, cell: str, robot: str) -> str:
     return f"{ROOT}/{site}/{cell}/{robot}/telemetry"
 
@@ -60,7 +68,16 @@ def status(site: str) -> str:
     return f"{ROOT}/{site}/coordinator/status"
 
 
-# Subscription patterns used by the coordinator.
+#: the fleet-wide query: every shard's coordinator answers it on its own status key
+ALL_STATUS = f"{ROOT}/**/coordinator/status"
+
+
+def coordinator_token(site: str) -> str:
+    """Liveliness token a running coordinator holds, so its robots see when it is gone."""
+    return f"{ROOT}/{site}/coordinator"
+
+
+# Subscription patterns used by the coordinator. ``site`` in every function is a shard prefix.
 def all_robot_telemetry(site: str) -> str:
     return f"{ROOT}/{site}/*/*/telemetry"
 
@@ -81,9 +98,14 @@ def cell_cmds(site: str, cell: str) -> str:
     return f"{ROOT}/{site}/{cell}/*/cmd"
 
 
-def parse(key: str) -> tuple[str, ...]:
-    """Split a key into its chunks after the root: ('site', 'cell', 'robot', 'telemetry')."""
+def parse(key: str, prefix: str | None = None) -> tuple[str, ...]:
+    """Split a key into its chunks after the root: ('site', 'cell', 'robot', 'telemetry'); with
+    ``prefix`` the chunks after it (() when the key is not under that shard prefix)."""
     parts = key.split("/")
     if len(parts) < 2 or parts[0] != ROOT:
         return ()
-    return tuple(parts[1:])
+    if prefix is None:
+        return tuple(parts[1:])
+    head = prefix.split("/")
+    n = len(head)
+    return tuple(parts[1 + n :]) if parts[1 : 1 + n] == head else ()

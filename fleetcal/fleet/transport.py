@@ -146,6 +146,24 @@ class Transport:
 
         self._entities.append(self.session.declare_queryable(key, cb))
 
+    def replies(self, selector: str, timeout_s: float = 2.0) -> list[tuple[str, bytes]]:
+        """(key, payload) of every reply to ``selector`` (``key?params``), unconsolidated: two
+        queryables answering on one key (two coordinators of one shard) both show up."""
+        out = []
+        for reply in self.session.get(
+            selector,
+            timeout=timeout_s,
+            target=zenoh.QueryTarget.ALL,
+            consolidation=zenoh.ConsolidationMode.NONE,
+        ):
+            if reply.ok is not None:
+                out.append((str(reply.ok.key_expr), reply.ok.payload.to_bytes()))
+        return out
+
+    @property
+    def zid(self) -> str:
+        return str(self.session.info.zid())
+
     def get(self, key: str, timeout_s: float = 2.0) -> list[bytes]:
         out = []
         for reply in self.session.get(key, timeout=timeout_s):
