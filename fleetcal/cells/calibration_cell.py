@@ -227,7 +227,7 @@ class CalibrationCell:
         (j1_dd vs base_dz...), so it need not reach zero; E_rms does."""
         if self.sim is None:
             raise RuntimeError("call reset() first")
-        x_true = np.stack([t.effective_parameters() for t in self.sim.truths])
+        x_true = self.sim.true_parameters()
         m = self.stacked
         err = np.clip(np.where(m.mask, (x_true - self.x) / m.prior_sigma, 0.0), -DEV_CLIP, DEV_CLIP)
         e = np.log10(np.maximum(self.e_prev_mm, RESIDUAL_FLOOR_MM))

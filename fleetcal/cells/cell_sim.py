@@ -22,17 +22,19 @@ from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.poses import (
     PoseProgram,
     UnreachableRegionError,
+    cyclic_table,
     default_region,
     iso_cube_targets,
     reach_targets,
     sample_in_region,
 )
-from fleetcal.cells.readings import TemperatureSensor
+from fleetcal.cells.readings import SensorBank
 from fleetcal.cells.robot import N_JOINTS
 from fleetcal.cells.scenario_loader import LoadedScenario
 from fleetcal.cells.scenario_schema import Region
 from fleetcal.cells.tracker import DelayLine, TrackerModel, TrackerSpec
 from fleetcal.cells.truth import ArmTruth
+from fleetcal.cells.truth_stack import TruthStack
 from fleetcal.cells.twin_model import PAYLOAD_COM_M, TwinModel
 from fleetcal.cells.unmodelled import TrackerRegistration
 from fleetcal.cells.unmodelled_kernels import transmission_offsets
@@ -124,10 +126,12 @@ class CellSimulation:
         )
         self.rng = rngs
         self.dt = sc.iteration_period_s
-        self.truths = [
+        self._truths = [
             ArmTruth.draw(rb, sc.errors, sc.effects, rngs["truth"], rngs["unmodelled"], sc.readings)
             for rb in loaded.robots
         ]
+        self._stack_ahead = False  # the arrays hold state the objects do not have yet
+        self._objects_seen = True  # the objects were looked at: the arrays read them again
         self.programs: list[PoseProgram] = []
         self.validation_q: list[np.ndarray] = []
         self.iso_q: list[np.ndarray] = []
@@ -165,22 +169,44 @@ class CellSimulation:
         self.registration = _registration(loaded)
         rd = sc.readings
         bias = rngs["readings"].standard_normal(len(self.arms)) * rd.temperature_bias_K
-        self.sensors = [
-            TemperatureSensor(rd.temperature_lag_s, float(b), rd.temperature_noise_K) for b in bias
-        ]
+        self.sensors = SensorBank(rd.temperature_lag_s, bias, rd.temperature_noise_K, self.dt)
+        self._stack = TruthStack(self._truths, loaded.robots, self.dt)
         self._write_payload_truth()
         self.schedule = DisturbanceSchedule(
             sc.disturbances, loaded.robot_ids, [r.payload_kg for r in sc.cell.robots]
         )
         self.ambient = FirstOrderTemperature(AMBIENT_TAU_S)
         self.delay_lines = [DelayLine() for _ in self.arms]
+        self._queued = False  # any reading waiting in a delay line
         self._q_template: np.ndarray | None = None
+        self._pose_table: tuple[np.ndarray, np.ndarray] | None = None
+        self._pose_lists: list[np.ndarray] = []  # the pose lists the table was built from
         self._compliance: tuple[np.ndarray, np.ndarray] | None = None
         self.iteration = 0
 
     @property
     def n_arms(self) -> int:
         return len(self.arms)
+
+    @property
+    def truths(self) -> list[ArmTruth]:
+        """Every arm's truth objects, up to date. Looking at them (or editing them) makes the
+        next iteration read them again: the arrays that step them (TruthStack) never go stale."""
+        if self._stack_ahead:
+            self._stack.scatter(self._truths)
+            self._stack_ahead = False
+        self._objects_seen = True
+        return self._truths
+
+    def true_parameters(self) -> np.ndarray:
+        """(A, 39) ArmTruth.effective_parameters of every arm, without touching the objects."""
+        self._fresh_stack()
+        return self._stack.true_parameters()
+
+    def _fresh_stack(self) -> None:
+        if self._objects_seen:
+            self._stack.gather(self._truths)
+            self._objects_seen = False
 
     def _write_payload_truth(self) -> None:
         """The payload's true centre of mass (declared point + the truth's offset) in every
@@ -189,7 +215,7 @@ class CellSimulation:
         for a, t in enumerate(self.truths):
             com = np.array([0.0, 0.0, PAYLOAD_COM_M]) + t.payload.com_offset_m
             body_pos[self.twin.payload_ids[a]] = com
-        ts = self.truths
+        ts = self.truths  # (the objects may have been edited: the next iteration reads them)
         self._mass_factor = np.array([1.0 + t.payload.mass_error for t in ts])
         self._stiffness = np.stack([t.hardening.k for t in ts])
         self._breaks = np.stack([t.hardening.t for t in ts])
@@ -208,20 +234,14 @@ class CellSimulation:
         self.ambient.target_K = cond.ambient_target_K
         self.ambient.step(self.dt)
         # Every arm's wear normals in one draw: the same stream as one draw per arm in turn.
-        wear = self.rng["wear"].standard_normal((len(self.truths), N_JOINTS))
-        for t, steps in zip(self.truths, wear, strict=True):
-            t.thermal.motor.step(self.dt)
-            t.gradient.step(self.dt)
-            t.wear.apply(self.dt, t.backlash, steps)
+        wear = self.rng["wear"].standard_normal((self.n_arms, N_JOINTS))
+        self._fresh_stack()
+        st = self._stack
+        st.step(wear)
+        self._stack_ahead = True
         self.registration.step(self.dt, self.rng["registration"].standard_normal(6))
         ambient = self.ambient.value_K
-        x_true = np.empty((len(self.truths), N_PARAMS))
-        for a, t in enumerate(self.truths):
-            x_true[a] = t.x_geometric + t.gradient_offsets(self.loaded.robots[a])
-            x_true[a, 0:30:5] += t.wear.offset_drift
-        self.twin.set_geometry_all(
-            x_true, np.array([t.thermal.length_scale(ambient) for t in self.truths])
-        )
+        self.twin.set_geometry_all(st.parameters_with_gradient(), st.length_scale(ambient))
 
     def true_positions(
         self,
@@ -241,14 +261,14 @@ class CellSimulation:
         if self._te[3].any():
             q_enc = q_enc + transmission_offsets(np.ascontiguousarray(q_enc), *self._te)
         if self._compliance is None:
-            ts = self.truths
+            ts = self._truths
             self._compliance = (
                 np.array([t.compliance.enabled for t in ts]),
                 np.array([t.backlash.enabled for t in ts]),
             )
         c_on, b_on = self._compliance
-        # Wear grows the bands, so they are gathered every call.
-        band = np.stack([t.backlash.band for t in self.truths])
+        self._fresh_stack()
+        band = self._stack.band  # wear grows the bands: the stepped state, every call
         tw = self.twin
         pos = tw.compliant_tool_positions(
             q_enc, qvel, qacc, self._stiffness, self._breaks, band, c_on, b_on
@@ -271,22 +291,13 @@ class CellSimulation:
                 self._q_template[a, N : N + V] = self.validation_q[a]
                 self._q_template[a, N + V :] = self.validation_q[a][0]
         q = self._q_template.copy()
-        qvel = qacc = None
         payload = np.empty((A, S))
         payload[:] = cond.payload_kg[:, None]
-        for a, prog in enumerate(self.programs):
-            batch = prog.poses_for(k)
-            q[a, :N] = batch.q
-            if batch.qvel is not None:
-                if qvel is None:
-                    qvel, qacc = np.zeros((A, S, 6)), np.zeros((A, S, 6))
-                qvel[a, :N], qacc[a, :N] = batch.qvel, batch.qacc
-            if batch.payload_kg is not None:
-                payload[a, :N] += batch.payload_kg
+        qvel, qacc = self._measured_poses(k, q, payload)
         truth = self.true_positions(q, payload, cond.fault_rad, qvel, qacc)
         meas_true = truth[:, :N]
         # One draw for every arm: the generator's stream is the arms' draws back to back.
-        sigma = np.array([t.repeatability.sigma_m for t in self.truths])
+        sigma = self._stack.sigma_m
         normals = self.rng["repeatability"].standard_normal((2, A, N, 3))  # scatter, vibration
         scatter = normals[0] * sigma[:, None, None]
         vib = normals[1] * cond.vibration_m[:, None, None]
@@ -312,19 +323,9 @@ class CellSimulation:
         delivered, skipped, lost_occ, lost_trk, clear_min = delivery(
             reading.valid, collides, occluded, clearance
         )
-        batches: list[list[MeasurementBatch]] = []
-        q_meas, points = q[:, :N], reading.points
-        min_delay = self.tracker.spec.delay_iterations
-        delays = cond.delay.tolist()
-        for a, (line, m) in enumerate(zip(self.delay_lines, delivered, strict=True)):
-            batch = MeasurementBatch(k, q_meas[a][m], points[a][m])
-            line.push(k, max(delays[a], min_delay), batch)
-            batches.append(line.pop_ready(k))
-        temps = np.array([self.ambient.value_K + t.thermal.motor.value_K for t in self.truths])
-        z = self.rng["readings"].standard_normal(A)
-        sensed = np.array(
-            [s.read(float(temps[a]), self.dt, float(z[a])) for a, s in enumerate(self.sensors)]
-        )
+        batches = self._deliver(k, q[:, :N], reading.points, delivered, cond.delay)
+        temps = self._stack.temperatures(self.ambient.value_K)
+        sensed = self.sensors.read(temps, self.rng["readings"].standard_normal(A))
         self.iteration += 1
         return IterationOutcome(
             iteration=k,
@@ -339,6 +340,51 @@ class CellSimulation:
             temperature_reading_K=sensed,
             payload_declared_kg=np.asarray(cond.payload_kg, float).copy(),
         )
+
+    def _measured_poses(
+        self, k: int, q: np.ndarray, payload: np.ndarray
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Write iteration k's commanded poses into q[:, :N] (and the programs' payloads into
+        payload); return joint velocities and accelerations (A, S, 6) where a program moves."""
+        N = self.n_meas
+        lists = [p.poses for p in self.programs]
+        if len(lists) != len(self._pose_lists) or any(
+            a is not b for a, b in zip(lists, self._pose_lists, strict=False)
+        ):  # first iteration, or a program's poses were replaced
+            self._pose_table, self._pose_lists = cyclic_table(self.programs), lists
+        if self._pose_table is not None:  # cyclic programs: one gather for every arm
+            table, lengths = self._pose_table
+            idx = (k * N + np.arange(N)) % lengths[:, None]
+            q[:, :N] = table[np.arange(len(lengths))[:, None], idx]
+            return None, None
+        qvel = qacc = None
+        for a, prog in enumerate(self.programs):
+            batch = prog.poses_for(k)
+            q[a, :N] = batch.q
+            if batch.qvel is not None:
+                if qvel is None:
+                    qvel, qacc = np.zeros(q.shape), np.zeros(q.shape)
+                qvel[a, :N], qacc[a, :N] = batch.qvel, batch.qacc
+            if batch.payload_kg is not None:
+                payload[a, :N] += batch.payload_kg
+        return qvel, qacc
+
+    def _deliver(
+        self, k: int, q: np.ndarray, points: np.ndarray, delivered: np.ndarray, delay: np.ndarray
+    ) -> list[list[MeasurementBatch]]:
+        """This iteration's readings (A, N) through each arm's delay line: per arm, the
+        batches that arrive now (with no delay anywhere, just this iteration's)."""
+        min_delay = self.tracker.spec.delay_iterations
+        if not self._queued and min_delay <= 0 and not np.any(delay > 0):
+            rows = zip(q, points, delivered, strict=True)
+            return [[MeasurementBatch(k, qa[m], pa[m])] for qa, pa, m in rows]
+        batches = []
+        delays = delay.tolist()
+        for a, (line, m) in enumerate(zip(self.delay_lines, delivered, strict=True)):
+            line.push(k, max(delays[a], min_delay), MeasurementBatch(k, q[a][m], points[a][m]))
+            batches.append(line.pop_ready(k))
+        self._queued = any(len(line) for line in self.delay_lines)
+        return batches
 
     def extrapolation_truth(self) -> list[np.ndarray]:
         """True tool points (V_a, 3) per arm at the extrapolation poses, at rest, in the state

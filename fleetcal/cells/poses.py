@@ -10,6 +10,7 @@ payload carried at each sample.
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -132,6 +133,11 @@ class PoseProgram:
             self._period = period
             self.poses = waypoints
 
+    @property
+    def cyclic(self) -> bool:
+        """Iteration k measures poses[(k * n + i) % len(poses)], i < n (static and grid)."""
+        return self._spline is None
+
     def identification_poses(self) -> np.ndarray:
         """The configurations this program will ever measure (for identifiability)."""
         if self._spline is None:
@@ -151,3 +157,18 @@ class PoseProgram:
         if self.spec.speed_scale == 0:
             return PoseBatch(self._spline(t), None, None, payload)
         return PoseBatch(self._spline(t), self._spline(t, 1), self._spline(t, 2), payload)
+
+
+def cyclic_table(programs: Sequence[PoseProgram]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Every arm's cyclic pose list zero-padded into one (A, L, 6) table and the lengths (A,),
+    so one gather picks a cell's poses for iteration k (PoseProgram.poses_for, all arms at
+    once); None unless every program is cyclic with the same poses per iteration."""
+    if not programs or not all(p.cyclic for p in programs):
+        return None
+    if len({p.per_iteration for p in programs}) != 1:
+        return None
+    lengths = np.array([len(p.poses) for p in programs])
+    table = np.zeros((len(programs), int(lengths.max()), 6))
+    for a, p in enumerate(programs):
+        table[a, : len(p.poses)] = p.poses
+    return table, lengths

@@ -42,3 +42,23 @@ class PayloadTruth:
 
     def true_mass(self, declared_kg: np.ndarray) -> np.ndarray:
         return np.asarray(declared_kg, float) * (1.0 + self.mass_error)
+
+
+class SensorBank:
+    """One TemperatureSensor per arm, read all at once: the same lag, bias and noise formulas
+    in the same floating-point order, so each reading is bitwise TemperatureSensor.read's."""
+
+    def __init__(self, lag_s: float, bias_K: np.ndarray, noise_K: float, dt_s: float) -> None:
+        self.lag_s = float(lag_s)
+        self.decay = math.exp(-dt_s / self.lag_s) if self.lag_s > 0 else 0.0
+        self.bias_K = np.asarray(bias_K, float)
+        self.noise_K = float(noise_K)
+        self.lagged_K = np.zeros(len(self.bias_K))
+
+    def read(self, true_K: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Advance every lag one step towards true_K (A,) and read with standard normals z."""
+        if self.lag_s > 0:
+            self.lagged_K = true_K + (self.lagged_K - true_K) * self.decay
+        else:
+            self.lagged_K = np.array(true_K, float)
+        return self.lagged_K + self.bias_K + self.noise_K * z

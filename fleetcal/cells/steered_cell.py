@@ -243,7 +243,7 @@ class SteeredCells:
         e_log = np.log10(np.maximum(self.e_now, RESIDUAL_FLOOR_MM))
         for c, s in enumerate(self.slots):
             rows = self.rows[c]
-            x_true = np.stack([t.effective_parameters() for t in s.sim.truths])
+            x_true = s.sim.true_parameters()
             m = self.ekf.mask[rows]
             prior = np.stack([self._models[r].prior_sigma for r in rows])
             err = np.where(m, (x_true - self.ekf.x[rows]) / prior, 0.0)

@@ -96,6 +96,10 @@ class DelayLine:
         self._queue.append((iteration + max(int(delay), 0), self._count, item))
         self._count += 1
 
+    def __len__(self) -> int:
+        """Readings still waiting."""
+        return len(self._queue)
+
     def pop_ready(self, iteration: int) -> list[object]:
         q = self._queue
         if len(q) == 1 and q[0][0] <= iteration:  # the usual case: no delay, one reading
