@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cli.engine_options import add_engine_options, engine_spec
 
 
 def _csv(text: str) -> list[str]:
@@ -31,7 +32,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--json", type=Path, help="also write the per-episode results here")
     e.add_argument("--seeds", type=int, default=50, help="suite: paired seeds per scenario")
     e.add_argument("--scenarios", type=_csv, help="suite: comma list of scenario file stems")
-    e.add_argument("--workers", type=int, default=1, help="suite: worker processes")
+    add_engine_options(
+        e, "worker processes, or the CPUs of a local Ray cluster (default: 1; Ray: all CPUs)"
+    )
     e.add_argument("--out", type=Path, default=Path("runs/suite"), help="suite: output folder")
     e.add_argument("--resume", action="store_true", help="suite: keep rows already run in --out")
     e.add_argument("--no-rl", dest="rl", action="store_false", help="suite: classics only")
@@ -84,8 +87,7 @@ def _evaluate_suite(args: argparse.Namespace) -> int:
 
     if args.seeds < 1:
         raise ConfigError(None, "--seeds", f"must be >= 1 (got {args.seeds})")
-    if args.workers < 1:
-        raise ConfigError(None, "--workers", f"must be >= 1 (got {args.workers})")
+    spec = engine_spec(args)
     if args.rl:
         _check_checkpoint(args)
     from fleetcal.cells.scenario_catalog import scenarios_dir
@@ -97,8 +99,10 @@ def _evaluate_suite(args: argparse.Namespace) -> int:
         scenarios=args.scenarios,
         include_rl=args.rl,
         checkpoint=args.checkpoint,
-        workers=args.workers,
+        workers=spec.workers,
         resume=args.resume,
+        engine=spec.kind,
+        address=spec.address,
     )
     t0 = time.perf_counter()
     summary = evaluate_suite(req)
@@ -114,9 +118,10 @@ def _evaluate(args: argparse.Namespace) -> int:
         return _evaluate_suite(args)
     t0 = time.perf_counter()
     scenario = _check(args)
+    spec = engine_spec(args)
     from fleetcal.experiments.evaluation import evaluate, format_table
 
-    report = evaluate(scenario, args.checkpoint, args.episodes)
+    report = evaluate(scenario, args.checkpoint, args.episodes, spec)
     print(format_table(report))
     print(f"({time.perf_counter() - t0:.0f} s)")
     if args.json:

@@ -11,6 +11,7 @@ import importlib
 import sys
 
 from rich.console import Console
+from rich.markup import escape
 
 from fleetcal.cells.errors import ConfigError
 
@@ -47,7 +48,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except ConfigError as exc:
-        console.print(f"[bold red]error:[/] {exc.describe()}", highlight=False, soft_wrap=True)
+        # escape: a message's own brackets (fleetcal[ray], [a, b]) are text, not rich markup
+        console.print(
+            f"[bold red]error:[/] {escape(exc.describe())}", highlight=False, soft_wrap=True
+        )
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         console.print("interrupted")

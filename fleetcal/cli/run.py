@@ -10,6 +10,7 @@ from rich.console import Console
 
 from fleetcal.cells import option_values as checks
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cli.engine_options import add_engine_options, engine_spec
 
 # The runner, plots and tables load in run_command: `fleetcal --help` and option errors stay fast.
 
@@ -28,7 +29,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     r.add_argument("--iterations", type=int, help="iterations per episode (overrides the file)")
     r.add_argument("--out", type=Path, help="output directory (default: the scenario's output.dir)")
     r.add_argument("--calibrators", type=_csv, help="comma list of calibrator names to run")
-    r.add_argument("--workers", type=int, default=1, help="worker processes (results unchanged)")
+    add_engine_options(
+        r, "worker processes, or the CPUs of a local Ray cluster (default: 1; Ray: all CPUs)"
+    )
     r.add_argument(
         "--telemetry",
         metavar="ENDPOINT",
@@ -47,8 +50,8 @@ def _check_numbers(args: argparse.Namespace) -> None:
         raise ConfigError(None, "--episodes", f"must be >= 1 (got {args.episodes})")
     if args.iterations is not None and args.iterations < 1:
         raise ConfigError(None, "--iterations", f"must be >= 1 (got {args.iterations})")
-    if args.workers < 1:
-        raise ConfigError(None, "--workers", f"must be >= 1 (got {args.workers})")
+    if args.telemetry is not None and args.engine != "local":
+        raise ConfigError(None, "--engine", "--telemetry runs episodes in this process: use local")
     if args.telemetry is not None:
         checks.endpoint(args.telemetry, "--telemetry")
     if args.site is not None and args.telemetry is None:
@@ -67,6 +70,7 @@ def run_command(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
     console = make_console()
     _check_numbers(args)
+    spec = engine_spec(args)
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -80,7 +84,14 @@ def run_command(args: argparse.Namespace) -> int:
     from fleetcal.experiments.runner import RunRequest, prepare, run_scenario, write_results
 
     req = RunRequest(
-        args.scenario, args.episodes, args.iterations, args.out, args.calibrators, args.workers
+        args.scenario,
+        args.episodes,
+        args.iterations,
+        args.out,
+        args.calibrators,
+        spec.workers,
+        spec.kind,
+        spec.address,
     )
     with console.status("loading the scenario and compiling kernels"):
         prep = prepare(req)

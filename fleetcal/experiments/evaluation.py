@@ -3,7 +3,8 @@
 Every calibrator of the scenario plus `rl` (the given or shipped checkpoint) runs on episodes
 0..N-1; every calibrator of an episode faces the same world (common random numbers). An episode
 whose world cannot be built (a pose region out of reach) is skipped for all of them and
-reported, so the comparison stays paired.
+reported, so the comparison stays paired. Episodes (all calibrators of one seed) are jobs of an
+engine (experiments/engine.py): the numbers do not depend on which.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.metrics import SUB_MM, bootstrap_ci, iterations_to
 from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.experiments.engine import EngineSpec, open_engine
 
 
 def calibrator_entries(
@@ -27,30 +29,44 @@ def calibrator_entries(
     return [*entries, CalibratorEntry(name="rl", kind="rl", options=opts)]
 
 
-def evaluate(scenario: Path, checkpoint: Path | None = None, episodes: int | None = None) -> dict:
-    """Per calibrator and robot: final E_rms, iterations to sub-mm, update time, per episode."""
+def _paired_episode(scenario: str, entries: list[dict], episode: int) -> list | None:
+    """Every calibrator on one world; None when the world cannot be built."""
     from fleetcal.experiments.episode import run_episode
 
+    loaded = load_scenario(scenario)
+    try:
+        return [run_episode(loaded, CalibratorEntry(**c), episode) for c in entries]
+    except ConfigError:
+        return None
+
+
+def evaluate(
+    scenario: Path,
+    checkpoint: Path | None = None,
+    episodes: int | None = None,
+    engine: EngineSpec | None = None,
+) -> dict:
+    """Per calibrator and robot: final E_rms, iterations to sub-mm, update time, per episode."""
     loaded = load_scenario(scenario)
     n = episodes or loaded.scenario.episodes
     entries = calibrator_entries(list(loaded.scenario.calibrators), checkpoint)
     rows: dict[str, dict[str, dict[str, list]]] = {c.name: {} for c in entries}
     skipped: list[int] = []
-    for ep in range(n):
-        try:
-            results = [run_episode(loaded, c, ep) for c in entries]
-        except ConfigError:
-            skipped.append(ep)
-            continue
-        for c, res in zip(entries, results, strict=True):
-            for a, rid in enumerate(res.robot_ids):
-                r = rows[c.name].setdefault(
-                    rid, {"episode": [], "final": [], "sub_mm": [], "ms": []}
-                )
-                r["episode"].append(ep)
-                r["final"].append(float(res.trace_mm[a, -1]))
-                r["sub_mm"].append(iterations_to(res.trace_mm[a], SUB_MM))
-                r["ms"].append(float(np.mean(res.update_ms[a])))
+    jobs = [(str(scenario), [c.model_dump() for c in entries], ep) for ep in range(n)]
+    with open_engine(engine or EngineSpec()) as eng:
+        for ep, results in eng.imap(_paired_episode, jobs, ordered=True):
+            if results is None:
+                skipped.append(ep)
+                continue
+            for c, res in zip(entries, results, strict=True):
+                for a, rid in enumerate(res.robot_ids):
+                    r = rows[c.name].setdefault(
+                        rid, {"episode": [], "final": [], "sub_mm": [], "ms": []}
+                    )
+                    r["episode"].append(ep)
+                    r["final"].append(float(res.trace_mm[a, -1]))
+                    r["sub_mm"].append(iterations_to(res.trace_mm[a], SUB_MM))
+                    r["ms"].append(float(np.mean(res.update_ms[a])))
     return {"scenario": loaded.scenario.name, "episodes": n, "skipped": skipped, "results": rows}
 
 

@@ -1,7 +1,8 @@
 """`fleetcal run`: every calibrator x every episode of a scenario, paired by seed.
 
-Episodes run in worker processes; each episode's randomness comes only from (scenario seed,
-episode index), so results do not depend on --workers. Results are written atomically: a
+Episodes run in worker processes or as Ray tasks (experiments/engine.py); each episode's
+randomness comes only from (scenario seed, episode index), so results do not depend on
+--workers or --engine. Results are written atomically: a
 failed run leaves no results.json that looks complete.
 """
 
@@ -11,7 +12,6 @@ import json
 import os
 import time
 from collections.abc import Callable, Mapping
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,6 +23,7 @@ from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_catalog import resolve
 from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.experiments.engine import EngineSpec, open_engine
 from fleetcal.experiments.episode import EpisodeResult, run_episode
 from fleetcal.experiments.provenance import stamp
 from fleetcal.policies.registry import option_names
@@ -38,6 +39,8 @@ class RunRequest:
     out_dir: Path | None = None
     calibrators: list[str] | None = None
     workers: int = 1
+    engine: str = "local"  # local | ray (experiments/engine.py)
+    address: str | None = None  # an existing Ray cluster; None: a local one of `workers` CPUs
 
 
 def check_calibrators(loaded: LoadedScenario, names: list[str] | None) -> list[CalibratorEntry]:
@@ -207,23 +210,17 @@ def run_scenario(
     done = 0
     if telemetry:
         results = _run_with_telemetry(loaded, jobs, telemetry, site, warn, progress)
-    elif req.workers <= 1:
+    elif req.engine == "local" and req.workers <= 1:
         for e, ep in jobs:
             results[(e.name, ep)] = run_episode(loaded, e, ep)
             done += 1
             if progress:
                 progress(done, len(jobs))
     else:
-        with ProcessPoolExecutor(max_workers=req.workers) as pool:
-            futs = {
-                pool.submit(_episode_job, _picklable(source), overrides, e.model_dump(), ep): (
-                    e.name,
-                    ep,
-                )
-                for e, ep in jobs
-            }
-            for f in as_completed(futs):
-                results[futs[f]] = f.result()
+        args = [(_picklable(source), overrides, e.model_dump(), ep) for e, ep in jobs]
+        with open_engine(EngineSpec(req.engine, req.workers, req.address)) as engine:
+            for i, res in engine.imap(_episode_job, args):
+                results[(jobs[i][0].name, jobs[i][1])] = res
                 done += 1
                 if progress:
                     progress(done, len(jobs))
@@ -237,6 +234,7 @@ def run_scenario(
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "wall_time_s": wall,
         "workers": req.workers,
+        "engine": req.engine,
         **stamp(),
         "episodes": [episode_record(r, models) for r in ordered],
     }

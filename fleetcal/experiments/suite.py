@@ -12,6 +12,10 @@ on the same world (common random numbers); a seed whose world cannot be built is
 every row and recorded. Seeds run outer, scenarios inner, so a run stopped early still has the
 same seeds for every scenario.
 
+A job is one scenario x one seed with every row (so a world that cannot be built is skipped for
+all rows at once); jobs run in this process, on a process pool or as Ray tasks
+(experiments/engine.py), and are written in job order whichever engine ran them.
+
 Results go to `episodes.jsonl` (one line per scenario and seed, flushed as it completes). With
 `resume`, rows already there for the same scenario file contents and the same row definition
 (rl: the same checkpoint bytes) are kept and only missing rows run: adding `rl` to a finished
@@ -26,7 +30,6 @@ import hashlib
 import json
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,6 +39,7 @@ import numpy as np
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.experiments.engine import EngineSpec, open_engine
 from fleetcal.experiments.episode import run_episode
 from fleetcal.experiments.provenance import git_commit
 from fleetcal.policies.tuning_grid import DEFAULT_CLASSICS, oracle_grid
@@ -59,6 +63,8 @@ class SuiteRequest:
     checkpoint: Path | None = None
     workers: int = 1
     resume: bool = False
+    engine: str = "local"  # local | ray: where the (scenario, seed) jobs run
+    address: str | None = None  # an existing Ray cluster
 
 
 def suite_episode(seed_index: int) -> int:
@@ -193,10 +199,6 @@ def _missing(
     ]
 
 
-def _job(args: tuple[Path, list[CalibratorEntry], list[str], int, str]) -> dict[str, Any]:
-    return run_seed(*args)
-
-
 def run_suite(req: SuiteRequest, log: Log = print) -> Path:
     """Run what is missing; returns the episodes file."""
     commit = git_commit()  # the code this run imports, before anything can change the tree
@@ -236,13 +238,9 @@ def run_suite(req: SuiteRequest, log: Log = print) -> Path:
                 rec = run_seed(job[0], entries, idents, job[3], commit)
             write(rec, n)
 
-        if req.workers <= 1:
-            for n, job in enumerate(jobs, 1):
-                checked(job, _job(job), n)
-        else:
-            with ProcessPoolExecutor(req.workers) as pool:
-                for n, (job, rec) in enumerate(zip(jobs, pool.map(_job, jobs), strict=True), 1):
-                    checked(job, rec, n)
+        with open_engine(EngineSpec(req.engine, req.workers, req.address)) as engine:
+            for n, (i, rec) in enumerate(engine.imap(run_seed, jobs, ordered=True), 1):
+                checked(jobs[i], rec, n)
     return out
 
 

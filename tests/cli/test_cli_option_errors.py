@@ -99,3 +99,37 @@ def test_unknown_scenario_name():
 def test_unknown_factory_scheduler():
     err = _fail("factory", "fleet_factory", "--schedulers", "detector,magic")
     assert "--schedulers" in err and "magic" in err
+
+
+def test_engine_ray_without_ray_names_the_extra(tmp_path):
+    """As on an install without the extra: `import ray` fails."""
+    code = (
+        "import sys; sys.modules['ray'] = None; from fleetcal.cli.main import main; "
+        "sys.exit(main(sys.argv[1:]))"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code, "run", "quickstart", "--engine", "ray"],
+        capture_output=True, text=True, timeout=60, cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "fleetcal[ray]" in lines[0], proc.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_address_without_engine_ray():
+    assert "--address" in _fail("run", "quickstart", "--address", "auto")
+
+
+def test_workers_with_address():
+    assert "--workers" in _fail("evaluate", "--suite", "--engine", "ray", "--address", "auto",
+                                "--workers", "2")  # fmt: skip
+
+
+def test_ray_address_where_nothing_listens():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    err = _fail("run", "quickstart", "--engine", "ray", "--address", f"127.0.0.1:{port}")
+    assert "--address" in err and f"127.0.0.1:{port}" in err
+    assert "HOST:PORT" in _fail("run", "quickstart", "--engine", "ray", "--address", "nowhere")

@@ -1,0 +1,123 @@
+"""Where a sweep's jobs run: in this process, on a local process pool, or as Ray tasks.
+
+Every job is a pure function of its arguments (scenario, calibrator, episode seed), so the
+engine changes the wall time of a sweep, never its numbers. Ray is imported only when the
+Ray engine is opened (experiments/ray_engine.py), so the local engine needs no Ray install.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from fleetcal.cells.errors import ConfigError
+
+ENGINES = ("local", "ray")
+RAY_EXTRA = "pip install 'fleetcal[ray]'"
+# Threads per BLAS in each worker: one LM episode costs ~8 s of CPU with the default thread
+# pools on a 2-core machine and ~1.2 s with one thread, and workers already fill the cores.
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@dataclass(frozen=True)
+class EngineSpec:
+    """`kind` local or ray; `workers` processes (local) or the CPUs of a local Ray cluster;
+    `address` an existing Ray cluster (then its size decides and `workers` is unused)."""
+
+    kind: str = "local"
+    workers: int = 1
+    address: str | None = None
+
+
+class Engine(Protocol):
+    def imap(
+        self, fn: Callable[..., Any], jobs: Sequence[tuple], ordered: bool = False
+    ) -> Iterator[tuple[int, Any]]:
+        """(job index, fn(*job)) for every job: in job order if `ordered`, else as they end."""
+        ...
+
+
+class LocalEngine:
+    """This process when workers <= 1 (no pickling, easiest to debug), else a process pool."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+
+    def imap(
+        self, fn: Callable[..., Any], jobs: Sequence[tuple], ordered: bool = False
+    ) -> Iterator[tuple[int, Any]]:
+        if self.workers <= 1:
+            for i, job in enumerate(jobs):
+                yield i, fn(*job)
+            return
+        with ProcessPoolExecutor(max_workers=self.workers) as pool:
+            futs = [pool.submit(fn, *job) for job in jobs]
+            try:
+                if ordered:
+                    for i, f in enumerate(futs):
+                        yield i, f.result()
+                else:
+                    index = {f: i for i, f in enumerate(futs)}
+                    for f in as_completed(futs):
+                        yield index[f], f.result()
+            finally:
+                for f in futs:
+                    f.cancel()
+
+
+def blas_caps() -> dict[str, str]:
+    """The driver's BLAS thread settings, one thread where unset: workers given the same
+    values as a local run compute the same bits."""
+    return {k: os.environ.get(k, "1") for k in BLAS_THREAD_VARS}
+
+
+def check_ray_installed() -> None:
+    """One-line ConfigError (exit 2) naming the extra when Ray is missing."""
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        raise ConfigError(
+            None, "--engine", f"ray is not installed; install the extra: {RAY_EXTRA}"
+        ) from None
+
+
+def check_address(address: str) -> None:
+    """Ray waits minutes on an address where nothing listens: find that out in seconds
+    (`auto`, the cluster this machine runs, is left to Ray)."""
+    if address == "auto":
+        return
+    hostport = address.removeprefix("ray://")
+    host, _, port = hostport.rpartition(":")
+    if not host or not port.isdigit():
+        raise ConfigError(
+            None, "--address", f"expected auto, HOST:PORT or ray://HOST:PORT, got '{address}'"
+        )
+    try:
+        socket.create_connection((host, int(port)), timeout=5).close()
+    except OSError as exc:
+        raise ConfigError(
+            None, "--address", f"no Ray cluster answers at {hostport} ({exc.strerror or exc})"
+        ) from None
+
+
+@contextmanager
+def open_engine(spec: EngineSpec) -> Iterator[Engine]:
+    """The engine of `spec`; a Ray cluster this opens is shut down on exit."""
+    if spec.kind == "local":
+        yield LocalEngine(spec.workers)
+        return
+    if spec.kind != "ray":
+        raise ConfigError(None, "--engine", f"expected one of {list(ENGINES)}, got '{spec.kind}'")
+    check_ray_installed()
+    from fleetcal.experiments.ray_engine import RayEngine
+
+    engine = RayEngine.connect(spec.address, spec.workers)
+    try:
+        yield engine
+    finally:
+        engine.close()

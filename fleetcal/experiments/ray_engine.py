@@ -1,0 +1,89 @@
+"""Jobs as Ray tasks: on an existing cluster (--address) or on a local one sized to
+--workers. The only module of fleetcal that imports Ray; it is loaded only for --engine ray.
+
+Each task gets the driver's BLAS thread caps (engine.blas_caps) through its runtime_env, so a
+task computes what the local engine computes. A task's own exception (a ConfigError, say)
+reaches the caller unwrapped, as it does from the process pool.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+import ray
+from ray.exceptions import RayTaskError
+
+from fleetcal.cells.errors import ConfigError
+from fleetcal.experiments.engine import blas_caps, check_address
+
+
+class RayEngine:
+    def __init__(self, owned: bool) -> None:
+        self.owned = owned  # this engine started the cluster connection, so it closes it
+        self.runtime_env = {"env_vars": blas_caps()}
+
+    @classmethod
+    def connect(cls, address: str | None, workers: int) -> RayEngine:
+        """Join `address`, or start a local cluster of `workers` CPUs; reuse a connection
+        this process already has (and leave it open)."""
+        if ray.is_initialized():
+            return cls(owned=False)
+        if address:
+            check_address(address)
+        try:
+            ray.init(
+                address=address,
+                num_cpus=None if address else workers,
+                include_dashboard=False,
+                log_to_driver=False,
+                logging_level=logging.WARNING,
+            )
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
+            raise ConfigError(None, "--address", f"cannot join Ray at {address}: {first}") from None
+        return cls(owned=True)
+
+    def cpus(self) -> int:
+        return int(ray.cluster_resources().get("CPU", 1))
+
+    def imap(
+        self, fn: Callable[..., Any], jobs: Sequence[tuple], ordered: bool = False
+    ) -> Iterator[tuple[int, Any]]:
+        task = ray.remote(num_cpus=1, max_retries=0)(fn).options(runtime_env=self.runtime_env)
+        refs = [task.remote(*job) for job in jobs]
+        index = {ref: i for i, ref in enumerate(refs)}
+        finished: set[int] = set()
+        try:
+            if ordered:
+                for i, ref in enumerate(refs):
+                    result = _get(ref)
+                    finished.add(i)
+                    yield i, result
+            else:
+                pending = list(refs)
+                while pending:
+                    done, pending = ray.wait(pending, num_returns=1)
+                    i = index[done[0]]
+                    result = _get(done[0])
+                    finished.add(i)
+                    yield i, result
+        finally:  # stopped early (an error, ^C): the rest would only burn the cluster's CPUs
+            for i, ref in enumerate(refs):
+                if i not in finished:
+                    ray.cancel(ref)
+
+    def close(self) -> None:
+        if self.owned:
+            ray.shutdown()
+
+
+def _get(ref: ray.ObjectRef) -> Any:
+    try:
+        return ray.get(ref)
+    except RayTaskError as exc:
+        cause = getattr(exc, "cause", None)
+        if isinstance(cause, Exception):
+            raise cause from None
+        raise
