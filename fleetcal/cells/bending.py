@@ -15,19 +15,23 @@ import numpy as np
 from fleetcal.cells import unmodelled_kernels
 
 
+def bending_ids(body_ids: np.ndarray, payload_ids: np.ndarray) -> np.ndarray:
+    """The bodies bending_shift reads (A, S, 8): link1..6, flange, payload, from the twin's
+    body_ids (A, S, 8: base, link1..6, flange) and payload_ids (A, S). Fixed per twin."""
+    return np.ascontiguousarray(np.concatenate([body_ids[:, :, 1:8], payload_ids[:, :, None]], 2))
+
+
 def bending_shift(
     model: mujoco.MjModel,
     data: mujoco.MjData,
-    body_ids: np.ndarray,
-    payload_ids: np.ndarray,
+    ids: np.ndarray,
     site_ids: np.ndarray,
     ei: np.ndarray,
     scale: np.ndarray,
 ) -> np.ndarray:
     """Tool displacement (A, S, 3) for bending stiffness ei (A, 6) (inf: rigid) times scale (A,).
 
-    body_ids (A, S, 8): base, link1..6, flange; payload_ids, site_ids (A, S)."""
-    ids = np.ascontiguousarray(np.concatenate([body_ids[:, :, 1:8], payload_ids[:, :, None]], 2))
+    ids: bending_ids(...); site_ids (A, S)."""
     return unmodelled_kernels.bending_shift(
         model.body_mass,
         data.xipos,

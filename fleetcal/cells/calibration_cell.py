@@ -17,8 +17,6 @@ infos count both. Truncation at the scenario's iteration count; no termination.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from fleetcal.cells.arm_stack import ArmStack
@@ -36,12 +34,13 @@ from fleetcal.cells.cell_batch_mdp import (
     apply_actions,
     e_rms_mm,
     observations,
+    padded_readings,
     rewards,
 )
 from fleetcal.cells.cell_sim import CellSimulation, IterationOutcome, WorkspaceChecker
 from fleetcal.cells.collision_world import workspace_for
 from fleetcal.cells.identifiability import identifiable_subset
-from fleetcal.cells.iteration_context import contexts_for
+from fleetcal.cells.iteration_context import ContextColumns, context_columns
 from fleetcal.cells.params import ANGULAR
 from fleetcal.cells.scenario_loader import LoadedScenario
 
@@ -112,7 +111,7 @@ class CalibrationCell:
         self.ewma_mm = np.full(A, np.nan)
         self.iteration = 0
         self._advance()
-        self.obs, pred = self._observe(self.contexts)
+        self.obs, pred = self._observe(self.columns)
         self.e_prev_mm = e_rms_mm(pred, self.outcome.validation_truth)
         self.e_initial_mm = self.e_prev_mm.copy()
         self.e_rms_mm = self.e_prev_mm.copy()
@@ -129,9 +128,14 @@ class CalibrationCell:
     def _advance(self) -> None:
         """One simulation iteration: new batches and new truth."""
         self.outcome: IterationOutcome = self.sim.step()
-        self.contexts: list[IterationContext] = contexts_for(self.sim, self.outcome)
+        self.columns: ContextColumns = context_columns(self.sim, self.outcome)
 
-    def _observe(self, contexts: list[IterationContext]) -> tuple[np.ndarray, np.ndarray]:
+    @property
+    def contexts(self) -> list[IterationContext]:
+        """Every agent's IterationContext of the current iteration."""
+        return self.columns.contexts()
+
+    def _observe(self, contexts: ContextColumns) -> tuple[np.ndarray, np.ndarray]:
         """Observations of the current batches at the current estimate, and the estimate's
         validation predictions (one FK pass serves both)."""
         obs, self.residual_mm, self.ewma_mm, pred = observations(
@@ -142,6 +146,7 @@ class CalibrationCell:
             self.ewma_mm,
             contexts,
             self.validation_q,
+            padded_readings(self.outcome),
         )
         return obs, pred
 
@@ -164,15 +169,15 @@ class CalibrationCell:
         if self.done:
             raise RuntimeError("episode is over (truncated); call reset()")
         actions = np.asarray(actions, float).reshape(self.n_agents, P_MAX)
-        k, out, ctx_k = self.iteration, self.outcome, self.contexts
+        k, out, ctx_k = self.iteration, self.outcome, self.columns
         self.x, excess = apply_actions(self.x, actions, self.stacked)
         self.iteration = k + 1
         if self.done:
             # No further sim iteration: the last batches seen from the final estimate.
-            contexts = [replace(c, iteration=self.horizon) for c in ctx_k]
+            contexts = ctx_k.at_iteration(self.horizon)
         else:
             self._advance()
-            contexts = self.contexts
+            contexts = self.columns
         self.obs, pred = self._observe(contexts)
         e_new = e_rms_mm(pred, out.validation_truth)
         n_meas = max(self.sim.n_meas, 1)
@@ -197,7 +202,7 @@ class CalibrationCell:
             np.asarray(out.lost_occlusion).tolist(),
             np.asarray(out.lost_tracker).tolist(),
             delivered,
-            [c.clearance_m for c in ctx_k],
+            ctx_k.clearance_m.tolist(),
             strict=True,
         )
         keys = (

@@ -26,7 +26,8 @@ from fleetcal.cells.calibration_mdp import (
     IterationContext,
     RewardConfig,
 )
-from fleetcal.cells.cell_sim import MeasurementBatch
+from fleetcal.cells.cell_sim import IterationOutcome, MeasurementBatch
+from fleetcal.cells.iteration_context import ContextColumns
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,14 @@ def pad_batches(batches: Sequence[Sequence[MeasurementBatch]]) -> tuple[np.ndarr
     return q, p, w
 
 
+def padded_readings(out: IterationOutcome) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """pad_batches(out.batches), taken from the step's own padded readings where it has
+    them (IterationOutcome.fresh: the same arrays, without the per-arm round trip)."""
+    if out.fresh is not None:
+        return out.fresh[0], out.fresh[1], out.fresh[2]
+    return pad_batches(out.batches)
+
+
 def residual_features(
     stack: ArmStack,
     models: StackedModels,
@@ -99,25 +108,30 @@ def observations(
     x: np.ndarray,
     batches: Sequence[Sequence[MeasurementBatch]],
     ewma_mm: np.ndarray,
-    contexts: Sequence[IterationContext],
+    contexts: Sequence[IterationContext] | ContextColumns,
     validation_q: np.ndarray | None = None,
+    padded: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """calibration_mdp.agent_observation for every agent: obs (A, OBS_DIM) float32, residual
-    RMS (A,), the updated EWMA (A,), and validation predictions (see residual_features)."""
-    q, p, w = pad_batches(batches)
+    RMS (A,), the updated EWMA (A,), and validation predictions (see residual_features).
+    padded: pad_batches(batches) if the caller has it already (padded_readings)."""
+    q, p, w = pad_batches(batches) if padded is None else padded
     step, rms, val_pred = residual_features(stack, models, x, q, p, w, validation_q)
-    ctx = np.array(
-        [
-            (
-                c.lost_fraction,
-                c.temperature_change_K / 10.0,
-                c.payload_fraction,
-                c.iteration / max(c.horizon, 1),
-                min(c.clearance_m, 2.0),
-            )
-            for c in contexts
-        ]
-    )
+    if isinstance(contexts, ContextColumns):
+        ctx = contexts.matrix()
+    else:
+        ctx = np.array(
+            [
+                (
+                    c.lost_fraction,
+                    c.temperature_change_K / 10.0,
+                    c.payload_fraction,
+                    c.iteration / max(c.horizon, 1),
+                    min(c.clearance_m, 2.0),
+                )
+                for c in contexts
+            ]
+        )
     obs, new_ewma = mdp_kernels.observation_rows(
         step,
         x,

@@ -12,12 +12,12 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from fleetcal.cells.bending import bending_shift
+from fleetcal.cells.bending import bending_ids, bending_shift
 from fleetcal.cells.disturbances import Conditions, DisturbanceSchedule
 from fleetcal.cells.effects import FirstOrderTemperature
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.kinematics import tool_positions
-from fleetcal.cells.mdp_kernels import delivery
+from fleetcal.cells.mdp_kernels import compact_readings, delivery
 from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.poses import (
     PoseProgram,
@@ -91,6 +91,10 @@ class IterationOutcome:
     temperature_reading_K: np.ndarray  # (A,) what the arm's one sensor says (noise, lag, bias)
     payload_declared_kg: np.ndarray  # (A,) what the operator declared (truth differs)
     info: dict = field(default_factory=dict)
+    # Where each arm's one batch is this iteration's readings (no delay anywhere): those
+    # readings padded as cell_batch_mdp.pad_batches would pad the batches (q, points, weight)
+    # and the counts (A,); the batches are views into them. None otherwise.
+    fresh: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 def episode_seed(scenario_seed: int, episode: int) -> np.random.SeedSequence:
@@ -165,6 +169,7 @@ class CellSimulation:
         self.n_meas = sc.poses.per_iteration
         self.n_val = sc.validation.count
         self.twin = TwinModel(self.arms, max(self.n_meas + self.n_val, 5))
+        self._bend_ids = bending_ids(self.twin.body_ids, self.twin.payload_ids)
         self.tracker = TrackerModel(_tracker_spec(loaded))
         self.registration = _registration(loaded)
         rd = sc.readings
@@ -229,6 +234,7 @@ class CellSimulation:
             np.ascontiguousarray(np.stack([t.phase for t in tr]), dtype=float),
             np.array([t.enabled for t in tr]),
         )
+        self._te_tail: tuple[np.ndarray, np.ndarray] | None = None  # (slots >= N in, out)
 
     def _advance_truth(self, cond: Conditions) -> None:
         self.ambient.target_K = cond.ambient_target_K
@@ -259,7 +265,7 @@ class CellSimulation:
         self.twin.set_payloads(payload * factor)
         q_enc = q_cmd + fault[:, None, :]
         if self._te[3].any():
-            q_enc = q_enc + transmission_offsets(np.ascontiguousarray(q_enc), *self._te)
+            q_enc = q_enc + self._transmission(q_enc)
         if self._compliance is None:
             ts = self._truths
             self._compliance = (
@@ -275,10 +281,21 @@ class CellSimulation:
         )
         if self._bends:
             pos = pos + bending_shift(
-                tw.model, tw.data, tw.body_ids, tw.payload_ids, tw.site_ids, self._ei,
-                self._bend_scale,
-            )  # fmt: skip
+                tw.model, tw.data, self._bend_ids, tw.site_ids, self._ei, self._bend_scale
+            )
         return pos
+
+    def _transmission(self, q_enc: np.ndarray) -> np.ndarray:
+        """Reducer transmission error (A, S, 6) at encoder angles q_enc (A, S, 6). Slots past
+        the measured ones hold the validation poses, the same every iteration until a joint
+        fault moves them: their offsets are reused while their angles are bitwise the same."""
+        N = self.n_meas
+        tail = q_enc[:, N:]
+        hit = self._te_tail
+        if hit is None or hit[0].shape != tail.shape or hit[0].tobytes() != tail.tobytes():
+            hit = self._te_tail = (tail.copy(), transmission_offsets(tail.copy(), *self._te))
+        head = transmission_offsets(np.ascontiguousarray(q_enc[:, :N]), *self._te)
+        return np.concatenate([head, hit[1]], axis=1)
 
     def step(self) -> IterationOutcome:
         k = self.iteration
@@ -323,7 +340,7 @@ class CellSimulation:
         delivered, skipped, lost_occ, lost_trk, clear_min = delivery(
             reading.valid, collides, occluded, clearance
         )
-        batches = self._deliver(k, q[:, :N], reading.points, delivered, cond.delay)
+        batches, fresh = self._deliver(k, q[:, :N], reading.points, delivered, cond.delay)
         temps = self._stack.temperatures(self.ambient.value_K)
         sensed = self.sensors.read(temps, self.rng["readings"].standard_normal(A))
         self.iteration += 1
@@ -339,6 +356,7 @@ class CellSimulation:
             clearance_m=clear_min,
             temperature_reading_K=sensed,
             payload_declared_kg=np.asarray(cond.payload_kg, float).copy(),
+            fresh=fresh,
         )
 
     def _measured_poses(
@@ -371,20 +389,22 @@ class CellSimulation:
 
     def _deliver(
         self, k: int, q: np.ndarray, points: np.ndarray, delivered: np.ndarray, delay: np.ndarray
-    ) -> list[list[MeasurementBatch]]:
+    ) -> tuple[list[list[MeasurementBatch]], tuple | None]:
         """This iteration's readings (A, N) through each arm's delay line: per arm, the
-        batches that arrive now (with no delay anywhere, just this iteration's)."""
+        batches that arrive now, and IterationOutcome.fresh where no delay holds any back."""
         min_delay = self.tracker.spec.delay_iterations
         if not self._queued and min_delay <= 0 and not np.any(delay > 0):
-            rows = zip(q, points, delivered, strict=True)
-            return [[MeasurementBatch(k, qa[m], pa[m])] for qa, pa, m in rows]
+            fresh = compact_readings(q, points, delivered)
+            qc, pc, _, counts = fresh
+            rows = enumerate(counts.tolist())
+            return [[MeasurementBatch(k, qc[a, :n], pc[a, :n])] for a, n in rows], fresh
         batches = []
         delays = delay.tolist()
         for a, (line, m) in enumerate(zip(self.delay_lines, delivered, strict=True)):
             line.push(k, max(delays[a], min_delay), MeasurementBatch(k, q[a][m], points[a][m]))
             batches.append(line.pop_ready(k))
         self._queued = any(len(line) for line in self.delay_lines)
-        return batches
+        return batches, None
 
     def extrapolation_truth(self) -> list[np.ndarray]:
         """True tool points (V_a, 3) per arm at the extrapolation poses, at rest, in the state

@@ -4,12 +4,54 @@ and payload are readings (the lagged, noisy sensor; the declared payload), never
 
 from __future__ import annotations
 
+from dataclasses import dataclass, replace
+
 import numpy as np
 
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import CellSimulation, IterationOutcome
 
 CLEARANCE_CAP_M = 2.0
+
+
+@dataclass(frozen=True)
+class ContextColumns:
+    """Every arm's IterationContext as columns (A,): what a cell step needs, without one
+    object per arm (`contexts()` builds those when someone asks)."""
+
+    iteration: int
+    horizon: int
+    lost_fraction: np.ndarray
+    temperature_change_K: np.ndarray
+    payload_fraction: np.ndarray
+    clearance_m: np.ndarray
+    period_s: float
+
+    def contexts(self) -> list[IterationContext]:
+        k, h, dt = self.iteration, self.horizon, self.period_s
+        cols = zip(
+            self.lost_fraction.tolist(),
+            self.temperature_change_K.tolist(),
+            self.payload_fraction.tolist(),
+            self.clearance_m.tolist(),
+            strict=True,
+        )
+        return [IterationContext(k, h, lo, t, p, c, dt) for lo, t, p, c in cols]
+
+    def at_iteration(self, iteration: int) -> ContextColumns:
+        return replace(self, iteration=iteration)
+
+    def matrix(self) -> np.ndarray:
+        """(A, 5) context features of the observation, as cell_batch_mdp.observations lays
+        them out from the objects."""
+        A = len(self.lost_fraction)
+        out = np.empty((A, 5))
+        out[:, 0] = self.lost_fraction
+        out[:, 1] = self.temperature_change_K / 10.0
+        out[:, 2] = self.payload_fraction
+        out[:, 3] = self.iteration / max(self.horizon, 1)
+        out[:, 4] = np.minimum(self.clearance_m, 2.0)
+        return out
 
 
 def _rated_payloads(sim: CellSimulation) -> np.ndarray:
@@ -20,17 +62,25 @@ def _rated_payloads(sim: CellSimulation) -> np.ndarray:
     return rated
 
 
-def contexts_for(sim: CellSimulation, out: IterationOutcome) -> list[IterationContext]:
-    """One context per arm; array maths first, then plain floats (this runs every step)."""
-    horizon = sim.loaded.scenario.iterations
+def context_columns(sim: CellSimulation, out: IterationOutcome) -> ContextColumns:
+    """Every arm's context of iteration out.iteration, as arrays."""
     n = max(sim.n_meas, 1)
     k = out.iteration
-    delivered = [sum(len(b) for b in bs if b.iteration == k) for bs in out.batches]
-    lost = (1.0 - np.minimum(delivered, n) / n).tolist()
-    clearance = np.fmin(out.clearance_m, CLEARANCE_CAP_M).tolist()  # inf and NaN -> cap
-    temps = np.asarray(out.temperature_reading_K, float).tolist()  # the sensor, not the truth
-    payload = (np.asarray(out.payload_declared_kg, float) / _rated_payloads(sim)).tolist()
-    return [
-        IterationContext(k, horizon, lost[a], temps[a], payload[a], clearance[a], sim.dt)
-        for a in range(sim.n_arms)
-    ]
+    if out.fresh is not None:
+        delivered = out.fresh[3]
+    else:
+        delivered = np.array([sum(len(b) for b in bs if b.iteration == k) for bs in out.batches])
+    return ContextColumns(
+        iteration=k,
+        horizon=sim.loaded.scenario.iterations,
+        lost_fraction=1.0 - np.minimum(delivered, n) / n,
+        temperature_change_K=np.asarray(out.temperature_reading_K, float),  # the sensor
+        payload_fraction=np.asarray(out.payload_declared_kg, float) / _rated_payloads(sim),
+        clearance_m=np.fmin(out.clearance_m, CLEARANCE_CAP_M),  # inf and NaN -> cap
+        period_s=sim.dt,
+    )
+
+
+def contexts_for(sim: CellSimulation, out: IterationOutcome) -> list[IterationContext]:
+    """One context per arm."""
+    return context_columns(sim, out).contexts()

@@ -86,3 +86,28 @@ def delivery(valid, collides, occluded, clearance):
             m = min(m, clearance[r, n])
         c_min[r] = m
     return delivered, counts[0], counts[1], counts[2], c_min
+
+
+@nb.njit(**JIT)
+def compact_readings(q, points, delivered):
+    """Each arm's delivered readings moved to the front, zero-padded to the longest
+    (cell_batch_mdp.pad_batches of one batch per arm, without building the batches first):
+    q (A, M, 6), points (A, M, 3), weight (A, M) in {0, 1}, counts (A,); M >= 1."""
+    A, N = delivered.shape
+    counts = np.zeros(A, dtype=np.int64)
+    for r in range(A):
+        for n in range(N):
+            counts[r] += delivered[r, n]
+    M = max(counts.max() if A else 0, 1)
+    qo = np.zeros((A, M, q.shape[2]))
+    po = np.zeros((A, M, points.shape[2]))
+    w = np.zeros((A, M))
+    for r in range(A):
+        i = 0
+        for n in range(N):
+            if delivered[r, n]:
+                qo[r, i] = q[r, n]
+                po[r, i] = points[r, n]
+                w[r, i] = 1.0
+                i += 1
+    return qo, po, w, counts

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from fleetcal.cells.params import N_PARAMS
+from fleetcal.cells import truth_kernels
 from fleetcal.cells.robot import N_JOINTS, Robot
 from fleetcal.cells.truth import ArmTruth
 
@@ -33,37 +33,39 @@ class TruthStack:
 
     def __init__(self, truths: Sequence[ArmTruth], robots: Sequence[Robot], dt_s: float) -> None:
         self.dt = float(dt_s)
-        self.a = np.stack([r.a for r in robots])
-        self.d = np.stack([r.d for r in robots])
-        self.tool = np.stack([r.tool_point for r in robots])
+        self.a = np.stack([r.a for r in robots]).astype(float)
+        self.d = np.stack([r.d for r in robots]).astype(float)
+        self.tool = np.stack([r.tool_point for r in robots]).astype(float)
         self.gather(truths)
 
     def gather(self, truths: Sequence[ArmTruth]) -> None:
         """Read every field the iteration uses from the objects (they may have been edited)."""
         dt = self.dt
         th = [t.thermal for t in truths]
-        self.x_geometric = np.stack([t.x_geometric for t in truths])
-        self.alpha = np.array([t.alpha_per_K for t in th])
+        self.x_geometric = np.stack([t.x_geometric for t in truths]).astype(float)
+        self.alpha = np.array([t.alpha_per_K for t in th], dtype=float)
         self.thermal_on = np.array([t.enabled for t in th])
-        self.motor_K = np.array([t.motor.value_K for t in th])
-        self.motor_target = np.array([t.motor.target_K for t in th])
-        self.motor_decay = np.array([_decay(t.motor.tau_s, dt) for t in th])
+        self.motor_K = np.array([t.motor.value_K for t in th], dtype=float)
+        self.motor_target = np.array([t.motor.target_K for t in th], dtype=float)
+        self.motor_decay = np.array([_decay(t.motor.tau_s, dt) for t in th], dtype=float)
         links = [t.gradient.links for t in truths]
-        self.link_K = np.array([[lk.value_K for lk in ls] for ls in links]).reshape(-1, _J + 1)
-        self.link_target = np.array([[lk.target_K for lk in ls] for ls in links]).reshape(
+        self.link_K = np.array([[lk.value_K for lk in ls] for ls in links], float).reshape(
             -1, _J + 1
         )
-        self.link_decay = np.array([[_decay(lk.tau_s, dt) for lk in ls] for ls in links]).reshape(
+        self.link_target = np.array([[lk.target_K for lk in ls] for ls in links], float).reshape(
             -1, _J + 1
         )
+        self.link_decay = np.array(
+            [[_decay(lk.tau_s, dt) for lk in ls] for ls in links], float
+        ).reshape(-1, _J + 1)
         self.gradient_on = np.array([t.gradient.enabled for t in truths]) & self.thermal_on
         wear = [t.wear for t in truths]
-        self.wear_on = np.flatnonzero([w.enabled for w in wear])
-        self.wear_sigma = np.array([w.offset_sigma_rad_per_sqrt_h for w in wear])
-        self.wear_growth = np.array([w.backlash_growth_rad_per_h for w in wear])
+        self.wear_on = np.flatnonzero([w.enabled for w in wear]).astype(np.int64)
+        self.wear_sigma = np.array([w.offset_sigma_rad_per_sqrt_h for w in wear], dtype=float)
+        self.wear_growth = np.array([w.backlash_growth_rad_per_h for w in wear], dtype=float)
         self.drift = np.stack([w.offset_drift for w in wear]).astype(float)
         self.band = np.stack([t.backlash.band for t in truths]).astype(float)
-        self.sigma_m = np.array([t.repeatability.sigma_m for t in truths])
+        self.sigma_m = np.array([t.repeatability.sigma_m for t in truths], dtype=float)
 
     def scatter(self, truths: Sequence[ArmTruth]) -> None:
         """Write the stepped state back into the objects."""
@@ -78,14 +80,12 @@ class TruthStack:
     def step(self, wear_normals: np.ndarray) -> None:
         """One iteration of dt: temperatures towards their targets, wear with its (A, 6)
         standard normals (Wear.apply), the bands' growth."""
-        self.motor_K = self.motor_target + (self.motor_K - self.motor_target) * self.motor_decay
-        self.link_K = self.link_target + (self.link_K - self.link_target) * self.link_decay
-        on = self.wear_on
-        if len(on):
-            hours = self.dt / 3600.0
-            root = math.sqrt(hours)
-            self.drift[on] += wear_normals[on] * self.wear_sigma[on, None] * root
-            self.band[on] = self.band[on] + (self.wear_growth[on] * hours)[:, None]
+        hours = self.dt / 3600.0
+        truth_kernels.step_state(
+            self.motor_K, self.motor_target, self.motor_decay, self.link_K, self.link_target,
+            self.link_decay, self.wear_on, self.drift, np.ascontiguousarray(wear_normals),
+            self.wear_sigma, math.sqrt(hours), self.band, self.wear_growth * hours,
+        )  # fmt: skip
 
     def true_parameters(self) -> np.ndarray:
         """Geometric truth right now (A, 39): ArmTruth.effective_parameters of every arm."""
@@ -96,18 +96,10 @@ class TruthStack:
     def parameters_with_gradient(self) -> np.ndarray:
         """What the twin is built from (A, 39): x_geometric + gradient offsets
         (ArmTruth.gradient_offsets) + the wear drift of the joint offsets."""
-        dx = np.zeros((len(self.alpha), N_PARAMS))
-        on = self.gradient_on
-        if on.any():
-            ex = (self.link_K - self.motor_K[:, None]) * self.alpha[:, None]
-            ex[~on] = 0.0
-            dx[:, 2 : 5 * _J : 5] = self.a * ex[:, :_J]
-            dx[:, 1 : 5 * _J : 5] = self.d * ex[:, :_J]
-            dx[:, 36:39] = self.tool * ex[:, _J : _J + 1]
-            dx[~on] = 0.0
-        x = self.x_geometric + dx
-        x[:, 0 : 5 * _J : 5] += self.drift
-        return x
+        return truth_kernels.twin_parameters(
+            self.x_geometric, self.drift, self.gradient_on, self.link_K, self.motor_K,
+            self.alpha, self.a, self.d, self.tool,
+        )  # fmt: skip
 
     def length_scale(self, ambient_K: float) -> np.ndarray:
         """ThermalExpansion.length_scale of every arm (A,)."""

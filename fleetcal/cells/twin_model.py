@@ -190,6 +190,11 @@ class TwinModel:
         self, q: np.ndarray, qvel: np.ndarray | None = None, qacc: np.ndarray | None = None
     ) -> np.ndarray:
         """Torques (A, S, 6) that hold q (gravity) or drive (q, qvel, qacc) (inverse dynamics)."""
+        self._torques(q, qvel, qacc)
+        return self._torque[self.qadr]
+
+    def _torques(self, q: np.ndarray, qvel: np.ndarray | None, qacc: np.ndarray | None) -> None:
+        """joint_torques into self._torque (nv,), MuJoCo's dof order."""
         m, d = self.model, self.data
         d.qpos[self.qadr] = q
         d.qvel[:] = 0.0
@@ -201,7 +206,6 @@ class TwinModel:
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         mujoco.mj_rne(m, d, int(qacc is not None), self._torque)
-        return self._torque[self.qadr]
 
     def compliant_tool_positions(
         self,
@@ -218,7 +222,7 @@ class TwinModel:
         inverse-dynamics) torques twist the links (three-segment stiffness (A, 6, 3), limit
         torques breaks (A, 6, 2)) and push them to the side of the dead band band (A, 6)
         (twin_kernels.write_link_angles)."""
-        self.joint_torques(q_enc, qvel, qacc)
+        self._torques(q_enc, qvel, qacc)
         twin_kernels.write_link_angles(
             q_enc,
             self._torque,

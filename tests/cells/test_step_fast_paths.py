@@ -1,0 +1,53 @@
+"""A cell step takes short cuts (readings padded once, contexts as columns, reused validation
+transmission error); each must give bitwise what the long way gives."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fleetcal.cells.calibration_cell import CalibrationCell
+from fleetcal.cells.cell_batch_mdp import observations, pad_batches, padded_readings
+from fleetcal.cells.cell_layouts import grid_cell
+from fleetcal.cells.cell_sim import CellSimulation
+from fleetcal.cells.unmodelled_kernels import transmission_offsets
+
+FAULT = (
+    "disturbances:\n  - {type: joint_fault, start: 4, joint: 2, offset_deg: 0.05, robots: [r1]}\n"
+)
+
+
+def test_fresh_readings_are_the_padded_batches() -> None:
+    sim = CellSimulation(grid_cell(3, iterations=10, extra=FAULT), 0)
+    for _ in range(10):
+        out = sim.step()
+        assert out.fresh is not None
+        want = pad_batches(out.batches)
+        got = padded_readings(out)
+        assert all(g.tobytes() == w.tobytes() for g, w in zip(got, want, strict=True))
+        assert out.fresh[3].tolist() == [sum(len(b) for b in bs) for bs in out.batches]
+
+
+def test_context_columns_observe_as_the_context_objects() -> None:
+    cell = CalibrationCell(grid_cell(3, iterations=8, extra=FAULT))
+    cell.reset(1)
+    rng = np.random.default_rng(2)
+    for _ in range(6):
+        args = (cell.stack, cell.stacked, cell.x, cell.outcome.batches, cell.ewma_mm)
+        by_columns = observations(*args, cell.columns, cell.validation_q)
+        by_objects = observations(*args, cell.contexts, cell.validation_q)
+        for g, w in zip(by_columns, by_objects, strict=True):
+            assert g.tobytes() == w.tobytes()
+        cell.step(rng.uniform(-0.3, 0.3, (3, 39)))
+
+
+def test_reused_validation_transmission_error_is_bitwise_the_full_one() -> None:
+    sim = CellSimulation(grid_cell(2, iterations=10, extra=FAULT), 0, workspace=None)
+    te = sim._te
+    for k in range(8):
+        sim.step()
+        fault = sim.schedule.at(k).fault_rad
+        q = sim._q_template.copy()
+        q[:, : sim.n_meas] = np.stack([p.poses_for(k).q for p in sim.programs])
+        q_enc = q + fault[:, None, :]
+        want = transmission_offsets(np.ascontiguousarray(q_enc), *te)
+        assert sim._transmission(q_enc).tobytes() == want.tobytes()
