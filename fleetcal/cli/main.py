@@ -1,5 +1,5 @@
 """`fleetcal`: run | scenarios | report | bench | coordinator | router | status | factory | train
-| evaluate | export | render.
+| evaluate | tune | export | render.
 
 Bad input (ConfigError) prints one clear line naming file, line and field and exits 2.
 """
@@ -27,6 +27,7 @@ COMMANDS = (
     "fleetcal.cli.status",
     "fleetcal.cli.train",
     "fleetcal.cli.evaluate",
+    "fleetcal.cli.tune",
     "fleetcal.cli.export",
     "fleetcal.cli.factory",
     "fleetcal.cli.render",

@@ -47,8 +47,9 @@ def _mean(scores: list[EpisodeScore], metric: str) -> float | None:
     return stat(_values(scores, metric))["mean"]
 
 
-def _score(rec: dict[str, Any], row: str) -> EpisodeScore:
-    """The scored disturbance is the first one listed in the scenario file."""
+def score_row(rec: dict[str, Any], row: str) -> EpisodeScore:
+    """One row of a suite record scored (also `fleetcal tune`'s objective). The scored
+    disturbance is the first one listed in the scenario file."""
     ds = rec["disturbances"]
     first = min((int(d["start"]) for d in ds), default=None)
     return score_episode(
@@ -68,7 +69,7 @@ def summarize_scenario(records: list[dict[str, Any]]) -> dict[str, Any]:
         raise ValueError(f"{records[0]['file']}: the default classics did not all run")
     grid = [n for n in [*DEFAULTS, *(e.name for e in oracle_grid())] if n in names]
     ok = sorted(ok, key=lambda r: r["seed_index"])
-    scores = {n: [_score(r, n) for r in ok] for n in names}
+    scores = {n: [score_row(r, n) for r in ok] for n in names}
     oracle_of = pick_oracle({n: _values(scores[n], "e_t_mm") for n in grid})
     table = [*DEFAULTS, ORACLE, *(["rl"] if "rl" in names else [])]
     scores[ORACLE] = scores[oracle_of]

@@ -133,3 +133,9 @@ def test_ray_address_where_nothing_listens():
     err = _fail("run", "quickstart", "--engine", "ray", "--address", f"127.0.0.1:{port}")
     assert "--address" in err and f"127.0.0.1:{port}" in err
     assert "HOST:PORT" in _fail("run", "quickstart", "--engine", "ray", "--address", "nowhere")
+
+
+def test_tune_bad_options():
+    assert "--kinds" in _fail("tune", "--kinds", "rl")
+    assert "--scenarios" in _fail("tune", "quickstart", "--scenarios", "a")
+    assert "--seeds" in _fail("tune", "--seeds", "0")

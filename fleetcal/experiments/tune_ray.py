@@ -1,0 +1,72 @@
+"""The tuning search on Ray Tune: one trial per (scenario, grid point), a grid search, each
+trial scoring its point over every seed (tuning.run_trial). Loaded only by `fleetcal tune`.
+
+Tune keeps its own record of the experiment under <out>/ray_tune/search (its trial folders
+and experiment state); trials.jsonl and best.json (tuning.write_search) are the readable one.
+Trial actors are reused, so fleetcal is imported and its kernels compiled once per CPU, not
+once per trial.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ray import tune
+
+from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.experiments.provenance import git_commit
+from fleetcal.experiments.ray_engine import RayEngine
+from fleetcal.experiments.tuning import TuneRequest, run_trial
+
+METRIC = "e_t_mm"
+
+
+def _trainable(config: dict[str, Any]) -> None:
+    score = run_trial(config["scenario"], config["row"], config["seeds"], config["commit"])
+    tune.report({METRIC: score[METRIC], "detail": score})
+
+
+def search(req: TuneRequest, rows: list[CalibratorEntry]) -> list[dict[str, Any]]:
+    """Every trial: its config (scenario file, grid point and its index) and its score."""
+    engine = RayEngine.connect(req.address, req.workers)
+    try:
+        tuner = tune.Tuner(
+            _trainable,
+            param_space={
+                "scenario": tune.grid_search([str(p.resolve()) for p in req.scenarios]),
+                "row": tune.grid_search([r.model_dump(mode="json") for r in rows]),
+                "seeds": req.seeds,
+                "commit": git_commit(),
+            },
+            tune_config=tune.TuneConfig(
+                reuse_actors=True,
+                trial_dirname_creator=lambda t: f"trial_{t.trial_id}",
+            ),
+            run_config=tune.RunConfig(
+                name="search",
+                storage_path=str((req.out_dir / "ray_tune").resolve()),
+                verbose=0,
+                failure_config=tune.FailureConfig(max_failures=0),
+            ),
+        )
+        results = tuner.fit()
+        trials = []
+        names = [r.name for r in rows]
+        for result in results:
+            if result.error is not None:
+                first = (str(result.error).strip().splitlines() or ["trial failed"])[-1][:200]
+                raise ConfigError(None, "tune", f"a trial failed: {first}")
+            cfg = result.config
+            trials.append(
+                {
+                    "scenario": cfg["scenario"],
+                    "index": names.index(cfg["row"]["name"]),
+                    "row": cfg["row"],
+                    "seeds": cfg["seeds"],
+                    **result.metrics["detail"],
+                }
+            )
+        return trials
+    finally:
+        engine.close()
