@@ -10,7 +10,10 @@ import argparse
 
 
 def _run_fleet(args: argparse.Namespace) -> int:
-    from fleetcal.bench.fleet import main_from_args
+    if args.shards is not None:
+        from fleetcal.bench.fleet_shards import main_from_args
+    else:
+        from fleetcal.bench.fleet import main_from_args
 
     return main_from_args(args)
 
@@ -34,6 +37,15 @@ def add_bench_fleet(bench_subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--cell-size", type=int, default=10, help="robots per cell")
     p.add_argument("--no-batch", action="store_true", help="one sample per record")
     p.add_argument("--procs", type=int, default=2, help="robot simulator processes")
+    p.add_argument(
+        "--shards",
+        metavar="LIST",
+        help="sharded fleet: comma-separated shard counts, e.g. 1,2,4; each shard a coordinator "
+        "process behind the routers (default: one coordinator, no router)",
+    )
+    p.add_argument(
+        "--routers", type=int, default=1, metavar="M", help="zenoh routers with --shards"
+    )
     p.set_defaults(func=_run_fleet)
 
 
