@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import json
 import os
+import signal
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -104,6 +106,7 @@ def run_row(
                     if any(r in ids for ids in part.values())
                 },
                 "warmup_s": 0.5,
+                "wait_coordinator_s": 30.0,
                 "linger_s": 0.5,
                 "seed": p,
                 "out": str(row_dir / f"sim{p}.json"),
@@ -150,6 +153,10 @@ def _row(n, shards, routers, rate_hz, total_s, res, final, cpu, window) -> dict:
         "lost": published - ingested,
         "loss": (published - ingested) / published if published else 0.0,
         "overload": sum(st["counters"].get("rejected_overload", 0) for st in final),
+        "seq_gaps": sum(st["counters"].get("records_missing", 0) for st in final),
+        "rejected": sum(
+            v for st in final for k, v in st["counters"].items() if k.startswith("rejected_")
+        ),
         "decisions": len(lat),
         "p50_ms": float(np.percentile(lat, 50) * 1e3) if len(lat) else None,
         "p99_ms": float(np.percentile(lat, 99) * 1e3) if len(lat) else None,
@@ -240,6 +247,8 @@ def main_from_args(args) -> int:
     from fleetcal.cells.errors import ConfigError
     from fleetcal.cells.option_values import int_list
 
+    # SIGTERM unwinds like an exception, so the mesh's processes are killed on the way out
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     sizes = int_list(args.robots, "--robots")
     shard_counts = int_list(args.shards, "--shards")
     if args.routers < 1:

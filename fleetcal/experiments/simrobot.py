@@ -123,6 +123,11 @@ def run(spec: dict) -> SimResult:
     until = bool(spec.get("until_calibrated", False))
     stepped = [r for r, rb in robots.items() if rb.step_at_s is not None]
     time.sleep(float(spec.get("warmup_s", 0.5)))
+    # wait_coordinator_s: start once the coordinator's token is seen (its subscriptions were
+    # declared before it), so a benchmark does not count records sent before any route existed
+    deadline = time.monotonic() + float(spec.get("wait_coordinator_s", 0.0))
+    while not presence.online and time.monotonic() < deadline:
+        time.sleep(0.02)
     t0 = time.monotonic()
     next_tick = t0
     i = 0

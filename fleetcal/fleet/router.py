@@ -15,6 +15,7 @@ import threading
 import time
 from collections.abc import Sequence
 
+from fleetcal.fleet.agent import DATA_QUEUE_BATCHES, WAIT_BEFORE_DROP_US
 from fleetcal.fleet.transport import Transport, make_config
 
 #: ``transport/unicast/max_sessions``: zenoh's default is 1,000
@@ -31,6 +32,12 @@ def router_config(listen: Sequence[str], connect: Sequence[str], max_sessions: i
         connect=connect,
         overrides={
             "transport/unicast/max_sessions": int(max_sessions),
+            # forwarding to a busy coordinator: wait and queue as the robots' own sessions do
+            # (zenoh's 1 ms wait drops telemetry whenever the coordinator is descheduled)
+            "transport/link/tx/queue/congestion_control/drop/wait_before_drop": (
+                WAIT_BEFORE_DROP_US
+            ),
+            "transport/link/tx/queue/size/data": DATA_QUEUE_BATCHES,
             # a router started before its peer keeps trying, quickly, instead of giving up
             "connect/retry": {"period_init_ms": 100, "period_max_ms": 1000},
         },
