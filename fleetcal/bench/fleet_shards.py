@@ -25,6 +25,9 @@ import numpy as np
 from fleetcal.bench.fleet import P99_TARGET_S, _stamp
 from fleetcal.bench.fleet_mesh import SITE, Mesh
 
+#: a row losing more than this is past the machine: larger fleets of that shard count are skipped
+GIVE_UP_LOSS = 0.5
+
 
 def _plan(n: int, shards: int, cell_size: int, duration_s: float) -> tuple[list[dict], dict]:
     """Cells of each shard, and the crossing time of the robots that step past their limit."""
@@ -180,6 +183,8 @@ def _row(n, shards, routers, rate_hz, total_s, res, final, cpu, window) -> dict:
 
 
 def fmt(r: dict) -> str:
+    if "error" in r:
+        return f"robots={r['robots']:>6} shards={r['shards']} routers={r['routers']} {r['error']}"
     p50 = f"{r['p50_ms']:.1f}" if r["p50_ms"] is not None else "-"
     p99 = f"{r['p99_ms']:.1f}" if r["p99_ms"] is not None else "-"
     return (
@@ -210,18 +215,25 @@ def run(
     with tempfile.TemporaryDirectory(prefix="bench_shards_") as tmp:
         for shards in shard_counts:
             for n in sizes:
-                row = run_row(
-                    n,
-                    shards=shards,
-                    routers=routers,
-                    rate_hz=rate_hz,
-                    duration_s=duration_s,
-                    cell_size=cell_size,
-                    procs=procs,
-                    workdir=Path(tmp),
-                )
+                try:
+                    row = run_row(
+                        n,
+                        shards=shards,
+                        routers=routers,
+                        rate_hz=rate_hz,
+                        duration_s=duration_s,
+                        cell_size=cell_size,
+                        procs=procs,
+                        workdir=Path(tmp),
+                    )
+                except RuntimeError as exc:  # a shard too swamped to answer: the limit
+                    row = {"robots": n, "shards": shards, "routers": routers, "error": str(exc)}
+                    row["holds"] = False
                 rows.append(row)
                 print(fmt(row), flush=True)
+                if "error" in row or row["loss"] > GIVE_UP_LOSS:
+                    print(f"{shards} shard(s): past this machine's limit, larger fleets skipped")
+                    break
     largest = {
         s: max((r["robots"] for r in rows if r["shards"] == s and r["holds"]), default=None)
         for s in shard_counts

@@ -31,7 +31,7 @@ from fleetcal.fleet.core import FleetCore
 from fleetcal.fleet.http_status import StatusServer
 from fleetcal.fleet.metrics import CoordinatorMetrics
 from fleetcal.fleet.rejections import ReportLimiter, clip
-from fleetcal.fleet.shard_status import shard_summary
+from fleetcal.fleet.shard_status import gather, shard_summary
 from fleetcal.fleet.store import Journal
 from fleetcal.fleet.transport import Transport, make_config
 from fleetcal.fleet.trends import Trends
@@ -44,6 +44,8 @@ STATUS_PERIOD_S = 0.5
 WATCHDOG_PERIOD_S = 0.1
 #: robots per status page (zenoh queryable ``?offset=N;limit=M``, HTTP shows the first page)
 STATUS_PAGE = 500
+FLEET_PERIOD_S = 5.0  # the dashboard's shard table refresh
+FLEET_TIMEOUT_S = 2.0
 LIVE_AFTER_S = 10.0  # /healthz fails when the loop has not turned for this long
 READY_AFTER_S = 2.0  # /readyz fails sooner: a stalled loop should get no new work
 #: chunks after the shard prefix and the literal last chunk of each input's key
@@ -90,6 +92,7 @@ class Coordinator:
         self._polls: list[tuple[str, Callable[[], tuple[str, bytes] | None]]] = []
         self._status_json = b"{}"
         self._summary_json = b"{}"
+        self._fleet: dict = {"t": None, "shards": []}  # every shard's summary, for /fleet.json
         self._status: dict = {}
         self._rows: list[tuple[str, dict]] = []
         self._metrics = ""
@@ -147,9 +150,12 @@ class Coordinator:
                 lambda: self._metrics,
                 self.health,
                 lambda: self.trends.snapshot,
+                lambda: self._fleet,
             )
             if self._side("http", self.http.start) is False:
                 self.http = None
+            else:  # the dashboard's shard table: only worth a query when someone may look
+                threading.Thread(target=self._watch_fleet, name="fleet", daemon=True).start()
         self._side("status", self._refresh, time.time())
         self._ready = True
         if not cfg.authenticated:
@@ -173,6 +179,20 @@ class Coordinator:
             ewma_L=round(self.core.limits.L, 3),
             arl0=self.core.limits.arl0,
         )
+
+    def _watch_fleet(self) -> None:
+        """Every FLEET_PERIOD_S, gather every shard's summary (one query, a few hundred bytes
+        per shard) for ``/fleet.json``; off the loop thread, so a slow shard never stalls it."""
+        while not self.stop_event.wait(FLEET_PERIOD_S if self._fleet["shards"] else 0.5):
+            try:
+                rows = gather(self.transport, FLEET_TIMEOUT_S)
+            except Exception as exc:  # the session closing at shutdown, or zenoh refusing
+                if self.stop_event.is_set():
+                    return
+                self.core.counters["side_errors_fleet"] += 1
+                self._side_report("fleet", exc)
+                continue
+            self._fleet = {"t": time.time(), "shards": rows}
 
     def health(self) -> dict:
         """Liveness: the loop turned within LIVE_AFTER_S. Readiness: started and not stalled."""

@@ -1,5 +1,6 @@
 """The coordinator's HTTP side on 127.0.0.1: ``/metrics``, ``/status.json``, ``/trends.json``,
-``/healthz``, ``/readyz`` and the operator dashboard (static HTML + JS polling the JSON).
+``/fleet.json`` (every shard's summary), ``/healthz``, ``/readyz`` and the operator dashboard
+(static HTML + JS polling the JSON).
 
 The handlers only read what the daemon's loop last refreshed, so a slow scrape never blocks the
 coordinator. Strangers cannot exhaust the process: every socket has a read timeout, a request
@@ -128,6 +129,7 @@ class StatusServer:
         get_metrics: Callable[[], str],
         get_health: Callable[[], dict] = _health_default,
         get_trends: Callable[[], dict] = dict,
+        get_fleet: Callable[[], dict] = dict,
         *,
         max_connections: int = MAX_CONNECTIONS,
         socket_timeout_s: float = SOCKET_TIMEOUT_S,
@@ -148,6 +150,8 @@ class StatusServer:
                     body, ctype = json.dumps(outer.get_status()).encode(), "application/json"
                 elif path == "/trends.json":
                     body, ctype = json.dumps(outer.get_trends()).encode(), "application/json"
+                elif path == "/fleet.json":
+                    body, ctype = json.dumps(outer.get_fleet()).encode(), "application/json"
                 elif path in ("/healthz", "/readyz"):
                     h = outer.get_health()
                     ok = bool(h.get("live" if path == "/healthz" else "ready"))
@@ -170,7 +174,7 @@ class StatusServer:
                 return
 
         self.get_status, self.get_metrics = get_status, get_metrics
-        self.get_health, self.get_trends = get_health, get_trends
+        self.get_health, self.get_trends, self.get_fleet = get_health, get_trends, get_fleet
         self.server = BoundedHTTPServer(("127.0.0.1", port), Handler, max_connections, deadline_s)
         self.port = self.server.server_address[1]
         self._thread = threading.Thread(

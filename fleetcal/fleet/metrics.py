@@ -46,9 +46,10 @@ LABELLED: tuple[tuple[str, str, str, tuple[str, ...], str], ...] = (
         "side_errors_",
         "fleetcal_side_errors",
         "service",
-        ("loop", "watchdog", "tick", "status", "snapshot", "publish", "http"),
+        ("loop", "watchdog", "tick", "status", "snapshot", "publish", "http", "fleet"),
         "Exceptions of the loop's side services (the loop keeps serving): loop, watchdog, tick, "
-        "status snapshot, journal snapshot, publish, HTTP start.",
+        "status snapshot, journal snapshot, publish, HTTP start, fleet (the dashboard's "
+        "query of every shard).",
     ),
     (
         "decisions_",

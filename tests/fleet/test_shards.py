@@ -8,6 +8,7 @@ import json
 import re
 import shlex
 import subprocess
+import urllib.request
 
 import pytest
 from fleet_procs import free_port, wait_for
@@ -29,6 +30,7 @@ def _doc_commands(ports: dict[str, int]) -> list[list[str]]:
     for ln in lines:
         for doc_port, port in ports.items():
             ln = ln.replace(f"127.0.0.1:{doc_port}", f"127.0.0.1:{port}")
+            ln = ln.replace(f"--http-port {doc_port}", f"--http-port {port}")
         out.append(shlex.split(ln)[1:])
     return out
 
@@ -44,6 +46,11 @@ def _calibrated(t: Transport, group: str, robots: list[str]) -> bool:
     return all(rows.get(r, {}).get("calibrations", 0) >= 1 for r in robots)
 
 
+def _dashboard_shards(http_port: int) -> list[str]:
+    with urllib.request.urlopen(f"http://127.0.0.1:{http_port}/fleet.json", timeout=5) as r:
+        return [s["prefix"] for s in json.loads(r.read())["shards"]]
+
+
 def _fleet(tmp, argv: list[str], *extra: str) -> subprocess.CompletedProcess:
     return subprocess.run(
         [FLEETCAL, *argv, *extra], cwd=tmp, capture_output=True, text=True, timeout=30
@@ -51,7 +58,7 @@ def _fleet(tmp, argv: list[str], *extra: str) -> subprocess.CompletedProcess:
 
 
 def test_two_shards_two_routers_survive_one_shard(tmp_path):
-    ports = {"7501": free_port(), "7502": free_port()}
+    ports = {p: free_port() for p in ("7501", "7502", "9465", "9466")}
     router_a, router_b, coord_g1, coord_g2, status = _doc_commands(ports)
     (tmp_path / "shard.yaml").write_text(doc_blocks(doc_section("Sharded fleet"))[0])
     ep = {g: f"tcp/127.0.0.1:{ports[p]}" for g, p in (("g1", "7502"), ("g2", "7501"))}
@@ -90,6 +97,8 @@ def test_two_shards_two_routers_survive_one_shard(tmp_path):
         table = _fleet(tmp_path, status)
         assert table.returncode == 0 and "plant/g1" in table.stdout and "plant/g2" in table.stdout
         (tmp_path / "fleet_table.txt").write_text(table.stdout)
+        # each shard's dashboard shows every shard: /fleet.json of g2 lists g1 too
+        wait_for(lambda: _dashboard_shards(ports["9466"]) == ["plant/g1", "plant/g2"], 15.0, 0.5)
 
         # SIGKILL one shard: the other's robots keep being served, its status keeps answering
         procs.kill("g1")
@@ -98,6 +107,7 @@ def test_two_shards_two_routers_survive_one_shard(tmp_path):
         assert out.returncode == 0, out.stderr
         (only,) = json.loads(out.stdout)
         assert only["prefix"] == "plant/g2" and only["online"] == 6, only
+        wait_for(lambda: _dashboard_shards(ports["9466"]) == ["plant/g2"], 15.0, 0.5)
 
         # the killed shard restarts from its journal and serves the robot that crossed meanwhile
         procs.start("g1-restarted", [FLEETCAL, *coord_g1])
@@ -121,9 +131,16 @@ def test_two_shards_two_routers_survive_one_shard(tmp_path):
         assert res["g1"]["last_reported"][first["g1"][0]][1] == "done"
         assert res["g2"]["coordinator_outages"] == 0
         assert res["g2"]["published_coordinator_down"] == 0
-        for name in ("router-a", "router-b", "g2", "g1-restarted"):  # clean stops, exit 0
+        for name in ("g2", "g1-restarted"):  # clean stops, exit 0
             assert procs.kill(name, 15) == 0, procs.log(name)[-2000:]
-        assert re.search(r'"msg": "router stopped"', procs.log("router-a"))
+        # routers up, no coordinator behind them: one line, exit 1
+        out = _fleet(tmp_path, status, "--timeout-s", "1")
+        assert out.returncode == 1 and out.stdout == "", out
+        assert out.stderr.startswith("error: no coordinator answered fleetcal/**/coordinator")
+        assert len(out.stderr.strip().splitlines()) == 1
+        for name in ("router-a", "router-b"):
+            assert procs.kill(name, 15) == 0, procs.log(name)[-2000:]
+            assert re.search(r'"msg": "router stopped"', procs.log(name))
     finally:
         if query is not None:
             query.close()

@@ -1,5 +1,5 @@
-// The operator dashboard: polls /status.json (every second) and /trends.json (every 5 s) and
-// redraws. No framework: a few tables and inline SVG sparklines. Every robot row carries
+// The operator dashboard: polls /status.json (every second), /trends.json and /fleet.json (every
+// 5 s) and redraws. No framework: a few tables and inline SVG sparklines. Every robot row carries
 // data-robot and data-state, which the browser test reads.
 "use strict";
 
@@ -97,7 +97,8 @@ function render(st) {
   const now = st.t;
   const limitMm = (st.limits && st.limits.error_mm) || 0.5;
   const staleS = (st.limits && st.limits.stale_after_s) || 3;
-  $("#site").textContent = `site ${st.site}`;
+  ownPrefix = st.prefix || st.site;
+  $("#site").textContent = st.group ? `site ${st.site}, cell group ${st.group}` : `site ${st.site}`;
   $("#limit").textContent = `(${limitMm} mm)`;
   $("#updated").textContent = `snapshot ${clock(now)}`;
   document.title = `fleetcal ${st.site}`;
@@ -244,6 +245,44 @@ async function pollTrends() {
   }
 }
 
+let ownPrefix = null; // this coordinator's shard, from /status.json
+
+function renderShards(fleet) {
+  const shards = fleet.shards || [];
+  $("#shards-section").hidden = shards.length === 0;
+  const now = fleet.t || Date.now() / 1000;
+  fill(
+    $("#shards tbody"),
+    shards.map((s) => {
+      const d = s.last_decision;
+      const last = d ? `${d.kind} ${d.robot} (${d.reason}), ${ago(now - d.t)}` : "none yet";
+      return el(
+        "tr",
+        { "data-shard": s.prefix, class: s.prefix === ownPrefix ? "own" : "" },
+        el("td", {}, s.prefix),
+        el("td", {}, s.robots),
+        el("td", {}, s.online),
+        el("td", {}, s.stale),
+        el("td", {}, s.calibrating),
+        el("td", {}, s.queue),
+        el("td", {}, last),
+      );
+    }),
+    7,
+  );
+}
+
+async function pollFleet() {
+  try {
+    const r = await fetch("fleet.json", { cache: "no-store" });
+    if (r.ok) renderShards(await r.json());
+  } catch (e) {
+    /* the shard table waits for the next try */
+  }
+}
+
 pollTrends().then(poll);
+pollFleet();
 setInterval(poll, 1000);
 setInterval(pollTrends, 5000);
+setInterval(pollFleet, 5000);
