@@ -103,6 +103,8 @@ class CalibrationCell:
         and return obs (A, OBS_DIM) float32 of iteration 0."""
         self.episode = self._next_episode if episode is None else int(episode)
         self._next_episode = self.episode + 1
+        if self.sim is not None:
+            self.sim.twin.release()  # the episode is over: its MuJoCo model serves the next
         self.sim, self.models = self._world(self.episode)
         A = self.n_agents
         self.stacked = StackedModels.of(self.models)

@@ -16,9 +16,8 @@ from fleetcal.cells.bending import bending_ids, bending_shift
 from fleetcal.cells.disturbances import Conditions, DisturbanceSchedule
 from fleetcal.cells.effects import FirstOrderTemperature
 from fleetcal.cells.errors import ConfigError
-from fleetcal.cells.kinematics import tool_positions
+from fleetcal.cells.extrapolation_poses import extrapolation_poses
 from fleetcal.cells.mdp_kernels import compact_readings, delivery
-from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.poses import (
     PoseProgram,
     UnreachableRegionError,
@@ -158,7 +157,7 @@ class CellSimulation:
                     reach_targets(geom, iso_cube_targets(geom, region), region, rngs["validation"])
                 )
                 self.extrapolation_q.append(
-                    _extrapolation_poses(geom, region, sc.validation, rngs["extrapolation"])
+                    extrapolation_poses(geom, region, sc.validation, rngs["extrapolation"])
                 )
             except UnreachableRegionError as exc:
                 raise loaded.doc.error(
@@ -445,26 +444,6 @@ def arm_region(loaded: LoadedScenario, i: int) -> Region:
     """Robot entry's region, else the scenario's poses.region, else the robot's workspace."""
     entry = loaded.scenario.cell.robots[i]
     return entry.region or loaded.scenario.poses.region or default_region(loaded.robots[i])
-
-
-def _extrapolation_poses(geom, region: Region, spec, rng: np.random.Generator) -> np.ndarray:
-    """Held-out poses in the region x extrapolation_scale box but outside the region; none
-    where the arm cannot reach that shell (its E_rms is then reported as missing)."""
-    if spec.extrapolation_count == 0:
-        return np.zeros((0, N_JOINTS))
-    n = spec.extrapolation_count
-    inner = np.asarray(region.size_m) / 2
-    center = geom.base_position + geom.base_rotation @ np.asarray(region.center_m)
-    for factor in (4, 16):
-        try:
-            q = sample_in_region(geom, region, factor * n, rng, spec.extrapolation_scale)
-        except UnreachableRegionError:
-            break
-        local = (tool_positions(geom, np.zeros(N_PARAMS), q)[0] - center) @ geom.base_rotation
-        outside = q[~np.all(np.abs(local) <= inner, axis=1)]
-        if len(outside) >= n:
-            return outside[:n]
-    return np.zeros((0, N_JOINTS))
 
 
 def _registration(loaded: LoadedScenario) -> TrackerRegistration:

@@ -49,6 +49,15 @@ def sample_in_region(
     itself a rejection sample of uniform joint draws (diverse wrist poses), so an episode
     draws from the same distribution as a fresh rejection sample would. A request picks
     among the first POOL x ceil(n / POOL) library entries."""
+    q, idx = sample_indices_in_region(geom, region, n, rng, scale)
+    return q[idx]
+
+
+def sample_indices_in_region(
+    geom: ArmGeometry, region: Region, n: int, rng: np.random.Generator, scale: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """sample_in_region as the library entries it picks from and the n indices it picks
+    (the same draws): callers that keep something per library entry look it up by index."""
     pool = pose_library.region_pool(geom.robot, region, scale)
     q = pool.first(POOL * -(-n // POOL))
     if len(q) < n:
@@ -57,7 +66,7 @@ def sample_in_region(
             f"(centre {[round(float(v), 3) for v in region.center_m]} m, size "
             f"{[round(float(v), 3) for v in pool.size]} m in the base frame); {n} needed"
         )
-    return q[rng.choice(len(q), n, replace=False)]
+    return q, rng.choice(len(q), n, replace=False)
 
 
 def _lattice(center, size, count: int) -> np.ndarray:

@@ -104,6 +104,9 @@ class SteeredCells:
 
     def _reset_slot(self, c: int) -> None:
         """A fresh world for slot c (its rows' filters are rebuilt by the caller)."""
+        old = self.slots[c]
+        if old is not None:
+            old.sim.twin.release()  # its episode is over: the model serves a later twin
         for _ in range(MAX_RESET_TRIES):
             ep = self._next_episode(c)
             self.started[c] += 1

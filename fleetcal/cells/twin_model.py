@@ -74,6 +74,11 @@ def build_spec(arms: list[ArmGeometry], slots: int) -> mujoco.MjSpec:
 
 COMPILED_LAYOUTS = 8  # compiled cell models kept (a layout = arms' geometry + slots)
 _compiled_layouts: OrderedDict[bytes, tuple[mujoco.MjModel, tuple[np.ndarray, ...]]] = OrderedDict()
+SPARES = 2  # released (model, data) pairs kept per layout for the next twin
+_spares: dict[bytes, list[tuple[mujoco.MjModel, mujoco.MjData]]] = {}
+# What a twin writes into its model (TwinModel's methods, CellSimulation's payload centre of
+# mass): a released model is restored from the pristine one in these fields only.
+WRITTEN_FIELDS = ("body_pos", "body_quat", "site_pos", "body_mass", "body_inertia")
 
 
 def _layout_key(arms: list[ArmGeometry], slots: int) -> bytes:
@@ -87,11 +92,11 @@ def _layout_key(arms: list[ArmGeometry], slots: int) -> bytes:
     return h.digest()
 
 
-def _compiled(arms: list[ArmGeometry], slots: int) -> tuple[mujoco.MjModel, tuple]:
+def _compiled(arms: list[ArmGeometry], slots: int, key: bytes) -> tuple[mujoco.MjModel, tuple]:
     """The layout's compiled model (never written to) and its index arrays body_ids
     (A, S, 8), qadr (A, S, 6), site_ids (A, S), payload_ids (A, S). Compiling costs tens of
-    ms per arm, so it happens once per layout; every episode's truth is written into a copy."""
-    key = _layout_key(arms, slots)
+    ms per arm, so it happens once per layout (key: _layout_key); every episode's truth is
+    written into a copy."""
     hit = _compiled_layouts.get(key)
     if hit is not None:
         _compiled_layouts.move_to_end(key)
@@ -116,8 +121,23 @@ def _compiled(arms: list[ArmGeometry], slots: int) -> tuple[mujoco.MjModel, tupl
             payload_ids[a, s] = name2id(B, p + "payload")
     _compiled_layouts[key] = (m, (body_ids, qadr, site_ids, payload_ids))
     if len(_compiled_layouts) > COMPILED_LAYOUTS:
-        _compiled_layouts.popitem(last=False)
+        gone, _ = _compiled_layouts.popitem(last=False)
+        _spares.pop(gone, None)
     return _compiled_layouts[key]
+
+
+def _model_and_data(key: bytes, pristine: mujoco.MjModel) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """A private model of the layout and its data: a released pair restored to the pristine
+    state where one is spare (a copy and a fresh MjData cost a 4-arm reset 3 ms), else new."""
+    pool = _spares.get(key)
+    if pool:
+        model, data = pool.pop()
+        for f in WRITTEN_FIELDS:
+            np.copyto(getattr(model, f), getattr(pristine, f))
+        mujoco.mj_resetData(model, data)
+        return model, data
+    model = copy.deepcopy(pristine)
+    return model, mujoco.MjData(model)
 
 
 class TwinModel:
@@ -126,10 +146,10 @@ class TwinModel:
     def __init__(self, arms: list[ArmGeometry], slots: int) -> None:
         self.arms = arms
         self.slots = slots
-        pristine, ids = _compiled(arms, slots)
+        self._key = _layout_key(arms, slots)
+        pristine, ids = _compiled(arms, slots, self._key)
         # A private copy of the layout's compiled model: this twin writes its truth into it.
-        self.model = copy.deepcopy(pristine)
-        self.data = mujoco.MjData(self.model)
+        self.model, self.data = _model_and_data(self._key, pristine)
         m = self.model
         A = len(arms)
         self.body_ids, self.qadr, self.site_ids, self.payload_ids = (v.copy() for v in ids)
@@ -148,6 +168,16 @@ class TwinModel:
                 np.stack([mat_to_quat(g.base_rotation) for g in arms]),
             )
         )
+
+    def release(self) -> None:
+        """Hand the model and data to the next twin of this layout (an episode that is over
+        calls this); this twin cannot be used afterwards."""
+        if self.model is None:
+            return
+        pool = _spares.setdefault(self._key, [])
+        if len(pool) < SPARES:
+            pool.append((self.model, self.data))
+        self.model = self.data = None  # type: ignore[assignment]
 
     def set_geometry_all(self, x_true: np.ndarray, length_scale: np.ndarray) -> None:
         """Write every arm's true parameters x_true (A, 39) and thermal length scale (A,)

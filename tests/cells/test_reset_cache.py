@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fleetcal.cells import pose_library, twin_model
+from fleetcal.cells import extrapolation_poses, pose_library, twin_model
 from fleetcal.cells.calibration_cell import CalibrationCell
 from fleetcal.cells.cell_layouts import grid_cell
 from fleetcal.cells.twin_model import TwinModel
@@ -30,7 +30,9 @@ def test_cached_reset_equals_a_build_from_scratch_bitwise() -> None:
     for episode in (1, 2, 1):
         cold = CalibrationCell(loaded)  # own FCL world, empty memo, everything built anew
         twin_model._compiled_layouts.clear()
+        twin_model._spares.clear()
         pose_library.clear()
+        extrapolation_poses.clear()
         want = _episode(cold, episode)
         got = _episode(warm, episode)
         assert len(got) == len(want)
