@@ -57,7 +57,9 @@ def segment_distance(p, q, r, s) -> float:
 
 @nb.njit(**{**JIT, "inline": "always"})
 def _arm_pair(p0, p1, radius, a, b, n) -> float:
-    """Minimum surface distance between arm a's and arm b's links in slot n (< 0: overlap)."""
+    """Minimum surface distance between arm a's and arm b's links in slot n (< 0: overlap).
+    Call it with a < b: the closest-points formula is not bitwise symmetric, and one order
+    makes every pair's distance independent of which arm's search reached it first."""
     best = np.inf
     for i in range(NL):
         for j in range(NL):
@@ -130,6 +132,7 @@ def check_arms(origins, sphere, radius, tool, tracker, beam_radius, cap, obs_lo,
     beam_obs = np.zeros((A, N), dtype=np.bool_)
     known = np.empty((A, A))
     gap = np.empty(A)
+    beam_lo, beam_hi = np.empty(3), np.empty(3)
     pairs = beams = 0
     for n in range(N):
         known[:] = np.nan
@@ -137,11 +140,15 @@ def check_arms(origins, sphere, radius, tool, tracker, beam_radius, cap, obs_lo,
             for b in range(A):
                 gap[b] = np.inf if b == a else _box_gap(lo[a, n], hi[a, n], lo[b, n], hi[b, n])
             best = cap
-            for b in np.argsort(gap):
+            # Nearest box first, stop once the next is farther than the best distance: a few
+            # selections, not a sort of every arm (the minimum does not depend on the order).
+            for _ in range(A):
+                b = np.argmin(gap)
                 if gap[b] >= best:
                     break
+                gap[b] = np.inf
                 if np.isnan(known[a, b]):
-                    d = max(_arm_pair(p0, p1, radius, a, b, n), 0.0)
+                    d = max(_arm_pair(p0, p1, radius, min(a, b), max(a, b), n), 0.0)
                     known[a, b] = d
                     known[b, a] = d
                     pairs += 1
@@ -153,8 +160,13 @@ def check_arms(origins, sphere, radius, tool, tracker, beam_radius, cap, obs_lo,
                 )
                 if _segment_meets_box(tracker, tool[a, n], obs_lo[o], obs_hi[o], beam_radius):
                     beam_obs[a, n] = True
+            for k in range(3):  # the beam's own box: most arms' boxes are nowhere near it
+                beam_lo[k] = min(tracker[k], tool[a, n, k]) - beam_radius
+                beam_hi[k] = max(tracker[k], tool[a, n, k]) + beam_radius
             for b in range(A):
                 if b == a or occluded[a, n]:
+                    continue
+                if _box_gap(beam_lo, beam_hi, lo[b, n], hi[b, n]) > 0.0:
                     continue
                 if not _segment_meets_box(tracker, tool[a, n], lo[b, n], hi[b, n], beam_radius):
                     continue
