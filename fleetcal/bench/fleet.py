@@ -38,7 +38,11 @@ def _free_port() -> int:
 def _stamp() -> dict:
     try:
         commit = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5
+            ["git", "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            cwd=Path(__file__).parent,  # the checkout this code runs from, not the caller's cwd
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         commit = "unknown"
