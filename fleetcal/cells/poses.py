@@ -10,6 +10,7 @@ payload carried at each sample.
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +49,15 @@ def sample_in_region(
     itself a rejection sample of uniform joint draws (diverse wrist poses), so an episode
     draws from the same distribution as a fresh rejection sample would. A request picks
     among the first POOL x ceil(n / POOL) library entries."""
+    q, idx = sample_indices_in_region(geom, region, n, rng, scale)
+    return q[idx]
+
+
+def sample_indices_in_region(
+    geom: ArmGeometry, region: Region, n: int, rng: np.random.Generator, scale: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """sample_in_region as the library entries it picks from and the n indices it picks
+    (the same draws): callers that keep something per library entry look it up by index."""
     pool = pose_library.region_pool(geom.robot, region, scale)
     q = pool.first(POOL * -(-n // POOL))
     if len(q) < n:
@@ -56,7 +66,7 @@ def sample_in_region(
             f"(centre {[round(float(v), 3) for v in region.center_m]} m, size "
             f"{[round(float(v), 3) for v in pool.size]} m in the base frame); {n} needed"
         )
-    return q[rng.choice(len(q), n, replace=False)]
+    return q, rng.choice(len(q), n, replace=False)
 
 
 def _lattice(center, size, count: int) -> np.ndarray:
@@ -132,6 +142,11 @@ class PoseProgram:
             self._period = period
             self.poses = waypoints
 
+    @property
+    def cyclic(self) -> bool:
+        """Iteration k measures poses[(k * n + i) % len(poses)], i < n (static and grid)."""
+        return self._spline is None
+
     def identification_poses(self) -> np.ndarray:
         """The configurations this program will ever measure (for identifiability)."""
         if self._spline is None:
@@ -151,3 +166,18 @@ class PoseProgram:
         if self.spec.speed_scale == 0:
             return PoseBatch(self._spline(t), None, None, payload)
         return PoseBatch(self._spline(t), self._spline(t, 1), self._spline(t, 2), payload)
+
+
+def cyclic_table(programs: Sequence[PoseProgram]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Every arm's cyclic pose list zero-padded into one (A, L, 6) table and the lengths (A,),
+    so one gather picks a cell's poses for iteration k (PoseProgram.poses_for, all arms at
+    once); None unless every program is cyclic with the same poses per iteration."""
+    if not programs or not all(p.cyclic for p in programs):
+        return None
+    if len({p.per_iteration for p in programs}) != 1:
+        return None
+    lengths = np.array([len(p.poses) for p in programs])
+    table = np.zeros((len(programs), int(lengths.max()), 6))
+    for a, p in enumerate(programs):
+        table[a, : len(p.poses)] = p.poses
+    return table, lengths

@@ -107,6 +107,9 @@ class SteeredCells:
 
     def _reset_slot(self, c: int) -> None:
         """A fresh world for slot c (its rows' filters are rebuilt by the caller)."""
+        old = self.slots[c]
+        if old is not None:
+            old.sim.twin.release()  # its episode is over: the model serves a later twin
         for _ in range(MAX_RESET_TRIES):
             ep = self._next_episode(c)
             self.started[c] += 1
@@ -250,7 +253,7 @@ class SteeredCells:
         e_log = np.log10(np.maximum(self.e_now, RESIDUAL_FLOOR_MM))
         for c, s in enumerate(self.slots):
             rows = self.rows[c]
-            x_true = np.stack([t.effective_parameters() for t in s.sim.truths])
+            x_true = s.sim.true_parameters()
             m = self.ekf.mask[rows]
             prior = np.stack([self._models[r].prior_sigma for r in rows])
             err = np.where(m[:, :P_MAX], (x_true - self.ekf.geometric_x[rows]) / prior, 0.0)

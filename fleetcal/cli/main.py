@@ -1,5 +1,5 @@
-"""`fleetcal`: run | scenarios | report | bench | coordinator | factory | train | evaluate |
-export | render.
+"""`fleetcal`: run | scenarios | report | bench | coordinator | router | status | factory | train
+| evaluate | tune | export | render.
 
 Bad input (ConfigError) prints one clear line naming file, line and field and exits 2.
 """
@@ -11,6 +11,7 @@ import importlib
 import sys
 
 from rich.console import Console
+from rich.markup import escape
 
 from fleetcal.cells.errors import ConfigError
 
@@ -22,12 +23,23 @@ COMMANDS = (
     "fleetcal.cli.report",
     "fleetcal.cli.bench",
     "fleetcal.cli.coordinator",
+    "fleetcal.cli.router",
+    "fleetcal.cli.status",
     "fleetcal.cli.train",
     "fleetcal.cli.evaluate",
+    "fleetcal.cli.tune",
     "fleetcal.cli.export",
     "fleetcal.cli.factory",
     "fleetcal.cli.render",
 )
+
+#: commands that parse and run without the rest of the CLI: a daemon or a status probe should
+#: not wait seconds for torch, which other commands' options import
+STANDALONE = {
+    "coordinator": "fleetcal.cli.coordinator",
+    "router": "fleetcal.cli.router",
+    "status": "fleetcal.cli.status",
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,12 +54,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] in STANDALONE:
+        from fleetcal.cli.standalone import run_standalone
+
+        return run_standalone(importlib.import_module(STANDALONE[argv[0]]).register, argv)
     console = Console(stderr=True)
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except ConfigError as exc:
-        console.print(f"[bold red]error:[/] {exc.describe()}", highlight=False, soft_wrap=True)
+        # escape: a message's own brackets (fleetcal[ray], [a, b]) are text, not rich markup
+        console.print(
+            f"[bold red]error:[/] {escape(exc.describe())}", highlight=False, soft_wrap=True
+        )
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         console.print("interrupted")

@@ -31,6 +31,7 @@ from fleetcal.fleet.core import FleetCore
 from fleetcal.fleet.http_status import StatusServer
 from fleetcal.fleet.metrics import CoordinatorMetrics
 from fleetcal.fleet.rejections import ReportLimiter, clip
+from fleetcal.fleet.shard_status import gather, shard_summary
 from fleetcal.fleet.store import Journal
 from fleetcal.fleet.transport import Transport, make_config
 from fleetcal.fleet.trends import Trends
@@ -43,9 +44,11 @@ STATUS_PERIOD_S = 0.5
 WATCHDOG_PERIOD_S = 0.1
 #: robots per status page (zenoh queryable ``?offset=N;limit=M``, HTTP shows the first page)
 STATUS_PAGE = 500
+FLEET_PERIOD_S = 5.0  # the dashboard's shard table refresh
+FLEET_TIMEOUT_S = 2.0
 LIVE_AFTER_S = 10.0  # /healthz fails when the loop has not turned for this long
 READY_AFTER_S = 2.0  # /readyz fails sooner: a stalled loop should get no new work
-#: chunks after the site and the literal last chunk of each input's key
+#: chunks after the shard prefix and the literal last chunk of each input's key
 _KEY_SHAPE = {
     "tel": (2, "telemetry"),
     "batch": (1, "telemetry"),
@@ -88,6 +91,8 @@ class Coordinator:
         self.http: StatusServer | None = None
         self._polls: list[tuple[str, Callable[[], tuple[str, bytes] | None]]] = []
         self._status_json = b"{}"
+        self._summary_json = b"{}"
+        self._fleet: dict = {"t": None, "shards": []}  # every shard's summary, for /fleet.json
         self._status: dict = {}
         self._rows: list[tuple[str, dict]] = []
         self._metrics = ""
@@ -110,7 +115,7 @@ class Coordinator:
 
     # ---------------------------------------------------------------- setup
     def start(self) -> None:
-        cfg, site = self.cfg, self.cfg.site
+        cfg, site = self.cfg, self.cfg.prefix
         replayed = self.core.restore(time.time())
         a = cfg.auth
         zcfg = make_config(
@@ -136,6 +141,7 @@ class Coordinator:
             lambda k, alive: self._enqueue("live", k, b"1" if alive else b""),
         )
         t.queryable(keys.status(site), self._status_query)
+        t.token(keys.coordinator_token(site))  # robots watch it: their coordinator is up
         t.queryable(f"{keys.ROOT}/{site}/coordinator/control", self._control)
         if cfg.http_port:
             self.http = StatusServer(
@@ -144,9 +150,12 @@ class Coordinator:
                 lambda: self._metrics,
                 self.health,
                 lambda: self.trends.snapshot,
+                lambda: self._fleet,
             )
             if self._side("http", self.http.start) is False:
                 self.http = None
+            else:  # the dashboard's shard table: only worth a query when someone may look
+                threading.Thread(target=self._watch_fleet, name="fleet", daemon=True).start()
         self._side("status", self._refresh, time.time())
         self._ready = True
         if not cfg.authenticated:
@@ -159,7 +168,8 @@ class Coordinator:
             )
         self._emit(
             "coordinator started",
-            site=site,
+            site=cfg.site,
+            group=cfg.group,
             listen=cfg.listen,
             mode="router" if cfg.router else "peer",
             db=cfg.db,
@@ -169,6 +179,20 @@ class Coordinator:
             ewma_L=round(self.core.limits.L, 3),
             arl0=self.core.limits.arl0,
         )
+
+    def _watch_fleet(self) -> None:
+        """Every FLEET_PERIOD_S, gather every shard's summary (one query, a few hundred bytes
+        per shard) for ``/fleet.json``; off the loop thread, so a slow shard never stalls it."""
+        while not self.stop_event.wait(FLEET_PERIOD_S if self._fleet["shards"] else 0.5):
+            try:
+                rows = gather(self.transport, FLEET_TIMEOUT_S)
+            except Exception as exc:  # the session closing at shutdown, or zenoh refusing
+                if self.stop_event.is_set():
+                    return
+                self.core.counters["side_errors_fleet"] += 1
+                self._side_report("fleet", exc)
+                continue
+            self._fleet = {"t": time.time(), "shards": rows}
 
     def health(self) -> dict:
         """Liveness: the loop turned within LIVE_AFTER_S. Readiness: started and not stalled."""
@@ -196,8 +220,11 @@ class Coordinator:
         self._q.put((tag, key, payload))
 
     def _status_query(self, params: str) -> bytes:
-        """The snapshot; ``offset=N;limit=M`` pages through the robots (sorted by id)."""
+        """The snapshot; ``offset=N;limit=M`` pages through the robots (sorted by id);
+        ``robots=0`` gives the shard's summary only (what a fleet-wide query gathers)."""
         kv = dict(p.split("=", 1) for p in params.split(";") if "=" in p)
+        if kv.get("robots") == "0":
+            return self._summary_json
         if "offset" not in kv and "limit" not in kv:
             return self._status_json
         try:
@@ -220,15 +247,16 @@ class Coordinator:
 
     # ---------------------------------------------------------------- loop
     def _key_parts(self, tag: str, key: str) -> tuple[str, ...] | None:
-        """(site, cell[, robot]) of a fleet key of the right shape, else None: wildcard keys
-        (``**``), other sites and reserved or overlong chunks all reach the subscriptions."""
+        """(cell[, robot]) of a fleet key of the right shape under this shard's prefix, else
+        None: wildcard keys (``**``), other shards and reserved or overlong chunks all reach
+        the subscriptions."""
         n, last = _KEY_SHAPE[tag]
-        parts = keys.parse(key)
-        if len(parts) != 1 + n + (last is not None) or parts[0] != self.cfg.site:
+        parts = keys.parse(key, self.cfg.prefix)
+        if len(parts) != n + (last is not None):
             return None
         if last is not None and parts[-1] != last:
             return None
-        names = parts[1 : 1 + n]
+        names = parts[:n]
         return names if all(keys.valid_name(x) for x in names) else None
 
     def _handle(self, tag: str, key: str, payload: bytes, now: float) -> bool:
@@ -359,7 +387,7 @@ class Coordinator:
     def _publish(self, cmds: list) -> None:
         assert self.transport is not None
         for c in cmds:
-            key = keys.cmd(self.cfg.site, c.cell, c.robot_id)
+            key = keys.cmd(self.cfg.prefix, c.cell, c.robot_id)
             self._side(
                 "publish", lambda k=key, c=c: self.transport.put(k, encode_command(c), command=True)
             )
@@ -396,6 +424,7 @@ class Coordinator:
         self.trends.update(st, now)
         self._status = st
         self._status_json = json.dumps(st).encode()
+        self._summary_json = json.dumps(shard_summary(st, self.transport)).encode()
         self._gauges = gauges
         self._metrics = self.metrics.text()
 
