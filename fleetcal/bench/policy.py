@@ -137,19 +137,6 @@ def env_throughput(ks: list[int], steps: int) -> list[dict[str, float]]:
     return rows
 
 
-def add_bench_policy(bench_subparsers: argparse._SubParsersAction) -> None:
-    p = bench_subparsers.add_parser("policy", help="learned calibrator latency and env speed")
-    p.add_argument("--checkpoint", type=Path, help="policy file (default: the shipped one)")
-    p.add_argument("--reps", type=int, default=2000, help="timed decisions per case")
-    p.add_argument("--updates", type=int, default=200, help="timed full updates")
-    p.add_argument("--cells", default="1,4,16", help="env throughput: comma-separated K")
-    p.add_argument("--env-steps", type=int, default=60, help="env steps per K")
-    p.add_argument(
-        "--out", type=Path, default=Path("runs/bench_policy"), metavar="DIR", help="%(default)s"
-    )
-    p.set_defaults(func=main_from_args)
-
-
 def main_from_args(args: argparse.Namespace) -> int:
     ckpt = args.checkpoint or shipped_checkpoint()
     args.out.mkdir(parents=True, exist_ok=True)

@@ -53,7 +53,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``bench`` with its three benchmarks."""
     from fleetcal.bench.cell import add_bench_cell
     from fleetcal.bench.core import add_bench_core
-    from fleetcal.bench.policy import add_bench_policy
+    from fleetcal.bench.policy_args import add_bench_policy
 
     bench = subparsers.add_parser("bench", help="scaling benchmarks").add_subparsers(
         dest="bench", required=True

@@ -31,3 +31,17 @@ def test_every_subcommand_has_help():
     subs = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
     listed = {c.dest for c in subs[0]._choices_actions}
     assert listed == set(subs[0].choices), "a subcommand without a help line"
+
+
+def test_building_the_parser_imports_no_torch():
+    """Every command pays for the parser: torch and rsl-rl (seconds on a loaded machine) are
+    imported only by the commands that use them."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from fleetcal.cli.main import build_parser; build_parser(); "
+        "print(sorted(m for m in ('torch', 'rsl_rl', 'ray') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
