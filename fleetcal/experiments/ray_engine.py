@@ -34,7 +34,9 @@ class RayEngine:
             check_address(address)
         try:
             ray.init(
-                address=address,
+                # "local": a cluster of our own, even when another runs on this machine
+                # (ray.init(None) would join that one, or fail on num_cpus).
+                address=address or "local",
                 num_cpus=None if address else workers,
                 include_dashboard=False,
                 log_to_driver=False,

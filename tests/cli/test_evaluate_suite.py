@@ -45,13 +45,16 @@ def test_suite_table_has_every_row(tmp_path, capsys):
     for s in summary["scenarios"]:
         assert s["seeds"] == [0, 1]
         rows = [r["row"] for r in s["rows"]]
-        assert rows == ["lm", "lm_elastic", "iterative_jacobian", "ekf", "oracle", "rl"]
+        assert rows == [
+            *("lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "oracle", "rl")
+        ]
     lines = (out / "suite.md").read_text().splitlines()
     for row in (
         "| lm |",
         "| lm_elastic |",
         "| iterative_jacobian |",
         "| ekf |",
+        "| ekf_elastic |",
         "| oracle (",
         "| rl |",
     ):

@@ -9,6 +9,7 @@ import pytest
 from fleetcal.cli.main import main
 from fleetcal.experiments.engine import EngineSpec, open_engine
 from fleetcal.experiments.suite import SuiteRequest, read_records, run_suite, suite_episode
+from fleetcal.policies.tuning_grid import DEFAULT_CLASSICS, oracle_grid
 
 SCENARIO = """name: ray_small
 seed: 5
@@ -65,7 +66,7 @@ def test_suite_ray_equals_local(tmp_path):
         rows[engine] = {
             k: {n: r["trace_mm"] for n, r in rec["rows"].items()} for k, rec in recs.items()
         }
-    assert len(rows["ray"][("a", 0)]) == 16  # the default classics and the tuning grid
+    assert len(rows["ray"][("a", 0)]) == len(DEFAULT_CLASSICS) + len(oracle_grid())
     assert rows["ray"] == rows["local"]
 
 

@@ -72,7 +72,8 @@ def test_tune_names_the_suite_oracle(tmp_path):
     suite, out = _suite(tmp_path), tmp_path / "tune"
     assert main(["tune", str(suite), "--scenarios", "a", "--seeds", "1", "--out", str(out)]) == 0
     tuned = json.loads((out / "best.json").read_text())["scenarios"]["a"]
-    assert set(tuned["best_per_kind"]) == {"lm", "lm_elastic", "iterative_jacobian", "ekf"}
+    kinds = {"lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic"}
+    assert set(tuned["best_per_kind"]) == kinds
     best = tuned["best"]
     suite_out = tmp_path / "suite_out"
     argv = ["evaluate", "--suite", str(suite), "--scenarios", "a", "--seeds", "1", "--no-rl"]
