@@ -167,15 +167,18 @@ class CellSimulation:
                 ) from None
         self.n_meas = sc.poses.per_iteration
         self.n_val = sc.validation.count
-        self.twin = TwinModel(self.arms, max(self.n_meas + self.n_val, 5))
+        # The twin's geometry, bases included, is written before every use (_advance_truth),
+        # so cells of the same arm types on other bases share one compiled model.
+        self.twin = TwinModel(self.arms, max(self.n_meas + self.n_val, 5), any_base=True)
         self._bend_ids = bending_ids(self.twin.body_ids, self.twin.payload_ids)
         self.tracker = TrackerModel(_tracker_spec(loaded))
         self.registration = _registration(loaded)
         rd = sc.readings
         bias = rngs["readings"].standard_normal(len(self.arms)) * rd.temperature_bias_K
         self.sensors = SensorBank(rd.temperature_lag_s, bias, rd.temperature_noise_K, self.dt)
-        self._stack = TruthStack(self._truths, loaded.robots, self.dt)
         self._write_payload_truth()
+        self._stack = TruthStack(self._truths, loaded.robots, self.dt)
+        self._objects_seen = False
         self.schedule = DisturbanceSchedule(
             sc.disturbances, loaded.robot_ids, [r.payload_kg for r in sc.cell.robots]
         )

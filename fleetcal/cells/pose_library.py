@@ -50,6 +50,11 @@ def _key(robot: Robot, region: Region, scale: float, *extra: np.ndarray) -> byte
     return h.digest()
 
 
+def digest(robot: Robot, region: Region, scale: float, *extra: np.ndarray) -> bytes:
+    """A library's key, with `extra` arrays: the key of anything computed from a library."""
+    return _key(robot, region, scale, *extra)
+
+
 _robot_hashes: dict[int, tuple[Robot, object]] = {}
 
 

@@ -72,8 +72,9 @@ def build_spec(arms: list[ArmGeometry], slots: int) -> mujoco.MjSpec:
     return spec
 
 
-COMPILED_LAYOUTS = 8  # compiled cell models kept (a layout = arms' geometry + slots)
+COMPILED_LAYOUTS = 32  # compiled cell models kept (a layout = arms' geometry + slots)
 _compiled_layouts: OrderedDict[bytes, tuple[mujoco.MjModel, tuple[np.ndarray, ...]]] = OrderedDict()
+_compiled_placement: dict[bytes, bytes] = {}  # layout key -> the base poses it was built with
 SPARES = 2  # released (model, data) pairs kept per layout for the next twin
 _spares: dict[bytes, list[tuple[mujoco.MjModel, mujoco.MjData]]] = {}
 # What a twin writes into its model (TwinModel's methods, CellSimulation's payload centre of
@@ -81,13 +82,24 @@ _spares: dict[bytes, list[tuple[mujoco.MjModel, mujoco.MjData]]] = {}
 WRITTEN_FIELDS = ("body_pos", "body_quat", "site_pos", "body_mass", "body_inertia")
 
 
-def _layout_key(arms: list[ArmGeometry], slots: int) -> bytes:
-    """Digest of everything build_spec reads: DH tables, signs, link shapes, tool, base."""
-    h = hashlib.blake2b(str(slots).encode(), digest_size=16)
+def _layout_key(arms: list[ArmGeometry], slots: int, placement: bool = True) -> bytes:
+    """Digest of everything build_spec reads: DH tables, signs, link shapes, tool, and the
+    bases' poses unless placement is False."""
+    h = hashlib.blake2b(f"{slots} {placement}".encode(), digest_size=16)
     for g in arms:
         rb = g.robot
         for v in (rb.a, rb.d, rb.alpha, rb.offset, rb.sign, rb.link_radii, rb.link_masses,
-                  rb.tool_point, g.base_position, g.base_rotation):  # fmt: skip
+                  rb.tool_point):  # fmt: skip
+            h.update(np.ascontiguousarray(v, dtype=float).tobytes())
+    if placement:
+        h.update(_placement_key(arms))
+    return h.digest()
+
+
+def _placement_key(arms: list[ArmGeometry]) -> bytes:
+    h = hashlib.blake2b(digest_size=16)
+    for g in arms:
+        for v in (g.base_position, g.base_rotation):
             h.update(np.ascontiguousarray(v, dtype=float).tobytes())
     return h.digest()
 
@@ -120,9 +132,11 @@ def _compiled(arms: list[ArmGeometry], slots: int, key: bytes) -> tuple[mujoco.M
             site_ids[a, s] = name2id(mujoco.mjtObj.mjOBJ_SITE, p + "tool")
             payload_ids[a, s] = name2id(B, p + "payload")
     _compiled_layouts[key] = (m, (body_ids, qadr, site_ids, payload_ids))
+    _compiled_placement[key] = _placement_key(arms)
     if len(_compiled_layouts) > COMPILED_LAYOUTS:
         gone, _ = _compiled_layouts.popitem(last=False)
         _spares.pop(gone, None)
+        _compiled_placement.pop(gone, None)
     return _compiled_layouts[key]
 
 
@@ -143,10 +157,13 @@ def _model_and_data(key: bytes, pristine: mujoco.MjModel) -> tuple[mujoco.MjMode
 class TwinModel:
     """Compiled cell twin with named index arrays (arm, slot, ...)."""
 
-    def __init__(self, arms: list[ArmGeometry], slots: int) -> None:
+    def __init__(self, arms: list[ArmGeometry], slots: int, any_base: bool = False) -> None:
+        """any_base: share the compiled model of arms of the same types on other bases (the
+        caller writes the geometry, bases included, before every use: set_geometry_all); a
+        model built for other bases starts at these arms' nominal geometry."""
         self.arms = arms
         self.slots = slots
-        self._key = _layout_key(arms, slots)
+        self._key = _layout_key(arms, slots, placement=not any_base)
         pristine, ids = _compiled(arms, slots, self._key)
         # A private copy of the layout's compiled model: this twin writes its truth into it.
         self.model, self.data = _model_and_data(self._key, pristine)
@@ -168,6 +185,8 @@ class TwinModel:
                 np.stack([mat_to_quat(g.base_rotation) for g in arms]),
             )
         )
+        if any_base and _compiled_placement.get(self._key) != _placement_key(arms):
+            self.set_geometry_all(np.zeros((A, 39)), np.ones(A))
 
     def release(self) -> None:
         """Hand the model and data to the next twin of this layout (an episode that is over

@@ -56,3 +56,25 @@ def test_twins_of_one_layout_share_no_state() -> None:
     )
     assert b.tool_positions(q).tobytes() == before.tobytes()
     assert np.all(b.model.body_mass[b.payload_ids] < 1e-5)
+
+
+def test_cells_on_other_bases_share_one_model_and_give_the_same_episodes() -> None:
+    near, far = grid_cell(2, spacing_m=1.3, iterations=6), grid_cell(2, spacing_m=1.7, iterations=6)
+
+    def play() -> list[np.ndarray]:
+        cell = CalibrationCell(far)
+        out = _episode(cell, 0)
+        return [*out, *cell.sim.extrapolation_truth(), cell.sim.iso_cycles(2)]
+
+    twin_model._compiled_layouts.clear()
+    twin_model._spares.clear()
+    want = play()  # the layout compiled on far's own bases
+    twin_model._compiled_layouts.clear()
+    twin_model._spares.clear()
+    _episode(CalibrationCell(near), 0)  # compiled on near's bases
+    compiled = len(twin_model._compiled_layouts)
+    got = play()  # far's twin takes near's model
+    assert len(twin_model._compiled_layouts) == compiled
+    assert len(got) == len(want)
+    for g, w in zip(got, want, strict=True):
+        assert g.tobytes() == w.tobytes()
