@@ -39,6 +39,7 @@ from fleetcal.cells.unmodelled import TrackerRegistration
 from fleetcal.cells.unmodelled_kernels import transmission_offsets
 
 AMBIENT_TAU_S = 1800.0
+SLOT_STEP = 4  # twin replicas per arm come in multiples of this (twin_slots)
 # New streams go at the end: spawned children are keyed by position, so the earlier streams
 # (and every result drawn from them) stay as they were.
 STREAMS = (
@@ -169,7 +170,7 @@ class CellSimulation:
         self.n_val = sc.validation.count
         # The twin's geometry, bases included, is written before every use (_advance_truth),
         # so cells of the same arm types on other bases share one compiled model.
-        self.twin = TwinModel(self.arms, max(self.n_meas + self.n_val, 5), any_base=True)
+        self.twin = TwinModel(self.arms, twin_slots(self.n_meas, self.n_val), any_base=True)
         self._bend_ids = bending_ids(self.twin.body_ids, self.twin.payload_ids)
         self.tracker = TrackerModel(_tracker_spec(loaded))
         self.registration = _registration(loaded)
@@ -441,6 +442,15 @@ class CellSimulation:
         rng = self.rng["iso"]
         scatter = np.stack([t.repeatability.sample((cycles, 5), rng) for t in self.truths])
         return truth[:, None, :5] + scatter
+
+
+def twin_slots(n_meas: int, n_val: int) -> int:
+    """Replicas per arm in the twin: measured + validation poses (at least the 5 ISO poses),
+    rounded up to a multiple of SLOT_STEP. Replicas are independent subtrees (the spare ones
+    repeat a validation pose), so the rounding changes no result; it lets worlds with a few
+    more or fewer measured poses (training draws 2-8) share a compiled model."""
+    need = max(n_meas + n_val, 5)
+    return -(-need // SLOT_STEP) * SLOT_STEP
 
 
 def arm_region(loaded: LoadedScenario, i: int) -> Region:

@@ -72,11 +72,12 @@ def build_spec(arms: list[ArmGeometry], slots: int) -> mujoco.MjSpec:
     return spec
 
 
-COMPILED_LAYOUTS = 32  # compiled cell models kept (a layout = arms' geometry + slots)
+COMPILED_LAYOUTS = 64  # compiled cell models kept (a layout = arms' geometry + slots)
 _compiled_layouts: OrderedDict[bytes, tuple[mujoco.MjModel, tuple[np.ndarray, ...]]] = OrderedDict()
 _compiled_placement: dict[bytes, bytes] = {}  # layout key -> the base poses it was built with
 SPARES = 2  # released (model, data) pairs kept per layout for the next twin
-_spares: dict[bytes, list[tuple[mujoco.MjModel, mujoco.MjData]]] = {}
+SPARE_LAYOUTS = 16  # layouts with spares kept (the most recently released)
+_spares: OrderedDict[bytes, list[tuple[mujoco.MjModel, mujoco.MjData]]] = OrderedDict()
 # What a twin writes into its model (TwinModel's methods, CellSimulation's payload centre of
 # mass): a released model is restored from the pristine one in these fields only.
 WRITTEN_FIELDS = ("body_pos", "body_quat", "site_pos", "body_mass", "body_inertia")
@@ -194,6 +195,9 @@ class TwinModel:
         if self.model is None:
             return
         pool = _spares.setdefault(self._key, [])
+        _spares.move_to_end(self._key)
+        if len(_spares) > SPARE_LAYOUTS:
+            _spares.popitem(last=False)
         if len(pool) < SPARES:
             pool.append((self.model, self.data))
         self.model = self.data = None  # type: ignore[assignment]

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fleetcal.cells import extrapolation_poses, pose_library, twin_model
+from fleetcal.cells import cell_sim, extrapolation_poses, pose_library, twin_model
 from fleetcal.cells.calibration_cell import CalibrationCell
 from fleetcal.cells.cell_layouts import grid_cell
 from fleetcal.cells.twin_model import TwinModel
@@ -78,3 +78,20 @@ def test_cells_on_other_bases_share_one_model_and_give_the_same_episodes() -> No
     assert len(got) == len(want)
     for g, w in zip(got, want, strict=True):
         assert g.tobytes() == w.tobytes()
+
+
+def test_spare_replicas_change_no_result(monkeypatch) -> None:
+    """The twin rounds its replicas per arm up (cell_sim.twin_slots); the spare ones must not
+    touch any result."""
+    loaded = grid_cell(2, iterations=6, per_iteration=3, validation=6)
+    runs = []
+    for step in (1, 4, 8):
+        monkeypatch.setattr(cell_sim, "SLOT_STEP", step)
+        twin_model._compiled_layouts.clear()
+        twin_model._spares.clear()
+        cell = CalibrationCell(loaded)
+        out = _episode(cell, 0)
+        runs.append((cell.sim.twin.slots, [*out, *cell.sim.extrapolation_truth()]))
+    assert [s for s, _ in runs] == [9, 12, 16]
+    for _, out in runs[1:]:
+        assert [v.tobytes() for v in out] == [v.tobytes() for v in runs[0][1]]
