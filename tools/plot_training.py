@@ -29,6 +29,10 @@ def main() -> int:
         it = [r["iteration"] for r in h]
         ax1.plot(it, [r["return"] for r in h], marker=".", label=path.stem)
         ax2.plot(it, [r["final_e_rms_mm"] for r in h], marker=".", label=path.stem)
+        sel = meta.get("selected_iteration")
+        if sel is not None:  # an early-stopped checkpoint of a longer run
+            for ax in (ax1, ax2):
+                ax.axvline(sel, ls=":", c="k", lw=1)
         base = meta.get("baseline_return")
         if base is not None and base == base:
             ax1.axhline(base, ls="--", c="grey", lw=1)

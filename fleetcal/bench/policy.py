@@ -106,15 +106,19 @@ validation: {count: 12, iso_cycles: 2}
 """
 
 
-def env_throughput(ks: list[int], steps: int) -> list[dict[str, float]]:
+def env_throughput(ks: list[int], steps: int, elastic: bool = True) -> list[dict[str, float]]:
     """Steady-state agent-steps/s (no world is rebuilt inside the timed window) of K two-arm
     cells: one SteeredCells (one filter call across all 2K arms per step) against K separate
-    one-cell envs stepped one after another (K filter calls)."""
+    one-cell envs stepped one after another (K filter calls); elastic: the filter the
+    checkpoint steers."""
     world = FixedWorld(scenario_from_text(STEADY))
     rows = []
     for k in ks:
-        batched = SteeredCells(world, [2] * k, episode_offset=77_000_000)
-        singles = [SteeredCells(world, [2], episode_offset=77_000_000 + c) for c in range(k)]
+        batched = SteeredCells(world, [2] * k, episode_offset=77_000_000, elastic=elastic)
+        singles = [
+            SteeredCells(world, [2], episode_offset=77_000_000 + c, elastic=elastic)
+            for c in range(k)
+        ]
         zero = np.zeros((2 * k, ACTION_DIM))
         t0 = time.perf_counter()
         for _ in range(steps):
@@ -146,7 +150,11 @@ def main_from_args(args: argparse.Namespace) -> int:
         "checkpoint": str(ckpt),
         "decision": decision_latency(ckpt, onnx_path, args.reps),
         "update_batch1": update_latency(ckpt, args.updates),
-        "env": env_throughput([int(k) for k in args.cells.split(",")], args.env_steps),
+        "env": env_throughput(
+            [int(k) for k in args.cells.split(",")],
+            args.env_steps,
+            load_actor(ckpt)[1].get("estimator", "ekf") == "ekf_elastic",
+        ),
     }
     for case, v in report["decision"].items():
         print(f"decision {case:<20} p50 {v['p50_us']:8.2f} us/robot  p99 {v['p99_us']:8.2f}")
