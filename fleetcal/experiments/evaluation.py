@@ -52,7 +52,8 @@ def evaluate(
     entries = calibrator_entries(list(loaded.scenario.calibrators), checkpoint)
     rows: dict[str, dict[str, dict[str, list]]] = {c.name: {} for c in entries}
     skipped: list[int] = []
-    jobs = [(str(scenario), [c.model_dump() for c in entries], ep) for ep in range(n)]
+    path = str(Path(scenario).resolve())  # a Ray worker need not share our cwd
+    jobs = [(path, [c.model_dump() for c in entries], ep) for ep in range(n)]
     with open_engine(engine or EngineSpec()) as eng:
         for ep, results in eng.imap(_paired_episode, jobs, ordered=True):
             if results is None:

@@ -1,9 +1,9 @@
 """Jobs as Ray tasks: on an existing cluster (--address) or on a local one sized to
 --workers. The only module of fleetcal that imports Ray; it is loaded only for --engine ray.
 
-Each task gets the driver's BLAS thread caps (engine.blas_caps) through its runtime_env, so a
-task computes what the local engine computes. A task's own exception (a ConfigError, say)
-reaches the caller unwrapped, as it does from the process pool.
+Each task (and each Ray Tune trial) gets the driver's BLAS thread caps (engine.blas_caps)
+through its runtime_env: one thread per worker, as the cores are already shared out. A task's
+own exception (a ConfigError, say) reaches the caller unwrapped, as from the process pool.
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ class RayEngine:
                 include_dashboard=False,
                 log_to_driver=False,
                 logging_level=logging.WARNING,
+                runtime_env={"env_vars": blas_caps()},  # also for Tune's trial actors
             )
         except (ConnectionError, RuntimeError, ValueError) as exc:
             first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]

@@ -241,7 +241,8 @@ def run_scenario(
 
 
 def _picklable(source: Path | Mapping[str, Any]) -> str | dict:
-    return dict(source) if isinstance(source, Mapping) else str(source)
+    """What a worker loads: an absolute path (a Ray worker need not share our cwd)."""
+    return dict(source) if isinstance(source, Mapping) else str(Path(source).resolve())
 
 
 def output_dir(req: RunRequest, scenario_name: str) -> Path:

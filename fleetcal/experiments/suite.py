@@ -202,7 +202,8 @@ def _missing(
 def run_suite(req: SuiteRequest, log: Log = print) -> Path:
     """Run what is missing; returns the episodes file."""
     commit = git_commit()  # the code this run imports, before anything can change the tree
-    files = suite_files(req.suite_dir, req.scenarios)
+    # absolute: a Ray worker need not share our cwd
+    files = [f.resolve() for f in suite_files(req.suite_dir, req.scenarios)]
     for f in files:
         load_scenario(f)  # bad input fails before any episode runs
     entries = suite_rows(req.include_rl, req.checkpoint)
