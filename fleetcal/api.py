@@ -82,9 +82,13 @@ def run(
     workers: int = 1,
     out: str | Path | None = None,
     progress: Callable[[int, int], None] | None = None,
+    engine: str = "local",
+    address: str | None = None,
 ) -> Results:
     """Run a scenario (a shipped name, a YAML path or a dict of the file's keys) and return its
-    results; with ``out`` also write results.json and the plots there."""
+    results; with ``out`` also write results.json and the plots there. ``engine="ray"`` runs
+    the episodes as Ray tasks (on ``address``, or a local cluster of ``workers`` CPUs) with
+    the same results (docs/sweeps.md)."""
     if isinstance(scenario, LoadedScenario):  # its file when it has one (relative robot files)
         source = scenario.path if scenario.path is not None else scenario.doc.data
     else:
@@ -98,6 +102,8 @@ def run(
         Path(out) if out is not None else None,
         list(calibrators) if calibrators is not None else None,
         workers,
+        engine,
+        address,
     )
     res = Results(run_scenario(req, progress))
     if out is not None:

@@ -34,7 +34,9 @@ class RayEngine:
             check_address(address)
         try:
             ray.init(
-                address=address,
+                # "local": a new cluster even where `ray start` left one (or a stale record
+                # of one in /tmp/ray) that a plain ray.init() would try to join
+                address=address or "local",
                 num_cpus=None if address else workers,
                 include_dashboard=False,
                 log_to_driver=False,

@@ -2,8 +2,8 @@
 
 Episodes run in worker processes or as Ray tasks (experiments/engine.py); each episode's
 randomness comes only from (scenario seed, episode index), so results do not depend on
---workers or --engine. Results are written atomically: a
-failed run leaves no results.json that looks complete.
+--workers or --engine. Results are written atomically: a failed run leaves no results.json
+that looks complete.
 """
 
 from __future__ import annotations

@@ -15,6 +15,7 @@ def ray_cluster():
     from fleetcal.experiments.engine import blas_caps
 
     ray.init(
+        address="local",  # never another session's `ray start` cluster
         num_cpus=2,
         include_dashboard=False,
         log_to_driver=False,

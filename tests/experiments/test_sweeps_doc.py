@@ -15,6 +15,7 @@ from fleetcal.cli.main import main
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "sweeps.md"
 BIN = Path(sys.executable).parent
+CLUSTER_FILE = Path("/tmp/ray/ray_current_cluster")
 
 
 def _shown(prefix: str) -> list[list[str]]:
@@ -47,6 +48,13 @@ def test_local_cluster_commands_run(ray_cluster, tmp_path, monkeypatch):
     assert best["scenarios"]["sparse_irb120"]["best"]["kind"] == "iterative_jacobian"
 
 
+def _forget(ours: str | None) -> None:
+    """`ray start` records its cluster in /tmp/ray for `auto`; a stopped head leaves that
+    record behind (only `ray stop` removes it, and stops every cluster): remove ours."""
+    if ours is not None and CLUSTER_FILE.is_file() and CLUSTER_FILE.read_text() == ours:
+        CLUSTER_FILE.unlink()
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -59,29 +67,33 @@ def test_address_auto_joins_a_started_cluster(tmp_path):
     (start,) = _shown("ray start")
     extra = ["--block", "--port", str(_free_port()), "--include-dashboard=false"]
     extra += ["--node-ip-address", "127.0.0.1"]
+    before = CLUSTER_FILE.read_text() if CLUSTER_FILE.is_file() else None
     head = subprocess.Popen(
         [str(BIN / "ray"), *start[1:], *extra],
         cwd=tmp_path,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
+    ours = None
     try:
-        (run,) = [a for a in _shown("fleetcal ") if "--address" in a]
         deadline = time.monotonic() + 120
-        while True:  # the head needs a few seconds before `auto` finds it
-            proc = subprocess.run(
-                [str(BIN / "fleetcal"), *run[1:], "--no-plots"],
-                cwd=tmp_path,
-                capture_output=True,
-                text=True,
-                timeout=240,
-            )
-            if proc.returncode == 0 or time.monotonic() > deadline:
-                break
-            time.sleep(2)
+        while ours is None:  # `auto` must find this head, not a record someone left behind
+            assert head.poll() is None and time.monotonic() < deadline, "ray start failed"
+            now = CLUSTER_FILE.read_text() if CLUSTER_FILE.is_file() else None
+            ours = now if now not in (None, before) else None
+            time.sleep(0.5)
+        (run,) = [a for a in _shown("fleetcal ") if "--address" in a]
+        proc = subprocess.run(
+            [str(BIN / "fleetcal"), *run[1:], "--no-plots"],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=240,
+        )
         assert proc.returncode == 0, proc.stderr
         results = json.loads((tmp_path / "runs" / "quickstart" / "results.json").read_text())
         assert results["engine"] == "ray" and len(results["episodes"]) == 4
     finally:
         head.terminate()
         head.wait(timeout=60)
+        _forget(ours)
