@@ -25,12 +25,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="a scenario YAML (or shipped name) or a folder of them "
         "(default: the shipped regime suite)",
     )
-    t.add_argument("--seeds", type=int, default=50, help="paired suite seeds per trial")
+    t.add_argument(
+        "--seeds", type=int, default=50, help="paired suite seeds per trial (default: 50)"
+    )
     t.add_argument("--scenarios", dest="names", type=_csv, help="folder: comma list of stems")
     t.add_argument(
         "--kinds", type=_csv, help="comma list of calibrator kinds to tune (default: all four)"
     )
-    t.add_argument("--out", type=Path, default=Path("runs/tune"), help="output folder")
+    t.add_argument(
+        "--out", type=Path, default=Path("runs/tune"), help="output folder (default: runs/tune)"
+    )
     t.add_argument("--address", help="an existing Ray cluster (default: start a local one)")
     t.add_argument("--workers", type=int, help="CPUs of the local Ray cluster (default: all)")
     t.set_defaults(func=_tune, engine="ray")
