@@ -39,6 +39,7 @@ from fleetcal.cells.unmodelled import TrackerRegistration
 from fleetcal.cells.unmodelled_kernels import transmission_offsets
 
 AMBIENT_TAU_S = 1800.0
+SLOT_STEP = 4  # twin replicas per arm come in multiples of this (twin_slots)
 # New streams go at the end: spawned children are keyed by position, so the earlier streams
 # (and every result drawn from them) stay as they were.
 STREAMS = (
@@ -167,15 +168,18 @@ class CellSimulation:
                 ) from None
         self.n_meas = sc.poses.per_iteration
         self.n_val = sc.validation.count
-        self.twin = TwinModel(self.arms, max(self.n_meas + self.n_val, 5))
+        # The twin's geometry, bases included, is written before every use (_advance_truth),
+        # so cells of the same arm types on other bases share one compiled model.
+        self.twin = TwinModel(self.arms, twin_slots(self.n_meas, self.n_val), any_base=True)
         self._bend_ids = bending_ids(self.twin.body_ids, self.twin.payload_ids)
         self.tracker = TrackerModel(_tracker_spec(loaded))
         self.registration = _registration(loaded)
         rd = sc.readings
         bias = rngs["readings"].standard_normal(len(self.arms)) * rd.temperature_bias_K
         self.sensors = SensorBank(rd.temperature_lag_s, bias, rd.temperature_noise_K, self.dt)
-        self._stack = TruthStack(self._truths, loaded.robots, self.dt)
         self._write_payload_truth()
+        self._stack = TruthStack(self._truths, loaded.robots, self.dt)
+        self._objects_seen = False
         self.schedule = DisturbanceSchedule(
             sc.disturbances, loaded.robot_ids, [r.payload_kg for r in sc.cell.robots]
         )
@@ -438,6 +442,15 @@ class CellSimulation:
         rng = self.rng["iso"]
         scatter = np.stack([t.repeatability.sample((cycles, 5), rng) for t in self.truths])
         return truth[:, None, :5] + scatter
+
+
+def twin_slots(n_meas: int, n_val: int) -> int:
+    """Replicas per arm in the twin: measured + validation poses (at least the 5 ISO poses),
+    rounded up to a multiple of SLOT_STEP. Replicas are independent subtrees (the spare ones
+    repeat a validation pose), so the rounding changes no result; it lets worlds with a few
+    more or fewer measured poses (training draws 2-8) share a compiled model."""
+    need = max(n_meas + n_val, 5)
+    return -(-need // SLOT_STEP) * SLOT_STEP
 
 
 def arm_region(loaded: LoadedScenario, i: int) -> Region:
