@@ -75,3 +75,17 @@ def test_a_task_error_reaches_the_caller_unwrapped():
         pytest.raises(ValueError, match="outside"),
     ):
         list(engine.imap(suite_episode, [(0,), (-1,)]))
+
+
+def test_evaluate_scenario_ray_equals_local(tmp_path):
+    from fleetcal.experiments.evaluation import evaluate
+
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text(SCENARIO.replace("episodes: 3", "episodes: 2"))
+    reports = [evaluate(scenario, engine=EngineSpec(e, 2)) for e in ("local", "ray")]
+    for report in reports:  # update times are measured, not computed
+        for robots in report["results"].values():
+            for r in robots.values():
+                r.pop("ms")
+    assert set(reports[1]["results"]) == {"lm", "ekf", "rl"}
+    assert reports[1] == reports[0]
