@@ -2,8 +2,8 @@
 
 Episodes run in worker processes or as Ray tasks (experiments/engine.py); each episode's
 randomness comes only from (scenario seed, episode index), so results do not depend on
---workers or --engine. Results are written atomically: a
-failed run leaves no results.json that looks complete.
+--workers or --engine. Results are written atomically: a failed run leaves no results.json
+that looks complete.
 """
 
 from __future__ import annotations
@@ -247,7 +247,8 @@ def run_scenario(
 
 
 def _picklable(source: Path | Mapping[str, Any]) -> str | dict:
-    return dict(source) if isinstance(source, Mapping) else str(source)
+    """What a worker loads: an absolute path (a Ray worker need not share our cwd)."""
+    return dict(source) if isinstance(source, Mapping) else str(Path(source).resolve())
 
 
 def output_dir(req: RunRequest, scenario_name: str) -> Path:
