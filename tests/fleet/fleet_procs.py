@@ -74,11 +74,14 @@ class CoordinatorProc:
         ] + (["--router"] if self.router else [])
         with open(self.log, "w") as f:
             self.proc = subprocess.Popen(cmd, stderr=f, stdout=f, preexec_fn=self._limits)
-        wait_for(
-            lambda: "coordinator started" in self.log.read_text() or self.proc.poll(),
-            20.0,
-            what="coordinator start",
-        )
+        try:  # a loaded machine can take well over 20 s to import and open a TLS listener
+            wait_for(
+                lambda: "coordinator started" in self.log.read_text() or self.proc.poll(),
+                60.0,
+                what="coordinator start",
+            )
+        except AssertionError as exc:
+            raise AssertionError(f"{exc}; its log: {self.log.read_text()[-2000:]!r}") from None
         assert self.proc.poll() is None, self.log.read_text()
         return self
 
