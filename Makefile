@@ -32,7 +32,10 @@ demo: $(STAMP) ## run the quickstart scenario: table in the terminal, plots in r
 test: $(STAMP) ## lint, format check and the whole test suite (layering included)
 	$(BIN)/ruff check fleetcal tests tools examples
 	$(BIN)/ruff format --check fleetcal tests tools examples
-	$(BIN)/python -m pytest
+	@# Tests that drive Ray in-process run in a pytest process of their own: a Ray driver that
+	@# loses its raylet exits at once, and it must not take the rest of the suite with it.
+	$(BIN)/python -m pytest -m "not ray"
+	$(BIN)/python -m pytest -m ray
 
 fuzz: $(STAMP) ## 100k fuzz examples per parser (codec, scenario and robot files)
 	FLEETCAL_FUZZ_EXAMPLES=100000 $(BIN)/python -m pytest tests/fuzz -p no:cacheprovider --timeout 0

@@ -28,7 +28,7 @@ calibrators:
 """
 TIMINGS = ("update_ms_mean", "update_ms_max")
 
-pytestmark = pytest.mark.usefixtures("ray_cluster")
+pytestmark = [pytest.mark.ray, pytest.mark.usefixtures("ray_cluster")]
 
 
 def _episodes(path: Path) -> list[dict]:

@@ -11,7 +11,11 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from fleetcal.cli.main import main
+
+pytestmark = pytest.mark.ray  # its own pytest process in `make test` (Makefile)
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "sweeps.md"
 BIN = Path(sys.executable).parent

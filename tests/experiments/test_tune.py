@@ -13,7 +13,7 @@ from fleetcal.experiments.episode import run_episode
 from fleetcal.experiments.suite import suite_episode
 from fleetcal.experiments.tuning import grid
 
-pytestmark = pytest.mark.usefixtures("ray_cluster")
+pytestmark = [pytest.mark.ray, pytest.mark.usefixtures("ray_cluster")]
 
 TINY = """name: tiny_{n}
 seed: {seed}
