@@ -38,7 +38,8 @@ runner:
     obs_normalization: true
 training:
   arms_per_cell: [1, 1, 1, 1, 1, 1, 2, 2, 2, 3, 3, 4]   # 24 arms; each reset draws a new regime
-  iterations: 150               # the shipped policy: early-stopped at 150 on validation episodes (model card)
+  iterations: 151               # the shipped policy, bitwise: rsl-rl's model_150.pt (it counts from
+                                 # 0) of the run early-stopped on validation episodes (model card)
   max_wall_s: 1140               # the shipped run's budget: 19 min wall, then export
   guard_every: 10                # divergence-guard check and native checkpoint every N its
   collapse_drop: 0.1             # roll back when the mean return falls this far below the median
