@@ -247,5 +247,13 @@ class SteeredEKF:
         if self.elastic is None:
             return self.stack.points(self.x, q)
         payload = self.payload_kg if payload_kg is None else np.asarray(payload_kg, float)
-        tau = self.elastic.torques(q, payload)
+        # The env scores the same validation poses twice per step (after the update and at
+        # the next observation): their torques depend on q and the payload only.
+        key = (q, payload.tobytes())
+        memo = getattr(self, "_predict_memo", None)
+        if memo is not None and memo[0][0] is q and memo[0][1] == key[1]:
+            tau = memo[1]
+        else:
+            tau = self.elastic.torques(q, payload)
+            self._predict_memo = (key, tau)
         return self.stack.points(self.x[:, :N_PARAMS], self.elastic.link_angles(q, tau, self.x))
