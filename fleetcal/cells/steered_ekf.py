@@ -15,6 +15,12 @@ An update is two calls, so a policy can look at the new batch before it steers:
   gate_scale  chi-square gate multiplier
   gain        multiplier on the Kalman gain, before the trust-region shrink
   forget      fraction of the way the covariance is reset to its prior, now ("forget now")
+  window      batches re-solved after the update (cells/moving_window.py; 0: none)
+
+The window re-solve relinearises the last L batches at the current state (Gauss-Newton on
+the MAP problem whose prior is the filter's before the window), which a one-pass filter never
+does: over the whole history with no process noise it is the batch MAP estimate
+(tests/cells/test_moving_window.py).
 
 With an ElasticModel (cells/elastic_states.py) each arm's state also carries its joint
 compliance and backlash (51 slots instead of 39): the elasto-geometric filter, lm_elastic's
@@ -29,6 +35,7 @@ import numpy as np
 
 from fleetcal.cells.arm_stack import ArmStack
 from fleetcal.cells.elastic_states import N_ELASTIC, ElasticModel
+from fleetcal.cells.moving_window import MovingWindow
 from fleetcal.cells.params import ANGULAR, N_PARAMS
 
 DEG = np.pi / 180.0
@@ -45,6 +52,7 @@ class EkfTuning:
     period_s: float = 60.0
     gate: float = CHI2_3DOF_999
     iterations: int = 2
+    window: int = 0  # batches re-solved after each update (0: the plain filter)
 
 
 ELASTIC_TUNING = EkfTuning(model_sigma_um=15.0)  # ekf_elastic's defaults (policies/options.py)
@@ -58,6 +66,7 @@ class Steering:
     gate_scale: np.ndarray
     gain: np.ndarray
     forget: np.ndarray
+    window: np.ndarray | None = None  # batches re-solved per arm (None: the tuning's window)
 
     @staticmethod
     def neutral(n: int) -> Steering:
@@ -100,6 +109,7 @@ class SteeredEKF:
         meas_sigma_m: np.ndarray,
         tuning: EkfTuning = EkfTuning(),
         elastic: ElasticModel | None = None,
+        window_capacity: int = 0,
     ) -> None:
         self.stack, self.tuning, self.elastic = stack, tuning, elastic
         mask, prior_sigma = np.asarray(mask, bool), np.asarray(prior_sigma, float)
@@ -126,6 +136,7 @@ class SteeredEKF:
         self._tau: np.ndarray | None = None
         model_sigma = tuning.model_sigma_um * 1e-6
         self.r_var = np.asarray(meas_sigma_m, float) ** 2 + model_sigma**2
+        self.window = MovingWindow(B, max(tuning.window, window_capacity))
 
     @property
     def batch(self) -> int:
@@ -135,13 +146,17 @@ class SteeredEKF:
     def geometric_x(self) -> np.ndarray:
         return self.x[:, :N_PARAMS]
 
-    def _jacobian(self, x: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """J (B, M, 3, n) and predicted points (B, M, 3) at states x (B, n), joints q."""
+    def _jacobian(
+        self, x: np.ndarray, q: np.ndarray, tau: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """J (B, M, 3, n) and predicted points (B, M, 3) at states x (B, n), joints q (and
+        the elastic states' torques tau, default: this batch's)."""
         if self.elastic is None:
             return self.stack.jacobian(x, q)
-        ql = self.elastic.link_angles(q, self._tau, x)
+        tau = self._tau if tau is None else tau
+        ql = self.elastic.link_angles(q, tau, x)
         J, pred = self.stack.jacobian(x[:, :N_PARAMS], ql)
-        return np.concatenate([J, self.elastic.columns(J, self._tau)], axis=-1), pred
+        return np.concatenate([J, self.elastic.columns(J, tau)], axis=-1), pred
 
     def innovations(
         self,
@@ -189,6 +204,7 @@ class SteeredEKF:
         self.P = P
         measured = inn.n_points > 0
         if not np.any(measured):
+            self._remember(np.zeros_like(inn.w), P, steer, inn.dt_ratio)
             return np.full(B, np.nan)
         neutral_gate = np.all(steer.gate_scale == 1.0) and np.all(steer.q_scale == 1.0)
         d2 = inn.d2 if neutral_gate and not np.any(beta > 0) else self._nis(inn.r, inn.J, P, inn.w)
@@ -197,9 +213,10 @@ class SteeredEKF:
         active = keep.any(axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
             accepted = np.where(measured, keep.sum(axis=1) / inn.n_points, np.nan)
+        wk = keep.astype(float)
+        self._remember(wk, P, steer, inn.dt_ratio)
         if not np.any(active):
             return accepted
-        wk = keep.astype(float)
         x_prior = self.x.copy()
         x_it = self.x.copy()
         eye_rows = np.eye(3 * M)
@@ -232,7 +249,72 @@ class SteeredEKF:
         x_new = x_prior + np.where(active[:, None], shrink[:, None] * step, 0.0)
         bounded = np.clip(x_new - self.x, -self.trust, self.trust)
         self.x = self.x + np.where(self.mask, bounded, 0.0)
+        L = self._window_lengths(steer)
+        if np.any(L > 0):
+            move = np.where(self.mask, gain[:, None] * (self._resolve(L) - x_prior), 0.0)
+            self.x = np.where(
+                (L > 0)[:, None], x_prior + move * self._shrink(move)[:, None], self.x
+            )
         return accepted
+
+    # ---- the moving window -----------------------------------------------------------------
+    def _remember(
+        self, wk: np.ndarray, P_prior: np.ndarray, steer: Steering, dt_ratio: np.ndarray
+    ) -> None:
+        """Keep this batch (its gate decisions, torques and the prior it met) for re-solves."""
+        if self.window.capacity <= 0:
+            return
+        inflation = np.asarray(steer.q_scale, float) * dt_ratio
+        self.window.push(self._q, self._points, wk, self._tau, self.x, P_prior, inflation)
+
+    def _window_lengths(self, steer: Steering) -> np.ndarray:
+        """Batches each arm re-solves now (B,): the steering's, else the tuning's, at most
+        what the window holds of this episode."""
+        if self.window.capacity <= 0:
+            return np.zeros(self.batch, int)
+        L = np.full(self.batch, self.tuning.window) if steer.window is None else steer.window
+        return np.minimum(
+            np.clip(np.asarray(L), 0, self.window.capacity).astype(int), self.window.count
+        )
+
+    def _resolve(self, L: np.ndarray) -> np.ndarray:
+        """Re-solve each arm's last L batches at once, relinearised (Gauss-Newton), with the
+        filter's prior before the window as the arrival cost: the filter's memory of old data,
+        and a nonlinear fit of the recent data that a one-pass linearisation leaves behind."""
+        q, pts, w, tau, x_a, P_a = self.window.problem(L, self.Q)
+        # The MAP normal equations (P_a^-1 + J'J/R) dx = J'r/R - P_a^-1 (x - x_a), multiplied
+        # through by P_a so that the (often nearly singular) prior is never inverted; in the
+        # prior's scale for conditioning.
+        sigma0 = np.sqrt(np.where(self.mask, np.diagonal(self.P0, axis1=1, axis2=2), 1.0))
+        Ps = P_a / (sigma0[:, :, None] * sigma0[:, None, :])
+        eye = np.eye(self.n)
+        x = self.x.copy()
+        for _ in range(max(self.tuning.iterations, 1)):
+            J, pred = self._jacobian(x, q, tau)
+            Js = J * (self.mask * sigma0)[:, None, None, :]
+            r = (pts - pred) * w[:, :, None]
+            B = Js.shape[0]
+            Jw = (Js * w[:, :, None, None]).reshape(B, -1, self.n)
+            Jt = np.swapaxes(Jw, 1, 2)
+            H = (Jt @ Js.reshape(B, -1, self.n)) / self.r_var[:, None, None]
+            g = (Jt @ r.reshape(B, -1, 1))[:, :, 0] / self.r_var[:, None]
+            rhs = np.einsum("bij,bj->bi", Ps, g) - (x - x_a) / sigma0
+            dxs = np.linalg.solve(eye + Ps @ H, rhs[:, :, None])[:, :, 0]
+            dx = np.where(self.mask, dxs * sigma0, 0.0)
+            dx = dx * self._shrink(dx)[:, None]
+            x = np.where((L > 0)[:, None], x + dx, x)
+        return x
+
+    def _shrink(self, step: np.ndarray) -> np.ndarray:
+        """The trust-region factor (B,) that keeps every slot of a step within its bound."""
+        ratio = np.where(self.mask, self.trust / np.maximum(np.abs(step), 1e-300), np.inf)
+        return np.minimum(1.0, ratio.min(axis=1))
+
+    def adopt(self, old: SteeredEKF, keep: np.ndarray) -> None:
+        """Carry rows `keep` of a filter over the same rows (their state, covariance and
+        window); the other rows stay fresh."""
+        self.x[keep], self.P[keep] = old.x[keep], old.P[keep]
+        self.window.adopt(old.window, keep)
 
     def std_ratio(self) -> np.ndarray:
         """Posterior / prior std per slot (B, n), 0 on masked-out slots."""

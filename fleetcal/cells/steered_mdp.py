@@ -11,6 +11,10 @@ Action (ACTION_DIM = 4 per arm, each clipped to [-1, 1]; zero = the default EKF)
      the default gate then rejects the very evidence of it), or tighten it 10x (bursts)
   2  Kalman gain x 2^(GAIN_LOG2 a)         take more or less of the correction
   3  forget now: covariance moved max(a, 0)^2 of the way back to its prior
+A policy trained with the re-solve window (WINDOW_ACTION_DIM = 5) has a fifth:
+  4  re-solve the last round(WINDOW_MAX max(a, 0)) batches relinearised after the update
+     (cells/moving_window.py); zero = the plain filter. Older checkpoints have four actions
+     and never re-solve.
 
 Observation of one arm (OBS_DIM = 3 * P_MAX + N_OWN + N_NEIGHBOUR), slot k = parameter k:
   [0, P)        last update's step of each slot / trust region, clipped +-5
@@ -41,6 +45,8 @@ from fleetcal.cells.steered_ekf import Innovations, SteeredEKF, Steering
 
 P_MAX = N_PARAMS
 ACTION_DIM = 4
+WINDOW_ACTION_DIM = ACTION_DIM + 1
+WINDOW_MAX = 40  # the longest re-solve: the suite's shortest episodes, whole
 Q_LOG10, GATE_LOG10, GATE_UP_LOG10, GAIN_LOG2 = 2.0, 1.0, 3.0, 1.0
 OWN_NAMES = (
     "nis_mean",
@@ -76,14 +82,25 @@ POINTS_SCALE = 8.0
 ITERATION_SCALE = 100.0
 
 
+def as_rows(actions: np.ndarray) -> np.ndarray:
+    """Actions as (R, ACTION_DIM or WINDOW_ACTION_DIM), clipped to [-1, 1]."""
+    a = np.asarray(actions, float)
+    dim = a.shape[-1] if a.ndim and a.shape[-1] == WINDOW_ACTION_DIM else ACTION_DIM
+    return np.clip(a.reshape(-1, dim), -1.0, 1.0)
+
+
 def steering(actions: np.ndarray) -> Steering:
-    """Map actions (R, ACTION_DIM) to the filter's steering; zero action -> neutral exactly."""
-    a = np.clip(np.asarray(actions, float).reshape(-1, ACTION_DIM), -1.0, 1.0)
+    """Map actions (R, 4 or 5) to the filter's steering; zero action -> neutral exactly."""
+    a = as_rows(actions)
+    window = None
+    if a.shape[1] == WINDOW_ACTION_DIM:
+        window = np.round(WINDOW_MAX * np.maximum(a[:, 4], 0.0)).astype(int)
     return Steering(
         q_scale=10.0 ** (Q_LOG10 * a[:, 0]),
         gate_scale=10.0 ** (np.where(a[:, 1] > 0, GATE_UP_LOG10, GATE_LOG10) * a[:, 1]),
         gain=2.0 ** (GAIN_LOG2 * a[:, 2]),
         forget=np.maximum(a[:, 3], 0.0) ** 2,
+        window=window,
     )
 
 
@@ -151,7 +168,7 @@ class FeatureState:
         g = slice(0, P_MAX)
         self.step = np.where(ekf.mask[:, g], (ekf.x[:, g] - x_before[:, g]) / ekf.trust[:, g], 0.0)
         self.accepted = np.where(np.isfinite(accepted), accepted, self.accepted)
-        self.prev_action = np.clip(np.asarray(actions, float).reshape(-1, ACTION_DIM), -1, 1)
+        self.prev_action = as_rows(actions)[:, :ACTION_DIM]  # the window's is not observed
 
     def observe(
         self,
@@ -234,7 +251,7 @@ def rewards(
     """multi_objective: log-improvement of the true validation error over this update (the
     truth's own drift is not the agent's) minus action_cost * mean(a^2); sparse:
     log(E_0 / E_K) at the last update only; time_weighted: -(E_k+1 / E_0) / K every update."""
-    a = np.clip(np.asarray(actions, float).reshape(-1, ACTION_DIM), -1.0, 1.0)
+    a = as_rows(actions)
     cost = cfg.action_cost * (a**2).mean(axis=1)
     floor = RESIDUAL_FLOOR_MM
     e_prev, e_new = np.maximum(e_prev_mm, floor), np.maximum(e_new_mm, floor)

@@ -22,9 +22,13 @@ from fleetcal.policies.options import check_options
 
 
 def build_filter(
-    problem: CalibrationProblem, tuning: EkfTuning, prior: ElasticPrior | None
+    problem: CalibrationProblem,
+    tuning: EkfTuning,
+    prior: ElasticPrior | None,
+    window_capacity: int = 0,
 ) -> SteeredEKF:
-    """One arm's steered filter (elastic when prior is given) over the problem's subset."""
+    """One arm's steered filter (elastic when prior is given) over the problem's subset;
+    window_capacity: the batches kept for policy-steered re-solves."""
     mask = np.zeros((1, N_PARAMS), bool)
     mask[0, problem.identifiable] = True
     elastic = ElasticModel([problem.geom], prior) if prior is not None else None
@@ -36,6 +40,7 @@ def build_filter(
         np.array([problem.meas_sigma_m]),
         tuning,
         elastic,
+        window_capacity,
     )
 
 
@@ -53,6 +58,7 @@ class ElasticKalmanCalibrator(Calibrator):
         compliance_prior: float = 1e-4,
         backlash_prior_arcmin: float = 2.0,
         backlash_drift_arcmin_per_sqrt_h: float = 0.3,
+        window: int = 0,
     ) -> None:
         check_options("ekf_elastic", {k: v for k, v in locals().items() if k != "self"})
         self.tuning = EkfTuning(
@@ -62,6 +68,7 @@ class ElasticKalmanCalibrator(Calibrator):
             period_s,
             gate,
             iterations,
+            window,
         )
         self.prior = ElasticPrior(
             compliance_sigma=compliance_prior,

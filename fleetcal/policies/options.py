@@ -75,6 +75,7 @@ class ElasticEKFOptions(EKFOptions):
     compliance_prior: Annotated[float, Field(gt=0, le=1.0)] = 1e-4
     backlash_prior_arcmin: Annotated[float, Field(gt=0, le=600.0)] = 2.0
     backlash_drift_arcmin_per_sqrt_h: Annotated[float, Field(ge=0, le=600.0)] = 0.3
+    window: Annotated[int, Field(ge=0, le=200)] = 0
 
 
 class RLOptions(_Options):

@@ -19,7 +19,7 @@ import torch
 from rsl_rl.modules import MLP
 from torch import nn
 
-from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM
+from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM, WINDOW_ACTION_DIM
 
 FORMAT = "fleetcal-rl-policy/2"
 SHIPPED_NAME = "calibration_policy.pt"
@@ -180,7 +180,7 @@ def save_actor(actor: Any, path: str | Path, metadata: dict[str, Any]) -> Path:
     payload = {
         "format": FORMAT,
         "obs_dim": int(actor.obs_dim),
-        "action_dim": ACTION_DIM,
+        "action_dim": int([v for k, v in mlp_state.items() if k.endswith("weight")][-1].shape[0]),
         "mlp": mlp_state,
         "obs_mean": mean.detach().cpu().float(),
         "obs_std": std.detach().cpu().float(),
@@ -205,16 +205,17 @@ def load_actor(path: str | Path) -> tuple[ActorPolicy, dict[str, Any]]:
     data = torch.load(path, map_location="cpu", weights_only=True)
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{path}: not a fleetcal RL policy checkpoint (expected {FORMAT})")
-    if data["obs_dim"] != OBS_DIM or data["action_dim"] != ACTION_DIM:
+    if data["obs_dim"] != OBS_DIM or data["action_dim"] not in (ACTION_DIM, WINDOW_ACTION_DIM):
         raise ValueError(
             f"{path}: trained for OBS_DIM={data['obs_dim']}, ACTION_DIM={data['action_dim']}; "
-            f"this fleetcal has OBS_DIM={OBS_DIM}, ACTION_DIM={ACTION_DIM} (retrain the policy)"
+            f"this fleetcal has OBS_DIM={OBS_DIM}, ACTION_DIM={ACTION_DIM} or "
+            f"{WINDOW_ACTION_DIM} (retrain the policy)"
         )
     meta = data["metadata"]
     rnn = data.get("rnn")
     policy = ActorPolicy(
         OBS_DIM,
-        ACTION_DIM,
+        int(data["action_dim"]),
         list(meta["hidden_dims"]),
         str(meta["activation"]),
         data["obs_eps"],

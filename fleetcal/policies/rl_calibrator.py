@@ -27,6 +27,8 @@ from fleetcal.cells.steered_ekf import ELASTIC_TUNING, EkfTuning
 from fleetcal.cells.steered_mdp import (
     ACTION_DIM,
     N_NEIGHBOUR,
+    WINDOW_ACTION_DIM,
+    WINDOW_MAX,
     FeatureState,
     context_arrays,
     neighbour_block,
@@ -62,10 +64,11 @@ class RLCalibrator(Calibrator):
         # Checkpoints from before the elastic filter carry no "estimator": they steer the EKF.
         elastic = self.metadata.get("estimator", "ekf") == "ekf_elastic"
         tuning = ELASTIC_TUNING if elastic else EkfTuning()
-        self.ekf = build_filter(problem, tuning, ElasticPrior() if elastic else None)
+        capacity = WINDOW_MAX if self.metadata.get("window_action", False) else 0
+        self.ekf = build_filter(problem, tuning, ElasticPrior() if elastic else None, capacity)
         self.features = FeatureState(1)
         self.hidden = self.policy.initial_state(1) if self.policy.recurrent else None
-        self.last_action = np.zeros(ACTION_DIM)
+        self.last_action = np.zeros(WINDOW_ACTION_DIM if capacity else ACTION_DIM)
         self.k = 0
         return x
 

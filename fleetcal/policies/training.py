@@ -33,7 +33,6 @@ import yaml
 from rsl_rl.runners import OnPolicyRunner
 
 from fleetcal.cells.calibration_mdp import RewardConfig
-from fleetcal.cells.steered_mdp import ACTION_DIM
 from fleetcal.policies.policy_checkpoint import git_commit, save_actor
 from fleetcal.policies.regimes import RegimeRanges, RegimeWorld
 from fleetcal.policies.rsl_rl_adapter import CalibrationVecEnv
@@ -111,7 +110,7 @@ def freeze_normaliser(model: Any, mean: torch.Tensor, std: torch.Tensor) -> None
 def baseline_rollout(env: CalibrationVecEnv, steps: int) -> tuple[torch.Tensor, float]:
     """Zero-action (default EKF) rollout: policy observations (T * R, obs) and mean return."""
     obs = [env.get_observations()["policy"]]
-    zero = torch.zeros(env.num_envs, ACTION_DIM)
+    zero = torch.zeros(env.num_envs, env.num_actions)
     for _ in range(steps):
         obs.append(env.step(zero)[0]["policy"])
     fin = env.pop_finished()
@@ -146,6 +145,7 @@ def make_env(cfg: dict[str, Any], seed: int) -> CalibrationVecEnv:
         cell_critic=bool(tr.get("cell_critic", True)),
         reward=reward,
         estimator=str(tr.get("estimator", "ekf")),
+        window_action=bool(tr.get("window_action", False)),
         max_episode_length=int(RegimeRanges.from_dict(cfg.get("regimes")).horizon[1]),
     )
 
@@ -295,6 +295,7 @@ def _metadata(
         "neighbours": env.cfg["neighbours"],
         "cell_critic": env.cfg["cell_critic"],
         "estimator": env.cfg["estimator"],
+        "window_action": env.cfg["window_action"],
         "ppo_iterations": int(res.iterations),
         "agent_steps": int(env.agent_steps),
         "train_wall_s": float(res.wall_s),

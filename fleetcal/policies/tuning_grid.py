@@ -14,7 +14,8 @@ regime:
   sqrt(h)); larger means shorter memory.
 - ekf_elastic: the chi-square gate (default 16.27, the 99.9 % point of 3 dof): a fault or wear
   moves every point of a batch, which a tight gate rejects, while bursts need it tight; and
-  the process noise, as for ekf.
+  the process noise, as for ekf; and the re-solve window (the whole of a 40-iteration
+  episode, relinearised), alone and with the gate open: the knobs the policy steers.
 
 The default of every axis is a grid point too, so the oracle is never worse than the best
 default on E_T.
@@ -40,6 +41,7 @@ EKF_LENGTH_UM_PER_SQRT_H = 10.0  # KalmanCalibrator's defaults, scaled together
 EKF_ANGLE_DEG_PER_SQRT_H = 0.003
 EKF_ELASTIC_GATES = (100.0, 1e6)
 EKF_ELASTIC_NOISE_SCALES = (10.0,)
+EKF_ELASTIC_WINDOW = 40
 
 
 def _ekf(scale: float, kind: str = "ekf") -> CalibratorEntry:
@@ -82,4 +84,14 @@ def oracle_grid() -> tuple[CalibratorEntry, ...]:
             for g in EKF_ELASTIC_GATES
         ),
         *(_ekf(s, "ekf_elastic") for s in EKF_ELASTIC_NOISE_SCALES),
+        CalibratorEntry(
+            name=f"ekf_elastic[window {EKF_ELASTIC_WINDOW}]",
+            kind="ekf_elastic",
+            options={"window": EKF_ELASTIC_WINDOW},
+        ),
+        CalibratorEntry(
+            name=f"ekf_elastic[gate 1e+06, window {EKF_ELASTIC_WINDOW}]",
+            kind="ekf_elastic",
+            options={"gate": 1e6, "window": EKF_ELASTIC_WINDOW},
+        ),
     )

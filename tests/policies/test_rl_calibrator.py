@@ -12,7 +12,7 @@ from tensordict import TensorDict
 from fleetcal.cells.scenario_loader import scenario_from_text
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.cells.steered_cell import SteeredCells
-from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM
+from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM, WINDOW_ACTION_DIM
 from fleetcal.experiments.episode import run_episode
 from fleetcal.policies.policy_checkpoint import (
     NumpyActor,
@@ -42,14 +42,14 @@ def short(robot: str):
     return scenario_from_text(SHORT.format(robot=robot))
 
 
-def actor(zero: bool = True, seed: int = 0) -> SteeringMLPModel:
+def actor(zero: bool = True, seed: int = 0, actions: int = ACTION_DIM) -> SteeringMLPModel:
     torch.manual_seed(seed)
     obs = TensorDict({"policy": torch.randn(64, OBS_DIM)}, batch_size=[64])
     model = SteeringMLPModel(
         obs,
         {"actor": ["policy"]},
         "actor",
-        ACTION_DIM,
+        actions,
         hidden_dims=[32, 16],
         obs_normalization=True,
     )
@@ -61,10 +61,12 @@ def actor(zero: bool = True, seed: int = 0) -> SteeringMLPModel:
     return model
 
 
-def saved(tmp_path, zero: bool = True, estimator: str = "ekf") -> str:
+def saved(tmp_path, zero: bool = True, estimator: str = "ekf", window: bool = False) -> str:
     meta = {"hidden_dims": [32, 16], "activation": "elu", "estimator": estimator}
-    name = f"{'zero' if zero else 'rand'}_{estimator}.pt"
-    return str(save_actor(actor(zero), tmp_path / name, meta))
+    meta["window_action"] = window
+    name = f"{'zero' if zero else 'rand'}_{estimator}_{window}.pt"
+    actions = WINDOW_ACTION_DIM if window else ACTION_DIM
+    return str(save_actor(actor(zero, actions=actions), tmp_path / name, meta))
 
 
 def rl_entry(path: str) -> CalibratorEntry:
@@ -84,13 +86,16 @@ def test_missing_checkpoint_names_the_path(tmp_path):
         make_calibrator("rl", {"checkpoint": str(tmp_path / "nope.pt")})
 
 
-@pytest.mark.parametrize("estimator", ["ekf", "ekf_elastic"])
+@pytest.mark.parametrize(
+    ("estimator", "window"), [("ekf", False), ("ekf_elastic", False), ("ekf_elastic", True)]
+)
 @pytest.mark.parametrize("robot", ["ur5", "irb120"])
-def test_zero_action_policy_is_the_default_filter(tmp_path, robot, estimator):
+def test_zero_action_policy_is_the_default_filter(tmp_path, robot, estimator, window):
     """A policy whose output is zero turns the calibrator into the default filter it steers
-    (the EKF, or the elasto-geometric EKF), update by update, fault included."""
+    (the EKF, or the elasto-geometric EKF; with the window action too), update by update,
+    fault included."""
     loaded = short(robot)
-    rl = run_episode(loaded, rl_entry(saved(tmp_path, estimator=estimator)), 1)
+    rl = run_episode(loaded, rl_entry(saved(tmp_path, estimator=estimator, window=window)), 1)
     ekf = run_episode(loaded, CalibratorEntry(name=estimator, kind=estimator), 1)
     np.testing.assert_allclose(rl.final_x, ekf.final_x, rtol=0, atol=1e-12)
     np.testing.assert_allclose(rl.trace_mm, ekf.trace_mm, rtol=0, atol=1e-9)
@@ -119,17 +124,25 @@ disturbances:
 """
 
 
-@pytest.mark.parametrize("estimator", ["ekf", "ekf_elastic"])
+@pytest.mark.parametrize(
+    ("estimator", "window"), [("ekf", False), ("ekf_elastic", False), ("ekf_elastic", True)]
+)
 @pytest.mark.parametrize("text", [SHORT.format(robot="ur5"), TWO_ARMS], ids=["one", "two"])
-def test_deployed_calibrator_sees_what_the_env_sees(tmp_path, text, estimator):
+def test_deployed_calibrator_sees_what_the_env_sees(tmp_path, text, estimator, window):
     """Driven by the same (non-zero) actor, the training env (neighbour features on) and
     RLCalibrator through `fleetcal run`'s loop reach the same estimates and final error."""
-    path = saved(tmp_path, zero=False, estimator=estimator)
+    path = saved(tmp_path, zero=False, estimator=estimator, window=window)
     loaded = scenario_from_text(text)
     res = run_episode(loaded, rl_entry(path), 3)
     policy, _ = load_actor(path)
     elastic = estimator == "ekf_elastic"
-    cells = SteeredCells(FixedWorld(loaded), [len(loaded.arms)], episode_offset=3, elastic=elastic)
+    cells = SteeredCells(
+        FixedWorld(loaded),
+        [len(loaded.arms)],
+        episode_offset=3,
+        elastic=elastic,
+        window_action=window,
+    )
     for _ in range(loaded.scenario.iterations):
         with torch.inference_mode():
             a = policy(torch.from_numpy(cells.obs)).numpy()

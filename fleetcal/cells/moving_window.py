@@ -1,0 +1,81 @@
+"""The recent batches of B filters, kept so that a filter can re-solve them relinearised.
+
+A one-pass EKF linearises each batch once, at the estimate of its day; early batches, met
+millimetres from the truth, stay baked in with the wrong Jacobian. lm_elastic re-solves its
+whole history at every update and ends 20-30 % below the filter on the same model. The window
+keeps the last batches of each arm (joints, points, gate decisions, torques) with the prior the
+filter had before each, so a re-solve of the last L batches is a moving-horizon estimate: the
+prior before the window is the arrival cost, the window's data are fitted at the current state.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class _Batch:
+    q: np.ndarray  # (B, M, 6)
+    points: np.ndarray  # (B, M, 3)
+    weight: np.ndarray  # (B, M), 0 for padding and gated points
+    tau: np.ndarray | None  # (B, M, 6) nominal torques (elastic states), or None
+    x_prior: np.ndarray  # (B, n) the filter's state before this batch
+    P_prior: np.ndarray  # (B, n, n) its covariance, inflated for this step
+    inflation: np.ndarray  # (B,) process-noise multiples (q_scale * dt / period) of this step
+
+
+class MovingWindow:
+    """Up to `capacity` batches of B rows; `count` (B,) says how many belong to each row's
+    current episode."""
+
+    def __init__(self, rows: int, capacity: int) -> None:
+        self.capacity = int(capacity)
+        self.batches: deque[_Batch] = deque(maxlen=max(self.capacity, 1))
+        self.count = np.zeros(rows, int)
+
+    def push(
+        self,
+        q: np.ndarray,
+        points: np.ndarray,
+        weight: np.ndarray,
+        tau: np.ndarray | None,
+        x_prior: np.ndarray,
+        P_prior: np.ndarray,
+        inflation: np.ndarray,
+    ) -> None:
+        self.batches.append(
+            _Batch(q, points, weight, tau, x_prior.copy(), P_prior.copy(), inflation.copy())
+        )
+        self.count = np.minimum(self.count + 1, self.capacity)
+
+    def problem(self, L: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Each row's last L[b] batches, concatenated (B, sum M, ...) with zero weight beyond
+        L[b], and the arrival cost: the prior before its first batch, inflated by the process
+        noise Q (B, n, n) of the later steps (the state is held constant inside the window)."""
+        Lmax = int(L.max())
+        window = list(self.batches)[-Lmax:]
+        age = np.arange(Lmax)[::-1]  # 0 = newest
+        q = np.concatenate([b.q for b in window], axis=1)
+        pts = np.concatenate([b.points for b in window], axis=1)
+        w = np.concatenate(
+            [b.weight * (a < L)[:, None] for b, a in zip(window, age, strict=True)], axis=1
+        )
+        tau = None if window[0].tau is None else np.concatenate([b.tau for b in window], axis=1)
+        rows = np.arange(len(L))
+        first = np.where(L > 0, Lmax - L, Lmax - 1)
+        x_a = np.stack([window[f].x_prior[r] for r, f in zip(rows, first, strict=True)])
+        P_a = np.stack([window[f].P_prior[r] for r, f in zip(rows, first, strict=True)])
+        infl = np.stack([b.inflation for b in window])  # (Lmax, B)
+        later = np.arange(Lmax)[:, None] > first[None, :]
+        P_a = P_a + Q * (infl * later).sum(axis=0)[:, None, None]
+        return q, pts, w, tau, x_a, P_a
+
+    def adopt(self, old: MovingWindow, keep: np.ndarray) -> None:
+        """Rows `keep` take the old window's batches (same rows, same capacity); the others
+        start empty."""
+        self.batches = deque(old.batches, maxlen=old.batches.maxlen)
+        self.count = np.zeros_like(old.count)
+        self.count[keep] = old.count[keep]

@@ -1,0 +1,109 @@
+"""The re-solve window: at zero length it is the plain filter bit for bit; over the whole
+history with no process noise it is the batch MAP estimate; resets keep other arms' windows."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from fleetcal.cells.arm_stack import ArmStack
+from fleetcal.cells.cell_batch_mdp import pad_batches
+from fleetcal.cells.cell_sim import CellSimulation
+from fleetcal.cells.moving_window import MovingWindow
+from fleetcal.cells.scenario_loader import load_scenario, with_overrides
+from fleetcal.cells.steered_ekf import EkfTuning, SteeredEKF, Steering
+from fleetcal.cells.steered_mdp import steering
+from fleetcal.policies.problem import problem_for
+
+ROOT = Path(__file__).resolve().parents[2]
+STEPS = 8
+
+
+def _filter(sim: CellSimulation, tuning: EkfTuning, capacity: int = 0) -> SteeredEKF:
+    pb = problem_for(sim, 0)
+    mask = np.zeros((1, 39), bool)
+    mask[0, pb.identifiable] = True
+    return SteeredEKF(
+        ArmStack(sim.arms[:1]),
+        mask,
+        pb.prior_sigma[None],
+        pb.trust_region[None],
+        np.array([pb.meas_sigma_m]),
+        tuning,
+        None,
+        capacity,
+    )
+
+
+def _batches(seed: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    loaded = with_overrides(load_scenario(ROOT / "scenarios" / "quickstart.yaml"), iterations=STEPS)
+    sim = CellSimulation(loaded, seed)
+    out = [pad_batches(sim.step().batches[:1]) for _ in range(STEPS)]
+    return sim, out
+
+
+def test_zero_window_is_the_plain_filter_bitwise() -> None:
+    sim, batches = _batches(1)
+    plain, windowed = _filter(sim, EkfTuning()), _filter(sim, EkfTuning(), capacity=40)
+    for q, p, w in batches:
+        plain.update(plain.innovations(q, p, w, np.array([60.0])), Steering.neutral(1))
+        steer = Steering.neutral(1)
+        steer.window = np.zeros(1, int)
+        windowed.update(windowed.innovations(q, p, w, np.array([60.0])), steer)
+    assert np.array_equal(plain.x, windowed.x) and np.array_equal(plain.P, windowed.P)
+    assert np.any(plain.x != 0.0)
+
+
+def test_whole_history_without_process_noise_is_the_batch_map() -> None:
+    sim, batches = _batches(2)
+    still = EkfTuning(drift_length_um_per_sqrt_h=0.0, drift_angle_deg_per_sqrt_h=0.0, gate=1e9)
+    ekf = _filter(sim, still, capacity=STEPS)
+    plain = _filter(sim, still)
+    for q, p, w in batches:
+        steer = Steering.neutral(1)
+        steer.window = np.array([STEPS])
+        ekf.update(ekf.innovations(q, p, w, np.array([60.0])), steer)
+        plain.update(plain.innovations(q, p, w, np.array([60.0])), Steering.neutral(1))
+    m = ekf.mask[0]
+    sigma0 = np.sqrt(np.diagonal(ekf.P0[0])[m])
+    q = np.concatenate([b[0] for b in batches], axis=1)
+    pts = np.concatenate([b[1] for b in batches], axis=1)
+    wt = np.concatenate([b[2] for b in batches], axis=1)[0] > 0
+    stack, sd = ArmStack(sim.arms[:1]), np.sqrt(ekf.r_var[0])
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        x = np.zeros((1, 39))
+        x[0, m] = z * sigma0
+        r = (pts - stack.points(x, q))[0][wt].ravel() / sd
+        return np.concatenate([r, z])
+
+    best = least_squares(residual, np.zeros(m.sum()), xtol=1e-14, ftol=1e-14).x * sigma0
+    err_window = np.abs(ekf.x[0, m] - best) / sigma0
+    err_plain = np.abs(plain.x[0, m] - best) / sigma0
+    assert err_window.max() < 1e-3, err_window.max()
+    assert err_plain.max() > 10 * err_window.max()  # the one-pass filter is not the MAP
+
+
+def test_reset_rows_start_an_empty_window() -> None:
+    old = MovingWindow(3, 4)
+    for _ in range(6):
+        old.push(
+            *(np.zeros((3, 2, k)) for k in (6, 3)),
+            np.ones((3, 2)),
+            None,
+            np.zeros((3, 5)),
+            np.zeros((3, 5, 5)),
+            np.ones(3),
+        )
+    assert old.count.tolist() == [4, 4, 4] and len(old.batches) == 4
+    new = MovingWindow(3, 4)
+    new.adopt(old, np.array([0, 2]))
+    assert new.count.tolist() == [4, 0, 4] and len(new.batches) == 4
+
+
+def test_the_fifth_action_sets_the_window_and_four_actions_never_resolve() -> None:
+    assert steering(np.zeros((2, 4))).window is None
+    s = steering(np.array([[0, 0, 0, 0, -0.5], [0, 0, 0, 0, 0.5]]))
+    assert s.window.tolist() == [0, 20]
