@@ -24,7 +24,8 @@ from fleetcal.cells.cell_sim import CellSimulation
 from fleetcal.cells.iteration_context import contexts_for
 from fleetcal.cells.scenario_loader import scenario_from_text
 from fleetcal.cells.steered_cell import SteeredCells
-from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM
+from fleetcal.cells.steered_ekf import ESTIMATORS
+from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM, WINDOW_ACTION_DIM
 from fleetcal.experiments.provenance import stamp
 from fleetcal.policies.onnx_export import export_onnx
 from fleetcal.policies.policy_checkpoint import load_actor, shipped_checkpoint
@@ -106,20 +107,24 @@ validation: {count: 12, iso_cycles: 2}
 """
 
 
-def env_throughput(ks: list[int], steps: int, elastic: bool = True) -> list[dict[str, float]]:
+def env_throughput(
+    ks: list[int], steps: int, estimator: str = "mhe_elastic"
+) -> list[dict[str, float]]:
     """Steady-state agent-steps/s (no world is rebuilt inside the timed window) of K two-arm
     cells: one SteeredCells (one filter call across all 2K arms per step) against K separate
-    one-cell envs stepped one after another (K filter calls); elastic: the filter the
+    one-cell envs stepped one after another (K filter calls); estimator: the filter the
     checkpoint steers."""
+    tuning, elastic = ESTIMATORS[estimator]
+    dim = WINDOW_ACTION_DIM if tuning.window else ACTION_DIM
     world = FixedWorld(scenario_from_text(STEADY))
     rows = []
     for k in ks:
-        batched = SteeredCells(world, [2] * k, episode_offset=77_000_000, elastic=elastic)
+        batched = SteeredCells(world, [2] * k, 77_000_000, tuning=tuning, elastic=elastic)
         singles = [
-            SteeredCells(world, [2], episode_offset=77_000_000 + c, elastic=elastic)
+            SteeredCells(world, [2], 77_000_000 + c, tuning=tuning, elastic=elastic)
             for c in range(k)
         ]
-        zero = np.zeros((2 * k, ACTION_DIM))
+        zero = np.zeros((2 * k, dim))
         t0 = time.perf_counter()
         for _ in range(steps):
             batched.step(zero)
@@ -153,7 +158,7 @@ def main_from_args(args: argparse.Namespace) -> int:
         "env": env_throughput(
             [int(k) for k in args.cells.split(",")],
             args.env_steps,
-            load_actor(ckpt)[1].get("estimator", "ekf") == "ekf_elastic",
+            str(load_actor(ckpt)[1].get("estimator", "ekf")),
         ),
     }
     for case, v in report["decision"].items():

@@ -246,7 +246,9 @@ class Disturbance(_Strict):
 
 class CalibratorEntry(_Strict):
     name: str
-    kind: Literal["lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "rl", "none"]
+    kind: Literal[
+        "lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "mhe_elastic", "rl", "none"
+    ]
     options: dict[str, Any] = {}
 
 

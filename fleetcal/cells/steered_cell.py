@@ -34,7 +34,6 @@ from fleetcal.cells.scenario_loader import LoadedScenario
 from fleetcal.cells.steered_ekf import ELASTIC_TUNING, EkfTuning, SteeredEKF
 from fleetcal.cells.steered_mdp import (
     P_MAX,
-    WINDOW_MAX,
     CriticLayout,
     FeatureState,
     context_arrays,
@@ -73,14 +72,12 @@ class SteeredCells:
         tuning: EkfTuning | None = None,
         collisions: bool = True,
         elastic: bool = False,
-        window_action: bool = False,
     ) -> None:
         self.world, self.counts = world, [int(n) for n in arms_per_cell]
         self.episode_offset = int(episode_offset)
         self.neighbours, self.cell_critic = neighbours, cell_critic
         self.reward_cfg, self.collisions = reward, collisions
         self.elastic = bool(elastic)
-        self.window_capacity = WINDOW_MAX if window_action else 0
         self.tuning = tuning or (ELASTIC_TUNING if self.elastic else EkfTuning())
         starts = np.cumsum([0, *self.counts])
         self.rows = [np.arange(starts[c], starts[c + 1]) for c in range(len(self.counts))]
@@ -155,9 +152,7 @@ class SteeredCells:
         trust = np.stack([m.trust for m in models])
         meas = np.array([m.meas_sigma_m for m in models])
         el = ElasticModel(self._arms) if self.elastic else None
-        fresh = SteeredEKF(
-            ArmStack(self._arms), mask, prior, trust, meas, self.tuning, el, self.window_capacity
-        )
+        fresh = SteeredEKF(ArmStack(self._arms), mask, prior, trust, meas, self.tuning, el)
         old = getattr(self, "ekf", None)
         if old is not None:
             fresh.adopt(old, np.setdiff1d(np.arange(self.R), np.asarray(list(new_rows), int)))

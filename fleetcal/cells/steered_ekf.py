@@ -15,7 +15,7 @@ An update is two calls, so a policy can look at the new batch before it steers:
   gate_scale  chi-square gate multiplier
   gain        multiplier on the Kalman gain, before the trust-region shrink
   forget      fraction of the way the covariance is reset to its prior, now ("forget now")
-  window      batches re-solved after the update (cells/moving_window.py; 0: none)
+  window      fraction of the tuning's re-solve window used now (cells/moving_window.py)
 
 The window re-solve relinearises the last L batches at the current state (Gauss-Newton on
 the MAP problem whose prior is the filter's before the window), which a one-pass filter never
@@ -53,9 +53,18 @@ class EkfTuning:
     gate: float = CHI2_3DOF_999
     iterations: int = 2
     window: int = 0  # batches re-solved after each update (0: the plain filter)
+    window_robust_um: float = 60.0  # soft-L1 scale of the re-solve (lm_elastic's)
 
 
 ELASTIC_TUNING = EkfTuning(model_sigma_um=15.0)  # ekf_elastic's defaults (policies/options.py)
+MHE_TUNING = EkfTuning(model_sigma_um=15.0, window=40)  # mhe_elastic's (policies/options.py)
+#: The filters a policy can steer, by calibrator kind: their default tuning and whether they
+#: carry the elastic states.
+ESTIMATORS: dict[str, tuple[EkfTuning, bool]] = {
+    "ekf": (EkfTuning(), False),
+    "ekf_elastic": (ELASTIC_TUNING, True),
+    "mhe_elastic": (MHE_TUNING, True),
+}
 
 
 @dataclass
@@ -66,7 +75,7 @@ class Steering:
     gate_scale: np.ndarray
     gain: np.ndarray
     forget: np.ndarray
-    window: np.ndarray | None = None  # batches re-solved per arm (None: the tuning's window)
+    window_scale: np.ndarray | None = None  # fraction of the tuning's window re-solved (None: 1)
 
     @staticmethod
     def neutral(n: int) -> Steering:
@@ -109,7 +118,6 @@ class SteeredEKF:
         meas_sigma_m: np.ndarray,
         tuning: EkfTuning = EkfTuning(),
         elastic: ElasticModel | None = None,
-        window_capacity: int = 0,
     ) -> None:
         self.stack, self.tuning, self.elastic = stack, tuning, elastic
         mask, prior_sigma = np.asarray(mask, bool), np.asarray(prior_sigma, float)
@@ -136,7 +144,7 @@ class SteeredEKF:
         self._tau: np.ndarray | None = None
         model_sigma = tuning.model_sigma_um * 1e-6
         self.r_var = np.asarray(meas_sigma_m, float) ** 2 + model_sigma**2
-        self.window = MovingWindow(B, max(tuning.window, window_capacity))
+        self.window = MovingWindow(B, tuning.window)
 
     @property
     def batch(self) -> int:
@@ -204,7 +212,7 @@ class SteeredEKF:
         self.P = P
         measured = inn.n_points > 0
         if not np.any(measured):
-            self._remember(np.zeros_like(inn.w), P, steer, inn.dt_ratio)
+            self._remember(inn.w, P, steer, inn.dt_ratio)
             return np.full(B, np.nan)
         neutral_gate = np.all(steer.gate_scale == 1.0) and np.all(steer.q_scale == 1.0)
         d2 = inn.d2 if neutral_gate and not np.any(beta > 0) else self._nis(inn.r, inn.J, P, inn.w)
@@ -214,7 +222,7 @@ class SteeredEKF:
         with np.errstate(invalid="ignore", divide="ignore"):
             accepted = np.where(measured, keep.sum(axis=1) / inn.n_points, np.nan)
         wk = keep.astype(float)
-        self._remember(wk, P, steer, inn.dt_ratio)
+        self._remember(inn.w, P, steer, inn.dt_ratio)
         if not np.any(active):
             return accepted
         x_prior = self.x.copy()
@@ -252,30 +260,28 @@ class SteeredEKF:
         L = self._window_lengths(steer)
         if np.any(L > 0):
             move = np.where(self.mask, gain[:, None] * (self._resolve(L) - x_prior), 0.0)
-            self.x = np.where(
-                (L > 0)[:, None], x_prior + move * self._shrink(move)[:, None], self.x
-            )
+            move = np.clip(move, -self.trust, self.trust)
+            self.x = np.where((L > 0)[:, None], x_prior + move, self.x)
         return accepted
 
     # ---- the moving window -----------------------------------------------------------------
     def _remember(
         self, wk: np.ndarray, P_prior: np.ndarray, steer: Steering, dt_ratio: np.ndarray
     ) -> None:
-        """Keep this batch (its gate decisions, torques and the prior it met) for re-solves."""
+        """Keep this batch (its points, torques and the prior it met) for re-solves."""
         if self.window.capacity <= 0:
             return
         inflation = np.asarray(steer.q_scale, float) * dt_ratio
         self.window.push(self._q, self._points, wk, self._tau, self.x, P_prior, inflation)
 
     def _window_lengths(self, steer: Steering) -> np.ndarray:
-        """Batches each arm re-solves now (B,): the steering's, else the tuning's, at most
-        what the window holds of this episode."""
-        if self.window.capacity <= 0:
+        """Batches each arm re-solves now (B,): the tuning's window times the steering's
+        fraction (at least 1), at most what the window holds of this episode."""
+        if self.window.capacity <= 0 or self.tuning.window <= 0:
             return np.zeros(self.batch, int)
-        L = np.full(self.batch, self.tuning.window) if steer.window is None else steer.window
-        return np.minimum(
-            np.clip(np.asarray(L), 0, self.window.capacity).astype(int), self.window.count
-        )
+        scale = 1.0 if steer.window_scale is None else np.asarray(steer.window_scale, float)
+        L = np.clip(np.round(self.tuning.window * scale), 1, self.window.capacity).astype(int)
+        return np.minimum(np.broadcast_to(L, (self.batch,)), self.window.count)
 
     def _resolve(self, L: np.ndarray) -> np.ndarray:
         """Re-solve each arm's last L batches at once, relinearised (Gauss-Newton), with the
@@ -288,27 +294,25 @@ class SteeredEKF:
         sigma0 = np.sqrt(np.where(self.mask, np.diagonal(self.P0, axis1=1, axis2=2), 1.0))
         Ps = P_a / (sigma0[:, :, None] * sigma0[:, None, :])
         eye = np.eye(self.n)
+        robust = self.tuning.window_robust_um * 1e-6
         x = self.x.copy()
         for _ in range(max(self.tuning.iterations, 1)):
             J, pred = self._jacobian(x, q, tau)
             Js = J * (self.mask * sigma0)[:, None, None, :]
             r = (pts - pred) * w[:, :, None]
+            # Robust (soft-L1) weights at the current state, as lm_elastic's loss: a point the
+            # gate rejected during a transient is weighed again now, an outlier stays down.
+            wr = w / np.sqrt(1.0 + (r**2).sum(axis=2) / robust**2)
             B = Js.shape[0]
-            Jw = (Js * w[:, :, None, None]).reshape(B, -1, self.n)
+            Jw = (Js * wr[:, :, None, None]).reshape(B, -1, self.n)
             Jt = np.swapaxes(Jw, 1, 2)
             H = (Jt @ Js.reshape(B, -1, self.n)) / self.r_var[:, None, None]
             g = (Jt @ r.reshape(B, -1, 1))[:, :, 0] / self.r_var[:, None]
             rhs = np.einsum("bij,bj->bi", Ps, g) - (x - x_a) / sigma0
             dxs = np.linalg.solve(eye + Ps @ H, rhs[:, :, None])[:, :, 0]
             dx = np.where(self.mask, dxs * sigma0, 0.0)
-            dx = dx * self._shrink(dx)[:, None]
             x = np.where((L > 0)[:, None], x + dx, x)
         return x
-
-    def _shrink(self, step: np.ndarray) -> np.ndarray:
-        """The trust-region factor (B,) that keeps every slot of a step within its bound."""
-        ratio = np.where(self.mask, self.trust / np.maximum(np.abs(step), 1e-300), np.inf)
-        return np.minimum(1.0, ratio.min(axis=1))
 
     def adopt(self, old: SteeredEKF, keep: np.ndarray) -> None:
         """Carry rows `keep` of a filter over the same rows (their state, covariance and

@@ -11,10 +11,10 @@ Action (ACTION_DIM = 4 per arm, each clipped to [-1, 1]; zero = the default EKF)
      the default gate then rejects the very evidence of it), or tighten it 10x (bursts)
   2  Kalman gain x 2^(GAIN_LOG2 a)         take more or less of the correction
   3  forget now: covariance moved max(a, 0)^2 of the way back to its prior
-A policy trained with the re-solve window (WINDOW_ACTION_DIM = 5) has a fifth:
-  4  re-solve the last round(WINDOW_MAX max(a, 0)) batches relinearised after the update
-     (cells/moving_window.py); zero = the plain filter. Older checkpoints have four actions
-     and never re-solve.
+A policy that steers mhe_elastic (WINDOW_ACTION_DIM = 5) has a fifth:
+  4  re-solve window x 2^(WINDOW_LOG2 min(a, 0)): the whole window (40 batches) at a >= 0,
+     down to the last batch alone at a = -1 (cells/moving_window.py), so that after a fault
+     the re-solve can drop what no longer holds. Policies of the plain filters have four.
 
 Observation of one arm (OBS_DIM = 3 * P_MAX + N_OWN + N_NEIGHBOUR), slot k = parameter k:
   [0, P)        last update's step of each slot / trust region, clipped +-5
@@ -46,7 +46,7 @@ from fleetcal.cells.steered_ekf import Innovations, SteeredEKF, Steering
 P_MAX = N_PARAMS
 ACTION_DIM = 4
 WINDOW_ACTION_DIM = ACTION_DIM + 1
-WINDOW_MAX = 40  # the longest re-solve: the suite's shortest episodes, whole
+WINDOW_LOG2 = np.log2(40.0)  # a = -1 keeps 1 batch of mhe_elastic's 40
 Q_LOG10, GATE_LOG10, GATE_UP_LOG10, GAIN_LOG2 = 2.0, 1.0, 3.0, 1.0
 OWN_NAMES = (
     "nis_mean",
@@ -94,13 +94,13 @@ def steering(actions: np.ndarray) -> Steering:
     a = as_rows(actions)
     window = None
     if a.shape[1] == WINDOW_ACTION_DIM:
-        window = np.round(WINDOW_MAX * np.maximum(a[:, 4], 0.0)).astype(int)
+        window = 2.0 ** (WINDOW_LOG2 * np.minimum(a[:, 4], 0.0))
     return Steering(
         q_scale=10.0 ** (Q_LOG10 * a[:, 0]),
         gate_scale=10.0 ** (np.where(a[:, 1] > 0, GATE_UP_LOG10, GATE_LOG10) * a[:, 1]),
         gain=2.0 ** (GAIN_LOG2 * a[:, 2]),
         forget=np.maximum(a[:, 3], 0.0) ** 2,
-        window=window,
+        window_scale=window,
     )
 
 

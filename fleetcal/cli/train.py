@@ -37,14 +37,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     t.add_argument(
         "--estimator",
-        choices=["ekf", "ekf_elastic"],
+        choices=["ekf", "ekf_elastic", "mhe_elastic"],
         help="the filter the policy steers (default: the config's)",
-    )
-    t.add_argument(
-        "--window",
-        choices=["on", "off"],
-        help="a fifth action: re-solve the filter's last batches relinearised (default: the "
-        "config's training.window_action)",
     )
     t.set_defaults(func=_train)
 
@@ -66,8 +60,6 @@ def _train(args: argparse.Namespace) -> int:
     tr["cell_critic"] = tr.get("cell_critic", True) and not args.per_arm_critic
     if args.estimator:
         tr["estimator"] = args.estimator
-    if args.window:
-        tr["window_action"] = args.window == "on"
     if args.actor == "gru":
         cfg["runner"]["actor"] = recurrent_actor(cfg["runner"]["actor"])
     res = train(cfg, args.iterations, args.out, args.log_dir, args.seed, args.resume)

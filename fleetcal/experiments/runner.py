@@ -50,7 +50,16 @@ def check_calibrators(loaded: LoadedScenario, names: list[str] | None) -> list[C
     entries = list(loaded.scenario.calibrators)
     index = {e.name: i for i, e in enumerate(entries)}
     if names:
-        builtin = ("lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "rl", "none")
+        builtin = (
+            "lm",
+            "lm_elastic",
+            "iterative_jacobian",
+            "ekf",
+            "ekf_elastic",
+            "mhe_elastic",
+            "rl",
+            "none",
+        )
         chosen = []
         for n in names:
             if n in index:

@@ -25,10 +25,8 @@ def build_filter(
     problem: CalibrationProblem,
     tuning: EkfTuning,
     prior: ElasticPrior | None,
-    window_capacity: int = 0,
 ) -> SteeredEKF:
-    """One arm's steered filter (elastic when prior is given) over the problem's subset;
-    window_capacity: the batches kept for policy-steered re-solves."""
+    """One arm's steered filter (elastic when prior is given) over the problem's subset."""
     mask = np.zeros((1, N_PARAMS), bool)
     mask[0, problem.identifiable] = True
     elastic = ElasticModel([problem.geom], prior) if prior is not None else None
@@ -40,7 +38,6 @@ def build_filter(
         np.array([problem.meas_sigma_m]),
         tuning,
         elastic,
-        window_capacity,
     )
 
 
@@ -94,3 +91,16 @@ class ElasticKalmanCalibrator(Calibrator):
 
     def predict(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
         return self.ekf.predict(np.asarray(q, float)[None], np.array([payload_kg]))[0]
+
+
+class MovingHorizonElasticCalibrator(ElasticKalmanCalibrator):
+    """ekf_elastic that re-solves its last 40 batches after each update, relinearised with a
+    soft-L1 loss (cells/moving_window.py): lm_elastic's fit over a sliding window, with the
+    filter's prior as the arrival cost, at a tenth of lm_elastic's update time. It is the
+    filter the shipped policy steers."""
+
+    name = "mhe_elastic"
+
+    def __init__(self, window: int = 40, **options: float) -> None:
+        check_options("mhe_elastic", {"window": window, **options})
+        super().__init__(window=window, **options)

@@ -78,6 +78,12 @@ class ElasticEKFOptions(EKFOptions):
     window: Annotated[int, Field(ge=0, le=200)] = 0
 
 
+class MovingHorizonElasticOptions(ElasticEKFOptions):
+    """``mhe_elastic``: ekf_elastic with a re-solve window of the last batches."""
+
+    window: Annotated[int, Field(ge=1, le=200)] = 40
+
+
 class RLOptions(_Options):
     """``rl``: the learned calibrator; ``checkpoint`` is a path (default: the shipped one)."""
 
@@ -94,6 +100,7 @@ MODELS: dict[str, type[_Options]] = {
     "iterative_jacobian": IterativeJacobianOptions,
     "ekf": EKFOptions,
     "ekf_elastic": ElasticEKFOptions,
+    "mhe_elastic": MovingHorizonElasticOptions,
     "rl": RLOptions,
     "none": NoOptions,
 }

@@ -7,7 +7,10 @@ from typing import Any
 
 from fleetcal.cells.errors import ConfigError
 from fleetcal.policies.base import Calibrator
-from fleetcal.policies.elastic_kalman import ElasticKalmanCalibrator
+from fleetcal.policies.elastic_kalman import (
+    ElasticKalmanCalibrator,
+    MovingHorizonElasticCalibrator,
+)
 from fleetcal.policies.elasto_geometric import ElastoGeometricCalibrator
 from fleetcal.policies.iterative_jacobian import IterativeJacobianCalibrator
 from fleetcal.policies.kalman import KalmanCalibrator
@@ -20,6 +23,7 @@ KINDS: dict[str, type[Calibrator]] = {
     "iterative_jacobian": IterativeJacobianCalibrator,
     "ekf": KalmanCalibrator,
     "ekf_elastic": ElasticKalmanCalibrator,
+    "mhe_elastic": MovingHorizonElasticCalibrator,
     "none": NoCalibration,
 }
 

@@ -23,12 +23,11 @@ from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_batch_mdp import pad_batches
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.cells.elastic_states import ElasticPrior
-from fleetcal.cells.steered_ekf import ELASTIC_TUNING, EkfTuning
+from fleetcal.cells.steered_ekf import ESTIMATORS
 from fleetcal.cells.steered_mdp import (
     ACTION_DIM,
     N_NEIGHBOUR,
     WINDOW_ACTION_DIM,
-    WINDOW_MAX,
     FeatureState,
     context_arrays,
     neighbour_block,
@@ -62,13 +61,17 @@ class RLCalibrator(Calibrator):
     def reset(self, problem: CalibrationProblem) -> np.ndarray:
         x = super().reset(problem)
         # Checkpoints from before the elastic filter carry no "estimator": they steer the EKF.
-        elastic = self.metadata.get("estimator", "ekf") == "ekf_elastic"
-        tuning = ELASTIC_TUNING if elastic else EkfTuning()
-        capacity = WINDOW_MAX if self.metadata.get("window_action", False) else 0
-        self.ekf = build_filter(problem, tuning, ElasticPrior() if elastic else None, capacity)
+        estimator = self.metadata.get("estimator", "ekf")
+        if estimator not in ESTIMATORS:
+            raise ValueError(
+                f"{self.checkpoint}: estimator {estimator!r} is not one this fleetcal can steer "
+                f"({', '.join(ESTIMATORS)})"
+            )
+        tuning, elastic = ESTIMATORS[estimator]
+        self.ekf = build_filter(problem, tuning, ElasticPrior() if elastic else None)
         self.features = FeatureState(1)
         self.hidden = self.policy.initial_state(1) if self.policy.recurrent else None
-        self.last_action = np.zeros(WINDOW_ACTION_DIM if capacity else ACTION_DIM)
+        self.last_action = np.zeros(WINDOW_ACTION_DIM if tuning.window else ACTION_DIM)
         self.k = 0
         return x
 

@@ -30,10 +30,10 @@ from tensordict import TensorDict
 
 from fleetcal.cells.calibration_mdp import RewardConfig
 from fleetcal.cells.steered_cell import SteeredCells, World
+from fleetcal.cells.steered_ekf import ESTIMATORS
 from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM, WINDOW_ACTION_DIM
 
 SUB_MM = 1.0
-ESTIMATORS = ("ekf", "ekf_elastic")  # the filter the policy steers (steered_ekf.py)
 
 
 class CalibrationVecEnv(VecEnv):
@@ -50,10 +50,10 @@ class CalibrationVecEnv(VecEnv):
         max_episode_length: int = 80,
         device: str = "cpu",
         estimator: str = "ekf",
-        window_action: bool = False,
     ) -> None:
         if estimator not in ESTIMATORS:
-            raise ValueError(f"estimator {estimator!r}: expected one of {ESTIMATORS}")
+            raise ValueError(f"estimator {estimator!r}: expected one of {tuple(ESTIMATORS)}")
+        tuning, elastic = ESTIMATORS[estimator]
         self.cells = SteeredCells(
             world,
             arms_per_cell,
@@ -61,12 +61,12 @@ class CalibrationVecEnv(VecEnv):
             neighbours,
             cell_critic,
             reward,
-            elastic=estimator == "ekf_elastic",
-            window_action=window_action,
+            tuning=tuning,
+            elastic=elastic,
         )
         self.device = device
         self.num_envs = self.cells.R
-        self.num_actions = WINDOW_ACTION_DIM if window_action else ACTION_DIM
+        self.num_actions = WINDOW_ACTION_DIM if tuning.window > 0 else ACTION_DIM
         self.max_episode_length = int(max_episode_length)
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=device)
         self.cfg: dict[str, Any] = {
@@ -74,7 +74,6 @@ class CalibrationVecEnv(VecEnv):
             "episode_offset": int(episode_offset),
             "obs_dim": OBS_DIM,
             "action_dim": self.num_actions,
-            "window_action": bool(window_action),
             "neighbours": neighbours,
             "cell_critic": cell_critic,
             "estimator": estimator,

@@ -145,7 +145,6 @@ def make_env(cfg: dict[str, Any], seed: int) -> CalibrationVecEnv:
         cell_critic=bool(tr.get("cell_critic", True)),
         reward=reward,
         estimator=str(tr.get("estimator", "ekf")),
-        window_action=bool(tr.get("window_action", False)),
         max_episode_length=int(RegimeRanges.from_dict(cfg.get("regimes")).horizon[1]),
     )
 
@@ -295,7 +294,6 @@ def _metadata(
         "neighbours": env.cfg["neighbours"],
         "cell_critic": env.cfg["cell_critic"],
         "estimator": env.cfg["estimator"],
-        "window_action": env.cfg["window_action"],
         "ppo_iterations": int(res.iterations),
         "agent_steps": int(env.agent_steps),
         "train_wall_s": float(res.wall_s),

@@ -3,6 +3,7 @@ history with no process noise it is the batch MAP estimate; resets keep other ar
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 STEPS = 8
 
 
-def _filter(sim: CellSimulation, tuning: EkfTuning, capacity: int = 0) -> SteeredEKF:
+def _filter(sim: CellSimulation, tuning: EkfTuning) -> SteeredEKF:
     pb = problem_for(sim, 0)
     mask = np.zeros((1, 39), bool)
     mask[0, pb.identifiable] = True
@@ -33,7 +34,6 @@ def _filter(sim: CellSimulation, tuning: EkfTuning, capacity: int = 0) -> Steere
         np.array([pb.meas_sigma_m]),
         tuning,
         None,
-        capacity,
     )
 
 
@@ -44,27 +44,13 @@ def _batches(seed: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     return sim, out
 
 
-def test_zero_window_is_the_plain_filter_bitwise() -> None:
-    sim, batches = _batches(1)
-    plain, windowed = _filter(sim, EkfTuning()), _filter(sim, EkfTuning(), capacity=40)
-    for q, p, w in batches:
-        plain.update(plain.innovations(q, p, w, np.array([60.0])), Steering.neutral(1))
-        steer = Steering.neutral(1)
-        steer.window = np.zeros(1, int)
-        windowed.update(windowed.innovations(q, p, w, np.array([60.0])), steer)
-    assert np.array_equal(plain.x, windowed.x) and np.array_equal(plain.P, windowed.P)
-    assert np.any(plain.x != 0.0)
-
-
 def test_whole_history_without_process_noise_is_the_batch_map() -> None:
     sim, batches = _batches(2)
     still = EkfTuning(drift_length_um_per_sqrt_h=0.0, drift_angle_deg_per_sqrt_h=0.0, gate=1e9)
-    ekf = _filter(sim, still, capacity=STEPS)
+    ekf = _filter(sim, replace(still, window=STEPS, window_robust_um=1e9))  # no robust loss
     plain = _filter(sim, still)
     for q, p, w in batches:
-        steer = Steering.neutral(1)
-        steer.window = np.array([STEPS])
-        ekf.update(ekf.innovations(q, p, w, np.array([60.0])), steer)
+        ekf.update(ekf.innovations(q, p, w, np.array([60.0])), Steering.neutral(1))
         plain.update(plain.innovations(q, p, w, np.array([60.0])), Steering.neutral(1))
     m = ekf.mask[0]
     sigma0 = np.sqrt(np.diagonal(ekf.P0[0])[m])
@@ -103,7 +89,23 @@ def test_reset_rows_start_an_empty_window() -> None:
     assert new.count.tolist() == [4, 0, 4] and len(new.batches) == 4
 
 
-def test_the_fifth_action_sets_the_window_and_four_actions_never_resolve() -> None:
-    assert steering(np.zeros((2, 4))).window is None
-    s = steering(np.array([[0, 0, 0, 0, -0.5], [0, 0, 0, 0, 0.5]]))
-    assert s.window.tolist() == [0, 20]
+def test_the_fifth_action_shortens_the_window_and_zero_keeps_all_of_it() -> None:
+    assert steering(np.zeros((2, 4))).window_scale is None
+    s = steering(np.array([[0, 0, 0, 0, -1.0], [0, 0, 0, 0, 0.0], [0, 0, 0, 0, 0.7]]))
+    np.testing.assert_allclose(s.window_scale * 40, [1.0, 40.0, 40.0])
+
+
+def test_window_lengths_follow_the_steering_and_the_episode() -> None:
+    sim, batches = _batches(3)
+    ekf = _filter(sim, EkfTuning(window=40))
+    q, p, w = batches[0]
+    ekf.update(ekf.innovations(q, p, w, np.array([60.0])), Steering.neutral(1))
+    assert ekf.window.count.tolist() == [1]
+    half = Steering.neutral(1)
+    half.window_scale = np.array([0.5])
+    for q, p, w in batches[1:]:
+        ekf.update(ekf.innovations(q, p, w, np.array([60.0])), half)
+    assert ekf.window.count.tolist() == [STEPS]
+    assert ekf._window_lengths(half).tolist() == [STEPS]  # 20 asked, 8 held
+    half.window_scale = np.array([0.05])
+    assert ekf._window_lengths(half).tolist() == [2]

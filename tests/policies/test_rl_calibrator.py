@@ -12,6 +12,7 @@ from tensordict import TensorDict
 from fleetcal.cells.scenario_loader import scenario_from_text
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.cells.steered_cell import SteeredCells
+from fleetcal.cells.steered_ekf import ESTIMATORS
 from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM, WINDOW_ACTION_DIM
 from fleetcal.experiments.episode import run_episode
 from fleetcal.policies.policy_checkpoint import (
@@ -61,11 +62,10 @@ def actor(zero: bool = True, seed: int = 0, actions: int = ACTION_DIM) -> Steeri
     return model
 
 
-def saved(tmp_path, zero: bool = True, estimator: str = "ekf", window: bool = False) -> str:
+def saved(tmp_path, zero: bool = True, estimator: str = "ekf") -> str:
     meta = {"hidden_dims": [32, 16], "activation": "elu", "estimator": estimator}
-    meta["window_action"] = window
-    name = f"{'zero' if zero else 'rand'}_{estimator}_{window}.pt"
-    actions = WINDOW_ACTION_DIM if window else ACTION_DIM
+    name = f"{'zero' if zero else 'rand'}_{estimator}.pt"
+    actions = WINDOW_ACTION_DIM if estimator == "mhe_elastic" else ACTION_DIM
     return str(save_actor(actor(zero, actions=actions), tmp_path / name, meta))
 
 
@@ -86,16 +86,14 @@ def test_missing_checkpoint_names_the_path(tmp_path):
         make_calibrator("rl", {"checkpoint": str(tmp_path / "nope.pt")})
 
 
-@pytest.mark.parametrize(
-    ("estimator", "window"), [("ekf", False), ("ekf_elastic", False), ("ekf_elastic", True)]
-)
+@pytest.mark.parametrize("estimator", ["ekf", "ekf_elastic", "mhe_elastic"])
 @pytest.mark.parametrize("robot", ["ur5", "irb120"])
-def test_zero_action_policy_is_the_default_filter(tmp_path, robot, estimator, window):
+def test_zero_action_policy_is_the_default_filter(tmp_path, robot, estimator):
     """A policy whose output is zero turns the calibrator into the default filter it steers
-    (the EKF, or the elasto-geometric EKF; with the window action too), update by update,
+    (the EKF, the elasto-geometric EKF, or that with its re-solve window), update by update,
     fault included."""
     loaded = short(robot)
-    rl = run_episode(loaded, rl_entry(saved(tmp_path, estimator=estimator, window=window)), 1)
+    rl = run_episode(loaded, rl_entry(saved(tmp_path, estimator=estimator)), 1)
     ekf = run_episode(loaded, CalibratorEntry(name=estimator, kind=estimator), 1)
     np.testing.assert_allclose(rl.final_x, ekf.final_x, rtol=0, atol=1e-12)
     np.testing.assert_allclose(rl.trace_mm, ekf.trace_mm, rtol=0, atol=1e-9)
@@ -124,24 +122,18 @@ disturbances:
 """
 
 
-@pytest.mark.parametrize(
-    ("estimator", "window"), [("ekf", False), ("ekf_elastic", False), ("ekf_elastic", True)]
-)
+@pytest.mark.parametrize("estimator", ["ekf", "ekf_elastic", "mhe_elastic"])
 @pytest.mark.parametrize("text", [SHORT.format(robot="ur5"), TWO_ARMS], ids=["one", "two"])
-def test_deployed_calibrator_sees_what_the_env_sees(tmp_path, text, estimator, window):
+def test_deployed_calibrator_sees_what_the_env_sees(tmp_path, text, estimator):
     """Driven by the same (non-zero) actor, the training env (neighbour features on) and
     RLCalibrator through `fleetcal run`'s loop reach the same estimates and final error."""
-    path = saved(tmp_path, zero=False, estimator=estimator, window=window)
+    path = saved(tmp_path, zero=False, estimator=estimator)
     loaded = scenario_from_text(text)
     res = run_episode(loaded, rl_entry(path), 3)
     policy, _ = load_actor(path)
-    elastic = estimator == "ekf_elastic"
+    tuning, elastic = ESTIMATORS[estimator]
     cells = SteeredCells(
-        FixedWorld(loaded),
-        [len(loaded.arms)],
-        episode_offset=3,
-        elastic=elastic,
-        window_action=window,
+        FixedWorld(loaded), [len(loaded.arms)], episode_offset=3, tuning=tuning, elastic=elastic
     )
     for _ in range(loaded.scenario.iterations):
         with torch.inference_mode():
