@@ -16,7 +16,7 @@ from fleetcal.cells.cell_batch_mdp import pad_batches
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.cells.elastic_states import ElasticModel, ElasticPrior
 from fleetcal.cells.params import N_PARAMS
-from fleetcal.cells.steered_ekf import CHI2_3DOF_999, EkfTuning, SteeredEKF, Steering
+from fleetcal.cells.steered_ekf import CHI2_3DOF_999, MHE_TUNING, EkfTuning, SteeredEKF, Steering
 from fleetcal.policies.base import CalibrationProblem, Calibrator
 from fleetcal.policies.options import check_options
 
@@ -101,6 +101,19 @@ class MovingHorizonElasticCalibrator(ElasticKalmanCalibrator):
 
     name = "mhe_elastic"
 
-    def __init__(self, window: int = 40, **options: float) -> None:
-        check_options("mhe_elastic", {"window": window, **options})
-        super().__init__(window=window, **options)
+    def __init__(
+        self,
+        model_sigma_um: float = 15.0,
+        drift_length_um_per_sqrt_h: float = 10.0,
+        drift_angle_deg_per_sqrt_h: float = 0.003,
+        period_s: float = 60.0,
+        gate: float = CHI2_3DOF_999,
+        iterations: int = 2,
+        compliance_prior: float = 1e-4,
+        backlash_prior_arcmin: float = 2.0,
+        backlash_drift_arcmin_per_sqrt_h: float = 0.3,
+        window: int = MHE_TUNING.window,
+    ) -> None:
+        options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        check_options("mhe_elastic", options)
+        super().__init__(**options)

@@ -14,8 +14,9 @@ regime:
   sqrt(h)); larger means shorter memory.
 - ekf_elastic: the chi-square gate (default 16.27, the 99.9 % point of 3 dof): a fault or wear
   moves every point of a batch, which a tight gate rejects, while bursts need it tight; and
-  the process noise, as for ekf; and the re-solve window (the whole of a 40-iteration
-  episode, relinearised), alone and with the gate open: the knobs the policy steers.
+  the process noise, as for ekf.
+- mhe_elastic: the gate, as for ekf_elastic, and a shorter re-solve window (10 batches of the
+  default 40): the knobs the shipped policy steers.
 
 The default of every axis is a grid point too, so the oracle is never worse than the best
 default on E_T.
@@ -31,6 +32,7 @@ DEFAULT_CLASSICS: tuple[CalibratorEntry, ...] = (
     CalibratorEntry(name="iterative_jacobian", kind="iterative_jacobian"),
     CalibratorEntry(name="ekf", kind="ekf"),
     CalibratorEntry(name="ekf_elastic", kind="ekf_elastic"),
+    CalibratorEntry(name="mhe_elastic", kind="mhe_elastic"),
 )
 
 LM_WINDOWS = (5, 10, 20)
@@ -41,7 +43,8 @@ EKF_LENGTH_UM_PER_SQRT_H = 10.0  # KalmanCalibrator's defaults, scaled together
 EKF_ANGLE_DEG_PER_SQRT_H = 0.003
 EKF_ELASTIC_GATES = (100.0, 1e6)
 EKF_ELASTIC_NOISE_SCALES = (10.0,)
-EKF_ELASTIC_WINDOW = 40
+MHE_GATES = (1e6,)
+MHE_WINDOWS = (10,)
 
 
 def _ekf(scale: float, kind: str = "ekf") -> CalibratorEntry:
@@ -84,14 +87,16 @@ def oracle_grid() -> tuple[CalibratorEntry, ...]:
             for g in EKF_ELASTIC_GATES
         ),
         *(_ekf(s, "ekf_elastic") for s in EKF_ELASTIC_NOISE_SCALES),
-        CalibratorEntry(
-            name=f"ekf_elastic[window {EKF_ELASTIC_WINDOW}]",
-            kind="ekf_elastic",
-            options={"window": EKF_ELASTIC_WINDOW},
+        *(
+            CalibratorEntry(
+                name=f"mhe_elastic[gate {g:g}]", kind="mhe_elastic", options={"gate": g}
+            )
+            for g in MHE_GATES
         ),
-        CalibratorEntry(
-            name=f"ekf_elastic[gate 1e+06, window {EKF_ELASTIC_WINDOW}]",
-            kind="ekf_elastic",
-            options={"gate": 1e6, "window": EKF_ELASTIC_WINDOW},
+        *(
+            CalibratorEntry(
+                name=f"mhe_elastic[window {w}]", kind="mhe_elastic", options={"window": w}
+            )
+            for w in MHE_WINDOWS
         ),
     )
