@@ -199,7 +199,7 @@ class SteeredEKF:
     def update(self, inn: Innovations, steer: Steering) -> np.ndarray:
         """The steered correction; returns the accepted-point fraction of each arm (B,)
         (NaN where nothing was measured) and moves x, P."""
-        B, M = inn.w.shape
+        B = inn.w.shape[0]
         beta = np.asarray(steer.forget, float)
         P = self.P
         if np.any(beta > 0):
@@ -223,8 +223,24 @@ class SteeredEKF:
             accepted = np.where(measured, keep.sum(axis=1) / inn.n_points, np.nan)
         wk = keep.astype(float)
         self._remember(inn.w, P, steer, inn.dt_ratio)
-        if not np.any(active):
-            return accepted
+        x_prior = self.x.copy()
+        if np.any(active):
+            self._correct(inn, P, wk, active, steer)
+        # The window re-solve weighs every point again, gated or not: after a bad batch has
+        # pushed the estimate where the gate rejects everything, it is how the fit gets back.
+        L = np.where(measured, self._window_lengths(steer), 0)
+        if np.any(L > 0):
+            gain = np.asarray(steer.gain, float)
+            move = np.where(self.mask, gain[:, None] * (self._resolve(L) - x_prior), 0.0)
+            move = np.clip(move, -self.trust, self.trust)
+            self.x = np.where((L > 0)[:, None], x_prior + move, self.x)
+        return accepted
+
+    def _correct(
+        self, inn: Innovations, P: np.ndarray, wk: np.ndarray, active: np.ndarray, steer: Steering
+    ) -> None:
+        """The iterated EKF correction of the gated points wk (B, M); moves x and P."""
+        B, M = inn.w.shape
         x_prior = self.x.copy()
         x_it = self.x.copy()
         eye_rows = np.eye(3 * M)
@@ -257,12 +273,6 @@ class SteeredEKF:
         x_new = x_prior + np.where(active[:, None], shrink[:, None] * step, 0.0)
         bounded = np.clip(x_new - self.x, -self.trust, self.trust)
         self.x = self.x + np.where(self.mask, bounded, 0.0)
-        L = self._window_lengths(steer)
-        if np.any(L > 0):
-            move = np.where(self.mask, gain[:, None] * (self._resolve(L) - x_prior), 0.0)
-            move = np.clip(move, -self.trust, self.trust)
-            self.x = np.where((L > 0)[:, None], x_prior + move, self.x)
-        return accepted
 
     # ---- the moving window -----------------------------------------------------------------
     def _remember(

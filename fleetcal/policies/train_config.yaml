@@ -1,4 +1,5 @@
-# Training configuration of the shipped policy: it steers the elasto-geometric EKF.
+# Training configuration of the shipped policy: it steers the elasto-geometric EKF with its
+# 40-batch re-solve window (mhe_elastic).
 # `runner` is passed unchanged to rsl-rl's OnPolicyRunner (its own format: `class_name` picks
 # each class, everything else is that class's keyword arguments; a typo raises).
 # `training`, `reward` and `regimes` are fleetcal's (training.py, regimes.RegimeRanges).
@@ -38,7 +39,7 @@ runner:
     obs_normalization: true
 training:
   arms_per_cell: [1, 1, 1, 1, 1, 1, 2, 2, 2, 3, 3, 4]   # 24 arms; each reset draws a new regime
-  iterations: 151               # the shipped policy, bitwise: rsl-rl's model_150.pt (it counts from
+  iterations: 300               # the shipped policy, bitwise: rsl-rl's model_299.pt (it counts from
                                  # 0) of the run early-stopped on validation episodes (model card)
   max_wall_s: 1140               # the shipped run's budget: 19 min wall, then export
   guard_every: 10                # divergence-guard check and native checkpoint every N its
@@ -49,7 +50,7 @@ training:
   episode_offset: 5000000        # training worlds never coincide with evaluation episodes
   neighbours: true
   cell_critic: true
-  estimator: ekf_elastic         # the filter the policy steers: ekf (geometric) or ekf_elastic
+  estimator: mhe_elastic         # the filter the policy steers: ekf, ekf_elastic or mhe_elastic
 reward:
   kind: time_weighted            # -E_k+1 / E_0 / K per update: the return is -E_T / E_0
   action_cost: 0.005
