@@ -3,8 +3,8 @@
 A one-pass EKF linearises each batch once, at the estimate of its day; early batches, met
 millimetres from the truth, stay baked in with the wrong Jacobian. lm_elastic re-solves its
 whole history at every update and ends 20-30 % below the filter on the same model. The window
-keeps the last batches of each arm (joints, points, gate decisions, torques) with the prior the
-filter had before each, so a re-solve of the last L batches is a moving-horizon estimate: the
+keeps the last batches of each arm (joints, points, torques) with the prior the filter
+had before each, so a re-solve of the last L batches is a moving-horizon estimate: the
 prior before the window is the arrival cost, the window's data are fitted at the current state.
 """
 
@@ -20,7 +20,7 @@ import numpy as np
 class _Batch:
     q: np.ndarray  # (B, M, 6)
     points: np.ndarray  # (B, M, 3)
-    weight: np.ndarray  # (B, M), 0 for padding and gated points
+    weight: np.ndarray  # (B, M), 0 for padding (the re-solve weighs the rest itself)
     tau: np.ndarray | None  # (B, M, 6) nominal torques (elastic states), or None
     x_prior: np.ndarray  # (B, n) the filter's state before this batch
     P_prior: np.ndarray  # (B, n, n) its covariance, inflated for this step

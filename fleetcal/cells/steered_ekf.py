@@ -276,13 +276,13 @@ class SteeredEKF:
 
     # ---- the moving window -----------------------------------------------------------------
     def _remember(
-        self, wk: np.ndarray, P_prior: np.ndarray, steer: Steering, dt_ratio: np.ndarray
+        self, weight: np.ndarray, P_prior: np.ndarray, steer: Steering, dt_ratio: np.ndarray
     ) -> None:
         """Keep this batch (its points, torques and the prior it met) for re-solves."""
         if self.window.capacity <= 0:
             return
         inflation = np.asarray(steer.q_scale, float) * dt_ratio
-        self.window.push(self._q, self._points, wk, self._tau, self.x, P_prior, inflation)
+        self.window.push(self._q, self._points, weight, self._tau, self.x, P_prior, inflation)
 
     def _window_lengths(self, steer: Steering) -> np.ndarray:
         """Batches each arm re-solves now (B,): the tuning's window times the steering's

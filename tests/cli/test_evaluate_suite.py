@@ -46,7 +46,8 @@ def test_suite_table_has_every_row(tmp_path, capsys):
         assert s["seeds"] == [0, 1]
         rows = [r["row"] for r in s["rows"]]
         assert rows == [
-            *("lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "oracle", "rl")
+            *("lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "mhe_elastic"),
+            *("oracle", "rl"),
         ]
     lines = (out / "suite.md").read_text().splitlines()
     for row in (
@@ -55,6 +56,7 @@ def test_suite_table_has_every_row(tmp_path, capsys):
         "| iterative_jacobian |",
         "| ekf |",
         "| ekf_elastic |",
+        "| mhe_elastic |",
         "| oracle (",
         "| rl |",
     ):

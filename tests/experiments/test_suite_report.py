@@ -57,7 +57,8 @@ def test_ratio_columns_and_oracle():
     assert sc["references"]["best_default_e_t"] == "ekf"
     rows = {r["row"]: r for r in sc["rows"]}
     assert list(rows) == [
-        *("lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "oracle", "rl")
+        *("lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "mhe_elastic"),
+        *("oracle", "rl"),
     ]
 
     def e_t(level):  # mean over seeds of mean(trace[1:]) with the +0.5 mm bump on 2 updates
