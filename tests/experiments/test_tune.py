@@ -72,7 +72,7 @@ def test_tune_names_the_suite_oracle(tmp_path):
     suite, out = _suite(tmp_path), tmp_path / "tune"
     assert main(["tune", str(suite), "--scenarios", "a", "--seeds", "1", "--out", str(out)]) == 0
     tuned = json.loads((out / "best.json").read_text())["scenarios"]["a"]
-    kinds = {"lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic"}
+    kinds = {"lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "mhe_elastic"}
     assert set(tuned["best_per_kind"]) == kinds
     best = tuned["best"]
     suite_out = tmp_path / "suite_out"
