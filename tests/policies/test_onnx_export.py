@@ -7,7 +7,7 @@ import onnxruntime as ort
 import pytest
 import torch
 
-from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM
+from fleetcal.cells.steered_mdp import OBS_DIM, WINDOW_ACTION_DIM
 from fleetcal.cli.main import main
 from fleetcal.policies.onnx_export import export_onnx
 from fleetcal.policies.policy_checkpoint import load_actor, shipped_checkpoint
@@ -19,7 +19,7 @@ def test_onnx_runs_at_any_batch_and_matches_torch(tmp_path, batch):
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     x = np.random.default_rng(batch).standard_normal((batch, OBS_DIM)).astype(np.float32)
     (y,) = sess.run(None, {"obs": x})
-    assert y.shape == (batch, ACTION_DIM)
+    assert y.shape == (batch, WINDOW_ACTION_DIM)  # the shipped policy steers mhe_elastic
     policy, _ = load_actor(shipped_checkpoint())
     with torch.inference_mode():
         np.testing.assert_allclose(y, policy(torch.from_numpy(x)).numpy(), atol=1e-5)

@@ -78,7 +78,8 @@ def test_shipped_checkpoint_loads_with_its_metadata():
     assert path.is_file() and path.stat().st_size < 2 * 1024 * 1024
     policy, meta = load_actor(path)
     assert meta["git_commit"] and meta["arms_per_cell"]
-    assert policy(torch.zeros(1, OBS_DIM)).shape == (1, ACTION_DIM)
+    assert meta["estimator"] == "mhe_elastic"
+    assert policy(torch.zeros(1, OBS_DIM)).shape == (1, WINDOW_ACTION_DIM)
 
 
 def test_missing_checkpoint_names_the_path(tmp_path):
