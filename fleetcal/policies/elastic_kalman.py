@@ -43,6 +43,7 @@ def build_filter(
 
 class ElasticKalmanCalibrator(Calibrator):
     name = "ekf_elastic"
+    default_window = 0  # batches re-solved after each update (0: the plain filter)
 
     def __init__(
         self,
@@ -55,9 +56,10 @@ class ElasticKalmanCalibrator(Calibrator):
         compliance_prior: float = 1e-4,
         backlash_prior_arcmin: float = 2.0,
         backlash_drift_arcmin_per_sqrt_h: float = 0.3,
-        window: int = 0,
+        window: int | None = None,
     ) -> None:
-        check_options("ekf_elastic", {k: v for k, v in locals().items() if k != "self"})
+        window = self.default_window if window is None else window
+        check_options(self.name, {k: v for k, v in locals().items() if k != "self"})
         self.tuning = EkfTuning(
             model_sigma_um,
             drift_length_um_per_sqrt_h,
@@ -100,20 +102,4 @@ class MovingHorizonElasticCalibrator(ElasticKalmanCalibrator):
     filter the shipped policy steers."""
 
     name = "mhe_elastic"
-
-    def __init__(
-        self,
-        model_sigma_um: float = 15.0,
-        drift_length_um_per_sqrt_h: float = 10.0,
-        drift_angle_deg_per_sqrt_h: float = 0.003,
-        period_s: float = 60.0,
-        gate: float = CHI2_3DOF_999,
-        iterations: int = 2,
-        compliance_prior: float = 1e-4,
-        backlash_prior_arcmin: float = 2.0,
-        backlash_drift_arcmin_per_sqrt_h: float = 0.3,
-        window: int = MHE_TUNING.window,
-    ) -> None:
-        options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
-        check_options("mhe_elastic", options)
-        super().__init__(**options)
+    default_window = MHE_TUNING.window
