@@ -16,9 +16,8 @@ from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
-import yaml
 
-from fleetcal.cells.scenario_loader import LoadedScenario, scenario_from_text
+from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
 
 ROBOTS = ("ur5", "irb120")
 RATED_KG = {"ur5": 5.0, "irb120": 3.0}
@@ -176,7 +175,9 @@ def regime_dict(n_arms: int, episode: int, r: RegimeRanges = RegimeRanges()) -> 
 
 
 def random_regime(n_arms: int, episode: int, r: RegimeRanges = RegimeRanges()) -> LoadedScenario:
-    return scenario_from_text(yaml.safe_dump(regime_dict(n_arms, episode, r), sort_keys=False))
+    """The regime validated from its dict: a YAML round trip gives the same scenario
+    (tests/policies/test_regimes.py) at 14x the cost, a fifth of a training rollout."""
+    return load_scenario(regime_dict(n_arms, episode, r))
 
 
 class RegimeWorld:

@@ -4,7 +4,9 @@ built-in robots only (robot files stay out of training to measure transfer)."""
 from __future__ import annotations
 
 import pytest
+import yaml
 
+from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.policies.regimes import RegimeRanges, random_regime, regime_dict
 
 
@@ -43,3 +45,15 @@ def test_random_regime_loads_as_a_scenario():
 def test_unknown_range_key_is_an_error():
     with pytest.raises(ValueError, match="horizn"):
         RegimeRanges.from_dict({"horizn": [1, 2]})
+
+
+def test_a_regime_written_as_a_scenario_file_loads_the_same(tmp_path):
+    """Training validates the regime's dict directly; as a YAML file it is the same scenario,
+    so any training regime can be saved and run with `fleetcal run`."""
+    for n_arms, episode in ((1, 3), (4, 17)):
+        path = tmp_path / f"regime_{episode}.yaml"
+        path.write_text(yaml.safe_dump(regime_dict(n_arms, episode), sort_keys=False))
+        from_file = load_scenario(path)
+        direct = random_regime(n_arms, episode)
+        assert from_file.scenario.model_dump() == direct.scenario.model_dump()
+        assert [a.name for a in from_file.robots] == [a.name for a in direct.robots]
