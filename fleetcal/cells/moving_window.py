@@ -6,6 +6,12 @@ whole history at every update and ends 20-30 % below the filter on the same mode
 keeps the last batches of each arm (joints, points, torques) with the prior the filter
 had before each, so a re-solve of the last L batches is a moving-horizon estimate: the
 prior before the window is the arrival cost, the window's data are fitted at the current state.
+
+A "forget now" of fraction beta at some batch says the state may have jumped there: every
+earlier batch keeps (1 - beta) of its information (compounded over later forgets), and the
+arrival cost moves the same fraction of the way back to the filter's initial prior. Without
+this the re-solve would hold the window's pre-jump data as if nothing had happened, and undo
+the filter's own covariance reset.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ class _Batch:
     x_prior: np.ndarray  # (B, n) the filter's state before this batch
     P_prior: np.ndarray  # (B, n, n) its covariance, inflated for this step
     inflation: np.ndarray  # (B,) process-noise multiples (q_scale * dt / period) of this step
+    forget: np.ndarray  # (B,) "forget now" fraction applied before this batch
 
 
 class MovingWindow:
@@ -45,16 +52,22 @@ class MovingWindow:
         x_prior: np.ndarray,
         P_prior: np.ndarray,
         inflation: np.ndarray,
+        forget: np.ndarray | None = None,
     ) -> None:
+        beta = np.zeros(len(self.count)) if forget is None else np.asarray(forget, float)
         self.batches.append(
-            _Batch(q, points, weight, tau, x_prior.copy(), P_prior.copy(), inflation.copy())
+            _Batch(q, points, weight, tau, x_prior.copy(), P_prior.copy(), inflation.copy(), beta)
         )
         self.count = np.minimum(self.count + 1, self.capacity)
 
-    def problem(self, L: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, ...]:
+    def problem(
+        self, L: np.ndarray, Q: np.ndarray, P0: np.ndarray | None = None
+    ) -> tuple[np.ndarray, ...]:
         """Each row's last L[b] batches, concatenated (B, sum M, ...) with zero weight beyond
-        L[b], and the arrival cost: the prior before its first batch, inflated by the process
-        noise Q (B, n, n) of the later steps (the state is held constant inside the window)."""
+        L[b], each batch's information fraction fade (B, sum M) after later forgets, and the
+        arrival cost: the prior before its first batch, inflated by the process noise
+        Q (B, n, n) of the later steps (the state is held constant inside the window) and
+        moved back towards the initial prior P0 (B, n, n) by the forgets after it."""
         Lmax = int(L.max())
         window = list(self.batches)[-Lmax:]
         age = np.arange(Lmax)[::-1]  # 0 = newest
@@ -71,7 +84,17 @@ class MovingWindow:
         infl = np.stack([b.inflation for b in window])  # (Lmax, B)
         later = np.arange(Lmax)[:, None] > first[None, :]
         P_a = P_a + Q * (infl * later).sum(axis=0)[:, None, None]
-        return q, pts, w, tau, x_a, P_a
+        keep = np.stack([1.0 - b.forget for b in window])  # (Lmax, B)
+        # Information left to batch i: the product of (1 - beta) over the batches after it.
+        after = np.concatenate([np.cumprod(keep[::-1], axis=0)[::-1][1:], np.ones_like(keep[:1])])
+        fade = np.concatenate(
+            [np.broadcast_to(after[i][:, None], b.weight.shape) for i, b in enumerate(window)],
+            axis=1,
+        )
+        if P0 is not None:
+            kept = np.where(later, keep, 1.0).prod(axis=0)  # forgets after the first batch
+            P_a = P_a + (1.0 - kept)[:, None, None] * (P0 - P_a)
+        return q, pts, w, fade, tau, x_a, P_a
 
     def adopt(self, old: MovingWindow, keep: np.ndarray) -> None:
         """Rows `keep` take the old window's batches (same rows, same capacity); the others

@@ -282,7 +282,10 @@ class SteeredEKF:
         if self.window.capacity <= 0:
             return
         inflation = np.asarray(steer.q_scale, float) * dt_ratio
-        self.window.push(self._q, self._points, weight, self._tau, self.x, P_prior, inflation)
+        forget = np.broadcast_to(np.asarray(steer.forget, float), (self.batch,))
+        self.window.push(
+            self._q, self._points, weight, self._tau, self.x, P_prior, inflation, forget
+        )
 
     def _window_lengths(self, steer: Steering) -> np.ndarray:
         """Batches each arm re-solves now (B,): the tuning's window times the steering's
@@ -297,7 +300,7 @@ class SteeredEKF:
         """Re-solve each arm's last L batches at once, relinearised (Gauss-Newton), with the
         filter's prior before the window as the arrival cost: the filter's memory of old data,
         and a nonlinear fit of the recent data that a one-pass linearisation leaves behind."""
-        q, pts, w, tau, x_a, P_a = self.window.problem(L, self.Q)
+        q, pts, w, fade, tau, x_a, P_a = self.window.problem(L, self.Q, self.P0)
         # The MAP normal equations (P_a^-1 + J'J/R) dx = J'r/R - P_a^-1 (x - x_a), multiplied
         # through by P_a so that the (often nearly singular) prior is never inverted; in the
         # prior's scale for conditioning.
@@ -312,7 +315,7 @@ class SteeredEKF:
             r = (pts - pred) * w[:, :, None]
             # Robust (soft-L1) weights at the current state, as lm_elastic's loss: a point the
             # gate rejected during a transient is weighed again now, an outlier stays down.
-            wr = w / np.sqrt(1.0 + (r**2).sum(axis=2) / robust**2)
+            wr = fade * w / np.sqrt(1.0 + (r**2).sum(axis=2) / robust**2)
             B = Js.shape[0]
             Jw = (Js * wr[:, :, None, None]).reshape(B, -1, self.n)
             Jt = np.swapaxes(Jw, 1, 2)

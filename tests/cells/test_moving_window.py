@@ -109,3 +109,46 @@ def test_window_lengths_follow_the_steering_and_the_episode() -> None:
     assert ekf._window_lengths(half).tolist() == [STEPS]  # 20 asked, 8 held
     half.window_scale = np.array([0.05])
     assert ekf._window_lengths(half).tolist() == [2]
+
+
+def test_a_forget_fades_the_batches_before_it_and_the_arrival_cost() -> None:
+    win = MovingWindow(1, 8)
+    for beta in (0.0, 0.0, 1.0, 0.5):
+        win.push(
+            np.zeros((1, 2, 6)),
+            np.zeros((1, 2, 3)),
+            np.ones((1, 2)),
+            None,
+            np.zeros((1, 2)),
+            np.eye(2)[None] * 1e-6,
+            np.zeros(1),
+            np.array([beta]),
+        )
+    P0 = np.eye(2)[None]
+    _, _, _, fade, _, _, P_a = win.problem(np.array([4]), np.zeros((1, 2, 2)), P0)
+    np.testing.assert_array_equal(fade[0], [0, 0, 0, 0, 0.5, 0.5, 1, 1])
+    np.testing.assert_array_equal(P_a, P0)  # everything before the full forget is forgotten
+    _, _, _, fade, _, _, P_a = win.problem(np.array([1]), np.zeros((1, 2, 2)), P0)
+    np.testing.assert_array_equal(fade[0, -2:], [1, 1])
+    np.testing.assert_array_equal(P_a, np.eye(2)[None] * 1e-6)  # no forget after it
+
+
+def test_forget_now_lets_the_window_follow_a_jump() -> None:
+    """After a jump the window's old batches pull the estimate back to the old state; a full
+    forget at the jump drops them, as it resets the filter's covariance."""
+    sim, before = _batches(4)
+    _, after = _batches(5)  # another arm's truth, 0.5 mm higher: a jump of millimetres
+    shift = np.array([0.0, 0.0, 0.5e-3])
+    errors = {}
+    for beta in (0.0, 1.0):
+        ekf = _filter(sim, EkfTuning(window=40))
+        for q, p, w in before:
+            ekf.update(ekf.innovations(q, p, w, np.array([60.0])), Steering.neutral(1))
+        for k, (q, p, w) in enumerate(after[:3]):
+            steer = Steering.neutral(1)
+            steer.forget = np.array([beta if k == 0 else 0.0])
+            ekf.update(ekf.innovations(q, p + shift * w[..., None], w, np.array([60.0])), steer)
+        q, p, w = after[3]
+        sq = ((ekf.predict(q) - p - shift) ** 2).sum(axis=2) * w
+        errors[beta] = float(np.sqrt(sq.sum() / w.sum())) * 1e3
+    assert errors[1.0] < 0.5 < 4.0 < errors[0.0], errors
