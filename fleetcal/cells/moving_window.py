@@ -71,11 +71,11 @@ class MovingWindow:
         Lmax = int(L.max())
         window = list(self.batches)[-Lmax:]
         age = np.arange(Lmax)[::-1]  # 0 = newest
+        sizes = [b.weight.shape[1] for b in window]  # points per batch (padding included)
         q = np.concatenate([b.q for b in window], axis=1)
         pts = np.concatenate([b.points for b in window], axis=1)
-        w = np.concatenate(
-            [b.weight * (a < L)[:, None] for b, a in zip(window, age, strict=True)], axis=1
-        )
+        inside = np.repeat((age[None, :] < L[:, None]).astype(float), sizes, axis=1)
+        w = np.concatenate([b.weight for b in window], axis=1) * inside
         tau = None if window[0].tau is None else np.concatenate([b.tau for b in window], axis=1)
         rows = np.arange(len(L))
         first = np.where(L > 0, Lmax - L, Lmax - 1)
@@ -87,10 +87,7 @@ class MovingWindow:
         keep = np.stack([1.0 - b.forget for b in window])  # (Lmax, B)
         # Information left to batch i: the product of (1 - beta) over the batches after it.
         after = np.concatenate([np.cumprod(keep[::-1], axis=0)[::-1][1:], np.ones_like(keep[:1])])
-        fade = np.concatenate(
-            [np.broadcast_to(after[i][:, None], b.weight.shape) for i, b in enumerate(window)],
-            axis=1,
-        )
+        fade = np.repeat(after.T, sizes, axis=1)
         if P0 is not None:
             kept = np.where(later, keep, 1.0).prod(axis=0)  # forgets after the first batch
             P_a = P_a + (1.0 - kept)[:, None, None] * (P0 - P_a)
