@@ -14,7 +14,8 @@ An update is two calls, so a policy can look at the new batch before it steers:
   q_scale     process-noise multiplier (forgetting: > 1 tracks faster, < 1 averages longer)
   gate_scale  chi-square gate multiplier
   gain        multiplier on the Kalman gain, before the trust-region shrink
-  forget      fraction of the way the covariance is reset to its prior, now ("forget now")
+  forget      fraction of the way the covariance is reset to its prior, now ("forget now");
+              the re-solve window's earlier batches keep (1 - forget) of their weight
   window      fraction of the tuning's re-solve window used now (cells/moving_window.py)
 
 The window re-solve relinearises the last L batches at the current state (Gauss-Newton on

@@ -20,7 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="exported policy (%(default)s)",
     )
     t.add_argument("--resume", type=Path, help="an rsl-rl model_*.pt to continue from")
-    t.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    t.add_argument("--seed", type=int, help="training seed (default: the config's, else 0)")
     t.add_argument("--max-wall-s", type=float, help="stop after this wall time (then export)")
     t.add_argument(
         "--reward",
@@ -62,7 +62,8 @@ def _train(args: argparse.Namespace) -> int:
         tr["estimator"] = args.estimator
     if args.actor == "gru":
         cfg["runner"]["actor"] = recurrent_actor(cfg["runner"]["actor"])
-    res = train(cfg, args.iterations, args.out, args.log_dir, args.seed, args.resume)
+    seed = int(tr.get("seed", 0)) if args.seed is None else args.seed
+    res = train(cfg, args.iterations, args.out, args.log_dir, seed, args.resume)
     print(f"trained in {res.wall_s:.0f} s; final mean episode return {res.final_reward:.3f}")
     print(f"checkpoint: {res.checkpoint}")
     return 0

@@ -39,7 +39,8 @@ runner:
     obs_normalization: true
 training:
   arms_per_cell: [1, 1, 1, 1, 1, 1, 2, 2, 2, 3, 3, 4]   # 24 arms; each reset draws a new regime
-  iterations: 600               # the shipped policy, bitwise: rsl-rl's model_599.pt (it counts from
+  seed: 1                        # the shipped policy's training seed (--seed overrides)
+  iterations: 300                # the shipped policy, bitwise: rsl-rl's model_299.pt (it counts from
                                  # 0) of the run early-stopped on validation episodes (model card)
   max_wall_s: 1140               # the shipped run's budget: 19 min wall, then export
   guard_every: 10                # divergence-guard check and native checkpoint every N its

@@ -82,6 +82,20 @@ def test_shipped_checkpoint_loads_with_its_metadata():
     assert policy(torch.zeros(1, OBS_DIM)).shape == (1, WINDOW_ACTION_DIM)
 
 
+def test_the_shipped_config_names_the_shipped_run():
+    """`fleetcal train` with no flags reproduces the shipped weights (model card): the config's
+    seed, iteration count and estimator are the shipped file's."""
+    from fleetcal.policies.training import load_train_config
+
+    _, meta = load_actor(shipped_checkpoint())
+    tr = load_train_config()["training"]
+    assert (tr["seed"], tr["iterations"], tr["estimator"]) == (
+        meta["seed"],
+        meta["selected_iteration"],
+        meta["estimator"],
+    )
+
+
 def test_missing_checkpoint_names_the_path(tmp_path):
     with pytest.raises(FileNotFoundError, match=r"nope\.pt"):
         make_calibrator("rl", {"checkpoint": str(tmp_path / "nope.pt")})
