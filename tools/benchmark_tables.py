@@ -16,7 +16,7 @@ from pathlib import Path
 from fleetcal.experiments.runner import RunRequest, run_scenario, write_results
 from fleetcal.experiments.summary import Stat, summarize
 
-CALIBRATORS = ["lm", "iterative_jacobian", "ekf", "lm_elastic", "rl"]
+CALIBRATORS = ["lm", "iterative_jacobian", "ekf", "lm_elastic", "mhe_elastic", "rl"]
 
 
 def _ms(s: Stat, d: int = 3) -> str:

@@ -195,6 +195,9 @@ class RewardConfig:
     action_cost: float = 0.01
     trust_penalty: float = 0.1
     collision_penalty: float = 0.5
+    # steered filters: cost per unit of error an update adds (e_new - e_prev > 0, over E_0),
+    # on top of the kind's reward; 0 leaves the reward as it was
+    excursion_cost: float = 0.0
 
 
 def reward(

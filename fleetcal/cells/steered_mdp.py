@@ -250,7 +250,9 @@ def rewards(
 ) -> np.ndarray:
     """multi_objective: log-improvement of the true validation error over this update (the
     truth's own drift is not the agent's) minus action_cost * mean(a^2); sparse:
-    log(E_0 / E_K) at the last update only; time_weighted: -(E_k+1 / E_0) / K every update."""
+    log(E_0 / E_K) at the last update only; time_weighted: -(E_k+1 / E_0) / K every update.
+    With an excursion_cost c, every kind also pays c * (E_k+1 - E_k)+ / E_0: what an update made
+    worse at the same truth (a burst let in), which E_T alone weighs as one iteration of 40."""
     a = as_rows(actions)
     cost = cfg.action_cost * (a**2).mean(axis=1)
     floor = RESIDUAL_FLOOR_MM
@@ -262,6 +264,9 @@ def rewards(
         gain = -(e_new / np.maximum(e_initial_mm, floor)) / np.asarray(horizon, float)
     else:
         gain = np.log(e_prev / e_new)
+    if cfg.excursion_cost:
+        worse = np.maximum(e_new - e_prev, 0.0) / np.maximum(e_initial_mm, floor)
+        gain = gain - cfg.excursion_cost * worse
     return gain - cost
 
 
