@@ -60,9 +60,7 @@ class MovingWindow:
         )
         self.count = np.minimum(self.count + 1, self.capacity)
 
-    def problem(
-        self, L: np.ndarray, Q: np.ndarray, P0: np.ndarray | None = None
-    ) -> tuple[np.ndarray, ...]:
+    def problem(self, L: np.ndarray, Q: np.ndarray, P0: np.ndarray) -> tuple[np.ndarray, ...]:
         """Each row's last L[b] batches, concatenated (B, sum M, ...) with zero weight beyond
         L[b], each batch's information fraction fade (B, sum M) after later forgets, and the
         arrival cost: the prior before its first batch, inflated by the process noise
@@ -88,9 +86,8 @@ class MovingWindow:
         # Information left to batch i: the product of (1 - beta) over the batches after it.
         after = np.concatenate([np.cumprod(keep[::-1], axis=0)[::-1][1:], np.ones_like(keep[:1])])
         fade = np.repeat(after.T, sizes, axis=1)
-        if P0 is not None:
-            kept = np.where(later, keep, 1.0).prod(axis=0)  # forgets after the first batch
-            P_a = P_a + (1.0 - kept)[:, None, None] * (P0 - P_a)
+        kept = np.where(later, keep, 1.0).prod(axis=0)  # forgets after the first batch
+        P_a = P_a + (1.0 - kept)[:, None, None] * (P0 - P_a)
         return q, pts, w, fade, tau, x_a, P_a
 
     def adopt(self, old: MovingWindow, keep: np.ndarray) -> None:
