@@ -1,6 +1,7 @@
 # Quickstart: one UR5 on a workspace grid, every effect on, the classic calibrators (the
 # geometric ones, and lm_elastic / ekf_elastic / mhe_elastic that also model joint compliance
-# and backlash) and the shipped RL policy, which steers mhe_elastic, on the same seeds.
+# and backlash; mhe_fading is mhe_elastic with a fading memory) and the shipped RL policy,
+# which steers mhe_elastic, on the same seeds.
 # Finishes in well under a minute.
 # Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
 # tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
@@ -22,4 +23,5 @@ calibrators:
   - {name: lm_elastic, kind: lm_elastic}
   - {name: ekf_elastic, kind: ekf_elastic}
   - {name: mhe_elastic, kind: mhe_elastic}
+  - {name: mhe_fading, kind: mhe_fading}
   - {name: rl, kind: rl}

@@ -247,7 +247,15 @@ class Disturbance(_Strict):
 class CalibratorEntry(_Strict):
     name: str
     kind: Literal[
-        "lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "mhe_elastic", "rl", "none"
+        "lm",
+        "lm_elastic",
+        "iterative_jacobian",
+        "ekf",
+        "ekf_elastic",
+        "mhe_elastic",
+        "mhe_fading",
+        "rl",
+        "none",
     ]
     options: dict[str, Any] = {}
 

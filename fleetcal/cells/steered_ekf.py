@@ -16,6 +16,11 @@ An update is two calls, so a policy can look at the new batch before it steers:
   gain        multiplier on the Kalman gain, before the trust-region shrink
   forget      fraction of the way the covariance is reset to its prior, now ("forget now");
               the re-solve window's earlier batches keep (1 - forget) of their weight
+  forget_down fraction of the tuning's own fading memory (EkfTuning.forget, a forget applied
+              at every update) withheld now: with a base b, up u and down d the update
+              forgets beta = b (1 - d) + (1 - b) u, i.e. 1 - beta = (1 - b)(1 - u) when d = 0,
+              so a policy can both forget more than the base and hold its memory longer;
+              with b = 0 it is u exactly, whatever d
   window      fraction of the tuning's re-solve window used now (cells/moving_window.py)
 
 The window re-solve relinearises the last L batches at the current state (Gauss-Newton on
@@ -55,16 +60,21 @@ class EkfTuning:
     iterations: int = 2
     window: int = 0  # batches re-solved after each update (0: the plain filter)
     window_robust_um: float = 60.0  # soft-L1 scale of the re-solve (lm_elastic's)
+    forget: float = 0.0  # fading memory: fraction forgotten at every update (0: none)
 
 
 ELASTIC_TUNING = EkfTuning(model_sigma_um=15.0)  # ekf_elastic's defaults (policies/options.py)
 MHE_TUNING = EkfTuning(model_sigma_um=15.0, window=40)  # mhe_elastic's (policies/options.py)
+#: mhe_fading's fraction forgotten per update, chosen on validation episodes (docs/benchmarks.md)
+FADING_FORGET = 0.15
+FADING_TUNING = EkfTuning(model_sigma_um=15.0, window=40, forget=FADING_FORGET)
 #: The filters a policy can steer, by calibrator kind: their default tuning and whether they
 #: carry the elastic states.
 ESTIMATORS: dict[str, tuple[EkfTuning, bool]] = {
     "ekf": (EkfTuning(), False),
     "ekf_elastic": (ELASTIC_TUNING, True),
     "mhe_elastic": (MHE_TUNING, True),
+    "mhe_fading": (FADING_TUNING, True),
 }
 
 
@@ -77,6 +87,7 @@ class Steering:
     gain: np.ndarray
     forget: np.ndarray
     window_scale: np.ndarray | None = None  # fraction of the tuning's window re-solved (None: 1)
+    forget_down: np.ndarray | None = None  # fraction of the tuning's fading withheld (None: 0)
 
     @staticmethod
     def neutral(n: int) -> Steering:
@@ -201,7 +212,7 @@ class SteeredEKF:
         """The steered correction; returns the accepted-point fraction of each arm (B,)
         (NaN where nothing was measured) and moves x, P."""
         B = inn.w.shape[0]
-        beta = np.asarray(steer.forget, float)
+        beta = self._forget(steer)
         P = self.P
         if np.any(beta > 0):
             P = np.where((beta > 0)[:, None, None], P + beta[:, None, None] * (self.P0 - P), P)
@@ -275,6 +286,15 @@ class SteeredEKF:
         bounded = np.clip(x_new - self.x, -self.trust, self.trust)
         self.x = self.x + np.where(self.mask, bounded, 0.0)
 
+    def _forget(self, steer: Steering) -> np.ndarray:
+        """This update's forget fraction (B,): the steering's, around the tuning's fading."""
+        up = np.broadcast_to(np.asarray(steer.forget, float), (self.batch,))
+        base = self.tuning.forget
+        if base == 0.0:
+            return up
+        down = 0.0 if steer.forget_down is None else np.asarray(steer.forget_down, float)
+        return base * (1.0 - down) + (1.0 - base) * up
+
     # ---- the moving window -----------------------------------------------------------------
     def _remember(
         self, weight: np.ndarray, P_prior: np.ndarray, steer: Steering, dt_ratio: np.ndarray
@@ -283,7 +303,7 @@ class SteeredEKF:
         if self.window.capacity <= 0:
             return
         inflation = np.asarray(steer.q_scale, float) * dt_ratio
-        forget = np.broadcast_to(np.asarray(steer.forget, float), (self.batch,))
+        forget = self._forget(steer)
         self.window.push(
             self._q, self._points, weight, self._tau, self.x, P_prior, inflation, forget
         )

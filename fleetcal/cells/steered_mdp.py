@@ -10,7 +10,8 @@ Action (ACTION_DIM = 4 per arm, each clipped to [-1, 1]; zero = the default EKF)
      open the gate up to 1000x (a fault or wear moves every point of a batch at once, and
      the default gate then rejects the very evidence of it), or tighten it 10x (bursts)
   2  Kalman gain x 2^(GAIN_LOG2 a)         take more or less of the correction
-  3  forget now: covariance moved max(a, 0)^2 of the way back to its prior
+  3  forget now: covariance moved max(a, 0)^2 of the way back to its prior; for a filter
+     with a fading memory of its own (mhe_fading), a < 0 withholds -a of that fading instead
 A policy that steers mhe_elastic (WINDOW_ACTION_DIM = 5) has a fifth:
   4  re-solve window x 2^(WINDOW_LOG2 min(a, 0)): the whole window (40 batches) at a >= 0,
      down to the last batch alone at a = -1 (cells/moving_window.py), so that after a fault
@@ -101,6 +102,7 @@ def steering(actions: np.ndarray) -> Steering:
         gain=2.0 ** (GAIN_LOG2 * a[:, 2]),
         forget=np.maximum(a[:, 3], 0.0) ** 2,
         window_scale=window,
+        forget_down=np.maximum(-a[:, 3], 0.0),
     )
 
 

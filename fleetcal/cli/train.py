@@ -37,7 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     t.add_argument(
         "--estimator",
-        choices=["ekf", "ekf_elastic", "mhe_elastic"],
+        choices=["ekf", "ekf_elastic", "mhe_elastic", "mhe_fading"],
         help="the filter the policy steers (default: the config's)",
     )
     t.set_defaults(func=_train)

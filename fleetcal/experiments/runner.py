@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 
@@ -50,16 +50,7 @@ def check_calibrators(loaded: LoadedScenario, names: list[str] | None) -> list[C
     entries = list(loaded.scenario.calibrators)
     index = {e.name: i for i, e in enumerate(entries)}
     if names:
-        builtin = (
-            "lm",
-            "lm_elastic",
-            "iterative_jacobian",
-            "ekf",
-            "ekf_elastic",
-            "mhe_elastic",
-            "rl",
-            "none",
-        )
+        builtin = get_args(CalibratorEntry.model_fields["kind"].annotation)
         chosen = []
         for n in names:
             if n in index:

@@ -4,6 +4,12 @@ The state is the identifiable geometry plus each joint's compliance c and backla
 link angles q - c * tau - b * sign(tau) from the nominal arm's torques at the declared payload
 (cells/elastic_states.py). It is the steered filter of the learned calibrator at zero action,
 run on its own: the classic the policy starts from and is judged against.
+
+`forget` gives either filter a fading memory: every update moves the covariance that fraction
+of the way back to the prior and leaves earlier batches of the re-solve window (1 - forget) of
+their weight, so information older than about 1/forget batches is discounted (exponential
+forgetting, the recursive-least-squares forgetting factor 1 - forget). It is the policy's
+"forget now" held constant, the one-tuning classic a learned steering has to beat.
 """
 
 from __future__ import annotations
@@ -16,7 +22,14 @@ from fleetcal.cells.cell_batch_mdp import pad_batches
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.cells.elastic_states import ElasticModel, ElasticPrior
 from fleetcal.cells.params import N_PARAMS
-from fleetcal.cells.steered_ekf import CHI2_3DOF_999, MHE_TUNING, EkfTuning, SteeredEKF, Steering
+from fleetcal.cells.steered_ekf import (
+    CHI2_3DOF_999,
+    FADING_FORGET,
+    MHE_TUNING,
+    EkfTuning,
+    SteeredEKF,
+    Steering,
+)
 from fleetcal.policies.base import CalibrationProblem, Calibrator
 from fleetcal.policies.options import check_options
 
@@ -44,6 +57,7 @@ def build_filter(
 class ElasticKalmanCalibrator(Calibrator):
     name = "ekf_elastic"
     default_window = 0  # batches re-solved after each update (0: the plain filter)
+    default_forget = 0.0  # fading memory: the fraction forgotten at every update
 
     def __init__(
         self,
@@ -57,8 +71,10 @@ class ElasticKalmanCalibrator(Calibrator):
         backlash_prior_arcmin: float = 2.0,
         backlash_drift_arcmin_per_sqrt_h: float = 0.3,
         window: int | None = None,
+        forget: float | None = None,
     ) -> None:
         window = self.default_window if window is None else window
+        forget = self.default_forget if forget is None else forget
         check_options(self.name, {k: v for k, v in locals().items() if k != "self"})
         self.tuning = EkfTuning(
             model_sigma_um,
@@ -68,6 +84,7 @@ class ElasticKalmanCalibrator(Calibrator):
             gate,
             iterations,
             window,
+            forget=float(forget),
         )
         self.prior = ElasticPrior(
             compliance_sigma=compliance_prior,
@@ -103,3 +120,13 @@ class MovingHorizonElasticCalibrator(ElasticKalmanCalibrator):
 
     name = "mhe_elastic"
     default_window = MHE_TUNING.window
+
+
+class FadingMovingHorizonCalibrator(MovingHorizonElasticCalibrator):
+    """mhe_elastic with a fading memory (`forget` per update, module docstring). The default,
+    FADING_FORGET, was chosen on the validation episodes the shipped policy was selected on
+    (episodes 0-9 of every suite scenario, never the suite's seeds) by the same score: one
+    tuning for every regime, as the policy is one checkpoint for every regime."""
+
+    name = "mhe_fading"
+    default_forget = FADING_FORGET

@@ -14,6 +14,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.steered_ekf import FADING_FORGET
 
 #: Longest echoed option value in an error message (user input may be megabytes long).
 MAX_ECHO = 80
@@ -76,12 +77,19 @@ class ElasticEKFOptions(EKFOptions):
     backlash_prior_arcmin: Annotated[float, Field(gt=0, le=600.0)] = 2.0
     backlash_drift_arcmin_per_sqrt_h: Annotated[float, Field(ge=0, le=600.0)] = 0.3
     window: Annotated[int, Field(ge=0, le=200)] = 0
+    forget: Annotated[float, Field(ge=0, lt=1)] = 0.0
 
 
 class MovingHorizonElasticOptions(ElasticEKFOptions):
     """``mhe_elastic``: ekf_elastic with a re-solve window of the last batches."""
 
     window: Annotated[int, Field(ge=1, le=200)] = 40
+
+
+class FadingMovingHorizonOptions(MovingHorizonElasticOptions):
+    """``mhe_fading``: mhe_elastic with a fading memory."""
+
+    forget: Annotated[float, Field(ge=0, lt=1)] = FADING_FORGET
 
 
 class RLOptions(_Options):
@@ -101,6 +109,7 @@ MODELS: dict[str, type[_Options]] = {
     "ekf": EKFOptions,
     "ekf_elastic": ElasticEKFOptions,
     "mhe_elastic": MovingHorizonElasticOptions,
+    "mhe_fading": FadingMovingHorizonOptions,
     "rl": RLOptions,
     "none": NoOptions,
 }

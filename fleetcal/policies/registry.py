@@ -9,6 +9,7 @@ from fleetcal.cells.errors import ConfigError
 from fleetcal.policies.base import Calibrator
 from fleetcal.policies.elastic_kalman import (
     ElasticKalmanCalibrator,
+    FadingMovingHorizonCalibrator,
     MovingHorizonElasticCalibrator,
 )
 from fleetcal.policies.elasto_geometric import ElastoGeometricCalibrator
@@ -24,6 +25,7 @@ KINDS: dict[str, type[Calibrator]] = {
     "ekf": KalmanCalibrator,
     "ekf_elastic": ElasticKalmanCalibrator,
     "mhe_elastic": MovingHorizonElasticCalibrator,
+    "mhe_fading": FadingMovingHorizonCalibrator,
     "none": NoCalibration,
 }
 

@@ -18,6 +18,10 @@ regime:
 - mhe_elastic: the gate, as for ekf_elastic, and a shorter re-solve window (10 batches of the
   default 40): the knobs the shipped policy steers.
 
+mhe_fading, mhe_elastic with a fading memory (forget 0.15 per update), is a default row: its
+one tuning was chosen on the validation episodes the policy is selected on, as the policy is
+one checkpoint for every regime, and it is the policy's "forget now" held constant.
+
 The default of every axis is a grid point too, so the oracle is never worse than the best
 default on E_T.
 """
@@ -33,6 +37,7 @@ DEFAULT_CLASSICS: tuple[CalibratorEntry, ...] = (
     CalibratorEntry(name="ekf", kind="ekf"),
     CalibratorEntry(name="ekf_elastic", kind="ekf_elastic"),
     CalibratorEntry(name="mhe_elastic", kind="mhe_elastic"),
+    CalibratorEntry(name="mhe_fading", kind="mhe_fading"),
 )
 
 LM_WINDOWS = (5, 10, 20)

@@ -88,3 +88,28 @@ def test_tuning_defaults_match_the_classic_ekf() -> None:
     cal, t = KalmanCalibrator(), EkfTuning()
     assert cal.gate == t.gate and cal.iterations == t.iterations and cal.period_s == t.period_s
     assert cal.model_sigma == pytest.approx(t.model_sigma_um * 1e-6, rel=0, abs=0)
+
+
+def test_a_fading_memory_is_steered_around_its_base() -> None:
+    """With a tuning that forgets b per update, zero action forgets b, "forget more" u
+    compounds with it and "forget less" d withholds that fraction of it; with b = 0 the
+    steering's forget passes through unchanged (the shipped policy's filter)."""
+    loaded = with_overrides(load_scenario(ROOT / "scenarios" / "joint_fault.yaml"), iterations=2)
+    sim = CellSimulation(loaded, 0)
+    pb = problem_for(sim, 0)
+    mask = np.zeros((1, 39), bool)
+    mask[0, pb.identifiable] = True
+    args = (ArmStack(sim.arms), mask, pb.prior_sigma[None], pb.trust_region[None], np.ones(1))
+    fading = SteeredEKF(*args, tuning=EkfTuning(forget=0.2))
+    plain = SteeredEKF(*args)
+
+    def steer(up: float, down: float) -> Steering:
+        s = Steering.neutral(1)
+        s.forget, s.forget_down = np.full(1, up), np.full(1, down)
+        return s
+
+    assert fading._forget(steer(0.0, 0.0))[0] == 0.2
+    assert fading._forget(steer(0.0, 1.0))[0] == 0.0
+    assert fading._forget(steer(0.0, 0.5))[0] == pytest.approx(0.1)
+    assert 1 - fading._forget(steer(0.5, 0.0))[0] == pytest.approx(0.8 * 0.5)
+    assert plain._forget(steer(0.3, 0.7))[0] == 0.3

@@ -47,7 +47,7 @@ def test_suite_table_has_every_row(tmp_path, capsys):
         rows = [r["row"] for r in s["rows"]]
         assert rows == [
             *("lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "mhe_elastic"),
-            *("oracle", "rl"),
+            *("mhe_fading", "oracle", "rl"),
         ]
     lines = (out / "suite.md").read_text().splitlines()
     for row in (
@@ -57,6 +57,7 @@ def test_suite_table_has_every_row(tmp_path, capsys):
         "| ekf |",
         "| ekf_elastic |",
         "| mhe_elastic |",
+        "| mhe_fading |",
         "| oracle (",
         "| rl |",
     ):

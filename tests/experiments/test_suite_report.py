@@ -58,7 +58,7 @@ def test_ratio_columns_and_oracle():
     rows = {r["row"]: r for r in sc["rows"]}
     assert list(rows) == [
         *("lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "mhe_elastic"),
-        *("oracle", "rl"),
+        *("mhe_fading", "oracle", "rl"),
     ]
 
     def e_t(level):  # mean over seeds of mean(trace[1:]) with the +0.5 mm bump on 2 updates

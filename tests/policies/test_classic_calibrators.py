@@ -85,3 +85,36 @@ def test_paired_runs_are_reproducible(scenario_text):
     a = run_episode(loaded, CalibratorEntry(name="ekf", kind="ekf"), 1)
     b = run_episode(loaded, CalibratorEntry(name="ekf", kind="ekf"), 1)
     assert np.array_equal(a.trace_mm, b.trace_mm)
+
+
+FAULT = """
+name: fading_fault
+seed: 21
+iterations: 30
+cell:
+  robots:
+    - {id: r0, model: ur5}
+poses: {program: grid, per_iteration: 8, count: 64}
+validation: {count: 10, iso_cycles: 2}
+disturbances:
+  - {type: joint_fault, start: 12, joint: 2, offset_deg: 0.1, robots: [r0]}
+"""
+
+
+def test_a_fading_memory_recovers_from_a_step_fault():
+    """Exponential forgetting is what lets a filter with a 40-batch window follow a step
+    fault: without it the pre-fault batches hold the estimate back (docs/benchmarks.md)."""
+    loaded = scenario_from_text(FAULT)
+    after = {}
+    for kind in ("mhe_elastic", "mhe_fading"):
+        res = run_episode(loaded, CalibratorEntry(name=kind, kind=kind), 0)
+        after[kind] = res.trace_mm[0, 13:].mean()
+    assert after["mhe_fading"] < 0.6 * after["mhe_elastic"], after
+
+
+def test_forget_must_be_a_fraction_below_one():
+    from fleetcal.cells.errors import ConfigError
+    from fleetcal.policies.registry import make_calibrator
+
+    with pytest.raises(ConfigError, match=r"options\.forget"):
+        make_calibrator("mhe_elastic", {"forget": 1.0})

@@ -65,7 +65,7 @@ def actor(zero: bool = True, seed: int = 0, actions: int = ACTION_DIM) -> Steeri
 def saved(tmp_path, zero: bool = True, estimator: str = "ekf") -> str:
     meta = {"hidden_dims": [32, 16], "activation": "elu", "estimator": estimator}
     name = f"{'zero' if zero else 'rand'}_{estimator}.pt"
-    actions = WINDOW_ACTION_DIM if estimator == "mhe_elastic" else ACTION_DIM
+    actions = WINDOW_ACTION_DIM if ESTIMATORS[estimator][0].window else ACTION_DIM
     return str(save_actor(actor(zero, actions=actions), tmp_path / name, meta))
 
 
@@ -101,12 +101,12 @@ def test_missing_checkpoint_names_the_path(tmp_path):
         make_calibrator("rl", {"checkpoint": str(tmp_path / "nope.pt")})
 
 
-@pytest.mark.parametrize("estimator", ["ekf", "ekf_elastic", "mhe_elastic"])
+@pytest.mark.parametrize("estimator", ["ekf", "ekf_elastic", "mhe_elastic", "mhe_fading"])
 @pytest.mark.parametrize("robot", ["ur5", "irb120"])
 def test_zero_action_policy_is_the_default_filter(tmp_path, robot, estimator):
     """A policy whose output is zero turns the calibrator into the default filter it steers
-    (the EKF, the elasto-geometric EKF, or that with its re-solve window), update by update,
-    fault included."""
+    (the EKF, the elasto-geometric EKF, that with its re-solve window, or that with a fading
+    memory too), update by update, fault included."""
     loaded = short(robot)
     rl = run_episode(loaded, rl_entry(saved(tmp_path, estimator=estimator)), 1)
     ekf = run_episode(loaded, CalibratorEntry(name=estimator, kind=estimator), 1)
@@ -137,7 +137,7 @@ disturbances:
 """
 
 
-@pytest.mark.parametrize("estimator", ["ekf", "ekf_elastic", "mhe_elastic"])
+@pytest.mark.parametrize("estimator", ["ekf", "ekf_elastic", "mhe_elastic", "mhe_fading"])
 @pytest.mark.parametrize("text", [SHORT.format(robot="ur5"), TWO_ARMS], ids=["one", "two"])
 def test_deployed_calibrator_sees_what_the_env_sees(tmp_path, text, estimator):
     """Driven by the same (non-zero) actor, the training env (neighbour features on) and
@@ -177,3 +177,23 @@ def test_numpy_actor_equals_the_torch_actor(tmp_path):
         assert np.allclose(policy(obs).numpy(), expected, atol=1e-5)
     got = NumpyActor(policy, meta["activation"])(obs.numpy())
     np.testing.assert_allclose(got, expected, atol=1e-5)
+
+
+def test_a_constant_forget_is_the_fading_classic(tmp_path):
+    """mhe_elastic with `forget` f is the shipped design's filter steered by a policy that
+    always answers "forget f" (and is neutral otherwise): the one-tuning classic a learned
+    steering has to beat. f = 0.25 is a = 0.5, exact in float32."""
+    model = actor(zero=True, actions=WINDOW_ACTION_DIM)
+    last = [m for m in model.mlp.modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        last.bias[3] = 0.5
+    meta = {"hidden_dims": [32, 16], "activation": "elu", "estimator": "mhe_elastic"}
+    path = str(save_actor(model, tmp_path / "forget.pt", meta))
+    loaded = short("ur5")
+    rl = run_episode(loaded, rl_entry(path), 2)
+    fading = run_episode(
+        loaded, CalibratorEntry(name="f", kind="mhe_elastic", options={"forget": 0.25}), 2
+    )
+    plain = run_episode(loaded, CalibratorEntry(name="m", kind="mhe_elastic"), 2)
+    np.testing.assert_allclose(rl.trace_mm, fading.trace_mm, rtol=0, atol=1e-9)
+    assert not np.allclose(fading.trace_mm, plain.trace_mm)

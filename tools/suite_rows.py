@@ -1,0 +1,99 @@
+"""A few rows on the regime suite's seeds, without the whole grid: a new classic or checkpoint
+measured against rows whose full-suite figures are already on record.
+
+    python tools/suite_rows.py --rows mhe_elastic,mhe_fading,rl --seeds 10 --workers 2 \
+        --out runs/suite_rows
+
+Each (scenario, seed) job is `fleetcal evaluate --suite`'s own (experiments/suite.run_seed:
+the same worlds, episodes 900000 + i), scored with the suite's metrics; records go to
+OUT/episodes.jsonl in the suite's format. Prints per scenario the mean final E_rms, E_T,
+worst error after first convergence and recovery of each row, and the paired E_T ratio of
+every row to the first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.experiments.engine import EngineSpec, open_engine
+from fleetcal.experiments.provenance import git_commit
+from fleetcal.experiments.suite import row_identity, run_seed, suite_files
+from fleetcal.experiments.suite_metrics import paired_ratio, score_episode
+
+SUITE = Path(__file__).resolve().parents[1] / "scenarios" / "suite"
+
+
+def scores(rec: dict, row: str):
+    ds = rec["disturbances"]
+    first = min((int(d["start"]) for d in ds), default=None)
+    return score_episode(
+        rec["rows"][row]["trace_mm"], rec["robot_ids"], ds[0] if ds else None, first
+    )
+
+
+def table(records: list[dict], rows: list[str]) -> list[str]:
+    by_file: dict[str, list[dict]] = {}
+    for r in records:
+        if not r["skipped"]:
+            by_file.setdefault(r["file"], []).append(r)
+    head = f"{'scenario':<26}{'row':<14}{'final':>8}{'E_T':>8}{'worst':>8}{'recov':>7}"
+    lines = [f"{head}  E_T / {rows[0]} [95 % CI]"]
+    for f in sorted(by_file):
+        recs = by_file[f]
+        s = {row: [scores(r, row) for r in recs] for row in rows}
+        base = [x.e_t_mm for x in s[rows[0]]]
+        for row in rows:
+            e_t = [x.e_t_mm for x in s[row]]
+            rec = [x.recovery_iterations for x in s[row] if x.recovery_iterations is not None]
+            ratio = paired_ratio(e_t, base)
+            lo, hi = ratio["ci95"]
+            final = np.mean([x.final_mm for x in s[row]])
+            worst = np.nanmax([x.worst_after_convergence_mm for x in s[row]])
+            recovery = np.mean(rec) if rec else float("nan")
+            lines.append(
+                f"{f:<26}{row:<14}{final:>8.3f}{np.mean(e_t):>8.3f}{worst:>8.3f}{recovery:>7.1f}"
+                f"  {ratio['ratio']:.3f} [{lo:.3f}, {hi:.3f}]"
+            )
+    return lines
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--rows", required=True, help="comma-separated calibrator kinds")
+    p.add_argument("--seeds", type=int, default=10)
+    p.add_argument(
+        "--scenarios", default="", help="comma-separated suite file stems (default: all)"
+    )
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--out", type=Path, default=Path("runs/suite_rows"))
+    a = p.parse_args()
+    rows = [r for r in a.rows.split(",") if r]
+    entries = [CalibratorEntry(name=r, kind=r) for r in rows]
+    idents = [row_identity(e) for e in entries]
+    files = [f.resolve() for f in suite_files(SUITE, [s for s in a.scenarios.split(",") if s])]
+    commit = git_commit()
+    jobs = [(f, entries, idents, i, commit) for i in range(a.seeds) for f in files]
+    a.out.mkdir(parents=True, exist_ok=True)
+    records = []
+    with (
+        open(a.out / "episodes.jsonl", "w") as fh,
+        open_engine(EngineSpec("local", a.workers, None)) as engine,
+    ):
+        for n, (_, rec) in enumerate(engine.imap(run_seed, jobs, ordered=True), 1):
+            fh.write(json.dumps(rec) + "\n")
+            fh.flush()
+            records.append(rec)
+            print(f"[{n}/{len(jobs)}] {rec['file']} seed {rec['seed_index']}", flush=True)
+    text = "\n".join(table(records, rows))
+    print(text)
+    (a.out / "table.txt").write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
