@@ -25,8 +25,19 @@ from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.episode import run_episode
 
 
+def _classic(spec: str) -> CalibratorEntry:
+    """`kind` or `kind:option=value[:option=value]` (numbers only), e.g. mhe_elastic:forget=0.07."""
+    kind, *opts = spec.split(":")
+    options = {}
+    for o in opts:
+        key, _, value = o.partition("=")
+        options[key] = int(value) if value.lstrip("-").isdigit() else float(value)
+    name = kind + "".join(f"[{k} {v:g}]" for k, v in options.items())
+    return CalibratorEntry(name=name, kind=kind, options=options)
+
+
 def _entries(names: list[str], checkpoint: str | None, extra: list[str]) -> list[CalibratorEntry]:
-    out = [CalibratorEntry(name=n, kind=n) for n in names]
+    out = [_classic(n) for n in names]
     for i, path in enumerate([checkpoint, *extra]):
         opts = {"checkpoint": path} if path else {}
         out.append(
