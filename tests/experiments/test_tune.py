@@ -13,7 +13,8 @@ from fleetcal.experiments.episode import run_episode
 from fleetcal.experiments.suite import suite_episode
 from fleetcal.experiments.tuning import grid
 
-pytestmark = [pytest.mark.ray, pytest.mark.usefixtures("ray_cluster")]
+# Each test runs the whole tuning grid on a Ray cluster: a hang guard well above its minutes.
+pytestmark = [pytest.mark.ray, pytest.mark.usefixtures("ray_cluster"), pytest.mark.timeout(900)]
 
 TINY = """name: tiny_{n}
 seed: {seed}
