@@ -198,6 +198,9 @@ class RewardConfig:
     # steered filters: cost per unit of error an update adds (e_new - e_prev > 0, over E_0),
     # on top of the kind's reward; 0 leaves the reward as it was
     excursion_cost: float = 0.0
+    # steered filters: subtract the same reward earned by the unsteered filter on the same
+    # batches (a paired baseline), so which regime a world drew cancels out of the return
+    paired_baseline: bool = False
 
 
 def reward(

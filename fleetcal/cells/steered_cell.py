@@ -31,7 +31,7 @@ from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.iteration_context import contexts_for
 from fleetcal.cells.poses import UnreachableRegionError
 from fleetcal.cells.scenario_loader import LoadedScenario
-from fleetcal.cells.steered_ekf import ELASTIC_TUNING, EkfTuning, SteeredEKF
+from fleetcal.cells.steered_ekf import ELASTIC_TUNING, EkfTuning, SteeredEKF, Steering
 from fleetcal.cells.steered_mdp import (
     P_MAX,
     CriticLayout,
@@ -144,8 +144,21 @@ class SteeredCells:
         )
         self.features.reset_rows(rows)
 
+    @property
+    def paired(self) -> bool:
+        """Whether an unsteered twin of the filters runs beside them (a paired baseline)."""
+        return bool(self.reward_cfg is not None and self.reward_cfg.paired_baseline)
+
     def _rebuild_filter(self, new_rows: Sequence[int] | np.ndarray) -> None:
-        """Filters of every row in one SteeredEKF; rows in new_rows start from their prior."""
+        """Filters of every row in one SteeredEKF; rows in new_rows start from their prior
+        (and the same for the unsteered baseline's, when the reward is paired)."""
+        self.ekf = self._fresh_filter(new_rows, getattr(self, "ekf", None))
+        if self.paired:
+            self.base = self._fresh_filter(new_rows, getattr(self, "base", None))
+
+    def _fresh_filter(
+        self, new_rows: Sequence[int] | np.ndarray, old: SteeredEKF | None
+    ) -> SteeredEKF:
         models = self._models
         mask = np.stack([m.mask for m in models])
         prior = np.stack([m.prior_sigma for m in models])
@@ -153,10 +166,9 @@ class SteeredCells:
         meas = np.array([m.meas_sigma_m for m in models])
         el = ElasticModel(self._arms) if self.elastic else None
         fresh = SteeredEKF(ArmStack(self._arms), mask, prior, trust, meas, self.tuning, el)
-        old = getattr(self, "ekf", None)
         if old is not None:
             fresh.adopt(old, np.setdiff1d(np.arange(self.R), np.asarray(list(new_rows), int)))
-        self.ekf = fresh
+        return fresh
 
     # ---- observation ----------------------------------------------------------------------
     def _val_truth(self) -> tuple[np.ndarray, np.ndarray]:
@@ -195,6 +207,9 @@ class SteeredCells:
         self.obs = self.features.observe(self.inn, self.ekf, context_arrays(ctxs), groups)
         self.val_q, self.val_truth = self._val_truth()
         self.e_now = self._e_rms(self.ekf.predict(self.val_q), self.val_truth)
+        if self.paired:
+            self.base_inn = self.base.innovations(q, p, w, dt, payload)
+            self.base_e_now = self._e_rms(self.base.predict(self.val_q), self.val_truth)
 
     # ---- step -----------------------------------------------------------------------------
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
@@ -211,7 +226,12 @@ class SteeredCells:
         for c, s in enumerate(self.slots):
             k[self.rows[c]], horizon[self.rows[c]] = s.iteration, s.horizon
         cfg = self.reward_cfg or RewardConfig()
-        rew = rewards(cfg, e_before, e_new, self._e0, actions, k, horizon)
+        baseline = None
+        if self.paired:
+            base_before = self.base_e_now.copy()
+            self.base.update(self.base_inn, Steering.neutral(self.R))
+            baseline = (base_before, self._e_rms(self.base.predict(self.val_q), self.val_truth))
+        rew = rewards(cfg, e_before, e_new, self._e0, actions, k, horizon, baseline)
         done = np.zeros(self.R, bool)
         finished: list[dict] = []
         reset_rows: list[int] = []

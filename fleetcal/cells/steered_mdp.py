@@ -249,14 +249,33 @@ def rewards(
     actions: np.ndarray,
     iteration: np.ndarray,
     horizon: np.ndarray,
+    baseline_mm: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """multi_objective: log-improvement of the true validation error over this update (the
     truth's own drift is not the agent's) minus action_cost * mean(a^2); sparse:
     log(E_0 / E_K) at the last update only; time_weighted: -(E_k+1 / E_0) / K every update.
     With an excursion_cost c, every kind also pays c * (E_k+1 - E_k)+ / E_0: what an update made
-    worse at the same truth (a burst let in), which E_T alone weighs as one iteration of 40."""
+    worse at the same truth (a burst let in), which E_T alone weighs as one iteration of 40.
+    baseline_mm (E_k, E_k+1 of the unsteered filter on the same batches): with
+    cfg.paired_baseline the baseline's own reward is subtracted, so the return is what the
+    steering gained over the filter it steers (the optimum is the same; the variance from the
+    regime drawn cancels)."""
     a = as_rows(actions)
     cost = cfg.action_cost * (a**2).mean(axis=1)
+    gain = _gain(cfg, e_prev_mm, e_new_mm, e_initial_mm, iteration, horizon)
+    if cfg.paired_baseline and baseline_mm is not None:
+        gain = gain - _gain(cfg, *baseline_mm, e_initial_mm, iteration, horizon)
+    return gain - cost
+
+
+def _gain(
+    cfg: RewardConfig,
+    e_prev_mm: np.ndarray,
+    e_new_mm: np.ndarray,
+    e_initial_mm: np.ndarray,
+    iteration: np.ndarray,
+    horizon: np.ndarray,
+) -> np.ndarray:
     floor = RESIDUAL_FLOOR_MM
     e_prev, e_new = np.maximum(e_prev_mm, floor), np.maximum(e_new_mm, floor)
     if cfg.kind == "sparse":
@@ -269,7 +288,7 @@ def rewards(
     if cfg.excursion_cost:
         worse = np.maximum(e_new - e_prev, 0.0) / np.maximum(e_initial_mm, floor)
         gain = gain - cfg.excursion_cost * worse
-    return gain - cost
+    return gain
 
 
 @dataclass(frozen=True)
