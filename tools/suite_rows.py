@@ -23,17 +23,10 @@ from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.engine import EngineSpec, open_engine
 from fleetcal.experiments.provenance import git_commit
 from fleetcal.experiments.suite import row_identity, run_seed, suite_files
-from fleetcal.experiments.suite_metrics import paired_ratio, score_episode
+from fleetcal.experiments.suite_metrics import paired_ratio
+from fleetcal.experiments.suite_report import score_row
 
 SUITE = Path(__file__).resolve().parents[1] / "scenarios" / "suite"
-
-
-def scores(rec: dict, row: str):
-    ds = rec["disturbances"]
-    first = min((int(d["start"]) for d in ds), default=None)
-    return score_episode(
-        rec["rows"][row]["trace_mm"], rec["robot_ids"], ds[0] if ds else None, first
-    )
 
 
 def table(records: list[dict], rows: list[str]) -> list[str]:
@@ -45,7 +38,7 @@ def table(records: list[dict], rows: list[str]) -> list[str]:
     lines = [f"{head}  E_T / {rows[0]} [95 % CI]"]
     for f in sorted(by_file):
         recs = by_file[f]
-        s = {row: [scores(r, row) for r in recs] for row in rows}
+        s = {row: [score_row(r, row) for r in recs] for row in rows}
         base = [x.e_t_mm for x in s[rows[0]]]
         for row in rows:
             e_t = [x.e_t_mm for x in s[row]]

@@ -224,7 +224,7 @@ class SteeredEKF:
         self.P = P
         measured = inn.n_points > 0
         if not np.any(measured):
-            self._remember(inn.w, P, steer, inn.dt_ratio)
+            self._remember(inn.w, P, steer, inn.dt_ratio, beta)
             return np.full(B, np.nan)
         neutral_gate = np.all(steer.gate_scale == 1.0) and np.all(steer.q_scale == 1.0)
         d2 = inn.d2 if neutral_gate and not np.any(beta > 0) else self._nis(inn.r, inn.J, P, inn.w)
@@ -234,7 +234,7 @@ class SteeredEKF:
         with np.errstate(invalid="ignore", divide="ignore"):
             accepted = np.where(measured, keep.sum(axis=1) / inn.n_points, np.nan)
         wk = keep.astype(float)
-        self._remember(inn.w, P, steer, inn.dt_ratio)
+        self._remember(inn.w, P, steer, inn.dt_ratio, beta)
         x_prior = self.x.copy()
         if np.any(active):
             self._correct(inn, P, wk, active, steer)
@@ -297,13 +297,17 @@ class SteeredEKF:
 
     # ---- the moving window -----------------------------------------------------------------
     def _remember(
-        self, weight: np.ndarray, P_prior: np.ndarray, steer: Steering, dt_ratio: np.ndarray
+        self,
+        weight: np.ndarray,
+        P_prior: np.ndarray,
+        steer: Steering,
+        dt_ratio: np.ndarray,
+        forget: np.ndarray,
     ) -> None:
         """Keep this batch (its points, torques and the prior it met) for re-solves."""
         if self.window.capacity <= 0:
             return
         inflation = np.asarray(steer.q_scale, float) * dt_ratio
-        forget = self._forget(steer)
         self.window.push(
             self._q, self._points, weight, self._tau, self.x, P_prior, inflation, forget
         )
