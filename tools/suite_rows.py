@@ -4,6 +4,9 @@ measured against rows whose full-suite figures are already on record.
     python tools/suite_rows.py --rows mhe_elastic,mhe_fading,rl --seeds 10 --workers 2 \
         --out runs/suite_rows
 
+A row is a kind, or `name=kind:option=value[:option=value]` (values read as YAML), e.g.
+`candidate=rl:checkpoint=runs/train/x.pt` or `fade07=mhe_elastic:forget=0.07`.
+
 Each (scenario, seed) job is `fleetcal evaluate --suite`'s own (experiments/suite.run_seed:
 the same worlds, episodes 900000 + i), scored with the suite's metrics; records go to
 OUT/episodes.jsonl in the suite's format. Prints per scenario the mean final E_rms, E_T,
@@ -18,6 +21,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.engine import EngineSpec, open_engine
@@ -55,6 +59,19 @@ def table(records: list[dict], rows: list[str]) -> list[str]:
     return lines
 
 
+def row_entry(spec: str) -> CalibratorEntry:
+    """A --rows item as a calibrator entry (module docstring)."""
+    name, _, rest = spec.partition("=") if "=" in spec.split(":")[0] else ("", "", spec)
+    kind, *opts = rest.split(":")
+    options = {}
+    for o in opts:
+        key, sep, value = o.partition("=")
+        if not sep:
+            raise SystemExit(f"--rows {spec!r}: expected option=value, got {o!r}")
+        options[key] = yaml.safe_load(value)
+    return CalibratorEntry(name=name or kind, kind=kind, options=options)
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--rows", required=True, help="comma-separated calibrator kinds")
@@ -65,8 +82,8 @@ def main() -> int:
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--out", type=Path, default=Path("runs/suite_rows"))
     a = p.parse_args()
-    rows = [r for r in a.rows.split(",") if r]
-    entries = [CalibratorEntry(name=r, kind=r) for r in rows]
+    entries = [row_entry(r) for r in a.rows.split(",") if r]
+    rows = [e.name for e in entries]
     idents = [row_identity(e) for e in entries]
     files = [f.resolve() for f in suite_files(SUITE, [s for s in a.scenarios.split(",") if s])]
     commit = git_commit()

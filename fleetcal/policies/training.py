@@ -20,6 +20,7 @@
 from __future__ import annotations
 
 import copy
+import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -33,6 +34,9 @@ import yaml
 from rsl_rl.runners import OnPolicyRunner
 
 from fleetcal.cells.calibration_mdp import RewardConfig
+from fleetcal.cells.steered_cell import SteeredCells
+from fleetcal.cells.steered_ekf import ESTIMATORS
+from fleetcal.policies import forget_imitation
 from fleetcal.policies.policy_checkpoint import git_commit, save_actor
 from fleetcal.policies.regimes import RegimeRanges, RegimeWorld
 from fleetcal.policies.rsl_rl_adapter import CalibrationVecEnv
@@ -69,6 +73,7 @@ class TrainResult:
     baseline_return: float = float("nan")
     collect_samples_per_s: float = float("nan")
     update_samples_per_s: float = float("nan")
+    imitation: dict[str, float] = field(default_factory=dict)
 
     @property
     def final_reward(self) -> float:
@@ -149,6 +154,35 @@ def make_env(cfg: dict[str, Any], seed: int) -> CalibrationVecEnv:
     )
 
 
+def make_env_cells(cfg: dict[str, Any], seed: int, shift: int) -> SteeredCells:
+    """SteeredCells of `make_env(cfg, seed)` whose episode numbers start `shift` later."""
+    shifted = copy.deepcopy(cfg)
+    shifted["training"]["episode_offset"] = int(cfg["training"]["episode_offset"]) + shift
+    return make_env(shifted, seed).cells
+
+
+def warm_start(
+    runner: OnPolicyRunner, cfg: dict[str, Any], seed: int, log: Log
+) -> dict[str, float]:
+    """Fit the actor's forget output to paired constant-forget rollouts (forget_imitation)."""
+    im = forget_imitation.ImitationConfig.from_dict(cfg["training"]["imitation"])
+    estimator = str(cfg["training"].get("estimator", "ekf"))
+    base = ESTIMATORS[estimator][0].forget
+    t0 = time.perf_counter()
+    data = forget_imitation.collect(
+        functools.partial(make_env_cells, cfg, seed, SEED_STRIDE // 2),
+        im,
+        base,
+        int(runner.env.num_actions),
+    )
+    log(
+        f"imitation: {len(data.forgets)} paired rollouts of {im.steps} steps in "
+        f"{time.perf_counter() - t0:.0f} s; mean cost of each constant forget against the "
+        "base: " + ", ".join(f"{k} {v:.4f}" for k, v in data.summary().items())
+    )
+    return forget_imitation.fit_actor(runner.alg.actor, data, im, base, seed, log)
+
+
 def train(
     config: str | Path | dict[str, Any] | None = None,
     iterations: int | None = None,
@@ -199,6 +233,8 @@ def train(
             f"baseline (default EKF, zero action): {len(obs)} samples, mean episode return "
             f"{result.baseline_return:.3f}"
         )
+        if tr.get("imitation") is not None:
+            result.imitation = warm_start(runner, cfg, seed, log)
     every = int(tr.get("guard_every", 10))
     drop = float(tr.get("collapse_drop", 0.5))
     good = log_path / "model_good.pt"
@@ -302,6 +338,7 @@ def _metadata(
         "baseline_return": float(res.baseline_return),
         "final_reward": float(res.final_reward),
         "rollbacks": len(res.rollbacks),
+        "imitation": res.imitation,
         "history": res.history,
         "config": cfg,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

@@ -25,6 +25,7 @@ def tiny(**training) -> dict:
     cfg["training"].update(
         {"arms_per_cell": [1, 2], "iterations": 2, "guard_every": 1, "baseline_steps": 10}
     )
+    cfg["training"].pop("imitation", None)  # the warm start has its own test
     cfg["training"].update(training)
     cfg["regimes"] = {"horizon": [8, 10], "validation_count": 5}
     return cfg

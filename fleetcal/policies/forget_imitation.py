@@ -1,0 +1,294 @@
+"""A supervised warm start for the steering actor: learn which fading memory pays, from paired
+constant-forget rollouts, before PPO.
+
+PPO on the steered filter has to find a gain of a few per cent in returns whose noise (the
+regime a world drew, the exploration noise on five knobs, a 40-batch memory between a
+decision and its effect) is far larger, and measured, it drifts away from its base instead
+(checkpoints/README.md). The one knob that pays is the fading memory, and its value can be
+measured directly: run the training worlds once per forget on a small grid, every run on the
+same worlds and the same measurements (common random numbers), and record each arm's error
+after every update. A sample is then one observation at (update t, arm r) with, per grid
+forget, the mean error over updates t to t + `horizon` relative to the base forget's. The
+actor's "forget now" output is fitted to minimise that cost, interpolated linearly in the
+forget fraction: cost-sensitive regression, the classifier that a per-regime oracle is,
+learnt from the features the deployed actor sees. Only the forget output is trained; the
+other outputs stay exactly zero (their last-layer rows never receive a gradient), so every
+other knob stays at the filter's default.
+
+Two choices, measured on validation episodes (model card):
+- A penalty on the squared action (`action_cost`). The per-sample costs are noisy, and without
+  it the fit chased that noise, with forgets of 0.5 during tracker bursts: 1.04-1.05 of
+  mhe_fading's E_T, against 0.985 with it.
+- Every rollout's observations are samples, each with the same costs (`pool`). A policy that
+  forgets more sees larger covariances and smaller innovations than the unsteered run does,
+  and the pooled samples hold those states too.
+
+The first-layer columns of the previous-action inputs are held at zero: in the constant
+rollouts they are constant, so the fit cannot learn what they mean, and deployed they carry
+the policy's own earlier outputs.
+"""
+
+from __future__ import annotations
+
+import copy
+import multiprocessing
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torch import nn
+
+from fleetcal.cells.steered_cell import SteeredCells
+from fleetcal.cells.steered_mdp import OWN_NAMES, P_MAX
+
+FORGET_ACTION = 3  # the "forget now" column of an action (steered_mdp)
+PREV_ACTION_FEATURES = tuple(
+    3 * P_MAX + OWN_NAMES.index(n) for n in ("prev_q", "prev_gate", "prev_gain", "prev_forget")
+)
+
+Log = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class ImitationConfig:
+    """`training.imitation` of a train config (all optional)."""
+
+    forgets: tuple[float, ...] = (0.0, 0.07, 0.15, 0.25)
+    steps: int = 1500  # env steps of every constant-forget rollout
+    horizon: int = 20  # updates ahead a sample's cost averages over
+    epochs: int = 60
+    batch: int = 1024
+    learning_rate: float = 1e-3
+    weight_decay: float = 1e-4
+    holdout: float = 0.2  # fraction of episodes held out to pick the epoch
+    workers: int = 1  # processes for the rollouts (one rollout per grid forget)
+    action_cost: float = 0.0  # weight of the mean squared forget action (departures from base)
+    pool: bool = True  # samples from every rollout's observations, not the base's alone
+
+    @staticmethod
+    def from_dict(d: dict[str, Any] | None) -> ImitationConfig:
+        d = dict(d or {})
+        known = set(ImitationConfig.__dataclass_fields__)
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(
+                f"training.imitation: unknown key(s) {unknown}; expected {sorted(known)}"
+            )
+        if "forgets" in d:
+            d["forgets"] = tuple(sorted(float(f) for f in d["forgets"]))
+            if any(not 0.0 <= f < 1.0 for f in d["forgets"]) or len(d["forgets"]) < 2:
+                raise ValueError("training.imitation.forgets: expected 2+ fractions in [0, 1)")
+        return ImitationConfig(**d)
+
+
+def forget_of(a: torch.Tensor, base: float) -> torch.Tensor:
+    """The forget fraction an action's "forget now" value a gives around a base fading
+    (steered_mdp.steering with SteeredEKF._forget): b (1 - d) + (1 - b) u."""
+    a = a.clamp(-1.0, 1.0)
+    return base * (1.0 - (-a).clamp(min=0.0)) + (1.0 - base) * a.clamp(min=0.0) ** 2
+
+
+def action_for(forget: float, base: float) -> float:
+    """The "forget now" value whose forget fraction is `forget` (the inverse of forget_of)."""
+    if forget < base:
+        return -(1.0 - forget / base)
+    return float(np.sqrt((forget - base) / (1.0 - base)))
+
+
+@dataclass
+class ForgetData:
+    """Samples of the unsteered rollout: obs (N, D), episode ids (N,), costs (N, K) relative to
+    the base forget's, on the grid `forgets` (K,)."""
+
+    obs: np.ndarray
+    episode: np.ndarray
+    cost: np.ndarray
+    forgets: np.ndarray
+
+    def summary(self) -> dict[str, float]:
+        """Mean relative cost of each constant forget and of the per-sample best (the oracle)."""
+        mean = self.cost.mean(0)
+        out = {f"forget_{f:g}": float(c) for f, c in zip(self.forgets, mean, strict=True)}
+        out["oracle"] = float(self.cost.min(1).mean())
+        return out
+
+
+def rollout_errors(
+    cells: SteeredCells, action: np.ndarray, steps: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Drive every row with one constant action: observations (T, R, D) before each update,
+    errors after it (T, R), done flags (T, R) and episode numbers (T, R)."""
+    R = cells.R
+    act = np.tile(action, (R, 1))
+    obs = np.zeros((steps, R, cells.obs.shape[1]), np.float32)
+    err, done = np.zeros((steps, R)), np.zeros((steps, R), bool)
+    episode = np.zeros((steps, R), np.int64)
+    for t in range(steps):
+        obs[t] = cells.obs
+        for c, s in enumerate(cells.slots):
+            episode[t, cells.rows[c]] = s.episode
+        _, _, done[t], _ = cells.step(act)
+        err[t] = cells.last_e_new
+    return obs, err, done, episode
+
+
+def windowed_costs(
+    err: np.ndarray, done: np.ndarray, horizon: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Mean error over the next `horizon` updates of each (t, r) sample, within its episode
+    (K, T, R), and which samples lie in an episode that finished (T, R)."""
+    K, T, R = err.shape
+    out = np.full((K, T, R), np.nan)
+    complete = np.zeros((T, R), bool)
+    for r in range(R):
+        ends = np.flatnonzero(done[:, r])
+        start = 0
+        for end in ends:
+            seg = err[:, start : end + 1, r]
+            csum = np.concatenate([np.zeros((K, 1)), np.cumsum(seg, axis=1)], axis=1)
+            n = seg.shape[1]
+            i = np.arange(n)
+            j = np.minimum(i + horizon, n)
+            out[:, start : end + 1, r] = (csum[:, j] - csum[:, i]) / (j - i)
+            complete[start : end + 1, r] = True
+            start = end + 1
+    return out, complete
+
+
+def collect(
+    make_cells: Callable[[], SteeredCells],
+    cfg: ImitationConfig,
+    base: float,
+    action_dim: int,
+) -> ForgetData:
+    """Paired constant-forget rollouts of the same worlds (one SteeredCells per grid forget,
+    each from `make_cells`, a picklable callable that must draw the same worlds every call),
+    as ForgetData."""
+    grid = sorted(set(cfg.forgets) | {base})
+    jobs = []
+    for f in grid:
+        a = np.zeros(action_dim)
+        a[FORGET_ACTION] = action_for(f, base)
+        jobs.append((make_cells, a, cfg.steps))
+    results = run_jobs(jobs, cfg.workers)
+    k_base = grid.index(base)
+    _, _, done, episode = results[k_base]
+    for k, (_, _, d, ep) in enumerate(results):
+        if not (np.array_equal(d, done) and np.array_equal(ep, episode)):
+            raise RuntimeError(f"forget {grid[k]}: the rollouts drew different worlds")
+    err = np.stack([res[1] for res in results])
+    cost, complete = windowed_costs(err, done, cfg.horizon)
+    rel = cost / np.maximum(cost[k_base], 1e-9)
+    keep = complete & np.all(np.isfinite(rel), axis=0)
+    if not keep.any():
+        raise ValueError(
+            f"training.imitation.steps: {cfg.steps} steps finished no episode; expected at "
+            "least the regimes' longest horizon"
+        )
+    sources = results if cfg.pool else [results[k_base]]
+    cost_rows = np.moveaxis(rel, 0, -1)[keep]
+    return ForgetData(
+        obs=np.concatenate([res[0][keep] for res in sources]),
+        episode=np.tile(episode[keep], len(sources)),
+        cost=np.tile(cost_rows, (len(sources), 1)),
+        forgets=np.array(grid),
+    )
+
+
+def _rollout_job(job: tuple[Callable[[], SteeredCells], np.ndarray, int]) -> tuple:
+    make_cells, action, steps = job
+    return rollout_errors(make_cells(), action, steps)
+
+
+def run_jobs(jobs: Sequence[tuple], workers: int = 1) -> list:
+    """The rollouts, in `workers` forked processes (serially for 1)."""
+    if workers <= 1:
+        return [_rollout_job(j) for j in jobs]
+    ctx = multiprocessing.get_context("fork")
+    with ctx.Pool(min(workers, len(jobs))) as pool:
+        return pool.map(_rollout_job, jobs, chunksize=1)
+
+
+def interpolated_cost(forget: torch.Tensor, grid: torch.Tensor, cost: torch.Tensor) -> torch.Tensor:
+    """Each sample's cost (N, K) on the grid (K,), linear in the forget between grid points and
+    flat beyond the ends (N,)."""
+    f = forget.clamp(float(grid[0]), float(grid[-1]))
+    i = torch.searchsorted(grid, f.detach(), right=True).clamp(1, len(grid) - 1)
+    lo, hi = grid[i - 1], grid[i]
+    t = (f - lo) / (hi - lo)
+    c_lo = cost.gather(1, (i - 1)[:, None])[:, 0]
+    c_hi = cost.gather(1, i[:, None])[:, 0]
+    return c_lo + t * (c_hi - c_lo)
+
+
+def _first_linear(actor: nn.Module) -> nn.Linear:
+    return next(m for m in actor.mlp.modules() if isinstance(m, nn.Linear))
+
+
+def fit_actor(
+    actor: nn.Module, data: ForgetData, cfg: ImitationConfig, base: float, seed: int, log: Log
+) -> dict[str, float]:
+    """Fit the actor's forget output to the data (module docstring), in place; keeps the epoch
+    with the lowest held-out cost. Returns the held-out costs of the fit, of the base, of the
+    best constant forget and of the per-sample oracle."""
+    gen = torch.Generator().manual_seed(seed)
+    episodes = np.unique(data.episode)
+    rng = np.random.default_rng(seed)
+    held = rng.choice(episodes, max(1, round(cfg.holdout * len(episodes))), replace=False)
+    is_held = np.isin(data.episode, held)
+    X = torch.from_numpy(data.obs.astype(np.float32))
+    C = torch.from_numpy(data.cost.astype(np.float32))
+    grid = torch.from_numpy(data.forgets.astype(np.float32))
+    tr, ho = torch.from_numpy(~is_held), torch.from_numpy(is_held)
+    first = _first_linear(actor)
+    blind = torch.tensor(PREV_ACTION_FEATURES)
+    with torch.no_grad():
+        first.weight[:, blind] = 0.0
+    params = [p for p in actor.mlp.parameters()]
+    opt = torch.optim.Adam(params, lr=cfg.learning_rate, weight_decay=cfg.weight_decay)
+
+    def cost_of(idx: torch.Tensor, penalised: bool = False) -> torch.Tensor:
+        a = actor(TensorDict({"policy": X[idx]}, batch_size=[len(idx)]))[:, FORGET_ACTION]
+        cost = interpolated_cost(forget_of(a, base), grid, C[idx])
+        return cost + cfg.action_cost * a**2 if penalised else cost
+
+    ho_idx, tr_idx = torch.nonzero(ho)[:, 0], torch.nonzero(tr)[:, 0]
+    with torch.no_grad():
+        best = float(cost_of(ho_idx).mean())
+    start = best
+    best_state, best_epoch = copy.deepcopy(actor.state_dict()), 0
+    actor.train()
+    for epoch in range(1, cfg.epochs + 1):
+        perm = tr_idx[torch.randperm(len(tr_idx), generator=gen)]
+        for b in range(0, len(perm), cfg.batch):
+            loss = cost_of(perm[b : b + cfg.batch], penalised=True).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            with torch.no_grad():
+                first.weight[:, blind] = 0.0
+        with torch.no_grad():
+            held_cost = float(cost_of(ho_idx).mean())
+        if held_cost < best:
+            best, best_state, best_epoch = held_cost, copy.deepcopy(actor.state_dict()), epoch
+    actor.load_state_dict(best_state)
+    Ch = data.cost[is_held]
+    stats = {
+        "held_out_cost": best,
+        "held_out_cost_at_zero_action": start,
+        "held_out_best_constant": float(Ch.mean(0).min()),
+        "held_out_oracle": float(Ch.min(1).mean()),
+        "epoch": float(best_epoch),
+        "samples": float(len(X)),
+        "episodes": float(len(episodes)),
+    }
+    log(
+        "imitation: held-out cost {held_out_cost:.4f} of the base (zero action "
+        "{held_out_cost_at_zero_action:.4f}, best constant {held_out_best_constant:.4f}, "
+        "per-sample oracle {held_out_oracle:.4f}), epoch {epoch:.0f}, {samples:.0f} samples of "
+        "{episodes:.0f} episodes".format(**stats)
+    )
+    return stats
