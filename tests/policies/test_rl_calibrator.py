@@ -78,21 +78,22 @@ def test_shipped_checkpoint_loads_with_its_metadata():
     assert path.is_file() and path.stat().st_size < 2 * 1024 * 1024
     policy, meta = load_actor(path)
     assert meta["git_commit"] and meta["arms_per_cell"]
-    assert meta["estimator"] == "mhe_elastic"
+    assert meta["estimator"] == "mhe_fading" and meta["imitation"]["samples"] > 0
     assert policy(torch.zeros(1, OBS_DIM)).shape == (1, WINDOW_ACTION_DIM)
 
 
 def test_the_shipped_config_names_the_shipped_run():
     """`fleetcal train` with no flags reproduces the shipped weights (model card): the config's
-    seed, iteration count and estimator are the shipped file's."""
+    seed, iteration count, estimator and warm start are the shipped file's."""
     from fleetcal.policies.training import load_train_config
 
     _, meta = load_actor(shipped_checkpoint())
     tr = load_train_config()["training"]
-    assert (tr["seed"], tr["iterations"], tr["estimator"]) == (
+    assert (tr["seed"], tr["iterations"], tr["estimator"], tr["imitation"]) == (
         meta["seed"],
-        meta["selected_iteration"],
+        meta["ppo_iterations"],
         meta["estimator"],
+        meta["config"]["training"]["imitation"],
     )
 
 
