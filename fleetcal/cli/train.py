@@ -44,7 +44,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from fleetcal.policies.training import load_train_config, recurrent_actor, train
+    from fleetcal.policies.training import (
+        check_train_config,
+        load_train_config,
+        recurrent_actor,
+        train,
+    )
 
     for p, what in ((args.config, "--config"), (args.resume, "--resume")):
         if p is not None and not p.is_file():
@@ -63,6 +68,11 @@ def _train(args: argparse.Namespace) -> int:
     if args.actor == "gru":
         cfg["runner"]["actor"] = recurrent_actor(cfg["runner"]["actor"])
     seed = int(tr.get("seed", 0)) if args.seed is None else args.seed
+    try:
+        check_train_config(cfg)
+    except ValueError as exc:
+        print(f"{args.config or 'the shipped train_config.yaml'}: {exc}")
+        return 2
     res = train(cfg, args.iterations, args.out, args.log_dir, seed, args.resume)
     print(f"trained in {res.wall_s:.0f} s; final mean episode return {res.final_reward:.3f}")
     print(f"checkpoint: {res.checkpoint}")

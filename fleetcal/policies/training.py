@@ -6,6 +6,9 @@
    training (std < MIN_STD: mask bits of always- or never-identifiable slots, a cap), which
    keep their raw scale (mean 0, std 1). A never-seen value of such a feature then moves the
    input by its own size, neither blanked (the old std 1e3) nor blown up (std ~ 0).
+   With `training.imitation` the actor's "forget now" output is then fitted to paired
+   constant-forget rollouts of the training regimes (forget_imitation.py): the shipped
+   policy is that fit, with no PPO iterations after it. `--resume` skips both.
 2. PPO with OnPolicyRunner.learn in chunks of `guard_every` iterations, each chunk ending in
    an rsl-rl native `model_<it>.pt` in log_dir (TensorBoard logs beside it). The divergence
    guard checks after every chunk: a NaN/Inf in the weights, an exception from the rollout
@@ -154,6 +157,18 @@ def make_env(cfg: dict[str, Any], seed: int) -> CalibrationVecEnv:
     )
 
 
+def check_train_config(cfg: dict[str, Any]) -> None:
+    """Raise ValueError naming the field for a bad regime range, warm start or estimator,
+    before any world is built."""
+    RegimeRanges.from_dict(cfg.get("regimes"))
+    tr = cfg["training"]
+    estimator = str(tr.get("estimator", "ekf"))
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"training.estimator: {estimator!r}, expected one of {tuple(ESTIMATORS)}")
+    if tr.get("imitation") is not None:
+        forget_imitation.ImitationConfig.from_dict(tr["imitation"])
+
+
 def make_env_cells(cfg: dict[str, Any], seed: int, shift: int) -> SteeredCells:
     """SteeredCells of `make_env(cfg, seed)` whose episode numbers start `shift` later."""
     shifted = copy.deepcopy(cfg)
@@ -200,6 +215,7 @@ def train(
     cfg = copy.deepcopy(config if isinstance(config, dict) else load_train_config(config))
     tr = cfg["training"]
     iterations = int(tr["iterations"] if iterations is None else iterations)
+    check_train_config(cfg)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     log_path = Path(log_dir) if log_dir else Path("runs") / "train" / stamp
     log_path.mkdir(parents=True, exist_ok=True)

@@ -4,11 +4,14 @@ interpolated cost, a fit that learns a feature-dependent forget, and `fleetcal t
 from __future__ import annotations
 
 import copy
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+import yaml
 from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
@@ -122,3 +125,20 @@ def test_train_with_a_warm_start_exports_a_forget_only_policy(tmp_path: Path) ->
     out = policy(torch.randn(64, policy.obs_mean.numel()))
     others = [i for i in range(out.shape[1]) if i != fi.FORGET_ACTION]
     assert torch.all(out[:, others] == 0.0)
+
+
+def test_cli_names_the_file_and_field_of_a_bad_warm_start(tmp_path: Path) -> None:
+    cfg = copy.deepcopy(load_train_config())
+    cfg["training"]["imitation"]["stepz"] = 3
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(cfg))
+    fleetcal = str(Path(sys.executable).with_name("fleetcal"))
+    proc = subprocess.run(
+        [fleetcal, "train", "--config", str(bad), "--out", str(tmp_path / "x.pt")],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    assert len(lines) == 1 and "bad.yaml" in lines[0] and "training.imitation" in lines[0]
+    assert "stepz" in lines[0] and not (tmp_path / "x.pt").exists()
