@@ -167,6 +167,35 @@ def check_train_config(cfg: dict[str, Any]) -> None:
         raise ValueError(f"training.estimator: {estimator!r}, expected one of {tuple(ESTIMATORS)}")
     if tr.get("imitation") is not None:
         forget_imitation.ImitationConfig.from_dict(tr["imitation"])
+    unknown = sorted(set(tr.get("explore") or []) - set(KNOBS))
+    if unknown:
+        raise ValueError(f"training.explore: unknown knob(s) {unknown}; expected {KNOBS}")
+
+
+KNOBS = ("q", "gate", "gain", "forget", "window")  # the action columns (cells/steered_mdp.py)
+FROZEN_STD = 1e-6  # rsl-rl's smallest std: a frozen knob's samples are its mean, 0
+
+
+def explore_only(runner: OnPolicyRunner, knobs: list[str]) -> None:
+    """Let PPO move only these knobs: every other action column keeps mean 0 (its last-layer
+    row and bias get no gradient) and std FROZEN_STD, so its exploration costs nothing and its
+    likelihood ratio is 1."""
+    actor = runner.alg.actor
+    n = int(runner.env.num_actions)
+    unknown = sorted(set(knobs) - set(KNOBS[:n]))
+    if unknown:
+        raise ValueError(f"training.explore: unknown knob(s) {unknown}; expected {KNOBS[:n]}")
+    frozen = torch.tensor([k not in knobs for k in KNOBS[:n]])
+    last = [m for m in actor.mlp.modules() if isinstance(m, torch.nn.Linear)][-1]
+    dist = actor.distribution
+    with torch.no_grad():
+        last.weight[frozen] = 0.0
+        last.bias[frozen] = 0.0
+        dist.log_std_param[frozen] = float(np.log(FROZEN_STD))
+    keep = (~frozen).to(torch.float32)
+    last.weight.register_hook(lambda g: g * keep[:, None])
+    last.bias.register_hook(lambda g: g * keep)
+    dist.log_std_param.register_hook(lambda g: g * keep)
 
 
 def make_env_cells(cfg: dict[str, Any], seed: int, shift: int) -> SteeredCells:
@@ -251,6 +280,8 @@ def train(
         )
         if tr.get("imitation") is not None:
             result.imitation = warm_start(runner, cfg, seed, log)
+    if tr.get("explore"):
+        explore_only(runner, list(tr["explore"]))
     every = int(tr.get("guard_every", 10))
     drop = float(tr.get("collapse_drop", 0.5))
     good = log_path / "model_good.pt"

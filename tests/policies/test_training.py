@@ -12,7 +12,7 @@ import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from fleetcal.policies.policy_checkpoint import load_actor
-from fleetcal.policies.training import load_train_config, train
+from fleetcal.policies.training import check_train_config, load_train_config, train
 
 pytestmark = pytest.mark.slow
 
@@ -61,3 +61,21 @@ def test_divergence_guard_rolls_back_an_absurd_learning_rate(tmp_path: Path) -> 
     assert torch.isfinite(out).all()
     assert np.isfinite(res.history[-1]["learning_rate"])
     assert res.history[-1]["learning_rate"] < 1.0e4
+
+
+def test_explore_only_moves_the_named_knob_and_keeps_the_rest_at_zero(tmp_path: Path) -> None:
+    cfg = tiny(iterations=3, explore=["forget"])
+    res = train(cfg, log_dir=tmp_path / "run", log=lambda s: None)
+    policy, _ = load_actor(res.checkpoint)
+    out = policy(torch.randn(256, policy.obs_mean.numel()))
+    assert torch.all(out[:, [0, 1, 2, 4]] == 0.0)
+    assert out[:, 3].abs().max() > 0.0  # PPO moved the forget output
+    std = torch.load(tmp_path / "run" / "model_good.pt", weights_only=False)["actor_state_dict"][
+        "distribution.log_std_param"
+    ].exp()
+    assert torch.all(std[[0, 1, 2, 4]] <= 1e-6) and std[3] > 0.05
+
+
+def test_unknown_knob_is_a_config_error() -> None:
+    with pytest.raises(ValueError, match=r"training\.explore: unknown knob"):
+        check_train_config(tiny(explore=["forgett"]))
