@@ -47,6 +47,8 @@ from fleetcal.cells.steered_ekf import Innovations, SteeredEKF, Steering
 P_MAX = N_PARAMS
 ACTION_DIM = 4
 WINDOW_ACTION_DIM = ACTION_DIM + 1
+#: The action columns by name (the window column only for the filters with a window).
+ACTION_NAMES = ("q", "gate", "gain", "forget", "window")
 WINDOW_LOG2 = np.log2(40.0)  # a = -1 keeps 1 batch of mhe_elastic's 40
 Q_LOG10, GATE_LOG10, GATE_UP_LOG10, GAIN_LOG2 = 2.0, 1.0, 3.0, 1.0
 OWN_NAMES = (

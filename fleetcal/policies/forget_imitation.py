@@ -42,9 +42,10 @@ from tensordict import TensorDict
 from torch import nn
 
 from fleetcal.cells.steered_cell import SteeredCells
-from fleetcal.cells.steered_mdp import OWN_NAMES, P_MAX
+from fleetcal.cells.steered_mdp import ACTION_NAMES, OWN_NAMES, P_MAX
+from fleetcal.policies.steering_actor import linear_layers
 
-FORGET_ACTION = 3  # the "forget now" column of an action (steered_mdp)
+FORGET_ACTION = ACTION_NAMES.index("forget")
 PREV_ACTION_FEATURES = tuple(
     3 * P_MAX + OWN_NAMES.index(n) for n in ("prev_q", "prev_gate", "prev_gain", "prev_forget")
 )
@@ -100,8 +101,8 @@ def action_for(forget: float, base: float) -> float:
 
 @dataclass
 class ForgetData:
-    """Samples of the unsteered rollout: obs (N, D), episode ids (N,), costs (N, K) relative to
-    the base forget's, on the grid `forgets` (K,)."""
+    """Samples of the constant-forget rollouts: obs (N, D), episode ids (N,), costs (N, K)
+    relative to the base forget's, on the grid `forgets` (K,)."""
 
     obs: np.ndarray
     episode: np.ndarray
@@ -224,10 +225,6 @@ def interpolated_cost(forget: torch.Tensor, grid: torch.Tensor, cost: torch.Tens
     return c_lo + t * (c_hi - c_lo)
 
 
-def _first_linear(actor: nn.Module) -> nn.Linear:
-    return next(m for m in actor.mlp.modules() if isinstance(m, nn.Linear))
-
-
 def fit_actor(
     actor: nn.Module, data: ForgetData, cfg: ImitationConfig, base: float, seed: int, log: Log
 ) -> dict[str, float]:
@@ -243,12 +240,13 @@ def fit_actor(
     C = torch.from_numpy(data.cost.astype(np.float32))
     grid = torch.from_numpy(data.forgets.astype(np.float32))
     tr, ho = torch.from_numpy(~is_held), torch.from_numpy(is_held)
-    first = _first_linear(actor)
+    first = linear_layers(actor.mlp)[0]
     blind = torch.tensor(PREV_ACTION_FEATURES)
     with torch.no_grad():
         first.weight[:, blind] = 0.0
-    params = [p for p in actor.mlp.parameters()]
-    opt = torch.optim.Adam(params, lr=cfg.learning_rate, weight_decay=cfg.weight_decay)
+    opt = torch.optim.Adam(
+        actor.mlp.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay
+    )
 
     def cost_of(idx: torch.Tensor, penalised: bool = False) -> torch.Tensor:
         a = actor(TensorDict({"policy": X[idx]}, batch_size=[len(idx)]))[:, FORGET_ACTION]

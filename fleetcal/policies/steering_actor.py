@@ -14,8 +14,13 @@ from rsl_rl.models import MLPModel, RNNModel
 from torch import nn
 
 
+def linear_layers(mlp: nn.Module) -> list[nn.Linear]:
+    """The MLP's linear layers, input first."""
+    return [m for m in mlp.modules() if isinstance(m, nn.Linear)]
+
+
 def zero_last_layer(mlp: nn.Module) -> None:
-    last = [m for m in mlp.modules() if isinstance(m, nn.Linear)][-1]
+    last = linear_layers(mlp)[-1]
     nn.init.zeros_(last.weight)
     nn.init.zeros_(last.bias)
 

@@ -39,10 +39,12 @@ from rsl_rl.runners import OnPolicyRunner
 from fleetcal.cells.calibration_mdp import RewardConfig
 from fleetcal.cells.steered_cell import SteeredCells
 from fleetcal.cells.steered_ekf import ESTIMATORS
+from fleetcal.cells.steered_mdp import ACTION_NAMES
 from fleetcal.policies import forget_imitation
 from fleetcal.policies.policy_checkpoint import git_commit, save_actor
 from fleetcal.policies.regimes import RegimeRanges, RegimeWorld
 from fleetcal.policies.rsl_rl_adapter import CalibrationVecEnv
+from fleetcal.policies.steering_actor import linear_layers
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_CONFIG = HERE / "train_config.yaml"
@@ -167,12 +169,11 @@ def check_train_config(cfg: dict[str, Any]) -> None:
         raise ValueError(f"training.estimator: {estimator!r}, expected one of {tuple(ESTIMATORS)}")
     if tr.get("imitation") is not None:
         forget_imitation.ImitationConfig.from_dict(tr["imitation"])
-    unknown = sorted(set(tr.get("explore") or []) - set(KNOBS))
+    unknown = sorted(set(tr.get("explore") or []) - set(ACTION_NAMES))
     if unknown:
-        raise ValueError(f"training.explore: unknown knob(s) {unknown}; expected {KNOBS}")
+        raise ValueError(f"training.explore: unknown knob(s) {unknown}; expected {ACTION_NAMES}")
 
 
-KNOBS = ("q", "gate", "gain", "forget", "window")  # the action columns (cells/steered_mdp.py)
 FROZEN_STD = 1e-6  # rsl-rl's smallest std: a frozen knob's samples are its mean, 0
 
 
@@ -182,11 +183,12 @@ def explore_only(runner: OnPolicyRunner, knobs: list[str]) -> None:
     likelihood ratio is 1."""
     actor = runner.alg.actor
     n = int(runner.env.num_actions)
-    unknown = sorted(set(knobs) - set(KNOBS[:n]))
+    names = ACTION_NAMES[:n]
+    unknown = sorted(set(knobs) - set(names))
     if unknown:
-        raise ValueError(f"training.explore: unknown knob(s) {unknown}; expected {KNOBS[:n]}")
-    frozen = torch.tensor([k not in knobs for k in KNOBS[:n]])
-    last = [m for m in actor.mlp.modules() if isinstance(m, torch.nn.Linear)][-1]
+        raise ValueError(f"training.explore: unknown knob(s) {unknown}; expected {names}")
+    frozen = torch.tensor([k not in knobs for k in names])
+    last = linear_layers(actor.mlp)[-1]
     dist = actor.distribution
     with torch.no_grad():
         last.weight[frozen] = 0.0
