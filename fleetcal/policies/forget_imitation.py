@@ -42,10 +42,12 @@ from tensordict import TensorDict
 from torch import nn
 
 from fleetcal.cells.steered_cell import SteeredCells
-from fleetcal.cells.steered_mdp import ACTION_NAMES, OWN_NAMES, P_MAX
+from fleetcal.cells.steered_mdp import ACTION_NAMES, OWN_NAMES, P_MAX, WINDOW_LOG2
 from fleetcal.policies.steering_actor import linear_layers
 
 FORGET_ACTION = ACTION_NAMES.index("forget")
+WINDOW_ACTION = ACTION_NAMES.index("window")
+FULL_WINDOW = round(2.0**WINDOW_LOG2)  # the steered filter's whole re-solve window
 PREV_ACTION_FEATURES = tuple(
     3 * P_MAX + OWN_NAMES.index(n) for n in ("prev_q", "prev_gate", "prev_gain", "prev_forget")
 )
@@ -68,6 +70,7 @@ class ImitationConfig:
     workers: int = 1  # processes for the rollouts (one rollout per grid forget)
     action_cost: float = 0.0  # weight of the mean squared forget action (departures from base)
     pool: bool = True  # samples from every rollout's observations, not the base's alone
+    windows: tuple[int, ...] = ()  # re-solve windows (batches) to fit too; () = forget only
 
     @staticmethod
     def from_dict(d: dict[str, Any] | None) -> ImitationConfig:
@@ -82,6 +85,16 @@ class ImitationConfig:
             d["forgets"] = tuple(sorted(float(f) for f in d["forgets"]))
             if any(not 0.0 <= f < 1.0 for f in d["forgets"]) or len(d["forgets"]) < 2:
                 raise ValueError("training.imitation.forgets: expected 2+ fractions in [0, 1)")
+        if d.get("windows"):
+            d["windows"] = tuple(sorted({int(w) for w in d["windows"]}, reverse=True))
+            w = d["windows"]
+            if w[0] != FULL_WINDOW or w[-1] < 1 or len(w) < 2:
+                raise ValueError(
+                    f"training.imitation.windows: expected 2+ batch counts from {FULL_WINDOW} "
+                    "(the whole window) down to 1"
+                )
+        else:
+            d["windows"] = ()
         return ImitationConfig(**d)
 
 
@@ -99,6 +112,17 @@ def action_for(forget: float, base: float) -> float:
     return float(np.sqrt((forget - base) / (1.0 - base)))
 
 
+def window_halvings(a: torch.Tensor) -> torch.Tensor:
+    """How many halvings of the whole re-solve window a window action a gives
+    (steered_mdp.steering): log2(40 / window) = -WINDOW_LOG2 min(a, 0), 0 at a >= 0."""
+    return -WINDOW_LOG2 * a.clamp(-1.0, 0.0)
+
+
+def window_action(window: int) -> float:
+    """The window action that re-solves `window` of the FULL_WINDOW batches."""
+    return -float(np.log2(FULL_WINDOW / window)) / WINDOW_LOG2
+
+
 @dataclass
 class ForgetData:
     """Samples of the constant-forget rollouts: obs (N, D), episode ids (N,), costs (N, K)
@@ -108,11 +132,17 @@ class ForgetData:
     episode: np.ndarray
     cost: np.ndarray
     forgets: np.ndarray
+    windows: np.ndarray | None = None  # with a window grid: cost (N, K * W), forget-major
+
+    def labels(self) -> list[str]:
+        if self.windows is None:
+            return [f"forget_{f:g}" for f in self.forgets]
+        return [f"forget_{f:g}_window_{w}" for f in self.forgets for w in self.windows]
 
     def summary(self) -> dict[str, float]:
         """Mean relative cost of each constant forget and of the per-sample best (the oracle)."""
         mean = self.cost.mean(0)
-        out = {f"forget_{f:g}": float(c) for f, c in zip(self.forgets, mean, strict=True)}
+        out = {k: float(c) for k, c in zip(self.labels(), mean, strict=True)}
         out["oracle"] = float(self.cost.min(1).mean())
         return out
 
@@ -169,17 +199,21 @@ def collect(
     each from `make_cells`, a picklable callable that must draw the same worlds every call),
     as ForgetData."""
     grid = sorted(set(cfg.forgets) | {base})
+    windows = list(cfg.windows) or [FULL_WINDOW]
     jobs = []
     for f in grid:
-        a = np.zeros(action_dim)
-        a[FORGET_ACTION] = action_for(f, base)
-        jobs.append((make_cells, a, cfg.steps))
+        for w in windows:
+            a = np.zeros(action_dim)
+            a[FORGET_ACTION] = action_for(f, base)
+            if cfg.windows:
+                a[WINDOW_ACTION] = window_action(w)
+            jobs.append((make_cells, a, cfg.steps))
     results = run_jobs(jobs, cfg.workers)
-    k_base = grid.index(base)
+    k_base = grid.index(base) * len(windows)  # the base forget with the whole window
     _, _, done, episode = results[k_base]
     for k, (_, _, d, ep) in enumerate(results):
         if not (np.array_equal(d, done) and np.array_equal(ep, episode)):
-            raise RuntimeError(f"forget {grid[k]}: the rollouts drew different worlds")
+            raise RuntimeError(f"rollout {k}: the rollouts drew different worlds")
     err = np.stack([res[1] for res in results])
     cost, complete = windowed_costs(err, done, cfg.horizon)
     rel = cost / np.maximum(cost[k_base], 1e-9)
@@ -196,6 +230,7 @@ def collect(
         episode=np.tile(episode[keep], len(sources)),
         cost=np.tile(cost_rows, (len(sources), 1)),
         forgets=np.array(grid),
+        windows=np.array(windows) if cfg.windows else None,
     )
 
 
@@ -225,6 +260,34 @@ def interpolated_cost(forget: torch.Tensor, grid: torch.Tensor, cost: torch.Tens
     return c_lo + t * (c_hi - c_lo)
 
 
+def _bracket(v: torch.Tensor, grid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Upper grid index (1..K-1) and the fraction of the way from the lower one."""
+    v = v.clamp(float(grid[0]), float(grid[-1]))
+    i = torch.searchsorted(grid, v.detach(), right=True).clamp(1, len(grid) - 1)
+    return i, (v - grid[i - 1]) / (grid[i] - grid[i - 1])
+
+
+def bilinear_cost(
+    forget: torch.Tensor,
+    halvings: torch.Tensor,
+    fgrid: torch.Tensor,
+    hgrid: torch.Tensor,
+    cost: torch.Tensor,
+) -> torch.Tensor:
+    """Each sample's cost (N, K * W) on the forget (K,) x window-halvings (W,) grid,
+    bilinear inside it and flat beyond its edges (N,)."""
+    i, tf = _bracket(forget, fgrid)
+    j, th = _bracket(halvings, hgrid)
+    W, n = len(hgrid), torch.arange(len(cost))
+    c = lambda a, b: cost[n, a * W + b]  # noqa: E731
+    return (
+        (1 - tf) * (1 - th) * c(i - 1, j - 1)
+        + tf * (1 - th) * c(i, j - 1)
+        + (1 - tf) * th * c(i - 1, j)
+        + tf * th * c(i, j)
+    )
+
+
 def fit_actor(
     actor: nn.Module, data: ForgetData, cfg: ImitationConfig, base: float, seed: int, log: Log
 ) -> dict[str, float]:
@@ -248,10 +311,19 @@ def fit_actor(
         actor.mlp.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay
     )
 
+    hgrid = None
+    if data.windows is not None:
+        hgrid = torch.from_numpy(np.log2(FULL_WINDOW / data.windows).astype(np.float32))
+
     def cost_of(idx: torch.Tensor, penalised: bool = False) -> torch.Tensor:
-        a = actor(TensorDict({"policy": X[idx]}, batch_size=[len(idx)]))[:, FORGET_ACTION]
-        cost = interpolated_cost(forget_of(a, base), grid, C[idx])
-        return cost + cfg.action_cost * a**2 if penalised else cost
+        out = actor(TensorDict({"policy": X[idx]}, batch_size=[len(idx)]))
+        a = out[:, FORGET_ACTION]
+        if hgrid is None:
+            cost = interpolated_cost(forget_of(a, base), grid, C[idx])
+            return cost + cfg.action_cost * a**2 if penalised else cost
+        aw = out[:, WINDOW_ACTION]
+        cost = bilinear_cost(forget_of(a, base), window_halvings(aw), grid, hgrid, C[idx])
+        return cost + cfg.action_cost * (a**2 + aw**2) if penalised else cost
 
     ho_idx, tr_idx = torch.nonzero(ho)[:, 0], torch.nonzero(tr)[:, 0]
     with torch.no_grad():

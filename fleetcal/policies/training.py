@@ -23,6 +23,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import time
 from collections.abc import Callable
@@ -40,8 +41,8 @@ from fleetcal.cells.calibration_mdp import RewardConfig
 from fleetcal.cells.steered_cell import SteeredCells
 from fleetcal.cells.steered_ekf import ESTIMATORS
 from fleetcal.cells.steered_mdp import ACTION_NAMES
-from fleetcal.policies import forget_imitation
-from fleetcal.policies.policy_checkpoint import git_commit, save_actor
+from fleetcal.policies import forget_branching, forget_imitation
+from fleetcal.policies.policy_checkpoint import NumpyActor, git_commit, load_actor, save_actor
 from fleetcal.policies.regimes import RegimeRanges, RegimeWorld
 from fleetcal.policies.rsl_rl_adapter import CalibrationVecEnv
 from fleetcal.policies.steering_actor import linear_layers
@@ -78,7 +79,8 @@ class TrainResult:
     baseline_return: float = float("nan")
     collect_samples_per_s: float = float("nan")
     update_samples_per_s: float = float("nan")
-    imitation: dict[str, float] = field(default_factory=dict)
+    imitation: dict[str, Any] = field(default_factory=dict)
+    branching: dict[str, float] = field(default_factory=dict)
 
     @property
     def final_reward(self) -> float:
@@ -169,6 +171,8 @@ def check_train_config(cfg: dict[str, Any]) -> None:
         raise ValueError(f"training.estimator: {estimator!r}, expected one of {tuple(ESTIMATORS)}")
     if tr.get("imitation") is not None:
         forget_imitation.ImitationConfig.from_dict(tr["imitation"])
+    if tr.get("branching") is not None:
+        forget_branching.BranchConfig.from_dict(tr["branching"])
     unknown = sorted(set(tr.get("explore") or []) - set(ACTION_NAMES))
     if unknown:
         raise ValueError(f"training.explore: unknown knob(s) {unknown}; expected {ACTION_NAMES}")
@@ -207,10 +211,9 @@ def make_env_cells(cfg: dict[str, Any], seed: int, shift: int) -> SteeredCells:
     return make_env(shifted, seed).cells
 
 
-def warm_start(
-    runner: OnPolicyRunner, cfg: dict[str, Any], seed: int, log: Log
-) -> dict[str, float]:
-    """Fit the actor's forget output to paired constant-forget rollouts (forget_imitation)."""
+def warm_start(runner: OnPolicyRunner, cfg: dict[str, Any], seed: int, log: Log) -> dict[str, Any]:
+    """Fit the actor's forget (and window) output to paired constant-action rollouts
+    (forget_imitation)."""
     im = forget_imitation.ImitationConfig.from_dict(cfg["training"]["imitation"])
     estimator = str(cfg["training"].get("estimator", "ekf"))
     base = ESTIMATORS[estimator][0].forget
@@ -221,10 +224,42 @@ def warm_start(
         base,
         int(runner.env.num_actions),
     )
+    summary = data.summary()
     log(
-        f"imitation: {len(data.forgets)} paired rollouts of {im.steps} steps in "
-        f"{time.perf_counter() - t0:.0f} s; mean cost of each constant forget against the "
-        "base: " + ", ".join(f"{k} {v:.4f}" for k, v in data.summary().items())
+        f"imitation: {len(data.labels())} paired rollouts of {im.steps} steps in "
+        f"{time.perf_counter() - t0:.0f} s; mean cost of each constant action against the "
+        "base: " + ", ".join(f"{k} {v:.4f}" for k, v in summary.items())
+    )
+    stats: dict[str, Any] = forget_imitation.fit_actor(runner.alg.actor, data, im, base, seed, log)
+    stats["rollouts"] = summary
+    return stats
+
+
+def branch_refit(
+    runner: OnPolicyRunner, cfg: dict[str, Any], seed: int, log: Log, log_path: Path
+) -> dict[str, float]:
+    """One policy-iteration step on the forget (forget_branching): Q of the actor as it is,
+    on the worlds of the constant-forget rollouts, then the actor refitted to it."""
+    tr = cfg["training"]
+    bc = forget_branching.BranchConfig.from_dict(tr["branching"])
+    im = forget_imitation.ImitationConfig.from_dict(tr.get("imitation"))
+    im = dataclasses.replace(im, action_cost=bc.action_cost)
+    base = ESTIMATORS[str(tr.get("estimator", "ekf"))][0].forget
+    actor_cfg = cfg["runner"]["actor"]
+    meta = {"hidden_dims": actor_cfg["hidden_dims"], "activation": actor_cfg["activation"]}
+    path = save_actor(runner.alg.get_policy(), log_path / "before_branching.pt", meta)
+    numpy_actor = NumpyActor(load_actor(path)[0], str(actor_cfg["activation"]))
+
+    def policy(obs: np.ndarray) -> np.ndarray:
+        return numpy_actor(obs).astype(float)
+
+    t0 = time.perf_counter()
+    cells = make_env_cells(cfg, seed, SEED_STRIDE // 2)
+    data = forget_branching.collect_branched(cells, policy, bc, base, log)
+    log(
+        f"branching: {len(data.obs)} samples in {time.perf_counter() - t0:.0f} s; mean cost "
+        "of each first forget against the base: "
+        + ", ".join(f"{k} {v:.4f}" for k, v in data.summary().items())
     )
     return forget_imitation.fit_actor(runner.alg.actor, data, im, base, seed, log)
 
@@ -282,6 +317,8 @@ def train(
         )
         if tr.get("imitation") is not None:
             result.imitation = warm_start(runner, cfg, seed, log)
+        if tr.get("branching") is not None:
+            result.branching = branch_refit(runner, cfg, seed, log, log_path)
     if tr.get("explore"):
         explore_only(runner, list(tr["explore"]))
     every = int(tr.get("guard_every", 10))
@@ -388,6 +425,7 @@ def _metadata(
         "final_reward": float(res.final_reward),
         "rollbacks": len(res.rollbacks),
         "imitation": res.imitation,
+        "branching": res.branching,
         "history": res.history,
         "config": cfg,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

@@ -59,6 +59,25 @@ def test_interpolated_cost_is_linear_between_grid_points_and_flat_beyond() -> No
     assert out.tolist() == pytest.approx([2.0, 1.5, 2.0, 3.0, 3.0])
 
 
+@pytest.mark.parametrize("window", [40, 20, 10, 5, 1])
+def test_window_action_gives_that_window(window: int) -> None:
+    a = np.zeros((1, 5))
+    a[0, fi.WINDOW_ACTION] = fi.window_action(window)
+    assert 40 * steering(a).window_scale[0] == pytest.approx(window, rel=1e-12)
+    h = fi.window_halvings(torch.tensor([a[0, fi.WINDOW_ACTION]], dtype=torch.float64))
+    assert float(h[0]) == pytest.approx(np.log2(40 / window), abs=1e-9)
+    assert float(fi.window_halvings(torch.tensor([0.4]))[0]) == 0.0  # a > 0: the whole window
+
+
+def test_bilinear_cost_is_exact_on_the_grid_and_linear_between() -> None:
+    fgrid, hgrid = torch.tensor([0.0, 0.2]), torch.tensor([0.0, 1.0, 2.0])
+    cost = torch.tensor([[1.0, 2.0, 3.0, 5.0, 6.0, 7.0]])  # forget-major: (f0: h0 h1 h2), (f1: ...)
+    f = torch.tensor([0.0, 0.2, 0.1, 0.1, 0.5])
+    h = torch.tensor([1.0, 2.0, 0.0, 0.5, -1.0])
+    out = fi.bilinear_cost(f, h, fgrid, hgrid, cost.repeat(5, 1))
+    assert out.tolist() == pytest.approx([2.0, 7.0, 3.0, 3.5, 5.0])
+
+
 def _actor(obs_dim: int) -> MLPModel:
     obs = TensorDict({"policy": torch.zeros(2, obs_dim)}, batch_size=[2])
     return SteeringMLPModel(
@@ -97,15 +116,41 @@ def test_fit_learns_a_feature_dependent_forget_and_leaves_the_other_knobs_at_zer
     assert torch.all(first.weight[:, list(fi.PREV_ACTION_FEATURES)] == 0.0)
 
 
+def test_fit_learns_a_feature_dependent_window_beside_the_forget() -> None:
+    rng = np.random.default_rng(1)
+    n = 4000
+    obs = rng.normal(size=(n, OBS_DIM)).astype(np.float32)
+    obs[:, list(fi.PREV_ACTION_FEATURES)] = 0.0
+    fault = obs[:, 0] > 0  # a fault wants a short window, the rest the whole one
+    forgets, windows = np.array([0.0, 0.15, 0.3]), np.array([40, 20, 10])
+    by_window = np.where(fault[:, None], [1.2, 1.0, 0.8], [0.8, 1.0, 1.2])  # (n, 3)
+    cost = np.repeat(by_window[:, None, :], 3, axis=1).reshape(n, 9)  # forget does not matter
+    data = fi.ForgetData(obs, np.arange(n) // 20, cost, forgets, windows)
+    actor = _actor(OBS_DIM)
+    stats = fi.fit_actor(actor, data, fi.ImitationConfig(epochs=30), 0.15, 0, lambda s: None)
+    assert stats["held_out_cost"] < 0.9 < stats["held_out_best_constant"]
+    with torch.no_grad():
+        out = actor(TensorDict({"policy": torch.from_numpy(obs)}, batch_size=[n]))
+    halvings = fi.window_halvings(out[:, fi.WINDOW_ACTION]).numpy()
+    assert halvings[fault].mean() > 1.5 and halvings[~fault].mean() < 0.5
+    assert torch.all(out[:, [0, 1, 2]] == 0.0)
+
+
 def test_config_errors_name_the_field() -> None:
     with pytest.raises(ValueError, match=r"training\.imitation: unknown key"):
         fi.ImitationConfig.from_dict({"stepz": 3})
     with pytest.raises(ValueError, match=r"training\.imitation\.forgets"):
         fi.ImitationConfig.from_dict({"forgets": [0.1, 1.5]})
+    with pytest.raises(ValueError, match=r"training\.imitation\.windows"):
+        fi.ImitationConfig.from_dict({"windows": [20, 10]})  # must start at the whole window
+    assert fi.ImitationConfig.from_dict({"windows": [10, 40, 20]}).windows == (40, 20, 10)
 
 
 @pytest.mark.slow
-def test_train_with_a_warm_start_exports_a_forget_only_policy(tmp_path: Path) -> None:
+@pytest.mark.parametrize("windows", [None, [40, 10]])
+def test_train_with_a_warm_start_exports_a_forget_only_policy(
+    tmp_path: Path, windows: list[int] | None
+) -> None:
     cfg = copy.deepcopy(load_train_config())
     cfg["runner"]["actor"]["hidden_dims"] = [16, 16]
     cfg["training"].update(
@@ -116,6 +161,8 @@ def test_train_with_a_warm_start_exports_a_forget_only_policy(tmp_path: Path) ->
             "imitation": {"steps": 25, "horizon": 5, "epochs": 3, "forgets": [0.0, 0.15, 0.3]},
         }
     )
+    if windows:
+        cfg["training"]["imitation"]["windows"] = windows
     cfg["regimes"] = {"horizon": [8, 10], "validation_count": 5}
     lines: list[str] = []
     res = train(cfg, iterations=0, log_dir=tmp_path / "run", log=lines.append)
@@ -123,8 +170,10 @@ def test_train_with_a_warm_start_exports_a_forget_only_policy(tmp_path: Path) ->
     policy, meta = load_actor(res.checkpoint)
     assert meta["imitation"]["samples"] > 0 and meta["estimator"] == "mhe_fading"
     out = policy(torch.randn(64, policy.obs_mean.numel()))
-    others = [i for i in range(out.shape[1]) if i != fi.FORGET_ACTION]
+    fitted = {fi.FORGET_ACTION} | ({fi.WINDOW_ACTION} if windows else set())
+    others = [i for i in range(out.shape[1]) if i not in fitted]
     assert torch.all(out[:, others] == 0.0)
+    assert bool(windows) == any(k.endswith("window_10") for k in meta["imitation"]["rollouts"])
 
 
 def test_cli_names_the_file_and_field_of_a_bad_warm_start(tmp_path: Path) -> None:
