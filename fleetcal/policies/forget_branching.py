@@ -10,7 +10,9 @@ follows pi for `horizon` - 1 more, within each arm's episode. A sample is the ob
 the branch with, per grid forget, the mean error over those updates relative to the base
 forget's: Q^pi(s, a) on the grid, with common random numbers. The fit (forget_imitation.
 fit_actor) then gives the greedy policy of that Q, which the policy improvement theorem says is
-no worse than pi where the fit is exact.
+no worse than pi where the fit is exact. Measured from the shipped fit, it was not: the refit
+repeated the big forgets that a one-update branch never priced (1.05x the fit on validation),
+and with `hold` it came within 0.4 % of the fit without beating it (model card).
 """
 
 from __future__ import annotations
@@ -111,10 +113,13 @@ def branch_costs(
             send.close()
             running.append((k, p, recv))
         for k, p, recv in running:
-            err, done = recv.recv()
+            try:
+                err, done = recv.recv()
+            except EOFError:
+                err = done = None  # the child died before it reported
             p.join()
-            if p.exitcode != 0:
-                raise RuntimeError(f"branch {k} exited with {p.exitcode}")
+            if p.exitcode != 0 or err is None:
+                raise RuntimeError(f"branch {k} exited with {p.exitcode} before it reported")
             out[k] = episode_mean(err, done)
     return np.stack(out)
 
