@@ -25,7 +25,12 @@ from typing import Any
 import numpy as np
 
 from fleetcal.cells.steered_cell import SteeredCells
-from fleetcal.policies.forget_imitation import FORGET_ACTION, ForgetData, action_for
+from fleetcal.policies.forget_imitation import (
+    FORGET_ACTION,
+    ForgetData,
+    action_for,
+    checked_section,
+)
 
 Policy = Callable[[np.ndarray], np.ndarray]
 
@@ -44,17 +49,7 @@ class BranchConfig:
 
     @staticmethod
     def from_dict(d: dict[str, Any] | None) -> BranchConfig:
-        d = dict(d or {})
-        known = set(BranchConfig.__dataclass_fields__)
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(
-                f"training.branching: unknown key(s) {unknown}; expected {sorted(known)}"
-            )
-        if "forgets" in d:
-            d["forgets"] = tuple(sorted(float(f) for f in d["forgets"]))
-            if any(not 0.0 <= f < 1.0 for f in d["forgets"]) or len(d["forgets"]) < 2:
-                raise ValueError("training.branching.forgets: expected 2+ fractions in [0, 1)")
+        d = checked_section(d, BranchConfig, "training.branching")
         for k in ("steps", "every", "horizon", "workers"):
             if k in d and int(d[k]) < 1:
                 raise ValueError(f"training.branching.{k}: expected an integer >= 1")

@@ -55,6 +55,21 @@ PREV_ACTION_FEATURES = tuple(
 Log = Callable[[str], None]
 
 
+def checked_section(d: dict[str, Any] | None, cls: type, section: str) -> dict[str, Any]:
+    """A copy of a config section with its keys checked against the dataclass `cls` and its
+    `forgets` (if given) sorted and checked: errors name `section` and the field."""
+    d = dict(d or {})
+    known = set(cls.__dataclass_fields__)
+    unknown = sorted(set(d) - known)
+    if unknown:
+        raise ValueError(f"{section}: unknown key(s) {unknown}; expected {sorted(known)}")
+    if "forgets" in d:
+        d["forgets"] = tuple(sorted(float(f) for f in d["forgets"]))
+        if any(not 0.0 <= f < 1.0 for f in d["forgets"]) or len(d["forgets"]) < 2:
+            raise ValueError(f"{section}.forgets: expected 2+ fractions in [0, 1)")
+    return d
+
+
 @dataclass(frozen=True)
 class ImitationConfig:
     """`training.imitation` of a train config (all optional)."""
@@ -74,17 +89,7 @@ class ImitationConfig:
 
     @staticmethod
     def from_dict(d: dict[str, Any] | None) -> ImitationConfig:
-        d = dict(d or {})
-        known = set(ImitationConfig.__dataclass_fields__)
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(
-                f"training.imitation: unknown key(s) {unknown}; expected {sorted(known)}"
-            )
-        if "forgets" in d:
-            d["forgets"] = tuple(sorted(float(f) for f in d["forgets"]))
-            if any(not 0.0 <= f < 1.0 for f in d["forgets"]) or len(d["forgets"]) < 2:
-                raise ValueError("training.imitation.forgets: expected 2+ fractions in [0, 1)")
+        d = checked_section(d, ImitationConfig, "training.imitation")
         if d.get("windows"):
             d["windows"] = tuple(sorted({int(w) for w in d["windows"]}, reverse=True))
             w = d["windows"]
