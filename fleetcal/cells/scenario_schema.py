@@ -254,7 +254,9 @@ class CalibratorEntry(_Strict):
         "ekf_elastic",
         "mhe_elastic",
         "mhe_fading",
+        "mhe_bank",
         "rl",
+        "rl_bank",
         "none",
     ]
     options: dict[str, Any] = {}

@@ -1,5 +1,5 @@
 """`fleetcal`: run | scenarios | report | bench | coordinator | router | status | factory | train
-| evaluate | tune | export | render.
+| train-bank | evaluate | tune | export | render.
 
 Bad input (ConfigError) prints one clear line naming file, line and field and exits 2.
 """
@@ -26,6 +26,7 @@ COMMANDS = (
     "fleetcal.cli.router",
     "fleetcal.cli.status",
     "fleetcal.cli.train",
+    "fleetcal.cli.train_bank",
     "fleetcal.cli.evaluate",
     "fleetcal.cli.tune",
     "fleetcal.cli.export",

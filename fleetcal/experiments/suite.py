@@ -98,6 +98,7 @@ def suite_rows(include_rl: bool = True, checkpoint: Path | None = None) -> list[
     if include_rl:
         opts = {"checkpoint": str(checkpoint)} if checkpoint else {}
         rows.append(CalibratorEntry(name="rl", kind="rl", options=opts))
+        rows.append(CalibratorEntry(name="rl_bank", kind="rl_bank"))
     return rows
 
 
@@ -106,13 +107,19 @@ def _digest(path: Path) -> str:
 
 
 def row_identity(entry: CalibratorEntry) -> str:
-    """What makes two runs of a row the same: kind, options, and for rl the checkpoint bytes."""
+    """What makes two runs of a row the same: kind, options, and for the learned rows the
+    checkpoint bytes."""
     ident: dict[str, Any] = {"kind": entry.kind, "options": dict(entry.options)}
     if entry.kind == "rl":
         from fleetcal.policies.policy_checkpoint import shipped_checkpoint
 
         ckpt = Path(entry.options.get("checkpoint") or shipped_checkpoint())
         ident = {"kind": "rl", "checkpoint_sha256": _digest(ckpt)}
+    if entry.kind == "rl_bank":
+        from fleetcal.policies.bank_selector import shipped_selector
+
+        ckpt = Path(entry.options.get("checkpoint") or shipped_selector())
+        ident = {"kind": "rl_bank", "checkpoint_sha256": _digest(ckpt)}
     return json.dumps(ident, sort_keys=True)
 
 

@@ -29,6 +29,7 @@ from fleetcal.experiments.suite_metrics import (
 from fleetcal.policies.tuning_grid import DEFAULT_CLASSICS, oracle_grid
 
 DEFAULTS = [e.name for e in DEFAULT_CLASSICS]
+LEARNED = ("rl", "rl_bank")  # the policy steering one filter; the learned bank selector
 ORACLE = "oracle"
 RATIOS = {
     "e_t_vs_best_default": ("e_t_mm", "best_default_e_t"),
@@ -60,7 +61,7 @@ def score_row(rec: dict[str, Any], row: str) -> EpisodeScore:
 def summarize_scenario(records: list[dict[str, Any]]) -> dict[str, Any]:
     """One scenario's records (one per seed) -> its table rows, references and ratios."""
     ok = [r for r in records if not r["skipped"]]
-    known = {*DEFAULTS, *(e.name for e in oracle_grid()), "rl"}  # rows of another grid: ignored
+    known = {*DEFAULTS, *(e.name for e in oracle_grid()), *LEARNED}  # others: ignored
     names = known & set().union(*(set(r["rows"]) for r in ok)) if ok else set()
     ok = [r for r in ok if names <= set(r["rows"])]
     if not ok:
@@ -71,7 +72,7 @@ def summarize_scenario(records: list[dict[str, Any]]) -> dict[str, Any]:
     ok = sorted(ok, key=lambda r: r["seed_index"])
     scores = {n: [score_row(r, n) for r in ok] for n in names}
     oracle_of = pick_oracle({n: _values(scores[n], "e_t_mm") for n in grid})
-    table = [*DEFAULTS, ORACLE, *(["rl"] if "rl" in names else [])]
+    table = [*DEFAULTS, ORACLE, *(n for n in LEARNED if n in names)]
     scores[ORACLE] = scores[oracle_of]
     refs = {
         "best_default_e_t": best_row({n: _mean(scores[n], "e_t_mm") for n in DEFAULTS}),
@@ -153,9 +154,8 @@ def suite_summary(records: dict[tuple[str, int], dict[str, Any]]) -> dict[str, A
     for (f, _), rec in sorted(records.items()):
         by_file[f].append(rec)
     summaries = [summarize_scenario(recs) for recs in by_file.values()]
-    candidates = [ORACLE] + (
-        ["rl"] if any(r["row"] == "rl" for s in summaries for r in s["rows"]) else []
-    )
+    ran = {r["row"] for s in summaries for r in s["rows"]}
+    candidates = [ORACLE, *(n for n in LEARNED if n in ran)]
     return {
         "schema": "fleetcal.suite/1",
         "scenarios": summaries,

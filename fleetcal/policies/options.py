@@ -92,6 +92,16 @@ class FadingMovingHorizonOptions(MovingHorizonElasticOptions):
     forget: Annotated[float, Field(ge=0, lt=1)] = FADING_FORGET
 
 
+class MemoryBankOptions(_Options):
+    """``mhe_bank``: no options (its members and rule are policies/memory_bank.py's)."""
+
+
+class RLBankOptions(_Options):
+    """``rl_bank``: the learned bank selector; ``checkpoint`` is a path (default: shipped)."""
+
+    checkpoint: Annotated[str, Field(min_length=1, max_length=4096)] | None = None
+
+
 class RLOptions(_Options):
     """``rl``: the learned calibrator; ``checkpoint`` is a path (default: the shipped one)."""
 
@@ -110,7 +120,9 @@ MODELS: dict[str, type[_Options]] = {
     "ekf_elastic": ElasticEKFOptions,
     "mhe_elastic": MovingHorizonElasticOptions,
     "mhe_fading": FadingMovingHorizonOptions,
+    "mhe_bank": MemoryBankOptions,
     "rl": RLOptions,
+    "rl_bank": RLBankOptions,
     "none": NoOptions,
 }
 

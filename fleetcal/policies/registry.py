@@ -16,6 +16,7 @@ from fleetcal.policies.elasto_geometric import ElastoGeometricCalibrator
 from fleetcal.policies.iterative_jacobian import IterativeJacobianCalibrator
 from fleetcal.policies.kalman import KalmanCalibrator
 from fleetcal.policies.least_squares import LeastSquaresCalibrator
+from fleetcal.policies.memory_bank import MemoryBankCalibrator
 from fleetcal.policies.no_calibration import NoCalibration
 
 KINDS: dict[str, type[Calibrator]] = {
@@ -26,6 +27,7 @@ KINDS: dict[str, type[Calibrator]] = {
     "ekf_elastic": ElasticKalmanCalibrator,
     "mhe_elastic": MovingHorizonElasticCalibrator,
     "mhe_fading": FadingMovingHorizonCalibrator,
+    "mhe_bank": MemoryBankCalibrator,
     "none": NoCalibration,
 }
 
@@ -40,8 +42,13 @@ def _class_for(kind: str) -> type[Calibrator]:
         from fleetcal.policies.rl_calibrator import RLCalibrator
 
         return RLCalibrator
+    if kind == "rl_bank":
+        from fleetcal.policies.bank_selector import BankSelectorCalibrator
+
+        return BankSelectorCalibrator
     if kind not in KINDS:
-        raise ValueError(f"unknown calibrator kind {kind!r}; known: {sorted([*KINDS, 'rl'])}")
+        known = sorted([*KINDS, "rl", "rl_bank"])
+        raise ValueError(f"unknown calibrator kind {kind!r}; known: {known}")
     return KINDS[kind]
 
 

@@ -22,6 +22,10 @@ mhe_fading, mhe_elastic with a fading memory (forget 0.15 per update), is a defa
 one tuning was chosen on the validation episodes the policy is selected on, as the policy is
 one checkpoint for every regime, and it is the policy's "forget now" held constant.
 
+mhe_bank runs mhe_elastic at forgets 0, 0.07, 0.15 and 0.35 side by side and reports the
+one whose predictions of the incoming batches were best lately (policies/memory_bank.py): a
+default row with no knob of its own.
+
 The default of every axis is a grid point too, so the oracle is never worse than the best
 default on E_T.
 """
@@ -38,6 +42,7 @@ DEFAULT_CLASSICS: tuple[CalibratorEntry, ...] = (
     CalibratorEntry(name="ekf_elastic", kind="ekf_elastic"),
     CalibratorEntry(name="mhe_elastic", kind="mhe_elastic"),
     CalibratorEntry(name="mhe_fading", kind="mhe_fading"),
+    CalibratorEntry(name="mhe_bank", kind="mhe_bank"),
 )
 
 LM_WINDOWS = (5, 10, 20)

@@ -47,7 +47,7 @@ def test_suite_table_has_every_row(tmp_path, capsys):
         rows = [r["row"] for r in s["rows"]]
         assert rows == [
             *("lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "mhe_elastic"),
-            *("mhe_fading", "oracle", "rl"),
+            *("mhe_fading", "mhe_bank", "oracle", "rl", "rl_bank"),
         ]
     lines = (out / "suite.md").read_text().splitlines()
     for row in (
@@ -58,11 +58,13 @@ def test_suite_table_has_every_row(tmp_path, capsys):
         "| ekf_elastic |",
         "| mhe_elastic |",
         "| mhe_fading |",
+        "| mhe_bank |",
         "| oracle (",
         "| rl |",
+        "| rl_bank |",
     ):
         assert sum(ln.startswith(row) and "[" in ln for ln in lines) == 2, row
-    assert set(summary["verdict"]) == {"oracle", "rl"}
+    assert set(summary["verdict"]) == {"oracle", "rl", "rl_bank"}
     printed = capsys.readouterr().out
     assert "| a | 2 |" in printed and "| b | 2 |" in printed
     # Resumed with nothing missing: no episode runs again and the table is the same.

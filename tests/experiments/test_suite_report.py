@@ -47,6 +47,7 @@ def _levels(rl: float) -> dict[str, float]:
     levels |= {e.name: 0.5 for e in oracle_grid()}
     levels["lm[window 10]"] = 0.2  # the oracle's pick
     levels["rl"] = rl
+    levels["rl_bank"] = 0.35
     return levels
 
 
@@ -58,8 +59,9 @@ def test_ratio_columns_and_oracle():
     rows = {r["row"]: r for r in sc["rows"]}
     assert list(rows) == [
         *("lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "mhe_elastic"),
-        *("mhe_fading", "oracle", "rl"),
+        *("mhe_fading", "mhe_bank", "oracle", "rl", "rl_bank"),
     ]
+    assert set(s["verdict"]) == {"oracle", "rl", "rl_bank"}
 
     def e_t(level):  # mean over seeds of mean(trace[1:]) with the +0.5 mm bump on 2 updates
         return np.mean([level * (1 + 0.1 * i) + 1.0 / K for i in range(3)])

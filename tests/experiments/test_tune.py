@@ -74,7 +74,7 @@ def test_tune_names_the_suite_oracle(tmp_path):
     assert main(["tune", str(suite), "--scenarios", "a", "--seeds", "1", "--out", str(out)]) == 0
     tuned = json.loads((out / "best.json").read_text())["scenarios"]["a"]
     kinds = {"lm", "lm_elastic", "iterative_jacobian", "ekf", "ekf_elastic", "mhe_elastic"}
-    kinds.add("mhe_fading")
+    kinds |= {"mhe_fading", "mhe_bank"}
     assert set(tuned["best_per_kind"]) == kinds
     best = tuned["best"]
     suite_out = tmp_path / "suite_out"

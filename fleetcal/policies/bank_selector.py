@@ -1,0 +1,272 @@
+"""The learned selector over the memory bank (`rl_bank`): data, fit, checkpoint, calibrator.
+
+Training worlds are the policy's regime draws (policies/regimes.py, cells of 1-4 arms of
+both robots). Every arm runs the bank; at every update the features (memory_bank.BankScores,
+no truth) and each member's validation error after the update are recorded. Because members
+never see the choice, those errors are the exact cost of each choice. A small MLP is fitted
+to minimise the expected cost under its softmax, each sample's costs divided by the
+reference member's (so every update weighs alike, as E_T ratios do), clipped at COST_CLIP.
+Deployed, it reports the member of highest score.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from fleetcal.cells.calibration_mdp import IterationContext
+from fleetcal.cells.cell_sim import CellSimulation, MeasurementBatch
+from fleetcal.cells.iteration_context import contexts_for
+from fleetcal.cells.metrics import e_rms_mm
+from fleetcal.cells.scenario_loader import LoadedScenario
+from fleetcal.policies.base import CalibrationProblem, Calibrator
+from fleetcal.policies.memory_bank import (
+    BANK_FORGETS,
+    FEATURE_DIM,
+    REFERENCE,
+    MemoryBankCalibrator,
+    neighbour_means,
+)
+from fleetcal.policies.options import check_options
+from fleetcal.policies.problem import problem_for
+from fleetcal.policies.regimes import random_regime
+
+FORMAT = "fleetcal-bank-selector/1"
+EPISODE_OFFSET = 2_000_000  # training worlds: never a suite seed (900000+) or validation episode
+COST_CLIP = 5.0
+
+
+def shipped_selector() -> Path:
+    return Path(__file__).parent / "checkpoints" / "bank_selector.pt"
+
+
+@dataclass(frozen=True)
+class SelectorConfig:
+    episodes: int = 800
+    hidden: int = 64
+    epochs: int = 30
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    batch: int = 512
+    seed: int = 0
+    workers: int = 2
+
+
+def selector_net(hidden: int) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Linear(FEATURE_DIM, hidden),
+        nn.Tanh(),
+        nn.Linear(hidden, hidden),
+        nn.Tanh(),
+        nn.Linear(hidden, len(BANK_FORGETS)),
+    )
+
+
+class NumpySelector:
+    """The fitted MLP in float32 numpy: one arm's choice costs a few microseconds."""
+
+    def __init__(self, state: dict[str, torch.Tensor]) -> None:
+        self.layers = [
+            (state[f"{i}.weight"].numpy().T.copy(), state[f"{i}.bias"].numpy().copy())
+            for i in (0, 2, 4)
+        ]
+
+    def scores(self, x: np.ndarray) -> np.ndarray:
+        h = np.asarray(x, np.float32)
+        for i, (w, b) in enumerate(self.layers):
+            h = h @ w + b
+            if i < len(self.layers) - 1:
+                h = np.tanh(h)
+        return h
+
+
+def bank_episode(loaded: LoadedScenario, episode: int) -> tuple[np.ndarray, np.ndarray]:
+    """One episode of the bank on every arm: features (A, K, FEATURE_DIM) and each member's
+    validation E_rms after each update (A, K, M)."""
+    sim = CellSimulation(loaded, episode)
+    A, K = sim.n_arms, loaded.scenario.iterations
+    cals = [MemoryBankCalibrator() for _ in range(A)]
+    for a, c in enumerate(cals):
+        c.reset(problem_for(sim, a))
+    X = np.zeros((A, K, FEATURE_DIM), np.float32)
+    cost = np.zeros((A, K, len(BANK_FORGETS)))
+    for k in range(K):
+        out = sim.step()
+        ctxs = contexts_for(sim, out)
+        observe_bank_cell(cals, out.batches, ctxs)
+        for a, c in enumerate(cals):
+            X[a, k] = c.current_features(ctxs[a])
+            c.update(out.batches[a], ctxs[a])
+            payload = float(out.payload_declared_kg[a])
+            for j, m in enumerate(c.members):
+                pred = m.predict(sim.validation_q[a], payload)
+                cost[a, k, j] = e_rms_mm(out.validation_truth[a], pred)
+    return X, cost
+
+
+def observe_bank_cell(
+    cals: list[Any], batches: list[list[MeasurementBatch]], contexts: list[IterationContext]
+) -> None:
+    """Score every bank arm of the cell on this iteration, then hand each the mean of its
+    neighbours' relative scores (as a real cell would over its telemetry)."""
+    banks = [(a, c) for a, c in enumerate(cals) if isinstance(c, MemoryBankCalibrator)]
+    for a, c in banks:
+        c.score(batches[a], contexts[a])
+    means = neighbour_means([c.scores.relative() for _, c in banks])
+    for (_, c), m in zip(banks, means, strict=True):
+        c.neighbours = m
+
+
+def _regime_job(job: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    n_arms, episode = job
+    return bank_episode(random_regime(n_arms, episode), episode)
+
+
+def collect(cfg: SelectorConfig, log: Callable[[str], None] = print) -> list[tuple]:
+    """cfg.episodes regime worlds (1-4 arms, drawn from cfg.seed) in cfg.workers processes."""
+    rng = np.random.default_rng(cfg.seed)
+    jobs = [
+        (int(rng.integers(1, 5)), EPISODE_OFFSET + cfg.seed * 100_000 + i)
+        for i in range(cfg.episodes)
+    ]
+    t0 = time.perf_counter()
+    if cfg.workers <= 1:
+        out = [_regime_job(j) for j in jobs]
+    else:
+        with get_context("spawn").Pool(cfg.workers) as pool:
+            out = pool.map(_regime_job, jobs, chunksize=1)
+    rows = sum(x.shape[0] * x.shape[1] for x, _ in out)
+    wall = time.perf_counter() - t0
+    log(f"bank selector: {len(jobs)} episodes, {rows} arm-updates in {wall:.0f} s")
+    return out
+
+
+def fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Sequential, float]:
+    """The MLP minimising the mean expected relative cost; returns it and its last loss."""
+    X = torch.tensor(np.concatenate([x.reshape(-1, FEATURE_DIM) for x, _ in data]))
+    rel = [c / np.maximum(c[..., [REFERENCE]], 1e-6) for _, c in data]
+    C = torch.tensor(np.concatenate([r.reshape(-1, r.shape[-1]) for r in rel]), dtype=torch.float32)
+    C = C.clamp(max=COST_CLIP)
+    torch.manual_seed(cfg.seed)
+    net = selector_net(cfg.hidden)
+    opt = torch.optim.Adam(net.parameters(), cfg.lr, weight_decay=cfg.weight_decay)
+    loss = torch.tensor(float("nan"))
+    for _ in range(cfg.epochs):
+        perm = torch.randperm(len(X))
+        for i in range(0, len(X), cfg.batch):
+            b = perm[i : i + cfg.batch]
+            loss = (torch.softmax(net(X[b]), 1) * C[b]).sum(1).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    return net, float(loss.detach())
+
+
+def save_selector(net: nn.Sequential, path: Path, metadata: dict[str, Any]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().cpu().float().clone() for k, v in net.state_dict().items()}
+    torch.save(
+        {
+            "format": FORMAT,
+            "feature_dim": FEATURE_DIM,
+            "forgets": list(BANK_FORGETS),
+            "state": state,
+            "metadata": metadata,
+        },
+        path,
+    )
+    return path
+
+
+def load_selector(path: Path) -> tuple[NumpySelector, dict[str, Any]]:
+    """The deployed selector; errors name the file and what does not match."""
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"bank selector not found: {path} (train one with `fleetcal train-bank`)"
+        )
+    data = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ValueError(f"{path}: not a fleetcal bank selector (expected {FORMAT})")
+    if data["feature_dim"] != FEATURE_DIM or tuple(data["forgets"]) != BANK_FORGETS:
+        raise ValueError(
+            f"{path}: trained for {data['feature_dim']} features and forgets {data['forgets']}; "
+            f"this fleetcal has {FEATURE_DIM} and {list(BANK_FORGETS)} (retrain it)"
+        )
+    return NumpySelector(data["state"]), dict(data["metadata"])
+
+
+def train_selector(out: Path, cfg: SelectorConfig, log: Callable[[str], None] = print) -> dict:
+    """Collect, fit and write the selector; returns its metadata."""
+    t0 = time.perf_counter()
+    data = collect(cfg, log)
+    net, loss = fit(data, cfg)
+    meta = {
+        "config": cfg.__dict__,
+        "final_loss": loss,
+        "rows": int(sum(x.shape[0] * x.shape[1] for x, _ in data)),
+        "wall_s": round(time.perf_counter() - t0, 1),
+    }
+    save_selector(net, out, meta)
+    log(f"bank selector: expected relative cost {loss:.4f} on the last batch; wrote {out}")
+    return meta
+
+
+_CACHE: dict[Path, tuple[NumpySelector, dict[str, Any]]] = {}
+
+
+class BankSelectorCalibrator(MemoryBankCalibrator):
+    """`rl_bank`: the bank, reporting the member the learned selector picks."""
+
+    name = "rl_bank"
+
+    def __init__(self, checkpoint: str | None = None) -> None:
+        check_options("rl_bank", {"checkpoint": checkpoint})
+        path = (Path(checkpoint) if checkpoint else shipped_selector()).resolve()
+        if path not in _CACHE:
+            _CACHE[path] = load_selector(path)
+        self.selector, self.metadata = _CACHE[path]
+
+    def reset(self, problem: CalibrationProblem) -> np.ndarray:
+        self.neighbours: np.ndarray | None = None
+        return super().reset(problem)
+
+    def observe_cell(
+        self,
+        cell: list[Calibrator],
+        batches: list[list[MeasurementBatch]],
+        contexts: list[IterationContext],
+    ) -> None:
+        observe_bank_cell(cell, batches, contexts)
+
+    def choose(self, ctx: IterationContext) -> int:
+        return int(np.argmax(self.selector.scores(self._features)))
+
+    def update(
+        self, batches: list[MeasurementBatch], context: IterationContext | None = None
+    ) -> np.ndarray:
+        ctx = context if context is not None else IterationContext(iteration=self.k, horizon=0)
+        self.score(batches, ctx)
+        self._features = self.current_features(ctx)
+        self.neighbours = None  # the next iteration's come with its observe_cell
+        return super().update(batches, ctx)
+
+
+__all__ = [
+    "BankSelectorCalibrator",
+    "SelectorConfig",
+    "bank_episode",
+    "collect",
+    "fit",
+    "load_selector",
+    "save_selector",
+    "shipped_selector",
+    "train_selector",
+]

@@ -1,0 +1,193 @@
+"""A bank of fading-memory filters, and the choice of which one to report.
+
+No single memory length is right for every regime: forgetting pays under wear and after a
+fault, and costs under bursts and thermal ramps (docs/benchmarks.md). A bank runs one
+mhe_elastic filter per forget in BANK_FORGETS on the same batches and reports one member's
+estimate. The members never see which one is reported, so the cost of every choice at every
+update is known exactly, in simulation: choosing is a supervised problem, not a
+counterfactual one (policies/bank_selector.py fits it).
+
+Each member is scored prequentially: before it takes a batch it predicts the batch's points,
+and the score is the mean squared point error clipped at SCORE_CLIP_M (one outlier or burst
+point counts as at most that). `mhe_bank` reports the member with the lowest EWMA of that
+score (EWMA weight 0.2); for the first WARMUP updates it reports REFERENCE (mhe_fading's
+0.15). `rl_bank` reports the member a learned selector picks from BankFeatures.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from fleetcal.cells.calibration_mdp import IterationContext
+from fleetcal.cells.cell_sim import MeasurementBatch
+from fleetcal.policies.base import CalibrationProblem, Calibrator
+from fleetcal.policies.elastic_kalman import FadingMovingHorizonCalibrator
+from fleetcal.policies.options import check_options
+
+BANK_FORGETS = (0.0, 0.07, 0.15, 0.35)
+REFERENCE = 2  # mhe_fading's forget: reported until the scores mean something
+WARMUP = 3
+SCORE_CLIP_M = 0.5e-3
+SCORE_EWMA = 0.2
+FEATURE_EWMAS = (0.1, 0.2, 0.3)
+_TINY = 1e-12
+#: per-member blocks (relative EWMA and reference level per weight, raw, the rule's choice)
+#: plus six context columns and the neighbours' block with its flag
+N_MEMBERS = len(BANK_FORGETS)
+FEATURE_DIM = len(FEATURE_EWMAS) * (N_MEMBERS + 1) + 2 * N_MEMBERS + 6 + N_MEMBERS + 1
+
+
+def batch_score(predicted: np.ndarray, points: np.ndarray) -> float:
+    """Mean squared point error (m^2) of predicted (n, 3) against points (n, 3), each point's
+    square clipped at SCORE_CLIP_M^2."""
+    d2 = np.sum((predicted - points) ** 2, axis=1)
+    return float(np.mean(np.minimum(d2, SCORE_CLIP_M**2)))
+
+
+class BankScores:
+    """The members' score EWMAs at FEATURE_EWMAS and the features a selector reads."""
+
+    def __init__(self, members: int = N_MEMBERS) -> None:
+        self.members = members
+        self.ewma: list[np.ndarray | None] = [None] * len(FEATURE_EWMAS)
+        self.raw = np.zeros(members)
+        self.updates = 0
+
+    def observe(self, scores: np.ndarray | None) -> None:
+        """This update's scores (M,), or None when no point arrived (the EWMAs hold)."""
+        if scores is None:
+            self.raw = np.zeros(self.members)
+        else:
+            log_s = np.log(scores + _TINY)
+            self.raw = log_s - log_s[REFERENCE]
+            for i, lam in enumerate(FEATURE_EWMAS):
+                e = self.ewma[i]
+                self.ewma[i] = scores.copy() if e is None else (1 - lam) * e + lam * scores
+        self.updates += 1
+
+    def _level(self, i: int) -> np.ndarray:
+        e = self.ewma[i]
+        return np.zeros(self.members) if e is None else e
+
+    def rule_choice(self) -> int:
+        """mhe_bank's choice: the lowest EWMA (weight SCORE_EWMA), REFERENCE while warming up."""
+        if self.updates <= WARMUP:
+            return REFERENCE
+        return int(np.argmin(self._level(FEATURE_EWMAS.index(SCORE_EWMA))))
+
+    def relative(self) -> np.ndarray:
+        """log EWMA (weight 0.1) of each member over the reference's: the neighbours' block."""
+        le = np.log(self._level(0) + _TINY)
+        return le - le[REFERENCE]
+
+    def features(
+        self, ctx: IterationContext, points: int, neighbours: np.ndarray | None
+    ) -> np.ndarray:
+        """(FEATURE_DIM,) float32: per EWMA weight the members' log EWMA relative to the
+        reference and the reference's own level; this batch's raw relative scores; the
+        rule's choice one-hot; context; the mean of the neighbours' relative blocks."""
+        parts = []
+        for i in range(len(FEATURE_EWMAS)):
+            le = np.log(self._level(i) + _TINY)
+            parts += [le - le[REFERENCE], [le[REFERENCE] / 10 + 1.5]]
+        parts += [self.raw, np.eye(self.members)[self.rule_choice()]]
+        parts.append(
+            [
+                ctx.temperature_change_K / 10,
+                ctx.payload_fraction,
+                min(ctx.iteration / 100, 1.0),
+                ctx.lost_fraction,
+                np.log10(ctx.period_s / 60),
+                points / 8,
+            ]
+        )
+        if neighbours is None:
+            parts += [np.zeros(self.members), [0.0]]
+        else:
+            parts += [neighbours, [1.0]]
+        return np.concatenate([np.asarray(p, float) for p in parts]).astype(np.float32)
+
+
+class MemoryBankCalibrator(Calibrator):
+    """`mhe_bank`: the bank with the lowest-score rule (module docstring)."""
+
+    name = "mhe_bank"
+
+    def __init__(self) -> None:
+        check_options("mhe_bank", {})
+
+    def reset(self, problem: CalibrationProblem) -> np.ndarray:
+        x = super().reset(problem)
+        self.members = [FadingMovingHorizonCalibrator(forget=f) for f in BANK_FORGETS]
+        for m in self.members:
+            m.reset(problem)
+        self.scores = BankScores(len(self.members))
+        self.chosen = REFERENCE
+        self.k = 0
+        self._scored_for: list[MeasurementBatch] | None = None
+        self._points = 0
+        self.neighbours: np.ndarray | None = None  # set by a cell's observe step, if any
+        return x
+
+    def score(self, batches: list[MeasurementBatch], ctx: IterationContext | None) -> None:
+        """Score every member on this iteration's batches before any takes them (once)."""
+        if self._scored_for is batches:
+            return
+        n = sum(len(b) for b in batches)
+        scores = None
+        if n:
+            q = np.concatenate([b.q for b in batches])
+            p = np.concatenate([b.points for b in batches])
+            payload = self._payload(ctx)
+            scores = np.array([batch_score(m.predict(q, payload), p) for m in self.members])
+        self.scores.observe(scores)
+        self._points = n
+        self._scored_for = batches
+
+    def current_features(self, ctx: IterationContext) -> np.ndarray:
+        """The selector's input for this iteration (call score first)."""
+        return self.scores.features(ctx, self._points, self.neighbours)
+
+    def _payload(self, ctx: IterationContext | None) -> float:
+        if ctx is None:
+            return 0.0
+        return float(ctx.payload_fraction * self.members[0].ekf.elastic.rated[0])
+
+    def choose(self, ctx: IterationContext) -> int:
+        return self.scores.rule_choice()
+
+    def update(
+        self, batches: list[MeasurementBatch], context: IterationContext | None = None
+    ) -> np.ndarray:
+        ctx = context if context is not None else IterationContext(iteration=self.k, horizon=0)
+        self.score(batches, ctx)
+        self._scored_for = None
+        for m in self.members:
+            m.update(batches, ctx)
+        self.chosen = self.choose(ctx)
+        self.k += 1
+        self.x = self.members[self.chosen].x.copy()
+        return self.x.copy()
+
+    def predict(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
+        return self.members[self.chosen].predict(q, payload_kg)
+
+
+def neighbour_means(relative: Sequence[np.ndarray]) -> list[np.ndarray | None]:
+    """Per arm, the mean of the other arms' relative blocks; None for a single arm."""
+    if len(relative) < 2:
+        return [None] * len(relative)
+    total = np.sum(relative, axis=0)
+    return [(total - r) / (len(relative) - 1) for r in relative]
+
+
+__all__ = [
+    "BANK_FORGETS",
+    "FEATURE_DIM",
+    "BankScores",
+    "MemoryBankCalibrator",
+    "batch_score",
+    "neighbour_means",
+]

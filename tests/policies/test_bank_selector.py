@@ -1,0 +1,107 @@
+"""The learned bank selector: the fit on plain data, the checkpoint, and the same features
+and choices in training (bank_episode) and deployed (`rl_bank` in a cell, neighbours included)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from fleetcal.cells.scenario_loader import load_scenario
+from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.experiments.episode import run_episode
+from fleetcal.policies.bank_selector import (
+    FORMAT,
+    NumpySelector,
+    SelectorConfig,
+    bank_episode,
+    fit,
+    load_selector,
+    save_selector,
+    selector_net,
+    shipped_selector,
+)
+from fleetcal.policies.memory_bank import BANK_FORGETS, FEATURE_DIM
+
+FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
+M = len(BANK_FORGETS)
+
+
+def _synthetic(n: int, seed: int) -> list[tuple]:
+    """Feature 0 says which member is cheap (one of members 0 and 3)."""
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(1, n, FEATURE_DIM)).astype(np.float32)
+    cost = np.ones((1, n, M))
+    cheap = np.where(X[0, :, 0] > 0, 0, 3)
+    cost[0, np.arange(n), cheap] = 0.5
+    return [(X, cost)]
+
+
+def test_fit_learns_which_member_is_cheap():
+    data = _synthetic(4000, 0)
+    net, loss = fit(data, SelectorConfig(epochs=20, seed=0))
+    assert loss < 0.6  # picking the reference always costs 1.0
+    X, cost = _synthetic(500, 1)[0]
+    sel = NumpySelector(net.state_dict())
+    picked = sel.scores(X[0]).argmax(1)
+    assert np.mean(cost[0, np.arange(500), picked]) < 0.55
+
+
+def test_checkpoint_round_trip_and_errors(tmp_path):
+    net = selector_net(16)
+    path = save_selector(net, tmp_path / "s.pt", {"note": "test"})
+    sel, meta = load_selector(path)
+    x = np.random.default_rng(0).normal(size=(5, FEATURE_DIM)).astype(np.float32)
+    with torch.no_grad():
+        ref = net(torch.tensor(x)).numpy()
+    assert np.allclose(sel.scores(x), ref, atol=1e-5) and meta == {"note": "test"}
+    with pytest.raises(FileNotFoundError, match="train-bank"):
+        load_selector(tmp_path / "missing.pt")
+    torch.save({"format": "other"}, tmp_path / "bad.pt")
+    with pytest.raises(ValueError, match=f"bad.pt: not a fleetcal bank selector.*{FORMAT}"):
+        load_selector(tmp_path / "bad.pt")
+    data = torch.load(path, weights_only=True)
+    data["feature_dim"] = FEATURE_DIM + 1
+    torch.save(data, tmp_path / "old.pt")
+    with pytest.raises(ValueError, match="retrain it"):
+        load_selector(tmp_path / "old.pt")
+
+
+def test_deployed_choices_are_the_trained_features_choices(tmp_path):
+    """rl_bank in a 3-arm cell reports, at every update, the member its selector picks from
+    bank_episode's features: training and deployment see the same inputs."""
+    torch.manual_seed(3)
+    net = selector_net(16)
+    path = save_selector(net, tmp_path / "s.pt", {})
+    sel, _ = load_selector(path)
+    loaded = load_scenario("scenarios/suite/shared_disturbance_cell.yaml")
+    X, cost = bank_episode(loaded, 0)
+    picked = sel.scores(X.reshape(-1, FEATURE_DIM)).argmax(1).reshape(X.shape[:2])
+    assert len(set(picked.ravel())) > 1, "the random selector should pick several members"
+    assert X[:, :, -1].all(), "every arm of the cell sees its neighbours"
+    expected = np.take_along_axis(cost, picked[..., None], 2)[..., 0]
+    entry = CalibratorEntry(name="rl_bank", kind="rl_bank", options={"checkpoint": str(path)})
+    res = run_episode(loaded, entry, 0)
+    assert np.array_equal(res.trace_mm[:, 1:], expected)
+
+
+def test_train_bank_command(tmp_path):
+    out = tmp_path / "sel.pt"
+    cmd = [FLEETCAL, "train-bank", "--episodes", "2", "--workers", "1", "--epochs", "1"]
+    proc = subprocess.run([*cmd, "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "wrote" in proc.stdout
+    _, meta = load_selector(out)
+    assert meta["config"]["episodes"] == 2 and meta["rows"] > 0
+    bad = subprocess.run(
+        [FLEETCAL, "train-bank", "--episodes", "0"], capture_output=True, text=True
+    )
+    assert bad.returncode == 2
+    assert bad.stderr.strip().count("\n") == 0 and "--episodes" in bad.stderr
+
+
+def test_shipped_selector_loads():
+    sel, meta = load_selector(shipped_selector())
+    assert meta["config"]["episodes"] >= 800 and len(sel.layers) == 3
