@@ -1,7 +1,8 @@
 # Quickstart: one UR5 on a workspace grid, every effect on, the classic calibrators (the
 # geometric ones, and lm_elastic / ekf_elastic / mhe_elastic that also model joint compliance
-# and backlash; mhe_fading is mhe_elastic with a fading memory) and the shipped RL policy,
-# which steers mhe_elastic, on the same seeds.
+# and backlash; mhe_fading is mhe_elastic with a fading memory; mhe_bank runs four fading
+# memories and reports the one that predicts best) and the two shipped learned calibrators
+# (rl tunes mhe_fading's forgetting; rl_bank picks a member of the bank), on the same seeds.
 # Finishes in well under a minute.
 # Since the unmodelled effects landed (transmission error, hardening stiffness, link bending,
 # tracker registration drift, temperature gradient; docs/scenarios.md) the truth here holds
@@ -24,4 +25,6 @@ calibrators:
   - {name: ekf_elastic, kind: ekf_elastic}
   - {name: mhe_elastic, kind: mhe_elastic}
   - {name: mhe_fading, kind: mhe_fading}
+  - {name: mhe_bank, kind: mhe_bank}
   - {name: rl, kind: rl}
+  - {name: rl_bank, kind: rl_bank}

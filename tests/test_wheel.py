@@ -102,8 +102,8 @@ def test_wheel_installs_and_runs_a_shipped_scenario_outside_the_repo(tmp_path):
     assert str(fresh_site) in listing  # the wheel's own copy, not the repository's
     proc = _run([fleetcal, "run", "quickstart", "--episodes", "1"], elsewhere, timeout=400)
     doc = json.loads((elsewhere / "runs" / "quickstart" / "results.json").read_text())
-    assert len(doc["episodes"]) == 8  # lm, iterative_jacobian, ekf, lm_elastic, ekf_elastic,
-    # mhe_elastic, mhe_fading, rl
+    assert len(doc["episodes"]) == 10  # lm, iterative_jacobian, ekf, lm_elastic, ekf_elastic,
+    # mhe_elastic, mhe_fading, mhe_bank, rl, rl_bank
     assert (elsewhere / "runs" / "quickstart" / "convergence.png").is_file()
     assert "Traceback" not in proc.stderr
 
