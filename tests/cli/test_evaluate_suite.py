@@ -83,7 +83,7 @@ def test_rl_added_later_reuses_the_classics(tmp_path, capsys):
     assert main([*base, "--out", str(out), "--resume"]) == 0
     assert "1 jobs" in capsys.readouterr().out
     second = json.loads((out / "suite.json").read_text())["scenarios"][0]
-    assert [r["row"] for r in second["rows"]][-1] == "rl"
+    assert [r["row"] for r in second["rows"]][-2:] == ["rl", "rl_bank"]
     assert second["rows"][0]["e_t_mm"] == first["rows"][0]["e_t_mm"]  # paired: same worlds
 
 
