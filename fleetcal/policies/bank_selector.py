@@ -36,6 +36,7 @@ from fleetcal.policies.memory_bank import (
     neighbour_means,
 )
 from fleetcal.policies.options import check_options
+from fleetcal.policies.policy_checkpoint import read_checkpoint
 from fleetcal.policies.problem import problem_for
 from fleetcal.policies.regimes import random_regime
 
@@ -188,13 +189,7 @@ def save_selector(net: nn.Sequential, path: Path, metadata: dict[str, Any]) -> P
 
 def load_selector(path: Path) -> tuple[NumpySelector, dict[str, Any]]:
     """The deployed selector; errors name the file and what does not match."""
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"bank selector not found: {path} (train one with `fleetcal train-bank`)"
-        )
-    data = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(f"{path}: not a fleetcal bank selector (expected {FORMAT})")
+    data = read_checkpoint(path, FORMAT, "bank selector", "fleetcal train-bank")
     if data["feature_dim"] != FEATURE_DIM or tuple(data["forgets"]) != BANK_FORGETS:
         raise ValueError(
             f"{path}: trained for {data['feature_dim']} features and forgets {data['forgets']}; "

@@ -195,16 +195,21 @@ def save_actor(actor: Any, path: str | Path, metadata: dict[str, Any]) -> Path:
     return path
 
 
+def read_checkpoint(path: Path, fmt: str, what: str, command: str) -> dict[str, Any]:
+    """The saved dict of a fleetcal file of format fmt; a missing file names the command
+    that writes one, a foreign one the format expected."""
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} not found: {path} (train one with `{command}`)")
+    data = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        raise ValueError(f"{path}: not a fleetcal {what} (expected {fmt})")
+    return data
+
+
 def load_actor(path: str | Path) -> tuple[ActorPolicy, dict[str, Any]]:
     """Rebuild the deterministic actor; errors name the file and what does not match."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"RL policy checkpoint not found: {path} (train one with `fleetcal train`)"
-        )
-    data = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(f"{path}: not a fleetcal RL policy checkpoint (expected {FORMAT})")
+    data = read_checkpoint(path, FORMAT, "RL policy checkpoint", "fleetcal train")
     if data["obs_dim"] != OBS_DIM or data["action_dim"] not in (ACTION_DIM, WINDOW_ACTION_DIM):
         raise ValueError(
             f"{path}: trained for OBS_DIM={data['obs_dim']}, ACTION_DIM={data['action_dim']}; "
