@@ -2,8 +2,9 @@
 
 1. Decision latency per robot, p50/p99: the actor alone in torch and in onnxruntime (the
    exported file, dynamic batch) at batch 1 and batch 64 (per robot = call time / batch).
+   The same for rl_bank's selector (bench/selector.py), numpy as deployed, torch, onnxruntime.
 2. The full update at batch 1: one arm's RLCalibrator.update (steered EKF + features + policy)
-   on real batches of a UR5 episode, p50/p99.
+   on real batches of a UR5 episode, p50/p99; and rl_bank's and mhe_bank's.
 3. Training env throughput against K cells: agent-steps/s of the batched env (one filter call
    across every arm of K cells) and of K one-cell envs stepped one after another, steady state
    with zero actions (world builds at episode resets, ~0.4 s each, and the policy excluded).
@@ -20,6 +21,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from fleetcal.bench.selector import (
+    bank_update_latency,
+    percentiles_us,
+    selector_decision_latency,
+)
 from fleetcal.cells.cell_sim import CellSimulation
 from fleetcal.cells.iteration_context import contexts_for
 from fleetcal.cells.scenario_loader import scenario_from_text
@@ -27,11 +33,13 @@ from fleetcal.cells.steered_cell import SteeredCells
 from fleetcal.cells.steered_ekf import ESTIMATORS
 from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM, WINDOW_ACTION_DIM
 from fleetcal.experiments.provenance import stamp
+from fleetcal.policies.bank_selector import shipped_selector
 from fleetcal.policies.onnx_export import export_onnx
 from fleetcal.policies.policy_checkpoint import load_actor, shipped_checkpoint
 from fleetcal.policies.problem import problem_for
 from fleetcal.policies.regimes import FixedWorld
 from fleetcal.policies.rl_calibrator import RLCalibrator
+from fleetcal.policies.selector_onnx import export_selector_onnx
 
 UPDATE_SCENARIO = """
 name: bench_policy
@@ -43,11 +51,6 @@ cell:
 poses: {program: grid, per_iteration: 8, count: 64}
 validation: {count: 5, iso_cycles: 2}
 """
-
-
-def _percentiles(samples_s: list[float], per: int) -> dict[str, float]:
-    us = np.asarray(samples_s) * 1e6 / per
-    return {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99))}
 
 
 def decision_latency(checkpoint: Path, onnx_path: Path, reps: int) -> dict[str, dict]:
@@ -75,7 +78,7 @@ def decision_latency(checkpoint: Path, onnx_path: Path, reps: int) -> dict[str, 
                     t0 = time.perf_counter()
                     fn()
                     ts.append(time.perf_counter() - t0)
-            out[f"{name}_batch{batch}"] = _percentiles(ts, batch)
+            out[f"{name}_batch{batch}"] = percentiles_us(ts, batch)
     return out
 
 
@@ -91,7 +94,7 @@ def update_latency(checkpoint: Path, iterations: int) -> dict[str, float]:
         t0 = time.perf_counter()
         cal.update(out.batches[0], ctx)
         ts.append(time.perf_counter() - t0)
-    return _percentiles(ts[5:], 1)
+    return percentiles_us(ts[5:], 1)
 
 
 STEADY = """
@@ -149,12 +152,17 @@ def env_throughput(
 def main_from_args(args: argparse.Namespace) -> int:
     ckpt = args.checkpoint or shipped_checkpoint()
     args.out.mkdir(parents=True, exist_ok=True)
+    selector = args.selector or shipped_selector()
     onnx_path = export_onnx(ckpt, args.out / "policy.onnx")
     report = {
         "provenance": stamp(),
         "checkpoint": str(ckpt),
         "decision": decision_latency(ckpt, onnx_path, args.reps),
         "update_batch1": update_latency(ckpt, args.updates),
+        "selector_decision": selector_decision_latency(
+            selector, export_selector_onnx(selector, args.out / "bank_selector.onnx"), args.reps
+        ),
+        "bank_update_batch1": bank_update_latency(UPDATE_SCENARIO, selector, args.updates),
         "env": env_throughput(
             [int(k) for k in args.cells.split(",")],
             args.env_steps,
@@ -168,6 +176,13 @@ def main_from_args(args: argparse.Namespace) -> int:
         f"full update (EKF + policy), batch 1: p50 {u['p50_us'] / 1e3:.3f} ms, "
         f"p99 {u['p99_us'] / 1e3:.3f} ms"
     )
+    for case, v in report["selector_decision"].items():
+        print(f"selector {case:<20} p50 {v['p50_us']:8.2f} us/robot  p99 {v['p99_us']:8.2f}")
+    for name, v in report["bank_update_batch1"].items():
+        print(
+            f"full update ({name}), batch 1: p50 {v['p50_us'] / 1e3:.3f} ms, "
+            f"p99 {v['p99_us'] / 1e3:.3f} ms"
+        )
     for r in report["env"]:
         print(
             f"env K={r['cells']:>3} cells ({r['arms']:>3} arms): batched "

@@ -16,6 +16,7 @@ def _run(args: argparse.Namespace) -> int:
 def add_bench_policy(bench_subparsers: argparse._SubParsersAction) -> None:
     p = bench_subparsers.add_parser("policy", help="learned calibrator latency and env speed")
     p.add_argument("--checkpoint", type=Path, help="policy file (default: the shipped one)")
+    p.add_argument("--selector", type=Path, help="bank selector file (default: the shipped one)")
     p.add_argument("--reps", type=int, default=2000, help="timed decisions per case")
     p.add_argument("--updates", type=int, default=200, help="timed full updates")
     p.add_argument("--cells", default="1,4,16", help="env throughput: comma-separated K")

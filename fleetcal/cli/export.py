@@ -1,4 +1,5 @@
-"""`fleetcal export`: the trained policy as ONNX with a dynamic batch axis."""
+"""`fleetcal export`: a trained model as ONNX with a dynamic batch axis (the RL policy, or
+with --bank-selector the memory bank's selector)."""
 
 from __future__ import annotations
 
@@ -7,20 +8,43 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    e = subparsers.add_parser("export", help="export the RL policy to ONNX (dynamic batch axis)")
-    e.add_argument("--checkpoint", type=Path, help="policy file (default: the shipped one)")
+    e = subparsers.add_parser(
+        "export", help="export the RL policy or the bank selector to ONNX (dynamic batch axis)"
+    )
+    e.add_argument("--checkpoint", type=Path, help="file to export (default: the shipped one)")
+    e.add_argument(
+        "--bank-selector",
+        action="store_true",
+        help="export rl_bank's selector (fleetcal train-bank) instead of the RL policy",
+    )
     e.add_argument("--onnx", type=Path, required=True, help="output .onnx path")
     e.set_defaults(func=_export)
 
 
 def _export(args: argparse.Namespace) -> int:
-    from fleetcal.policies.onnx_export import export_onnx
-    from fleetcal.policies.policy_checkpoint import shipped_checkpoint
+    if args.bank_selector:
+        from fleetcal.policies.bank_selector import shipped_selector
+        from fleetcal.policies.selector_onnx import INPUT, export_selector_onnx
 
-    ckpt = args.checkpoint or shipped_checkpoint()
+        ckpt, export, name = args.checkpoint or shipped_selector(), export_selector_onnx, INPUT
+        shape = "[batch, features]"
+    else:
+        from fleetcal.policies.onnx_export import INPUT, export_onnx
+        from fleetcal.policies.policy_checkpoint import shipped_checkpoint
+
+        ckpt, export, name, shape = (
+            args.checkpoint or shipped_checkpoint(),
+            export_onnx,
+            INPUT,
+            "[batch, obs_dim]",
+        )
     if not ckpt.is_file():
         print(f"{ckpt}: --checkpoint file not found")
         return 2
-    out = export_onnx(ckpt, args.onnx)
-    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB), input 'obs' [batch, obs_dim]")
+    try:
+        out = export(ckpt, args.onnx)
+    except ValueError as exc:
+        print(exc)
+        return 2
+    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB), input '{name}' {shape}")
     return 0

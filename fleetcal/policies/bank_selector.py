@@ -187,14 +187,21 @@ def save_selector(net: nn.Sequential, path: Path, metadata: dict[str, Any]) -> P
     return path
 
 
-def load_selector(path: Path) -> tuple[NumpySelector, dict[str, Any]]:
-    """The deployed selector; errors name the file and what does not match."""
+def read_selector(path: Path) -> dict[str, Any]:
+    """A selector file's saved dict, checked against this fleetcal's features and members;
+    errors name the file and what does not match."""
     data = read_checkpoint(path, FORMAT, "bank selector", "fleetcal train-bank")
     if data["feature_dim"] != FEATURE_DIM or tuple(data["forgets"]) != BANK_FORGETS:
         raise ValueError(
             f"{path}: trained for {data['feature_dim']} features and forgets {data['forgets']}; "
             f"this fleetcal has {FEATURE_DIM} and {list(BANK_FORGETS)} (retrain it)"
         )
+    return data
+
+
+def load_selector(path: Path) -> tuple[NumpySelector, dict[str, Any]]:
+    """The deployed selector and its metadata."""
+    data = read_selector(path)
     return NumpySelector(data["state"]), dict(data["metadata"])
 
 
@@ -261,6 +268,7 @@ __all__ = [
     "collect",
     "fit",
     "load_selector",
+    "read_selector",
     "save_selector",
     "shipped_selector",
     "train_selector",
