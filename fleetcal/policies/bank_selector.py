@@ -5,8 +5,9 @@ both robots). Every arm runs the bank; at every update the features (memory_bank
 no truth) and each member's validation error after the update are recorded. Because members
 never see the choice, those errors are the exact cost of each choice. A small MLP is fitted
 to minimise the expected cost under its softmax, each sample's costs divided by the
-reference member's (so every update weighs alike, as E_T ratios do), clipped at COST_CLIP.
-Deployed, it reports the member of highest score.
+reference member's (so every update weighs alike, as E_T ratios do), clipped at COST_CLIP;
+the best of a few restarts by that cost is kept. Deployed, it reports the member of highest
+score.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from fleetcal.policies.memory_bank import (
 from fleetcal.policies.options import check_options
 from fleetcal.policies.policy_checkpoint import read_checkpoint
 from fleetcal.policies.problem import problem_for
-from fleetcal.policies.regimes import random_regime
+from fleetcal.policies.regimes import RegimeRanges, random_regime
 
 FORMAT = "fleetcal-bank-selector/1"
 EPISODE_OFFSET = 2_000_000  # training worlds: never a suite seed (900000+) or validation episode
@@ -59,6 +60,8 @@ class SelectorConfig:
     batch: int = 512
     seed: int = 0
     workers: int = 2
+    regimes: dict[str, Any] | None = None  # RegimeRanges overrides for the training worlds
+    restarts: int = 3
 
 
 def selector_net(hidden: int) -> nn.Sequential:
@@ -126,16 +129,17 @@ def observe_bank_cell(
         c.neighbours = m
 
 
-def _regime_job(job: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    n_arms, episode = job
-    return bank_episode(random_regime(n_arms, episode), episode)
+def _regime_job(job: tuple[int, int, RegimeRanges]) -> tuple[np.ndarray, np.ndarray]:
+    n_arms, episode, ranges = job
+    return bank_episode(random_regime(n_arms, episode, ranges), episode)
 
 
 def collect(cfg: SelectorConfig, log: Callable[[str], None] = print) -> list[tuple]:
     """cfg.episodes regime worlds (1-4 arms, drawn from cfg.seed) in cfg.workers processes."""
     rng = np.random.default_rng(cfg.seed)
+    ranges = RegimeRanges.from_dict(cfg.regimes)
     jobs = [
-        (int(rng.integers(1, 5)), EPISODE_OFFSET + cfg.seed * 100_000 + i)
+        (int(rng.integers(1, 5)), EPISODE_OFFSET + cfg.seed * 100_000 + i, ranges)
         for i in range(cfg.episodes)
     ]
     t0 = time.perf_counter()
@@ -150,16 +154,18 @@ def collect(cfg: SelectorConfig, log: Callable[[str], None] = print) -> list[tup
     return out
 
 
-def fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Sequential, float]:
-    """The MLP minimising the mean expected relative cost; returns it and its last loss."""
+def _design(data: list[tuple]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Features (N, FEATURE_DIM) and clipped relative costs (N, M) of recorded episodes."""
     X = torch.tensor(np.concatenate([x.reshape(-1, FEATURE_DIM) for x, _ in data]))
     rel = [c / np.maximum(c[..., [REFERENCE]], 1e-6) for _, c in data]
     C = torch.tensor(np.concatenate([r.reshape(-1, r.shape[-1]) for r in rel]), dtype=torch.float32)
-    C = C.clamp(max=COST_CLIP)
-    torch.manual_seed(cfg.seed)
+    return X, C.clamp(max=COST_CLIP)
+
+
+def _fit_once(X: torch.Tensor, C: torch.Tensor, cfg: SelectorConfig, seed: int) -> nn.Sequential:
+    torch.manual_seed(seed)
     net = selector_net(cfg.hidden)
     opt = torch.optim.Adam(net.parameters(), cfg.lr, weight_decay=cfg.weight_decay)
-    loss = torch.tensor(float("nan"))
     for _ in range(cfg.epochs):
         perm = torch.randperm(len(X))
         for i in range(0, len(X), cfg.batch):
@@ -168,7 +174,29 @@ def fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Sequential, float]:
             opt.zero_grad()
             loss.backward()
             opt.step()
-    return net, float(loss.detach())
+    return net
+
+
+def expected_cost(net: nn.Sequential, X: torch.Tensor, C: torch.Tensor) -> float:
+    """The fit's objective over the whole set: mean expected relative cost under the softmax."""
+    with torch.no_grad():
+        return float((torch.softmax(net(X), 1) * C).sum(1).mean())
+
+
+def fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Sequential, list[float]]:
+    """The MLP minimising the mean expected relative cost, best of cfg.restarts seeds (cfg.seed,
+    cfg.seed + 1, ...) by that cost on the training set: the objective has poor local optima
+    (a fit that nearly always reports the reference member, measured in the selector card).
+    Returns the net and every restart's cost."""
+    X, C = _design(data)
+    best, costs = None, []
+    for r in range(cfg.restarts):
+        net = _fit_once(X, C, cfg, cfg.seed + r)
+        costs.append(expected_cost(net, X, C))
+        if costs[-1] == min(costs):
+            best = net
+    assert best is not None
+    return best, costs
 
 
 def save_selector(net: nn.Sequential, path: Path, metadata: dict[str, Any]) -> Path:
@@ -209,15 +237,19 @@ def train_selector(out: Path, cfg: SelectorConfig, log: Callable[[str], None] = 
     """Collect, fit and write the selector; returns its metadata."""
     t0 = time.perf_counter()
     data = collect(cfg, log)
-    net, loss = fit(data, cfg)
+    net, costs = fit(data, cfg)
     meta = {
         "config": cfg.__dict__,
-        "final_loss": loss,
+        "restart_costs": costs,
+        "final_loss": min(costs),
         "rows": int(sum(x.shape[0] * x.shape[1] for x, _ in data)),
         "wall_s": round(time.perf_counter() - t0, 1),
     }
     save_selector(net, out, meta)
-    log(f"bank selector: expected relative cost {loss:.4f} on the last batch; wrote {out}")
+    log(
+        f"bank selector: expected relative cost {min(costs):.4f} on the training set "
+        f"(restarts: {', '.join(f'{c:.4f}' for c in costs)}); wrote {out}"
+    )
     return meta
 
 
@@ -266,6 +298,7 @@ __all__ = [
     "SelectorConfig",
     "bank_episode",
     "collect",
+    "expected_cost",
     "fit",
     "load_selector",
     "read_selector",

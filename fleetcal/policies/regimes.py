@@ -46,6 +46,11 @@ class RegimeRanges:
     p_vibration: float = 0.2
     validation_count: int = 12
     spacing_m: tuple[float, float] = (1.3, 2.2)
+    # Production paths (off by default, and then not drawn, so the RL policy's worlds stay
+    # as they were): a trajectory program gets this chance of a short repeating cycle
+    # (trajectory_cycle poses) carrying a part for half of it, up to 0.6 of rated payload.
+    p_production_path: float = 0.0
+    trajectory_cycle: tuple[int, int] = (6, 16)
 
     @staticmethod
     def from_dict(d: dict[str, Any] | None) -> RegimeRanges:
@@ -144,6 +149,17 @@ def regime_dict(n_arms: int, episode: int, r: RegimeRanges = RegimeRanges()) -> 
                 "amplitude_um": float(rng.uniform(10.0, 60.0)),
             }
         )
+    tracker_outliers = float(np.exp(rng.uniform(*np.log(r.outlier_rate))))
+    backlash = float(rng.uniform(0.0, 0.5))
+    poses: dict[str, Any] = {
+        "program": program,
+        "count": 64,
+        "per_iteration": int(rng.integers(r.per_iteration[0], r.per_iteration[1] + 1)),
+    }
+    if program == "trajectory" and r.p_production_path and rng.random() < r.p_production_path:
+        lightest = min(RATED_KG[m] for m in models)
+        poses["count"] = int(rng.integers(r.trajectory_cycle[0], r.trajectory_cycle[1] + 1))
+        poses["cycle_payload_kg"] = round(float(rng.uniform(0.0, 0.6 * lightest)), 3)
     return {
         "name": f"regime_{n_arms}arm_{episode}",
         "seed": int(episode % 2**31),
@@ -152,22 +168,15 @@ def regime_dict(n_arms: int, episode: int, r: RegimeRanges = RegimeRanges()) -> 
         "iteration_period_s": period,
         "cell": {
             "robots": robots,
-            "tracker": {
-                "outlier_rate": float(np.exp(rng.uniform(*np.log(r.outlier_rate)))),
-                "position_m": [2.5, 0.0, 1.0],
-            },
+            "tracker": {"outlier_rate": tracker_outliers, "position_m": [2.5, 0.0, 1.0]},
         },
         "effects": {
             "wear": {
                 "offset_deg_per_sqrt_h": wear,
-                "backlash_arcmin_per_h": float(rng.uniform(0.0, 0.5)),
+                "backlash_arcmin_per_h": backlash,
             }
         },
-        "poses": {
-            "program": program,
-            "count": 64,
-            "per_iteration": int(rng.integers(r.per_iteration[0], r.per_iteration[1] + 1)),
-        },
+        "poses": poses,
         "validation": {"count": r.validation_count, "iso_cycles": 2},
         "disturbances": dist,
         "calibrators": [{"name": "ekf", "kind": "ekf"}],

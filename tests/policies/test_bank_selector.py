@@ -17,6 +17,7 @@ from fleetcal.policies.bank_selector import (
     NumpySelector,
     SelectorConfig,
     bank_episode,
+    expected_cost,
     fit,
     load_selector,
     save_selector,
@@ -41,8 +42,11 @@ def _synthetic(n: int, seed: int) -> list[tuple]:
 
 def test_fit_learns_which_member_is_cheap():
     data = _synthetic(4000, 0)
-    net, loss = fit(data, SelectorConfig(epochs=20, seed=0))
-    assert loss < 0.6  # picking the reference always costs 1.0
+    net, costs = fit(data, SelectorConfig(epochs=20, seed=0, restarts=2))
+    assert len(costs) == 2 and min(costs) < 0.6  # picking the reference always costs 1.0
+    X_all = torch.tensor(data[0][0][0])
+    C_all = torch.tensor(data[0][1][0], dtype=torch.float32)
+    assert expected_cost(net, X_all, C_all) == pytest.approx(min(costs))  # the best restart
     X, cost = _synthetic(500, 1)[0]
     sel = NumpySelector(net.state_dict())
     picked = sel.scores(X[0]).argmax(1)

@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from fleetcal.cells.scenario_loader import load_scenario
-from fleetcal.policies.regimes import RegimeRanges, random_regime, regime_dict
+from fleetcal.policies.regimes import RATED_KG, RegimeRanges, random_regime, regime_dict
 
 
 def test_regimes_are_reproducible_and_differ_between_episodes():
@@ -57,3 +57,27 @@ def test_a_regime_written_as_a_scenario_file_loads_the_same(tmp_path):
         direct = random_regime(n_arms, episode)
         assert from_file.scenario.model_dump() == direct.scenario.model_dump()
         assert [a.name for a in from_file.robots] == [a.name for a in direct.robots]
+
+
+def test_production_paths_add_draws_only_after_every_other_one():
+    """Turned on, a trajectory world gets a short cycle carrying a part; everything else the
+    episode draws is what it draws with them off (the RL policy's worlds are unchanged)."""
+    on = RegimeRanges(p_production_path=1.0)
+    seen = 0
+    for ep in range(80):
+        base, prod = regime_dict(2, ep), regime_dict(2, ep, on)
+        assert "cycle_payload_kg" not in base["poses"]
+        if base["poses"]["program"] != "trajectory":
+            assert prod == base
+            continue
+        seen += 1
+        poses = prod.pop("poses")
+        assert {k: v for k, v in base.items() if k != "poses"} == prod
+        assert on.trajectory_cycle[0] <= poses["count"] <= on.trajectory_cycle[1]
+        lightest = min(RATED_KG[rb["model"]] for rb in base["cell"]["robots"])
+        assert 0.0 <= poses["cycle_payload_kg"] <= 0.6 * lightest
+        assert poses["per_iteration"] == base["poses"]["per_iteration"]
+    assert seen >= 5
+    random_regime(
+        2, next(e for e in range(80) if regime_dict(2, e)["poses"]["program"] == "trajectory"), on
+    )
