@@ -25,7 +25,35 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     t.add_argument(
         "--restarts", type=int, default=3, help="fits from seeds seed.., best kept (%(default)s)"
     )
+    t.add_argument(
+        "--regimes",
+        type=Path,
+        metavar="YAML",
+        help="regime-range overrides for the training worlds (keys of policies.regimes."
+        "RegimeRanges, e.g. p_production_path: 0.5)",
+    )
     t.set_defaults(func=_train_bank)
+
+
+def _read_regimes(path: Path) -> dict:
+    """The overrides file as a checked dict; every problem names the file and the key."""
+    import yaml
+
+    from fleetcal.policies.regimes import RegimeRanges
+
+    if not path.is_file():
+        raise ConfigError(path, "--regimes", "file not found")
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(path, "--regimes", f"not YAML: {exc}".splitlines()[0]) from exc
+    if not isinstance(doc, dict):
+        raise ConfigError(path, "--regimes", "expected a mapping of RegimeRanges keys")
+    try:
+        RegimeRanges.from_dict(doc)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(path, "regimes", str(exc)) from exc
+    return doc
 
 
 def _train_bank(args: argparse.Namespace) -> int:
@@ -44,6 +72,7 @@ def _train_bank(args: argparse.Namespace) -> int:
         seed=args.seed,
         workers=args.workers,
         restarts=args.restarts,
+        regimes=_read_regimes(args.regimes) if args.regimes else None,
     )
     train_selector(args.out, cfg)
     return 0

@@ -61,7 +61,37 @@ class RegimeRanges:
         unknown = sorted(set(d) - set(known))
         if unknown:
             raise ValueError(f"regimes: unknown key(s) {unknown}; valid: {sorted(known)}")
+        for key, value in d.items():
+            _check_range(key, value, known[key])
         return replace(base, **{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+
+CHOICES = ("programs", "periods_s")  # drawn from the list; every other tuple is (low, high)
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _check_range(key: str, value: Any, default: Any) -> None:
+    """One override against its default's shape; the message names the key and the shape."""
+    if isinstance(default, tuple):
+        if not isinstance(value, list | tuple) or not value:
+            kind = "a non-empty list" if key in CHOICES else "a [low, high] pair"
+            raise ValueError(f"regimes: {key} expected {kind}, got {value!r}")
+        want = str if isinstance(default[0], str) else None
+        ok = all(isinstance(v, str) if want else _is_number(v) for v in value)
+        if key not in CHOICES:
+            ok = ok and len(value) == 2 and value[0] <= value[1]
+        if not ok:
+            what = "strings" if want else "numbers"
+            shape = f"a non-empty list of {what}" if key in CHOICES else "a [low, high] pair"
+            raise ValueError(f"regimes: {key} expected {shape}, got {value!r}")
+    elif isinstance(default, int):
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise ValueError(f"regimes: {key} expected an integer, got {value!r}")
+    elif not _is_number(value):
+        raise ValueError(f"regimes: {key} expected a number, got {value!r}")
 
 
 def regime_dict(n_arms: int, episode: int, r: RegimeRanges = RegimeRanges()) -> dict[str, Any]:

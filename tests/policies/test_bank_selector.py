@@ -106,6 +106,26 @@ def test_train_bank_command(tmp_path):
     assert bad.stderr.strip().count("\n") == 0 and "--episodes" in bad.stderr
 
 
+def test_train_bank_regimes_file(tmp_path):
+    """Overrides reach the training worlds' ranges; a bad key names the file and the key."""
+    good = tmp_path / "ranges.yaml"
+    good.write_text("p_production_path: 0.5\nperiods_s: [60, 300]\n")
+    out = tmp_path / "sel.pt"
+    cmd = [FLEETCAL, "train-bank", "--episodes", "1", "--workers", "1", "--epochs", "1"]
+    cmd += ["--restarts", "1", "--out", str(out)]
+    proc = subprocess.run([*cmd, "--regimes", str(good)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert load_selector(out)[1]["config"]["regimes"] == {
+        "p_production_path": 0.5,
+        "periods_s": [60, 300],
+    }
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("p_productoin_path: 0.5\n")
+    proc = subprocess.run([*cmd, "--regimes", str(bad)], capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.strip().count("\n") == 0
+    assert "bad.yaml" in proc.stderr and "p_productoin_path" in proc.stderr
+
+
 def test_shipped_selector_loads():
     sel, meta = load_selector(shipped_selector())
     assert meta["config"]["episodes"] >= 800 and len(sel.layers) == 3

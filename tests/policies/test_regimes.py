@@ -81,3 +81,23 @@ def test_production_paths_add_draws_only_after_every_other_one():
     random_regime(
         2, next(e for e in range(80) if regime_dict(2, e)["poses"]["program"] == "trajectory"), on
     )
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ({"horizon": 5}, "horizon expected a \\[low, high\\] pair, got 5"),
+        ({"thermal_K": [12.0, 2.0]}, "thermal_K expected a \\[low, high\\] pair"),
+        ({"programs": ["grid", 3]}, "programs expected a non-empty list of strings"),
+        ({"p_thermal": "often"}, "p_thermal expected a number"),
+        ({"validation_count": 2.5}, "validation_count expected an integer"),
+    ],
+)
+def test_range_overrides_of_the_wrong_shape_are_errors(override, message):
+    with pytest.raises(ValueError, match=message):
+        RegimeRanges.from_dict(override)
+
+
+def test_range_overrides_of_the_right_shape_apply():
+    r = RegimeRanges.from_dict({"periods_s": [60, 300], "p_thermal": 1, "horizon": [5, 6]})
+    assert r.periods_s == (60, 300) and r.p_thermal == 1 and r.horizon == (5, 6)
