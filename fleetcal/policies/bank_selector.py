@@ -41,9 +41,10 @@ from fleetcal.policies.policy_checkpoint import read_checkpoint
 from fleetcal.policies.problem import problem_for
 from fleetcal.policies.regimes import RegimeRanges, random_regime
 
-FORMAT = "fleetcal-bank-selector/1"
+FORMAT = "fleetcal-bank-selector/2"  # /2: standardised inputs, the estimates' parting block
 EPISODE_OFFSET = 2_000_000  # training worlds: never a suite seed (900000+) or validation episode
 COST_CLIP = 5.0
+STD_FLOOR = 1e-3
 
 
 def shipped_selector() -> Path:
@@ -74,17 +75,35 @@ def selector_net(hidden: int) -> nn.Sequential:
     )
 
 
+@dataclass(frozen=True)
+class Standardiser:
+    """Per-feature mean and std of the training features: the parting block and the scores'
+    block differ in scale by orders, and unscaled they stall the fit (selector card)."""
+
+    mean: np.ndarray
+    std: np.ndarray
+
+    @staticmethod
+    def of(X: torch.Tensor) -> Standardiser:
+        std = X.std(0).clamp(min=STD_FLOOR)
+        return Standardiser(X.mean(0).numpy().astype(np.float32), std.numpy().astype(np.float32))
+
+    def apply(self, x: np.ndarray) -> np.ndarray:
+        return (np.asarray(x, np.float32) - self.mean) / self.std
+
+
 class NumpySelector:
     """The fitted MLP in float32 numpy: one arm's choice costs a few microseconds."""
 
-    def __init__(self, state: dict[str, torch.Tensor]) -> None:
+    def __init__(self, state: dict[str, torch.Tensor], standardiser: Standardiser) -> None:
+        self.standardiser = standardiser
         self.layers = [
             (state[f"{i}.weight"].numpy().T.copy(), state[f"{i}.bias"].numpy().copy())
             for i in (0, 2, 4)
         ]
 
     def scores(self, x: np.ndarray) -> np.ndarray:
-        h = np.asarray(x, np.float32)
+        h = self.standardiser.apply(x)
         for i, (w, b) in enumerate(self.layers):
             h = h @ w + b
             if i < len(self.layers) - 1:
@@ -94,7 +113,8 @@ class NumpySelector:
 
 def bank_episode(loaded: LoadedScenario, episode: int) -> tuple[np.ndarray, np.ndarray]:
     """One episode of the bank on every arm: features (A, K, FEATURE_DIM) and each member's
-    validation E_rms after each update (A, K, M)."""
+    validation E_rms after each update (A, K, M). The features are read as rl_bank reads
+    them: scores before the members take the batch, the estimates' parting after."""
     sim = CellSimulation(loaded, episode)
     A, K = sim.n_arms, loaded.scenario.iterations
     cals = [MemoryBankCalibrator() for _ in range(A)]
@@ -107,8 +127,8 @@ def bank_episode(loaded: LoadedScenario, episode: int) -> tuple[np.ndarray, np.n
         ctxs = contexts_for(sim, out)
         observe_bank_cell(cals, out.batches, ctxs)
         for a, c in enumerate(cals):
-            X[a, k] = c.current_features(ctxs[a])
             c.update(out.batches[a], ctxs[a])
+            X[a, k] = c.current_features(ctxs[a])
             payload = float(out.payload_declared_kg[a])
             for j, m in enumerate(c.members):
                 pred = m.predict(sim.validation_q[a], payload)
@@ -183,12 +203,14 @@ def expected_cost(net: nn.Sequential, X: torch.Tensor, C: torch.Tensor) -> float
         return float((torch.softmax(net(X), 1) * C).sum(1).mean())
 
 
-def fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Sequential, list[float]]:
+def fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Sequential, Standardiser, list[float]]:
     """The MLP minimising the mean expected relative cost, best of cfg.restarts seeds (cfg.seed,
     cfg.seed + 1, ...) by that cost on the training set: the objective has poor local optima
     (a fit that nearly always reports the reference member, measured in the selector card).
-    Returns the net and every restart's cost."""
+    Returns the net, its input standardiser and every restart's cost."""
     X, C = _design(data)
+    standardiser = Standardiser.of(X)
+    X = torch.from_numpy(standardiser.apply(X.numpy()))
     best, costs = None, []
     for r in range(cfg.restarts):
         net = _fit_once(X, C, cfg, cfg.seed + r)
@@ -196,10 +218,12 @@ def fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Sequential, list[flo
         if costs[-1] == min(costs):
             best = net
     assert best is not None
-    return best, costs
+    return best, standardiser, costs
 
 
-def save_selector(net: nn.Sequential, path: Path, metadata: dict[str, Any]) -> Path:
+def save_selector(
+    net: nn.Sequential, standardiser: Standardiser, path: Path, metadata: dict[str, Any]
+) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().float().clone() for k, v in net.state_dict().items()}
     torch.save(
@@ -208,6 +232,8 @@ def save_selector(net: nn.Sequential, path: Path, metadata: dict[str, Any]) -> P
             "feature_dim": FEATURE_DIM,
             "forgets": list(BANK_FORGETS),
             "state": state,
+            "feature_mean": torch.from_numpy(standardiser.mean),
+            "feature_std": torch.from_numpy(standardiser.std),
             "metadata": metadata,
         },
         path,
@@ -230,14 +256,19 @@ def read_selector(path: Path) -> dict[str, Any]:
 def load_selector(path: Path) -> tuple[NumpySelector, dict[str, Any]]:
     """The deployed selector and its metadata."""
     data = read_selector(path)
-    return NumpySelector(data["state"]), dict(data["metadata"])
+    return NumpySelector(data["state"], standardiser_of(data)), dict(data["metadata"])
+
+
+def standardiser_of(data: dict[str, Any]) -> Standardiser:
+    """A read selector file's input standardiser."""
+    return Standardiser(data["feature_mean"].numpy(), data["feature_std"].numpy())
 
 
 def train_selector(out: Path, cfg: SelectorConfig, log: Callable[[str], None] = print) -> dict:
     """Collect, fit and write the selector; returns its metadata."""
     t0 = time.perf_counter()
     data = collect(cfg, log)
-    net, costs = fit(data, cfg)
+    net, standardiser, costs = fit(data, cfg)
     meta = {
         "config": cfg.__dict__,
         "restart_costs": costs,
@@ -245,7 +276,7 @@ def train_selector(out: Path, cfg: SelectorConfig, log: Callable[[str], None] = 
         "rows": int(sum(x.shape[0] * x.shape[1] for x, _ in data)),
         "wall_s": round(time.perf_counter() - t0, 1),
     }
-    save_selector(net, out, meta)
+    save_selector(net, standardiser, out, meta)
     log(
         f"bank selector: expected relative cost {min(costs):.4f} on the training set "
         f"(restarts: {', '.join(f'{c:.4f}' for c in costs)}); wrote {out}"
@@ -281,21 +312,22 @@ class BankSelectorCalibrator(MemoryBankCalibrator):
         observe_bank_cell(cell, batches, contexts)
 
     def choose(self, ctx: IterationContext) -> int:
-        return int(np.argmax(self.selector.scores(self._features)))
+        """Called once the members have taken the batch (MemoryBankCalibrator.update)."""
+        self.features = self.current_features(ctx)
+        return int(np.argmax(self.selector.scores(self.features)))
 
     def update(
         self, batches: list[MeasurementBatch], context: IterationContext | None = None
     ) -> np.ndarray:
-        ctx = context if context is not None else IterationContext(iteration=self.k, horizon=0)
-        self.score(batches, ctx)
-        self._features = self.current_features(ctx)
+        x = super().update(batches, context)
         self.neighbours = None  # the next iteration's come with its observe_cell
-        return super().update(batches, ctx)
+        return x
 
 
 __all__ = [
     "BankSelectorCalibrator",
     "SelectorConfig",
+    "Standardiser",
     "bank_episode",
     "collect",
     "expected_cost",

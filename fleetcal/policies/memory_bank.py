@@ -11,7 +11,9 @@ Each member is scored prequentially: before it takes a batch it predicts the bat
 and the score is the mean squared point error clipped at SCORE_CLIP_M (one outlier or burst
 point counts as at most that). `mhe_bank` reports the member with the lowest EWMA of that
 score (EWMA weight 0.2); for the first WARMUP updates it reports REFERENCE (mhe_fading's
-0.15). `rl_bank` reports the member a learned selector picks from BankFeatures.
+0.15). `rl_bank` reports the member a learned selector picks from the scores' features and
+from where the updated members' estimates part (estimate_parting): scores alone cannot tell
+a thermal ramp, where memory pays, from wear, where forgetting does.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ import numpy as np
 
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
+from fleetcal.cells.params import ANGULAR, N_PARAMS, index
+from fleetcal.cells.robot import N_JOINTS
 from fleetcal.policies.base import CalibrationProblem, Calibrator
 from fleetcal.policies.elastic_kalman import FadingMovingHorizonCalibrator
 from fleetcal.policies.options import check_options
@@ -36,7 +40,15 @@ _TINY = 1e-12
 #: per-member blocks (relative EWMA and reference level per weight, raw, the rule's choice)
 #: plus six context columns and the neighbours' block with its flag
 N_MEMBERS = len(BANK_FORGETS)
-FEATURE_DIM = len(FEATURE_EWMAS) * (N_MEMBERS + 1) + 2 * N_MEMBERS + 6 + N_MEMBERS + 1
+SCORE_FEATURE_DIM = len(FEATURE_EWMAS) * (N_MEMBERS + 1) + 2 * N_MEMBERS + 6 + N_MEMBERS + 1
+#: where each member's estimate parts from the reference's, in three parameter groups: joint
+#: zero offsets (wear and faults move these), the other angles, and the lengths (a thermal
+#: ramp moves these); floors in rad, rad and m (below them a difference counts as none)
+_THETA = np.zeros(N_PARAMS, bool)
+_THETA[[index(j, "dtheta") for j in range(N_JOINTS)]] = True
+PARTING_GROUPS = ((_THETA, 1e-5), (ANGULAR & ~_THETA, 1e-5), (~ANGULAR, 1e-6))
+PARTING_DIM = len(PARTING_GROUPS) * (N_MEMBERS - 1)
+FEATURE_DIM = SCORE_FEATURE_DIM + PARTING_DIM
 
 
 def batch_score(predicted: np.ndarray, points: np.ndarray) -> float:
@@ -85,7 +97,7 @@ class BankScores:
     def features(
         self, ctx: IterationContext, points: int, neighbours: np.ndarray | None
     ) -> np.ndarray:
-        """(FEATURE_DIM,) float32: per EWMA weight the members' log EWMA relative to the
+        """(SCORE_FEATURE_DIM,) float32: per EWMA weight the members' log EWMA relative to the
         reference and the reference's own level; this batch's raw relative scores; the
         rule's choice one-hot; context; the mean of the neighbours' relative blocks."""
         parts = []
@@ -108,6 +120,18 @@ class BankScores:
         else:
             parts += [neighbours, [1.0]]
         return np.concatenate([np.asarray(p, float) for p in parts]).astype(np.float32)
+
+
+def estimate_parting(estimates: Sequence[np.ndarray]) -> np.ndarray:
+    """(PARTING_DIM,) float32: per parameter group, per member but the reference, log10 of the
+    RMS difference of its estimate from the reference's over the group's floor, over 3."""
+    x = np.asarray(estimates, float)
+    d = np.delete(x - x[REFERENCE], REFERENCE, axis=0)
+    parts = [
+        (np.log10(np.sqrt(np.mean(d[:, g] ** 2, axis=1)) + floor) - np.log10(floor)) / 3
+        for g, floor in PARTING_GROUPS
+    ]
+    return np.concatenate(parts).astype(np.float32)
 
 
 class MemoryBankCalibrator(Calibrator):
@@ -147,8 +171,10 @@ class MemoryBankCalibrator(Calibrator):
         self._scored_for = batches
 
     def current_features(self, ctx: IterationContext) -> np.ndarray:
-        """The selector's input for this iteration (call score first)."""
-        return self.scores.features(ctx, self._points, self.neighbours)
+        """The selector's input for this iteration: the scores' block (call score before the
+        members update) and where the updated members' estimates part (call after)."""
+        base = self.scores.features(ctx, self._points, self.neighbours)
+        return np.concatenate([base, estimate_parting([m.x for m in self.members])])
 
     def _payload(self, ctx: IterationContext | None) -> float:
         if ctx is None:
@@ -189,5 +215,6 @@ __all__ = [
     "BankScores",
     "MemoryBankCalibrator",
     "batch_score",
+    "estimate_parting",
     "neighbour_means",
 ]

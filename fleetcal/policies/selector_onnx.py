@@ -2,8 +2,9 @@
 
 The deployed selector is a numpy MLP (bank_selector.NumpySelector); a cell controller that
 serves many arms from one runtime wants the same graph in a standard format. Input
-`features` [batch, FEATURE_DIM] (memory_bank.BankScores.features), output `scores`
-[batch, members]; the reported member is the argmax, as in BankSelectorCalibrator.choose.
+`features` [batch, FEATURE_DIM] (MemoryBankCalibrator.current_features, unscaled: the
+standardiser is part of the graph), output `scores` [batch, members]; the reported member is
+the argmax, as in BankSelectorCalibrator.choose.
 """
 
 from __future__ import annotations
@@ -18,12 +19,26 @@ from fleetcal.policies.memory_bank import FEATURE_DIM
 INPUT, OUTPUT = "features", "scores"
 
 
-def selector_module(checkpoint: str | Path) -> torch.nn.Sequential:
-    """The selector's MLP in torch, weights from `checkpoint` (checked as read_selector checks)."""
-    state = read_selector(Path(checkpoint))["state"]
-    net = selector_net(state["0.weight"].shape[0])
-    net.load_state_dict(state)
-    return net.eval()
+class StandardisedSelector(torch.nn.Module):
+    """The deployed net with its input standardiser folded in, as NumpySelector.scores."""
+
+    def __init__(self, net: torch.nn.Sequential, mean: torch.Tensor, std: torch.Tensor) -> None:
+        super().__init__()
+        self.net = net
+        self.register_buffer("mean", mean.float())
+        self.register_buffer("std", std.float())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net((x - self.mean) / self.std)
+
+
+def selector_module(checkpoint: str | Path) -> StandardisedSelector:
+    """The selector in torch, weights and standardiser from `checkpoint` (checked as
+    read_selector checks)."""
+    data = read_selector(Path(checkpoint))
+    net = selector_net(data["state"]["0.weight"].shape[0])
+    net.load_state_dict(data["state"])
+    return StandardisedSelector(net, data["feature_mean"], data["feature_std"]).eval()
 
 
 def export_selector_onnx(checkpoint: str | Path, out: str | Path) -> Path:

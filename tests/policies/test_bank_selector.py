@@ -16,6 +16,7 @@ from fleetcal.policies.bank_selector import (
     FORMAT,
     NumpySelector,
     SelectorConfig,
+    Standardiser,
     bank_episode,
     expected_cost,
     fit,
@@ -24,7 +25,7 @@ from fleetcal.policies.bank_selector import (
     selector_net,
     shipped_selector,
 )
-from fleetcal.policies.memory_bank import BANK_FORGETS, FEATURE_DIM
+from fleetcal.policies.memory_bank import BANK_FORGETS, FEATURE_DIM, SCORE_FEATURE_DIM
 
 FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
 M = len(BANK_FORGETS)
@@ -42,24 +43,31 @@ def _synthetic(n: int, seed: int) -> list[tuple]:
 
 def test_fit_learns_which_member_is_cheap():
     data = _synthetic(4000, 0)
-    net, costs = fit(data, SelectorConfig(epochs=20, seed=0, restarts=2))
+    net, standardiser, costs = fit(data, SelectorConfig(epochs=20, seed=0, restarts=2))
     assert len(costs) == 2 and min(costs) < 0.6  # picking the reference always costs 1.0
-    X_all = torch.tensor(data[0][0][0])
+    X_all = torch.from_numpy(standardiser.apply(data[0][0][0]))
     C_all = torch.tensor(data[0][1][0], dtype=torch.float32)
     assert expected_cost(net, X_all, C_all) == pytest.approx(min(costs))  # the best restart
     X, cost = _synthetic(500, 1)[0]
-    sel = NumpySelector(net.state_dict())
+    sel = NumpySelector(net.state_dict(), standardiser)
     picked = sel.scores(X[0]).argmax(1)
     assert np.mean(cost[0, np.arange(500), picked]) < 0.55
 
 
+def _standardiser(seed: int) -> Standardiser:
+    rng = np.random.default_rng(seed)
+    mean = rng.normal(size=FEATURE_DIM).astype(np.float32)
+    return Standardiser(mean, rng.uniform(0.5, 2.0, FEATURE_DIM).astype(np.float32))
+
+
 def test_checkpoint_round_trip_and_errors(tmp_path):
     net = selector_net(16)
-    path = save_selector(net, tmp_path / "s.pt", {"note": "test"})
+    st = _standardiser(0)
+    path = save_selector(net, st, tmp_path / "s.pt", {"note": "test"})
     sel, meta = load_selector(path)
     x = np.random.default_rng(0).normal(size=(5, FEATURE_DIM)).astype(np.float32)
     with torch.no_grad():
-        ref = net(torch.tensor(x)).numpy()
+        ref = net(torch.tensor((x - st.mean) / st.std)).numpy()
     assert np.allclose(sel.scores(x), ref, atol=1e-5) and meta == {"note": "test"}
     with pytest.raises(FileNotFoundError, match="train-bank"):
         load_selector(tmp_path / "missing.pt")
@@ -78,13 +86,13 @@ def test_deployed_choices_are_the_trained_features_choices(tmp_path):
     bank_episode's features: training and deployment see the same inputs."""
     torch.manual_seed(3)
     net = selector_net(16)
-    path = save_selector(net, tmp_path / "s.pt", {})
+    path = save_selector(net, _standardiser(1), tmp_path / "s.pt", {})
     sel, _ = load_selector(path)
     loaded = load_scenario("scenarios/suite/shared_disturbance_cell.yaml")
     X, cost = bank_episode(loaded, 0)
     picked = sel.scores(X.reshape(-1, FEATURE_DIM)).argmax(1).reshape(X.shape[:2])
     assert len(set(picked.ravel())) > 1, "the random selector should pick several members"
-    assert X[:, :, -1].all(), "every arm of the cell sees its neighbours"
+    assert X[:, :, SCORE_FEATURE_DIM - 1].all(), "every arm of the cell sees its neighbours"
     expected = np.take_along_axis(cost, picked[..., None], 2)[..., 0]
     entry = CalibratorEntry(name="rl_bank", kind="rl_bank", options={"checkpoint": str(path)})
     res = run_episode(loaded, entry, 0)

@@ -8,17 +8,19 @@ from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import CellSimulation
 from fleetcal.cells.iteration_context import contexts_for
 from fleetcal.cells.metrics import e_rms_mm
+from fleetcal.cells.params import N_PARAMS, index
 from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.episode import run_episode
 from fleetcal.policies.memory_bank import (
     BANK_FORGETS,
-    FEATURE_DIM,
     REFERENCE,
     SCORE_CLIP_M,
+    SCORE_FEATURE_DIM,
     WARMUP,
     BankScores,
     batch_score,
+    estimate_parting,
     neighbour_means,
 )
 from fleetcal.policies.problem import problem_for
@@ -63,7 +65,7 @@ def test_features_layout():
     s = BankScores()
     s.observe(np.array([1.0, 2.0, 4.0, 8.0]) * 1e-8)
     f = s.features(CTX, 4, None)
-    assert f.shape == (FEATURE_DIM,) and f.dtype == np.float32
+    assert f.shape == (SCORE_FEATURE_DIM,) and f.dtype == np.float32
     assert f[REFERENCE] == 0.0  # relative to the reference member
     assert f[0] == pytest.approx(np.log(0.25), rel=1e-3)  # the logs carry a 1e-12 floor
     assert f[-1] == 0.0 and not f[-5:-1].any()  # no neighbours
@@ -111,3 +113,17 @@ def test_bank_reports_its_choice_and_its_members_are_the_classics(fault):
     assert chosen[:WARMUP] == [REFERENCE] * WARMUP
     fault_at = 20  # the suite's step fault: a forgetting member predicts the batches after it
     assert max(BANK_FORGETS[c] for c in chosen[fault_at:]) > BANK_FORGETS[REFERENCE]
+
+
+def test_estimate_parting_tells_offsets_from_lengths():
+    """A member that parts from the reference in a joint offset shows in the offset group
+    only, one that parts in a length in the length group only; the reference never shows."""
+    x = np.zeros((len(BANK_FORGETS), N_PARAMS))
+    assert not estimate_parting(x).any()
+    x[0, index(1, "dtheta")] = 1e-3  # member 0: a 0.06 deg offset on joint 2
+    x[3, index(2, "da")] = 1e-4  # member 3: a 0.1 mm link length
+    x[REFERENCE, 36] = 0.0
+    f = estimate_parting(x).reshape(3, len(BANK_FORGETS) - 1)  # groups x other members
+    assert f[0, 0] > 0 and not f[1:, 0].any()  # member 0: offsets only
+    assert f[2, 2] > 0 and not f[:2, 2].any()  # member 3 (third of the others): lengths only
+    assert not f[:, 1].any()  # member 1 equals the reference
