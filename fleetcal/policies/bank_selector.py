@@ -41,7 +41,7 @@ from fleetcal.policies.policy_checkpoint import read_checkpoint
 from fleetcal.policies.problem import problem_for
 from fleetcal.policies.regimes import RegimeRanges, random_regime
 
-FORMAT = "fleetcal-bank-selector/2"  # /2: standardised inputs, the estimates' parting block
+FORMAT = "fleetcal-bank-selector/3"  # /2: standardised, the estimates' parting; /3: jumps
 EPISODE_OFFSET = 2_000_000  # training worlds: never a suite seed (900000+) or validation episode
 COST_CLIP = 5.0
 STD_FLOOR = 1e-3

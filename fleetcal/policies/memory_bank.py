@@ -48,7 +48,10 @@ _THETA = np.zeros(N_PARAMS, bool)
 _THETA[[index(j, "dtheta") for j in range(N_JOINTS)]] = True
 PARTING_GROUPS = ((_THETA, 1e-5), (ANGULAR & ~_THETA, 1e-5), (~ANGULAR, 1e-6))
 PARTING_DIM = len(PARTING_GROUPS) * (N_MEMBERS - 1)
-FEATURE_DIM = SCORE_FEATURE_DIM + PARTING_DIM
+#: per member, this batch's log score over its EWMA (weight 0.2) before the batch, and the
+#: largest: a fault is a step in the scores, wear and a ramp are slow
+JUMP_DIM = N_MEMBERS + 1
+FEATURE_DIM = SCORE_FEATURE_DIM + PARTING_DIM + JUMP_DIM
 
 
 def batch_score(predicted: np.ndarray, points: np.ndarray) -> float:
@@ -65,15 +68,19 @@ class BankScores:
         self.members = members
         self.ewma: list[np.ndarray | None] = [None] * len(FEATURE_EWMAS)
         self.raw = np.zeros(members)
+        self.jump = np.zeros(members)
         self.updates = 0
 
     def observe(self, scores: np.ndarray | None) -> None:
         """This update's scores (M,), or None when no point arrived (the EWMAs hold)."""
         if scores is None:
             self.raw = np.zeros(self.members)
+            self.jump = np.zeros(self.members)
         else:
             log_s = np.log(scores + _TINY)
             self.raw = log_s - log_s[REFERENCE]
+            before = self.ewma[FEATURE_EWMAS.index(SCORE_EWMA)]
+            self.jump = np.zeros(self.members) if before is None else log_s - np.log(before + _TINY)
             for i, lam in enumerate(FEATURE_EWMAS):
                 e = self.ewma[i]
                 self.ewma[i] = scores.copy() if e is None else (1 - lam) * e + lam * scores
@@ -82,6 +89,10 @@ class BankScores:
     def _level(self, i: int) -> np.ndarray:
         e = self.ewma[i]
         return np.zeros(self.members) if e is None else e
+
+    def jumps(self) -> np.ndarray:
+        """(JUMP_DIM,) float32: each member's score jump on this batch and the largest, / 3."""
+        return (np.append(self.jump, self.jump.max()) / 3).astype(np.float32)
 
     def rule_choice(self) -> int:
         """mhe_bank's choice: the lowest EWMA (weight SCORE_EWMA), REFERENCE while warming up."""
@@ -172,9 +183,11 @@ class MemoryBankCalibrator(Calibrator):
 
     def current_features(self, ctx: IterationContext) -> np.ndarray:
         """The selector's input for this iteration: the scores' block (call score before the
-        members update) and where the updated members' estimates part (call after)."""
+        members update), where the updated members' estimates part (call after) and the
+        scores' jumps."""
         base = self.scores.features(ctx, self._points, self.neighbours)
-        return np.concatenate([base, estimate_parting([m.x for m in self.members])])
+        parting = estimate_parting([m.x for m in self.members])
+        return np.concatenate([base, parting, self.scores.jumps()])
 
     def _payload(self, ctx: IterationContext | None) -> float:
         if ctx is None:

@@ -127,3 +127,17 @@ def test_estimate_parting_tells_offsets_from_lengths():
     assert f[0, 0] > 0 and not f[1:, 0].any()  # member 0: offsets only
     assert f[2, 2] > 0 and not f[:2, 2].any()  # member 3 (third of the others): lengths only
     assert not f[:, 1].any()  # member 1 equals the reference
+
+
+def test_jumps_are_steps_over_the_score_ewma():
+    """A fault shows as a step of the scores over their EWMA; the first batch and a batch with
+    no points show none."""
+    s = BankScores()
+    s.observe(np.array([1.0, 2.0, 4.0, 8.0]) * 1e-8)
+    assert not s.jumps().any()
+    s.observe(np.array([1.0, 2.0, 4.0, 8.0]) * 1e-8 * np.array([1.0, 1.0, 1.0, 20.0]))
+    j = s.jumps() * 3
+    assert j[:3] == pytest.approx(0.0, abs=1e-6) and j[3] == pytest.approx(np.log(20.0), rel=1e-4)
+    assert j[-1] == pytest.approx(np.log(20.0), rel=1e-4)  # the largest
+    s.observe(None)
+    assert not s.jumps().any()
