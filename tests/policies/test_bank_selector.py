@@ -84,12 +84,13 @@ def test_checkpoint_round_trip_and_errors(tmp_path):
 def test_deployed_choices_are_the_trained_features_choices(tmp_path):
     """rl_bank in a 3-arm cell reports, at every update, the member its selector picks from
     bank_episode's features: training and deployment see the same inputs."""
-    torch.manual_seed(3)
-    net = selector_net(16)
-    path = save_selector(net, _standardiser(1), tmp_path / "s.pt", {})
-    sel, _ = load_selector(path)
     loaded = load_scenario("scenarios/suite/shared_disturbance_cell.yaml")
     X, cost = bank_episode(loaded, 0)
+    torch.manual_seed(3)
+    net = selector_net(16)  # a random net on inputs at the episode's own scale
+    standardiser = Standardiser.of(torch.from_numpy(X.reshape(-1, FEATURE_DIM)))
+    path = save_selector(net, standardiser, tmp_path / "s.pt", {})
+    sel, _ = load_selector(path)
     picked = sel.scores(X.reshape(-1, FEATURE_DIM)).argmax(1).reshape(X.shape[:2])
     assert len(set(picked.ravel())) > 1, "the random selector should pick several members"
     assert X[:, :, SCORE_FEATURE_DIM - 1].all(), "every arm of the cell sees its neighbours"
