@@ -25,6 +25,7 @@ from fleetcal.bench.selector import (
     bank_update_latency,
     percentiles_us,
     selector_decision_latency,
+    timed,
 )
 from fleetcal.cells.cell_sim import CellSimulation
 from fleetcal.cells.iteration_context import contexts_for
@@ -71,14 +72,7 @@ def decision_latency(checkpoint: Path, onnx_path: Path, reps: int) -> dict[str, 
             ("onnxruntime", lambda x=x: sess.run(None, {"obs": x})),
         ):
             with torch.inference_mode():
-                for _ in range(50):
-                    fn()
-                ts = []
-                for _ in range(reps):
-                    t0 = time.perf_counter()
-                    fn()
-                    ts.append(time.perf_counter() - t0)
-            out[f"{name}_batch{batch}"] = percentiles_us(ts, batch)
+                out[f"{name}_batch{batch}"] = percentiles_us(timed(fn, reps), batch)
     return out
 
 

@@ -28,7 +28,8 @@ def percentiles_us(samples_s: list[float], per: int) -> dict[str, float]:
     return {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99))}
 
 
-def _timed(fn, reps: int) -> list[float]:
+def timed(fn, reps: int) -> list[float]:
+    """Seconds per call of fn over reps calls, after 50 warm-up calls."""
     for _ in range(50):
         fn()
     ts = []
@@ -60,7 +61,7 @@ def selector_decision_latency(checkpoint: Path, onnx_path: Path, reps: int) -> d
         )
         with torch.inference_mode():
             for name, fn in cases:
-                out[f"{name}_batch{batch}"] = percentiles_us(_timed(fn, reps), batch)
+                out[f"{name}_batch{batch}"] = percentiles_us(timed(fn, reps), batch)
     return out
 
 
