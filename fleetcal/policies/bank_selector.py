@@ -130,9 +130,9 @@ def bank_episode(loaded: LoadedScenario, episode: int) -> tuple[np.ndarray, np.n
             c.update(out.batches[a], ctxs[a])
             X[a, k] = c.current_features(ctxs[a])
             payload = float(out.payload_declared_kg[a])
-            for j, m in enumerate(c.members):
-                pred = m.predict(sim.validation_q[a], payload)
-                cost[a, k, j] = e_rms_mm(out.validation_truth[a], pred)
+            pred = c.bank.predict_all(sim.validation_q[a], payload)
+            for j in range(c.bank.rows):
+                cost[a, k, j] = e_rms_mm(out.validation_truth[a], pred[j])
     return X, cost
 
 

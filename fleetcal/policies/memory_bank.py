@@ -2,10 +2,10 @@
 
 No single memory length is right for every regime: forgetting pays under wear and after a
 fault, and costs under bursts and thermal ramps (docs/benchmarks.md). A bank runs one
-mhe_elastic filter per forget in BANK_FORGETS on the same batches and reports one member's
-estimate. The members never see which one is reported, so the cost of every choice at every
-update is known exactly, in simulation: choosing is a supervised problem, not a
-counterfactual one (policies/bank_selector.py fits it).
+mhe_elastic filter per forget in BANK_FORGETS on the same batches (the rows of one filter,
+policies/bank_filter.py) and reports one member's estimate. The members never see which one
+is reported, so the cost of every choice at every update is known exactly, in simulation:
+choosing is a supervised problem, not a counterfactual one (policies/bank_selector.py fits it).
 
 Each member is scored prequentially: before it takes a batch it predicts the batch's points,
 and the score is the mean squared point error clipped at SCORE_CLIP_M (one outlier or burst
@@ -26,6 +26,7 @@ from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.cells.params import ANGULAR, N_PARAMS, index
 from fleetcal.cells.robot import N_JOINTS
+from fleetcal.policies.bank_filter import BankFilter
 from fleetcal.policies.base import CalibrationProblem, Calibrator
 from fleetcal.policies.elastic_kalman import FadingMovingHorizonCalibrator
 from fleetcal.policies.options import check_options
@@ -155,10 +156,9 @@ class MemoryBankCalibrator(Calibrator):
 
     def reset(self, problem: CalibrationProblem) -> np.ndarray:
         x = super().reset(problem)
-        self.members = [FadingMovingHorizonCalibrator(forget=f) for f in BANK_FORGETS]
-        for m in self.members:
-            m.reset(problem)
-        self.scores = BankScores(len(self.members))
+        member = FadingMovingHorizonCalibrator()  # every member's tuning but its forget
+        self.bank = BankFilter(problem, BANK_FORGETS, member.tuning, member.prior)
+        self.scores = BankScores(self.bank.rows)
         self.chosen = REFERENCE
         self.k = 0
         self._scored_for: list[MeasurementBatch] | None = None
@@ -176,7 +176,8 @@ class MemoryBankCalibrator(Calibrator):
             q = np.concatenate([b.q for b in batches])
             p = np.concatenate([b.points for b in batches])
             payload = self._payload(ctx)
-            scores = np.array([batch_score(m.predict(q, payload), p) for m in self.members])
+            predicted = self.bank.predict_all(q, payload)
+            scores = np.array([batch_score(predicted[j], p) for j in range(self.bank.rows)])
         self.scores.observe(scores)
         self._points = n
         self._scored_for = batches
@@ -186,13 +187,13 @@ class MemoryBankCalibrator(Calibrator):
         members update), where the updated members' estimates part (call after) and the
         scores' jumps."""
         base = self.scores.features(ctx, self._points, self.neighbours)
-        parting = estimate_parting([m.x for m in self.members])
+        parting = estimate_parting(self.bank.x)
         return np.concatenate([base, parting, self.scores.jumps()])
 
     def _payload(self, ctx: IterationContext | None) -> float:
         if ctx is None:
             return 0.0
-        return float(ctx.payload_fraction * self.members[0].ekf.elastic.rated[0])
+        return float(ctx.payload_fraction * self.bank.rated_kg)
 
     def choose(self, ctx: IterationContext) -> int:
         return self.scores.rule_choice()
@@ -203,15 +204,14 @@ class MemoryBankCalibrator(Calibrator):
         ctx = context if context is not None else IterationContext(iteration=self.k, horizon=0)
         self.score(batches, ctx)
         self._scored_for = None
-        for m in self.members:
-            m.update(batches, ctx)
+        self.bank.update(batches, ctx)
         self.chosen = self.choose(ctx)
         self.k += 1
-        self.x = self.members[self.chosen].x.copy()
+        self.x = self.bank.x[self.chosen].copy()
         return self.x.copy()
 
     def predict(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
-        return self.members[self.chosen].predict(q, payload_kg)
+        return self.bank.predict(self.chosen, q, payload_kg)
 
 
 def neighbour_means(relative: Sequence[np.ndarray]) -> list[np.ndarray | None]:

@@ -98,12 +98,12 @@ def test_bank_reports_its_choice_and_its_members_are_the_classics(fault):
     for _ in range(fault.scenario.iterations):
         out = sim.step()
         x = cal.update(out.batches[0], contexts_for(sim, out)[0])
-        assert np.array_equal(x, cal.members[cal.chosen].x)
+        assert np.array_equal(x, cal.bank.x[cal.chosen])
         chosen.append(cal.chosen)
         payload = float(out.payload_declared_kg[0])
         err = [
-            e_rms_mm(out.validation_truth[0], m.predict(sim.validation_q[0], payload))
-            for m in cal.members
+            e_rms_mm(out.validation_truth[0], cal.bank.predict(j, sim.validation_q[0], payload))
+            for j in range(cal.bank.rows)
         ]
         ref.append(err[REFERENCE])
         zero.append(err[0])
