@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fleetcal.cells.elastic_kernels import with_elastic_columns
 from fleetcal.cells.kinematics import ArmGeometry
 from fleetcal.cells.nominal_torques import NominalTorques, batch_torques
 from fleetcal.cells.params import N_PARAMS, index
@@ -82,3 +83,12 @@ class ElasticModel:
         Jc = -dpdq * tau[:, :, None, :]
         Jb = -dpdq * np.sign(tau)[:, :, None, :]
         return np.concatenate([Jc, Jb], axis=-1)
+
+    def with_columns(self, J: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """[J, columns(J, tau)] (B, M, 3, 51) in one compiled pass (same bits)."""
+        return with_elastic_columns(
+            np.ascontiguousarray(J, float),
+            np.ascontiguousarray(tau, float),
+            self.sign,
+            THETA_SLOTS,
+        )

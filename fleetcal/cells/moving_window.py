@@ -42,6 +42,9 @@ class MovingWindow:
         self.capacity = int(capacity)
         self.batches: deque[_Batch] = deque(maxlen=max(self.capacity, 1))
         self.count = np.zeros(rows, int)
+        # The window's q, points, weight and tau concatenated along the points axis, kept up
+        # to date at every push (one copy instead of re-joining every batch at every re-solve).
+        self._joined: list[np.ndarray | None] | None = None
 
     def push(
         self,
@@ -55,10 +58,43 @@ class MovingWindow:
         forget: np.ndarray | None = None,
     ) -> None:
         beta = np.zeros(len(self.count)) if forget is None else np.asarray(forget, float)
+        full = len(self.batches) == self.batches.maxlen
+        dropped = self.batches[0].weight.shape[1] if full else 0
         self.batches.append(
             _Batch(q, points, weight, tau, x_prior.copy(), P_prior.copy(), inflation.copy(), beta)
         )
         self.count = np.minimum(self.count + 1, self.capacity)
+        if self._joined is not None:
+            per_point = [
+                None if old is None else np.concatenate([old[:, dropped:], new], axis=1)
+                for old, new in zip(self._joined[:4], (q, points, weight, tau), strict=True)
+            ]
+            per_batch = [
+                np.concatenate([old[int(full) :], new[None]])
+                for old, new in zip(
+                    self._joined[4:], self._per_batch(self.batches[-1]), strict=True
+                )
+            ]
+            self._joined = per_point + per_batch
+
+    @staticmethod
+    def _per_batch(b: _Batch) -> tuple[np.ndarray, np.ndarray]:
+        return b.inflation, 1.0 - b.forget
+
+    def _joined_arrays(self) -> list[np.ndarray | None]:
+        """q, points, weight, tau (B, sum M, ...) and inflation, 1 - forget (batches, B)."""
+        if self._joined is None:
+            window = list(self.batches)
+            tau = None if window[0].tau is None else np.concatenate([b.tau for b in window], 1)
+            self._joined = [
+                np.concatenate([b.q for b in window], axis=1),
+                np.concatenate([b.points for b in window], axis=1),
+                np.concatenate([b.weight for b in window], axis=1),
+                tau,
+                np.stack([b.inflation for b in window]),
+                np.stack([1.0 - b.forget for b in window]),
+            ]
+        return self._joined
 
     def problem(self, L: np.ndarray, Q: np.ndarray, P0: np.ndarray) -> tuple[np.ndarray, ...]:
         """Each row's last L[b] batches, concatenated (B, sum M, ...) with zero weight beyond
@@ -70,19 +106,19 @@ class MovingWindow:
         window = list(self.batches)[-Lmax:]
         age = np.arange(Lmax)[::-1]  # 0 = newest
         sizes = [b.weight.shape[1] for b in window]  # points per batch (padding included)
-        q = np.concatenate([b.q for b in window], axis=1)
-        pts = np.concatenate([b.points for b in window], axis=1)
+        start = -sum(sizes)
+        joined = self._joined_arrays()
+        q, pts, weight, tau = (None if a is None else a[:, start:] for a in joined[:4])
         inside = np.repeat((age[None, :] < L[:, None]).astype(float), sizes, axis=1)
-        w = np.concatenate([b.weight for b in window], axis=1) * inside
-        tau = None if window[0].tau is None else np.concatenate([b.tau for b in window], axis=1)
+        w = weight * inside
         rows = np.arange(len(L))
         first = np.where(L > 0, Lmax - L, Lmax - 1)
         x_a = np.stack([window[f].x_prior[r] for r, f in zip(rows, first, strict=True)])
         P_a = np.stack([window[f].P_prior[r] for r, f in zip(rows, first, strict=True)])
-        infl = np.stack([b.inflation for b in window])  # (Lmax, B)
+        infl = joined[4][-Lmax:]  # (Lmax, B)
         later = np.arange(Lmax)[:, None] > first[None, :]
         P_a = P_a + Q * (infl * later).sum(axis=0)[:, None, None]
-        keep = np.stack([1.0 - b.forget for b in window])  # (Lmax, B)
+        keep = joined[5][-Lmax:]  # (Lmax, B)
         # Information left to batch i: the product of (1 - beta) over the batches after it.
         after = np.concatenate([np.cumprod(keep[::-1], axis=0)[::-1][1:], np.ones_like(keep[:1])])
         fade = np.repeat(after.T, sizes, axis=1)
@@ -94,5 +130,6 @@ class MovingWindow:
         """Rows `keep` take the old window's batches (same rows, same capacity); the others
         start empty."""
         self.batches = deque(old.batches, maxlen=old.batches.maxlen)
+        self._joined = None
         self.count = np.zeros_like(old.count)
         self.count[keep] = old.count[keep]

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fleetcal.cells.arm_stack import ArmStack
+from fleetcal.cells.elastic_kernels import scaled_and_weighted
 from fleetcal.cells.elastic_states import N_ELASTIC, ElasticModel
 from fleetcal.cells.moving_window import MovingWindow
 from fleetcal.cells.params import ANGULAR, N_PARAMS
@@ -176,7 +177,7 @@ class SteeredEKF:
         tau = self._tau if tau is None else tau
         ql = self.elastic.link_angles(q, tau, x)
         J, pred = self.stack.jacobian(x[:, :N_PARAMS], ql)
-        return np.concatenate([J, self.elastic.columns(J, tau)], axis=-1), pred
+        return self.elastic.with_columns(J, tau), pred
 
     def innovations(
         self,
@@ -336,14 +337,13 @@ class SteeredEKF:
         x = self.x.copy()
         for _ in range(max(self.tuning.iterations, 1)):
             J, pred = self._jacobian(x, q, tau)
-            Js = J * (self.mask * sigma0)[:, None, None, :]
             r = (pts - pred) * w[:, :, None]
             # Robust (soft-L1) weights at the current state, as lm_elastic's loss: a point the
             # gate rejected during a transient is weighed again now, an outlier stays down.
             wr = fade * w / np.sqrt(1.0 + (r**2).sum(axis=2) / robust**2)
+            Js, Jw = scaled_and_weighted(J, self.mask * sigma0, wr)
             B = Js.shape[0]
-            Jw = (Js * wr[:, :, None, None]).reshape(B, -1, self.n)
-            Jt = np.swapaxes(Jw, 1, 2)
+            Jt = np.swapaxes(Jw.reshape(B, -1, self.n), 1, 2)
             H = (Jt @ Js.reshape(B, -1, self.n)) / self.r_var[:, None, None]
             g = (Jt @ r.reshape(B, -1, 1))[:, :, 0] / self.r_var[:, None]
             rhs = np.einsum("bij,bj->bi", Ps, g) - (x - x_a) / sigma0

@@ -152,3 +152,32 @@ def test_forget_now_lets_the_window_follow_a_jump() -> None:
         sq = ((ekf.predict(q) - p - shift) ** 2).sum(axis=2) * w
         errors[beta] = float(np.sqrt(sq.sum() / w.sum())) * 1e3
     assert errors[1.0] < 0.5 < 4.0 < errors[0.0], errors
+
+
+def test_the_kept_join_equals_joining_the_batches_afresh() -> None:
+    """The window keeps its batches joined as they come and go (sizes changing, the window
+    full and sliding); every re-solve problem equals one built from the batches anew."""
+    rng = np.random.default_rng(4)
+    win = MovingWindow(2, 5)
+    P0 = np.eye(3)[None].repeat(2, axis=0)
+    Q = 1e-3 * P0
+    for step in range(12):
+        m = int(rng.integers(1, 5))
+        win.push(
+            rng.normal(size=(2, m, 6)),
+            rng.normal(size=(2, m, 3)),
+            (rng.random((2, m)) > 0.2).astype(float),
+            rng.normal(size=(2, m, 6)),
+            rng.normal(size=(2, 3)),
+            P0 * rng.random(),
+            rng.random(2),
+            rng.random(2) * 0.3,
+        )
+        if step < 2:
+            continue  # the join starts at the first re-solve and is kept from then on
+        L = np.minimum(rng.integers(1, 6, size=2), win.count)
+        kept = win.problem(L, Q, P0)
+        fresh = MovingWindow(2, 5)
+        fresh.batches, fresh.count = win.batches, win.count
+        for got, want in zip(kept, fresh.problem(L, Q, P0), strict=True):
+            np.testing.assert_array_equal(got, want)
