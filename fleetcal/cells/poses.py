@@ -37,8 +37,16 @@ class PoseBatch:
     payload_kg: np.ndarray | None  # (N,) payload carried at each sample (trajectory)
 
 
+_DEFAULT_REGIONS: dict[tuple, Region] = {}
+
+
 def default_region(robot: Robot) -> Region:
-    return Region(center_m=tuple(robot.workspace_center), size_m=tuple(robot.workspace_size))
+    """The robot's workspace box (a validated Region is built once per box: a 64-arm
+    reset asked for 64)."""
+    key = (tuple(robot.workspace_center), tuple(robot.workspace_size))
+    if key not in _DEFAULT_REGIONS:
+        _DEFAULT_REGIONS[key] = Region(center_m=key[0], size_m=key[1])
+    return _DEFAULT_REGIONS[key]
 
 
 def sample_in_region(
