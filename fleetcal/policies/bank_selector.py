@@ -30,10 +30,12 @@ from fleetcal.cells.metrics import e_rms_mm
 from fleetcal.cells.scenario_loader import LoadedScenario
 from fleetcal.policies.base import CalibrationProblem, Calibrator
 from fleetcal.policies.memory_bank import (
-    BANK_FORGETS,
     FEATURE_DIM,
+    MEMBER_NAMES,
+    N_MEMBERS,
     REFERENCE,
     MemoryBankCalibrator,
+    SelectorBank,
     neighbour_means,
 )
 from fleetcal.policies.options import check_options
@@ -41,7 +43,8 @@ from fleetcal.policies.policy_checkpoint import read_checkpoint
 from fleetcal.policies.problem import problem_for
 from fleetcal.policies.regimes import RegimeRanges, random_regime
 
-FORMAT = "fleetcal-bank-selector/3"  # /2: standardised, the estimates' parting; /3: jumps
+#: /2: standardised, the estimates' parting; /3: the scores' jumps; /4: the tracker member
+FORMAT = "fleetcal-bank-selector/4"
 EPISODE_OFFSET = 2_000_000  # training worlds: never a suite seed (900000+) or validation episode
 COST_CLIP = 5.0
 STD_FLOOR = 1e-3
@@ -71,7 +74,7 @@ def selector_net(hidden: int) -> nn.Sequential:
         nn.Tanh(),
         nn.Linear(hidden, hidden),
         nn.Tanh(),
-        nn.Linear(hidden, len(BANK_FORGETS)),
+        nn.Linear(hidden, N_MEMBERS),
     )
 
 
@@ -117,11 +120,11 @@ def bank_episode(loaded: LoadedScenario, episode: int) -> tuple[np.ndarray, np.n
     them: scores before the members take the batch, the estimates' parting after."""
     sim = CellSimulation(loaded, episode)
     A, K = sim.n_arms, loaded.scenario.iterations
-    cals = [MemoryBankCalibrator() for _ in range(A)]
+    cals = [SelectorBank() for _ in range(A)]
     for a, c in enumerate(cals):
         c.reset(problem_for(sim, a))
     X = np.zeros((A, K, FEATURE_DIM), np.float32)
-    cost = np.zeros((A, K, len(BANK_FORGETS)))
+    cost = np.zeros((A, K, N_MEMBERS))
     for k in range(K):
         out = sim.step()
         ctxs = contexts_for(sim, out)
@@ -130,8 +133,8 @@ def bank_episode(loaded: LoadedScenario, episode: int) -> tuple[np.ndarray, np.n
             c.update(out.batches[a], ctxs[a])
             X[a, k] = c.current_features(ctxs[a])
             payload = float(out.payload_declared_kg[a])
-            pred = c.bank.predict_all(sim.validation_q[a], payload)
-            for j in range(c.bank.rows):
+            pred = c.predict_members(sim.validation_q[a], payload)
+            for j in range(N_MEMBERS):
                 cost[a, k, j] = e_rms_mm(out.validation_truth[a], pred[j])
     return X, cost
 
@@ -230,7 +233,7 @@ def save_selector(
         {
             "format": FORMAT,
             "feature_dim": FEATURE_DIM,
-            "forgets": list(BANK_FORGETS),
+            "members": list(MEMBER_NAMES),
             "state": state,
             "feature_mean": torch.from_numpy(standardiser.mean),
             "feature_std": torch.from_numpy(standardiser.std),
@@ -245,10 +248,11 @@ def read_selector(path: Path) -> dict[str, Any]:
     """A selector file's saved dict, checked against this fleetcal's features and members;
     errors name the file and what does not match."""
     data = read_checkpoint(path, FORMAT, "bank selector", "fleetcal train-bank")
-    if data["feature_dim"] != FEATURE_DIM or tuple(data["forgets"]) != BANK_FORGETS:
+    if data["feature_dim"] != FEATURE_DIM or tuple(data["members"]) != MEMBER_NAMES:
         raise ValueError(
-            f"{path}: trained for {data['feature_dim']} features and forgets {data['forgets']}; "
-            f"this fleetcal has {FEATURE_DIM} and {list(BANK_FORGETS)} (retrain it)"
+            f"{path}: trained for {data['feature_dim']} features and members "
+            f"{data['members']}; this fleetcal has {FEATURE_DIM} and {list(MEMBER_NAMES)} "
+            "(retrain it)"
         )
     return data
 
@@ -287,8 +291,9 @@ def train_selector(out: Path, cfg: SelectorConfig, log: Callable[[str], None] = 
 _CACHE: dict[Path, tuple[NumpySelector, dict[str, Any]]] = {}
 
 
-class BankSelectorCalibrator(MemoryBankCalibrator):
-    """`rl_bank`: the bank, reporting the member the learned selector picks."""
+class BankSelectorCalibrator(SelectorBank):
+    """`rl_bank`: the bank with the tracker, reporting the member the learned selector
+    picks."""
 
     name = "rl_bank"
 

@@ -28,30 +28,56 @@ from fleetcal.cells.params import ANGULAR, N_PARAMS, index
 from fleetcal.cells.robot import N_JOINTS
 from fleetcal.policies.bank_filter import BankFilter
 from fleetcal.policies.base import CalibrationProblem, Calibrator
-from fleetcal.policies.elastic_kalman import FadingMovingHorizonCalibrator
+from fleetcal.policies.elastic_kalman import (
+    ElasticKalmanCalibrator,
+    FadingMovingHorizonCalibrator,
+)
 from fleetcal.policies.options import check_options
 
 BANK_FORGETS = (0.0, 0.07, 0.15, 0.35)
+#: rl_bank's fifth member: the plain elastic EKF (no re-solve window) without a gate and with
+#: three times the default drift rates. Under steady wear a random walk follows the drift
+#: that a 40-batch window, holding the state constant inside it, averages away (the suite's
+#: oracle on component wear is ekf_elastic without a gate); a ceiling study on the
+#: validation episodes put it ahead of every other fifth member tried (selector card).
+TRACKER_OPTIONS = {
+    "gate": 1e6,
+    "drift_length_um_per_sqrt_h": 30.0,
+    "drift_angle_deg_per_sqrt_h": 0.009,
+}
+MEMBER_NAMES = (
+    *(f"mhe_elastic[forget {f:g}]" for f in BANK_FORGETS),
+    "ekf_elastic[gate 1e+06, noise x3]",
+)
 REFERENCE = 2  # mhe_fading's forget: reported until the scores mean something
 WARMUP = 3
 SCORE_CLIP_M = 0.5e-3
 SCORE_EWMA = 0.2
 FEATURE_EWMAS = (0.1, 0.2, 0.3)
 _TINY = 1e-12
-#: per-member blocks (relative EWMA and reference level per weight, raw, the rule's choice)
-#: plus six context columns and the neighbours' block with its flag
-N_MEMBERS = len(BANK_FORGETS)
-SCORE_FEATURE_DIM = len(FEATURE_EWMAS) * (N_MEMBERS + 1) + 2 * N_MEMBERS + 6 + N_MEMBERS + 1
+#: the selector's members (mhe_bank's rule chooses among the forgets only)
+N_MEMBERS = len(MEMBER_NAMES)
+
+
+def feature_dims(members: int) -> tuple[int, int, int]:
+    """Lengths of the scores' block, the estimates' parting and the jumps for a bank of
+    `members`: per-member blocks (relative EWMA and reference level per weight, raw, the
+    rule's choice) plus six context columns and the neighbours' block with its flag; the
+    parting per parameter group and member but the reference; each member's jump and the
+    largest."""
+    score = len(FEATURE_EWMAS) * (members + 1) + 2 * members + 6 + members + 1
+    return score, len(PARTING_GROUPS) * (members - 1), members + 1
+
+
 #: where each member's estimate parts from the reference's, in three parameter groups: joint
 #: zero offsets (wear and faults move these), the other angles, and the lengths (a thermal
 #: ramp moves these); floors in rad, rad and m (below them a difference counts as none)
 _THETA = np.zeros(N_PARAMS, bool)
 _THETA[[index(j, "dtheta") for j in range(N_JOINTS)]] = True
 PARTING_GROUPS = ((_THETA, 1e-5), (ANGULAR & ~_THETA, 1e-5), (~ANGULAR, 1e-6))
-PARTING_DIM = len(PARTING_GROUPS) * (N_MEMBERS - 1)
-#: per member, this batch's log score over its EWMA (weight 0.2) before the batch, and the
-#: largest: a fault is a step in the scores, wear and a ramp are slow
-JUMP_DIM = N_MEMBERS + 1
+#: the jumps: per member, this batch's log score over its EWMA (weight 0.2) before the batch,
+#: and the largest: a fault is a step in the scores, wear and a ramp are slow
+SCORE_FEATURE_DIM, PARTING_DIM, JUMP_DIM = feature_dims(N_MEMBERS)
 FEATURE_DIM = SCORE_FEATURE_DIM + PARTING_DIM + JUMP_DIM
 
 
@@ -150,6 +176,7 @@ class MemoryBankCalibrator(Calibrator):
     """`mhe_bank`: the bank with the lowest-score rule (module docstring)."""
 
     name = "mhe_bank"
+    with_tracker = False  # the fifth member (TRACKER_OPTIONS): rl_bank's, not the rule's
 
     def __init__(self) -> None:
         check_options("mhe_bank", {})
@@ -158,7 +185,12 @@ class MemoryBankCalibrator(Calibrator):
         x = super().reset(problem)
         member = FadingMovingHorizonCalibrator()  # every member's tuning but its forget
         self.bank = BankFilter(problem, BANK_FORGETS, member.tuning, member.prior)
-        self.scores = BankScores(self.bank.rows)
+        self.tracker: ElasticKalmanCalibrator | None = None
+        if self.with_tracker:
+            self.tracker = ElasticKalmanCalibrator(**TRACKER_OPTIONS)
+            self.tracker.reset(problem)
+        self.members = self.bank.rows + int(self.tracker is not None)
+        self.scores = BankScores(self.members)
         self.chosen = REFERENCE
         self.k = 0
         self._scored_for: list[MeasurementBatch] | None = None
@@ -176,8 +208,8 @@ class MemoryBankCalibrator(Calibrator):
             q = np.concatenate([b.q for b in batches])
             p = np.concatenate([b.points for b in batches])
             payload = self._payload(ctx)
-            predicted = self.bank.predict_all(q, payload)
-            scores = np.array([batch_score(predicted[j], p) for j in range(self.bank.rows)])
+            predicted = self.predict_members(q, payload)
+            scores = np.array([batch_score(predicted[j], p) for j in range(self.members)])
         self.scores.observe(scores)
         self._points = n
         self._scored_for = batches
@@ -187,8 +219,28 @@ class MemoryBankCalibrator(Calibrator):
         members update), where the updated members' estimates part (call after) and the
         scores' jumps."""
         base = self.scores.features(ctx, self._points, self.neighbours)
-        parting = estimate_parting(self.bank.x)
+        parting = estimate_parting(self.estimates())
         return np.concatenate([base, parting, self.scores.jumps()])
+
+    def estimates(self) -> np.ndarray:
+        """Every member's geometric estimate (members, 39)."""
+        if self.tracker is None:
+            return self.bank.x
+        return np.concatenate([self.bank.x, self.tracker.x[None]])
+
+    def predict_members(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
+        """Every member's tool points (members, N, 3) at joints q (N, 6)."""
+        rows = self.bank.predict_all(q, payload_kg)
+        if self.tracker is None:
+            return rows
+        return np.concatenate([rows, self.tracker.predict(q, payload_kg)[None]])
+
+    def predict_member(self, j: int, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
+        """Member j's tool points (N, 3)."""
+        if j < self.bank.rows:
+            return self.bank.predict(j, q, payload_kg)
+        assert self.tracker is not None
+        return self.tracker.predict(q, payload_kg)
 
     def _payload(self, ctx: IterationContext | None) -> float:
         if ctx is None:
@@ -205,13 +257,22 @@ class MemoryBankCalibrator(Calibrator):
         self.score(batches, ctx)
         self._scored_for = None
         self.bank.update(batches, ctx)
+        if self.tracker is not None:
+            self.tracker.update(batches, ctx)
         self.chosen = self.choose(ctx)
         self.k += 1
-        self.x = self.bank.x[self.chosen].copy()
+        self.x = self.estimates()[self.chosen].copy()
         return self.x.copy()
 
     def predict(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
-        return self.bank.predict(self.chosen, q, payload_kg)
+        return self.predict_member(self.chosen, q, payload_kg)
+
+
+class SelectorBank(MemoryBankCalibrator):
+    """The bank rl_bank chooses from: the four forgets and the tracker (MEMBER_NAMES); on
+    its own it reports the lowest-score rule's choice (the training worlds' bank)."""
+
+    with_tracker = True
 
 
 def neighbour_means(relative: Sequence[np.ndarray]) -> list[np.ndarray | None]:
@@ -225,8 +286,12 @@ def neighbour_means(relative: Sequence[np.ndarray]) -> list[np.ndarray | None]:
 __all__ = [
     "BANK_FORGETS",
     "FEATURE_DIM",
+    "MEMBER_NAMES",
+    "N_MEMBERS",
+    "TRACKER_OPTIONS",
     "BankScores",
     "MemoryBankCalibrator",
+    "SelectorBank",
     "batch_score",
     "estimate_parting",
     "neighbour_means",

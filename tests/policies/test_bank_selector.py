@@ -25,10 +25,10 @@ from fleetcal.policies.bank_selector import (
     selector_net,
     shipped_selector,
 )
-from fleetcal.policies.memory_bank import BANK_FORGETS, FEATURE_DIM, SCORE_FEATURE_DIM
+from fleetcal.policies.memory_bank import FEATURE_DIM, N_MEMBERS, SCORE_FEATURE_DIM
 
 FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
-M = len(BANK_FORGETS)
+M = N_MEMBERS
 
 
 def _synthetic(n: int, seed: int) -> list[tuple]:

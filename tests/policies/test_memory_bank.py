@@ -14,6 +14,7 @@ from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.episode import run_episode
 from fleetcal.policies.memory_bank import (
     BANK_FORGETS,
+    N_MEMBERS,
     REFERENCE,
     SCORE_CLIP_M,
     SCORE_FEATURE_DIM,
@@ -38,7 +39,7 @@ def test_batch_score_clips_each_point():
 
 
 def test_rule_waits_then_picks_the_lowest_ewma():
-    s = BankScores()
+    s = BankScores(4)
     low = np.array([4.0, 3.0, 2.0, 1.0]) * 1e-8
     for _ in range(WARMUP):
         s.observe(low)
@@ -51,7 +52,7 @@ def test_rule_waits_then_picks_the_lowest_ewma():
 
 
 def test_ewma_holds_through_updates_without_points():
-    s = BankScores()
+    s = BankScores(4)
     s.observe(np.array([1.0, 2.0, 3.0, 4.0]) * 1e-8)
     before = s.features(CTX, 8, None)
     s.observe(None)
@@ -62,15 +63,16 @@ def test_ewma_holds_through_updates_without_points():
 
 
 def test_features_layout():
-    s = BankScores()
-    s.observe(np.array([1.0, 2.0, 4.0, 8.0]) * 1e-8)
+    s = BankScores()  # the selector's members: the four forgets and the tracker
+    assert s.members == N_MEMBERS == len(BANK_FORGETS) + 1
+    s.observe(np.array([1.0, 2.0, 4.0, 8.0, 16.0]) * 1e-8)
     f = s.features(CTX, 4, None)
     assert f.shape == (SCORE_FEATURE_DIM,) and f.dtype == np.float32
     assert f[REFERENCE] == 0.0  # relative to the reference member
     assert f[0] == pytest.approx(np.log(0.25), rel=1e-3)  # the logs carry a 1e-12 floor
-    assert f[-1] == 0.0 and not f[-5:-1].any()  # no neighbours
-    g = s.features(CTX, 4, np.array([0.1, 0.2, 0.0, -0.1]))
-    assert g[-1] == 1.0 and g[-5] == pytest.approx(0.1)
+    assert f[-1] == 0.0 and not f[-6:-1].any()  # no neighbours
+    g = s.features(CTX, 4, np.array([0.1, 0.2, 0.0, -0.1, 0.3]))
+    assert g[-1] == 1.0 and g[-6] == pytest.approx(0.1)
 
 
 def test_neighbour_means_leave_the_arm_out():
@@ -98,12 +100,13 @@ def test_bank_reports_its_choice_and_its_members_are_the_classics(fault):
     for _ in range(fault.scenario.iterations):
         out = sim.step()
         x = cal.update(out.batches[0], contexts_for(sim, out)[0])
+        assert cal.members == len(BANK_FORGETS)  # mhe_bank's rule: the forgets only
         assert np.array_equal(x, cal.bank.x[cal.chosen])
         chosen.append(cal.chosen)
         payload = float(out.payload_declared_kg[0])
         err = [
-            e_rms_mm(out.validation_truth[0], cal.bank.predict(j, sim.validation_q[0], payload))
-            for j in range(cal.bank.rows)
+            e_rms_mm(out.validation_truth[0], cal.predict_member(j, sim.validation_q[0], payload))
+            for j in range(cal.members)
         ]
         ref.append(err[REFERENCE])
         zero.append(err[0])
@@ -132,7 +135,7 @@ def test_estimate_parting_tells_offsets_from_lengths():
 def test_jumps_are_steps_over_the_score_ewma():
     """A fault shows as a step of the scores over their EWMA; the first batch and a batch with
     no points show none."""
-    s = BankScores()
+    s = BankScores(4)
     s.observe(np.array([1.0, 2.0, 4.0, 8.0]) * 1e-8)
     assert not s.jumps().any()
     s.observe(np.array([1.0, 2.0, 4.0, 8.0]) * 1e-8 * np.array([1.0, 1.0, 1.0, 20.0]))

@@ -8,7 +8,7 @@ import pytest
 
 from fleetcal.cli.main import main
 from fleetcal.policies.bank_selector import load_selector, shipped_selector
-from fleetcal.policies.memory_bank import BANK_FORGETS, FEATURE_DIM
+from fleetcal.policies.memory_bank import FEATURE_DIM, N_MEMBERS
 from fleetcal.policies.selector_onnx import INPUT, export_selector_onnx
 
 
@@ -18,7 +18,7 @@ def test_selector_onnx_matches_the_deployed_numpy_net(tmp_path, batch):
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     x = np.random.default_rng(batch).standard_normal((batch, FEATURE_DIM)).astype(np.float32)
     (y,) = sess.run(None, {INPUT: x})
-    assert y.shape == (batch, len(BANK_FORGETS))
+    assert y.shape == (batch, N_MEMBERS)
     deployed, _ = load_selector(shipped_selector())
     np.testing.assert_allclose(y, deployed.scores(x), atol=1e-5)
     assert (y.argmax(1) == deployed.scores(x).argmax(1)).all()
