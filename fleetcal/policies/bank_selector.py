@@ -43,8 +43,9 @@ from fleetcal.policies.policy_checkpoint import read_checkpoint
 from fleetcal.policies.problem import problem_for
 from fleetcal.policies.regimes import RegimeRanges, random_regime
 
-#: /2: standardised, the estimates' parting; /3: the scores' jumps; /4: the tracker member
-FORMAT = "fleetcal-bank-selector/4"
+#: /2: standardised, the estimates' parting; /3: the scores' jumps; /4: the tracker member;
+#: /5: the batch's fit
+FORMAT = "fleetcal-bank-selector/5"
 EPISODE_OFFSET = 2_000_000  # training worlds: never a suite seed (900000+) or validation episode
 COST_CLIP = 5.0
 STD_FLOOR = 1e-3

@@ -78,7 +78,12 @@ PARTING_GROUPS = ((_THETA, 1e-5), (ANGULAR & ~_THETA, 1e-5), (~ANGULAR, 1e-6))
 #: the jumps: per member, this batch's log score over its EWMA (weight 0.2) before the batch,
 #: and the largest: a fault is a step in the scores, wear and a ramp are slow
 SCORE_FEATURE_DIM, PARTING_DIM, JUMP_DIM = feature_dims(N_MEMBERS)
-FEATURE_DIM = SCORE_FEATURE_DIM + PARTING_DIM + JUMP_DIM
+#: the batch's fit: per member, its score on this batch after taking it over its score
+#: before. A fault is a pattern the model explains (the score falls); a burst is noise it
+#: cannot (the score stays), which is what tells a member that followed a fault from one
+#: that followed a burst
+FIT_DIM = N_MEMBERS
+FEATURE_DIM = SCORE_FEATURE_DIM + PARTING_DIM + JUMP_DIM + FIT_DIM
 
 
 def batch_score(predicted: np.ndarray, points: np.ndarray) -> float:
@@ -96,10 +101,12 @@ class BankScores:
         self.ewma: list[np.ndarray | None] = [None] * len(FEATURE_EWMAS)
         self.raw = np.zeros(members)
         self.jump = np.zeros(members)
+        self.last: np.ndarray | None = None  # this update's scores, before the members took it
         self.updates = 0
 
     def observe(self, scores: np.ndarray | None) -> None:
         """This update's scores (M,), or None when no point arrived (the EWMAs hold)."""
+        self.last = scores
         if scores is None:
             self.raw = np.zeros(self.members)
             self.jump = np.zeros(self.members)
@@ -120,6 +127,13 @@ class BankScores:
     def jumps(self) -> np.ndarray:
         """(JUMP_DIM,) float32: each member's score jump on this batch and the largest, / 3."""
         return (np.append(self.jump, self.jump.max()) / 3).astype(np.float32)
+
+    def fit(self, after: np.ndarray | None) -> np.ndarray:
+        """(FIT_DIM,) float32: log of each member's score on this batch after taking it over
+        before, / 3; zeros when no point arrived."""
+        if after is None or self.last is None:
+            return np.zeros(self.members, np.float32)
+        return ((np.log(after + _TINY) - np.log(self.last + _TINY)) / 3).astype(np.float32)
 
     def rule_choice(self) -> int:
         """mhe_bank's choice: the lowest EWMA (weight SCORE_EWMA), REFERENCE while warming up."""
@@ -194,6 +208,7 @@ class MemoryBankCalibrator(Calibrator):
         self.chosen = REFERENCE
         self.k = 0
         self._scored_for: list[MeasurementBatch] | None = None
+        self._batch: tuple[np.ndarray, np.ndarray, float] | None = None  # q, points, payload
         self._points = 0
         self.neighbours: np.ndarray | None = None  # set by a cell's observe step, if any
         return x
@@ -204,10 +219,12 @@ class MemoryBankCalibrator(Calibrator):
             return
         n = sum(len(b) for b in batches)
         scores = None
+        self._batch = None
         if n:
             q = np.concatenate([b.q for b in batches])
             p = np.concatenate([b.points for b in batches])
             payload = self._payload(ctx)
+            self._batch = (q, p, payload)
             predicted = self.predict_members(q, payload)
             scores = np.array([batch_score(predicted[j], p) for j in range(self.members)])
         self.scores.observe(scores)
@@ -216,11 +233,16 @@ class MemoryBankCalibrator(Calibrator):
 
     def current_features(self, ctx: IterationContext) -> np.ndarray:
         """The selector's input for this iteration: the scores' block (call score before the
-        members update), where the updated members' estimates part (call after) and the
-        scores' jumps."""
+        members update), where the updated members' estimates part (call after), the
+        scores' jumps and how well each updated member now fits the batch."""
         base = self.scores.features(ctx, self._points, self.neighbours)
         parting = estimate_parting(self.estimates())
-        return np.concatenate([base, parting, self.scores.jumps()])
+        after = None
+        if self._batch is not None:
+            q, p, payload = self._batch
+            predicted = self.predict_members(q, payload)
+            after = np.array([batch_score(predicted[j], p) for j in range(self.members)])
+        return np.concatenate([base, parting, self.scores.jumps(), self.scores.fit(after)])
 
     def estimates(self) -> np.ndarray:
         """Every member's geometric estimate (members, 39)."""

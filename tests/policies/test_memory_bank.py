@@ -144,3 +144,17 @@ def test_jumps_are_steps_over_the_score_ewma():
     assert j[-1] == pytest.approx(np.log(20.0), rel=1e-4)  # the largest
     s.observe(None)
     assert not s.jumps().any()
+
+
+def test_fit_is_the_score_after_over_before():
+    """A member that explains the batch it took scores lower on it afterwards (a fault); one
+    that cannot stays (a burst); no points, no fit."""
+    s = BankScores(4)
+    assert not s.fit(None).any()
+    before = np.array([1.0, 2.0, 4.0, 8.0]) * 1e-8
+    s.observe(before)
+    f = s.fit(before * np.array([1.0, 0.5, 0.1, 1.0])) * 3
+    assert f[0] == pytest.approx(0.0, abs=1e-6) and f[3] == pytest.approx(0.0, abs=1e-6)
+    assert f[2] == pytest.approx(np.log(0.1), rel=1e-4) and f[1] < 0 and f.dtype == np.float32
+    s.observe(None)
+    assert not s.fit(before).any()
