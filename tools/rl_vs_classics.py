@@ -37,7 +37,9 @@ def _classic(spec: str) -> CalibratorEntry:
 
 
 def _entries(names: list[str], checkpoint: str | None, extra: list[str]) -> list[CalibratorEntry]:
-    out = [_classic(n) for n in names]
+    """The named calibrators and the policy rows; `rl` is always one of these (with
+    --checkpoint), so naming it in --calibrators too does not run it twice."""
+    out = [_classic(n) for n in names if n != "rl"]
     for i, path in enumerate([checkpoint, *extra]):
         opts = {"checkpoint": path} if path else {}
         out.append(
