@@ -3,8 +3,9 @@ scaled and weighted Jacobian pair of the normal equations.
 
 Why compiled: as numpy each is a few passes over (B, M, 3, 51) arrays with a fancy index, a
 concatenation and temporaries, together about a third of a 40-batch re-solve. The arithmetic
-is exactly the numpy expressions' (elastic_states.ElasticModel.columns, SteeredEKF._resolve):
-the same products in the same order, IEEE (no fastmath), so the bits do not change.
+is exactly that of the numpy expressions they replaced (the concatenated elastic columns, and
+SteeredEKF._resolve's J * scale and Js * weight): the same products in the same order, IEEE
+(no fastmath), so the bits did not change (checked on recorded episodes of every filter row).
 """
 
 from __future__ import annotations

@@ -76,16 +76,10 @@ class ElasticModel:
         b = z[:, None, N_PARAMS + N_JOINTS :]
         return q - c * tau - b * np.sign(tau)
 
-    def columns(self, J: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """d point / d (c, b) (B, M, 3, 12) from the geometric Jacobian J (B, M, 3, 39) at the
-        deflected angles."""
-        dpdq = J[..., THETA_SLOTS] * self.sign[:, None, None, :]  # (B, M, 3, 6)
-        Jc = -dpdq * tau[:, :, None, :]
-        Jb = -dpdq * np.sign(tau)[:, :, None, :]
-        return np.concatenate([Jc, Jb], axis=-1)
-
     def with_columns(self, J: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """[J, columns(J, tau)] (B, M, 3, 51) in one compiled pass (same bits)."""
+        """[J, d point / d (c, b)] (B, M, 3, 51) from the geometric Jacobian J (B, M, 3, 39) at
+        the deflected angles: d/dc_j = -sign_j dp/dtheta_j tau_j, d/db_j = -sign_j dp/dtheta_j
+        sign(tau_j) (elastic_kernels.with_elastic_columns)."""
         return with_elastic_columns(
             np.ascontiguousarray(J, float),
             np.ascontiguousarray(tau, float),
