@@ -1,7 +1,8 @@
 """The bank selector's costs for `fleetcal bench policy`.
 
-1. Decision latency per robot, p50/p99, at batch 1 and 64: the numpy MLP rl_bank deploys,
-   the same net in torch, and the exported ONNX file in onnxruntime.
+1. Decision latency per robot, p50/p99, at batch 1 and 64: the numpy net rl_bank deploys,
+   the same net in torch, and the exported ONNX file in onnxruntime (a GRU's one update,
+   its state carried from the call before).
 2. One arm's full rl_bank update at batch 1 (four filters scored and updated, features, the
    decision) on real batches of a UR5 episode, beside mhe_bank's (the same without the net).
 """
@@ -20,7 +21,7 @@ from fleetcal.cells.scenario_loader import scenario_from_text
 from fleetcal.policies.bank_selector import BankSelectorCalibrator, load_selector
 from fleetcal.policies.memory_bank import FEATURE_DIM, MemoryBankCalibrator
 from fleetcal.policies.problem import problem_for
-from fleetcal.policies.selector_onnx import INPUT, selector_module
+from fleetcal.policies.selector_onnx import INPUT, STATE, selector_module
 
 
 def percentiles_us(samples_s: list[float], per: int) -> dict[str, float]:
@@ -53,16 +54,41 @@ def selector_decision_latency(checkpoint: Path, onnx_path: Path, reps: int) -> d
     out: dict[str, dict] = {}
     for batch in (1, 64):
         x = rng.standard_normal((batch, FEATURE_DIM)).astype(np.float32)
-        xt = torch.from_numpy(x)
+        numpy_net.reset()
         cases = (
-            ("numpy", lambda x=x: numpy_net.scores(x).argmax(1)),
-            ("torch", lambda xt=xt: torch_net(xt).argmax(1)),
-            ("onnxruntime", lambda x=x: sess.run(None, {INPUT: x})[0].argmax(1)),
+            ("numpy", lambda x=x: numpy_net.step(x).argmax(1)),
+            ("torch", _torch_decision(torch_net, x)),
+            ("onnxruntime", _onnx_decision(sess, x, torch_net)),
         )
         with torch.inference_mode():
             for name, fn in cases:
                 out[f"{name}_batch{batch}"] = percentiles_us(timed(fn, reps), batch)
     return out
+
+
+def _torch_decision(net, x: np.ndarray):
+    xt = torch.from_numpy(x)
+    if not net.recurrent:
+        return lambda: net(xt).argmax(1)
+    h = [torch.zeros(len(x), net.net.hidden)]
+
+    def step():
+        scores, h[0] = net(xt, h[0])
+        return scores.argmax(1)
+
+    return step
+
+
+def _onnx_decision(sess, x: np.ndarray, net):
+    if not net.recurrent:
+        return lambda: sess.run(None, {INPUT: x})[0].argmax(1)
+    h = [np.zeros((len(x), net.net.hidden), np.float32)]
+
+    def step():
+        scores, h[0] = sess.run(None, {INPUT: x, STATE: h[0]})
+        return scores.argmax(1)
+
+    return step
 
 
 def bank_update_latency(scenario_text: str, checkpoint: Path, iterations: int) -> dict[str, dict]:

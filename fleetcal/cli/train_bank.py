@@ -21,7 +21,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     t.add_argument("--episodes", type=int, default=800, help="regime worlds (%(default)s)")
     t.add_argument("--seed", type=int, default=0, help="worlds and fit seed (%(default)s)")
     t.add_argument("--workers", type=int, default=2, help="collection processes (%(default)s)")
-    t.add_argument("--epochs", type=int, default=30, help="fit epochs (%(default)s)")
+    t.add_argument(
+        "--memory",
+        choices=("gru", "mlp"),
+        default="gru",
+        help="the net: a GRU over the episode's updates, or an MLP over one (%(default)s)",
+    )
+    t.add_argument("--epochs", type=int, help="fit epochs (default: 60 for gru, 30 for mlp)")
     t.add_argument(
         "--restarts", type=int, default=3, help="fits from seeds seed.., best kept (%(default)s)"
     )
@@ -60,7 +66,7 @@ def _train_bank(args: argparse.Namespace) -> int:
     from fleetcal.policies.bank_selector import SelectorConfig, train_selector
 
     for name in ("episodes", "workers", "epochs", "restarts"):
-        if getattr(args, name) < 1:
+        if getattr(args, name) is not None and getattr(args, name) < 1:
             raise ConfigError(
                 "<command line>", f"--{name}", f"must be >= 1, got {getattr(args, name)}"
             )
@@ -68,6 +74,7 @@ def _train_bank(args: argparse.Namespace) -> int:
         raise ConfigError("<command line>", "--seed", f"must be >= 0, got {args.seed}")
     cfg = SelectorConfig(
         episodes=args.episodes,
+        memory=args.memory,
         epochs=args.epochs,
         seed=args.seed,
         workers=args.workers,

@@ -1,20 +1,18 @@
-"""The learned selector over the memory bank (`rl_bank`): data, fit, checkpoint, calibrator.
+"""The learned selector over the memory bank (`rl_bank`): data, checkpoint, calibrator.
 
 Training worlds are the policy's regime draws (policies/regimes.py, cells of 1-4 arms of
 both robots). Every arm runs the bank; at every update the features (memory_bank.BankScores,
 no truth) and each member's validation error after the update are recorded. Because members
-never see the choice, those errors are the exact cost of each choice. A small MLP is fitted
-to minimise the expected cost under its softmax, each sample's costs divided by the
-reference member's (so every update weighs alike, as E_T ratios do), clipped at COST_CLIP;
-the best of a few restarts by that cost is kept. Deployed, it reports the member of highest
-score.
+never see the choice, those errors are the exact cost of each choice, and the selector is
+fitted to them (policies/selector_fit.py): a GRU over the episode's features, or an MLP over
+one update's (selector_nets.py). Deployed, it reports the member of highest score.
 """
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -33,7 +31,6 @@ from fleetcal.policies.memory_bank import (
     FEATURE_DIM,
     MEMBER_NAMES,
     N_MEMBERS,
-    REFERENCE,
     MemoryBankCalibrator,
     SelectorBank,
     neighbour_means,
@@ -42,77 +39,23 @@ from fleetcal.policies.options import check_options
 from fleetcal.policies.policy_checkpoint import read_checkpoint
 from fleetcal.policies.problem import problem_for
 from fleetcal.policies.regimes import RegimeRanges, random_regime
+from fleetcal.policies.selector_fit import SelectorConfig, Standardiser, expected_cost, fit
+from fleetcal.policies.selector_nets import (
+    MEMORIES,
+    NumpyRecurrentSelector,
+    NumpySelector,
+    deployed_selector,
+    selector_net,
+)
 
 #: /2: standardised, the estimates' parting; /3: the scores' jumps; /4: the tracker member;
-#: /5: the batch's fit
-FORMAT = "fleetcal-bank-selector/5"
+#: /5: the batch's fit; /6: the net's memory ("mlp" or "gru") is stored
+FORMAT = "fleetcal-bank-selector/6"
 EPISODE_OFFSET = 2_000_000  # training worlds: never a suite seed (900000+) or validation episode
-COST_CLIP = 5.0
-STD_FLOOR = 1e-3
 
 
 def shipped_selector() -> Path:
     return Path(__file__).parent / "checkpoints" / "bank_selector.pt"
-
-
-@dataclass(frozen=True)
-class SelectorConfig:
-    episodes: int = 800
-    hidden: int = 64
-    epochs: int = 30
-    lr: float = 1e-3
-    weight_decay: float = 1e-4
-    batch: int = 512
-    seed: int = 0
-    workers: int = 2
-    regimes: dict[str, Any] | None = None  # RegimeRanges overrides for the training worlds
-    restarts: int = 3
-
-
-def selector_net(hidden: int) -> nn.Sequential:
-    return nn.Sequential(
-        nn.Linear(FEATURE_DIM, hidden),
-        nn.Tanh(),
-        nn.Linear(hidden, hidden),
-        nn.Tanh(),
-        nn.Linear(hidden, N_MEMBERS),
-    )
-
-
-@dataclass(frozen=True)
-class Standardiser:
-    """Per-feature mean and std of the training features: the parting block and the scores'
-    block differ in scale by orders, and unscaled they stall the fit (selector card)."""
-
-    mean: np.ndarray
-    std: np.ndarray
-
-    @staticmethod
-    def of(X: torch.Tensor) -> Standardiser:
-        std = X.std(0).clamp(min=STD_FLOOR)
-        return Standardiser(X.mean(0).numpy().astype(np.float32), std.numpy().astype(np.float32))
-
-    def apply(self, x: np.ndarray) -> np.ndarray:
-        return (np.asarray(x, np.float32) - self.mean) / self.std
-
-
-class NumpySelector:
-    """The fitted MLP in float32 numpy: one arm's choice costs a few microseconds."""
-
-    def __init__(self, state: dict[str, torch.Tensor], standardiser: Standardiser) -> None:
-        self.standardiser = standardiser
-        self.layers = [
-            (state[f"{i}.weight"].numpy().T.copy(), state[f"{i}.bias"].numpy().copy())
-            for i in (0, 2, 4)
-        ]
-
-    def scores(self, x: np.ndarray) -> np.ndarray:
-        h = self.standardiser.apply(x)
-        for i, (w, b) in enumerate(self.layers):
-            h = h @ w + b
-            if i < len(self.layers) - 1:
-                h = np.tanh(h)
-        return h
 
 
 def bank_episode(loaded: LoadedScenario, episode: int) -> tuple[np.ndarray, np.ndarray]:
@@ -178,55 +121,8 @@ def collect(cfg: SelectorConfig, log: Callable[[str], None] = print) -> list[tup
     return out
 
 
-def _design(data: list[tuple]) -> tuple[torch.Tensor, torch.Tensor]:
-    """Features (N, FEATURE_DIM) and clipped relative costs (N, M) of recorded episodes."""
-    X = torch.tensor(np.concatenate([x.reshape(-1, FEATURE_DIM) for x, _ in data]))
-    rel = [c / np.maximum(c[..., [REFERENCE]], 1e-6) for _, c in data]
-    C = torch.tensor(np.concatenate([r.reshape(-1, r.shape[-1]) for r in rel]), dtype=torch.float32)
-    return X, C.clamp(max=COST_CLIP)
-
-
-def _fit_once(X: torch.Tensor, C: torch.Tensor, cfg: SelectorConfig, seed: int) -> nn.Sequential:
-    torch.manual_seed(seed)
-    net = selector_net(cfg.hidden)
-    opt = torch.optim.Adam(net.parameters(), cfg.lr, weight_decay=cfg.weight_decay)
-    for _ in range(cfg.epochs):
-        perm = torch.randperm(len(X))
-        for i in range(0, len(X), cfg.batch):
-            b = perm[i : i + cfg.batch]
-            loss = (torch.softmax(net(X[b]), 1) * C[b]).sum(1).mean()
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-    return net
-
-
-def expected_cost(net: nn.Sequential, X: torch.Tensor, C: torch.Tensor) -> float:
-    """The fit's objective over the whole set: mean expected relative cost under the softmax."""
-    with torch.no_grad():
-        return float((torch.softmax(net(X), 1) * C).sum(1).mean())
-
-
-def fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Sequential, Standardiser, list[float]]:
-    """The MLP minimising the mean expected relative cost, best of cfg.restarts seeds (cfg.seed,
-    cfg.seed + 1, ...) by that cost on the training set: the objective has poor local optima
-    (a fit that nearly always reports the reference member, measured in the selector card).
-    Returns the net, its input standardiser and every restart's cost."""
-    X, C = _design(data)
-    standardiser = Standardiser.of(X)
-    X = torch.from_numpy(standardiser.apply(X.numpy()))
-    best, costs = None, []
-    for r in range(cfg.restarts):
-        net = _fit_once(X, C, cfg, cfg.seed + r)
-        costs.append(expected_cost(net, X, C))
-        if costs[-1] == min(costs):
-            best = net
-    assert best is not None
-    return best, standardiser, costs
-
-
 def save_selector(
-    net: nn.Sequential, standardiser: Standardiser, path: Path, metadata: dict[str, Any]
+    net: nn.Module, standardiser: Standardiser, path: Path, metadata: dict[str, Any]
 ) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().float().clone() for k, v in net.state_dict().items()}
@@ -235,6 +131,7 @@ def save_selector(
             "format": FORMAT,
             "feature_dim": FEATURE_DIM,
             "members": list(MEMBER_NAMES),
+            "memory": "mlp" if isinstance(net, nn.Sequential) else "gru",
             "state": state,
             "feature_mean": torch.from_numpy(standardiser.mean),
             "feature_std": torch.from_numpy(standardiser.std),
@@ -255,13 +152,19 @@ def read_selector(path: Path) -> dict[str, Any]:
             f"{data['members']}; this fleetcal has {FEATURE_DIM} and {list(MEMBER_NAMES)} "
             "(retrain it)"
         )
+    if data["memory"] not in MEMORIES:
+        raise ValueError(f"{path}: memory {data['memory']!r}, expected one of {list(MEMORIES)}")
     return data
 
 
-def load_selector(path: Path) -> tuple[NumpySelector, dict[str, Any]]:
-    """The deployed selector and its metadata."""
+Selector = NumpySelector | NumpyRecurrentSelector
+
+
+def load_selector(path: Path) -> tuple[Selector, dict[str, Any]]:
+    """The deployed selector (reset, ready for an episode) and its metadata."""
     data = read_selector(path)
-    return NumpySelector(data["state"], standardiser_of(data)), dict(data["metadata"])
+    st = standardiser_of(data)
+    return deployed_selector(data["memory"], data["state"], st.mean, st.std), dict(data["metadata"])
 
 
 def standardiser_of(data: dict[str, Any]) -> Standardiser:
@@ -275,7 +178,7 @@ def train_selector(out: Path, cfg: SelectorConfig, log: Callable[[str], None] = 
     data = collect(cfg, log)
     net, standardiser, costs = fit(data, cfg)
     meta = {
-        "config": cfg.__dict__,
+        "config": {**cfg.__dict__, "epochs": cfg.fit_epochs()},
         "restart_costs": costs,
         "final_loss": min(costs),
         "rows": int(sum(x.shape[0] * x.shape[1] for x, _ in data)),
@@ -289,7 +192,7 @@ def train_selector(out: Path, cfg: SelectorConfig, log: Callable[[str], None] = 
     return meta
 
 
-_CACHE: dict[Path, tuple[NumpySelector, dict[str, Any]]] = {}
+_CACHE: dict[Path, tuple[Selector, dict[str, Any]]] = {}
 
 
 class BankSelectorCalibrator(SelectorBank):
@@ -303,10 +206,12 @@ class BankSelectorCalibrator(SelectorBank):
         path = (Path(checkpoint) if checkpoint else shipped_selector()).resolve()
         if path not in _CACHE:
             _CACHE[path] = load_selector(path)
-        self.selector, self.metadata = _CACHE[path]
+        shared, self.metadata = _CACHE[path]
+        self.selector = copy.copy(shared)  # the weights shared, the GRU state this arm's own
 
     def reset(self, problem: CalibrationProblem) -> np.ndarray:
         self.neighbours: np.ndarray | None = None
+        self.selector.reset()
         return super().reset(problem)
 
     def observe_cell(
@@ -320,7 +225,7 @@ class BankSelectorCalibrator(SelectorBank):
     def choose(self, ctx: IterationContext) -> int:
         """Called once the members have taken the batch (MemoryBankCalibrator.update)."""
         self.features = self.current_features(ctx)
-        return int(np.argmax(self.selector.scores(self.features)))
+        return int(np.argmax(self.selector.step(self.features)))
 
     def update(
         self, batches: list[MeasurementBatch], context: IterationContext | None = None
@@ -332,6 +237,9 @@ class BankSelectorCalibrator(SelectorBank):
 
 __all__ = [
     "BankSelectorCalibrator",
+    "NumpyRecurrentSelector",
+    "NumpySelector",
+    "Selector",
     "SelectorConfig",
     "Standardiser",
     "bank_episode",
@@ -341,6 +249,7 @@ __all__ = [
     "load_selector",
     "read_selector",
     "save_selector",
+    "selector_net",
     "shipped_selector",
     "train_selector",
 ]

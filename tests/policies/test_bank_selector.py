@@ -14,6 +14,7 @@ from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.episode import run_episode
 from fleetcal.policies.bank_selector import (
     FORMAT,
+    NumpyRecurrentSelector,
     NumpySelector,
     SelectorConfig,
     Standardiser,
@@ -21,11 +22,14 @@ from fleetcal.policies.bank_selector import (
     expected_cost,
     fit,
     load_selector,
+    read_selector,
     save_selector,
     selector_net,
     shipped_selector,
 )
 from fleetcal.policies.memory_bank import FEATURE_DIM, N_MEMBERS, SCORE_FEATURE_DIM
+from fleetcal.policies.selector_fit import padded
+from fleetcal.policies.selector_nets import RecurrentSelectorNet, net_for
 
 FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
 M = N_MEMBERS
@@ -43,15 +47,64 @@ def _synthetic(n: int, seed: int) -> list[tuple]:
 
 def test_fit_learns_which_member_is_cheap():
     data = _synthetic(4000, 0)
-    net, standardiser, costs = fit(data, SelectorConfig(epochs=20, seed=0, restarts=2))
+    cfg = SelectorConfig(memory="mlp", epochs=20, seed=0, restarts=2)
+    net, standardiser, costs = fit(data, cfg)
     assert len(costs) == 2 and min(costs) < 0.6  # picking the reference always costs 1.0
     X_all = torch.from_numpy(standardiser.apply(data[0][0][0]))
     C_all = torch.tensor(data[0][1][0], dtype=torch.float32)
     assert expected_cost(net, X_all, C_all) == pytest.approx(min(costs))  # the best restart
     X, cost = _synthetic(500, 1)[0]
-    sel = NumpySelector(net.state_dict(), standardiser)
+    sel = NumpySelector(net.state_dict(), standardiser.mean, standardiser.std)
     picked = sel.scores(X[0]).argmax(1)
     assert np.mean(cost[0, np.arange(500), picked]) < 0.55
+
+
+def _remembered(arms: int, seed: int) -> list[tuple]:
+    """Arm-episodes of 12 updates whose cheap member (0 or 3) only the first update's
+    feature 0 tells; later updates' features are noise: only a net with memory can pick."""
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(arms, 12, FEATURE_DIM)).astype(np.float32)
+    cost = np.ones((arms, 12, M))
+    cheap = np.where(X[:, 0, 0] > 0, 0, 3)
+    cost[np.arange(arms), :, cheap] = 0.5
+    return [(X, cost)]
+
+
+def test_gru_fit_remembers_what_an_mlp_cannot():
+    data = _remembered(400, 0)
+    gru, st_g, costs_g = fit(data, SelectorConfig(memory="gru", epochs=40, restarts=1))
+    _, _, costs_m = fit(data, SelectorConfig(memory="mlp", epochs=40, restarts=1))
+    assert isinstance(gru, RecurrentSelectorNet)
+    assert costs_m[0] > 0.68  # no better than a coin from update 2 on
+    assert costs_g[0] < 0.62
+    X, cost = _remembered(100, 1)[0]
+    sel = NumpyRecurrentSelector(gru.state_dict(), st_g.mean, st_g.std)
+    picked = np.stack([sel.scores(x).argmax(1) for x in X])
+    assert np.mean(np.take_along_axis(cost, picked[..., None], 2)) < 0.62
+
+
+def test_numpy_gru_steps_as_the_torch_net():
+    torch.manual_seed(0)
+    net = RecurrentSelectorNet(16)
+    st = _standardiser(1)
+    X = np.random.default_rng(2).normal(size=(3, 9, FEATURE_DIM)).astype(np.float32)
+    with torch.no_grad():
+        ref = net(torch.from_numpy(st.apply(X))).numpy()
+    sel = NumpyRecurrentSelector(net.state_dict(), st.mean, st.std)
+    for a in range(3):  # one arm at a time from reset, as rl_bank steps it
+        np.testing.assert_allclose(sel.scores(X[a]), ref[a], atol=2e-5)
+    sel.reset()
+    batched = np.stack([sel.step(X[:, k]) for k in range(9)], 1)  # arms side by side
+    np.testing.assert_allclose(batched, ref, atol=2e-5)
+
+
+def test_padded_masks_each_arm_episode_to_its_length():
+    short = (np.ones((2, 3, FEATURE_DIM), np.float32), np.ones((2, 3, M)))
+    long = (np.zeros((1, 5, FEATURE_DIM), np.float32), np.full((1, 5, M), 2.0))
+    X, C, mask = padded([short, long], _standardiser(0))
+    assert X.shape == (3, 5, FEATURE_DIM) and C.shape == (3, 5, M)
+    assert mask.sum(1).tolist() == [3.0, 3.0, 5.0]
+    assert float(C[:2, 3:].abs().sum()) == 0.0 and float(C[2].min()) == 1.0
 
 
 def _standardiser(seed: int) -> Standardiser:
@@ -81,17 +134,25 @@ def test_checkpoint_round_trip_and_errors(tmp_path):
         load_selector(tmp_path / "old.pt")
 
 
-def test_deployed_choices_are_the_trained_features_choices(tmp_path):
-    """rl_bank in a 3-arm cell reports, at every update, the member its selector picks from
-    bank_episode's features: training and deployment see the same inputs."""
+@pytest.fixture(scope="module")
+def shared_cell_episode():
     loaded = load_scenario("scenarios/suite/shared_disturbance_cell.yaml")
-    X, cost = bank_episode(loaded, 0)
+    return loaded, bank_episode(loaded, 0)
+
+
+@pytest.mark.parametrize("memory", ["mlp", "gru"])
+def test_deployed_choices_are_the_trained_features_choices(tmp_path, shared_cell_episode, memory):
+    """rl_bank in a 3-arm cell reports, at every update, the member its selector picks from
+    bank_episode's features: training and deployment see the same inputs (and each arm's
+    GRU its own state)."""
+    loaded, (X, cost) = shared_cell_episode
     torch.manual_seed(3)
-    net = selector_net(16)  # a random net on inputs at the episode's own scale
+    net = net_for(memory, 16)  # a random net on inputs at the episode's own scale
     standardiser = Standardiser.of(torch.from_numpy(X.reshape(-1, FEATURE_DIM)))
     path = save_selector(net, standardiser, tmp_path / "s.pt", {})
     sel, _ = load_selector(path)
-    picked = sel.scores(X.reshape(-1, FEATURE_DIM)).argmax(1).reshape(X.shape[:2])
+    assert read_selector(path)["memory"] == memory
+    picked = np.stack([sel.scores(x).argmax(1) for x in X])
     assert len(set(picked.ravel())) > 1, "the random selector should pick several members"
     assert X[:, :, SCORE_FEATURE_DIM - 1].all(), "every arm of the cell sees its neighbours"
     expected = np.take_along_axis(cost, picked[..., None], 2)[..., 0]
@@ -121,9 +182,10 @@ def test_train_bank_regimes_file(tmp_path):
     good.write_text("p_production_path: 0.5\nperiods_s: [60, 300]\n")
     out = tmp_path / "sel.pt"
     cmd = [FLEETCAL, "train-bank", "--episodes", "1", "--workers", "1", "--epochs", "1"]
-    cmd += ["--restarts", "1", "--out", str(out)]
+    cmd += ["--restarts", "1", "--memory", "mlp", "--out", str(out)]
     proc = subprocess.run([*cmd, "--regimes", str(good)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+    assert read_selector(out)["memory"] == "mlp"
     assert load_selector(out)[1]["config"]["regimes"] == {
         "p_production_path": 0.5,
         "periods_s": [60, 300],
@@ -137,4 +199,6 @@ def test_train_bank_regimes_file(tmp_path):
 
 def test_shipped_selector_loads():
     sel, meta = load_selector(shipped_selector())
-    assert meta["config"]["episodes"] >= 800 and len(sel.layers) == 3
+    memory = read_selector(shipped_selector())["memory"]
+    assert meta["config"]["episodes"] >= 800 and meta["config"]["memory"] == memory
+    assert isinstance(sel, NumpyRecurrentSelector if memory == "gru" else NumpySelector)

@@ -1,0 +1,194 @@
+"""Fitting the bank selector on recorded bank episodes (bank_selector.bank_episode).
+
+The objective is the expected cost under the net's softmax, each update's costs divided by
+the reference member's (so every update weighs alike, as E_T ratios do) and clipped at
+COST_CLIP. The MLP ("mlp") is fitted on the updates shuffled as rows; the GRU ("gru") on whole
+arm-episodes, padded to the longest and masked, so its state sees each episode in order.
+The objective has poor local optima (a fit that nearly always reports the reference member,
+selector card), so the best of a few restarts by that cost on the training set is kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from fleetcal.policies.memory_bank import FEATURE_DIM, REFERENCE
+from fleetcal.policies.selector_nets import net_for
+
+COST_CLIP = 5.0
+STD_FLOOR = 1e-3
+#: torch's sums depend on its thread count: fitted on one, the file is the same on every
+#: machine (on two threads the same seeds gave training costs 0.9015 against 0.9019)
+FIT_THREADS = 1
+GRAD_CLIP = 1.0  # the GRU's: a long episode's gradient can spike through the recurrence
+
+
+@dataclass(frozen=True)
+class SelectorConfig:
+    episodes: int = 800
+    memory: str = "gru"  # selector_nets.MEMORIES; the card compares both
+    hidden: int = 64
+    epochs: int | None = None  # None: DEFAULT_EPOCHS of the memory
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    batch: int = 512  # rows per step (mlp)
+    sequence_batch: int = 16  # arm-episodes per step (gru)
+    seed: int = 0
+    workers: int = 2
+    regimes: dict[str, Any] | None = None  # RegimeRanges overrides for the training worlds
+    restarts: int = 3
+
+    def fit_epochs(self) -> int:
+        return self.epochs if self.epochs is not None else DEFAULT_EPOCHS[self.memory]
+
+
+DEFAULT_EPOCHS = {"mlp": 30, "gru": 60}
+
+
+@dataclass(frozen=True)
+class Standardiser:
+    """Per-feature mean and std of the training features: the parting block and the scores'
+    block differ in scale by orders, and unscaled they stall the fit (selector card)."""
+
+    mean: np.ndarray
+    std: np.ndarray
+
+    @staticmethod
+    def of(X: torch.Tensor) -> Standardiser:
+        std = X.std(0).clamp(min=STD_FLOOR)
+        return Standardiser(X.mean(0).numpy().astype(np.float32), std.numpy().astype(np.float32))
+
+    def apply(self, x: np.ndarray) -> np.ndarray:
+        return (np.asarray(x, np.float32) - self.mean) / self.std
+
+
+def relative_costs(cost: np.ndarray) -> np.ndarray:
+    """Costs over the reference member's, clipped at COST_CLIP (any leading shape)."""
+    return np.minimum(cost / np.maximum(cost[..., [REFERENCE]], 1e-6), COST_CLIP)
+
+
+def arm_episodes(data: list[tuple]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Recorded (features (A, K, F), costs (A, K, M)) as one (K, F), (K, M) pair per arm."""
+    return [(x[a], c[a]) for x, c in data for a in range(x.shape[0])]
+
+
+def design(data: list[tuple]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Features (N, FEATURE_DIM) and clipped relative costs (N, M) of recorded episodes."""
+    X = torch.tensor(np.concatenate([x.reshape(-1, FEATURE_DIM) for x, _ in data]))
+    rel = [relative_costs(c).reshape(-1, c.shape[-1]) for _, c in data]
+    return X, torch.tensor(np.concatenate(rel), dtype=torch.float32)
+
+
+def padded(
+    data: list[tuple], standardiser: Standardiser
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Standardised features (S, T, F), relative costs (S, T, M) and a mask (S, T) with one
+    row per arm-episode, T the longest."""
+    arms = arm_episodes(data)
+    T = max(x.shape[0] for x, _ in arms)
+    M = arms[0][1].shape[1]
+    X = np.zeros((len(arms), T, FEATURE_DIM), np.float32)
+    C = np.zeros((len(arms), T, M), np.float32)
+    mask = np.zeros((len(arms), T), np.float32)
+    for i, (x, c) in enumerate(arms):
+        X[i, : len(x)] = standardiser.apply(x)
+        C[i, : len(x)] = relative_costs(c)
+        mask[i, : len(x)] = 1.0
+    return torch.from_numpy(X), torch.from_numpy(C), torch.from_numpy(mask)
+
+
+def expected_cost(
+    net: nn.Module, X: torch.Tensor, C: torch.Tensor, mask: torch.Tensor | None = None
+) -> float:
+    """The fit's objective over a whole set: mean expected relative cost under the softmax
+    (over the mask's updates when given)."""
+    with torch.no_grad():
+        return float(_loss(net, X, C, mask))
+
+
+def _loss(net: nn.Module, X: torch.Tensor, C: torch.Tensor, mask: torch.Tensor | None):
+    per_update = (torch.softmax(net(X), -1) * C).sum(-1)
+    return per_update.mean() if mask is None else (per_update * mask).sum() / mask.sum()
+
+
+def _batches(
+    tensors: tuple[torch.Tensor, ...], per_step: int
+) -> list[tuple[torch.Tensor, int | None]]:
+    """One epoch's batches: rows shuffled (mlp); arm-episodes of like length together, the
+    batches shuffled and each cut to its longest episode (gru: a third less padding to run
+    the GRU over than random batches, whose longest is nearly always the longest of all)."""
+    n = len(tensors[0])
+    if len(tensors) == 2:
+        perm = torch.randperm(n)
+        return [(perm[i : i + per_step], None) for i in range(0, n, per_step)]
+    lengths = tensors[2].sum(1)
+    order = torch.argsort(lengths + torch.rand(n))  # ties broken at random
+    chunks = [order[i : i + per_step] for i in range(0, n, per_step)]
+    return [(chunks[j], int(lengths[chunks[j]].max())) for j in torch.randperm(len(chunks))]
+
+
+def _fit_once(
+    tensors: tuple[torch.Tensor, ...], cfg: SelectorConfig, seed: int, per_step: int
+) -> nn.Module:
+    torch.manual_seed(seed)
+    net = net_for(cfg.memory, cfg.hidden)
+    opt = torch.optim.Adam(net.parameters(), cfg.lr, weight_decay=cfg.weight_decay)
+    for _ in range(cfg.fit_epochs()):
+        for b, T in _batches(tensors, per_step):
+            batch = [t[b] if T is None else t[b, :T] for t in tensors]
+            loss = _loss(net, batch[0], batch[1], batch[2] if len(batch) == 3 else None)
+            opt.zero_grad()
+            loss.backward()
+            if cfg.memory == "gru":
+                nn.utils.clip_grad_norm_(net.parameters(), GRAD_CLIP)
+            opt.step()
+    return net
+
+
+def fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Module, Standardiser, list[float]]:
+    """The net of cfg.memory minimising the mean expected relative cost, best of cfg.restarts
+    seeds (cfg.seed, cfg.seed + 1, ...) by that cost on the training set. Returns the net,
+    its input standardiser and every restart's cost."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(FIT_THREADS)
+    try:
+        return _fit(data, cfg)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Module, Standardiser, list[float]]:
+    X, C = design(data)
+    standardiser = Standardiser.of(X)
+    if cfg.memory == "mlp":
+        tensors: tuple[torch.Tensor, ...] = (torch.from_numpy(standardiser.apply(X.numpy())), C)
+        per_step = cfg.batch
+    else:
+        tensors, per_step = padded(data, standardiser), cfg.sequence_batch
+    best, costs = None, []
+    for r in range(cfg.restarts):
+        net = _fit_once(tensors, cfg, cfg.seed + r, per_step)
+        costs.append(expected_cost(net, *tensors))
+        if costs[-1] == min(costs):
+            best = net
+    assert best is not None
+    return best, standardiser, costs
+
+
+__all__ = [
+    "COST_CLIP",
+    "DEFAULT_EPOCHS",
+    "SelectorConfig",
+    "Standardiser",
+    "arm_episodes",
+    "design",
+    "expected_cost",
+    "fit",
+    "padded",
+    "relative_costs",
+]
