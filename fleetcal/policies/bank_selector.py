@@ -39,11 +39,12 @@ from fleetcal.policies.options import check_options
 from fleetcal.policies.policy_checkpoint import read_checkpoint
 from fleetcal.policies.problem import problem_for
 from fleetcal.policies.regimes import RegimeRanges, random_regime
-from fleetcal.policies.selector_fit import SelectorConfig, Standardiser, expected_cost, fit
+from fleetcal.policies.selector_fit import SelectorConfig, expected_cost, fit
 from fleetcal.policies.selector_nets import (
     MEMORIES,
     NumpyRecurrentSelector,
     NumpySelector,
+    Standardiser,
     deployed_selector,
     selector_net,
 )
@@ -164,7 +165,7 @@ def load_selector(path: Path) -> tuple[Selector, dict[str, Any]]:
     """The deployed selector (reset, ready for an episode) and its metadata."""
     data = read_selector(path)
     st = standardiser_of(data)
-    return deployed_selector(data["memory"], data["state"], st.mean, st.std), dict(data["metadata"])
+    return deployed_selector(data["memory"], data["state"], st), dict(data["metadata"])
 
 
 def standardiser_of(data: dict[str, Any]) -> Standardiser:

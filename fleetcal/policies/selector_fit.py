@@ -18,10 +18,9 @@ import torch
 from torch import nn
 
 from fleetcal.policies.memory_bank import FEATURE_DIM, REFERENCE
-from fleetcal.policies.selector_nets import net_for
+from fleetcal.policies.selector_nets import Standardiser, net_for
 
 COST_CLIP = 5.0
-STD_FLOOR = 1e-3
 #: torch's sums depend on its thread count: fitted on one, the file is the same on every
 #: machine (on two threads the same seeds gave training costs 0.9015 against 0.9019)
 FIT_THREADS = 1
@@ -48,23 +47,6 @@ class SelectorConfig:
 
 
 DEFAULT_EPOCHS = {"mlp": 30, "gru": 60}
-
-
-@dataclass(frozen=True)
-class Standardiser:
-    """Per-feature mean and std of the training features: the parting block and the scores'
-    block differ in scale by orders, and unscaled they stall the fit (selector card)."""
-
-    mean: np.ndarray
-    std: np.ndarray
-
-    @staticmethod
-    def of(X: torch.Tensor) -> Standardiser:
-        std = X.std(0).clamp(min=STD_FLOOR)
-        return Standardiser(X.mean(0).numpy().astype(np.float32), std.numpy().astype(np.float32))
-
-    def apply(self, x: np.ndarray) -> np.ndarray:
-        return (np.asarray(x, np.float32) - self.mean) / self.std
 
 
 def relative_costs(cost: np.ndarray) -> np.ndarray:
@@ -184,7 +166,6 @@ __all__ = [
     "COST_CLIP",
     "DEFAULT_EPOCHS",
     "SelectorConfig",
-    "Standardiser",
     "arm_episodes",
     "design",
     "expected_cost",

@@ -12,6 +12,8 @@ the MLP's reset does nothing.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 from torch import nn
@@ -19,6 +21,24 @@ from torch import nn
 from fleetcal.policies.memory_bank import FEATURE_DIM, N_MEMBERS
 
 MEMORIES = ("mlp", "gru")
+STD_FLOOR = 1e-3
+
+
+@dataclass(frozen=True)
+class Standardiser:
+    """Per-feature mean and std of the training features: the parting block and the scores'
+    block differ in scale by orders, and unscaled they stall the fit (selector card)."""
+
+    mean: np.ndarray
+    std: np.ndarray
+
+    @staticmethod
+    def of(X: torch.Tensor) -> Standardiser:
+        std = X.std(0).clamp(min=STD_FLOOR)
+        return Standardiser(X.mean(0).numpy().astype(np.float32), std.numpy().astype(np.float32))
+
+    def apply(self, x: np.ndarray) -> np.ndarray:
+        return (np.asarray(x, np.float32) - self.mean) / self.std
 
 
 def selector_net(hidden: int) -> nn.Sequential:
@@ -70,11 +90,11 @@ def _sigmoid(z: np.ndarray) -> np.ndarray:
 
 
 class NumpySelector:
-    """The fitted MLP in float32 numpy: one arm's choice costs a few microseconds. `mean`
-    and `std` standardise the raw features first."""
+    """The fitted MLP in float32 numpy: one arm's choice costs a few microseconds. The
+    standardiser scales the raw features first."""
 
-    def __init__(self, state: dict[str, torch.Tensor], mean: np.ndarray, std: np.ndarray) -> None:
-        self.mean, self.std = mean, std
+    def __init__(self, state: dict[str, torch.Tensor], standardiser: Standardiser) -> None:
+        self.standardiser = standardiser
         self.layers = [
             (state[f"{i}.weight"].numpy().T.copy(), state[f"{i}.bias"].numpy().copy())
             for i in (0, 2, 4)
@@ -84,7 +104,7 @@ class NumpySelector:
         """No memory to clear."""
 
     def scores(self, x: np.ndarray) -> np.ndarray:
-        h = (np.asarray(x, np.float32) - self.mean) / self.std
+        h = self.standardiser.apply(x)
         for i, (w, b) in enumerate(self.layers):
             h = h @ w + b
             if i < len(self.layers) - 1:
@@ -99,8 +119,8 @@ class NumpyRecurrentSelector:
     """RecurrentSelectorNet in float32 numpy, carrying its state between steps (one arm, or
     a batch of arms stepped together)."""
 
-    def __init__(self, state: dict[str, torch.Tensor], mean: np.ndarray, std: np.ndarray) -> None:
-        self.mean, self.std = mean, std
+    def __init__(self, state: dict[str, torch.Tensor], standardiser: Standardiser) -> None:
+        self.standardiser = standardiser
         w = {k: v.numpy().astype(np.float32) for k, v in state.items()}
         self.hidden = w["enc.weight"].shape[0]
         self.enc = (w["enc.weight"].T.copy(), w["enc.bias"])
@@ -115,7 +135,7 @@ class NumpyRecurrentSelector:
 
     def step(self, x: np.ndarray) -> np.ndarray:
         """Scores of this update's features x (FEATURE_DIM,) or (B, FEATURE_DIM)."""
-        z = (np.asarray(x, np.float32) - self.mean) / self.std
+        z = self.standardiser.apply(x)
         e = np.tanh(z @ self.enc[0] + self.enc[1])
         h = np.zeros((*e.shape[:-1], self.hidden), np.float32) if self.h is None else self.h
         gi = e @ self.w_ih + self.b_ih  # torch's gate order: reset, update, new
@@ -137,11 +157,11 @@ class NumpyRecurrentSelector:
 
 
 def deployed_selector(
-    memory: str, state: dict[str, torch.Tensor], mean: np.ndarray, std: np.ndarray
+    memory: str, state: dict[str, torch.Tensor], standardiser: Standardiser
 ) -> NumpySelector | NumpyRecurrentSelector:
     if memory == "mlp":
-        return NumpySelector(state, mean, std)
-    return NumpyRecurrentSelector(state, mean, std)
+        return NumpySelector(state, standardiser)
+    return NumpyRecurrentSelector(state, standardiser)
 
 
 __all__ = [
@@ -149,6 +169,7 @@ __all__ = [
     "NumpyRecurrentSelector",
     "NumpySelector",
     "RecurrentSelectorNet",
+    "Standardiser",
     "deployed_selector",
     "net_for",
     "selector_net",

@@ -54,7 +54,7 @@ def test_fit_learns_which_member_is_cheap():
     C_all = torch.tensor(data[0][1][0], dtype=torch.float32)
     assert expected_cost(net, X_all, C_all) == pytest.approx(min(costs))  # the best restart
     X, cost = _synthetic(500, 1)[0]
-    sel = NumpySelector(net.state_dict(), standardiser.mean, standardiser.std)
+    sel = NumpySelector(net.state_dict(), standardiser)
     picked = sel.scores(X[0]).argmax(1)
     assert np.mean(cost[0, np.arange(500), picked]) < 0.55
 
@@ -78,7 +78,7 @@ def test_gru_fit_remembers_what_an_mlp_cannot():
     assert costs_m[0] > 0.68  # no better than a coin from update 2 on
     assert costs_g[0] < 0.62
     X, cost = _remembered(100, 1)[0]
-    sel = NumpyRecurrentSelector(gru.state_dict(), st_g.mean, st_g.std)
+    sel = NumpyRecurrentSelector(gru.state_dict(), st_g)
     picked = np.stack([sel.scores(x).argmax(1) for x in X])
     assert np.mean(np.take_along_axis(cost, picked[..., None], 2)) < 0.62
 
@@ -90,7 +90,7 @@ def test_numpy_gru_steps_as_the_torch_net():
     X = np.random.default_rng(2).normal(size=(3, 9, FEATURE_DIM)).astype(np.float32)
     with torch.no_grad():
         ref = net(torch.from_numpy(st.apply(X))).numpy()
-    sel = NumpyRecurrentSelector(net.state_dict(), st.mean, st.std)
+    sel = NumpyRecurrentSelector(net.state_dict(), st)
     for a in range(3):  # one arm at a time from reset, as rl_bank steps it
         np.testing.assert_allclose(sel.scores(X[a]), ref[a], atol=2e-5)
     sel.reset()
