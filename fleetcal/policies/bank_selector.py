@@ -105,7 +105,7 @@ def _regime_job(job: tuple[int, int, RegimeRanges]) -> tuple[np.ndarray, np.ndar
 def collect(cfg: SelectorConfig, log: Callable[[str], None] = print) -> list[tuple]:
     """cfg.episodes regime worlds (1-4 arms, drawn from cfg.seed) in cfg.workers processes."""
     rng = np.random.default_rng(cfg.seed)
-    ranges = RegimeRanges.from_dict(cfg.regimes)
+    ranges = RegimeRanges.from_dict(cfg.world_regimes())
     jobs = [
         (int(rng.integers(1, 5)), EPISODE_OFFSET + cfg.seed * 100_000 + i, ranges)
         for i in range(cfg.episodes)
@@ -180,6 +180,7 @@ def train_selector(out: Path, cfg: SelectorConfig, log: Callable[[str], None] = 
     net, standardiser, costs = fit(data, cfg)
     meta = {
         "config": {**cfg.__dict__, "epochs": cfg.fit_epochs()},
+        "world_regimes": cfg.world_regimes(),
         "restart_costs": costs,
         "final_loss": min(costs),
         "rows": int(sum(x.shape[0] * x.shape[1] for x, _ in data)),

@@ -20,7 +20,15 @@ from torch import nn
 from fleetcal.policies.memory_bank import FEATURE_DIM, REFERENCE
 from fleetcal.policies.selector_nets import Standardiser, net_for
 
-COST_CLIP = 5.0
+#: A relative cost above this counts as this. At 5 (version 6) the fit undervalued a burst's
+#: spike: the ungated tracker reported at a burst's onset is 7-16x the reference member's
+#: error for an update or two, counted 5x, and the fit learned to report it there (selector
+#: card, version 7). 20 keeps a near-zero reference from dominating and counts those spikes.
+COST_CLIP = 20.0
+#: The training worlds' iteration periods (RegimeRanges.periods_s draws 60, 60 or 600 s; the
+#: suite runs 120 and 300 s too): a ramp per update depends on the period, so the selector
+#: sees all four (version 7; with the default draws the GRU lost the thermal ramps).
+SELECTOR_REGIMES: dict[str, Any] = {"periods_s": (60.0, 120.0, 300.0, 600.0)}
 #: torch's sums depend on its thread count: fitted on one, the file is the same on every
 #: machine (on two threads the same seeds gave training costs 0.9015 against 0.9019)
 FIT_THREADS = 1
@@ -39,19 +47,24 @@ class SelectorConfig:
     sequence_batch: int = 16  # arm-episodes per step (gru)
     seed: int = 0
     workers: int = 2
-    regimes: dict[str, Any] | None = None  # RegimeRanges overrides for the training worlds
+    regimes: dict[str, Any] | None = None  # RegimeRanges overrides on top of SELECTOR_REGIMES
+    cost_clip: float = COST_CLIP
     restarts: int = 3
 
     def fit_epochs(self) -> int:
         return self.epochs if self.epochs is not None else DEFAULT_EPOCHS[self.memory]
 
+    def world_regimes(self) -> dict[str, Any]:
+        """The RegimeRanges overrides the training worlds are drawn with."""
+        return {**SELECTOR_REGIMES, **(self.regimes or {})}
 
-DEFAULT_EPOCHS = {"mlp": 30, "gru": 60}
+
+DEFAULT_EPOCHS = {"mlp": 30, "gru": 100}
 
 
-def relative_costs(cost: np.ndarray) -> np.ndarray:
-    """Costs over the reference member's, clipped at COST_CLIP (any leading shape)."""
-    return np.minimum(cost / np.maximum(cost[..., [REFERENCE]], 1e-6), COST_CLIP)
+def relative_costs(cost: np.ndarray, clip: float = COST_CLIP) -> np.ndarray:
+    """Costs over the reference member's, clipped at `clip` (any leading shape)."""
+    return np.minimum(cost / np.maximum(cost[..., [REFERENCE]], 1e-6), clip)
 
 
 def arm_episodes(data: list[tuple]) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -59,15 +72,15 @@ def arm_episodes(data: list[tuple]) -> list[tuple[np.ndarray, np.ndarray]]:
     return [(x[a], c[a]) for x, c in data for a in range(x.shape[0])]
 
 
-def design(data: list[tuple]) -> tuple[torch.Tensor, torch.Tensor]:
+def design(data: list[tuple], clip: float = COST_CLIP) -> tuple[torch.Tensor, torch.Tensor]:
     """Features (N, FEATURE_DIM) and clipped relative costs (N, M) of recorded episodes."""
     X = torch.tensor(np.concatenate([x.reshape(-1, FEATURE_DIM) for x, _ in data]))
-    rel = [relative_costs(c).reshape(-1, c.shape[-1]) for _, c in data]
+    rel = [relative_costs(c, clip).reshape(-1, c.shape[-1]) for _, c in data]
     return X, torch.tensor(np.concatenate(rel), dtype=torch.float32)
 
 
 def padded(
-    data: list[tuple], standardiser: Standardiser
+    data: list[tuple], standardiser: Standardiser, clip: float = COST_CLIP
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Standardised features (S, T, F), relative costs (S, T, M) and a mask (S, T) with one
     row per arm-episode, T the longest."""
@@ -79,7 +92,7 @@ def padded(
     mask = np.zeros((len(arms), T), np.float32)
     for i, (x, c) in enumerate(arms):
         X[i, : len(x)] = standardiser.apply(x)
-        C[i, : len(x)] = relative_costs(c)
+        C[i, : len(x)] = relative_costs(c, clip)
         mask[i, : len(x)] = 1.0
     return torch.from_numpy(X), torch.from_numpy(C), torch.from_numpy(mask)
 
@@ -145,13 +158,13 @@ def fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Module, Standardiser
 
 
 def _fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Module, Standardiser, list[float]]:
-    X, C = design(data)
+    X, C = design(data, cfg.cost_clip)
     standardiser = Standardiser.of(X)
     if cfg.memory == "mlp":
         tensors: tuple[torch.Tensor, ...] = (torch.from_numpy(standardiser.apply(X.numpy())), C)
         per_step = cfg.batch
     else:
-        tensors, per_step = padded(data, standardiser), cfg.sequence_batch
+        tensors, per_step = padded(data, standardiser, cfg.cost_clip), cfg.sequence_batch
     best, costs = None, []
     for r in range(cfg.restarts):
         net = _fit_once(tensors, cfg, cfg.seed + r, per_step)
@@ -165,6 +178,7 @@ def _fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Module, Standardise
 __all__ = [
     "COST_CLIP",
     "DEFAULT_EPOCHS",
+    "SELECTOR_REGIMES",
     "SelectorConfig",
     "arm_episodes",
     "design",

@@ -27,8 +27,8 @@ from fleetcal.policies.bank_selector import (
     selector_net,
     shipped_selector,
 )
-from fleetcal.policies.memory_bank import FEATURE_DIM, N_MEMBERS, SCORE_FEATURE_DIM
-from fleetcal.policies.selector_fit import padded
+from fleetcal.policies.memory_bank import FEATURE_DIM, N_MEMBERS, REFERENCE, SCORE_FEATURE_DIM
+from fleetcal.policies.selector_fit import SELECTOR_REGIMES, padded
 from fleetcal.policies.selector_nets import RecurrentSelectorNet, net_for
 
 FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
@@ -57,6 +57,25 @@ def test_fit_learns_which_member_is_cheap():
     sel = NumpySelector(net.state_dict(), standardiser)
     picked = sel.scores(X[0]).argmax(1)
     assert np.mean(cost[0, np.arange(500), picked]) < 0.55
+
+
+def test_cost_clip_decides_whether_rare_spikes_count():
+    """Member 0 costs 0.6 of the reference, but 12x on one update in 20 that no feature
+    foretells (a burst on an ungated member): clipped at 5 it looks cheaper than the
+    reference (0.82), counted in full it is dearer (1.17)."""
+    rng = np.random.default_rng(0)
+    n = 4000
+    X = rng.normal(size=(1, n, FEATURE_DIM)).astype(np.float32)
+    cost = np.full((1, n, M), 2.0)
+    cost[0, :, REFERENCE] = 1.0
+    cost[0, :, 0] = np.where(rng.random(n) < 0.05, 12.0, 0.6)
+    picks = {}
+    for clip in (5.0, 20.0):
+        cfg = SelectorConfig(memory="mlp", epochs=10, restarts=1, cost_clip=clip)
+        net, st, _ = fit([(X, cost)], cfg)
+        picks[clip] = np.bincount(NumpySelector(net.state_dict(), st).scores(X[0]).argmax(1))
+    assert picks[5.0].argmax() == 0
+    assert picks[20.0].argmax() == REFERENCE
 
 
 def _remembered(arms: int, seed: int) -> list[tuple]:
@@ -169,6 +188,7 @@ def test_train_bank_command(tmp_path):
     assert "wrote" in proc.stdout
     _, meta = load_selector(out)
     assert meta["config"]["episodes"] == 2 and meta["rows"] > 0
+    assert meta["world_regimes"] == SELECTOR_REGIMES  # every period the suite runs
     bad = subprocess.run(
         [FLEETCAL, "train-bank", "--episodes", "0"], capture_output=True, text=True
     )
@@ -190,6 +210,7 @@ def test_train_bank_regimes_file(tmp_path):
         "p_production_path": 0.5,
         "periods_s": [60, 300],
     }
+    assert load_selector(out)[1]["world_regimes"]["periods_s"] == [60, 300]
     bad = tmp_path / "bad.yaml"
     bad.write_text("p_productoin_path: 0.5\n")
     proc = subprocess.run([*cmd, "--regimes", str(bad)], capture_output=True, text=True)
