@@ -13,7 +13,9 @@ point counts as at most that). `mhe_bank` reports the member with the lowest EWM
 score (EWMA weight 0.2); for the first WARMUP updates it reports REFERENCE (mhe_fading's
 0.15). `rl_bank` reports the member a learned selector picks from the scores' features and
 from where the updated members' estimates part (estimate_parting): scores alone cannot tell
-a thermal ramp, where memory pays, from wear, where forgetting does.
+a thermal ramp, where memory pays, from wear, where forgetting does; and from how much of
+the batch's residual the joint offsets explain (explained_fractions): on one update a step
+fault's and a burst's scores jump alike, but only a fault is a pattern in the offsets.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import numpy as np
 
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
+from fleetcal.cells.kinematics import identification_jacobian
 from fleetcal.cells.params import ANGULAR, N_PARAMS, index
 from fleetcal.cells.robot import N_JOINTS
 from fleetcal.policies.bank_filter import BankFilter
@@ -83,7 +86,13 @@ SCORE_FEATURE_DIM, PARTING_DIM, JUMP_DIM = feature_dims(N_MEMBERS)
 #: cannot (the score stays), which is what tells a member that followed a fault from one
 #: that followed a burst
 FIT_DIM = N_MEMBERS
-FEATURE_DIM = SCORE_FEATURE_DIM + PARTING_DIM + JUMP_DIM + FIT_DIM
+#: the batch's shape: per parameter group, the fraction of the reference member's residual
+#: on this batch (before it took it) that the group's identifiable columns explain. A step
+#: fault is a pattern in the joint offsets and explained by them; a burst is noise, which
+#: six columns of twenty-four equations explain a quarter of. On one update a fault's and a
+#: burst's scores jump alike; this is what tells them apart (selector card, version 8)
+EXPLAINED_DIM = len(PARTING_GROUPS)
+FEATURE_DIM = SCORE_FEATURE_DIM + PARTING_DIM + JUMP_DIM + FIT_DIM + EXPLAINED_DIM
 
 
 def batch_score(predicted: np.ndarray, points: np.ndarray) -> float:
@@ -174,6 +183,24 @@ class BankScores:
         return np.concatenate([np.asarray(p, float) for p in parts]).astype(np.float32)
 
 
+def explained_fractions(r: np.ndarray, J: np.ndarray, identifiable: np.ndarray) -> np.ndarray:
+    """(EXPLAINED_DIM,) float32: per parameter group, 1 - |r - J_g b|^2 / |r|^2 for the least
+    squares b on the group's identifiable columns of J (3n, 39); zeros for a zero residual."""
+    rr = float(r @ r)
+    out = np.zeros(EXPLAINED_DIM, np.float32)
+    if rr <= 0.0:
+        return out
+    ident = np.zeros(N_PARAMS, bool)
+    ident[identifiable] = True
+    for g, (group, _) in enumerate(PARTING_GROUPS):
+        cols = J[:, group & ident]
+        if cols.shape[1]:
+            b = np.linalg.lstsq(cols, r, rcond=None)[0]
+            e = r - cols @ b
+            out[g] = 1.0 - float(e @ e) / rr
+    return out
+
+
 def estimate_parting(estimates: Sequence[np.ndarray]) -> np.ndarray:
     """(PARTING_DIM,) float32: per parameter group, per member but the reference, log10 of the
     RMS difference of its estimate from the reference's over the group's floor, over 3."""
@@ -209,6 +236,8 @@ class MemoryBankCalibrator(Calibrator):
         self.k = 0
         self._scored_for: list[MeasurementBatch] | None = None
         self._batch: tuple[np.ndarray, np.ndarray, float] | None = None  # q, points, payload
+        self._residual: np.ndarray | None = None  # the reference's on this batch, before it
+        self._reference_x: np.ndarray | None = None  # ...and the estimate it came from
         self._points = 0
         self.neighbours: np.ndarray | None = None  # set by a cell's observe step, if any
         return x
@@ -227,6 +256,8 @@ class MemoryBankCalibrator(Calibrator):
             self._batch = (q, p, payload)
             predicted = self.predict_members(q, payload)
             scores = np.array([batch_score(predicted[j], p) for j in range(self.members)])
+            self._residual = (p - predicted[REFERENCE]).reshape(-1)
+            self._reference_x = self.bank.x[REFERENCE].copy()
         self.scores.observe(scores)
         self._points = n
         self._scored_for = batches
@@ -242,7 +273,13 @@ class MemoryBankCalibrator(Calibrator):
             q, p, payload = self._batch
             predicted = self.predict_members(q, payload)
             after = np.array([batch_score(predicted[j], p) for j in range(self.members)])
-        return np.concatenate([base, parting, self.scores.jumps(), self.scores.fit(after)])
+        shape = np.zeros(EXPLAINED_DIM, np.float32)
+        if self._batch is not None and self._residual is not None:
+            J = identification_jacobian(self.problem.geom, self._reference_x, self._batch[0])
+            shape = explained_fractions(
+                self._residual, J[0].reshape(-1, N_PARAMS), self.problem.identifiable
+            )
+        return np.concatenate([base, parting, self.scores.jumps(), self.scores.fit(after), shape])
 
     def estimates(self) -> np.ndarray:
         """Every member's geometric estimate (members, 39)."""
@@ -316,5 +353,6 @@ __all__ = [
     "SelectorBank",
     "batch_score",
     "estimate_parting",
+    "explained_fractions",
     "neighbour_means",
 ]

@@ -7,6 +7,7 @@ import pytest
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import CellSimulation
 from fleetcal.cells.iteration_context import contexts_for
+from fleetcal.cells.kinematics import identification_jacobian, tool_positions
 from fleetcal.cells.metrics import e_rms_mm
 from fleetcal.cells.params import N_PARAMS, index
 from fleetcal.cells.scenario_loader import load_scenario
@@ -22,6 +23,7 @@ from fleetcal.policies.memory_bank import (
     BankScores,
     batch_score,
     estimate_parting,
+    explained_fractions,
     neighbour_means,
 )
 from fleetcal.policies.problem import problem_for
@@ -130,6 +132,23 @@ def test_estimate_parting_tells_offsets_from_lengths():
     assert f[0, 0] > 0 and not f[1:, 0].any()  # member 0: offsets only
     assert f[2, 2] > 0 and not f[:2, 2].any()  # member 3 (third of the others): lengths only
     assert not f[:, 1].any()  # member 1 equals the reference
+
+
+def test_explained_fractions_tell_a_step_fault_from_noise(fault):
+    """A joint-offset step's residual lies in the offsets' columns; a burst's noise does not
+    (six columns of 24 equations explain about a quarter of it)."""
+    problem = problem_for(CellSimulation(fault, 0), 0)
+    q = np.random.default_rng(0).uniform(-1.5, 1.5, (8, 6))
+    nominal = np.zeros(N_PARAMS)
+    J = identification_jacobian(problem.geom, nominal, q)[0].reshape(-1, N_PARAMS)
+    x = nominal.copy()
+    x[index(1, "dtheta")] = np.deg2rad(0.1)
+    r = tool_positions(problem.geom, x, q)[0] - tool_positions(problem.geom, nominal, q)[0]
+    offsets, _, _ = explained_fractions(r.reshape(-1), J, problem.identifiable)
+    assert offsets > 0.99
+    noise = np.random.default_rng(1).normal(0.0, 2e-4, 24)
+    assert explained_fractions(noise, J, problem.identifiable)[0] < 0.6
+    assert not explained_fractions(np.zeros(24), J, problem.identifiable).any()
 
 
 def test_jumps_are_steps_over_the_score_ewma():
