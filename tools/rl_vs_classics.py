@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from fleetcal.cells.cell_sim import CellSimulation
 from fleetcal.cells.metrics import SUB_MM, bootstrap_ci, disturbance_response
@@ -26,13 +27,17 @@ from fleetcal.experiments.episode import run_episode
 
 
 def _classic(spec: str) -> CalibratorEntry:
-    """`kind` or `kind:option=value[:option=value]` (numbers only), e.g. mhe_elastic:forget=0.07."""
+    """`kind` or `kind:option=value[:option=value]` (values read as YAML), e.g.
+    mhe_elastic:forget=0.07 or rl_bank:checkpoint=runs/train/bank_selector.pt."""
     kind, *opts = spec.split(":")
     options = {}
     for o in opts:
         key, _, value = o.partition("=")
-        options[key] = int(value) if value.lstrip("-").isdigit() else float(value)
-    name = kind + "".join(f"[{k} {v:g}]" for k, v in options.items())
+        options[key] = yaml.safe_load(value)
+    name = kind + "".join(
+        f"[{k} {v:g}]" if isinstance(v, int | float) else f"[{k} {Path(str(v)).stem}]"
+        for k, v in options.items()
+    )
     return CalibratorEntry(name=name, kind=kind, options=options)
 
 
@@ -84,9 +89,10 @@ def table(rep: dict) -> str:
     rows = rep["rows"]
     classics = [n for n in rows if not n.startswith("rl")]
     best = min(classics, key=lambda n: np.mean(rows[n]["e_t"]))
+    w = max(22, *(len(n) + 2 for n in rows))
     lines = [
         f"{rep['scenario']} ({rep['episodes']} episodes x arms); best classic on E_T: {best}",
-        f"{'calibrator':<22}{'final mm':>10}{'E_T mm':>10}{'worst>conv':>12}{'recovery':>10}"
+        f"{'calibrator':<{w}}{'final mm':>10}{'E_T mm':>10}{'worst>conv':>12}{'recovery':>10}"
         f"{'E_T vs best [95% CI]':>30}",
     ]
     for n, r in rows.items():
@@ -95,7 +101,7 @@ def table(rep: dict) -> str:
         rec = np.array(r["recovery"])
         rec_s = f"{np.nanmean(rec):.1f}" if np.isfinite(rec).any() else "-"
         lines.append(
-            f"{n:<22}{np.mean(r['final']):>10.3f}{np.mean(r['e_t']):>10.3f}"
+            f"{n:<{w}}{np.mean(r['final']):>10.3f}{np.mean(r['e_t']):>10.3f}"
             f"{np.nanmax(r['worst_after_conv']):>12.3f}{rec_s:>10}"
             f"{f'{d.mean():+.3f} [{lo:+.3f}, {hi:+.3f}]':>30}"
         )
