@@ -27,7 +27,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="gru",
         help="the net: a GRU over the episode's updates, or an MLP over one (%(default)s)",
     )
-    t.add_argument("--epochs", type=int, help="fit epochs (default: 60 for gru, 30 for mlp)")
+    t.add_argument("--epochs", type=int, help="fit epochs (default: 100 for gru, 30 for mlp)")
     t.add_argument(
         "--restarts", type=int, default=3, help="fits from seeds seed.., best kept (%(default)s)"
     )

@@ -26,7 +26,7 @@ import numpy as np
 
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
-from fleetcal.cells.kinematics import identification_jacobian
+from fleetcal.cells.identifiability import stacked_jacobian
 from fleetcal.cells.params import ANGULAR, N_PARAMS, index
 from fleetcal.cells.robot import N_JOINTS
 from fleetcal.policies.bank_filter import BankFilter
@@ -275,10 +275,8 @@ class MemoryBankCalibrator(Calibrator):
             after = np.array([batch_score(predicted[j], p) for j in range(self.members)])
         shape = np.zeros(EXPLAINED_DIM, np.float32)
         if self._batch is not None and self._residual is not None:
-            J = identification_jacobian(self.problem.geom, self._reference_x, self._batch[0])
-            shape = explained_fractions(
-                self._residual, J[0].reshape(-1, N_PARAMS), self.problem.identifiable
-            )
+            J = stacked_jacobian(self.problem.geom, self._reference_x, self._batch[0])
+            shape = explained_fractions(self._residual, J, self.problem.identifiable)
         return np.concatenate([base, parting, self.scores.jumps(), self.scores.fit(after), shape])
 
     def estimates(self) -> np.ndarray:
