@@ -11,6 +11,7 @@ selector card), so the best of a few restarts by that cost on the training set i
 from __future__ import annotations
 
 from dataclasses import dataclass
+from multiprocessing import get_context
 from typing import Any
 
 import numpy as np
@@ -165,14 +166,30 @@ def _fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Module, Standardise
         per_step = cfg.batch
     else:
         tensors, per_step = padded(data, standardiser, cfg.cost_clip), cfg.sequence_batch
+    jobs = [(tensors, cfg, cfg.seed + r, per_step) for r in range(cfg.restarts)]
+    if cfg.workers > 1 and len(jobs) > 1:
+        # Restarts are independent: one process each, one torch thread each, so the file is
+        # the one a single process would write (tested).
+        with get_context("spawn").Pool(min(cfg.workers, len(jobs))) as pool:
+            states = pool.map(_restart, jobs, chunksize=1)
+    else:
+        states = [_restart(job) for job in jobs]
     best, costs = None, []
-    for r in range(cfg.restarts):
-        net = _fit_once(tensors, cfg, cfg.seed + r, per_step)
+    for state in states:
+        net = net_for(cfg.memory, cfg.hidden)
+        net.load_state_dict(state)
         costs.append(expected_cost(net, *tensors))
         if costs[-1] == min(costs):
             best = net
     assert best is not None
     return best, standardiser, costs
+
+
+def _restart(job: tuple) -> dict[str, torch.Tensor]:
+    """One restart's fitted weights (a worker process's job)."""
+    tensors, cfg, seed, per_step = job
+    torch.set_num_threads(FIT_THREADS)
+    return _fit_once(tensors, cfg, seed, per_step).state_dict()
 
 
 __all__ = [

@@ -3,6 +3,7 @@ and choices in training (bank_episode) and deployed (`rl_bank` in a cell, neighb
 
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -100,6 +101,16 @@ def test_gru_fit_remembers_what_an_mlp_cannot():
     sel = NumpyRecurrentSelector(gru.state_dict(), st_g)
     picked = np.stack([sel.scores(x).argmax(1) for x in X])
     assert np.mean(np.take_along_axis(cost, picked[..., None], 2)) < 0.62
+
+
+@pytest.mark.parametrize("memory", ["mlp", "gru"])
+def test_restarts_in_worker_processes_give_the_same_net(memory):
+    data = _remembered(40, 0)
+    cfg = SelectorConfig(memory=memory, epochs=2, restarts=2, workers=1)
+    one, _, costs_one = fit(data, cfg)
+    two, _, costs_two = fit(data, replace(cfg, workers=2))
+    assert costs_one == costs_two
+    assert all(torch.equal(v, two.state_dict()[k]) for k, v in one.state_dict().items())
 
 
 def test_numpy_gru_steps_as_the_torch_net():
