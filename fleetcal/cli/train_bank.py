@@ -20,7 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     t.add_argument("--episodes", type=int, default=800, help="regime worlds (%(default)s)")
     t.add_argument("--seed", type=int, default=0, help="worlds and fit seed (%(default)s)")
-    t.add_argument("--workers", type=int, default=2, help="collection processes (%(default)s)")
+    t.add_argument("--workers", type=int, default=2, help="worker processes (%(default)s)")
     t.add_argument(
         "--memory",
         choices=("gru", "mlp"),
