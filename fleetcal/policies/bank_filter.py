@@ -90,8 +90,13 @@ class BankFilter:
 
     def predict(self, row: int, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
         """Tool points (N, 3) of member `row` at joints q (N, 6)."""
+        return self.predict_state(self.ekf.x[row], q, payload_kg)
+
+    def predict_state(self, z: np.ndarray, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
+        """Tool points (N, 3) at joints q (N, 6) of a filter state z (a row of ekf.x: the
+        geometric parameters, then the elastic ones)."""
         q = np.asarray(q, float)
-        z = self.ekf.x[row : row + 1]
+        z = z[None]
         angles = self._elastic1.link_angles(q[None], self._torques(q, payload_kg), z)
         return self._stack1.points(z[:, :N_PARAMS], angles)[0]
 

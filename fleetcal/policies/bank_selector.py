@@ -31,6 +31,7 @@ from fleetcal.policies.memory_bank import (
     FEATURE_DIM,
     MEMBER_NAMES,
     N_MEMBERS,
+    REFIT,
     MemoryBankCalibrator,
     SelectorBank,
     neighbour_means,
@@ -225,9 +226,14 @@ class BankSelectorCalibrator(SelectorBank):
         observe_bank_cell(cell, batches, contexts)
 
     def choose(self, ctx: IterationContext) -> int:
-        """Called once the members have taken the batch (MemoryBankCalibrator.update)."""
+        """Called once the members have taken the batch (MemoryBankCalibrator.update). The
+        selector steps on every update (its memory); while the offset refit's fault trigger
+        holds (offset_refit.SHIELD), that member is reported instead."""
         self.features = self.current_features(ctx)
-        return int(np.argmax(self.selector.step(self.features)))
+        pick = int(np.argmax(self.selector.step(self.features)))
+        if self.refit is not None and self.refit.shielding:
+            return REFIT
+        return pick
 
     def update(
         self, batches: list[MeasurementBatch], context: IterationContext | None = None

@@ -35,6 +35,7 @@ from fleetcal.policies.elastic_kalman import (
     ElasticKalmanCalibrator,
     FadingMovingHorizonCalibrator,
 )
+from fleetcal.policies.offset_refit import OffsetRefit
 from fleetcal.policies.options import check_options
 
 BANK_FORGETS = (0.0, 0.07, 0.15, 0.35)
@@ -51,8 +52,10 @@ TRACKER_OPTIONS = {
 MEMBER_NAMES = (
     *(f"mhe_elastic[forget {f:g}]" for f in BANK_FORGETS),
     "ekf_elastic[gate 1e+06, noise x3]",
+    "mhe_fading, joint offsets refitted to the batch (offset_refit)",
 )
 REFERENCE = 2  # mhe_fading's forget: reported until the scores mean something
+REFIT = len(BANK_FORGETS) + 1  # rl_bank's sixth member (policies/offset_refit.py)
 WARMUP = 3
 SCORE_CLIP_M = 0.5e-3
 SCORE_EWMA = 0.2
@@ -230,7 +233,11 @@ class MemoryBankCalibrator(Calibrator):
         if self.with_tracker:
             self.tracker = ElasticKalmanCalibrator(**TRACKER_OPTIONS)
             self.tracker.reset(problem)
-        self.members = self.bank.rows + int(self.tracker is not None)
+        self.refit: OffsetRefit | None = None
+        if self.with_tracker:
+            self.refit = OffsetRefit(problem, self.bank, self.bank.ekf.x[REFERENCE])
+        self.members = self.bank.rows + int(self.with_tracker) * 2
+        self._shape: np.ndarray | None = None
         self.scores = BankScores(self.members)
         self.chosen = REFERENCE
         self.k = 0
@@ -258,6 +265,7 @@ class MemoryBankCalibrator(Calibrator):
             scores = np.array([batch_score(predicted[j], p) for j in range(self.members)])
             self._residual = (p - predicted[REFERENCE]).reshape(-1)
             self._reference_x = self.bank.x[REFERENCE].copy()
+        self._shape = None
         self.scores.observe(scores)
         self._points = n
         self._scored_for = batches
@@ -273,30 +281,41 @@ class MemoryBankCalibrator(Calibrator):
             q, p, payload = self._batch
             predicted = self.predict_members(q, payload)
             after = np.array([batch_score(predicted[j], p) for j in range(self.members)])
-        shape = np.zeros(EXPLAINED_DIM, np.float32)
-        if self._batch is not None and self._residual is not None:
-            J = stacked_jacobian(self.problem.geom, self._reference_x, self._batch[0])
-            shape = explained_fractions(self._residual, J, self.problem.identifiable)
-        return np.concatenate([base, parting, self.scores.jumps(), self.scores.fit(after), shape])
+        return np.concatenate(
+            [base, parting, self.scores.jumps(), self.scores.fit(after), self.batch_shape()]
+        )
+
+    def batch_shape(self) -> np.ndarray:
+        """(EXPLAINED_DIM,) float32: explained_fractions of the reference's residual on this
+        update's batch, before it took it (zeros without points); computed once per batch."""
+        if self._shape is None:
+            self._shape = np.zeros(EXPLAINED_DIM, np.float32)
+            if self._batch is not None and self._residual is not None:
+                J = stacked_jacobian(self.problem.geom, self._reference_x, self._batch[0])
+                self._shape = explained_fractions(self._residual, J, self.problem.identifiable)
+        return self._shape
 
     def estimates(self) -> np.ndarray:
         """Every member's geometric estimate (members, 39)."""
-        if self.tracker is None:
+        if self.tracker is None or self.refit is None:
             return self.bank.x
-        return np.concatenate([self.bank.x, self.tracker.x[None]])
+        return np.concatenate([self.bank.x, self.tracker.x[None], self.refit.x[None]])
 
     def predict_members(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
         """Every member's tool points (members, N, 3) at joints q (N, 6)."""
         rows = self.bank.predict_all(q, payload_kg)
-        if self.tracker is None:
+        if self.tracker is None or self.refit is None:
             return rows
-        return np.concatenate([rows, self.tracker.predict(q, payload_kg)[None]])
+        extra = [self.tracker.predict(q, payload_kg), self.refit.predict(q, payload_kg)]
+        return np.concatenate([rows, np.stack(extra)])
 
     def predict_member(self, j: int, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
         """Member j's tool points (N, 3)."""
         if j < self.bank.rows:
             return self.bank.predict(j, q, payload_kg)
-        assert self.tracker is not None
+        assert self.tracker is not None and self.refit is not None
+        if j == REFIT:
+            return self.refit.predict(q, payload_kg)
         return self.tracker.predict(q, payload_kg)
 
     def _payload(self, ctx: IterationContext | None) -> float:
@@ -313,9 +332,13 @@ class MemoryBankCalibrator(Calibrator):
         ctx = context if context is not None else IterationContext(iteration=self.k, horizon=0)
         self.score(batches, ctx)
         self._scored_for = None
+        before = self.bank.ekf.x[REFERENCE].copy()
         self.bank.update(batches, ctx)
         if self.tracker is not None:
             self.tracker.update(batches, ctx)
+        if self.refit is not None:
+            jump = float(self.scores.jump[REFERENCE])
+            self.refit.update(before, self._batch, float(self.batch_shape()[0]), jump)
         self.chosen = self.choose(ctx)
         self.k += 1
         self.x = self.estimates()[self.chosen].copy()

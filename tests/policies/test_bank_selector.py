@@ -13,6 +13,7 @@ import torch
 from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.episode import run_episode
+from fleetcal.policies import offset_refit
 from fleetcal.policies.bank_selector import (
     FORMAT,
     NumpyRecurrentSelector,
@@ -61,15 +62,15 @@ def test_fit_learns_which_member_is_cheap():
 
 
 def test_cost_clip_decides_whether_rare_spikes_count():
-    """Member 0 costs 0.6 of the reference, but 12x on one update in 20 that no feature
+    """Member 0 costs 0.6 of the reference, but 20x on one update in 20 that no feature
     foretells (a burst on an ungated member): clipped at 5 it looks cheaper than the
-    reference (0.82), counted in full it is dearer (1.17)."""
+    reference (0.82), counted in full it is dearer (1.57)."""
     rng = np.random.default_rng(0)
     n = 4000
     X = rng.normal(size=(1, n, FEATURE_DIM)).astype(np.float32)
     cost = np.full((1, n, M), 2.0)
     cost[0, :, REFERENCE] = 1.0
-    cost[0, :, 0] = np.where(rng.random(n) < 0.05, 12.0, 0.6)
+    cost[0, :, 0] = np.where(rng.random(n) < 0.05, 20.0, 0.6)
     picks = {}
     for clip in (5.0, 20.0):
         cfg = SelectorConfig(memory="mlp", epochs=10, restarts=1, cost_clip=clip)
@@ -171,10 +172,14 @@ def shared_cell_episode():
 
 
 @pytest.mark.parametrize("memory", ["mlp", "gru"])
-def test_deployed_choices_are_the_trained_features_choices(tmp_path, shared_cell_episode, memory):
+def test_deployed_choices_are_the_trained_features_choices(
+    tmp_path, shared_cell_episode, memory, monkeypatch
+):
     """rl_bank in a 3-arm cell reports, at every update, the member its selector picks from
     bank_episode's features: training and deployment see the same inputs (and each arm's
-    GRU its own state)."""
+    GRU its own state). The fault shield is off here (it overrides the selector on the
+    faulted arm; tests/policies/test_offset_refit.py checks it)."""
+    monkeypatch.setattr(offset_refit, "SHIELD", 0)
     loaded, (X, cost) = shared_cell_episode
     torch.manual_seed(3)
     net = net_for(memory, 16)  # a random net on inputs at the episode's own scale

@@ -65,14 +65,14 @@ def test_ewma_holds_through_updates_without_points():
 
 
 def test_features_layout():
-    s = BankScores()  # the selector's members: the four forgets and the tracker
-    assert s.members == N_MEMBERS == len(BANK_FORGETS) + 1
-    s.observe(np.array([1.0, 2.0, 4.0, 8.0, 16.0]) * 1e-8)
+    s = BankScores()  # the selector's members: the four forgets, the tracker, the refit
+    assert s.members == N_MEMBERS == len(BANK_FORGETS) + 2
+    s.observe(2.0 ** np.arange(N_MEMBERS) * 1e-8)
     f = s.features(CTX, 4, None)
     assert f.shape == (SCORE_FEATURE_DIM,) and f.dtype == np.float32
     assert f[REFERENCE] == 0.0  # relative to the reference member
     assert f[0] == pytest.approx(np.log(0.25), rel=1e-3)  # the logs carry a 1e-12 floor
-    assert f[-1] == 0.0 and not f[-6:-1].any()  # no neighbours
+    assert f[-1] == 0.0 and not f[-N_MEMBERS - 1 : -1].any()  # no neighbours
     g = s.features(CTX, 4, np.array([0.1, 0.2, 0.0, -0.1, 0.3]))
     assert g[-1] == 1.0 and g[-6] == pytest.approx(0.1)
 
