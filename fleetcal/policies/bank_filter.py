@@ -96,9 +96,17 @@ class BankFilter:
         """Tool points (N, 3) at joints q (N, 6) of a filter state z (a row of ekf.x: the
         geometric parameters, then the elastic ones)."""
         q = np.asarray(q, float)
-        z = z[None]
-        angles = self._elastic1.link_angles(q[None], self._torques(q, payload_kg), z)
-        return self._stack1.points(z[:, :N_PARAMS], angles)[0]
+        return self.predict_state_at(z, q, self._torques(q, payload_kg))
+
+    def torques(self, q: np.ndarray, payload_kg: float) -> np.ndarray:
+        """One arm's nominal torques (1, N, 6) at joints q (N, 6): they depend on the poses
+        and the payload only, so a caller refitting a state to the same poses keeps them."""
+        return self._elastic1.torques(np.asarray(q, float)[None], np.array([payload_kg]))
+
+    def predict_state_at(self, z: np.ndarray, q: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """predict_state with the torques tau (1, N, 6) given."""
+        angles = self._elastic1.link_angles(q[None], tau, z[None])
+        return self._stack1.points(z[None, :N_PARAMS], angles)[0]
 
     def predict_all(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
         """Tool points (M, N, 3) of every member at joints q (N, 6)."""

@@ -31,7 +31,6 @@ from fleetcal.policies.memory_bank import (
     FEATURE_DIM,
     MEMBER_NAMES,
     N_MEMBERS,
-    REFIT,
     MemoryBankCalibrator,
     SelectorBank,
     neighbour_means,
@@ -204,8 +203,9 @@ class BankSelectorCalibrator(SelectorBank):
 
     name = "rl_bank"
 
-    def __init__(self, checkpoint: str | None = None) -> None:
-        check_options("rl_bank", {"checkpoint": checkpoint})
+    def __init__(self, checkpoint: str | None = None, fault_shield: bool = True) -> None:
+        check_options("rl_bank", {"checkpoint": checkpoint, "fault_shield": fault_shield})
+        self.fault_shield = fault_shield
         path = (Path(checkpoint) if checkpoint else shipped_selector()).resolve()
         if path not in _CACHE:
             _CACHE[path] = load_selector(path)
@@ -231,8 +231,8 @@ class BankSelectorCalibrator(SelectorBank):
         holds (offset_refit.SHIELD), that member is reported instead."""
         self.features = self.current_features(ctx)
         pick = int(np.argmax(self.selector.step(self.features)))
-        if self.refit is not None and self.refit.shielding:
-            return REFIT
+        if self.fault_shield and self.refit is not None and self.refit.shielding:
+            return self.refit_member
         return pick
 
     def update(

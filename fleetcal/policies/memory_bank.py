@@ -108,8 +108,9 @@ def batch_score(predicted: np.ndarray, points: np.ndarray) -> float:
 class BankScores:
     """The members' score EWMAs at FEATURE_EWMAS and the features a selector reads."""
 
-    def __init__(self, members: int = N_MEMBERS) -> None:
+    def __init__(self, members: int = N_MEMBERS, rule_members: int | None = None) -> None:
         self.members = members
+        self.rule_members = members if rule_members is None else rule_members
         self.ewma: list[np.ndarray | None] = [None] * len(FEATURE_EWMAS)
         self.raw = np.zeros(members)
         self.jump = np.zeros(members)
@@ -151,7 +152,7 @@ class BankScores:
         """mhe_bank's choice: the lowest EWMA (weight SCORE_EWMA), REFERENCE while warming up."""
         if self.updates <= WARMUP:
             return REFERENCE
-        return int(np.argmin(self._level(FEATURE_EWMAS.index(SCORE_EWMA))))
+        return int(np.argmin(self._level(FEATURE_EWMAS.index(SCORE_EWMA))[: self.rule_members]))
 
     def relative(self) -> np.ndarray:
         """log EWMA (weight 0.1) of each member over the reference's: the neighbours' block."""
@@ -217,13 +218,17 @@ def estimate_parting(estimates: Sequence[np.ndarray]) -> np.ndarray:
 
 
 class MemoryBankCalibrator(Calibrator):
-    """`mhe_bank`: the bank with the lowest-score rule (module docstring)."""
+    """`mhe_bank`: the bank with the lowest-score rule (module docstring). With
+    `fault_shield` it also runs the offset refit (policies/offset_refit.py) and reports it
+    while its fault trigger holds, as rl_bank does: the classic half of rl_bank's fault
+    handling, to measure what the learned selector adds to it."""
 
     name = "mhe_bank"
     with_tracker = False  # the fifth member (TRACKER_OPTIONS): rl_bank's, not the rule's
 
-    def __init__(self) -> None:
-        check_options("mhe_bank", {})
+    def __init__(self, fault_shield: bool = False) -> None:
+        check_options("mhe_bank", {"fault_shield": fault_shield})
+        self.fault_shield = fault_shield
 
     def reset(self, problem: CalibrationProblem) -> np.ndarray:
         x = super().reset(problem)
@@ -234,11 +239,14 @@ class MemoryBankCalibrator(Calibrator):
             self.tracker = ElasticKalmanCalibrator(**TRACKER_OPTIONS)
             self.tracker.reset(problem)
         self.refit: OffsetRefit | None = None
-        if self.with_tracker:
+        if self.with_tracker or self.fault_shield:
             self.refit = OffsetRefit(problem, self.bank, self.bank.ekf.x[REFERENCE])
-        self.members = self.bank.rows + int(self.with_tracker) * 2
+        self.members = self.bank.rows + int(self.tracker is not None) + int(self.refit is not None)
         self._shape: np.ndarray | None = None
-        self.scores = BankScores(self.members)
+        # rl_bank's bank keeps the rule over every member (a selector input); the shielded
+        # classic's rule chooses among the forgets only, as without the refit.
+        rule = None if self.with_tracker else self.bank.rows
+        self.scores = BankScores(self.members, rule)
         self.chosen = REFERENCE
         self.k = 0
         self._scored_for: list[MeasurementBatch] | None = None
@@ -295,28 +303,35 @@ class MemoryBankCalibrator(Calibrator):
                 self._shape = explained_fractions(self._residual, J, self.problem.identifiable)
         return self._shape
 
+    def _extra(self) -> list[ElasticKalmanCalibrator | OffsetRefit]:
+        """The members after the forgets, in order: the tracker, then the refit."""
+        return [m for m in (self.tracker, self.refit) if m is not None]
+
+    @property
+    def refit_member(self) -> int:
+        """The refit's member index (the last member)."""
+        return self.members - 1
+
     def estimates(self) -> np.ndarray:
         """Every member's geometric estimate (members, 39)."""
-        if self.tracker is None or self.refit is None:
+        extra = self._extra()
+        if not extra:
             return self.bank.x
-        return np.concatenate([self.bank.x, self.tracker.x[None], self.refit.x[None]])
+        return np.concatenate([self.bank.x, *(m.x[None] for m in extra)])
 
     def predict_members(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
         """Every member's tool points (members, N, 3) at joints q (N, 6)."""
         rows = self.bank.predict_all(q, payload_kg)
-        if self.tracker is None or self.refit is None:
+        extra = self._extra()
+        if not extra:
             return rows
-        extra = [self.tracker.predict(q, payload_kg), self.refit.predict(q, payload_kg)]
-        return np.concatenate([rows, np.stack(extra)])
+        return np.concatenate([rows, np.stack([m.predict(q, payload_kg) for m in extra])])
 
     def predict_member(self, j: int, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
         """Member j's tool points (N, 3)."""
         if j < self.bank.rows:
             return self.bank.predict(j, q, payload_kg)
-        assert self.tracker is not None and self.refit is not None
-        if j == REFIT:
-            return self.refit.predict(q, payload_kg)
-        return self.tracker.predict(q, payload_kg)
+        return self._extra()[j - self.bank.rows].predict(q, payload_kg)
 
     def _payload(self, ctx: IterationContext | None) -> float:
         if ctx is None:
@@ -324,6 +339,8 @@ class MemoryBankCalibrator(Calibrator):
         return float(ctx.payload_fraction * self.bank.rated_kg)
 
     def choose(self, ctx: IterationContext) -> int:
+        if self.fault_shield and self.refit is not None and self.refit.shielding:
+            return self.refit_member
         return self.scores.rule_choice()
 
     def update(

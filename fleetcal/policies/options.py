@@ -93,13 +93,19 @@ class FadingMovingHorizonOptions(MovingHorizonElasticOptions):
 
 
 class MemoryBankOptions(_Options):
-    """``mhe_bank``: no options (its members and rule are policies/memory_bank.py's)."""
+    """``mhe_bank``: its members and rule are policies/memory_bank.py's; ``fault_shield``
+    adds the offset refit and reports it through a step fault (policies/offset_refit.py)."""
+
+    fault_shield: bool = False
 
 
 class RLBankOptions(_Options):
-    """``rl_bank``: the learned bank selector; ``checkpoint`` is a path (default: shipped)."""
+    """``rl_bank``: the learned bank selector; ``checkpoint`` is a path (default: shipped);
+    ``fault_shield`` reports the offset refit through a step fault whatever the selector
+    picks (policies/offset_refit.py)."""
 
     checkpoint: Annotated[str, Field(min_length=1, max_length=4096)] | None = None
+    fault_shield: bool = True
 
 
 class RLOptions(_Options):
