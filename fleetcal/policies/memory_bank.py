@@ -16,6 +16,9 @@ from where the updated members' estimates part (estimate_parting): scores alone 
 a thermal ramp, where memory pays, from wear, where forgetting does; and from how much of
 the batch's residual the joint offsets explain (explained_fractions): on one update a step
 fault's and a burst's scores jump alike, but only a fault is a pattern in the offsets.
+rl_bank's members are the four forgets, an ungated tracker (TRACKER_OPTIONS) and the offset
+refit (policies/offset_refit.py), reported through a step fault by both rl_bank and, with
+`fault_shield`, mhe_bank.
 """
 
 from __future__ import annotations
