@@ -26,6 +26,15 @@ from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.episode import run_episode
 
 
+def _label(value: object) -> str:
+    """An option value as a row name shows it: true/false, a number, a file's stem."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, int | float):
+        return f"{value:g}"
+    return Path(str(value)).stem
+
+
 def _classic(spec: str) -> CalibratorEntry:
     """`kind` or `kind:option=value[:option=value]` (values read as YAML), e.g.
     mhe_elastic:forget=0.07 or rl_bank:checkpoint=runs/train/bank_selector.pt."""
@@ -34,10 +43,7 @@ def _classic(spec: str) -> CalibratorEntry:
     for o in opts:
         key, _, value = o.partition("=")
         options[key] = yaml.safe_load(value)
-    name = kind + "".join(
-        f"[{k} {v:g}]" if isinstance(v, int | float) else f"[{k} {Path(str(v)).stem}]"
-        for k, v in options.items()
-    )
+    name = kind + "".join(f"[{k} {_label(v)}]" for k, v in options.items())
     return CalibratorEntry(name=name, kind=kind, options=options)
 
 
