@@ -100,8 +100,9 @@ class BankFilter:
 
     def torques(self, q: np.ndarray, payload_kg: float) -> np.ndarray:
         """One arm's nominal torques (1, N, 6) at joints q (N, 6): they depend on the poses
-        and the payload only, so a caller refitting a state to the same poses keeps them."""
-        return self._elastic1.torques(np.asarray(q, float)[None], np.array([payload_kg]))
+        and the payload only, so a caller refitting a state to the same poses keeps them
+        (the batch's were just computed to score the members: the memo has them)."""
+        return self._torques(np.asarray(q, float), payload_kg)
 
     def predict_state_at(self, z: np.ndarray, q: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """predict_state with the torques tau (1, N, 6) given."""

@@ -231,9 +231,7 @@ class BankSelectorCalibrator(SelectorBank):
         holds (offset_refit.SHIELD), that member is reported instead."""
         self.features = self.current_features(ctx)
         pick = int(np.argmax(self.selector.step(self.features)))
-        if self.fault_shield and self.refit is not None and self.refit.shielding:
-            return self.refit_member
-        return pick
+        return self.refit_member if self.shielded() else pick
 
     def update(
         self, batches: list[MeasurementBatch], context: IterationContext | None = None

@@ -341,10 +341,12 @@ class MemoryBankCalibrator(Calibrator):
             return 0.0
         return float(ctx.payload_fraction * self.bank.rated_kg)
 
+    def shielded(self) -> bool:
+        """Whether the fault shield reports the refit on this update."""
+        return self.fault_shield and self.refit is not None and self.refit.shielding
+
     def choose(self, ctx: IterationContext) -> int:
-        if self.fault_shield and self.refit is not None and self.refit.shielding:
-            return self.refit_member
-        return self.scores.rule_choice()
+        return self.refit_member if self.shielded() else self.scores.rule_choice()
 
     def update(
         self, batches: list[MeasurementBatch], context: IterationContext | None = None

@@ -35,7 +35,7 @@ from fleetcal.policies.base import CalibrationProblem
 STEP_FRACTION = 0.9
 STEP_JUMP = float(np.log(10.0))  # the score (a mean square) ten times its EWMA
 HOLD = 10
-SHIELD = 10
+SHIELD = HOLD  # the shield is the hold: the trigger's update and the nine after it
 MIN_POINTS = 4
 ITERATIONS = 2
 ROBUST_M = 60e-6
@@ -50,7 +50,6 @@ class OffsetRefit:
         self.cols = _OFFSETS[np.isin(_OFFSETS, problem.identifiable)]
         self.z = z.copy()
         self.hold = 0
-        self.shield = 0
         self.held: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # q, points, torques
 
     @property
@@ -62,7 +61,7 @@ class OffsetRefit:
     def shielding(self) -> bool:
         """Whether rl_bank reports this member now (the trigger and SHIELD - 1 updates
         after it)."""
-        return self.shield > 0
+        return self.hold > 0
 
     def predict(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
         return self.bank.predict_state(self.z, q, payload_kg)
@@ -79,7 +78,6 @@ class OffsetRefit:
         the reference's residual on it and the reference's log score jump."""
         holding = self.hold > 0
         self.hold = max(self.hold - 1, 0)
-        self.shield = max(self.shield - 1, 0)
         if not holding:
             self.held = []
             self.z = reference_before.copy()
@@ -89,7 +87,7 @@ class OffsetRefit:
         self.held.append((np.asarray(q, float), points, self.bank.torques(q, payload)))
         self.z = self._refit(self.z)
         if not holding and offsets_fraction > STEP_FRACTION and jump > STEP_JUMP:
-            self.hold, self.shield = HOLD, SHIELD
+            self.hold = HOLD
 
     def _refit(self, z: np.ndarray) -> np.ndarray:
         """z with its offsets refitted to every point of the held batches (robust
