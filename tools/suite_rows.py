@@ -10,8 +10,10 @@ A row is a kind, or `name=kind:option=value[:option=value]` (values read as YAML
 Each (scenario, seed) job is `fleetcal evaluate --suite`'s own (experiments/suite.run_seed:
 the same worlds, episodes 900000 + i), scored with the suite's metrics; records go to
 OUT/episodes.jsonl in the suite's format. Prints per scenario the mean final E_rms, E_T,
-worst error after first convergence and recovery of each row, and the paired E_T ratio of
-every row to the first.
+worst error after first convergence and recovery of each row, the paired E_T ratio of
+every row to the first, and the geometric mean of those ratios over the scenarios.
+`--validation` runs episodes 0..seeds-1 instead, the validation episodes a candidate is
+chosen on (never a suite seed).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ def table(records: list[dict], rows: list[str]) -> list[str]:
             by_file.setdefault(r["file"], []).append(r)
     head = f"{'scenario':<26}{'row':<14}{'final':>8}{'E_T':>8}{'worst':>8}{'recov':>7}"
     lines = [f"{head}  E_T / {rows[0]} [95 % CI]"]
+    logs: dict[str, list[float]] = {row: [] for row in rows}
     for f in sorted(by_file):
         recs = by_file[f]
         s = {row: [score_row(r, row) for r in recs] for row in rows}
@@ -49,6 +52,7 @@ def table(records: list[dict], rows: list[str]) -> list[str]:
             rec = [x.recovery_iterations for x in s[row] if x.recovery_iterations is not None]
             ratio = paired_ratio(e_t, base)
             lo, hi = ratio["ci95"]
+            logs[row].append(float(np.log(ratio["ratio"])))
             final = np.mean([x.final_mm for x in s[row]])
             worst = np.nanmax([x.worst_after_convergence_mm for x in s[row]])
             recovery = np.mean(rec) if rec else float("nan")
@@ -56,6 +60,8 @@ def table(records: list[dict], rows: list[str]) -> list[str]:
                 f"{f:<26}{row:<14}{final:>8.3f}{np.mean(e_t):>8.3f}{worst:>8.3f}{recovery:>7.1f}"
                 f"  {ratio['ratio']:.3f} [{lo:.3f}, {hi:.3f}]"
             )
+    overall = ", ".join(f"{row} {np.exp(np.mean(v)):.4f}" for row, v in logs.items())
+    lines.append(f"all scenarios, geometric mean of the ratios: {overall}")
     return lines
 
 
@@ -79,6 +85,11 @@ def main() -> int:
     p.add_argument(
         "--scenarios", default="", help="comma-separated suite file stems (default: all)"
     )
+    p.add_argument(
+        "--validation",
+        action="store_true",
+        help="episodes 0..seeds-1 (the validation episodes) instead of the held-out suite seeds",
+    )
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--out", type=Path, default=Path("runs/suite_rows"))
     a = p.parse_args()
@@ -87,7 +98,7 @@ def main() -> int:
     idents = [row_identity(e) for e in entries]
     files = [f.resolve() for f in suite_files(SUITE, [s for s in a.scenarios.split(",") if s])]
     commit = git_commit()
-    jobs = [(f, entries, idents, i, commit) for i in range(a.seeds) for f in files]
+    jobs = [(f, entries, idents, i, commit, a.validation) for i in range(a.seeds) for f in files]
     a.out.mkdir(parents=True, exist_ok=True)
     records = []
     with (

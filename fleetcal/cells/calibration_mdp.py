@@ -99,6 +99,7 @@ class IterationContext:
     payload_fraction: float = 0.0
     clearance_m: float = 2.0
     period_s: float = 60.0  # simulated time between iterations
+    air_temperature_K: float = 0.0  # the tracker's weather station, above nominal
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,7 @@ from fleetcal.cells.unmodelled_kernels import transmission_offsets
 
 AMBIENT_TAU_S = 1800.0
 SLOT_STEP = 4  # twin replicas per arm come in multiples of this (twin_slots)
+AIR_KEY = 1_000_000  # the weather station's seed child (CellSimulation.__init__)
 # New streams go at the end: spawned children are keyed by position, so the earlier streams
 # (and every result drawn from them) stay as they were.
 STREAMS = (
@@ -95,6 +96,7 @@ class IterationOutcome:
     # readings padded as cell_batch_mdp.pad_batches would pad the batches (q, points, weight)
     # and the counts (A,); the batches are views into them. None otherwise.
     fresh: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+    air_temperature_reading_K: float = 0.0  # the tracker's weather station (noise, lag)
 
 
 def episode_seed(scenario_seed: int, episode: int) -> np.random.SeedSequence:
@@ -177,6 +179,15 @@ class CellSimulation:
         rd = sc.readings
         bias = rngs["readings"].standard_normal(len(self.arms)) * rd.temperature_bias_K
         self.sensors = SensorBank(rd.temperature_lag_s, bias, rd.temperature_noise_K, self.dt)
+        self.air_sensor = SensorBank(
+            rd.air_temperature_lag_s, np.zeros(1), rd.air_temperature_noise_K, self.dt
+        )
+        # Its own child of the episode seed, outside the spawned streams: drawing it moves
+        # no other stream (the streams are spawned by position).
+        air_seed = np.random.SeedSequence(
+            self.seed.entropy, spawn_key=(*self.seed.spawn_key, AIR_KEY)
+        )
+        self._air_rng = np.random.default_rng(air_seed)
         self._write_payload_truth()
         self._stack = TruthStack(self._truths, loaded.robots, self.dt)
         self._objects_seen = False
@@ -346,6 +357,8 @@ class CellSimulation:
         batches, fresh = self._deliver(k, q[:, :N], reading.points, delivered, cond.delay)
         temps = self._stack.temperatures(self.ambient.value_K)
         sensed = self.sensors.read(temps, self.rng["readings"].standard_normal(A))
+        ambient = np.array([self.ambient.value_K])
+        air = float(self.air_sensor.read(ambient, self._air_rng.standard_normal(1))[0])
         self.iteration += 1
         return IterationOutcome(
             iteration=k,
@@ -360,6 +373,7 @@ class CellSimulation:
             temperature_reading_K=sensed,
             payload_declared_kg=np.asarray(cond.payload_kg, float).copy(),
             fresh=fresh,
+            air_temperature_reading_K=air,
         )
 
     def _measured_poses(

@@ -26,6 +26,7 @@ class ContextColumns:
     payload_fraction: np.ndarray
     clearance_m: np.ndarray
     period_s: float
+    air_temperature_K: float = 0.0  # the tracker's weather station (one per cell)
 
     def contexts(self) -> list[IterationContext]:
         k, h, dt = self.iteration, self.horizon, self.period_s
@@ -36,7 +37,8 @@ class ContextColumns:
             self.clearance_m.tolist(),
             strict=True,
         )
-        return [IterationContext(k, h, lo, t, p, c, dt) for lo, t, p, c in cols]
+        air = self.air_temperature_K
+        return [IterationContext(k, h, lo, t, p, c, dt, air) for lo, t, p, c in cols]
 
     def at_iteration(self, iteration: int) -> ContextColumns:
         return replace(self, iteration=iteration)
@@ -78,6 +80,7 @@ def context_columns(sim: CellSimulation, out: IterationOutcome) -> ContextColumn
         payload_fraction=np.asarray(out.payload_declared_kg, float) / _rated_payloads(sim),
         clearance_m=np.fmin(out.clearance_m, CLEARANCE_CAP_M),  # inf and NaN -> cap
         period_s=sim.dt,
+        air_temperature_K=out.air_temperature_reading_K,
     )
 
 

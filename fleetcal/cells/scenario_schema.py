@@ -194,6 +194,10 @@ class ReadingsSection(_Strict):
     temperature_noise_K: NonNeg = 0.05
     temperature_bias_K: NonNeg = 0.15
     temperature_lag_s: NonNeg = 120.0
+    # The tracker's weather station (laser trackers carry one to correct the refractive index
+    # of air): the cell's ambient air, which the tracker stand grows with.
+    air_temperature_noise_K: NonNeg = 0.1
+    air_temperature_lag_s: NonNeg = 60.0
     payload_mass_error: Annotated[float, Field(ge=0, le=0.5)] = 0.05
     payload_com_offset_mm: NonNeg = 10.0
 

@@ -133,11 +133,14 @@ def run_seed(
     identities: list[str],
     seed_index: int,
     commit: str = "unknown",
+    validation: bool = False,
 ) -> dict[str, Any]:
     """One scenario x one seed: every given row on the same world. `commit`: the code the
-    run imported (taken when the run starts, not when the record is written)."""
+    run imported (taken when the run starts, not when the record is written). `validation`:
+    episode seed_index instead of the held-out suite seed, the validation episodes a
+    candidate is chosen on (never a suite seed)."""
     loaded = load_scenario(path)
-    episode = suite_episode(seed_index)
+    episode = seed_index if validation else suite_episode(seed_index)
     rec: dict[str, Any] = {
         "schema": RECORD_SCHEMA,
         "file": path.stem,

@@ -59,13 +59,15 @@ def shipped_selector() -> Path:
     return Path(__file__).parent / "checkpoints" / "bank_selector.pt"
 
 
-def bank_episode(loaded: LoadedScenario, episode: int) -> tuple[np.ndarray, np.ndarray]:
+def bank_episode(
+    loaded: LoadedScenario, episode: int, thermal: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
     """One episode of the bank on every arm: features (A, K, FEATURE_DIM) and each member's
     validation E_rms after each update (A, K, M). The features are read as rl_bank reads
     them: scores before the members take the batch, the estimates' parting after."""
     sim = CellSimulation(loaded, episode)
     A, K = sim.n_arms, loaded.scenario.iterations
-    cals = [SelectorBank() for _ in range(A)]
+    cals = [SelectorBank(thermal=thermal) for _ in range(A)]
     for a, c in enumerate(cals):
         c.reset(problem_for(sim, a))
     X = np.zeros((A, K, FEATURE_DIM), np.float32)
@@ -97,9 +99,9 @@ def observe_bank_cell(
         c.neighbours = m
 
 
-def _regime_job(job: tuple[int, int, RegimeRanges]) -> tuple[np.ndarray, np.ndarray]:
-    n_arms, episode, ranges = job
-    return bank_episode(random_regime(n_arms, episode, ranges), episode)
+def _regime_job(job: tuple[int, int, RegimeRanges, bool]) -> tuple[np.ndarray, np.ndarray]:
+    n_arms, episode, ranges, thermal = job
+    return bank_episode(random_regime(n_arms, episode, ranges), episode, thermal)
 
 
 def collect(cfg: SelectorConfig, log: Callable[[str], None] = print) -> list[tuple]:
@@ -107,7 +109,7 @@ def collect(cfg: SelectorConfig, log: Callable[[str], None] = print) -> list[tup
     rng = np.random.default_rng(cfg.seed)
     ranges = RegimeRanges.from_dict(cfg.world_regimes())
     jobs = [
-        (int(rng.integers(1, 5)), EPISODE_OFFSET + cfg.seed * 100_000 + i, ranges)
+        (int(rng.integers(1, 5)), EPISODE_OFFSET + cfg.seed * 100_000 + i, ranges, cfg.thermal)
         for i in range(cfg.episodes)
     ]
     t0 = time.perf_counter()
@@ -203,13 +205,20 @@ class BankSelectorCalibrator(SelectorBank):
 
     name = "rl_bank"
 
-    def __init__(self, checkpoint: str | None = None, fault_shield: bool = True) -> None:
-        check_options("rl_bank", {"checkpoint": checkpoint, "fault_shield": fault_shield})
+    def __init__(
+        self, checkpoint: str | None = None, fault_shield: bool = True, thermal: bool | None = None
+    ) -> None:
+        opts = {"checkpoint": checkpoint, "fault_shield": fault_shield, "thermal": thermal}
+        check_options("rl_bank", opts)
         self.fault_shield = fault_shield
         path = (Path(checkpoint) if checkpoint else shipped_selector()).resolve()
         if path not in _CACHE:
             _CACHE[path] = load_selector(path)
         shared, self.metadata = _CACHE[path]
+        # Default: the bank the file was trained on (files before version 10 were trained
+        # without thermal compensation).
+        trained = bool(self.metadata.get("config", {}).get("thermal", False))
+        self.thermal = trained if thermal is None else thermal
         self.selector = copy.copy(shared)  # the weights shared, the GRU state this arm's own
 
     def reset(self, problem: CalibrationProblem) -> np.ndarray:

@@ -10,6 +10,9 @@ of the way back to the prior and leaves earlier batches of the re-solve window (
 their weight, so information older than about 1/forget batches is discounted (exponential
 forgetting, the recursive-least-squares forgetting factor 1 - forget). It is the policy's
 "forget now" held constant, the one-tuning classic a learned steering has to beat.
+
+`thermal` feeds the filter points taken back to the reference temperature by the arm's and
+the tracker's temperature readings (policies/thermal_compensation.py); off by default.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from fleetcal.cells.steered_ekf import (
 )
 from fleetcal.policies.base import CalibrationProblem, Calibrator
 from fleetcal.policies.options import check_options
+from fleetcal.policies.thermal_compensation import compensation_for
 
 
 def build_filter(
@@ -72,6 +76,7 @@ class ElasticKalmanCalibrator(Calibrator):
         backlash_drift_arcmin_per_sqrt_h: float = 0.3,
         window: int | None = None,
         forget: float | None = None,
+        thermal: bool = False,
     ) -> None:
         window = self.default_window if window is None else window
         forget = self.default_forget if forget is None else forget
@@ -91,10 +96,12 @@ class ElasticKalmanCalibrator(Calibrator):
             backlash_sigma_arcmin=backlash_prior_arcmin,
             backlash_drift_arcmin_per_sqrt_h=backlash_drift_arcmin_per_sqrt_h,
         )
+        self.thermal = thermal
 
     def reset(self, problem: CalibrationProblem) -> np.ndarray:
         x = super().reset(problem)
         self.ekf = build_filter(problem, self.tuning, self.prior)
+        self.compensation = compensation_for(problem, self.thermal)
         return x
 
     def update(
@@ -102,14 +109,23 @@ class ElasticKalmanCalibrator(Calibrator):
     ) -> np.ndarray:
         period = context.period_s if context is not None else self.tuning.period_s
         payload = context.payload_fraction * self.ekf.elastic.rated if context else np.zeros(1)
+        comp = self.compensation
+        if comp is not None:
+            comp.observe(context)
+            batches = comp.to_reference(batches, self.ekf.geometric_x[0])
         q, p, w = pad_batches([batches])
         inn = self.ekf.innovations(q, p, w, np.array([period]), np.atleast_1d(payload))
         self.ekf.update(inn, Steering.neutral(1))
-        self.x = self.ekf.geometric_x[0].copy()
+        x = self.ekf.geometric_x[0]
+        self.x = x.copy() if comp is None else comp.report(x)
         return self.x.copy()
 
     def predict(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
-        return self.ekf.predict(np.asarray(q, float)[None], np.array([payload_kg]))[0]
+        q = np.asarray(q, float)
+        points = self.ekf.predict(q[None], np.array([payload_kg]))[0]
+        if self.compensation is None:
+            return points
+        return self.compensation.points_now(points, self.ekf.geometric_x[0], q)
 
 
 class MovingHorizonElasticCalibrator(ElasticKalmanCalibrator):

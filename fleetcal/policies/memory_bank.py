@@ -40,6 +40,7 @@ from fleetcal.policies.elastic_kalman import (
 )
 from fleetcal.policies.offset_refit import OffsetRefit
 from fleetcal.policies.options import check_options
+from fleetcal.policies.thermal_compensation import compensation_for
 
 BANK_FORGETS = (0.0, 0.07, 0.15, 0.35)
 #: rl_bank's fifth member: the plain elastic EKF (no re-solve window) without a gate and with
@@ -229,14 +230,19 @@ class MemoryBankCalibrator(Calibrator):
     name = "mhe_bank"
     with_tracker = False  # the fifth member (TRACKER_OPTIONS): rl_bank's, not the rule's
 
-    def __init__(self, fault_shield: bool = False) -> None:
-        check_options("mhe_bank", {"fault_shield": fault_shield})
+    def __init__(self, fault_shield: bool = False, thermal: bool = False) -> None:
+        check_options("mhe_bank", {"fault_shield": fault_shield, "thermal": thermal})
         self.fault_shield = fault_shield
+        self.thermal = thermal
 
     def reset(self, problem: CalibrationProblem) -> np.ndarray:
         x = super().reset(problem)
         member = FadingMovingHorizonCalibrator()  # every member's tuning but its forget
         self.bank = BankFilter(problem, BANK_FORGETS, member.tuning, member.prior)
+        # Every member sees the points at the reference temperature; what the bank reports
+        # and predicts is moved to the current reading (policies/thermal_compensation.py).
+        self.compensation = compensation_for(problem, self.thermal)
+        self._moved: list[MeasurementBatch] = []
         self.tracker: ElasticKalmanCalibrator | None = None
         if self.with_tracker:
             self.tracker = ElasticKalmanCalibrator(**TRACKER_OPTIONS)
@@ -264,6 +270,11 @@ class MemoryBankCalibrator(Calibrator):
         """Score every member on this iteration's batches before any takes them (once)."""
         if self._scored_for is batches:
             return
+        self._scored_for = batches  # what arrived (the identity update checks)
+        if self.compensation is not None:
+            self.compensation.observe(ctx)
+            batches = self.compensation.to_reference(batches, self.bank.x[REFERENCE])
+        self._moved = batches
         n = sum(len(b) for b in batches)
         scores = None
         self._batch = None
@@ -272,14 +283,13 @@ class MemoryBankCalibrator(Calibrator):
             p = np.concatenate([b.points for b in batches])
             payload = self._payload(ctx)
             self._batch = (q, p, payload)
-            predicted = self.predict_members(q, payload)
+            predicted = self.reference_members(q, payload)
             scores = np.array([batch_score(predicted[j], p) for j in range(self.members)])
             self._residual = (p - predicted[REFERENCE]).reshape(-1)
             self._reference_x = self.bank.x[REFERENCE].copy()
         self._shape = None
         self.scores.observe(scores)
         self._points = n
-        self._scored_for = batches
 
     def current_features(self, ctx: IterationContext) -> np.ndarray:
         """The selector's input for this iteration: the scores' block (call score before the
@@ -290,7 +300,7 @@ class MemoryBankCalibrator(Calibrator):
         after = None
         if self._batch is not None:
             q, p, payload = self._batch
-            predicted = self.predict_members(q, payload)
+            predicted = self.reference_members(q, payload)
             after = np.array([batch_score(predicted[j], p) for j in range(self.members)])
         return np.concatenate(
             [base, parting, self.scores.jumps(), self.scores.fit(after), self.batch_shape()]
@@ -323,7 +333,22 @@ class MemoryBankCalibrator(Calibrator):
         return np.concatenate([self.bank.x, *(m.x[None] for m in extra)])
 
     def predict_members(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
-        """Every member's tool points (members, N, 3) at joints q (N, 6)."""
+        """Every member's tool points (members, N, 3) at joints q (N, 6), at the current
+        temperature readings."""
+        ref = self.reference_members(q, payload_kg)
+        return ref + self._thermal_move(q)
+
+    def _thermal_move(self, q: np.ndarray) -> np.ndarray | float:
+        """What the current readings add to a member's tool points at q (N, 6): one
+        Jacobian for every member (their states differ by far too little to matter)."""
+        comp = self.compensation
+        if comp is None:
+            return 0.0
+        zero = np.zeros((len(q), 3))
+        return comp.points_now(zero, self.bank.x[REFERENCE], np.asarray(q, float))
+
+    def reference_members(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
+        """Every member's tool points at the reference temperature (what it was fitted to)."""
         rows = self.bank.predict_all(q, payload_kg)
         extra = self._extra()
         if not extra:
@@ -331,10 +356,12 @@ class MemoryBankCalibrator(Calibrator):
         return np.concatenate([rows, np.stack([m.predict(q, payload_kg) for m in extra])])
 
     def predict_member(self, j: int, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
-        """Member j's tool points (N, 3)."""
+        """Member j's tool points (N, 3) at the current temperature readings."""
         if j < self.bank.rows:
-            return self.bank.predict(j, q, payload_kg)
-        return self._extra()[j - self.bank.rows].predict(q, payload_kg)
+            ref = self.bank.predict(j, q, payload_kg)
+        else:
+            ref = self._extra()[j - self.bank.rows].predict(q, payload_kg)
+        return ref + self._thermal_move(q)
 
     def _payload(self, ctx: IterationContext | None) -> float:
         if ctx is None:
@@ -354,6 +381,7 @@ class MemoryBankCalibrator(Calibrator):
         ctx = context if context is not None else IterationContext(iteration=self.k, horizon=0)
         self.score(batches, ctx)
         self._scored_for = None
+        batches = self._moved  # at the reference temperature when compensated
         before = self.bank.ekf.x[REFERENCE].copy()
         self.bank.update(batches, ctx)
         if self.tracker is not None:
@@ -363,7 +391,8 @@ class MemoryBankCalibrator(Calibrator):
             self.refit.update(before, self._batch, float(self.batch_shape()[0]), jump)
         self.chosen = self.choose(ctx)
         self.k += 1
-        self.x = self.estimates()[self.chosen].copy()
+        x = self.estimates()[self.chosen]
+        self.x = x.copy() if self.compensation is None else self.compensation.report(x)
         return self.x.copy()
 
     def predict(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
@@ -375,6 +404,9 @@ class SelectorBank(MemoryBankCalibrator):
     its own it reports the lowest-score rule's choice (the training worlds' bank)."""
 
     with_tracker = True
+
+    def __init__(self, fault_shield: bool = False, thermal: bool = True) -> None:
+        super().__init__(fault_shield, thermal)
 
 
 def neighbour_means(relative: Sequence[np.ndarray]) -> list[np.ndarray | None]:

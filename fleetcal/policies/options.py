@@ -78,6 +78,7 @@ class ElasticEKFOptions(EKFOptions):
     backlash_drift_arcmin_per_sqrt_h: Annotated[float, Field(ge=0, le=600.0)] = 0.3
     window: Annotated[int, Field(ge=0, le=200)] = 0
     forget: Annotated[float, Field(ge=0, lt=1)] = 0.0
+    thermal: bool = False  # policies/thermal_compensation.py
 
 
 class MovingHorizonElasticOptions(ElasticEKFOptions):
@@ -97,6 +98,7 @@ class MemoryBankOptions(_Options):
     adds the offset refit and reports it through a step fault (policies/offset_refit.py)."""
 
     fault_shield: bool = False
+    thermal: bool = False
 
 
 class RLBankOptions(_Options):
@@ -106,6 +108,7 @@ class RLBankOptions(_Options):
 
     checkpoint: Annotated[str, Field(min_length=1, max_length=4096)] | None = None
     fault_shield: bool = True
+    thermal: bool | None = None  # None: as the selector file was trained
 
 
 class RLOptions(_Options):

@@ -51,6 +51,9 @@ class SelectorConfig:
     regimes: dict[str, Any] | None = None  # RegimeRanges overrides on top of SELECTOR_REGIMES
     cost_clip: float = COST_CLIP
     restarts: int = 3
+    # The bank's members take thermally compensated points (policies/thermal_compensation.py);
+    # the file records it, and rl_bank deploys the bank it was trained on.
+    thermal: bool = True
 
     def fit_epochs(self) -> int:
         return self.epochs if self.epochs is not None else DEFAULT_EPOCHS[self.memory]

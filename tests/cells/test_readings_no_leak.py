@@ -65,3 +65,25 @@ def test_true_payload_differs_from_the_declared_one(scenario_text):
     p = sim.truths[0].payload
     assert p.mass_error != 0.0 and np.any(p.com_offset_m != 0.0)
     np.testing.assert_allclose(p.true_mass(np.array([2.0])), 2.0 * (1 + p.mass_error))
+
+
+def test_the_trackers_weather_station_reads_the_air_and_moves_no_other_stream(scenario_text):
+    """The air reading follows a +10 K ambient ramp (lagged, noisy, one per cell), and its
+    draws come from a seed child of their own: with its noise off every other reading, the
+    batches and the truth stay bitwise the same."""
+    ramp = "disturbances:\n  - {type: thermal_ramp, start: 0, delta_K: 10.0}\n"
+    quiet = ramp + "readings: {air_temperature_noise_K: 0.0}\n"
+    a = CellSimulation(scenario_from_text(scenario_text("ur5", ramp)), 0)
+    b = CellSimulation(scenario_from_text(scenario_text("ur5", quiet)), 0)
+    airs = []
+    for _ in range(30):
+        oa, ob = a.step(), b.step()
+        airs.append((oa.air_temperature_reading_K, ob.air_temperature_reading_K, a.ambient.value_K))
+        assert np.array_equal(oa.batches[0][0].points, ob.batches[0][0].points)
+        assert np.array_equal(oa.temperature_reading_K, ob.temperature_reading_K)
+        assert np.array_equal(oa.validation_truth, ob.validation_truth)
+    noisy, clean, ambient = np.array(airs).T
+    assert not np.array_equal(noisy, clean)
+    assert np.abs(noisy - clean).max() < 1.0  # 0.1 K noise
+    assert clean[-1] > 5.0 and abs(clean[-1] - ambient[-1]) < 1.0  # lagged, not the truth
+    assert contexts_for(a, oa)[0].air_temperature_K == oa.air_temperature_reading_K

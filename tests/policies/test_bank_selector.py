@@ -180,7 +180,8 @@ def test_deployed_choices_are_the_trained_features_choices(tmp_path, shared_cell
     torch.manual_seed(3)
     net = net_for(memory, 16)  # a random net on inputs at the episode's own scale
     standardiser = Standardiser.of(torch.from_numpy(X.reshape(-1, FEATURE_DIM)))
-    path = save_selector(net, standardiser, tmp_path / "s.pt", {})
+    # bank_episode's bank is thermally compensated, as the file says (rl_bank reads it)
+    path = save_selector(net, standardiser, tmp_path / "s.pt", {"config": {"thermal": True}})
     sel, _ = load_selector(path)
     assert read_selector(path)["memory"] == memory
     picked = np.stack([sel.scores(x).argmax(1) for x in X])
