@@ -34,6 +34,7 @@ from fleetcal.cells.identifiability import stacked_jacobian
 from fleetcal.cells.kinematics import ArmGeometry
 from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.robot import N_JOINTS
+from fleetcal.policies.base import CalibrationProblem
 
 ALUMINIUM_PER_K = 23e-6
 STEEL_PER_K = 11.5e-6
@@ -124,7 +125,7 @@ class ThermalCompensation:
         return ref_points + (J @ self.shift(self.reported)).reshape(-1, 3)
 
 
-def compensation_for(problem, enabled: bool) -> ThermalCompensation | None:
+def compensation_for(problem: CalibrationProblem, enabled: bool) -> ThermalCompensation | None:
     """The problem's compensation (its tracker's height), or None when off."""
     if not enabled:
         return None
