@@ -108,18 +108,25 @@ def _digest(path: Path) -> str:
 
 def row_identity(entry: CalibratorEntry) -> str:
     """What makes two runs of a row the same: kind, options, and for the learned rows the
-    checkpoint bytes."""
+    checkpoint bytes in place of its path (and rl_bank's report, whose default may move)."""
     ident: dict[str, Any] = {"kind": entry.kind, "options": dict(entry.options)}
-    if entry.kind == "rl":
+    if entry.kind in ("rl", "rl_bank"):
+        from fleetcal.policies.bank_selector import (
+            DEFAULT_MIXTURE,
+            DEFAULT_MIXTURE_RADIUS_MM,
+            shipped_selector,
+        )
         from fleetcal.policies.policy_checkpoint import shipped_checkpoint
 
-        ckpt = Path(entry.options.get("checkpoint") or shipped_checkpoint())
-        ident = {"kind": "rl", "checkpoint_sha256": _digest(ckpt)}
-    if entry.kind == "rl_bank":
-        from fleetcal.policies.bank_selector import shipped_selector
-
-        ckpt = Path(entry.options.get("checkpoint") or shipped_selector())
-        ident = {"kind": "rl_bank", "checkpoint_sha256": _digest(ckpt)}
+        shipped = shipped_checkpoint() if entry.kind == "rl" else shipped_selector()
+        options = dict(entry.options)
+        ckpt = Path(options.pop("checkpoint", None) or shipped)
+        if entry.kind == "rl_bank":
+            options.setdefault("mixture", DEFAULT_MIXTURE)
+            options.setdefault("mixture_radius_mm", DEFAULT_MIXTURE_RADIUS_MM)
+        ident = {"kind": entry.kind, "checkpoint_sha256": _digest(ckpt)}
+        if options:
+            ident["options"] = options
     return json.dumps(ident, sort_keys=True)
 
 

@@ -5,7 +5,11 @@ both robots). Every arm runs the bank; at every update the features (memory_bank
 no truth) and each member's validation error after the update are recorded. Because members
 never see the choice, those errors are the exact cost of each choice, and the selector is
 fitted to them (policies/selector_fit.py): a GRU over the episode's features, or an MLP over
-one update's (selector_nets.py). Deployed, it reports the member of highest score.
+one update's (selector_nets.py). Deployed, it reports the members blended under its softmax
+at temperature DEFAULT_MIXTURE (`mixture: 0`: the member of highest score): a blend of
+predictions is never worse than its parts' weighted error, so it is at most the expected
+cost the selector was fitted to, and it damps the one wrong pick that sets an episode's
+worst error.
 """
 
 from __future__ import annotations
@@ -52,6 +56,13 @@ from fleetcal.policies.selector_nets import (
 #: /2: standardised, the estimates' parting; /3: the scores' jumps; /4: the tracker member;
 #: /5: the batch's fit; /6: the net's memory ("mlp" or "gru") is stored
 FORMAT = "fleetcal-bank-selector/6"
+#: rl_bank's report: the members blended under the selector's softmax at this temperature
+#: (0: its top member), over the members whose predictions of the batch lie within this
+#: radius of the top member's. Chosen on the validation episodes: temperatures 0, 0.5, 1,
+#: 2, 4, 8 and 30, then radii 0.05, 0.1 and 0.2 mm and none (selector card, "Reporting a
+#: blend")
+DEFAULT_MIXTURE = 2.0
+DEFAULT_MIXTURE_RADIUS_MM = 0.2
 EPISODE_OFFSET = 2_000_000  # training worlds: never a suite seed (900000+) or validation episode
 
 
@@ -196,21 +207,59 @@ def train_selector(out: Path, cfg: SelectorConfig, log: Callable[[str], None] = 
     return meta
 
 
+def softmax(z: np.ndarray) -> np.ndarray:
+    e = np.exp(z - z.max())
+    return e / e.sum()
+
+
+def blend_weights(
+    logits: np.ndarray,
+    temperature: float,
+    predictions: np.ndarray | None,
+    radius_mm: float,
+) -> np.ndarray:
+    """The selector's softmax at `temperature`, over the members whose predictions of this
+    batch (M, n, 3; None without points) lie within `radius_mm` RMS of its top member's:
+    a member a bad batch has thrown far gets no weight, however small its score's share."""
+    w = softmax(logits / temperature)
+    if predictions is None:
+        return w
+    top = int(np.argmax(logits))
+    d = np.sqrt(np.mean(np.sum((predictions - predictions[top]) ** 2, axis=2), axis=1))
+    w = np.where(d <= radius_mm * 1e-3, w, 0.0)
+    return w / w.sum()
+
+
 _CACHE: dict[Path, tuple[Selector, dict[str, Any]]] = {}
 
 
 class BankSelectorCalibrator(SelectorBank):
-    """`rl_bank`: the bank with the tracker, reporting the member the learned selector
-    picks."""
+    """`rl_bank`: the bank with the tracker and the refit, reporting the blend of members
+    under the learned selector's softmax (or, at `mixture: 0`, the member it ranks first)."""
 
     name = "rl_bank"
 
     def __init__(
-        self, checkpoint: str | None = None, fault_shield: bool = True, thermal: bool | None = None
+        self,
+        checkpoint: str | None = None,
+        fault_shield: bool = True,
+        thermal: bool | None = None,
+        mixture: float | None = None,
+        mixture_radius_mm: float | None = None,
     ) -> None:
-        opts = {"checkpoint": checkpoint, "fault_shield": fault_shield, "thermal": thermal}
+        opts = {
+            "checkpoint": checkpoint,
+            "fault_shield": fault_shield,
+            "thermal": thermal,
+            "mixture": mixture,
+            "mixture_radius_mm": mixture_radius_mm,
+        }
         check_options("rl_bank", opts)
         self.fault_shield = fault_shield
+        self.mixture = DEFAULT_MIXTURE if mixture is None else float(mixture)
+        self.mixture_radius_mm = (
+            DEFAULT_MIXTURE_RADIUS_MM if mixture_radius_mm is None else float(mixture_radius_mm)
+        )
         path = (Path(checkpoint) if checkpoint else shipped_selector()).resolve()
         if path not in _CACHE:
             _CACHE[path] = load_selector(path)
@@ -239,8 +288,17 @@ class BankSelectorCalibrator(SelectorBank):
         selector steps on every update (its memory); while the offset refit's fault trigger
         holds (offset_refit.SHIELD), that member is reported instead."""
         self.features = self.current_features(ctx)
-        pick = int(np.argmax(self.selector.step(self.features)))
-        return self.refit_member if self.shielded() else pick
+        logits = np.asarray(self.selector.step(self.features), float)
+        if self.shielded():
+            self.weights = None
+            return self.refit_member
+        top = int(np.argmax(logits))
+        self.weights = None
+        if self.mixture > 0:
+            self.weights = blend_weights(
+                logits, self.mixture, self.batch_predictions, self.mixture_radius_mm
+            )
+        return top
 
     def update(
         self, batches: list[MeasurementBatch], context: IterationContext | None = None

@@ -11,10 +11,10 @@ Each member is scored prequentially: before it takes a batch it predicts the bat
 and the score is the mean squared point error clipped at SCORE_CLIP_M (one outlier or burst
 point counts as at most that). `mhe_bank` reports the member with the lowest EWMA of that
 score (EWMA weight 0.2); for the first WARMUP updates it reports REFERENCE (mhe_fading's
-0.15). `rl_bank` reports the member a learned selector picks from the scores' features and
-from where the updated members' estimates part (estimate_parting): scores alone cannot tell
-a thermal ramp, where memory pays, from wear, where forgetting does; and from how much of
-the batch's residual the joint offsets explain (explained_fractions): on one update a step
+0.15). `rl_bank` reports a blend of members that a learned selector weighs from the scores'
+features and from where the updated members' estimates part (estimate_parting): scores alone
+cannot tell a thermal ramp, where memory pays, from wear, where forgetting does; and from how
+much of the batch's residual the joint offsets explain (explained_fractions): on one update a step
 fault's and a burst's scores jump alike, but only a fault is a pattern in the offsets.
 rl_bank's members are the four forgets, an ungated tracker (TRACKER_OPTIONS) and the offset
 refit (policies/offset_refit.py), reported through a step fault by both rl_bank and, with
@@ -252,11 +252,13 @@ class MemoryBankCalibrator(Calibrator):
             self.refit = OffsetRefit(problem, self.bank, self.bank.ekf.x[REFERENCE])
         self.members = self.bank.rows + int(self.tracker is not None) + int(self.refit is not None)
         self._shape: np.ndarray | None = None
+        self.batch_predictions: np.ndarray | None = None
         # rl_bank's bank keeps the rule over every member (a selector input); the shielded
         # classic's rule chooses among the forgets only, as without the refit.
         rule = None if self.with_tracker else self.bank.rows
         self.scores = BankScores(self.members, rule)
         self.chosen = REFERENCE
+        self.weights: np.ndarray | None = None  # a reported mixture of members; None: `chosen`
         self.k = 0
         self._scored_for: list[MeasurementBatch] | None = None
         self._batch: tuple[np.ndarray, np.ndarray, float] | None = None  # q, points, payload
@@ -298,9 +300,11 @@ class MemoryBankCalibrator(Calibrator):
         base = self.scores.features(ctx, self._points, self.neighbours)
         parting = estimate_parting(self.estimates())
         after = None
+        self.batch_predictions = None
         if self._batch is not None:
             q, p, payload = self._batch
             predicted = self.reference_members(q, payload)
+            self.batch_predictions = predicted  # the updated members' (M, n, 3) on this batch
             after = np.array([batch_score(predicted[j], p) for j in range(self.members)])
         return np.concatenate(
             [base, parting, self.scores.jumps(), self.scores.fit(after), self.batch_shape()]
@@ -391,12 +395,16 @@ class MemoryBankCalibrator(Calibrator):
             self.refit.update(before, self._batch, float(self.batch_shape()[0]), jump)
         self.chosen = self.choose(ctx)
         self.k += 1
-        x = self.estimates()[self.chosen]
+        est = self.estimates()
+        x = est[self.chosen] if self.weights is None else self.weights @ est
         self.x = x.copy() if self.compensation is None else self.compensation.report(x)
         return self.x.copy()
 
     def predict(self, q: np.ndarray, payload_kg: float = 0.0) -> np.ndarray:
-        return self.predict_member(self.chosen, q, payload_kg)
+        if self.weights is None:
+            return self.predict_member(self.chosen, q, payload_kg)
+        ref = np.tensordot(self.weights, self.reference_members(q, payload_kg), axes=1)
+        return ref + self._thermal_move(q)
 
 
 class SelectorBank(MemoryBankCalibrator):

@@ -104,11 +104,17 @@ class MemoryBankOptions(_Options):
 class RLBankOptions(_Options):
     """``rl_bank``: the learned bank selector; ``checkpoint`` is a path (default: shipped);
     ``fault_shield`` reports the offset refit through a step fault whatever the selector
-    picks (policies/offset_refit.py)."""
+    picks (policies/offset_refit.py); ``mixture`` > 0 reports the members' mixture under the
+    selector's softmax at that temperature instead of its top member."""
 
     checkpoint: Annotated[str, Field(min_length=1, max_length=4096)] | None = None
     fault_shield: bool = True
     thermal: bool | None = None  # None: as the selector file was trained
+    # the softmax temperature of the reported blend, 0: the top member; None: the default
+    mixture: Annotated[float, Field(ge=0.0, le=100.0)] | None = None
+    # members whose predictions of the batch part from the top member's by more are left out
+    # of the blend; None: the default
+    mixture_radius_mm: Annotated[float, Field(gt=0.0, le=1000.0)] | None = None
 
 
 class RLOptions(_Options):

@@ -175,7 +175,8 @@ def test_deployed_choices_are_the_trained_features_choices(tmp_path, shared_cell
     """rl_bank in a 3-arm cell reports, at every update, the member its selector picks from
     bank_episode's features: training and deployment see the same inputs (and each arm's
     GRU its own state). The fault shield is off here (it overrides the selector on the
-    faulted arm; tests/policies/test_offset_refit.py checks it)."""
+    faulted arm; tests/policies/test_offset_refit.py checks it), and the report is the top
+    member's (`mixture: 0`; the blend: tests/policies/test_selector_mixture.py)."""
     loaded, (X, cost) = shared_cell_episode
     torch.manual_seed(3)
     net = net_for(memory, 16)  # a random net on inputs at the episode's own scale
@@ -188,7 +189,7 @@ def test_deployed_choices_are_the_trained_features_choices(tmp_path, shared_cell
     assert len(set(picked.ravel())) > 1, "the random selector should pick several members"
     assert X[:, :, SCORE_FEATURE_DIM - 1].all(), "every arm of the cell sees its neighbours"
     expected = np.take_along_axis(cost, picked[..., None], 2)[..., 0]
-    options = {"checkpoint": str(path), "fault_shield": False}
+    options = {"checkpoint": str(path), "fault_shield": False, "mixture": 0}
     entry = CalibratorEntry(name="rl_bank", kind="rl_bank", options=options)
     res = run_episode(loaded, entry, 0)
     assert np.array_equal(res.trace_mm[:, 1:], expected)
