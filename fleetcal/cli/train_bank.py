@@ -32,6 +32,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--restarts", type=int, default=3, help="fits from seeds seed.., best kept (%(default)s)"
     )
     t.add_argument(
+        "--objective",
+        choices=("expected", "blend"),
+        help="fit the error of the softmax's blend of the members, which rl_bank reports "
+        "(gru only; the default for gru), or the expected cost of one member drawn from it "
+        "(the default for mlp)",
+    )
+    t.add_argument(
         "--regimes",
         type=Path,
         metavar="YAML",
@@ -72,6 +79,9 @@ def _train_bank(args: argparse.Namespace) -> int:
             )
     if args.seed < 0:
         raise ConfigError("<command line>", "--seed", f"must be >= 0, got {args.seed}")
+    objective = args.objective or ("blend" if args.memory == "gru" else "expected")
+    if objective == "blend" and args.memory != "gru":
+        raise ConfigError("<command line>", "--objective", "blend needs --memory gru")
     cfg = SelectorConfig(
         episodes=args.episodes,
         memory=args.memory,
@@ -80,6 +90,7 @@ def _train_bank(args: argparse.Namespace) -> int:
         workers=args.workers,
         restarts=args.restarts,
         regimes=_read_regimes(args.regimes) if args.regimes else None,
+        objective=objective,
     )
     train_selector(args.out, cfg)
     return 0

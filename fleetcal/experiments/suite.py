@@ -114,6 +114,7 @@ def row_identity(entry: CalibratorEntry) -> str:
         from fleetcal.policies.bank_selector import (
             DEFAULT_MIXTURE,
             DEFAULT_MIXTURE_RADIUS_MM,
+            FITTED_BLEND_MIXTURE,
             shipped_selector,
         )
         from fleetcal.policies.policy_checkpoint import shipped_checkpoint
@@ -121,10 +122,14 @@ def row_identity(entry: CalibratorEntry) -> str:
         shipped = shipped_checkpoint() if entry.kind == "rl" else shipped_selector()
         options = dict(entry.options)
         ckpt = Path(options.pop("checkpoint", None) or shipped)
-        if entry.kind == "rl_bank":
-            options.setdefault("mixture", DEFAULT_MIXTURE)
-            options.setdefault("mixture_radius_mm", DEFAULT_MIXTURE_RADIUS_MM)
         ident = {"kind": entry.kind, "checkpoint_sha256": _digest(ckpt)}
+        if entry.kind == "rl_bank":  # the report's defaults, which a release may move
+            ident["defaults"] = {
+                "mixture": DEFAULT_MIXTURE,
+                "fitted_blend_mixture": FITTED_BLEND_MIXTURE,
+                "fitted_blend_radius_mm": None,
+                "mixture_radius_mm": DEFAULT_MIXTURE_RADIUS_MM,
+            }
         if options:
             ident["options"] = options
     return json.dumps(ident, sort_keys=True)

@@ -63,6 +63,8 @@ FORMAT = "fleetcal-bank-selector/6"
 #: blend")
 DEFAULT_MIXTURE = 2.0
 DEFAULT_MIXTURE_RADIUS_MM = 0.2
+#: a file fitted to the blend (objective "blend"): its own softmax, over every member
+FITTED_BLEND_MIXTURE = 1.0
 EPISODE_OFFSET = 2_000_000  # training worlds: never a suite seed (900000+) or validation episode
 
 
@@ -71,10 +73,12 @@ def shipped_selector() -> Path:
 
 
 def bank_episode(
-    loaded: LoadedScenario, episode: int, thermal: bool = True
-) -> tuple[np.ndarray, np.ndarray]:
+    loaded: LoadedScenario, episode: int, thermal: bool = True, gram: bool = False
+) -> tuple[np.ndarray, ...]:
     """One episode of the bank on every arm: features (A, K, FEATURE_DIM) and each member's
-    validation E_rms after each update (A, K, M). The features are read as rl_bank reads
+    validation E_rms after each update (A, K, M); with `gram`, also the members' validation
+    error products (A, K, M, M), mm^2: G_jk = mean over the poses of e_j . e_k, so that a
+    blend w of the members has E_rms sqrt(w G w). The features are read as rl_bank reads
     them: scores before the members take the batch, the estimates' parting after."""
     sim = CellSimulation(loaded, episode)
     A, K = sim.n_arms, loaded.scenario.iterations
@@ -83,6 +87,7 @@ def bank_episode(
         c.reset(problem_for(sim, a))
     X = np.zeros((A, K, FEATURE_DIM), np.float32)
     cost = np.zeros((A, K, N_MEMBERS))
+    G = np.zeros((A, K, N_MEMBERS, N_MEMBERS), np.float32)
     for k in range(K):
         out = sim.step()
         ctxs = contexts_for(sim, out)
@@ -94,7 +99,10 @@ def bank_episode(
             pred = c.predict_members(sim.validation_q[a], payload)
             for j in range(N_MEMBERS):
                 cost[a, k, j] = e_rms_mm(out.validation_truth[a], pred[j])
-    return X, cost
+            if gram:
+                e = (pred - out.validation_truth[a][None]) * 1e3  # (M, V, 3) mm
+                G[a, k] = np.einsum("jvc,kvc->jk", e, e) / e.shape[1]
+    return (X, cost, G) if gram else (X, cost)
 
 
 def observe_bank_cell(
@@ -110,9 +118,9 @@ def observe_bank_cell(
         c.neighbours = m
 
 
-def _regime_job(job: tuple[int, int, RegimeRanges, bool]) -> tuple[np.ndarray, np.ndarray]:
-    n_arms, episode, ranges, thermal = job
-    return bank_episode(random_regime(n_arms, episode, ranges), episode, thermal)
+def _regime_job(job: tuple[int, int, RegimeRanges, bool, bool]) -> tuple[np.ndarray, ...]:
+    n_arms, episode, ranges, thermal, gram = job
+    return bank_episode(random_regime(n_arms, episode, ranges), episode, thermal, gram)
 
 
 def collect(cfg: SelectorConfig, log: Callable[[str], None] = print) -> list[tuple]:
@@ -120,7 +128,13 @@ def collect(cfg: SelectorConfig, log: Callable[[str], None] = print) -> list[tup
     rng = np.random.default_rng(cfg.seed)
     ranges = RegimeRanges.from_dict(cfg.world_regimes())
     jobs = [
-        (int(rng.integers(1, 5)), EPISODE_OFFSET + cfg.seed * 100_000 + i, ranges, cfg.thermal)
+        (
+            int(rng.integers(1, 5)),
+            EPISODE_OFFSET + cfg.seed * 100_000 + i,
+            ranges,
+            cfg.thermal,
+            cfg.objective == "blend",
+        )
         for i in range(cfg.episodes)
     ]
     t0 = time.perf_counter()
@@ -129,7 +143,7 @@ def collect(cfg: SelectorConfig, log: Callable[[str], None] = print) -> list[tup
     else:
         with get_context("spawn").Pool(cfg.workers) as pool:
             out = pool.map(_regime_job, jobs, chunksize=1)
-    rows = sum(x.shape[0] * x.shape[1] for x, _ in out)
+    rows = sum(d[0].shape[0] * d[0].shape[1] for d in out)
     wall = time.perf_counter() - t0
     log(f"bank selector: {len(jobs)} episodes, {rows} arm-updates in {wall:.0f} s")
     return out
@@ -196,7 +210,7 @@ def train_selector(out: Path, cfg: SelectorConfig, log: Callable[[str], None] = 
         "world_regimes": cfg.world_regimes(),
         "restart_costs": costs,
         "final_loss": min(costs),
-        "rows": int(sum(x.shape[0] * x.shape[1] for x, _ in data)),
+        "rows": int(sum(d[0].shape[0] * d[0].shape[1] for d in data)),
         "wall_s": round(time.perf_counter() - t0, 1),
     }
     save_selector(net, standardiser, out, meta)
@@ -216,13 +230,14 @@ def blend_weights(
     logits: np.ndarray,
     temperature: float,
     predictions: np.ndarray | None,
-    radius_mm: float,
+    radius_mm: float | None,
 ) -> np.ndarray:
     """The selector's softmax at `temperature`, over the members whose predictions of this
-    batch (M, n, 3; None without points) lie within `radius_mm` RMS of its top member's:
-    a member a bad batch has thrown far gets no weight, however small its score's share."""
+    batch (M, n, 3; None without points) lie within `radius_mm` RMS of its top member's
+    (None: over every member): a member a bad batch has thrown far gets no weight, however
+    small its score's share."""
     w = softmax(logits / temperature)
-    if predictions is None:
+    if predictions is None or radius_mm is None:
         return w
     top = int(np.argmax(logits))
     d = np.sqrt(np.mean(np.sum((predictions - predictions[top]) ** 2, axis=2), axis=1))
@@ -256,10 +271,6 @@ class BankSelectorCalibrator(SelectorBank):
         }
         check_options("rl_bank", opts)
         self.fault_shield = fault_shield
-        self.mixture = DEFAULT_MIXTURE if mixture is None else float(mixture)
-        self.mixture_radius_mm = (
-            DEFAULT_MIXTURE_RADIUS_MM if mixture_radius_mm is None else float(mixture_radius_mm)
-        )
         path = (Path(checkpoint) if checkpoint else shipped_selector()).resolve()
         if path not in _CACHE:
             _CACHE[path] = load_selector(path)
@@ -268,6 +279,14 @@ class BankSelectorCalibrator(SelectorBank):
         # without thermal compensation).
         trained = bool(self.metadata.get("config", {}).get("thermal", False))
         self.thermal = trained if thermal is None else thermal
+        # A file fitted to the blend's error (objective "blend") is deployed at its own
+        # softmax over every member; one fitted to the expected cost of one member at
+        # DEFAULT_MIXTURE within DEFAULT_MIXTURE_RADIUS_MM (both chosen on validation).
+        blend_fitted = self.metadata.get("config", {}).get("objective") == "blend"
+        default = FITTED_BLEND_MIXTURE if blend_fitted else DEFAULT_MIXTURE
+        self.mixture = default if mixture is None else float(mixture)
+        radius = None if blend_fitted else DEFAULT_MIXTURE_RADIUS_MM
+        self.mixture_radius_mm = radius if mixture_radius_mm is None else float(mixture_radius_mm)
         self.selector = copy.copy(shared)  # the weights shared, the GRU state this arm's own
 
     def reset(self, problem: CalibrationProblem) -> np.ndarray:

@@ -54,6 +54,16 @@ class SelectorConfig:
     # The bank's members take thermally compensated points (policies/thermal_compensation.py);
     # the file records it, and rl_bank deploys the bank it was trained on.
     thermal: bool = True
+    # "expected": the expected cost of one member drawn from the softmax (rl_bank reported
+    # its top member); "blend": the error of the softmax's blend of the members (what rl_bank
+    # reports since its blended report; needs the members' error products, gru only)
+    objective: str = "expected"
+
+    def __post_init__(self) -> None:
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective {self.objective!r}, expected one of {list(OBJECTIVES)}")
+        if self.objective == "blend" and self.memory != "gru":
+            raise ValueError("objective 'blend' is fitted on arm-episodes: memory must be 'gru'")
 
     def fit_epochs(self) -> int:
         return self.epochs if self.epochs is not None else DEFAULT_EPOCHS[self.memory]
@@ -64,6 +74,7 @@ class SelectorConfig:
 
 
 DEFAULT_EPOCHS = {"mlp": 30, "gru": 100}
+OBJECTIVES = ("expected", "blend")
 
 
 def relative_costs(cost: np.ndarray, clip: float = COST_CLIP) -> np.ndarray:
@@ -71,47 +82,74 @@ def relative_costs(cost: np.ndarray, clip: float = COST_CLIP) -> np.ndarray:
     return np.minimum(cost / np.maximum(cost[..., [REFERENCE]], 1e-6), clip)
 
 
-def arm_episodes(data: list[tuple]) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Recorded (features (A, K, F), costs (A, K, M)) as one (K, F), (K, M) pair per arm."""
-    return [(x[a], c[a]) for x, c in data for a in range(x.shape[0])]
+def arm_episodes(data: list[tuple]) -> list[tuple[np.ndarray, ...]]:
+    """Recorded (features (A, K, F), costs (A, K, M)[, products (A, K, M, M)]) as one
+    (K, F), (K, M)[, (K, M, M)] tuple per arm."""
+    return [tuple(t[a] for t in d) for d in data for a in range(d[0].shape[0])]
 
 
 def design(data: list[tuple], clip: float = COST_CLIP) -> tuple[torch.Tensor, torch.Tensor]:
     """Features (N, FEATURE_DIM) and clipped relative costs (N, M) of recorded episodes."""
-    X = torch.tensor(np.concatenate([x.reshape(-1, FEATURE_DIM) for x, _ in data]))
-    rel = [relative_costs(c, clip).reshape(-1, c.shape[-1]) for _, c in data]
+    X = torch.tensor(np.concatenate([d[0].reshape(-1, FEATURE_DIM) for d in data]))
+    rel = [relative_costs(d[1], clip).reshape(-1, d[1].shape[-1]) for d in data]
     return X, torch.tensor(np.concatenate(rel), dtype=torch.float32)
 
 
 def padded(
     data: list[tuple], standardiser: Standardiser, clip: float = COST_CLIP
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+) -> tuple[torch.Tensor, ...]:
     """Standardised features (S, T, F), relative costs (S, T, M) and a mask (S, T) with one
-    row per arm-episode, T the longest."""
+    row per arm-episode, T the longest; and, where the data hold the members' error
+    products, those over the reference member's squared cost (S, T, M, M)."""
     arms = arm_episodes(data)
-    T = max(x.shape[0] for x, _ in arms)
+    T = max(a[0].shape[0] for a in arms)
     M = arms[0][1].shape[1]
     X = np.zeros((len(arms), T, FEATURE_DIM), np.float32)
     C = np.zeros((len(arms), T, M), np.float32)
     mask = np.zeros((len(arms), T), np.float32)
-    for i, (x, c) in enumerate(arms):
+    gram = len(arms[0]) == 3
+    G = np.zeros((len(arms), T, M, M), np.float32) if gram else None
+    for i, a in enumerate(arms):
+        x, c = a[0], a[1]
         X[i, : len(x)] = standardiser.apply(x)
         C[i, : len(x)] = relative_costs(c, clip)
         mask[i, : len(x)] = 1.0
-    return torch.from_numpy(X), torch.from_numpy(C), torch.from_numpy(mask)
+        if G is not None:
+            ref = np.maximum(c[:, REFERENCE], 1e-6)
+            G[i, : len(x)] = a[2] / (ref**2)[:, None, None]
+    out = (torch.from_numpy(X), torch.from_numpy(C), torch.from_numpy(mask))
+    return out if G is None else (*out, torch.from_numpy(G))
 
 
 def expected_cost(
-    net: nn.Module, X: torch.Tensor, C: torch.Tensor, mask: torch.Tensor | None = None
+    net: nn.Module,
+    X: torch.Tensor,
+    C: torch.Tensor,
+    mask: torch.Tensor | None = None,
+    G: torch.Tensor | None = None,
 ) -> float:
-    """The fit's objective over a whole set: mean expected relative cost under the softmax
-    (over the mask's updates when given)."""
+    """The fit's objective over a whole set: mean expected relative cost under the softmax,
+    or with the relative error products G the blend's relative error (over the mask's
+    updates when given)."""
     with torch.no_grad():
-        return float(_loss(net, X, C, mask))
+        return float(_loss(net, X, C, mask, G))
 
 
-def _loss(net: nn.Module, X: torch.Tensor, C: torch.Tensor, mask: torch.Tensor | None):
-    per_update = (torch.softmax(net(X), -1) * C).sum(-1)
+def _loss(
+    net: nn.Module,
+    X: torch.Tensor,
+    C: torch.Tensor,
+    mask: torch.Tensor | None,
+    G: torch.Tensor | None = None,
+    clip: float = COST_CLIP,
+):
+    w = torch.softmax(net(X), -1)
+    if G is None:
+        per_update = (w * C).sum(-1)
+    else:
+        # the blend's relative E_rms, sqrt(w G w); one-hot w gives C back (clipped alike)
+        blend = torch.einsum("...j,...jk,...k->...", w, G, w)
+        per_update = torch.clamp(torch.sqrt(torch.clamp(blend, min=1e-12)), max=clip)
     return per_update.mean() if mask is None else (per_update * mask).sum() / mask.sum()
 
 
@@ -140,7 +178,9 @@ def _fit_once(
     for _ in range(cfg.fit_epochs()):
         for b, T in _batches(tensors, per_step):
             batch = [t[b] if T is None else t[b, :T] for t in tensors]
-            loss = _loss(net, batch[0], batch[1], batch[2] if len(batch) == 3 else None)
+            mask = batch[2] if len(batch) >= 3 else None
+            G = batch[3] if len(batch) == 4 else None
+            loss = _loss(net, batch[0], batch[1], mask, G, cfg.cost_clip)
             opt.zero_grad()
             loss.backward()
             if cfg.memory == "gru":
@@ -169,6 +209,8 @@ def _fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Module, Standardise
         per_step = cfg.batch
     else:
         tensors, per_step = padded(data, standardiser, cfg.cost_clip), cfg.sequence_batch
+        if cfg.objective == "blend" and len(tensors) != 4:
+            raise ValueError("objective 'blend' needs the members' error products (gram)")
     jobs = [(tensors, cfg, cfg.seed + r, per_step) for r in range(cfg.restarts)]
     if cfg.workers > 1 and len(jobs) > 1:
         # Restarts are independent: one process each, one torch thread each, so the file is
