@@ -6,10 +6,11 @@ no truth) and each member's validation error after the update are recorded. Beca
 never see the choice, those errors are the exact cost of each choice, and the selector is
 fitted to them (policies/selector_fit.py): a GRU over the episode's features, or an MLP over
 one update's (selector_nets.py). Deployed, it reports the members blended under its softmax
-at temperature DEFAULT_MIXTURE (`mixture: 0`: the member of highest score): a blend of
-predictions is never worse than its parts' weighted error, so it is at most the expected
-cost the selector was fitted to, and it damps the one wrong pick that sets an episode's
-worst error.
+(`mixture: 0`: the member of highest score). A blend of predictions is never worse than its
+parts' weighted error and damps the one wrong pick that sets an episode's worst error; a
+file fitted to the blend's own error (objective "blend", from the members' error products
+recorded per update) is reported at its own softmax, an older one at DEFAULT_MIXTURE within
+DEFAULT_MIXTURE_RADIUS_MM of its top member.
 """
 
 from __future__ import annotations
