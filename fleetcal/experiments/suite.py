@@ -115,6 +115,7 @@ def row_identity(entry: CalibratorEntry) -> str:
             DEFAULT_MIXTURE,
             DEFAULT_MIXTURE_RADIUS_MM,
             FITTED_BLEND_MIXTURE,
+            FITTED_BLEND_RADIUS_MM,
             shipped_selector,
         )
         from fleetcal.policies.policy_checkpoint import shipped_checkpoint
@@ -127,7 +128,7 @@ def row_identity(entry: CalibratorEntry) -> str:
             ident["defaults"] = {
                 "mixture": DEFAULT_MIXTURE,
                 "fitted_blend_mixture": FITTED_BLEND_MIXTURE,
-                "fitted_blend_radius_mm": None,
+                "fitted_blend_radius_mm": FITTED_BLEND_RADIUS_MM,
                 "mixture_radius_mm": DEFAULT_MIXTURE_RADIUS_MM,
             }
         if options:

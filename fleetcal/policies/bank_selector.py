@@ -66,6 +66,7 @@ DEFAULT_MIXTURE = 2.0
 DEFAULT_MIXTURE_RADIUS_MM = 0.2
 #: a file fitted to the blend (objective "blend"): its own softmax, over every member
 FITTED_BLEND_MIXTURE = 1.0
+FITTED_BLEND_RADIUS_MM: float | None = None
 EPISODE_OFFSET = 2_000_000  # training worlds: never a suite seed (900000+) or validation episode
 
 
@@ -88,7 +89,7 @@ def bank_episode(
         c.reset(problem_for(sim, a))
     X = np.zeros((A, K, FEATURE_DIM), np.float32)
     cost = np.zeros((A, K, N_MEMBERS))
-    G = np.zeros((A, K, N_MEMBERS, N_MEMBERS), np.float32)
+    G = np.zeros((A, K, N_MEMBERS, N_MEMBERS), np.float32) if gram else None
     for k in range(K):
         out = sim.step()
         ctxs = contexts_for(sim, out)
@@ -100,10 +101,10 @@ def bank_episode(
             pred = c.predict_members(sim.validation_q[a], payload)
             for j in range(N_MEMBERS):
                 cost[a, k, j] = e_rms_mm(out.validation_truth[a], pred[j])
-            if gram:
+            if G is not None:
                 e = (pred - out.validation_truth[a][None]) * 1e3  # (M, V, 3) mm
                 G[a, k] = np.einsum("jvc,kvc->jk", e, e) / e.shape[1]
-    return (X, cost, G) if gram else (X, cost)
+    return (X, cost) if G is None else (X, cost, G)
 
 
 def observe_bank_cell(
@@ -286,7 +287,7 @@ class BankSelectorCalibrator(SelectorBank):
         blend_fitted = self.metadata.get("config", {}).get("objective") == "blend"
         default = FITTED_BLEND_MIXTURE if blend_fitted else DEFAULT_MIXTURE
         self.mixture = default if mixture is None else float(mixture)
-        radius = None if blend_fitted else DEFAULT_MIXTURE_RADIUS_MM
+        radius = FITTED_BLEND_RADIUS_MM if blend_fitted else DEFAULT_MIXTURE_RADIUS_MM
         self.mixture_radius_mm = radius if mixture_radius_mm is None else float(mixture_radius_mm)
         self.selector = copy.copy(shared)  # the weights shared, the GRU state this arm's own
 

@@ -127,12 +127,13 @@ def expected_cost(
     C: torch.Tensor,
     mask: torch.Tensor | None = None,
     G: torch.Tensor | None = None,
+    clip: float = COST_CLIP,
 ) -> float:
     """The fit's objective over a whole set: mean expected relative cost under the softmax,
     or with the relative error products G the blend's relative error (over the mask's
     updates when given)."""
     with torch.no_grad():
-        return float(_loss(net, X, C, mask, G))
+        return float(_loss(net, X, C, mask, G, clip))
 
 
 def _loss(
@@ -223,7 +224,7 @@ def _fit(data: list[tuple], cfg: SelectorConfig) -> tuple[nn.Module, Standardise
     for state in states:
         net = net_for(cfg.memory, cfg.hidden)
         net.load_state_dict(state)
-        costs.append(expected_cost(net, *tensors))
+        costs.append(expected_cost(net, *tensors, clip=cfg.cost_clip))
         if costs[-1] == min(costs):
             best = net
     assert best is not None
