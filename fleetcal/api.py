@@ -15,11 +15,26 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
-from fleetcal.experiments.runner import RunRequest, run_scenario, write_results
+from fleetcal.cells.scenario_loader import LoadedScenario
+from fleetcal.cells.scenario_loader import load_scenario as _load
+from fleetcal.experiments.runner import (
+    RunRequest,
+    check_calibrators,
+    run_scenario,
+    write_results,
+)
 from fleetcal.experiments.summary import summary_document
 
 __all__ = ["Results", "load_scenario", "run"]
+
+
+def load_scenario(source: str | Path | Mapping[str, Any]) -> LoadedScenario:
+    """A scenario (a shipped name, a YAML path or a dict of the file's keys) validated as
+    `fleetcal run` validates it: the schema, then every calibrator's kind, option names and
+    values and checkpoint files; errors are ConfigErrors naming the field."""
+    loaded = _load(source)
+    check_calibrators(loaded, None)
+    return loaded
 
 
 @dataclass(frozen=True)

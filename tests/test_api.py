@@ -56,6 +56,9 @@ def test_load_scenario_accepts_a_dict():
     assert loaded.scenario.name == "from_a_dict" and loaded.robots[0].name == "irb120"
     with pytest.raises(ConfigError, match="iterations"):
         fleetcal.load_scenario({**sc, "iterations": "many"})
+    bad_option = [{"name": "lm", "kind": "lm", "options": {"windw": 5}}]
+    with pytest.raises(ConfigError, match=r"calibrators\.0\.options\.windw"):
+        fleetcal.load_scenario({**sc, "calibrators": bad_option})
     res = fleetcal.run(sc, calibrators=["lm"])
     assert res.doc["scenario_file"] is None and len(res.episodes) == 1
 

@@ -15,7 +15,7 @@ import numpy as np
 from fleetcal.cells.bending import bending_ids, bending_shift
 from fleetcal.cells.disturbances import Conditions, DisturbanceSchedule
 from fleetcal.cells.effects import FirstOrderTemperature
-from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.errors import ConfigError, UnbuildableWorldError
 from fleetcal.cells.extrapolation_poses import extrapolation_poses
 from fleetcal.cells.mdp_kernels import compact_readings, delivery
 from fleetcal.cells.poses import (
@@ -163,10 +163,12 @@ class CellSimulation:
                     extrapolation_poses(geom, region, sc.validation, rngs["extrapolation"])
                 )
             except UnreachableRegionError as exc:
-                raise loaded.doc.error(
-                    f"cell.robots.{i}",
-                    f"robot '{loaded.robot_ids[i]}': poses region "
-                    f"unreachable from its base pose and model: {exc}",
+                raise UnbuildableWorldError.of(
+                    loaded.doc.error(
+                        f"cell.robots.{i}",
+                        f"robot '{loaded.robot_ids[i]}': poses region "
+                        f"unreachable from its base pose and model: {exc}",
+                    )
                 ) from None
         self.n_meas = sc.poses.per_iteration
         self.n_val = sc.validation.count

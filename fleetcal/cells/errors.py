@@ -36,3 +36,13 @@ class ConfigError(ValueError):
             where += f":{self.line}"
         field = f" field '{self.field}'" if self.field else ""
         return f"{where}:{field} {self.message}"
+
+
+class UnbuildableWorldError(ConfigError):
+    """A seed's world cannot be built (a robot's pose region out of reach from its drawn
+    base): the paired runners skip that seed for every calibrator; any other ConfigError is
+    the user's input and stops the run."""
+
+    @classmethod
+    def of(cls, error: ConfigError) -> UnbuildableWorldError:
+        return cls(error.file, error.field, error.message, error.line)

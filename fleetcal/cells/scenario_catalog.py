@@ -7,6 +7,7 @@ checkout reads the repository folder itself.
 
 from __future__ import annotations
 
+import difflib
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,17 +49,22 @@ def looks_like_name(arg: str | Path) -> bool:
     return "/" not in s and "\\" not in s and not s.endswith((".yaml", ".yml"))
 
 
-def resolve(arg: str | Path) -> Path:
-    """A path as given when it exists or looks like a path, else the shipped scenario ``arg``."""
+def resolve(arg: str | Path, field: str = "scenario") -> Path:
+    """A path as given when it exists or looks like a path, else the shipped scenario ``arg``;
+    an unknown name says which shipped names are closest (`fleetcal scenarios` lists all)."""
     p = Path(arg)
     if p.is_file() or not looks_like_name(arg):
         return p
     found = scenarios_dir() / f"{arg}.yaml"
     if found.is_file():
         return found
-    names = ", ".join(s.name for s in shipped())
+    close = difflib.get_close_matches(str(arg), [s.name for s in shipped()], n=3, cutoff=0.6)
+    hint = f"did you mean {' or '.join(repr(c) for c in close)}? " if close else ""
     raise ConfigError(
-        None, "scenario", f"'{arg}' is neither a file nor a shipped scenario ({names})"
+        None,
+        field,
+        f"'{arg}' is neither a file nor a shipped scenario; {hint}"
+        "`fleetcal scenarios` lists the shipped ones",
     )
 
 
@@ -79,9 +85,9 @@ def _companions(path: Path) -> list[Path]:
 def copy_out(name: str, dest_dir: Path) -> list[Path]:
     """Copy shipped scenario ``name`` (and the files it refers to) into ``dest_dir``; refuse to
     overwrite. Returns the written paths, the scenario first."""
-    src = resolve(name)
     if not looks_like_name(name):
-        raise ConfigError(None, "scenario", f"'{name}' is a path; give a shipped scenario's name")
+        raise ConfigError(None, "--copy", f"'{name}' is a path; give a shipped scenario's name")
+    src = resolve(name, "--copy")
     pairs = [(src, dest_dir / src.name)]
     pairs += [(src.parent / rel, dest_dir / rel) for rel in _companions(src)]
     for _, dst in pairs:

@@ -29,8 +29,28 @@ class LoadedScenario:
         return [r.id for r in self.scenario.cell.robots]
 
 
+def _files_beside(scenario: Scenario, base_dir: Path | None) -> Scenario:
+    """Calibrators' `checkpoint` files given as relative paths are looked up beside the
+    scenario file, as its robot files are (a path that exists only from the working
+    directory still works there, as it always did)."""
+    if base_dir is None:
+        return scenario
+    entries = []
+    for entry in scenario.calibrators:
+        path = entry.options.get("checkpoint")
+        if isinstance(path, str) and not Path(path).is_absolute():
+            beside = base_dir / path
+            if beside.exists() or not Path(path).exists():
+                entry = entry.model_copy(
+                    update={"options": {**entry.options, "checkpoint": str(beside)}}
+                )
+        entries.append(entry)
+    return scenario.model_copy(update={"calibrators": entries})
+
+
 def _resolve(doc: YamlDocument, scenario: Scenario) -> LoadedScenario:
     base_dir = doc.path.parent if doc.path is not None else None
+    scenario = _files_beside(scenario, base_dir)
     robots = []
     for i, entry in enumerate(scenario.cell.robots):
         field = f"cell.robots.{i}.model"

@@ -232,6 +232,19 @@ DisturbanceType = Literal[
 ]
 
 
+_COMMON_DISTURBANCE_FIELDS = {"type", "start", "duration", "robots"}
+#: the fields each disturbance type reads (cells/disturbances.py), besides the common ones
+DISTURBANCE_FIELDS: dict[str, set[str]] = {
+    "thermal_ramp": {"delta_K"},
+    "payload_change": {"payload_kg"},
+    "sensor_dropout": {"dropout_rate"},
+    "joint_fault": {"joint", "offset_deg"},
+    "vibration": {"amplitude_um"},
+    "comm_delay": {"delay_iterations"},
+    "burst": {"noise_factor", "outlier_rate", "amplitude_um"},
+}
+
+
 class Disturbance(_Strict):
     type: DisturbanceType
     start: Annotated[int, Field(ge=0)]
@@ -246,6 +259,18 @@ class Disturbance(_Strict):
     delay_iterations: Annotated[int, Field(ge=0, le=50)] = 2
     noise_factor: Annotated[float, Field(ge=1, le=1e3)] = 5.0
     outlier_rate: Annotated[float, Field(ge=0, le=1)] = 0.05
+
+    @model_validator(mode="after")
+    def _fields_of_its_type(self) -> Disturbance:
+        """A field another type reads (delta_K on a joint_fault) would be silently ignored:
+        a typo of the type, or of which disturbance it belongs to."""
+        mine = DISTURBANCE_FIELDS[self.type]
+        for name in sorted(self.model_fields_set - _COMMON_DISTURBANCE_FIELDS - mine):
+            raise ValueError(
+                f"{name}: does not apply to a {self.type} disturbance "
+                f"(its own fields: {sorted(mine)})"
+            )
+        return self
 
 
 class CalibratorEntry(_Strict):
@@ -314,7 +339,7 @@ class Scenario(_Strict):
                 unknown = [r for r in d.robots if r not in ids]
                 if unknown:
                     raise ValueError(
-                        f"disturbances.{i}.robots names unknown robot(s) {unknown}; "
+                        f"disturbances.{i}.robots: unknown robot(s) {unknown}; "
                         f"the cell has {sorted(ids)}"
                     )
         names = [c.name for c in self.calibrators]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from typing import TypeVar
 
 from pydantic import BaseModel, ValidationError
@@ -36,14 +37,25 @@ def validate_document(doc: YamlDocument, model: type[M], prefix: str = "") -> M:
     try:
         return model.model_validate(doc.data)
     except ValidationError as exc:
-        first = exc.errors()[0]
-        field = ".".join(str(p) for p in first["loc"])
-        if prefix:
-            field = f"{prefix}.{field}" if field else prefix
-        raise doc.error(field, _explain(first)) from None
+        raise config_error_from(exc, doc, prefix) from None
+
+
+def field_and_message(err: dict, prefix: str = "") -> tuple[str, str]:
+    """A pydantic error's field and message. A model-level check names its field by starting
+    its message with `field: ` (`disturbances.0.robots: unknown robot(s) ...`): that path
+    becomes the error's field, so its line is found too; pydantic's "Value error, " goes."""
+    field = ".".join([prefix, *(str(p) for p in err["loc"])]).strip(".")
+    message = _explain(err).removeprefix("Value error, ")
+    named = _LEADING_FIELD.match(message)
+    if named is not None:
+        field = ".".join([field, named.group(1)]).strip(".")
+        message = message[named.end() :]
+    return field, message
+
+
+_LEADING_FIELD = re.compile(r"^([A-Za-z_][\w.]*): ")
 
 
 def config_error_from(exc: ValidationError, doc: YamlDocument, prefix: str) -> ConfigError:
-    first = exc.errors()[0]
-    field = ".".join([prefix, *(str(p) for p in first["loc"])]).strip(".")
-    return doc.error(field, _explain(first))
+    """The first error as a ConfigError naming the file, line and field."""
+    return doc.error(*field_and_message(exc.errors()[0], prefix))

@@ -21,6 +21,7 @@ def _run_coordinator(args: argparse.Namespace) -> int:
 
     from fleetcal.cells.errors import ConfigError
     from fleetcal.cells.option_values import endpoint
+    from fleetcal.cells.validation import field_and_message
     from fleetcal.fleet.config import CoordinatorConfig
     from fleetcal.fleet.daemon import serve
 
@@ -39,9 +40,7 @@ def _run_coordinator(args: argparse.Namespace) -> int:
             http_port=args.http_port,
         )
     except ValidationError as exc:  # one line naming the field, exit 2 (bad input)
-        err = exc.errors()[0]
-        field = ".".join(str(p) for p in err["loc"])
-        raise ConfigError(args.config, field, str(err["msg"])) from None
+        raise ConfigError(args.config, *field_and_message(exc.errors()[0])) from None
     except (OSError, ValueError, yaml.YAMLError) as exc:  # unreadable file, YAML/JSON syntax
         raise ConfigError(args.config, "", f"cannot read the config: {exc}") from None
     if cfg.http_port:

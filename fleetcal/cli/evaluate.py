@@ -44,37 +44,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _check_checkpoint(args: argparse.Namespace) -> None:
     if args.checkpoint is None:
         return
-    from fleetcal.policies.policy_checkpoint import load_actor
+    from fleetcal.policies.checkpoint_check import unusable_reason
 
-    if not args.checkpoint.is_file():
-        raise ConfigError(
-            args.checkpoint, "--checkpoint", "file not found (train one with `fleetcal train`)"
-        )
-    try:
-        load_actor(args.checkpoint)
-    except ValueError as exc:  # the loader's own one-line reasons
-        why = str(exc).removeprefix(f"{args.checkpoint}: ")
-        raise ConfigError(
-            args.checkpoint, "--checkpoint", f"not a usable policy checkpoint: {why}"
-        ) from None
-    except Exception as exc:  # torch's unpickling errors run to many lines
-        first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ""
-        raise ConfigError(
-            args.checkpoint,
-            "--checkpoint",
-            f"not a usable policy checkpoint (torch cannot load it: {first})",
-        ) from None
+    why = unusable_reason("rl", args.checkpoint)
+    if why is not None:
+        raise ConfigError(args.checkpoint, "--checkpoint", why)
 
 
 def _check(args: argparse.Namespace) -> Path:
     """Every input, before the first episode: the scenario, the checkpoint, the numbers."""
     from fleetcal.cells.scenario_catalog import resolve
     from fleetcal.cells.scenario_loader import load_scenario
+    from fleetcal.experiments.runner import check_calibrators
 
     if args.episodes is not None and args.episodes < 1:
         raise ConfigError(None, "--episodes", f"must be >= 1 (got {args.episodes})")
     scenario = resolve(args.scenario)
-    load_scenario(scenario)
+    check_calibrators(load_scenario(scenario), None)  # kinds, option names and values
     _check_checkpoint(args)
     if args.json is not None and not args.json.parent.is_dir():
         raise ConfigError(args.json, "--json", "its folder does not exist")

@@ -22,6 +22,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _export(args: argparse.Namespace) -> int:
+    from fleetcal.cells.errors import ConfigError
+    from fleetcal.policies.checkpoint_check import unusable_reason
+
     if args.bank_selector:
         from fleetcal.policies.bank_selector import shipped_selector
         from fleetcal.policies.selector_onnx import INPUT, export_selector_onnx
@@ -38,13 +41,11 @@ def _export(args: argparse.Namespace) -> int:
             INPUT,
             "[batch, obs_dim]",
         )
-    if not ckpt.is_file():
-        print(f"{ckpt}: --checkpoint file not found")
-        return 2
-    try:
-        out = export(ckpt, args.onnx)
-    except ValueError as exc:
-        print(exc)
-        return 2
+    why = unusable_reason("rl_bank" if args.bank_selector else "rl", ckpt)
+    if why is not None:
+        raise ConfigError(ckpt, "--checkpoint", why)
+    if not args.onnx.parent.is_dir():
+        raise ConfigError(args.onnx, "--onnx", "its folder does not exist")
+    out = export(ckpt, args.onnx)
     print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB), input '{name}' {shape}")
     return 0

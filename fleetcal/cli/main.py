@@ -16,6 +16,10 @@ from rich.markup import escape
 from fleetcal.cells.errors import ConfigError
 
 EXIT_BAD_INPUT = 2
+DESCRIPTION = (
+    "Simulate work cells of self-calibrating robot arms, calibrate them, and run the fleet's "
+    "coordinator. `fleetcal COMMAND --help` for each command."
+)
 # One module per command, in the order `fleetcal --help` lists them; each has `register`.
 COMMANDS = (
     "fleetcal.cli.run",
@@ -46,7 +50,7 @@ STANDALONE = {
 def build_parser() -> argparse.ArgumentParser:
     from fleetcal import __version__
 
-    p = argparse.ArgumentParser(prog="fleetcal", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="fleetcal", description=DESCRIPTION)
     p.add_argument("--version", action="version", version=f"fleetcal {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     for module in COMMANDS:

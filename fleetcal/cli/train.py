@@ -14,10 +14,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--log-dir", type=Path, help="TensorBoard logs and model_*.pt (default: runs/train/<time>)"
     )
     t.add_argument(
-        "--out",
-        type=Path,
-        default=Path("runs/train/calibration_policy.pt"),
-        help="exported policy (%(default)s)",
+        "--out", type=Path, help="exported policy (default: <log dir>/calibration_policy.pt)"
     )
     t.add_argument("--resume", type=Path, help="an rsl-rl model_*.pt to continue from")
     t.add_argument("--seed", type=int, help="training seed (default: the config's, else 0)")
@@ -44,6 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _train(args: argparse.Namespace) -> int:
+    from fleetcal.cells.errors import ConfigError
     from fleetcal.policies.training import (
         check_train_config,
         load_train_config,
@@ -53,8 +51,9 @@ def _train(args: argparse.Namespace) -> int:
 
     for p, what in ((args.config, "--config"), (args.resume, "--resume")):
         if p is not None and not p.is_file():
-            print(f"{p}: {what} file not found")
-            return 2
+            raise ConfigError(p, what, "file not found")
+    if args.iterations is not None and args.iterations < 0:
+        raise ConfigError(None, "--iterations", f"must be >= 0 (got {args.iterations})")
     cfg = load_train_config(args.config)
     tr = cfg["training"]
     if args.max_wall_s is not None:
@@ -71,8 +70,7 @@ def _train(args: argparse.Namespace) -> int:
     try:
         check_train_config(cfg)
     except ValueError as exc:
-        print(f"{args.config or 'the shipped train_config.yaml'}: {exc}")
-        return 2
+        raise ConfigError(args.config or "the shipped train_config.yaml", "", str(exc)) from None
     res = train(cfg, args.iterations, args.out, args.log_dir, seed, args.resume)
     print(f"trained in {res.wall_s:.0f} s; final mean episode return {res.final_reward:.3f}")
     print(f"checkpoint: {res.checkpoint}")

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.errors import UnbuildableWorldError
 from fleetcal.cells.metrics import SUB_MM, bootstrap_ci, iterations_to
 from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
@@ -36,7 +36,7 @@ def _paired_episode(scenario: str, entries: list[dict], episode: int) -> list | 
     loaded = load_scenario(scenario)
     try:
         return [run_episode(loaded, CalibratorEntry(**c), episode) for c in entries]
-    except ConfigError:
+    except UnbuildableWorldError:  # skipped for all; a bad input stops the run
         return None
 
 

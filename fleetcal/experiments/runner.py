@@ -26,6 +26,7 @@ from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.engine import EngineSpec, open_engine
 from fleetcal.experiments.episode import EpisodeResult, run_episode
 from fleetcal.experiments.provenance import stamp
+from fleetcal.policies.checkpoint_check import unusable_reason
 from fleetcal.policies.options import check_options
 from fleetcal.policies.registry import option_names
 
@@ -78,6 +79,11 @@ def check_calibrators(loaded: LoadedScenario, names: list[str] | None) -> list[C
             check_options(entry.kind, dict(entry.options))
         except ConfigError as exc:
             raise loaded.doc.error(f"{where}.{exc.field}", exc.message) from None
+        checkpoint = entry.options.get("checkpoint")
+        if entry.kind in ("rl", "rl_bank") and checkpoint is not None:
+            why = unusable_reason(entry.kind, checkpoint)
+            if why is not None:
+                raise loaded.doc.error(f"{where}.options.checkpoint", why)
     return entries
 
 

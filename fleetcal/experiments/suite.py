@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.errors import ConfigError, UnbuildableWorldError
 from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.engine import EngineSpec, open_engine
@@ -173,7 +173,7 @@ def run_seed(
         t0 = time.perf_counter()
         try:
             res = run_episode(loaded, entry, episode)
-        except ConfigError as exc:  # the world is not buildable: skip this seed for all rows
+        except UnbuildableWorldError as exc:  # skip this seed for all rows
             rec["skipped"] = str(exc)
             rec["rows"] = {}
             return rec

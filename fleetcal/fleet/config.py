@@ -194,7 +194,7 @@ class CoordinatorConfig(_Strict):
             exposed = [e for e in self.listen if not is_loopback(e)]
             if exposed:
                 raise ValueError(
-                    f"listen endpoint(s) {exposed} are not loopback: turn on auth "
+                    f"listen: endpoint(s) {exposed} are not loopback: turn on auth "
                     "(auth.dictionary_file or tls.enable_mtls) before listening beyond 127.0.0.1"
                 )
         return self

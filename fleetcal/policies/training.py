@@ -264,6 +264,13 @@ def branch_refit(
     return forget_imitation.fit_actor(runner.alg.actor, data, im, base, seed, log)
 
 
+def run_paths(log_dir: str | Path | None, out: str | Path | None, stamp: str) -> tuple[Path, Path]:
+    """The run's log folder (default runs/train/<stamp>) and exported policy (default in
+    it): a second run never overwrites the first one's."""
+    log_path = Path(log_dir) if log_dir else Path("runs") / "train" / stamp
+    return log_path, Path(out) if out else log_path / "calibration_policy.pt"
+
+
 def train(
     config: str | Path | dict[str, Any] | None = None,
     iterations: int | None = None,
@@ -282,10 +289,8 @@ def train(
     tr = cfg["training"]
     iterations = int(tr["iterations"] if iterations is None else iterations)
     check_train_config(cfg)
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    log_path = Path(log_dir) if log_dir else Path("runs") / "train" / stamp
+    log_path, out_path = run_paths(log_dir, out, time.strftime("%Y%m%d-%H%M%S"))
     log_path.mkdir(parents=True, exist_ok=True)
-    out_path = Path(out) if out else log_path / "calibration_policy.pt"
     torch.manual_seed(seed)
     np.random.seed(seed)
     # One intra-op thread: the nets are tiny, and on a shared 2-core machine two threads made

@@ -130,3 +130,29 @@ def test_unknown_calibrator_option(tmp_path):
     proc, err = _run(tmp_path, text)
     assert proc.returncode == 2
     assert "calibrators.0.options.windw" in err
+
+
+def test_field_of_another_disturbance_type(tmp_path):
+    text = GOOD + "disturbances:\n  - {type: joint_fault, start: 1, delta_K: 10}\n"
+    proc, err = _run(tmp_path, text)
+    assert proc.returncode == 2
+    assert "disturbances.0.delta_K" in err and "joint_fault" in err and "scenario.yaml:" in err
+
+
+def test_disturbance_for_an_unknown_robot_names_its_field(tmp_path):
+    text = GOOD + "disturbances:\n  - {type: burst, start: 1, robots: [r9]}\n"
+    proc, err = _run(tmp_path, text)
+    assert proc.returncode == 2
+    assert "disturbances.0.robots" in err and "'r9'" in err and "Value error" not in err
+
+
+@pytest.mark.parametrize("content", [None, b"not a torch file"])
+def test_unusable_policy_checkpoint(tmp_path, content):
+    if content is not None:
+        (tmp_path / "policy.pt").write_bytes(content)
+    text = GOOD + "calibrators:\n  - {name: rl, kind: rl, options: {checkpoint: policy.pt}}\n"
+    proc, err = _run(tmp_path, text)
+    assert proc.returncode == 2
+    assert "calibrators.0.options.checkpoint" in err
+    # a relative checkpoint is looked up beside the scenario file, as robot files are
+    assert str(tmp_path / "policy.pt") in err or "not a usable policy checkpoint" in err

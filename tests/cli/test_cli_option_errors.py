@@ -150,3 +150,30 @@ def test_tune_bad_options():
     assert "--kinds" in _fail("tune", "--kinds", "rl")
     assert "--scenarios" in _fail("tune", "quickstart", "--scenarios", "a")
     assert "--seeds" in _fail("tune", "--seeds", "0")
+
+
+def test_evaluate_refuses_a_bad_option_value_before_any_episode(tmp_path):
+    """A bad option value once made every episode count as an unbuildable world: an empty
+    table and exit 0."""
+    path = tmp_path / "s.yaml"
+    path.write_text(
+        "name: s\nepisodes: 1\niterations: 2\ncell:\n  robots:\n    - {id: r0, model: ur5}\n"
+        "calibrators:\n  - {name: lm, kind: lm, options: {max_nfev: 1.5}}\n"
+    )
+    err = _fail("evaluate", "--scenario", str(path), cwd=tmp_path)
+    assert "calibrators.0.options.max_nfev" in err and "s.yaml:8" in err
+
+
+@pytest.mark.parametrize("selector", [False, True])
+def test_export_refuses_a_file_that_is_not_a_checkpoint(tmp_path, selector):
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a torch file")
+    flags = ["--bank-selector"] if selector else []
+    err = _fail("export", *flags, "--checkpoint", str(junk), "--onnx", str(tmp_path / "x.onnx"))
+    assert "--checkpoint" in err and "not a usable" in err
+    assert not (tmp_path / "x.onnx").exists()
+
+
+def test_unknown_scenario_name_suggests_the_closest(tmp_path):
+    err = _fail("run", "quickstartt", cwd=tmp_path)
+    assert "did you mean 'quickstart'" in err

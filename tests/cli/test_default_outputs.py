@@ -20,12 +20,23 @@ FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
         ["bench", "cell"],
         ["bench", "fleet"],
         ["factory", "fleet_factory"],
-        ["train"],
     ],
 )
 def test_default_out_is_under_runs(argv):
     out = build_parser().parse_args(argv).out
     assert Path(out).parts[0] == "runs", out
+
+
+def test_train_writes_into_its_own_run_folder():
+    """No --out, no --log-dir: the trainer picks runs/train/<time>/ for both (a second run
+    never overwrites the first one's policy)."""
+    from fleetcal.policies.training import run_paths
+
+    args = build_parser().parse_args(["train"])
+    log_dir, out = run_paths(args.log_dir, args.out, "20261224-000000")
+    assert log_dir == Path("runs/train/20261224-000000")
+    assert out == log_dir / "calibration_policy.pt"
+    assert run_paths(None, None, "later")[1] != out
 
 
 def test_bench_core_writes_json_and_png(tmp_path):

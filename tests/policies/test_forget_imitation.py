@@ -188,6 +188,7 @@ def test_cli_names_the_file_and_field_of_a_bad_warm_start(tmp_path: Path) -> Non
         text=True,
     )
     assert proc.returncode == 2, proc.stderr
-    lines = proc.stdout.strip().splitlines()
-    assert len(lines) == 1 and "bad.yaml" in lines[0] and "training.imitation" in lines[0]
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ")
+    assert "bad.yaml" in lines[0] and "training.imitation" in lines[0]
     assert "stepz" in lines[0] and not (tmp_path / "x.pt").exists()
