@@ -39,6 +39,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(the default for mlp)",
     )
     t.add_argument(
+        "--no-neighbours",
+        dest="neighbours",
+        action="store_false",
+        help="ablation: the cell neighbours' block at zero, in training and wherever the "
+        "file is deployed",
+    )
+    t.add_argument(
         "--regimes",
         type=Path,
         metavar="YAML",
@@ -91,6 +98,7 @@ def _train_bank(args: argparse.Namespace) -> int:
         restarts=args.restarts,
         regimes=_read_regimes(args.regimes) if args.regimes else None,
         objective=objective,
+        neighbours=args.neighbours,
     )
     train_selector(args.out, cfg)
     return 0

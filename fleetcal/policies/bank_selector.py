@@ -36,6 +36,7 @@ from fleetcal.policies.memory_bank import (
     FEATURE_DIM,
     MEMBER_NAMES,
     N_MEMBERS,
+    NEIGHBOUR_COLUMNS,
     MemoryBankCalibrator,
     SelectorBank,
     neighbour_means,
@@ -202,10 +203,23 @@ def standardiser_of(data: dict[str, Any]) -> Standardiser:
     return Standardiser(data["feature_mean"].numpy(), data["feature_std"].numpy())
 
 
+def without_neighbours(data: list[tuple]) -> list[tuple]:
+    """The collected episodes with the neighbours' block at zero, as a single arm reads it:
+    the members never see it, so one collection serves both fits."""
+    out = []
+    for X, *rest in data:
+        X = X.copy()
+        X[..., NEIGHBOUR_COLUMNS] = 0.0
+        out.append((X, *rest))
+    return out
+
+
 def train_selector(out: Path, cfg: SelectorConfig, log: Callable[[str], None] = print) -> dict:
     """Collect, fit and write the selector; returns its metadata."""
     t0 = time.perf_counter()
     data = collect(cfg, log)
+    if not cfg.neighbours:
+        data = without_neighbours(data)
     net, standardiser, costs = fit(data, cfg)
     meta = {
         "config": {**cfg.__dict__, "epochs": cfg.fit_epochs()},
@@ -290,6 +304,8 @@ class BankSelectorCalibrator(SelectorBank):
         radius = FITTED_BLEND_RADIUS_MM if blend_fitted else DEFAULT_MIXTURE_RADIUS_MM
         self.mixture_radius_mm = radius if mixture_radius_mm is None else float(mixture_radius_mm)
         self.selector = copy.copy(shared)  # the weights shared, the GRU state this arm's own
+        # A file fitted without the neighbours' block reads it as zero, as it was trained.
+        self.use_neighbours = bool(self.metadata.get("config", {}).get("neighbours", True))
 
     def reset(self, problem: CalibrationProblem) -> np.ndarray:
         self.neighbours: np.ndarray | None = None
@@ -308,6 +324,8 @@ class BankSelectorCalibrator(SelectorBank):
         """Called once the members have taken the batch (MemoryBankCalibrator.update). The
         selector steps on every update (its memory); while the offset refit's fault trigger
         holds (offset_refit.SHIELD), that member is reported instead."""
+        if not self.use_neighbours:
+            self.neighbours = None
         self.features = self.current_features(ctx)
         logits = np.asarray(self.selector.step(self.features), float)
         if self.shielded():

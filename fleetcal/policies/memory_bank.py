@@ -88,6 +88,8 @@ PARTING_GROUPS = ((_THETA, 1e-5), (ANGULAR & ~_THETA, 1e-5), (~ANGULAR, 1e-6))
 #: the jumps: per member, this batch's log score over its EWMA (weight 0.2) before the batch,
 #: and the largest: a fault is a step in the scores, wear and a ramp are slow
 SCORE_FEATURE_DIM, PARTING_DIM, JUMP_DIM = feature_dims(N_MEMBERS)
+#: the neighbours' block (their mean relative scores and its flag): the score block's tail
+NEIGHBOUR_COLUMNS = slice(SCORE_FEATURE_DIM - (N_MEMBERS + 1), SCORE_FEATURE_DIM)
 #: the batch's fit: per member, its score on this batch after taking it over its score
 #: before. A fault is a pattern the model explains (the score falls); a burst is noise it
 #: cannot (the score stays), which is what tells a member that followed a fault from one
@@ -429,6 +431,7 @@ __all__ = [
     "BANK_FORGETS",
     "FEATURE_DIM",
     "MEMBER_NAMES",
+    "NEIGHBOUR_COLUMNS",
     "N_MEMBERS",
     "TRACKER_OPTIONS",
     "BankScores",

@@ -58,6 +58,9 @@ class SelectorConfig:
     # its top member); "blend": the error of the softmax's blend of the members (what rl_bank
     # reports since its blended report; needs the members' error products, gru only)
     objective: str = "expected"
+    # False: the cell neighbours' block is zero in training and at deployment (the ablation
+    # of the issue's neighbour statistics; the file records it)
+    neighbours: bool = True
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
