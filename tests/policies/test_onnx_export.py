@@ -31,4 +31,5 @@ def test_export_command(tmp_path, capsys):
     assert main(["export", "--onnx", str(tmp_path / "x.onnx")]) == 0
     assert (tmp_path / "x.onnx").stat().st_size > 1000
     assert main(["export", "--checkpoint", str(tmp_path / "no.pt"), "--onnx", "y.onnx"]) == 2
-    assert "no.pt" in capsys.readouterr().out
+    err = capsys.readouterr().err
+    assert "no.pt" in err and "--checkpoint" in err and "file not found" in err

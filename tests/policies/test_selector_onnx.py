@@ -69,8 +69,8 @@ def test_export_bank_selector_command(tmp_path, capsys):
 
     args = ["export", "--bank-selector", "--checkpoint", str(shipped_checkpoint())]
     assert main([*args, "--onnx", str(policy)]) == 2
-    out = capsys.readouterr().out
-    assert "not a fleetcal bank selector" in out and not policy.exists()
+    err = capsys.readouterr().err
+    assert "not a fleetcal bank selector" in err and not policy.exists()
 
 
 def test_bench_policy_reports_the_selector(tmp_path, capsys):
