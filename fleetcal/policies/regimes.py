@@ -51,6 +51,11 @@ class RegimeRanges:
     # (trajectory_cycle poses) carrying a part for half of it, up to 0.6 of rated payload.
     p_production_path: float = 0.0
     trajectory_cycle: tuple[int, int] = (6, 16)
+    # A few fixed points (off by default, and then not drawn): a static program gets this
+    # chance of a set of few_static_count points, every one measured at every iteration, as
+    # on the suite's static_point scenarios.
+    p_few_static: float = 0.0
+    few_static_count: tuple[int, int] = (6, 16)
 
     @staticmethod
     def from_dict(d: dict[str, Any] | None) -> RegimeRanges:
@@ -190,6 +195,9 @@ def regime_dict(n_arms: int, episode: int, r: RegimeRanges = RegimeRanges()) -> 
         lightest = min(RATED_KG[m] for m in models)
         poses["count"] = int(rng.integers(r.trajectory_cycle[0], r.trajectory_cycle[1] + 1))
         poses["cycle_payload_kg"] = round(float(rng.uniform(0.0, 0.6 * lightest)), 3)
+    if program == "static" and r.p_few_static and rng.random() < r.p_few_static:
+        few = int(rng.integers(r.few_static_count[0], r.few_static_count[1] + 1))
+        poses["count"] = poses["per_iteration"] = few
     return {
         "name": f"regime_{n_arms}arm_{episode}",
         "seed": int(episode % 2**31),

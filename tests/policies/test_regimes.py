@@ -101,3 +101,24 @@ def test_range_overrides_of_the_wrong_shape_are_errors(override, message):
 def test_range_overrides_of_the_right_shape_apply():
     r = RegimeRanges.from_dict({"periods_s": [60, 300], "p_thermal": 1, "horizon": [5, 6]})
     assert r.periods_s == (60, 300) and r.p_thermal == 1 and r.horizon == (5, 6)
+
+
+def test_few_static_points_change_only_a_static_world_s_poses():
+    """Turned on, a static world measures a few fixed points, every one at every iteration
+    (as the suite's static_point scenarios do); every other draw is as with it off."""
+    on = RegimeRanges(p_few_static=1.0)
+    seen = 0
+    for ep in range(80):
+        base, few = regime_dict(2, ep), regime_dict(2, ep, on)
+        if base["poses"]["program"] != "static":
+            assert few == base
+            continue
+        seen += 1
+        poses = few.pop("poses")
+        assert {k: v for k, v in base.items() if k != "poses"} == few
+        assert on.few_static_count[0] <= poses["count"] <= on.few_static_count[1]
+        assert poses["per_iteration"] == poses["count"] and poses["program"] == "static"
+    assert seen >= 5
+    random_regime(
+        2, next(e for e in range(80) if regime_dict(2, e)["poses"]["program"] == "static"), on
+    )
