@@ -163,13 +163,9 @@ class CellSimulation:
                     extrapolation_poses(geom, region, sc.validation, rngs["extrapolation"])
                 )
             except UnreachableRegionError as exc:
-                raise UnbuildableWorldError.of(
-                    loaded.doc.error(
-                        f"cell.robots.{i}",
-                        f"robot '{loaded.robot_ids[i]}': poses region "
-                        f"unreachable from its base pose and model: {exc}",
-                    )
-                ) from None
+                why = f"robot '{loaded.robot_ids[i]}': poses region unreachable from its base"
+                why += f" pose and model: {exc}"
+                raise UnbuildableWorldError.of(loaded.doc.error(f"cell.robots.{i}", why)) from None
         self.n_meas = sc.poses.per_iteration
         self.n_val = sc.validation.count
         # The twin's geometry, bases included, is written before every use (_advance_truth),
