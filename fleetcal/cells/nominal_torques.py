@@ -7,11 +7,18 @@ true payload. MuJoCo computes them (mj_rne on a compiled copy of the arm).
 Gravity torques depend on the base orientation but not on where the base stands, so one
 compiled model serves every arm of a type and mounting attitude (the base is moved to the
 origin); the models are kept per process, since compiling costs tens of ms.
+
+The torques depend on the poses, the payload and the arm's attitude only, and a bank of
+filters asks for the same ones many times an update (every member's batch, every member's
+validation poses): the last TORQUE_MEMO answers are kept, keyed by those bytes, so a repeated
+question is a lookup instead of a MuJoCo pass. A new question runs on the smallest compiled
+replica count that holds its poses (SLOT_SIZES).
 """
 
 from __future__ import annotations
 
 import hashlib
+from collections import OrderedDict
 from collections.abc import Sequence
 
 import numpy as np
@@ -21,7 +28,14 @@ from fleetcal.cells.robot import N_JOINTS
 from fleetcal.cells.twin_model import TwinModel
 
 TORQUE_SLOTS = 64
-_MODELS: dict[bytes, TwinModel] = {}
+# Compiled replica counts: a batch of 8 poses runs on 8 replicas, not 64 (4-5x less MuJoCo
+# time). Each replica is an independent subtree, so the count changes no torque (bitwise,
+# tests/cells/test_nominal_torques.py).
+SLOT_SIZES = (8, 16, 32, TORQUE_SLOTS)
+TORQUE_MEMO = 256  # answers kept per process (a 40-pose answer is 2 kB)
+COMPILED_MODELS = 64  # (arm, attitude, placement, replicas) models kept per process
+_MODELS: OrderedDict[bytes, TwinModel] = OrderedDict()
+_ANSWERS: OrderedDict[bytes, np.ndarray] = OrderedDict()
 
 
 def _attitude_key(geom: ArmGeometry) -> bytes:
@@ -33,30 +47,72 @@ def _attitude_key(geom: ArmGeometry) -> bytes:
     return h.digest()
 
 
-def _model_for(geom: ArmGeometry) -> TwinModel:
+def _slots_for(n: int) -> int:
+    """The smallest compiled replica count that holds n poses (at most TORQUE_SLOTS)."""
+    return next(s for s in SLOT_SIZES if s >= min(n, TORQUE_SLOTS))
+
+
+def _model_key(geom: ArmGeometry, at_origin: bool) -> bytes:
     key = _attitude_key(geom)
+    if at_origin:
+        return key + b"origin"
+    return key + np.ascontiguousarray(geom.base_position, dtype=float).tobytes()
+
+
+def _model_for(geom: ArmGeometry, at_origin: bool, slots: int) -> TwinModel:
+    key = _model_key(geom, at_origin) + slots.to_bytes(2, "little")
     twin = _MODELS.get(key)
     if twin is None:
-        at_origin = ArmGeometry(geom.robot, np.zeros(3), np.asarray(geom.base_rotation, float))
-        twin = _MODELS[key] = TwinModel([at_origin], TORQUE_SLOTS)
+        base = np.zeros(3) if at_origin else np.asarray(geom.base_position, float)
+        placed = ArmGeometry(geom.robot, base, np.asarray(geom.base_rotation, float))
+        twin = _MODELS[key] = TwinModel([placed], slots)
+        if len(_MODELS) > COMPILED_MODELS:
+            _MODELS.popitem(last=False)
+    _MODELS.move_to_end(key)
     return twin
 
 
 class NominalTorques:
-    """Holding torques (N, 6) of one nominal arm at joints q (N, 6) and a payload in kg."""
+    """Holding torques (N, 6) of one nominal arm at joints q (N, 6) and a payload in kg.
 
-    def __init__(self, geom: ArmGeometry) -> None:
-        self.twin = _model_for(geom)
+    at_origin=False computes them on the arm where it stands instead: lm_elastic's model
+    since it was written. The base's position moves the torques in their last bits only, but
+    a robust LM solve carries that far (0.02 mm on a trace), so its records keep it."""
+
+    def __init__(self, geom: ArmGeometry, at_origin: bool = True) -> None:
+        self._geom, self._at_origin = geom, at_origin
+        self._key = _model_key(geom, at_origin)
+        self._twins: dict[int, TwinModel] = {}  # replicas -> model, compiled on first use
+
+    def _twin(self, slots: int) -> TwinModel:
+        twin = self._twins.get(slots)
+        if twin is None:
+            twin = self._twins[slots] = _model_for(self._geom, self._at_origin, slots)
+        return twin
 
     def __call__(self, q: np.ndarray, payload_kg: float) -> np.ndarray:
-        q = np.asarray(q, float).reshape(-1, N_JOINTS)
-        self.twin.set_payloads(np.array([float(payload_kg)]))
+        q = np.ascontiguousarray(q, dtype=float).reshape(-1, N_JOINTS)
+        key = self._key + np.float64(payload_kg).tobytes() + q.tobytes()
+        hit = _ANSWERS.get(key)
+        if hit is not None:
+            _ANSWERS.move_to_end(key)
+            return hit.copy()
+        out = self._solve(q, payload_kg)
+        _ANSWERS[key] = out.copy()
+        if len(_ANSWERS) > TORQUE_MEMO:
+            _ANSWERS.popitem(last=False)
+        return out
+
+    def _solve(self, q: np.ndarray, payload_kg: float) -> np.ndarray:
         out = np.empty((len(q), N_JOINTS))
         for s in range(0, len(q), TORQUE_SLOTS):
             chunk = q[s : s + TORQUE_SLOTS]
-            padded = np.zeros((1, TORQUE_SLOTS, N_JOINTS))
+            slots = _slots_for(len(chunk))
+            twin = self._twin(slots)
+            twin.set_payloads(np.array([float(payload_kg)]))
+            padded = np.zeros((1, slots, N_JOINTS))
             padded[0, : len(chunk)] = chunk
-            out[s : s + len(chunk)] = self.twin.joint_torques(padded)[0, : len(chunk)]
+            out[s : s + len(chunk)] = twin.joint_torques(padded)[0, : len(chunk)]
         return out
 
 

@@ -17,7 +17,8 @@ from fleetcal.cells.information import information_limit, predicted_e_rms_m
 from fleetcal.cells.iteration_context import contexts_for
 from fleetcal.cells.metrics import e_rms_mm, iso9283
 from fleetcal.cells.scenario_loader import LoadedScenario
-from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.cells.scenario_schema import CalibratorEntry, Scenario
+from fleetcal.policies.base import Calibrator
 from fleetcal.policies.problem import problem_for
 from fleetcal.policies.registry import make_calibrator
 
@@ -88,8 +89,12 @@ def run_episode(
     episode: int,
     workspace: object = "auto",
     observer: EpisodeObserver | None = None,
+    closing_scores: bool = True,
 ) -> EpisodeResult:
-    """workspace: "auto" lets the cell build its FCL world; None disables collision checks."""
+    """workspace: "auto" lets the cell build its FCL world; None disables collision checks.
+    closing_scores=False leaves out the scores taken after the last iteration (extrapolation,
+    ISO 9283, the information limits stay NaN), which the regime suite does not record; they
+    change nothing before them, and cost a cheap row's episode about a third of its time."""
     sc = loaded.scenario
     sim = (
         CellSimulation(loaded, episode)
@@ -138,21 +143,8 @@ def run_episode(
         temps[:, k] = out.temperature_K
         if observer is not None:
             observer.after_iteration(k, sim, out, resid[:, k], trace[:, k + 1])
-    ext_truth = sim.extrapolation_truth()
-    ext = np.full(A, np.nan)
-    last_payload = sim.schedule.at(K - 1).payload_kg
-    for a in range(A):
-        if len(sim.extrapolation_q[a]):
-            pred = cals[a].predict(sim.extrapolation_q[a], float(last_payload[a]))
-            ext[a] = e_rms_mm(ext_truth[a], pred)
-    crb, crb_ext = information_limits(sim, [pb.identifiable for pb in problems], K)
-    attained = sim.iso_cycles(sc.validation.iso_cycles)
-    ap = np.zeros((A, 5))
-    rp = np.zeros((A, 5))
-    for a in range(A):
-        commanded = cals[a].predict(sim.iso_q[a], float(sim.schedule.at(K - 1).payload_kg[a]))
-        ap[a], rp[a] = iso9283(attained[a], commanded)
-    return EpisodeResult(
+    nan = np.full(A, np.nan)
+    result = EpisodeResult(
         calibrator=entry.name,
         episode=episode,
         seed_entropy=int(sc.seed),
@@ -165,11 +157,39 @@ def run_episode(
         lost_occlusion=occl,
         temperature_K=temps,
         update_ms=upd_ms,
-        iso_ap_mm=ap,
-        iso_rp_mm=rp,
+        iso_ap_mm=np.full((A, 5), np.nan),
+        iso_rp_mm=np.full((A, 5), np.nan),
         identifiable=[int(i) for i in problems[0].identifiable],
         final_x=np.stack(xs),
-        extrapolation_mm=ext,
-        crb_mm=crb,
-        crb_extrapolation_mm=crb_ext,
+        extrapolation_mm=nan,
+        crb_mm=nan.copy(),
+        crb_extrapolation_mm=nan.copy(),
     )
+    if closing_scores:
+        _closing_scores(result, sim, cals, [pb.identifiable for pb in problems], sc)
+    return result
+
+
+def _closing_scores(
+    result: EpisodeResult,
+    sim: CellSimulation,
+    cals: list[Calibrator],
+    identifiable: list[np.ndarray],
+    sc: Scenario,
+) -> None:
+    """Extrapolation E_rms, ISO 9283 AP/RP and the information limits, after the last
+    iteration, into result."""
+    A, K = sim.n_arms, sc.iterations
+    ext_truth = sim.extrapolation_truth()
+    ext = result.extrapolation_mm
+    last_payload = sim.schedule.at(K - 1).payload_kg
+    for a in range(A):
+        if len(sim.extrapolation_q[a]):
+            pred = cals[a].predict(sim.extrapolation_q[a], float(last_payload[a]))
+            ext[a] = e_rms_mm(ext_truth[a], pred)
+    result.crb_mm, result.crb_extrapolation_mm = information_limits(sim, identifiable, K)
+    attained = sim.iso_cycles(sc.validation.iso_cycles)
+    ap, rp = result.iso_ap_mm, result.iso_rp_mm
+    for a in range(A):
+        commanded = cals[a].predict(sim.iso_q[a], float(sim.schedule.at(K - 1).payload_kg[a]))
+        ap[a], rp[a] = iso9283(attained[a], commanded)

@@ -172,7 +172,7 @@ def run_seed(
     for entry, ident in zip(entries, identities, strict=True):
         t0 = time.perf_counter()
         try:
-            res = run_episode(loaded, entry, episode)
+            res = run_episode(loaded, entry, episode, closing_scores=False)
         except UnbuildableWorldError as exc:  # skip this seed for all rows
             rec["skipped"] = str(exc)
             rec["rows"] = {}

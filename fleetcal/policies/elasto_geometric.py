@@ -18,31 +18,13 @@ from scipy.optimize import least_squares
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.cells.kinematics import chain, identification_jacobian
+from fleetcal.cells.nominal_torques import NominalTorques
 from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.robot import N_JOINTS
-from fleetcal.cells.twin_model import TwinModel
 from fleetcal.policies.base import CalibrationProblem, Calibrator
 from fleetcal.policies.options import check_options
 
-TORQUE_SLOTS = 64
 ARCMIN = np.deg2rad(1.0 / 60.0)
-
-
-class NominalTorques:
-    """Holding torques of the nominal arm (the estimator's dynamics model), batched."""
-
-    def __init__(self, problem: CalibrationProblem) -> None:
-        self.twin = TwinModel([problem.geom], TORQUE_SLOTS)
-
-    def __call__(self, q: np.ndarray, payload_kg: float) -> np.ndarray:
-        self.twin.set_payloads(np.array([payload_kg]))
-        out = np.empty((len(q), N_JOINTS))
-        for s in range(0, len(q), TORQUE_SLOTS):
-            chunk = q[s : s + TORQUE_SLOTS]
-            padded = np.zeros((1, TORQUE_SLOTS, N_JOINTS))
-            padded[0, : len(chunk)] = chunk
-            out[s : s + len(chunk)] = self.twin.joint_torques(padded)[0, : len(chunk)]
-        return out
 
 
 class ElastoGeometricCalibrator(Calibrator):
@@ -66,7 +48,7 @@ class ElastoGeometricCalibrator(Calibrator):
         self.max_nfev = max_nfev
 
     def reset(self, problem: CalibrationProblem) -> np.ndarray:
-        self.torques = NominalTorques(problem)
+        self.torques = NominalTorques(problem.geom, at_origin=False)
         self.history: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=self.window)
         self.c = np.zeros(N_JOINTS)
         self.b = np.zeros(N_JOINTS)
