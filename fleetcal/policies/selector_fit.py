@@ -29,7 +29,13 @@ COST_CLIP = 20.0
 #: The training worlds' iteration periods (RegimeRanges.periods_s draws 60, 60 or 600 s; the
 #: suite runs 120 and 300 s too): a ramp per update depends on the period, so the selector
 #: sees all four (version 7; with the default draws the GRU lost the thermal ramps).
-SELECTOR_REGIMES: dict[str, Any] = {"periods_s": (60.0, 120.0, 300.0, 600.0)}
+#: Version 12: static worlds measure 6-16 fixed points every iteration 7 times in 10 (the
+#: suite's static_point scenarios), and static is drawn 2 times in 5 (selector card).
+SELECTOR_REGIMES: dict[str, Any] = {
+    "periods_s": (60.0, 120.0, 300.0, 600.0),
+    "p_few_static": 0.7,
+    "programs": ("grid", "grid", "static", "static", "trajectory"),
+}
 #: torch's sums depend on its thread count: fitted on one, the file is the same on every
 #: machine (on two threads the same seeds gave training costs 0.9015 against 0.9019)
 FIT_THREADS = 1
