@@ -13,17 +13,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import yaml
+from pydantic import ValidationError
 
 from fleetcal.cells.cell_sim import CellSimulation
+from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.metrics import SUB_MM, bootstrap_ci, disturbance_response
 from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.episode import run_episode
+from fleetcal.policies.options import check_options
 
 
 def _label(value: object) -> str:
@@ -123,7 +127,18 @@ def main() -> int:
     p.add_argument("--also", default="", help="comma-separated further checkpoints (ablations)")
     p.add_argument("--json", type=Path)
     a = p.parse_args()
-    entries = _entries(a.calibrators.split(","), a.checkpoint, [s for s in a.also.split(",") if s])
+    try:  # every row's kind and options, before the first episode
+        also = [x for x in a.also.split(",") if x]
+        entries = _entries(a.calibrators.split(","), a.checkpoint, also)
+        for e in entries:
+            check_options(e.kind, dict(e.options))
+    except (ConfigError, ValidationError) as exc:
+        if isinstance(exc, ValidationError):
+            detail = exc.errors()[0]["msg"]
+        else:
+            detail = str(exc).removeprefix("<input>: ")
+        print(f"error: --calibrators: {detail}", file=sys.stderr)
+        return 2
     out = []
     for s in a.scenarios:
         t0 = time.perf_counter()
