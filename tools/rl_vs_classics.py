@@ -46,9 +46,15 @@ def _classic(spec: str) -> CalibratorEntry:
     options = {}
     for o in opts:
         key, _, value = o.partition("=")
-        options[key] = yaml.safe_load(value)
+        try:
+            options[key] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise ValueError(f"{spec!r}: the value of {key!r} is not YAML") from None
     name = kind + "".join(f"[{k} {_label(v)}]" for k, v in options.items())
-    return CalibratorEntry(name=name, kind=kind, options=options)
+    try:
+        return CalibratorEntry(name=name, kind=kind, options=options)
+    except ValidationError as exc:
+        raise ValueError(f"{spec!r}: {exc.errors()[0]['msg']}") from None
 
 
 def _entries(names: list[str], checkpoint: str | None, extra: list[str]) -> list[CalibratorEntry]:
@@ -88,7 +94,7 @@ def run(path: Path, entries: list[CalibratorEntry], episodes: int) -> dict:
     rows: dict[str, dict[str, list[float]]] = {e.name: {} for e in entries}
     for ep in range(episodes):
         for e in entries:
-            res = run_episode(loaded, e, ep)
+            res = run_episode(loaded, e, ep, closing_scores=False)  # the traces only
             for a in range(len(res.robot_ids)):
                 for k, v in metrics(res.trace_mm[a], events).items():
                     rows[e.name].setdefault(k, []).append(v)
@@ -131,13 +137,12 @@ def main() -> int:
         also = [x for x in a.also.split(",") if x]
         entries = _entries(a.calibrators.split(","), a.checkpoint, also)
         for e in entries:
-            check_options(e.kind, dict(e.options))
-    except (ConfigError, ValidationError) as exc:
-        if isinstance(exc, ValidationError):
-            detail = exc.errors()[0]["msg"]
-        else:
-            detail = str(exc).removeprefix("<input>: ")
-        print(f"error: --calibrators: {detail}", file=sys.stderr)
+            try:
+                check_options(e.kind, dict(e.options))
+            except ConfigError as exc:
+                raise ValueError(f"{e.name}: {str(exc).removeprefix('<input>: ')}") from None
+    except ValueError as exc:
+        print(f"error: --calibrators: {exc}", file=sys.stderr)
         return 2
     out = []
     for s in a.scenarios:

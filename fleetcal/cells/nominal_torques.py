@@ -6,13 +6,15 @@ true payload. MuJoCo computes them (mj_rne on a compiled copy of the arm).
 
 Gravity torques depend on the base orientation but not on where the base stands, so one
 compiled model serves every arm of a type and mounting attitude (the base is moved to the
-origin); the models are kept per process, since compiling costs tens of ms.
+origin; `at_origin=False` keeps it where it stands, for lm_elastic's records); the models
+are kept per process, since compiling costs tens of ms.
 
-The torques depend on the poses, the payload and the arm's attitude only, and a bank of
-filters asks for the same ones many times an update (every member's batch, every member's
-validation poses): the last TORQUE_MEMO answers are kept, keyed by those bytes, so a repeated
-question is a lookup instead of a MuJoCo pass. A new question runs on the smallest compiled
-replica count that holds its poses (SLOT_SIZES).
+A bank of filters asks for the same torques many times an update (every member's batch,
+every member's validation poses): the last TORQUE_MEMO answers are kept, keyed by the arm's
+model, the payload and the poses, so a repeated question is a lookup instead of a MuJoCo
+pass. A new question runs on the smallest compiled replica count that holds its poses
+(SLOT_SIZES). The caches and the models' MjData are per process and unlocked: calibrators
+run in worker processes, never in threads that share one.
 """
 
 from __future__ import annotations
@@ -82,7 +84,10 @@ class NominalTorques:
     def __init__(self, geom: ArmGeometry, at_origin: bool = True) -> None:
         self._geom, self._at_origin = geom, at_origin
         self._key = _model_key(geom, at_origin)
-        self._twins: dict[int, TwinModel] = {}  # replicas -> model, compiled on first use
+        # replicas -> model; the 8-replica one (a batch, the validation poses) compiles now, at
+        # the calibrator's reset, so no update's time includes a compile of it
+        small = SLOT_SIZES[0]
+        self._twins: dict[int, TwinModel] = {small: _model_for(geom, at_origin, small)}
 
     def _twin(self, slots: int) -> TwinModel:
         twin = self._twins.get(slots)

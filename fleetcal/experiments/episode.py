@@ -178,7 +178,8 @@ def _closing_scores(
     sc: Scenario,
 ) -> None:
     """Extrapolation E_rms, ISO 9283 AP/RP and the information limits, after the last
-    iteration, into result."""
+    iteration, into result: what `fleetcal run` reports beside the trace. Apart, so that a
+    caller that keeps only the trace (the regime suite) need not pay for them."""
     A, K = sim.n_arms, sc.iterations
     ext_truth = sim.extrapolation_truth()
     ext = result.extrapolation_mm

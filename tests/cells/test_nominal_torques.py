@@ -11,8 +11,20 @@ from fleetcal.cells.robot import load_robot
 from fleetcal.cells.twin_model import TwinModel
 
 
-def _geom(name: str, base: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> ArmGeometry:
-    return ArmGeometry(load_robot(name), np.array(base, float), np.eye(3))
+def _rotation(yaw: float, roll: float) -> np.ndarray:
+    cy, sy, cr, sr = np.cos(yaw), np.sin(yaw), np.cos(roll), np.sin(roll)
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    return rz @ rx
+
+
+def _geom(
+    name: str,
+    base: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    rotation: np.ndarray | None = None,
+) -> ArmGeometry:
+    rot = np.eye(3) if rotation is None else rotation
+    return ArmGeometry(load_robot(name), np.array(base, float), rot)
 
 
 def _full_model_torques(geom: ArmGeometry, q: np.ndarray, payload_kg: float) -> np.ndarray:
@@ -26,12 +38,19 @@ def _full_model_torques(geom: ArmGeometry, q: np.ndarray, payload_kg: float) -> 
 
 @pytest.mark.parametrize("robot", ["ur5", "irb120"])
 @pytest.mark.parametrize("n", [1, 8, 9, 40, 64, 70])
-def test_every_replica_count_gives_the_64_replica_torques_bitwise(robot: str, n: int) -> None:
+@pytest.mark.parametrize("tilted", [False, True])
+def test_every_replica_count_gives_the_64_replica_torques_bitwise(
+    robot: str, n: int, tilted: bool
+) -> None:
     nt._ANSWERS.clear()
+    rot = _rotation(0.7, 0.4) if tilted else None
     q = np.random.default_rng(n).uniform(-3.0, 3.0, (n, 6))
-    got = nt.NominalTorques(_geom(robot))(q, 2.5)
+    got = nt.NominalTorques(_geom(robot, rotation=rot))(q, 2.5)
     want = np.concatenate(
-        [_full_model_torques(_geom(robot), q[s : s + 64], 2.5) for s in range(0, n, 64)]
+        [
+            _full_model_torques(_geom(robot, rotation=rot), q[s : s + 64], 2.5)
+            for s in range(0, n, 64)
+        ]
     )
     assert got.shape == (n, 6)
     np.testing.assert_array_equal(got, want)

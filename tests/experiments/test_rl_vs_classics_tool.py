@@ -15,8 +15,9 @@ ROOT = Path(__file__).resolve().parents[2]
     ("row", "expected"),
     [
         ("mhe_elastic:window_robust_um=3", "field 'options.window_robust_um' unknown option"),
-        ("lm:max_nfev=1.5", "field 'options.max_nfev' Input should be a valid integer"),
-        ("nosuch", "Input should be 'lm'"),
+        ("lm:max_nfev=1.5", "lm[max_nfev 1.5]: field 'options.max_nfev' Input should be a valid"),
+        ("nosuch", "'nosuch': Input should be 'lm'"),
+        ("mhe_elastic:forget=[", "'mhe_elastic:forget=[': the value of 'forget' is not YAML"),
     ],
 )
 def test_a_bad_row_is_one_line_and_exit_2(row: str, expected: str) -> None:
