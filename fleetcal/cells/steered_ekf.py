@@ -62,6 +62,9 @@ class EkfTuning:
     window: int = 0  # batches re-solved after each update (0: the plain filter)
     window_robust_um: float = 60.0  # soft-L1 scale of the re-solve (lm_elastic's)
     forget: float = 0.0  # fading memory: fraction forgotten at every update (0: none)
+    # The re-solve's prior under the data's soft-L1 loss too, as lm_elastic's prior rows are:
+    # a parameter several prior sigmas out (absorbing an unmodelled effect) costs less.
+    robust_prior: bool = False
 
 
 ELASTIC_TUNING = EkfTuning(model_sigma_um=15.0)  # ekf_elastic's defaults (policies/options.py)
@@ -346,11 +349,22 @@ class SteeredEKF:
             Jt = np.swapaxes(Jw.reshape(B, -1, self.n), 1, 2)
             H = (Jt @ Js.reshape(B, -1, self.n)) / self.r_var[:, None, None]
             g = (Jt @ r.reshape(B, -1, 1))[:, :, 0] / self.r_var[:, None]
-            rhs = np.einsum("bij,bj->bi", Ps, g) - (x - x_a) / sigma0
-            dxs = np.linalg.solve(eye + Ps @ H, rhs[:, :, None])[:, :, 0]
+            Pw = self._robust_prior(Ps, x, x_a, sigma0, robust) if self.tuning.robust_prior else Ps
+            rhs = np.einsum("bij,bj->bi", Pw, g) - (x - x_a) / sigma0
+            dxs = np.linalg.solve(eye + Pw @ H, rhs[:, :, None])[:, :, 0]
             dx = np.where(self.mask, dxs * sigma0, 0.0)
             x = np.where((L > 0)[:, None], x + dx, x)
         return x
+
+    def _robust_prior(
+        self, Ps: np.ndarray, x: np.ndarray, x_a: np.ndarray, sigma0: np.ndarray, robust: float
+    ) -> np.ndarray:
+        """The scaled prior covariance (B, n, n) under soft-L1 weights v = (1 + z)^-1/2 per
+        parameter, z = (its prior residual sqrt(R) (x - x_a) / sigma0 over the robust scale)^2:
+        the precision S Ps^-1 S with S = diag(sqrt v), so its inverse Ps / (sqrt v sqrt v')."""
+        d = np.where(self.mask, (x - x_a) / sigma0, 0.0)
+        root_v = (1.0 + self.r_var[:, None] * d**2 / robust**2) ** -0.25
+        return Ps / (root_v[:, :, None] * root_v[:, None, :])
 
     def adopt(self, old: SteeredEKF, keep: np.ndarray) -> None:
         """Carry rows `keep` of a filter over the same rows (their state, covariance and

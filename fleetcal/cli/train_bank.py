@@ -46,6 +46,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "file is deployed",
     )
     t.add_argument(
+        "--robust-prior",
+        action="store_true",
+        help="the members' window re-solve weighs its prior under the soft-L1 loss too, as "
+        "lm_elastic does (recorded in the file; rl_bank deploys what it was trained on)",
+    )
+    t.add_argument(
         "--regimes",
         type=Path,
         metavar="YAML",
@@ -99,6 +105,7 @@ def _train_bank(args: argparse.Namespace) -> int:
         regimes=_read_regimes(args.regimes) if args.regimes else None,
         objective=objective,
         neighbours=args.neighbours,
+        robust_prior=args.robust_prior,
     )
     train_selector(args.out, cfg)
     return 0

@@ -76,7 +76,11 @@ def shipped_selector() -> Path:
 
 
 def bank_episode(
-    loaded: LoadedScenario, episode: int, thermal: bool = True, gram: bool = False
+    loaded: LoadedScenario,
+    episode: int,
+    thermal: bool = True,
+    gram: bool = False,
+    robust_prior: bool = False,
 ) -> tuple[np.ndarray, ...]:
     """One episode of the bank on every arm: features (A, K, FEATURE_DIM) and each member's
     validation E_rms after each update (A, K, M); with `gram`, also the members' validation
@@ -85,7 +89,7 @@ def bank_episode(
     them: scores before the members take the batch, the estimates' parting after."""
     sim = CellSimulation(loaded, episode)
     A, K = sim.n_arms, loaded.scenario.iterations
-    cals = [SelectorBank(thermal=thermal) for _ in range(A)]
+    cals = [SelectorBank(thermal=thermal, robust_prior=robust_prior) for _ in range(A)]
     for a, c in enumerate(cals):
         c.reset(problem_for(sim, a))
     X = np.zeros((A, K, FEATURE_DIM), np.float32)
@@ -121,9 +125,9 @@ def observe_bank_cell(
         c.neighbours = m
 
 
-def _regime_job(job: tuple[int, int, RegimeRanges, bool, bool]) -> tuple[np.ndarray, ...]:
-    n_arms, episode, ranges, thermal, gram = job
-    return bank_episode(random_regime(n_arms, episode, ranges), episode, thermal, gram)
+def _regime_job(job: tuple[int, int, RegimeRanges, bool, bool, bool]) -> tuple[np.ndarray, ...]:
+    n_arms, episode, ranges, thermal, gram, robust = job
+    return bank_episode(random_regime(n_arms, episode, ranges), episode, thermal, gram, robust)
 
 
 def collect(cfg: SelectorConfig, log: Callable[[str], None] = print) -> list[tuple]:
@@ -137,6 +141,7 @@ def collect(cfg: SelectorConfig, log: Callable[[str], None] = print) -> list[tup
             ranges,
             cfg.thermal,
             cfg.objective == "blend",
+            cfg.robust_prior,
         )
         for i in range(cfg.episodes)
     ]
@@ -277,11 +282,13 @@ class BankSelectorCalibrator(SelectorBank):
         thermal: bool | None = None,
         mixture: float | None = None,
         mixture_radius_mm: float | None = None,
+        robust_prior: bool | None = None,
     ) -> None:
         opts = {
             "checkpoint": checkpoint,
             "fault_shield": fault_shield,
             "thermal": thermal,
+            "robust_prior": robust_prior,
             "mixture": mixture,
             "mixture_radius_mm": mixture_radius_mm,
         }
@@ -295,6 +302,8 @@ class BankSelectorCalibrator(SelectorBank):
         # without thermal compensation).
         trained = bool(self.metadata.get("config", {}).get("thermal", False))
         self.thermal = trained if thermal is None else thermal
+        robust_trained = bool(self.metadata.get("config", {}).get("robust_prior", False))
+        self.robust_prior = robust_trained if robust_prior is None else robust_prior
         # A file fitted to the blend's error (objective "blend") is deployed at its own
         # softmax over every member; one fitted to the expected cost of one member at
         # DEFAULT_MIXTURE within DEFAULT_MIXTURE_RADIUS_MM (both chosen on validation).

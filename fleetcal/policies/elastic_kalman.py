@@ -77,6 +77,7 @@ class ElasticKalmanCalibrator(Calibrator):
         window: int | None = None,
         forget: float | None = None,
         thermal: bool = False,
+        robust_prior: bool = False,
     ) -> None:
         window = self.default_window if window is None else window
         forget = self.default_forget if forget is None else forget
@@ -90,6 +91,7 @@ class ElasticKalmanCalibrator(Calibrator):
             iterations,
             window,
             forget=float(forget),
+            robust_prior=robust_prior,
         )
         self.prior = ElasticPrior(
             compliance_sigma=compliance_prior,

@@ -232,14 +232,19 @@ class MemoryBankCalibrator(Calibrator):
     name = "mhe_bank"
     with_tracker = False  # the fifth member (TRACKER_OPTIONS): rl_bank's, not the rule's
 
-    def __init__(self, fault_shield: bool = False, thermal: bool = False) -> None:
-        check_options("mhe_bank", {"fault_shield": fault_shield, "thermal": thermal})
+    def __init__(
+        self, fault_shield: bool = False, thermal: bool = False, robust_prior: bool = False
+    ) -> None:
+        opts = {"fault_shield": fault_shield, "thermal": thermal, "robust_prior": robust_prior}
+        check_options("mhe_bank", opts)
         self.fault_shield = fault_shield
         self.thermal = thermal
+        self.robust_prior = robust_prior
 
     def reset(self, problem: CalibrationProblem) -> np.ndarray:
         x = super().reset(problem)
-        member = FadingMovingHorizonCalibrator()  # every member's tuning but its forget
+        # every member's tuning but its forget
+        member = FadingMovingHorizonCalibrator(robust_prior=self.robust_prior)
         self.bank = BankFilter(problem, BANK_FORGETS, member.tuning, member.prior)
         # Every member sees the points at the reference temperature; what the bank reports
         # and predicts is moved to the current reading (policies/thermal_compensation.py).
@@ -415,8 +420,10 @@ class SelectorBank(MemoryBankCalibrator):
 
     with_tracker = True
 
-    def __init__(self, fault_shield: bool = False, thermal: bool = True) -> None:
-        super().__init__(fault_shield, thermal)
+    def __init__(
+        self, fault_shield: bool = False, thermal: bool = True, robust_prior: bool = False
+    ) -> None:
+        super().__init__(fault_shield, thermal, robust_prior)
 
 
 def neighbour_means(relative: Sequence[np.ndarray]) -> list[np.ndarray | None]:

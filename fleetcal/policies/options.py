@@ -79,6 +79,7 @@ class ElasticEKFOptions(EKFOptions):
     window: Annotated[int, Field(ge=0, le=200)] = 0
     forget: Annotated[float, Field(ge=0, lt=1)] = 0.0
     thermal: bool = False  # policies/thermal_compensation.py
+    robust_prior: bool = False  # the window re-solve's prior under the soft-L1 loss (mhe only)
 
 
 class MovingHorizonElasticOptions(ElasticEKFOptions):
@@ -99,6 +100,7 @@ class MemoryBankOptions(_Options):
 
     fault_shield: bool = False
     thermal: bool = False
+    robust_prior: bool = False  # the members' re-solve prior under the soft-L1 loss
 
 
 class RLBankOptions(_Options):
@@ -110,6 +112,7 @@ class RLBankOptions(_Options):
     checkpoint: Annotated[str, Field(min_length=1, max_length=4096)] | None = None
     fault_shield: bool = True
     thermal: bool | None = None  # None: as the selector file was trained
+    robust_prior: bool | None = None  # None: as the selector file was trained
     # the softmax temperature of the reported blend, 0: the top member; None: the default
     mixture: Annotated[float, Field(ge=0.0, le=100.0)] | None = None
     # members whose predictions of the batch part from the top member's by more are left out
