@@ -46,10 +46,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "file is deployed",
     )
     t.add_argument(
-        "--robust-prior",
-        action="store_true",
-        help="the members' window re-solve weighs its prior under the soft-L1 loss too, as "
-        "lm_elastic does (recorded in the file; rl_bank deploys what it was trained on)",
+        "--no-robust-prior",
+        dest="robust_prior",
+        action="store_false",
+        help="the members' window re-solve weighs its prior quadratically (before version 13) "
+        "instead of under the soft-L1 loss, as lm_elastic does (recorded in the file; rl_bank "
+        "deploys what it was trained on)",
     )
     t.add_argument(
         "--regimes",

@@ -67,9 +67,9 @@ class SelectorConfig:
     # False: the cell neighbours' block is zero in training and at deployment (the ablation
     # of the issue's neighbour statistics; the file records it)
     neighbours: bool = True
-    # True: the members' re-solve weighs its prior under the soft-L1 loss too (EkfTuning.
-    # robust_prior); the file records it and rl_bank deploys the bank it was trained on
-    robust_prior: bool = False
+    # The members' re-solve weighs its prior under the soft-L1 loss too (EkfTuning.
+    # robust_prior; version 13); the file records it and rl_bank deploys what it was trained on
+    robust_prior: bool = True
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:

@@ -54,10 +54,10 @@ def test_mhe_elastic_with_the_robust_prior_moves_its_estimate_and_still_converge
 
 
 def test_rl_bank_deploys_the_prior_its_file_was_trained_with(tmp_path: Path) -> None:
-    assert BankSelectorCalibrator().robust_prior is False  # the shipped file predates it
+    assert BankSelectorCalibrator().robust_prior is True  # the shipped file, version 13
     doc = torch.load(shipped_selector(), weights_only=False)
-    doc["metadata"]["config"]["robust_prior"] = True
-    path = tmp_path / "robust.pt"
+    del doc["metadata"]["config"]["robust_prior"]  # a file from before the option
+    path = tmp_path / "older.pt"
     torch.save(doc, path)
-    assert BankSelectorCalibrator(checkpoint=str(path)).robust_prior is True
-    assert BankSelectorCalibrator(checkpoint=str(path), robust_prior=False).robust_prior is False
+    assert BankSelectorCalibrator(checkpoint=str(path)).robust_prior is False
+    assert BankSelectorCalibrator(checkpoint=str(path), robust_prior=True).robust_prior is True
