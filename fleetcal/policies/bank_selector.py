@@ -300,21 +300,22 @@ class BankSelectorCalibrator(SelectorBank):
         shared, self.metadata = _CACHE[path]
         # Default: the bank the file was trained on (files before version 10 were trained
         # without thermal compensation).
-        trained = bool(self.metadata.get("config", {}).get("thermal", False))
+        config = self.metadata.get("config", {})  # how the file was trained
+        trained = bool(config.get("thermal", False))
         self.thermal = trained if thermal is None else thermal
-        robust_trained = bool(self.metadata.get("config", {}).get("robust_prior", False))
+        robust_trained = bool(config.get("robust_prior", False))
         self.robust_prior = robust_trained if robust_prior is None else robust_prior
         # A file fitted to the blend's error (objective "blend") is deployed at its own
         # softmax over every member; one fitted to the expected cost of one member at
         # DEFAULT_MIXTURE within DEFAULT_MIXTURE_RADIUS_MM (both chosen on validation).
-        blend_fitted = self.metadata.get("config", {}).get("objective") == "blend"
+        blend_fitted = config.get("objective") == "blend"
         default = FITTED_BLEND_MIXTURE if blend_fitted else DEFAULT_MIXTURE
         self.mixture = default if mixture is None else float(mixture)
         radius = FITTED_BLEND_RADIUS_MM if blend_fitted else DEFAULT_MIXTURE_RADIUS_MM
         self.mixture_radius_mm = radius if mixture_radius_mm is None else float(mixture_radius_mm)
         self.selector = copy.copy(shared)  # the weights shared, the GRU state this arm's own
         # A file fitted without the neighbours' block reads it as zero, as it was trained.
-        self.use_neighbours = bool(self.metadata.get("config", {}).get("neighbours", True))
+        self.use_neighbours = bool(config.get("neighbours", True))
 
     def reset(self, problem: CalibrationProblem) -> np.ndarray:
         self.neighbours: np.ndarray | None = None
