@@ -14,10 +14,13 @@ M = TypeVar("M", bound=BaseModel)
 MAX_ECHO = 80
 
 
-def _explain(err: dict) -> str:
+SCENARIO_SCHEMA_DOC = "docs/scenarios.md"
+
+
+def _explain(err: dict, schema_doc: str = SCENARIO_SCHEMA_DOC) -> str:
     kind = err.get("type", "")
     if kind == "extra_forbidden":
-        return "unknown key (check the spelling; see docs/scenarios.md for the schema)"
+        return f"unknown key (check the spelling; see {schema_doc} for the schema)"
     if kind == "missing":
         return "required field is missing"
     msg = str(err.get("msg", "invalid value"))
@@ -30,22 +33,27 @@ def _explain(err: dict) -> str:
     return msg
 
 
-def validate_document(doc: YamlDocument, model: type[M], prefix: str = "") -> M:
-    """Validate doc.data against `model`; the first error becomes a ConfigError."""
+def validate_document(
+    doc: YamlDocument, model: type[M], prefix: str = "", schema_doc: str = SCENARIO_SCHEMA_DOC
+) -> M:
+    """Validate doc.data against `model`; the first error becomes a ConfigError (an unknown
+    key points to schema_doc)."""
     if not isinstance(doc.data, dict):
         raise doc.error(prefix, "expected a mapping of keys at the top level")
     try:
         return model.model_validate(doc.data)
     except ValidationError as exc:
-        raise config_error_from(exc, doc, prefix) from None
+        raise config_error_from(exc, doc, prefix, schema_doc) from None
 
 
-def field_and_message(err: dict, prefix: str = "") -> tuple[str, str]:
+def field_and_message(
+    err: dict, prefix: str = "", schema_doc: str = SCENARIO_SCHEMA_DOC
+) -> tuple[str, str]:
     """A pydantic error's field and message. A model-level check names its field by starting
     its message with `field: ` (`disturbances.0.robots: unknown robot(s) ...`): that path
     becomes the error's field, so its line is found too; pydantic's "Value error, " goes."""
     field = ".".join([prefix, *(str(p) for p in err["loc"])]).strip(".")
-    message = _explain(err).removeprefix("Value error, ")
+    message = _explain(err, schema_doc).removeprefix("Value error, ")
     named = _LEADING_FIELD.match(message)
     if named is not None:
         field = ".".join([field, named.group(1)]).strip(".")
@@ -56,6 +64,8 @@ def field_and_message(err: dict, prefix: str = "") -> tuple[str, str]:
 _LEADING_FIELD = re.compile(r"^([A-Za-z_][\w.]*): ")
 
 
-def config_error_from(exc: ValidationError, doc: YamlDocument, prefix: str) -> ConfigError:
+def config_error_from(
+    exc: ValidationError, doc: YamlDocument, prefix: str, schema_doc: str = SCENARIO_SCHEMA_DOC
+) -> ConfigError:
     """The first error as a ConfigError naming the file, line and field."""
-    return doc.error(*field_and_message(exc.errors()[0], prefix))
+    return doc.error(*field_and_message(exc.errors()[0], prefix, schema_doc))

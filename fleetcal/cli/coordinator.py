@@ -14,6 +14,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse
 import sys
 
+# The config fields the command line can set, by the option that sets them.
+_FLAGS = {f: "--" + f.replace("_", "-") for f in ("listen", "connect", "db", "site", "group")}
+_FLAGS["http_port"] = "--http-port"
+
 
 def _run_coordinator(args: argparse.Namespace) -> int:
     import yaml
@@ -22,12 +26,15 @@ def _run_coordinator(args: argparse.Namespace) -> int:
     from fleetcal.cells.errors import ConfigError
     from fleetcal.cells.option_values import endpoint
     from fleetcal.cells.validation import field_and_message
+    from fleetcal.cells.yaml_source import load_yaml
     from fleetcal.fleet.config import CoordinatorConfig
     from fleetcal.fleet.daemon import serve
 
     for option, values in (("--listen", args.listen), ("--connect", args.connect)):
         for value in values or ():
             endpoint(value, option)
+    if args.config is not None:
+        load_yaml(args.config)  # a missing file or a YAML syntax error: one line with its line
     try:
         cfg = CoordinatorConfig.load(
             args.config,
@@ -40,7 +47,11 @@ def _run_coordinator(args: argparse.Namespace) -> int:
             http_port=args.http_port,
         )
     except ValidationError as exc:  # one line naming the field, exit 2 (bad input)
-        raise ConfigError(args.config, *field_and_message(exc.errors()[0])) from None
+        field, why = field_and_message(exc.errors()[0], schema_doc="docs/fleet.md")
+        flag = _FLAGS.get(field.split(".")[0])
+        if flag is not None and getattr(args, flag[2:].replace("-", "_"), None) is not None:
+            raise ConfigError(None, flag, why) from None  # the value came from the command line
+        raise ConfigError(args.config, field, why) from None
     except (OSError, ValueError, yaml.YAMLError) as exc:  # unreadable file, YAML/JSON syntax
         raise ConfigError(args.config, "", f"cannot read the config: {exc}") from None
     if cfg.http_port:

@@ -11,6 +11,9 @@ from pathlib import Path
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cli.engine_options import add_engine_options, engine_spec
 
+SUITE_SEEDS = 50
+SUITE_OUT = Path("runs/suite")
+
 
 def _csv(text: str) -> list[str]:
     return [s.strip() for s in text.split(",") if s.strip()]
@@ -30,12 +33,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--checkpoint", type=Path, help="policy file (default: the shipped one)")
     e.add_argument("--episodes", type=int, help="seeds (default: the scenario's episodes)")
     e.add_argument("--json", type=Path, help="also write the per-episode results here")
-    e.add_argument("--seeds", type=int, default=50, help="suite: paired seeds per scenario")
+    e.add_argument(
+        "--seeds", type=int, help=f"suite: paired seeds per scenario (default {SUITE_SEEDS})"
+    )
     e.add_argument("--scenarios", type=_csv, help="suite: comma list of scenario file stems")
     add_engine_options(
         e, "worker processes, or the CPUs of a local Ray cluster (default: 1; Ray: all CPUs)"
     )
-    e.add_argument("--out", type=Path, default=Path("runs/suite"), help="suite: output folder")
+    e.add_argument("--out", type=Path, help=f"suite: output folder (default {SUITE_OUT})")
     e.add_argument("--resume", action="store_true", help="suite: keep rows already run in --out")
     e.add_argument("--no-rl", dest="rl", action="store_false", help="suite: classics only")
     e.set_defaults(func=_evaluate)
@@ -67,10 +72,31 @@ def _check(args: argparse.Namespace) -> Path:
     return scenario
 
 
+def _refuse_other_mode(args: argparse.Namespace) -> None:
+    """An option of the other mode would be ignored without a word: refuse it instead."""
+    if args.suite is not None:
+        other = {"--episodes": args.episodes is not None, "--json": args.json is not None}
+        mode = "--scenario"
+    else:
+        other = {
+            "--seeds": args.seeds is not None,
+            "--scenarios": args.scenarios is not None,
+            "--out": args.out is not None,
+            "--resume": args.resume,
+            "--no-rl": not args.rl,
+        }
+        mode = "--suite"
+    for flag, given in other.items():
+        if given:
+            raise ConfigError(None, flag, f"applies to `evaluate {mode}` only")
+
+
 def _evaluate_suite(args: argparse.Namespace) -> int:
     from fleetcal.experiments.suite import TABLE_FILE, SuiteRequest, evaluate_suite
     from fleetcal.experiments.suite_markdown import overview, verdict_table
 
+    args.seeds = SUITE_SEEDS if args.seeds is None else args.seeds
+    args.out = SUITE_OUT if args.out is None else args.out
     if args.seeds < 1:
         raise ConfigError(None, "--seeds", f"must be >= 1 (got {args.seeds})")
     spec = engine_spec(args)
@@ -100,6 +126,7 @@ def _evaluate_suite(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    _refuse_other_mode(args)
     if args.suite is not None:
         return _evaluate_suite(args)
     t0 = time.perf_counter()

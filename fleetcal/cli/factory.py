@@ -27,6 +27,8 @@ def _run(args: argparse.Namespace) -> int:
 
     console = make_console()
     args.scenario = resolve(args.scenario)
+    if args.iterations is not None and args.iterations < 1:
+        raise ConfigError(None, "--iterations", f"must be >= 1 (got {args.iterations})")
     if args.settings is not None and not args.settings.is_file():
         raise ConfigError(args.settings, "--settings", "file not found")
     settings = load_settings(args.scenario, args.settings)

@@ -11,8 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field
+
+from fleetcal.cells.validation import validate_document
+from fleetcal.cells.yaml_source import load_yaml
 
 
 class _Strict(BaseModel):
@@ -101,8 +103,10 @@ def load_settings(scenario: str | Path, path: str | Path | None = None) -> Facto
     p = Path(path) if path is not None else settings_path(scenario)
     if path is None and not p.exists():
         return FactorySettings()
-    data = yaml.safe_load(p.read_text()) or {}
-    return FactorySettings.model_validate(data)
+    doc = load_yaml(p)
+    if doc.data is None:
+        return FactorySettings()
+    return validate_document(doc, FactorySettings, schema_doc="docs/fleet.md")
 
 
 def deep_merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
@@ -175,6 +176,12 @@ def load_results(run_dir: Path) -> dict:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise ConfigError(path, "", f"not valid JSON: {exc.msg}", exc.lineno) from None
-    if not str(doc.get("schema", "")).startswith("fleetcal.results/"):
+    if not isinstance(doc, dict) or not str(doc.get("schema", "")).startswith("fleetcal.results/"):
         raise ConfigError(path, "schema", "not a fleetcal results file")
+    try:  # the tables read every field a report needs: a damaged file fails here, in one line
+        print_report(doc, Console(file=io.StringIO(), width=200))
+    except KeyError as exc:
+        raise ConfigError(path, str(exc.args[0]), "missing (not a complete results file)") from None
+    except (TypeError, ValueError, IndexError, AttributeError) as exc:
+        raise ConfigError(path, "", f"not a complete results file ({exc})") from None
     return doc

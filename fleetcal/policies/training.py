@@ -34,13 +34,14 @@ from typing import Any
 
 import numpy as np
 import torch
-import yaml
 from rsl_rl.runners import OnPolicyRunner
 
 from fleetcal.cells.calibration_mdp import RewardConfig
+from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.steered_cell import SteeredCells
 from fleetcal.cells.steered_ekf import ESTIMATORS
 from fleetcal.cells.steered_mdp import ACTION_NAMES
+from fleetcal.cells.yaml_source import load_yaml
 from fleetcal.policies import forget_branching, forget_imitation
 from fleetcal.policies.policy_checkpoint import NumpyActor, git_commit, load_actor, save_actor
 from fleetcal.policies.regimes import RegimeRanges, RegimeWorld
@@ -59,12 +60,17 @@ Log = Callable[[str], None]
 
 
 def load_train_config(path: str | Path | None = None) -> dict[str, Any]:
+    """The training config; a file that is not one (a scenario, YAML that does not parse) is
+    a ConfigError naming it."""
     src = Path(path or DEFAULT_CONFIG)
-    with open(src) as f:
-        cfg = yaml.safe_load(f)
+    cfg = load_yaml(src).data
+    shipped = "fleetcal/policies/train_config.yaml"
+    if not isinstance(cfg, dict):
+        why = f"not a training config (expected sections 'runner' and 'training', as in {shipped})"
+        raise ConfigError(src, "", why)
     for key in ("runner", "training"):
-        if key not in (cfg or {}):
-            raise ValueError(f"{src}: missing section '{key}'")
+        if not isinstance(cfg.get(key), dict):
+            raise ConfigError(src, key, f"missing section (not a training config; see {shipped})")
     return cfg
 
 
