@@ -143,7 +143,20 @@ def env_throughput(
     return rows
 
 
+def _check_files(args: argparse.Namespace) -> None:
+    """A given file that is not a usable policy or selector: one line, before any timing."""
+    from fleetcal.cells.errors import ConfigError
+    from fleetcal.policies.checkpoint_check import unusable_reason
+
+    given = (("--checkpoint", "rl", args.checkpoint), ("--selector", "rl_bank", args.selector))
+    for flag, kind, path in given:
+        why = None if path is None else unusable_reason(kind, path)
+        if why is not None:
+            raise ConfigError(path, flag, why)
+
+
 def main_from_args(args: argparse.Namespace) -> int:
+    _check_files(args)
     ckpt = args.checkpoint or shipped_checkpoint()
     args.out.mkdir(parents=True, exist_ok=True)
     selector = args.selector or shipped_selector()

@@ -335,6 +335,11 @@ class Scenario(_Strict):
     def _references(self) -> Scenario:
         ids = {r.id for r in self.cell.robots}
         for i, d in enumerate(self.disturbances):
+            if d.start >= self.iterations:
+                raise ValueError(
+                    f"disturbances.{i}.start: {d.start} never happens: iterations are "
+                    f"0-{self.iterations - 1} (iterations: {self.iterations})"
+                )
             if d.robots != "all":
                 unknown = [r for r in d.robots if r not in ids]
                 if unknown:

@@ -45,15 +45,22 @@ class YamlDocument:
         return ConfigError(self.path, field, message, self.line_of(field))
 
 
-def _walk(root: yaml.Node, lines: dict[str, int]) -> None:
-    """Record the line of every key path (iterative: depth is bounded, but no recursion)."""
+def _walk(root: yaml.Node, lines: dict[str, int], path: Path | None = None) -> None:
+    """Record the line of every key path (iterative: depth is bounded, but no recursion). A
+    key written twice in one mapping is refused: YAML would keep the second silently."""
     stack: list[tuple[yaml.Node, str]] = [(root, "")]
     while stack:
         node, prefix = stack.pop()
         if isinstance(node, yaml.MappingNode):
+            seen: dict[str, int] = {}
             for key_node, value_node in node.value:
                 key = f"{prefix}.{key_node.value}" if prefix else str(key_node.value)
-                lines[key] = key_node.start_mark.line + 1
+                line = key_node.start_mark.line + 1
+                if key in seen:
+                    why = f"written twice (lines {seen[key]} and {line}); keep one"
+                    raise ConfigError(path, key, why, line)
+                seen[key] = line
+                lines[key] = line
                 stack.append((value_node, key))
         elif isinstance(node, yaml.SequenceNode):
             for i, item in enumerate(node.value):
@@ -102,7 +109,7 @@ def parse_yaml(text: str, path: Path | None = None) -> YamlDocument:
         raise ConfigError(path, "", f"unreadable value: {type(exc).__name__}: {exc}") from None
     lines: dict[str, int] = {}
     if node is not None:
-        _walk(node, lines)
+        _walk(node, lines, path)
     return YamlDocument(data, lines, path)
 
 
@@ -110,6 +117,8 @@ def load_yaml(path: str | Path) -> YamlDocument:
     """Read and parse a YAML file; a missing, huge or non-UTF-8 file is a ConfigError."""
     p = Path(path)
     try:
+        if p.is_dir():
+            raise ConfigError(p, "", "is a folder, not a YAML file")
         if not p.is_file():
             raise ConfigError(p, "", "file not found")
         if p.stat().st_size > MAX_FILE_BYTES:

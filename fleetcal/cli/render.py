@@ -1,4 +1,4 @@
-"""`fleetcal render SCENARIO --out cell.png [--gif episode.gif]`: pictures of a cell.
+"""`fleetcal render SCENARIO [--out cell.png] [--gif episode.gif]`: pictures of a cell.
 
 The cell runs ``--iteration`` iterations of episode ``--episode`` before the still is taken.
 The arms follow the damped Gauss-Newton step their observation carries (work_cell_v0
@@ -20,8 +20,10 @@ from fleetcal.cells.errors import ConfigError
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("render", help="render a picture (and an animation) of a cell")
-    p.add_argument("scenario", type=Path, help="scenario YAML path")
-    p.add_argument("--out", type=Path, default=Path("cell.png"), help="PNG still (cell.png)")
+    p.add_argument("scenario", type=Path, help="scenario YAML file or shipped scenario name")
+    p.add_argument(
+        "--out", type=Path, default=Path("runs/render/cell.png"), help="PNG still (%(default)s)"
+    )
     p.add_argument("--iteration", type=int, default=0, help="iterations to run before the still")
     p.add_argument("--episode", type=int, default=0, help="episode (seed) to show (0)")
     p.add_argument("--width", type=int, default=960, help="still width in pixels (960)")

@@ -56,19 +56,26 @@ def _check_numbers(args: argparse.Namespace) -> None:
         checks.endpoint(args.telemetry, "--telemetry")
     if args.site is not None and args.telemetry is None:
         raise ConfigError(None, "--site", "only means something with --telemetry ENDPOINT")
+    if args.calibrators is not None and not args.calibrators:
+        raise ConfigError(None, "--calibrators", "empty: name at least one calibrator")
+
+
+PIPE_WIDTH = 260
 
 
 def make_console() -> Console:
-    """Tables are wide: give pipes and CI logs room instead of rich's 80-column default."""
+    """Tables are wide: give pipes and CI logs room for the whole results table (about 250
+    columns) instead of rich's 80-column default; a terminal gets it in parts that fit."""
     console = Console()
     if not console.is_terminal:
-        console = Console(width=200)
+        console = Console(width=PIPE_WIDTH)
     return console
 
 
 def run_command(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
     console = make_console()
+    errors = Console(stderr=True)
     _check_numbers(args)
     spec = engine_spec(args)
     from rich.progress import (
@@ -110,8 +117,8 @@ def run_command(args: argparse.Namespace) -> int:
         def progress(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
 
-        def warn(message: str) -> None:
-            console.print(f"[bold yellow]warning:[/] {message}", highlight=False)
+        def warn(message: str) -> None:  # stderr: stdout keeps the results alone
+            errors.print(f"[bold yellow]warning:[/] {message}", highlight=False)
 
         doc = run_scenario(
             req, progress, telemetry=args.telemetry, site=args.site, warn=warn, prepared=prep

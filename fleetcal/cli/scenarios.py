@@ -35,7 +35,8 @@ def _scenarios(args: argparse.Namespace) -> int:
         written = copy_out(args.copy, args.to)
         for p in written:
             print(f"copied: {p}")
-        print(f"edit it, then: fleetcal run {written[0]}")
+        command = "factory" if any(p.name.endswith(".factory.yml") for p in written) else "run"
+        print(f"edit it, then: fleetcal {command} {written[0]}")
         return 0
     items = shipped()
     width = max(len(s.name) for s in items)

@@ -30,7 +30,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     t.add_argument("--scenarios", dest="names", type=_csv, help="folder: comma list of stems")
     t.add_argument(
-        "--kinds", type=_csv, help="comma list of calibrator kinds to tune (default: all four)"
+        "--kinds",
+        type=_csv,
+        help="comma list of calibrator kinds to tune (default: every kind of the grid)",
     )
     t.add_argument(
         "--out", type=Path, default=Path("runs/tune"), help="output folder (default: runs/tune)"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
 from rich.console import Console
@@ -11,6 +12,10 @@ from rich.table import Table
 
 from fleetcal.cells.errors import ConfigError
 from fleetcal.experiments.summary import GroupSummary, Stat, summarize
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
 
 
 def _ms(s: Stat, digits: int = 3) -> str:
@@ -27,33 +32,41 @@ def _ci(s: Stat, digits: int = 3) -> str:
     return "-" if s.n == 0 else f"[{s.lo:.{digits}f}, {s.hi:.{digits}f}]"
 
 
-def results_table(doc: dict, title: str | None = None) -> Table:
+RESULT_COLUMNS = (
+    "calibrator",
+    "robot",
+    "initial",
+    "final",
+    "final 95% CI",
+    "CRB",
+    "final/CRB",
+    "extrap.",
+    "extrap. CRB",
+    "iters to <1mm",
+    "ever <1mm",
+    "ends <1mm",
+    "E_T",
+    "Var(E)",
+    "rho",
+    "ISO AP",
+    "ISO RP",
+    "update ms",
+)
+KEY_COLUMNS = 2  # calibrator and robot: in every part of a table split to fit the terminal
+
+
+def results_table(
+    doc: dict, title: str | None = None, columns: Sequence[str] | None = None
+) -> Table:
+    """The run's table; columns: which of RESULT_COLUMNS past the key ones (default all)."""
     sc = doc["scenario"]
     t = Table(
         title=title
-        or f"{sc['name']}: {sc['episodes']} episodes x {sc['iterations']} "
-        "iterations (E_rms in mm on held-out validation poses)"
+        or f"{sc['name']}: {_count(sc['episodes'], 'episode')} x "
+        f"{_count(sc['iterations'], 'iteration')} (E_rms in mm on held-out validation poses)"
     )
-    for col in (
-        "calibrator",
-        "robot",
-        "initial",
-        "final",
-        "final 95% CI",
-        "CRB",
-        "final/CRB",
-        "extrap.",
-        "extrap. CRB",
-        "iters to <1mm",
-        "ever <1mm",
-        "ends <1mm",
-        "E_T",
-        "Var(E)",
-        "rho",
-        "ISO AP",
-        "ISO RP",
-        "update ms",
-    ):
+    shown = [*RESULT_COLUMNS[:KEY_COLUMNS], *(columns or RESULT_COLUMNS[KEY_COLUMNS:])]
+    for col in shown:
         t.add_column(col, justify="left" if col in ("calibrator", "robot") else "right")
     groups = by_robot(summarize(doc))
     best_final = {}
@@ -66,7 +79,7 @@ def results_table(doc: dict, title: str | None = None) -> Table:
         if g.final.mean == best_final[g.robot]:
             final = f"[bold green]{final}[/]"
         sub = "-" if g.sub_mm_iterations.n == 0 else f"{g.sub_mm_iterations.mean:.1f}"
-        t.add_row(
+        cells = (
             g.calibrator,
             g.robot,
             _ms(g.initial),
@@ -86,7 +99,29 @@ def results_table(doc: dict, title: str | None = None) -> Table:
             _ms(g.iso_rp),
             f"{g.update_ms.mean:.2f}",
         )
+        row = dict(zip(RESULT_COLUMNS, cells, strict=True))
+        t.add_row(*(row[c] for c in shown))
     return t
+
+
+def fitting_tables(doc: dict, width: int) -> list[Table]:
+    """The results table, or, where it is wider than `width`, its columns in parts that each
+    fit (each part repeats calibrator and robot): rich would otherwise cut every cell."""
+
+    def natural(table: Table) -> int:
+        return Console(file=io.StringIO(), width=10_000).measure(table).maximum
+
+    parts: list[list[str]] = [[]]
+    for col in RESULT_COLUMNS[KEY_COLUMNS:]:
+        trial = [*parts[-1], col]
+        if parts[-1] and natural(results_table(doc, columns=trial)) > width:
+            parts.append([col])
+        else:
+            parts[-1] = trial
+    if len(parts) == 1:
+        return [results_table(doc)]
+    rest = [results_table(doc, "(continued)", columns=p) for p in parts[1:]]
+    return [results_table(doc, columns=parts[0]), *rest]
 
 
 def by_robot(groups: list[GroupSummary]) -> list[GroupSummary]:
@@ -147,7 +182,8 @@ def _recovered(fraction: float, n: int) -> str:
 
 
 def print_report(doc: dict, console: Console) -> None:
-    console.print(results_table(doc))
+    for table in fitting_tables(doc, console.width):
+        console.print(table)
     dt = disturbance_table(summarize(doc))
     if dt is not None:
         console.print(dt)

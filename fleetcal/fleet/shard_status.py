@@ -79,7 +79,7 @@ def fleet_table(rows: list[dict[str, Any]], now: float | None = None) -> str:
         for r in rows
     ]
     tot = [
-        f"total ({len(rows)} shards)",
+        f"total ({len(rows)} shard{'' if len(rows) == 1 else 's'})",
         *(str(sum(int(r[c]) for r in rows)) for c in COLUMNS[1:6]),
         "",
     ]

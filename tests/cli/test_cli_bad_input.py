@@ -156,3 +156,16 @@ def test_unusable_policy_checkpoint(tmp_path, content):
     assert "calibrators.0.options.checkpoint" in err
     # a relative checkpoint is looked up beside the scenario file, as robot files are
     assert str(tmp_path / "policy.pt") in err or "not a usable policy checkpoint" in err
+
+
+def test_a_key_written_twice(tmp_path):
+    proc, err = _run(tmp_path, GOOD.replace("iterations: 2", "iterations: 2\niterations: 3"))
+    assert proc.returncode == 2
+    assert "scenario.yaml:4" in err and "'iterations' written twice (lines 3 and 4)" in err
+
+
+def test_a_disturbance_after_the_last_iteration(tmp_path):
+    text = GOOD + "disturbances:\n  - {type: joint_fault, start: 5}\n"
+    proc, err = _run(tmp_path, text)
+    assert proc.returncode == 2
+    assert "'disturbances.0.start'" in err and "5 never happens" in err and "0-1" in err

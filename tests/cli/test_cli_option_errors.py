@@ -177,3 +177,71 @@ def test_export_refuses_a_file_that_is_not_a_checkpoint(tmp_path, selector):
 def test_unknown_scenario_name_suggests_the_closest(tmp_path):
     err = _fail("run", "quickstartt", cwd=tmp_path)
     assert "did you mean 'quickstart'" in err
+
+
+def test_report_of_a_damaged_results_file(tmp_path):
+    (tmp_path / "results.json").write_text('{"schema": "fleetcal.results/1", "episodes": []}')
+    err = _fail("report", str(tmp_path), "--no-plots")
+    assert "results.json: field 'scenario' missing" in err
+
+
+def test_train_config_that_is_not_one():
+    scenario = str(Path(__file__).resolve().parents[2] / "scenarios" / "quickstart.yaml")
+    err = _fail("train", "--config", scenario, "--iterations", "1")
+    assert "quickstart.yaml: field 'runner' missing section" in err
+
+
+def test_factory_settings_typo_names_file_line_and_field(tmp_path):
+    (tmp_path / "ff.yml").write_text("site: factory\ntolerence_mm: 0.5\n")
+    err = _fail("factory", "fleet_factory", "--settings", "ff.yml", cwd=tmp_path)
+    assert "ff.yml:2: field 'tolerence_mm' unknown key" in err and "docs/fleet.md" in err
+
+
+def test_factory_iterations_zero():
+    err = _fail("factory", "fleet_factory", "--iterations", "0")
+    assert "--iterations: must be >= 1" in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--rate-hz", "0"], "--rate-hz: must be > 0"),
+        (["--duration-s", "0"], "--duration-s: must be >= 2"),
+        (["--routers", "2"], "--routers: needs --shards"),
+    ],
+)
+def test_bench_fleet_refuses_numbers_it_cannot_run(argv, expected):
+    assert expected in _fail("bench", "fleet", "--robots", "10", *argv, timeout=30)
+
+
+def test_bench_policy_missing_checkpoint():
+    err = _fail("bench", "policy", "--checkpoint", "/nope.pt")
+    assert "/nope.pt: field '--checkpoint' file not found" in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--scenario", "quickstart", "--resume"], "--resume: applies to `evaluate --suite` only"),
+        (["--scenario", "quickstart", "--seeds", "1"], "--seeds: applies to `evaluate --suite`"),
+        (["--suite", "--episodes", "2"], "--episodes: applies to `evaluate --scenario` only"),
+    ],
+)
+def test_evaluate_refuses_an_option_of_its_other_mode(argv, expected):
+    assert expected in _fail("evaluate", *argv)
+
+
+def test_run_with_no_calibrator_and_on_a_folder(tmp_path):
+    assert "--calibrators: empty" in _fail("run", "quickstart", "--calibrators", "")
+    assert f"{tmp_path}: is a folder, not a YAML file" in _fail("run", str(tmp_path))
+
+
+def test_coordinator_config_errors_are_one_line(tmp_path):
+    (tmp_path / "syntax.yaml").write_text("site: [\n")
+    err = _fail("coordinator", "--config", "syntax.yaml", "--db", "c.db", cwd=tmp_path)
+    assert "syntax.yaml:2: YAML syntax error" in err
+    (tmp_path / "typo.yaml").write_text("stale_after: 3\n")
+    err = _fail("coordinator", "--config", "typo.yaml", "--db", "c.db", cwd=tmp_path)
+    assert "field 'stale_after' unknown key" in err and "docs/fleet.md" in err
+    err = _fail("coordinator", "--http-port", "70000", "--db", "c.db", cwd=tmp_path)
+    assert err.startswith("error: --http-port: ")

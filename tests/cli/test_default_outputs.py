@@ -20,6 +20,7 @@ FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
         ["bench", "cell"],
         ["bench", "fleet"],
         ["factory", "fleet_factory"],
+        ["render", "quickstart"],
     ],
 )
 def test_default_out_is_under_runs(argv):

@@ -1,10 +1,18 @@
 """What the tables and plots say, on synthetic results documents (pure, fast)."""
 
+import io
+
 import matplotlib.figure
 import pytest
+from rich.console import Console
 
 from fleetcal.experiments import plots
-from fleetcal.experiments.report import disturbance_table, results_table
+from fleetcal.experiments.report import (
+    RESULT_COLUMNS,
+    disturbance_table,
+    fitting_tables,
+    results_table,
+)
 from fleetcal.experiments.summary import summarize
 
 
@@ -99,3 +107,17 @@ def test_convergence_plot_labels_the_1mm_line_and_small_bands(
     assert "1 mm" in [t.get_text() for t in legend.get_texts()]
     title = legend.get_title().get_text()
     assert (title == band) if band else not title
+
+
+def test_a_table_wider_than_the_terminal_comes_in_parts_that_fit():
+    doc = _doc({"r0": ("ur5", [[3.0, 0.8, 0.5], [3.0, 0.7, 0.4]])})
+    parts = fitting_tables(doc, 100)
+    assert len(parts) > 1
+    keys = ("calibrator", "robot")
+    headers = [c.header for t in parts for c in t.columns if c.header not in keys]
+    assert headers == list(RESULT_COLUMNS[2:])  # every column once, in order
+    for t in parts:
+        out = io.StringIO()
+        Console(file=out, width=100).print(t)
+        assert "…" not in out.getvalue()
+    assert len(fitting_tables(doc, 400)) == 1
