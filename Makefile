@@ -16,8 +16,10 @@ $(STAMP): pyproject.toml setup.py
 	@$(PYTHON) -m venv $(VENV)
 	@echo "[2/4] upgrading pip"
 	@$(BIN)/pip install --quiet --upgrade pip
-	@# CPU torch first, pinned: a plain `torch` requirement would pull a multi-GB CUDA build.
-	@echo "[3/4] installing torch 2.13.0, CPU build (the largest download)"
+	@# torch first, pinned. Which build comes depends on the index: the project's machines
+	@# serve the CPU build; PyPI's Linux x86-64 wheel bundles CUDA (README: put the CPU
+	@# build into the venv first and this step finds it installed).
+	@echo "[3/4] installing torch 2.13.0, pinned (the largest download; CPU build: README)"
 	@$(BIN)/pip install --quiet torch==2.13.0
 	@echo "[4/4] installing fleetcal and its dependencies (MuJoCo, FCL, zenoh, rsl-rl, ...)"
 	@$(BIN)/pip install --quiet -e '.[dev]'

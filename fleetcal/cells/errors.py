@@ -31,7 +31,9 @@ class ConfigError(ValueError):
     def describe(self) -> str:
         if self.file is None and self.field.startswith("--"):
             return f"{self.field}: {self.message}"  # a command-line option
-        where = self.file or "<input>"
+        if self.file is None:  # a command-line argument or a value with no file behind it
+            return f"field '{self.field}' {self.message}" if self.field else self.message
+        where = self.file
         if self.line is not None:
             where += f":{self.line}"
         field = f" field '{self.field}'" if self.field else ""
