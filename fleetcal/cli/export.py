@@ -44,8 +44,9 @@ def _export(args: argparse.Namespace) -> int:
     why = unusable_reason("rl_bank" if args.bank_selector else "rl", ckpt)
     if why is not None:
         raise ConfigError(ckpt, "--checkpoint", why)
-    if not args.onnx.parent.is_dir():
-        raise ConfigError(args.onnx, "--onnx", "its folder does not exist")
+    if args.onnx.suffix.lower() != ".onnx":
+        raise ConfigError(None, "--onnx", f"must end in .onnx (got {args.onnx})")
+    args.onnx.parent.mkdir(parents=True, exist_ok=True)  # as render and run create theirs
     out = export(ckpt, args.onnx)
     print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB), input '{name}' {shape}")
     return 0

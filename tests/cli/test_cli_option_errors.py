@@ -245,3 +245,8 @@ def test_coordinator_config_errors_are_one_line(tmp_path):
     assert "field 'stale_after' unknown key" in err and "docs/fleet.md" in err
     err = _fail("coordinator", "--http-port", "70000", "--db", "c.db", cwd=tmp_path)
     assert err.startswith("error: --http-port: ")
+
+
+def test_export_needs_an_onnx_suffix(tmp_path):
+    err = _fail("export", "--onnx", str(tmp_path / "policy.txt"))
+    assert "--onnx: must end in .onnx" in err
