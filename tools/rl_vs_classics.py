@@ -140,7 +140,7 @@ def main() -> int:
             try:
                 check_options(e.kind, dict(e.options))
             except ConfigError as exc:
-                raise ValueError(f"{e.name}: {str(exc).removeprefix('<input>: ')}") from None
+                raise ValueError(f"{e.name}: {exc}") from None
     except ValueError as exc:
         print(f"error: --calibrators: {exc}", file=sys.stderr)
         return 2

@@ -31,8 +31,10 @@ class ConfigError(ValueError):
     def describe(self) -> str:
         if self.file is None and self.field.startswith("--"):
             return f"{self.field}: {self.message}"  # a command-line option
-        if self.file is None:  # a command-line argument or a value with no file behind it
-            return f"field '{self.field}' {self.message}" if self.field else self.message
+        if self.file is None:  # a command-line argument, or text with no file behind it
+            where = f"line {self.line}: " if self.line is not None else ""
+            field = f"field '{self.field}' " if self.field else ""
+            return f"{where}{field}{self.message}"
         where = self.file
         if self.line is not None:
             where += f":{self.line}"

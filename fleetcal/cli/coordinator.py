@@ -13,6 +13,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
 import sys
+from pathlib import Path
 
 # The config fields the command line can set, by the option that sets them.
 _FLAGS = {f: "--" + f.replace("_", "-") for f in ("listen", "connect", "db", "site", "group")}
@@ -33,7 +34,7 @@ def _run_coordinator(args: argparse.Namespace) -> int:
     for option, values in (("--listen", args.listen), ("--connect", args.connect)):
         for value in values or ():
             endpoint(value, option)
-    if args.config is not None:
+    if args.config is not None and Path(args.config).suffix.lower() != ".json":
         load_yaml(args.config)  # a missing file or a YAML syntax error: one line with its line
     try:
         cfg = CoordinatorConfig.load(

@@ -46,7 +46,10 @@ def _export(args: argparse.Namespace) -> int:
         raise ConfigError(ckpt, "--checkpoint", why)
     if args.onnx.suffix.lower() != ".onnx":
         raise ConfigError(None, "--onnx", f"must end in .onnx (got {args.onnx})")
-    args.onnx.parent.mkdir(parents=True, exist_ok=True)  # as render and run create theirs
+    try:
+        args.onnx.parent.mkdir(parents=True, exist_ok=True)  # as render and run create theirs
+    except OSError as exc:
+        raise ConfigError(None, "--onnx", f"cannot create its folder: {exc.strerror}") from None
     out = export(ckpt, args.onnx)
     print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB), input '{name}' {shape}")
     return 0

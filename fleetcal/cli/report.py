@@ -21,7 +21,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def report_command(args: argparse.Namespace) -> int:
     from fleetcal.experiments.plots import write_all
-    from fleetcal.experiments.report import comparison_table, load_results, print_report
+    from fleetcal.experiments.report import (
+        comparison_table,
+        damaged_results,
+        load_results,
+        print_report,
+    )
 
     console = make_console()
     docs = [(str(d), load_results(d)) for d in args.dirs]
@@ -30,7 +35,9 @@ def report_command(args: argparse.Namespace) -> int:
         print_report(doc, console)
         if not args.no_plots:
             base = Path(label)
-            for p in write_all(doc, base if base.is_dir() else base.parent):
+            with damaged_results(base / "results.json" if base.is_dir() else base):
+                written = write_all(doc, base if base.is_dir() else base.parent)
+            for p in written:
                 console.print(f"plot: {p}")
     if len(docs) > 1:
         console.print(comparison_table(docs))

@@ -106,7 +106,8 @@ def load_settings(scenario: str | Path, path: str | Path | None = None) -> Facto
     doc = load_yaml(p)
     if doc.data is None:
         return FactorySettings()
-    return validate_document(doc, FactorySettings, schema_doc="docs/fleet.md")
+    keys = "scenarios/fleet_factory.factory.yml (every key, commented)"
+    return validate_document(doc, FactorySettings, schema_doc=keys)
 
 
 def deep_merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:

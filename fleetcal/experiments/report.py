@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import io
 import json
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
 from rich.console import Console
 from rich.table import Table
 
@@ -56,9 +59,13 @@ KEY_COLUMNS = 2  # calibrator and robot: in every part of a table split to fit t
 
 
 def results_table(
-    doc: dict, title: str | None = None, columns: Sequence[str] | None = None
+    doc: dict,
+    title: str | None = None,
+    columns: Sequence[str] | None = None,
+    groups: list[GroupSummary] | None = None,
 ) -> Table:
-    """The run's table; columns: which of RESULT_COLUMNS past the key ones (default all)."""
+    """The run's table; columns: which of RESULT_COLUMNS past the key ones (default all);
+    groups: summarize(doc) where the caller has it (it bootstraps every statistic)."""
     sc = doc["scenario"]
     t = Table(
         title=title
@@ -68,7 +75,7 @@ def results_table(
     shown = [*RESULT_COLUMNS[:KEY_COLUMNS], *(columns or RESULT_COLUMNS[KEY_COLUMNS:])]
     for col in shown:
         t.add_column(col, justify="left" if col in ("calibrator", "robot") else "right")
-    groups = by_robot(summarize(doc))
+    groups = by_robot(summarize(doc) if groups is None else groups)
     best_final = {}
     for g in groups:
         best_final[g.robot] = min(best_final.get(g.robot, float("inf")), g.final.mean)
@@ -104,24 +111,26 @@ def results_table(
     return t
 
 
-def fitting_tables(doc: dict, width: int) -> list[Table]:
+def fitting_tables(doc: dict, width: int, groups: list[GroupSummary] | None = None) -> list[Table]:
     """The results table, or, where it is wider than `width`, its columns in parts that each
     fit (each part repeats calibrator and robot): rich would otherwise cut every cell."""
+    groups = summarize(doc) if groups is None else groups
 
     def natural(table: Table) -> int:
         return Console(file=io.StringIO(), width=10_000).measure(table).maximum
 
+    full = results_table(doc, groups=groups)
+    if natural(full) <= width:
+        return [full]
     parts: list[list[str]] = [[]]
     for col in RESULT_COLUMNS[KEY_COLUMNS:]:
         trial = [*parts[-1], col]
-        if parts[-1] and natural(results_table(doc, columns=trial)) > width:
+        if parts[-1] and natural(results_table(doc, columns=trial, groups=groups)) > width:
             parts.append([col])
         else:
             parts[-1] = trial
-    if len(parts) == 1:
-        return [results_table(doc)]
-    rest = [results_table(doc, "(continued)", columns=p) for p in parts[1:]]
-    return [results_table(doc, columns=parts[0]), *rest]
+    rest = [results_table(doc, "(continued)", p, groups) for p in parts[1:]]
+    return [results_table(doc, columns=parts[0], groups=groups), *rest]
 
 
 def by_robot(groups: list[GroupSummary]) -> list[GroupSummary]:
@@ -182,9 +191,10 @@ def _recovered(fraction: float, n: int) -> str:
 
 
 def print_report(doc: dict, console: Console) -> None:
-    for table in fitting_tables(doc, console.width):
+    groups = summarize(doc)
+    for table in fitting_tables(doc, console.width, groups):
         console.print(table)
-    dt = disturbance_table(summarize(doc))
+    dt = disturbance_table(groups)
     if dt is not None:
         console.print(dt)
 
@@ -214,10 +224,21 @@ def load_results(run_dir: Path) -> dict:
         raise ConfigError(path, "", f"not valid JSON: {exc.msg}", exc.lineno) from None
     if not isinstance(doc, dict) or not str(doc.get("schema", "")).startswith("fleetcal.results/"):
         raise ConfigError(path, "schema", "not a fleetcal results file")
-    try:  # the tables read every field a report needs: a damaged file fails here, in one line
-        print_report(doc, Console(file=io.StringIO(), width=200))
+    with damaged_results(path):  # the tables read every field a report needs
+        groups = summarize(doc)
+        results_table(doc, groups=groups)
+        disturbance_table(groups)
+    return doc
+
+
+@contextmanager
+def damaged_results(path: Path) -> Iterator[None]:
+    """A results document missing a field or holding a wrong value: one line naming it."""
+    try:
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # means of empty traces
+            yield
     except KeyError as exc:
         raise ConfigError(path, str(exc.args[0]), "missing (not a complete results file)") from None
     except (TypeError, ValueError, IndexError, AttributeError) as exc:
         raise ConfigError(path, "", f"not a complete results file ({exc})") from None
-    return doc

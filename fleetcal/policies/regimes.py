@@ -125,7 +125,8 @@ def regime_dict(n_arms: int, episode: int, r: RegimeRanges = RegimeRanges()) -> 
     dist: list[dict[str, Any]] = []
 
     def start(lo: int = 3, tail: int = 8) -> int:
-        return int(rng.integers(lo, max(lo + 1, K - tail)))
+        """A start inside the horizon (the same draw as ever; clamped only where K <= lo)."""
+        return min(int(rng.integers(lo, max(lo + 1, K - tail))), K - 1)
 
     n_faults = int(rng.random() < r.p_fault) + int(rng.random() < r.p_second_fault)
     for _ in range(n_faults):

@@ -70,7 +70,8 @@ def load_train_config(path: str | Path | None = None) -> dict[str, Any]:
         raise ConfigError(src, "", why)
     for key in ("runner", "training"):
         if not isinstance(cfg.get(key), dict):
-            raise ConfigError(src, key, f"missing section (not a training config; see {shipped})")
+            why = f"missing or not a section (not a training config; see {shipped})"
+            raise ConfigError(src, key, why)
     return cfg
 
 

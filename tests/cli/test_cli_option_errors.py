@@ -188,13 +188,15 @@ def test_report_of_a_damaged_results_file(tmp_path):
 def test_train_config_that_is_not_one():
     scenario = str(Path(__file__).resolve().parents[2] / "scenarios" / "quickstart.yaml")
     err = _fail("train", "--config", scenario, "--iterations", "1")
-    assert "quickstart.yaml: field 'runner' missing section" in err
+    assert "quickstart.yaml: field 'runner' missing or not a section" in err
 
 
 def test_factory_settings_typo_names_file_line_and_field(tmp_path):
     (tmp_path / "ff.yml").write_text("site: factory\ntolerence_mm: 0.5\n")
     err = _fail("factory", "fleet_factory", "--settings", "ff.yml", cwd=tmp_path)
-    assert "ff.yml:2: field 'tolerence_mm' unknown key" in err and "docs/fleet.md" in err
+    assert (
+        "ff.yml:2: field 'tolerence_mm' unknown key" in err and "fleet_factory.factory.yml" in err
+    )
 
 
 def test_factory_iterations_zero():
