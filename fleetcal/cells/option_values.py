@@ -46,6 +46,13 @@ def int_list(text: str, option: str, minimum: int = 1) -> list[int]:
     return out
 
 
+def at_least(value: int | None, option: str, minimum: int = 1) -> int | None:
+    """An integer option's value, refused below ``minimum`` (None: not given, passes)."""
+    if value is not None and value < minimum:
+        raise ConfigError(None, option, f"must be >= {minimum} (got {value})")
+    return value
+
+
 def existing_file(path: Path | None, option: str) -> Path | None:
     if path is not None and not Path(path).is_file():
         raise ConfigError(path, option, "file not found")

@@ -14,17 +14,16 @@ MIN_DURATION_S = 2.0
 def _check_fleet_numbers(args: argparse.Namespace) -> None:
     """Values the benchmark cannot run with, refused before any process starts."""
     from fleetcal.cells.errors import ConfigError
+    from fleetcal.cells.option_values import at_least
 
     if not args.rate_hz > 0:
         raise ConfigError(None, "--rate-hz", f"must be > 0 (got {args.rate_hz:g})")
     if not args.duration_s >= MIN_DURATION_S:
         why = f"must be >= {MIN_DURATION_S:g} (the first second warms up; got {args.duration_s:g})"
         raise ConfigError(None, "--duration-s", why)
-    for flag, value in (("--cell-size", args.cell_size), ("--procs", args.procs)):
-        if value < 1:
-            raise ConfigError(None, flag, f"must be >= 1 (got {value})")
-    if args.routers < 1:
-        raise ConfigError(None, "--routers", f"must be >= 1 (got {args.routers})")
+    at_least(args.cell_size, "--cell-size")
+    at_least(args.procs, "--procs")
+    at_least(args.routers, "--routers")
     if args.routers != 1 and args.shards is None:
         raise ConfigError(None, "--routers", "needs --shards (routers front the shards)")
 

@@ -7,6 +7,7 @@ import argparse
 import os
 
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.option_values import at_least
 from fleetcal.experiments.engine import ENGINES, EngineSpec, check_address, check_ray_installed
 
 
@@ -29,8 +30,7 @@ def add_engine_options(p: argparse.ArgumentParser, workers_help: str) -> None:
 def engine_spec(args: argparse.Namespace, local_default: int = 1) -> EngineSpec:
     """The checked engine; --workers defaults to `local_default` locally and to every CPU of
     this machine for a local Ray cluster."""
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError(None, "--workers", f"must be >= 1 (got {args.workers})")
+    at_least(args.workers, "--workers")
     if args.engine != "ray":
         if args.address is not None:
             raise ConfigError(None, "--address", "only means something with --engine ray")

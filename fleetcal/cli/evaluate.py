@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.option_values import at_least
 from fleetcal.cli.engine_options import add_engine_options, engine_spec
 
 SUITE_SEEDS = 50
@@ -62,8 +63,7 @@ def _check(args: argparse.Namespace) -> Path:
     from fleetcal.cells.scenario_loader import load_scenario
     from fleetcal.experiments.runner import check_calibrators
 
-    if args.episodes is not None and args.episodes < 1:
-        raise ConfigError(None, "--episodes", f"must be >= 1 (got {args.episodes})")
+    at_least(args.episodes, "--episodes")
     scenario = resolve(args.scenario)
     check_calibrators(load_scenario(scenario), None)  # kinds, option names and values
     _check_checkpoint(args)
@@ -97,8 +97,7 @@ def _evaluate_suite(args: argparse.Namespace) -> int:
 
     args.seeds = SUITE_SEEDS if args.seeds is None else args.seeds
     args.out = SUITE_OUT if args.out is None else args.out
-    if args.seeds < 1:
-        raise ConfigError(None, "--seeds", f"must be >= 1 (got {args.seeds})")
+    at_least(args.seeds, "--seeds")
     spec = engine_spec(args)
     if args.rl:
         _check_checkpoint(args)

@@ -20,6 +20,7 @@ def _run(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     from fleetcal.cells.errors import ConfigError
+    from fleetcal.cells.option_values import at_least
     from fleetcal.cells.scenario_catalog import resolve
     from fleetcal.cli.run import make_console
     from fleetcal.experiments.factory import compare, table
@@ -27,8 +28,7 @@ def _run(args: argparse.Namespace) -> int:
 
     console = make_console()
     args.scenario = resolve(args.scenario)
-    if args.iterations is not None and args.iterations < 1:
-        raise ConfigError(None, "--iterations", f"must be >= 1 (got {args.iterations})")
+    at_least(args.iterations, "--iterations")
     if args.settings is not None and not args.settings.is_file():
         raise ConfigError(args.settings, "--settings", "file not found")
     settings = load_settings(args.scenario, args.settings)

@@ -46,10 +46,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _check_numbers(args: argparse.Namespace) -> None:
-    if args.episodes is not None and args.episodes < 1:
-        raise ConfigError(None, "--episodes", f"must be >= 1 (got {args.episodes})")
-    if args.iterations is not None and args.iterations < 1:
-        raise ConfigError(None, "--iterations", f"must be >= 1 (got {args.iterations})")
+    checks.at_least(args.episodes, "--episodes")
+    checks.at_least(args.iterations, "--iterations")
     if args.telemetry is not None and args.engine != "local":
         raise ConfigError(None, "--engine", "--telemetry runs episodes in this process: use local")
     if args.telemetry is not None:

@@ -42,6 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     from fleetcal.cells.errors import ConfigError
+    from fleetcal.cells.option_values import at_least
     from fleetcal.policies.training import (
         check_train_config,
         load_train_config,
@@ -52,8 +53,7 @@ def _train(args: argparse.Namespace) -> int:
     for p, what in ((args.config, "--config"), (args.resume, "--resume")):
         if p is not None and not p.is_file():
             raise ConfigError(p, what, "file not found")
-    if args.iterations is not None and args.iterations < 0:
-        raise ConfigError(None, "--iterations", f"must be >= 0 (got {args.iterations})")
+    at_least(args.iterations, "--iterations", 0)
     cfg = load_train_config(args.config)
     tr = cfg["training"]
     if args.max_wall_s is not None:

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.option_values import at_least
 from fleetcal.cli.engine_options import engine_spec
 
 
@@ -62,8 +63,7 @@ def _scenario_files(args: argparse.Namespace) -> list[Path]:
 def _tune(args: argparse.Namespace) -> int:
     from fleetcal.experiments.tuning import BEST_FILE, TuneRequest, grid, write_search
 
-    if args.seeds < 1:
-        raise ConfigError(None, "--seeds", f"must be >= 1 (got {args.seeds})")
+    at_least(args.seeds, "--seeds")
     rows = grid(args.kinds)
     spec = engine_spec(args)
     files = _scenario_files(args)
