@@ -18,14 +18,18 @@ N_ELASTIC_JOINTS = 6
 
 
 @nb.njit(**JIT)
-def with_elastic_columns(J, tau, sign, theta_slots):
+def with_elastic_columns(J, tau, sign, theta_slots, live):
     """[J, d point / d c, d point / d b] (B, M, 3, P + 12) from the geometric Jacobian J
     (B, M, 3, P) at the deflected angles, torques tau (B, M, 6), joint signs (B, 6) and the
-    joint-offset slots (6,): d/dc_j = -sign_j dp/dtheta_j tau_j, d/db_j = ... sign(tau_j)."""
+    joint-offset slots (6,): d/dc_j = -sign_j dp/dtheta_j tau_j, d/db_j = ... sign(tau_j).
+    Points where live (B, M) is unset read zero (padding, whose J is zero already)."""
     B, M, _, P = J.shape
-    out = np.empty((B, M, 3, P + 2 * N_ELASTIC_JOINTS))
+    out = np.empty((B, M, 3, P + 2 * N_ELASTIC_JOINTS))  # (np.zeros: fresh pages, slower)
     for b in range(B):
         for m in range(M):
+            if not live[b, m]:
+                out[b, m] = 0.0
+                continue
             for i in range(3):
                 for k in range(P):
                     out[b, m, i, k] = J[b, m, i, k]
@@ -48,6 +52,10 @@ def scaled_and_weighted(J, scale, weight):
     for b in range(B):
         for m in range(M):
             w = weight[b, m]
+            if w == 0.0:  # the row is zero in Jw, so its Js row only ever meets zeros
+                Js[b, m] = 0.0
+                Jw[b, m] = 0.0
+                continue
             for i in range(R):
                 for k in range(n):
                     v = J[b, m, i, k] * scale[b, k]

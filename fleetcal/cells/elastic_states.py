@@ -76,13 +76,18 @@ class ElasticModel:
         b = z[:, None, N_PARAMS + N_JOINTS :]
         return q - c * tau - b * np.sign(tau)
 
-    def with_columns(self, J: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    def with_columns(
+        self, J: np.ndarray, tau: np.ndarray, live: np.ndarray | None = None
+    ) -> np.ndarray:
         """[J, d point / d (c, b)] (B, M, 3, 51) from the geometric Jacobian J (B, M, 3, 39) at
         the deflected angles: d/dc_j = -sign_j dp/dtheta_j tau_j, d/db_j = -sign_j dp/dtheta_j
-        sign(tau_j) (elastic_kernels.with_elastic_columns)."""
+        sign(tau_j) (elastic_kernels.with_elastic_columns); zero where live (B, M) is unset."""
+        if live is None:
+            live = np.ones(J.shape[:2], dtype=np.bool_)
         return with_elastic_columns(
             np.ascontiguousarray(J, float),
             np.ascontiguousarray(tau, float),
             self.sign,
             THETA_SLOTS,
+            np.ascontiguousarray(live, dtype=np.bool_),
         )

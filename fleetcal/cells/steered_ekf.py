@@ -171,16 +171,21 @@ class SteeredEKF:
         return self.x[:, :N_PARAMS]
 
     def _jacobian(
-        self, x: np.ndarray, q: np.ndarray, tau: np.ndarray | None = None
+        self,
+        x: np.ndarray,
+        q: np.ndarray,
+        tau: np.ndarray | None = None,
+        live: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """J (B, M, 3, n) and predicted points (B, M, 3) at states x (B, n), joints q (and
-        the elastic states' torques tau, default: this batch's)."""
+        the elastic states' torques tau, default: this batch's); where live (B, M) is given,
+        only those points are evaluated and the rest read zero."""
         if self.elastic is None:
-            return self.stack.jacobian(x, q)
+            return self.stack.jacobian(x, q, live=live)
         tau = self._tau if tau is None else tau
         ql = self.elastic.link_angles(q, tau, x)
-        J, pred = self.stack.jacobian(x[:, :N_PARAMS], ql)
-        return self.elastic.with_columns(J, tau), pred
+        J, pred = self.stack.jacobian(x[:, :N_PARAMS], ql, live=live)
+        return self.elastic.with_columns(J, tau, live), pred
 
     def innovations(
         self,
@@ -338,8 +343,11 @@ class SteeredEKF:
         eye = np.eye(self.n)
         robust = self.tuning.window_robust_um * 1e-6
         x = self.x.copy()
+        # The padding of short batches and the batches beyond a row's L weigh zero: their
+        # rows are left at zero, which changes no sum (they multiply zero weights).
+        live = w > 0
         for _ in range(max(self.tuning.iterations, 1)):
-            J, pred = self._jacobian(x, q, tau)
+            J, pred = self._jacobian(x, q, tau, live)
             r = (pts - pred) * w[:, :, None]
             # Robust (soft-L1) weights at the current state, as lm_elastic's loss: a point the
             # gate rejected during a transient is weighed again now, an outlier stays down.
