@@ -171,6 +171,9 @@ class CalibrationCell:
         if self.done:
             raise RuntimeError("episode is over (truncated); call reset()")
         actions = np.asarray(actions, float).reshape(self.n_agents, P_MAX)
+        if not np.isfinite(actions).all():  # NaN would poison the estimate for the episode
+            bad = [self.agent_ids[i] for i in np.flatnonzero(~np.isfinite(actions).all(axis=1))]
+            raise ValueError(f"actions are not finite (NaN or inf) for agent(s) {bad}")
         k, out, ctx_k = self.iteration, self.outcome, self.columns
         self.x, excess = apply_actions(self.x, actions, self.stacked)
         self.iteration = k + 1

@@ -190,9 +190,12 @@ def apply_action(
     return x + dx, excess
 
 
+REWARD_KINDS = ("multi_objective", "sparse", "time_weighted")
+
+
 @dataclass(frozen=True)
 class RewardConfig:
-    kind: str = "multi_objective"  # | sparse | time_weighted
+    kind: str = "multi_objective"  # | sparse | time_weighted (REWARD_KINDS)
     action_cost: float = 0.01
     trust_penalty: float = 0.1
     collision_penalty: float = 0.5
@@ -202,6 +205,11 @@ class RewardConfig:
     # steered filters: subtract the same reward earned by the unsteered filter on the same
     # batches (a paired baseline), so which regime a world drew cancels out of the return
     paired_baseline: bool = False
+
+    def __post_init__(self) -> None:
+        # The reward functions treat any other kind as multi_objective: refuse it instead.
+        if self.kind not in REWARD_KINDS:
+            raise ValueError(f"reward.kind: {self.kind!r}, expected one of {REWARD_KINDS}")
 
 
 def reward(

@@ -57,3 +57,14 @@ def existing_file(path: Path | None, option: str) -> Path | None:
     if path is not None and not Path(path).is_file():
         raise ConfigError(path, option, "file not found")
     return path
+
+
+def torch_file(path: Path | None, option: str) -> Path | None:
+    """An output checkpoint path: torch's file, so an ONNX name is refused (export makes those)."""
+    if path is not None and Path(path).suffix.lower() == ".onnx":
+        raise ConfigError(
+            None,
+            option,
+            f"writes a torch checkpoint (.pt), not ONNX ({path}); then fleetcal export",
+        )
+    return path

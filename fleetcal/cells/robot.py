@@ -23,6 +23,7 @@ from fleetcal.cells.yaml_source import load_yaml
 N_JOINTS = 6
 BUILTIN_ROBOTS = ("ur5", "irb120")
 PARALLEL_TOL_RAD = np.deg2rad(1.0)
+MIN_RANGE_DEG = 10.0  # a joint's travel: no 6-axis arm has less (radians would be ~6)
 
 
 # Every float is finite (allow_inf_nan=False) and within what a 6-axis arm can be.
@@ -38,8 +39,16 @@ class _JointFile(BaseModel):
     alpha_deg: Angle
     d_m: Length
     offset_deg: Angle = 0.0
-    sign: int = 1
+    sign: int = Field(1, strict=True)
     limits_deg: tuple[Limit, Limit]
+
+    @field_validator("alpha_deg", "offset_deg")
+    @classmethod
+    def _degrees(cls, v: float) -> float:
+        # pi/2 or pi written where 90 or 180 was meant: no real arm twists by 1.57 degrees
+        if v != 0.0 and min(abs(abs(v) - np.pi / 2), abs(abs(v) - np.pi)) < 1e-3:
+            raise ValueError(f"{v:g} looks like radians; the field is in degrees (e.g. 90)")
+        return v
 
     @field_validator("sign")
     @classmethod
@@ -53,6 +62,11 @@ class _JointFile(BaseModel):
     def _limits(cls, v: tuple[float, float]) -> tuple[float, float]:
         if not v[0] < v[1]:
             raise ValueError("limits_deg must be [lower, upper] with lower < upper")
+        if v[1] - v[0] < MIN_RANGE_DEG:
+            raise ValueError(
+                f"limits_deg [{v[0]:g}, {v[1]:g}] span {v[1] - v[0]:.3g} degrees, under "
+                f"{MIN_RANGE_DEG:g}: degrees expected (radians?)"
+            )
         return v
 
 
@@ -84,7 +98,7 @@ class _Workspace(BaseModel):
 
 class _RobotFile(BaseModel):
     model_config = _STRICT
-    name: str = Field(max_length=200)
+    name: str = Field(min_length=1, max_length=200)
     source: str = ""
     joints: list[_JointFile] = Field(max_length=64)
     link_radii_m: list[float] = Field(max_length=64)
@@ -92,7 +106,7 @@ class _RobotFile(BaseModel):
     joint_stiffness_nm_per_rad: list[float] = Field(max_length=64)
     max_effort_nm: Any = None  # rejected below: the twin never limits joint torque
     rated_payload_kg: float = Field(ge=0, le=2000.0)
-    repeatability_mm: float = Field(gt=0, le=100.0)
+    repeatability_mm: float = Field(ge=0.001, le=100.0)  # 1 um: below, metres were written
     tool_point_m: tuple[Length, Length, Length]
     workspace: _Workspace
 
@@ -116,7 +130,8 @@ class _RobotFile(BaseModel):
     # 1e-320 m radii once reached MuJoCo as a ValueError: 1 mm .. 1 m is any real arm
     _radii = field_validator("link_radii_m")(_six_within(1e-3, 1.0))
     _masses = field_validator("link_masses_kg")(_six_within(1e-3, 1e4))
-    _stiff = field_validator("joint_stiffness_nm_per_rad")(_six_within(1.0, 1e10))
+    # N m/rad; real arms' joints are 1e3 - 1e6 (a value of 1 once moved the tool by 0.9 m)
+    _stiff = field_validator("joint_stiffness_nm_per_rad")(_six_within(1e2, 1e10))
 
 
 @dataclass(frozen=True)
@@ -193,13 +208,16 @@ def _builtin(name: str) -> Robot:
 
 
 def load_robot(model: str, relative_to: Path | None = None) -> Robot:
-    """A built-in name (`ur5`, `irb120`) or a path to a robot file."""
+    """A built-in name (`ur5`, `irb120`) or a path to a robot file; a relative path is the
+    scenario's folder's (relative_to) first, the working directory's only where the scenario's
+    folder has no such file (as checkpoints are found)."""
     if model in BUILTIN_ROBOTS:
         return _builtin(model)
     p = Path(model)
     try:
-        if not p.is_absolute() and relative_to is not None and not p.exists():
-            p = relative_to / p
+        if not p.is_absolute() and relative_to is not None:
+            beside = relative_to / p
+            p = beside if beside.exists() or not p.exists() else p
         found = p.exists()
     except OSError as exc:  # e.g. a 1000-character name: "File name too long"
         raise ConfigError(None, "model", f"unusable robot file path: {exc.strerror}") from None

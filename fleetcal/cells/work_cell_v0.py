@@ -186,10 +186,18 @@ class WorkCellEnv(ParallelEnv):
     def step(self, actions: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
             raise RuntimeError("all agents are done; call reset()")
+        unknown = sorted(set(actions) - set(self.possible_agents))
+        if unknown:
+            raise ValueError(
+                f"actions for unknown agent(s) {unknown}; this cell's agents are "
+                f"{self.possible_agents} (robot ids are in infos[agent]['robot_id'])"
+            )
         act = np.zeros((self.cell.n_agents, P_MAX))
         for i, a in enumerate(self.possible_agents):
             if a in actions and actions[a] is not None:
                 act[i] = np.asarray(actions[a], float).reshape(P_MAX)
+                if not np.isfinite(act[i]).all():
+                    raise ValueError(f"actions[{a!r}] is not finite (NaN or inf)")
         obs, rew, term, trunc, infos = self.cell.step(act)
         self._steps += 1
         if self._steps >= self._horizon():

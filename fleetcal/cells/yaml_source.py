@@ -103,7 +103,9 @@ def parse_yaml(text: str, path: Path | None = None) -> YamlDocument:
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = mark.line + 1 if mark is not None else None
-        problem = getattr(exc, "problem", None) or str(exc)
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]  # (one line)
+        if isinstance(exc, yaml.reader.ReaderError):
+            problem += " (binary data, or a file that is not UTF-8 text?)"
         raise ConfigError(path, "", f"YAML syntax error: {problem}", line) from None
     except (ValueError, RecursionError, OverflowError) as exc:  # a value PyYAML cannot build
         raise ConfigError(path, "", f"unreadable value: {type(exc).__name__}: {exc}") from None

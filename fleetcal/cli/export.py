@@ -50,6 +50,11 @@ def _export(args: argparse.Namespace) -> int:
         args.onnx.parent.mkdir(parents=True, exist_ok=True)  # as render and run create theirs
     except OSError as exc:
         raise ConfigError(None, "--onnx", f"cannot create its folder: {exc.strerror}") from None
-    out = export(ckpt, args.onnx)
+    if args.onnx.is_dir():
+        raise ConfigError(None, "--onnx", f"{args.onnx} is a folder; name the .onnx file to write")
+    try:
+        out = export(ckpt, args.onnx)
+    except OSError as exc:
+        raise ConfigError(args.onnx, "--onnx", f"cannot write: {exc.strerror or exc}") from None
     print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB), input '{name}' {shape}")
     return 0

@@ -10,12 +10,15 @@ converges. ``--gif`` also writes every iteration of the episode as an animation 
 from __future__ import annotations
 
 import argparse
+import ctypes.util
+import os
 from pathlib import Path
 
 import numpy as np
 
 from fleetcal.cells.calibration_mdp import P_MAX
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.option_values import at_least
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -32,6 +35,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--gif-width", type=int, default=480, help="animation width in pixels (480)")
     p.add_argument("--fps", type=float, default=4.0, help="animation frames per second (4)")
     p.set_defaults(func=render_command)
+
+
+GL_LIBRARIES = {"egl": "EGL", "osmesa": "OSMesa", "glfw": "glfw"}
+GL_PACKAGES = {"egl": "libegl1", "osmesa": "libosmesa6", "glfw": "libglfw3"}
+
+
+def gl_problem(backend: str) -> str | None:
+    """Why offscreen GL cannot start under MUJOCO_GL=backend (None: it can, as far as the
+    libraries show): checked before any context exists, which leaves tracebacks at exit."""
+    if backend not in GL_LIBRARIES:
+        return f"{backend!r} is not a GL backend; set MUJOCO_GL to egl, osmesa or glfw"
+    if ctypes.util.find_library(GL_LIBRARIES[backend]) is None:
+        return (
+            f"{backend} needs lib{GL_LIBRARIES[backend]}, not found on this machine (Debian: "
+            f"apt-get install {GL_PACKAGES[backend]}); or set MUJOCO_GL to another backend"
+        )
+    return None
 
 
 def _check(args: argparse.Namespace, horizon: int) -> None:
@@ -54,6 +74,10 @@ def gauss_newton_actions(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def render_command(args: argparse.Namespace) -> int:
+    at_least(args.episode, "--episode", 0)
+    why = gl_problem(os.environ.get("MUJOCO_GL", "egl"))  # (render_scene's default)
+    if why is not None:
+        raise ConfigError(None, "MUJOCO_GL", why)
     import imageio.v3 as iio
 
     from fleetcal.cells.render_scene import cell_frame, renderer_for

@@ -42,7 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     from fleetcal.cells.errors import ConfigError
-    from fleetcal.cells.option_values import at_least
+    from fleetcal.cells.option_values import at_least, torch_file
     from fleetcal.policies.training import (
         check_train_config,
         load_train_config,
@@ -54,6 +54,10 @@ def _train(args: argparse.Namespace) -> int:
         if p is not None and not p.is_file():
             raise ConfigError(p, what, "file not found")
     at_least(args.iterations, "--iterations", 0)
+    at_least(args.seed, "--seed", 0)
+    torch_file(args.out, "--out")
+    if args.max_wall_s is not None and not args.max_wall_s > 0:
+        raise ConfigError(None, "--max-wall-s", f"must be > 0 (got {args.max_wall_s:g})")
     cfg = load_train_config(args.config)
     tr = cfg["training"]
     if args.max_wall_s is not None:

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.option_values import torch_file
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -89,14 +90,13 @@ def _train_bank(args: argparse.Namespace) -> int:
 
     for name in ("episodes", "workers", "epochs", "restarts"):
         if getattr(args, name) is not None and getattr(args, name) < 1:
-            raise ConfigError(
-                "<command line>", f"--{name}", f"must be >= 1, got {getattr(args, name)}"
-            )
+            raise ConfigError(None, f"--{name}", f"must be >= 1, got {getattr(args, name)}")
     if args.seed < 0:
-        raise ConfigError("<command line>", "--seed", f"must be >= 0, got {args.seed}")
+        raise ConfigError(None, "--seed", f"must be >= 0, got {args.seed}")
+    torch_file(args.out, "--out")
     objective = args.objective or ("blend" if args.memory == "gru" else "expected")
     if objective == "blend" and args.memory != "gru":
-        raise ConfigError("<command line>", "--objective", "blend needs --memory gru")
+        raise ConfigError(None, "--objective", "blend needs --memory gru")
     cfg = SelectorConfig(
         episodes=args.episodes,
         memory=args.memory,

@@ -97,6 +97,8 @@ def _check_range(key: str, value: Any, default: Any) -> None:
             raise ValueError(f"regimes: {key} expected an integer, got {value!r}")
     elif not _is_number(value):
         raise ValueError(f"regimes: {key} expected a number, got {value!r}")
+    elif key.startswith("p_") and not 0.0 <= value <= 1.0:
+        raise ValueError(f"regimes: {key} is a probability, expected 0 to 1, got {value!r}")
 
 
 def regime_dict(n_arms: int, episode: int, r: RegimeRanges = RegimeRanges()) -> dict[str, Any]:

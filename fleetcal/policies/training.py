@@ -47,6 +47,7 @@ from fleetcal.policies.policy_checkpoint import NumpyActor, git_commit, load_act
 from fleetcal.policies.regimes import RegimeRanges, RegimeWorld
 from fleetcal.policies.rsl_rl_adapter import CalibrationVecEnv
 from fleetcal.policies.steering_actor import linear_layers
+from fleetcal.policies.train_config_check import check_train_config
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_CONFIG = HERE / "train_config.yaml"
@@ -126,6 +127,29 @@ def freeze_normaliser(model: Any, mean: torch.Tensor, std: torch.Tensor) -> None
     norm.until = 0  # EmpiricalNormalization.update returns once count >= until
 
 
+def resume_from(runner: OnPolicyRunner, path: Path) -> None:
+    """Load an rsl-rl model_*.pt into the runner and keep the actor's normaliser frozen, as
+    the run that wrote it had it (the freeze is not part of the saved state); a file that
+    is no such checkpoint, or one of another network, is a ConfigError naming it."""
+    try:
+        saved = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # any unreadable file is the same user error
+        raise ConfigError(path, "--resume", f"not a torch checkpoint ({exc})") from None
+    if not isinstance(saved, dict) or "actor_state_dict" not in saved:
+        why = "not an rsl-rl model_*.pt (an exported policy cannot resume; use a model_*.pt"
+        raise ConfigError(path, "--resume", why + " from the run's log dir)")
+    try:
+        runner.load(str(path))
+    except RuntimeError as exc:
+        first = str(exc).splitlines()[0][:160].rstrip(":")
+        why = f"its networks do not match this config's (--actor, --estimator?): {first}"
+        raise ConfigError(path, "--resume", why) from None
+    runner.current_learning_iteration += 1
+    norm = getattr(runner.alg.actor, "obs_normalizer", None)
+    if norm is not None and hasattr(norm, "until"):
+        norm.until = 0  # EmpiricalNormalization.update returns once count >= until
+
+
 def baseline_rollout(env: CalibrationVecEnv, steps: int) -> tuple[torch.Tensor, float]:
     """Zero-action (default EKF) rollout: policy observations (T * R, obs) and mean return."""
     obs = [env.get_observations()["policy"]]
@@ -166,23 +190,6 @@ def make_env(cfg: dict[str, Any], seed: int) -> CalibrationVecEnv:
         estimator=str(tr.get("estimator", "ekf")),
         max_episode_length=int(RegimeRanges.from_dict(cfg.get("regimes")).horizon[1]),
     )
-
-
-def check_train_config(cfg: dict[str, Any]) -> None:
-    """Raise ValueError naming the field for a bad regime range, warm start or estimator,
-    before any world is built."""
-    RegimeRanges.from_dict(cfg.get("regimes"))
-    tr = cfg["training"]
-    estimator = str(tr.get("estimator", "ekf"))
-    if estimator not in ESTIMATORS:
-        raise ValueError(f"training.estimator: {estimator!r}, expected one of {tuple(ESTIMATORS)}")
-    if tr.get("imitation") is not None:
-        forget_imitation.ImitationConfig.from_dict(tr["imitation"])
-    if tr.get("branching") is not None:
-        forget_branching.BranchConfig.from_dict(tr["branching"])
-    unknown = sorted(set(tr.get("explore") or []) - set(ACTION_NAMES))
-    if unknown:
-        raise ValueError(f"training.explore: unknown knob(s) {unknown}; expected {ACTION_NAMES}")
 
 
 FROZEN_STD = 1e-6  # rsl-rl's smallest std: a frozen knob's samples are its mean, 0
@@ -317,8 +324,7 @@ def train(
     runner.alg.update = timed_update  # type: ignore[method-assign]
     result = TrainResult(out_path, log_path, 0.0, iterations)
     if resume:
-        runner.load(str(resume))
-        runner.current_learning_iteration += 1
+        resume_from(runner, Path(resume))
         log(f"resumed from {resume} at iteration {runner.current_learning_iteration}")
     else:
         obs, result.baseline_return = baseline_rollout(env, int(tr.get("baseline_steps", 40)))
@@ -392,7 +398,8 @@ def train(
         row["learning_rate"] = float(runner.alg.learning_rate)
         result.history.append(row)
         log(
-            f"ppo {runner.current_learning_iteration}/{iterations}: return {ret:.3f}, final "
+            f"ppo {done_its}/{iterations} (iteration {runner.current_learning_iteration}): "
+            f"return {ret:.3f}, final "
             f"E_rms {e_fin:.3f} mm, {len(fin)} episodes, collect "
             f"{row['collect_samples_per_s']:.0f} samples/s, update "
             f"{row['update_samples_per_s']:.0f} samples/s, lr {row['learning_rate']:.1e}"

@@ -78,3 +78,50 @@ def test_missing_robot_file():
     with pytest.raises(ConfigError) as e:
         load_robot("no/such/arm.yaml")
     assert "not found" in str(e.value)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field", "says"),
+    [
+        (
+            "alpha_deg: -90, d_m: 0.33",
+            "alpha_deg: -1.5708, d_m: 0.33",
+            "joints.0.alpha_deg",
+            "radians",
+        ),
+        ("limits_deg: [-170, 170]", "limits_deg: [-2.97, 2.97]", "joints.0.limits_deg", "radians"),
+        ("repeatability_mm: 0.03", "repeatability_mm: 0.00003", "repeatability_mm", "0.001"),
+        (
+            "sign: 1, limits_deg: [-170, 170]",
+            "sign: true, limits_deg: [-170, 170]",
+            "joints.0.sign",
+            "integer",
+        ),
+        ("name: example_arm", "name: ''", "name", "at least 1"),
+    ],
+)
+def test_unit_slips_are_refused(tmp_path, old, new, field, says):
+    assert old in EXAMPLE.read_text()
+    with pytest.raises(ConfigError) as e:
+        load_robot_file(_broken(tmp_path, old, new))
+    assert e.value.field == field and says in e.value.message
+
+
+def test_a_stiffness_of_one_is_refused(tmp_path):
+    text = EXAMPLE.read_text()
+    line = next(ln for ln in text.splitlines() if ln.startswith("joint_stiffness_nm_per_rad"))
+    p = _broken(tmp_path, line, "joint_stiffness_nm_per_rad: [1, 1, 1, 1, 1, 1]")
+    with pytest.raises(ConfigError) as e:
+        load_robot_file(p)
+    assert e.value.field == "joint_stiffness_nm_per_rad" and "[100, 1e+10]" in e.value.message
+
+
+def test_a_relative_robot_path_is_the_scenario_folders_first(tmp_path, monkeypatch):
+    (tmp_path / "cell").mkdir()
+    (tmp_path / "cwd").mkdir()
+    (tmp_path / "cell" / "arm.yaml").write_text(EXAMPLE.read_text())
+    other = EXAMPLE.read_text().replace("name: example_arm", "name: wrong_arm_from_cwd")
+    (tmp_path / "cwd" / "arm.yaml").write_text(other)
+    monkeypatch.chdir(tmp_path / "cwd")
+    assert load_robot("arm.yaml", tmp_path / "cell").name == "example_arm"
+    assert load_robot("arm.yaml", tmp_path / "elsewhere").name == "wrong_arm_from_cwd"

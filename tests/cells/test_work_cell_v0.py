@@ -70,3 +70,15 @@ def test_registered_with_pettingzoo() -> None:
     assert isinstance(par, work_cell_v0.WorkCellEnv)
     aec = pettingzoo.make("aec", work_cell_v0.ENV_ID, scenario=_loaded("quickstart_1"))
     assert isinstance(aec, pettingzoo.AECEnv)
+
+
+def test_bad_actions_are_refused_and_leave_the_episode_as_it_was() -> None:
+    env = work_cell_v0.parallel_env(_loaded("quickstart_1"))
+    env.reset(seed=0)
+    agent = env.possible_agents[0]
+    with pytest.raises(ValueError, match="is not finite"):
+        env.step({agent: np.full(P_MAX, np.nan)})
+    with pytest.raises(ValueError, match=r"unknown agent\(s\) \['r0'\]"):
+        env.step({"r0": np.zeros(P_MAX)})
+    _, rew, *_ = env.step({agent: np.zeros(P_MAX)})
+    assert np.isfinite(rew[agent])

@@ -252,3 +252,35 @@ def test_coordinator_config_errors_are_one_line(tmp_path):
 def test_export_needs_an_onnx_suffix(tmp_path):
     err = _fail("export", "--onnx", str(tmp_path / "policy.txt"))
     assert "--onnx: must end in .onnx" in err
+
+
+def test_export_refuses_a_folder_for_its_file(tmp_path):
+    (tmp_path / "d.onnx").mkdir()
+    err = _fail("export", "--onnx", str(tmp_path / "d.onnx"))
+    assert "is a folder; name the .onnx file" in err
+
+
+@pytest.mark.parametrize(
+    ("flags", "expected"),
+    [
+        (["--seed", "-1"], "--seed: must be >= 0"),
+        (["--max-wall-s", "-1"], "--max-wall-s: must be > 0"),
+    ],
+)
+def test_train_refuses_impossible_values(flags, expected):
+    assert expected in _fail("train", *flags)
+
+
+def test_train_refuses_a_guard_that_would_never_advance(tmp_path):
+    shipped = Path(__file__).resolve().parents[2] / "fleetcal" / "policies" / "train_config.yaml"
+    text = shipped.read_text().replace("guard_every: 10", "guard_every: 0")
+    (tmp_path / "t.yaml").write_text(text)
+    err = _fail("train", "--config", str(tmp_path / "t.yaml"), timeout=60)
+    assert "t.yaml: training.guard_every: expected an integer >= 1, got 0" in err
+
+
+def test_render_refuses_a_negative_episode_and_an_unknown_gl_backend(tmp_path, monkeypatch):
+    assert "--episode: must be >= 0" in _fail("render", "quickstart", "--episode", "-1")
+    monkeypatch.setenv("MUJOCO_GL", "vulkan")
+    err = _fail("render", "quickstart", "--out", str(tmp_path / "x.png"))
+    assert "'vulkan' is not a GL backend; set MUJOCO_GL to egl, osmesa or glfw" in err

@@ -11,6 +11,7 @@ import pytest
 import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from fleetcal.cells.errors import ConfigError
 from fleetcal.policies.policy_checkpoint import load_actor
 from fleetcal.policies.training import check_train_config, load_train_config, train
 
@@ -46,7 +47,13 @@ def test_logs_checkpoints_and_resume(tmp_path: Path) -> None:
     last = max((tmp_path / "run").glob("model_[0-9]*.pt"), key=lambda p: int(p.stem[6:]))
     res2 = train(tiny(), log_dir=tmp_path / "resumed", resume=last, log=lambda s: None)
     saved = torch.load(res2.log_dir / "model_good.pt", weights_only=False)
-    assert saved["iter"] > torch.load(last, weights_only=False)["iter"]
+    before = torch.load(last, weights_only=False)
+    assert saved["iter"] > before["iter"]
+    # The actor's normaliser stays frozen through a resumed run, as in the run it came from.
+    for key in ("obs_normalizer._mean", "obs_normalizer._std", "obs_normalizer.count"):
+        assert torch.equal(saved["actor_state_dict"][key], before["actor_state_dict"][key]), key
+    with pytest.raises(ConfigError, match="not an rsl-rl model_"):
+        train(tiny(), log_dir=tmp_path / "wrong", resume=res.checkpoint, log=lambda s: None)
 
 
 def test_divergence_guard_rolls_back_an_absurd_learning_rate(tmp_path: Path) -> None:

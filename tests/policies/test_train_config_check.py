@@ -1,0 +1,57 @@
+"""A training config's every field is checked before any world is built: a value the
+trainer would misread (or loop on) is one ValueError naming the field."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from fleetcal.cells.calibration_mdp import RewardConfig
+from fleetcal.policies.train_config_check import check_train_config
+from fleetcal.policies.training import load_train_config
+
+
+def _with(section: str, **values) -> dict:
+    cfg = copy.deepcopy(load_train_config())
+    target = cfg
+    for part in section.split("."):
+        target = target.setdefault(part, {})
+    target.update(values)
+    return cfg
+
+
+def test_the_shipped_config_passes() -> None:
+    check_train_config(load_train_config())
+
+
+@pytest.mark.parametrize(
+    ("section", "values", "message"),
+    [
+        ("training", {"guard_every": 0}, "training.guard_every: expected an integer >= 1, got 0"),
+        ("training", {"iterations": "ten"}, "training.iterations: expected an integer >= 0"),
+        ("training", {"episode_offset": -5}, "training.episode_offset: expected an integer >= 0"),
+        ("training", {"seed": 2**40}, "training.seed: expected at most"),
+        ("training", {"max_wall_s": -1}, "training.max_wall_s: expected a number > 0"),
+        ("training", {"neighbours": "yes"}, "training.neighbours: expected true or false"),
+        ("training", {"arms_per_cell": []}, "training.arms_per_cell: expected a non-empty list"),
+        ("training", {"arms_per_cell": [0]}, "training.arms_per_cell: expected a non-empty list"),
+        ("training", {"iteration": 5}, "training: unknown key(s) ['iteration']"),
+        ("reward", {"kind": "dense"}, "reward.kind: 'dense', expected one of"),
+        ("reward", {"action_cots": 1.0}, "reward: unknown key(s) ['action_cots']"),
+        ("reward", {"action_cost": -1.0}, "reward.action_cost: expected a number >= 0"),
+        ("runner", {"num_steps_per_env": 0}, "runner.num_steps_per_env: expected an integer >= 1"),
+        ("runner.algorithm", {"learning_rate": -1}, "runner.algorithm.learning_rate: expected"),
+        ("runner.algorithm", {"clip_parm": 0.2}, "(did you mean 'clip_param'?)"),
+        ("regimes", {"p_fault": 3.0}, "regimes: p_fault is a probability, expected 0 to 1"),
+    ],
+)
+def test_a_misread_value_names_its_field(section: str, values: dict, message: str) -> None:
+    with pytest.raises(ValueError) as exc:
+        check_train_config(_with(section, **values))
+    assert message in str(exc.value)
+
+
+def test_a_reward_kind_the_functions_do_not_know_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"reward\.kind: 'dense'"):
+        RewardConfig(kind="dense")
