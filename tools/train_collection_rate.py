@@ -51,7 +51,8 @@ def measure(iterations: int, cells: int | None) -> dict:
     else:
         cfg = training.load_train_config(None)
         if cells is not None and cells != len(cfg["training"]["arms_per_cell"]):
-            raise SystemExit("--cells: today's trainer takes its cells from the config")
+            n = len(cfg["training"]["arms_per_cell"])
+            raise SystemExit(f"--cells: today's trainer takes its cells from the config ({n})")
         training.train(cfg, iterations, tmp / "policy.pt", tmp / "logs", 0, None, log=quiet)
     collect, update = sum(r[0] for r in rows), sum(r[1] for r in rows)
     samples = sum(r[2] for r in rows)
@@ -66,7 +67,12 @@ def measure(iterations: int, cells: int | None) -> dict:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--iterations", type=int, default=4, help="PPO iterations (default 4)")
-    p.add_argument("--cells", type=int, help="cells (the old trainer's --cells)")
+    p.add_argument(
+        "--cells",
+        type=int,
+        help="cells, for the old trainer only (today's takes them from its config; there, "
+        "only the config's own count is accepted)",
+    )
     a = p.parse_args()
     print(json.dumps(measure(a.iterations, a.cells)))
 

@@ -256,9 +256,13 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--out", type=Path, default=Path("runs/bench"), help="folder for JSON and PNG (runs/bench)"
     )
-    p.add_argument("--steps", type=int, default=100, help="timed steps per count and mode")
-    p.add_argument("--warmup", type=int, default=30, help="untimed steps first")
-    p.add_argument("--episodes", type=int, default=5, help="timed episodes per count and mode")
+    p.add_argument(
+        "--steps", type=int, default=100, help="timed steps per count and mode (default 100)"
+    )
+    p.add_argument("--warmup", type=int, default=30, help="untimed steps first (default 30)")
+    p.add_argument(
+        "--episodes", type=int, default=5, help="timed episodes per count and mode (default 5)"
+    )
     p.add_argument("--no-pettingzoo", action="store_true", help="skip performance_benchmark")
 
 

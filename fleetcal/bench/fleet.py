@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import signal
@@ -105,7 +106,9 @@ def run_size(
     # crossings: ~20 per second fleet-wide, at most one per robot, round-robin over cells
     warm = 2.0 + n / 2000.0
     order = [ids[i] for i in range(cell_size) for ids in cells.values() if i < len(ids)]
-    n_cross = min(n, int(20 * (duration_s - 1.0)))
+    # ... and at most one a second per cell: k_per_cell 2 and 0.5 s calibrations never queue
+    # them, so the latency measured is the coordinator's, not a wait for a free slot.
+    n_cross = min(n, int(20 * (duration_s - 1.0)), n_cells * max(1, int(duration_s - 1.5)))
     cross = {
         r: 1.0 + warm + i * (duration_s - 1.5) / max(n_cross, 1)
         for i, r in enumerate(order[:n_cross])
@@ -175,10 +178,14 @@ def run_size(
             )
         time.sleep(0.5 + warm)
         c0, t0 = cp.cpu_times(), time.monotonic()
-        s0 = _status(endpoint, site)["counters"].get("records_ingested", 0)
+        snap0 = _status(endpoint, site)
         time.sleep(max(0.0, duration_s - 1.0))
         c1, t1 = cp.cpu_times(), time.monotonic()
-        s1 = _status(endpoint, site)["counters"].get("records_ingested", 0)
+        snap1 = _status(endpoint, site)
+        # The snapshot's own time: it is refreshed every 0.5 s, so the query's time would
+        # credit up to half a second of records to the wrong side of the window.
+        s0, s1 = (s["counters"].get("records_ingested", 0) for s in (snap0, snap1))
+        window_s = float(snap1["t"]) - float(snap0["t"])  # 0: one snapshot seen twice
         for s in sims:
             s.wait(120)
         time.sleep(1.2)  # let the queue drain and the snapshot refresh
@@ -195,14 +202,17 @@ def run_size(
     c = st["counters"]
     ingested = c.get("records_ingested", 0)
     lat = np.array([x for r in res for x in r["latencies_s"]])
+    # A robot publishes at t = 0, 1/rate, ... while t < warm + duration: ceil(that x rate)
+    # ticks, each standing for one period (dividing by warm + duration counted one too many).
     ticks = (warm + duration_s) * rate_hz
+    span_s = math.ceil(ticks - 1e-9) / rate_hz
     late = max(r["ticks_late"] for r in res) / ticks if res else 0.0
     row = {
         "robots": n,
         "cells": n_cells,
         "offered_per_s": n * rate_hz,
-        "ingested_per_s": ingested / (warm + duration_s),
-        "window_per_s": (s1 - s0) / (t1 - t0),
+        "ingested_per_s": ingested / span_s,
+        "window_per_s": (s1 - s0) / window_s if window_s > 0 else None,
         "published": published,
         "ingested": ingested,
         "lost": published - ingested,

@@ -177,14 +177,14 @@ def main_from_args(args: argparse.Namespace) -> int:
         ),
     }
     for case, v in report["decision"].items():
-        print(f"decision {case:<20} p50 {v['p50_us']:8.2f} us/robot  p99 {v['p99_us']:8.2f}")
+        print(f"decision {case:<20} p50 {v['p50_us']:8.2f} us/robot  p99 {v['p99_us']:8.2f} us")
     u = report["update_batch1"]
     print(
         f"full update (EKF + policy), batch 1: p50 {u['p50_us'] / 1e3:.3f} ms, "
         f"p99 {u['p99_us'] / 1e3:.3f} ms"
     )
     for case, v in report["selector_decision"].items():
-        print(f"selector {case:<20} p50 {v['p50_us']:8.2f} us/robot  p99 {v['p99_us']:8.2f}")
+        print(f"selector {case:<20} p50 {v['p50_us']:8.2f} us/robot  p99 {v['p99_us']:8.2f} us")
     for name, v in report["bank_update_batch1"].items():
         print(
             f"full update ({name}), batch 1: p50 {v['p50_us'] / 1e3:.3f} ms, "
@@ -197,5 +197,8 @@ def main_from_args(args: argparse.Namespace) -> int:
             f"{r['sequential_agent_steps_per_s']:7.0f}"
         )
     (args.out / "bench_policy.json").write_text(json.dumps(report, indent=1))
-    print(f"wrote {args.out / 'bench_policy.json'}")
+    print(
+        f"wrote {args.out / 'bench_policy.json'} (and the ONNX files it timed, "
+        f"{onnx_path.name} and bank_selector.onnx)"
+    )
     return 0

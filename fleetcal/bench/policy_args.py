@@ -17,10 +17,12 @@ def add_bench_policy(bench_subparsers: argparse._SubParsersAction) -> None:
     p = bench_subparsers.add_parser("policy", help="learned calibrator latency and env speed")
     p.add_argument("--checkpoint", type=Path, help="policy file (default: the shipped one)")
     p.add_argument("--selector", type=Path, help="bank selector file (default: the shipped one)")
-    p.add_argument("--reps", type=int, default=2000, help="timed decisions per case")
-    p.add_argument("--updates", type=int, default=200, help="timed full updates")
-    p.add_argument("--cells", default="1,4,16", help="env throughput: comma-separated K")
-    p.add_argument("--env-steps", type=int, default=60, help="env steps per K")
+    p.add_argument("--reps", type=int, default=2000, help="timed decisions per case (default 2000)")
+    p.add_argument("--updates", type=int, default=200, help="timed full updates (default 200)")
+    p.add_argument(
+        "--cells", default="1,4,16", help="env throughput: comma-separated K (default 1,4,16)"
+    )
+    p.add_argument("--env-steps", type=int, default=60, help="env steps per K (default 60)")
     p.add_argument(
         "--out", type=Path, default=Path("runs/bench_policy"), metavar="DIR", help="%(default)s"
     )

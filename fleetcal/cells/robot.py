@@ -24,6 +24,7 @@ N_JOINTS = 6
 BUILTIN_ROBOTS = ("ur5", "irb120")
 PARALLEL_TOL_RAD = np.deg2rad(1.0)
 MIN_RANGE_DEG = 10.0  # a joint's travel: no 6-axis arm has less (radians would be ~6)
+RADIAN_LIMIT_DEG = 2.0 * np.pi + 0.01  # no arm's six joints all stop within +-6.3 degrees
 
 
 # Every float is finite (allow_inf_nan=False) and within what a 6-axis arm can be.
@@ -115,6 +116,12 @@ class _RobotFile(BaseModel):
     def _joints(cls, v: list[_JointFile]) -> list[_JointFile]:
         if len(v) != N_JOINTS:
             raise ValueError(f"expected {N_JOINTS} joints (6-axis serial arm), got {len(v)}")
+        widest = max(max(abs(lo), abs(hi)) for lo, hi in (j.limits_deg for j in v))
+        if widest <= RADIAN_LIMIT_DEG:  # +-6.2832 on every joint: 2 pi written for 360
+            raise ValueError(
+                f"every joint's limits_deg lie within +-{widest:g}: degrees expected "
+                "(these look like radians)"
+            )
         return v
 
     @field_validator("max_effort_nm")

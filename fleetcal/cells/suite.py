@@ -48,9 +48,24 @@ def load(
     task_kwargs: dict[str, Any] | None = None,
     environment_kwargs: dict[str, Any] | None = None,
 ) -> CalibrationTask:
-    """The (robot, task) environment. task_kwargs: ``episode`` (the first reset's episode);
-    environment_kwargs: ``time_limit`` (iterations, at most the scenario's)."""
+    """The (robot, task) environment. task_kwargs: ``episode`` (the first reset's episode;
+    ``random``, dm_control's seed argument, means the same); environment_kwargs:
+    ``time_limit`` (iterations, at most the scenario's). Other keys are refused by name."""
     tk, ek = dict(task_kwargs or {}), dict(environment_kwargs or {})
+    if "random" in tk:
+        if "episode" in tk:
+            raise ValueError("task_kwargs: give 'episode' or 'random', not both")
+        seed = tk.pop("random")
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+            raise ValueError(f"task_kwargs['random']: a seed, an integer >= 0, got {seed!r}")
+        tk["episode"] = seed
+    for kwargs, name, known in (
+        (tk, "task_kwargs", {"episode"}),
+        (ek, "environment_kwargs", {"time_limit"}),
+    ):
+        unknown = sorted(set(kwargs) - known)
+        if unknown:
+            raise ValueError(f"{name}: unknown key(s) {unknown}; valid: {sorted(known)}")
     return CalibrationTask(scenario_path(robot, task), time_limit=ek.pop("time_limit", None), **tk)
 
 

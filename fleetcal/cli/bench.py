@@ -50,13 +50,18 @@ def add_bench_fleet(bench_subparsers: argparse._SubParsersAction) -> None:
         "--out",
         default="runs/bench",
         metavar="DIR",
-        help="output folder for JSON and PNG (default runs/bench)",
+        help="output folder: bench_fleet.json and .png, or bench_fleet_shards.json with "
+        "--shards (default runs/bench)",
     )
-    p.add_argument("--rate-hz", type=float, default=10.0, help="telemetry rate per robot")
-    p.add_argument("--duration-s", type=float, default=10.0, help="measured time per size")
-    p.add_argument("--cell-size", type=int, default=10, help="robots per cell")
+    p.add_argument(
+        "--rate-hz", type=float, default=10.0, help="telemetry rate per robot, Hz (default 10)"
+    )
+    p.add_argument(
+        "--duration-s", type=float, default=10.0, help="measured seconds per size (default 10)"
+    )
+    p.add_argument("--cell-size", type=int, default=10, help="robots per cell (default 10)")
     p.add_argument("--no-batch", action="store_true", help="one sample per record")
-    p.add_argument("--procs", type=int, default=2, help="robot simulator processes")
+    p.add_argument("--procs", type=int, default=2, help="robot simulator processes (default 2)")
     p.add_argument(
         "--shards",
         metavar="LIST",
@@ -64,7 +69,11 @@ def add_bench_fleet(bench_subparsers: argparse._SubParsersAction) -> None:
         "process behind the routers (default: one coordinator, no router)",
     )
     p.add_argument(
-        "--routers", type=int, default=1, metavar="M", help="zenoh routers with --shards"
+        "--routers",
+        type=int,
+        default=1,
+        metavar="M",
+        help="zenoh routers with --shards (default 1)",
     )
     p.set_defaults(func=_run_fleet)
 

@@ -31,6 +31,7 @@ SCALARS: dict[str, tuple[str, float | None]] = {
 }
 TRAINING_KEYS = {*SCALARS, "arms_per_cell", "estimator", "imitation", "branching", "explore"}
 MAX_SEED = 2**32 - 1
+RUNNER_SUPPLIED = {"self", "actor", "critic", "storage", "device", "multi_gpu_cfg"}
 
 
 def check_train_config(cfg: dict[str, Any]) -> None:
@@ -118,6 +119,9 @@ def _check_runner(runner: dict[str, Any]) -> None:
         _scalar("runner.algorithm.learning_rate", lr, "positive", None)
     params = _init_parameters(str(algo["class_name"]))
     if params is not None:
+        # rsl-rl passes the networks, storage, device and multi-GPU config itself, and takes
+        # share_cnn_encoders out of the section before it calls the class
+        params = (params - RUNNER_SUPPLIED) | {"share_cnn_encoders"}
         unknown = sorted(set(algo) - {"class_name"} - params)
         if unknown:
             near = difflib.get_close_matches(unknown[0], sorted(params), n=1)

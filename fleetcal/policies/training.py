@@ -140,9 +140,9 @@ def resume_from(runner: OnPolicyRunner, path: Path) -> None:
         raise ConfigError(path, "--resume", why + " from the run's log dir)")
     try:
         runner.load(str(path))
-    except RuntimeError as exc:
+    except (RuntimeError, KeyError, ValueError) as exc:  # networks, missing parts, optimizer
         first = str(exc).splitlines()[0][:160].rstrip(":")
-        why = f"its networks do not match this config's (--actor, --estimator?): {first}"
+        why = f"does not match this config's networks (--actor, --estimator?): {first}"
         raise ConfigError(path, "--resume", why) from None
     runner.current_learning_iteration += 1
     norm = getattr(runner.alg.actor, "obs_normalizer", None)

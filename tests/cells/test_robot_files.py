@@ -107,6 +107,17 @@ def test_unit_slips_are_refused(tmp_path, old, new, field, says):
     assert e.value.field == field and says in e.value.message
 
 
+def test_limits_in_radians_on_every_joint_are_refused(tmp_path):
+    text = EXAMPLE.read_text()
+    for lim in ("[-170, 170]", "[-120, 120]", "[-150, 80]", "[-180, 180]", "[-360, 360]"):
+        text = text.replace(f"limits_deg: {lim}", "limits_deg: [-6.2832, 6.2832]")
+    p = tmp_path / "rad_limits.yaml"
+    p.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        load_robot_file(p)
+    assert e.value.field == "joints" and "look like radians" in e.value.message
+
+
 def test_a_stiffness_of_one_is_refused(tmp_path):
     text = EXAMPLE.read_text()
     line = next(ln for ln in text.splitlines() if ln.startswith("joint_stiffness_nm_per_rad"))

@@ -37,3 +37,13 @@ def test_time_limit_is_a_truncation_and_physics_renders():
     assert isinstance(env.physics, Physics)
     pixels = env.physics.render(120, 160, camera_id="overview")
     assert pixels.shape == (120, 160, 3) and pixels.std() > 5
+
+
+def test_dm_controls_random_seeds_the_episode_and_unknown_kwargs_are_refused() -> None:
+    a = suite.load("ur5", "static_point", task_kwargs={"random": 3}).reset().observation
+    b = suite.load("ur5", "static_point", task_kwargs={"episode": 3}).reset().observation
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    with pytest.raises(ValueError, match=r"task_kwargs: unknown key\(s\) \['seed'\]"):
+        suite.load("ur5", "static_point", task_kwargs={"seed": 1})
+    with pytest.raises(ValueError, match=r"environment_kwargs: unknown key\(s\)"):
+        suite.load("ur5", "static_point", environment_kwargs={"flat_observation": True})

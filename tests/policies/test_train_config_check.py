@@ -23,6 +23,7 @@ def _with(section: str, **values) -> dict:
 
 def test_the_shipped_config_passes() -> None:
     check_train_config(load_train_config())
+    check_train_config(_with("runner.algorithm", share_cnn_encoders=False))  # rsl-rl's own key
 
 
 @pytest.mark.parametrize(
@@ -43,6 +44,7 @@ def test_the_shipped_config_passes() -> None:
         ("runner", {"num_steps_per_env": 0}, "runner.num_steps_per_env: expected an integer >= 1"),
         ("runner.algorithm", {"learning_rate": -1}, "runner.algorithm.learning_rate: expected"),
         ("runner.algorithm", {"clip_parm": 0.2}, "(did you mean 'clip_param'?)"),
+        ("runner.algorithm", {"storage": None}, "unknown key(s) ['storage']"),
         ("regimes", {"p_fault": 3.0}, "regimes: p_fault is a probability, expected 0 to 1"),
     ],
 )
