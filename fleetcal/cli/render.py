@@ -20,6 +20,8 @@ from fleetcal.cells.calibration_mdp import P_MAX
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.option_values import at_least
 
+GIF_WIDTH, FPS = 480, 4.0  # the animation's defaults
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("render", help="render a picture (and an animation) of a cell")
@@ -32,8 +34,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--width", type=int, default=960, help="still width in pixels (960)")
     p.add_argument("--height", type=int, default=640, help="still height in pixels (640)")
     p.add_argument("--gif", type=Path, default=None, help="also write the episode as a GIF")
-    p.add_argument("--gif-width", type=int, default=480, help="animation width in pixels (480)")
-    p.add_argument("--fps", type=float, default=4.0, help="animation frames per second (4)")
+    p.add_argument(
+        "--gif-width", type=int, help=f"animation width in pixels, with --gif ({GIF_WIDTH})"
+    )
+    p.add_argument("--fps", type=float, help=f"animation frames per second, with --gif ({FPS:g})")
     p.set_defaults(func=render_command)
 
 
@@ -55,6 +59,11 @@ def gl_problem(backend: str) -> str | None:
 
 
 def _check(args: argparse.Namespace, horizon: int) -> None:
+    for name in ("gif_width", "fps"):
+        if getattr(args, name) is not None and args.gif is None:
+            raise ConfigError(None, f"--{name.replace('_', '-')}", "applies to --gif only")
+    args.gif_width = GIF_WIDTH if args.gif_width is None else args.gif_width
+    args.fps = FPS if args.fps is None else args.fps
     if not 0 <= args.iteration <= horizon:
         raise ConfigError(None, "--iteration", f"must be in 0..{horizon} (got {args.iteration})")
     if args.out.suffix.lower() != ".png":
