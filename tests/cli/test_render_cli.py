@@ -54,6 +54,8 @@ def test_still_and_gif(tmp_path, capsys):
         (["--iteration", "99"], "--iteration"),
         (["--out", "x.jpg"], "--out"),
         (["--width", "3"], "--width"),
+        (["--fps", "2"], "--fps"),
+        (["--gif-width", "200"], "--gif-width"),
     ],
 )
 def test_bad_options_exit_2(tmp_path, capsys, args, field):
