@@ -30,6 +30,7 @@ def _run_coordinator(args: argparse.Namespace) -> int:
     from fleetcal.cells.yaml_source import load_yaml
     from fleetcal.fleet.config import CoordinatorConfig
     from fleetcal.fleet.daemon import serve
+    from fleetcal.fleet.store import JournalError
 
     for option, values in (("--listen", args.listen), ("--connect", args.connect)):
         for value in values or ():
@@ -60,6 +61,8 @@ def _run_coordinator(args: argparse.Namespace) -> int:
         _check_http_port(cfg.http_port, ConfigError)
     try:
         return serve(cfg)
+    except JournalError as exc:  # locked by another coordinator, or not a journal: untouched
+        raise ConfigError(None, "--db", f"{exc.path}: {exc.message}") from None
     except Exception as exc:
         # zenoh raises its own ZError (this layer never imports zenoh): a listen endpoint taken
         # by another process, or one that cannot be bound at all
@@ -76,9 +79,12 @@ def _run_coordinator(args: argparse.Namespace) -> int:
 
 
 def _check_http_port(port: int, error: type) -> None:
+    """Bind as the status server will (SO_REUSEADDR): a port left in TIME-WAIT by the last run's
+    connections is free, one with a live listener is not."""
     import socket
 
     with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind(("127.0.0.1", port))
         except OSError as exc:

@@ -152,6 +152,28 @@ def _dumps(obj: dict) -> bytes:
 
 
 _NUMERIC = tuple((name, lo, hi) for name, (lo, hi) in RANGES.items())
+#: a record's fields: each is validated to a bounded size, far below MAX_RECORD_BYTES
+_FIELDS = frozenset(
+    {*RANGES, "schema", "cell", "robot_id", "seq", "state", "sent_at"}
+    | {"last_cmd_id", "last_cmd_status"}
+)
+
+
+def _check_record_size(r: dict) -> None:
+    """A record inside a batch obeys the single record's size limit. Only extra fields can
+    make it large, so only a record carrying some is measured (the hot path stays cheap);
+    ``schema``, the one schema field not validated elsewhere, must be the record's own."""
+    schema = r.get("schema")
+    if schema is not None and schema != SCHEMA_TELEMETRY:
+        raise CodecError("schema", f"record inside a batch is not {SCHEMA_TELEMETRY}")
+    if r.keys() <= _FIELDS:
+        return
+    try:
+        size = len(json.dumps(r, separators=(",", ":")))
+    except (TypeError, ValueError, RecursionError):
+        raise CodecError("malformed", "record cannot be measured") from None
+    if size > MAX_RECORD_BYTES:
+        raise CodecError("oversized", f"record of {size} > {MAX_RECORD_BYTES} bytes in a batch")
 
 
 def _numbers(obj: dict) -> list[float]:
@@ -276,6 +298,7 @@ def decode_batch(data: bytes | str, key_cell: str) -> BatchResult:
                 raise CodecError("malformed", "record is not an object")
             if r.get("cell", key_cell) != key_cell:
                 raise CodecError("identity", "record of another cell inside a batch")
+            _check_record_size(r)
             out.records.append(_record_from(r, key_cell))
         except CodecError as exc:
             out.rejected[exc.reason] = out.rejected.get(exc.reason, 0) + 1

@@ -85,11 +85,19 @@ class TlsSettings(_Strict):
 class AdmissionSettings(_Strict):
     """Which robot ids get a place in the registry (and the journal). With a declared
     ``fleet`` only those ids, each in its own cell; otherwise enrolment of unknown ids, at most
-    ``max_robots`` in all and ``enrol_per_s`` new ones a second (bursts of ``enrol_burst``)."""
+    ``max_robots`` in all, ``enrol_per_s`` new ones a second (bursts of ``enrol_burst``) and
+    ``enrol_per_message`` per sample (one batch cannot fill the registry; the default is above
+    any one cell's gateway batch, so a real cell enrols at once). At the cap, a robot
+    seen fewer than ``evict_max_records`` times and silent for ``evict_after_s`` (never
+    calibrated, nothing in flight or waiting) makes room for a new one: strangers' ids do not
+    hold the registry for good."""
 
     max_robots: int = Field(10_000, ge=1, le=1_000_000)
     enrol_per_s: float = Field(500.0, gt=0)
     enrol_burst: int = Field(5_000, ge=1)
+    enrol_per_message: int = Field(1024, ge=1)
+    evict_after_s: float = Field(60.0, gt=0)
+    evict_max_records: int = Field(100, ge=0)
 
 
 def is_loopback(endpoint: str) -> bool:

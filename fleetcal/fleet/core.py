@@ -50,6 +50,13 @@ GAP_MAX_DECAY = 0.98
 MIN_GAPS = 5
 #: largest forward seq step accepted from an online robot (10 Hz for almost 3 hours)
 MAX_SEQ_JUMP = 100_000
+#: largest sim-time step per seq step accepted from an online robot (the factory floor's
+#: iterations are 300 s): one record claiming a far future would pause its charts
+MAX_SIM_STEP_S = 86_400.0
+#: ack statuses that end a command
+_FINAL = ("done", "rejected")
+#: at the registry cap, the list of eviction candidates is rebuilt at most this often
+EVICT_SCAN_PERIOD_S = 1.0
 
 
 class FleetCore:
@@ -77,6 +84,9 @@ class FleetCore:
         adm = cfg.admission
         self._tokens, self._token_t = float(adm.enrol_burst), 0.0
         self._pending: list[dict] = []  # events journaled together at the next flush
+        self._msg_left: int | None = None  # enrolments left in the sample being ingested
+        self._evictable: list[str] = []  # eviction candidates, the longest silent last
+        self._evict_scan_t = -math.inf
         #: the latest decision (kind, robot, reason, t) for the fleet table
         self.last_decision: dict | None = None
 
@@ -94,9 +104,16 @@ class FleetCore:
         self.scheduler.resync()
         self._busy = set(self.scheduler.calibrating())
         for robot, info in self.scheduler.robots.items():
+            if info.retired:
+                continue
+            if self._declared is not None and self._declared.get(robot) != info.cell:
+                # the declaration changed: removed, or moved to another cell (admitted there)
+                self._retire(robot, now, "undeclared")
+                continue
             self.views[robot] = RobotView(
                 cell=info.cell, last_seen=now, online=info.online, heard=False
             )
+        self.flush()
         self.counters["restored_entries"] = len(entries)
         return len(entries)
 
@@ -133,6 +150,18 @@ class FleetCore:
         if suppressed is not None and len(self.reports) < 1024:
             self.reports.append((reason, clip(key), clip(detail), suppressed))
 
+    def ingest_many(self, recs: list[Telemetry], now: float) -> bool:
+        """Take the records of one sample (a record or a batch): at most
+        ``admission.enrol_per_message`` of them enrol new ids. True if any raised a request."""
+        self._msg_left = self.cfg.admission.enrol_per_message
+        hit = False
+        try:
+            for rec in recs:
+                hit |= self.ingest(rec, now)
+        finally:
+            self._msg_left = None
+        return hit
+
     def ingest(self, rec: Telemetry, now: float) -> bool:
         """Take one validated record; return True if it raised a recalibration request."""
         v = self.views.get(rec.robot_id)
@@ -146,27 +175,23 @@ class FleetCore:
                 return False
             v = self.views[rec.robot_id] = RobotView(cell=rec.cell, last_seen=now)
             self._event({"kind": "online", "t": now, "robot": rec.robot_id, "cell": rec.cell})
-        elif not v.online:
+        elif not self._in_order(v, rec, now):
+            return False
+        if not v.online:
             v.online = True
             self._event({"kind": "online", "t": now, "robot": rec.robot_id, "cell": rec.cell})
-        if v.online and v.seq >= 0 and rec.seq > v.seq + MAX_SEQ_JUMP:
-            # a spoofer setting seq near 2^53 would make every real record "out of order"
-            self.reject("seq_jump", key=f"{rec.cell}/{rec.robot_id}", detail=str(rec.seq), now=now)
-            return False
         if not v.heard:
             self._heard(rec.robot_id, now)
         elif v.records:
             gap = now - v.last_seen
             v.gap_s = gap if v.records == 1 else 0.9 * v.gap_s + 0.1 * gap
             v.gap_max_s = max(gap, v.gap_max_s * GAP_MAX_DECAY)
-        if rec.last_cmd_id and rec.last_cmd_id in self.scheduler.inflight:
+        if rec.last_cmd_id and rec.last_cmd_status in _FINAL:
             self._reconcile(rec, now)
-        if rec.seq <= v.seq:
-            self.counters["records_out_of_order"] += 1
-        elif v.seq >= 0 and rec.seq > v.seq + 1:
+        if v.seq >= 0 and rec.seq > v.seq + 1:
             self.counters["records_missing"] += rec.seq - v.seq - 1
         self.counters["records_ingested"] += 1
-        v.seq, v.last_seen, v.records = max(v.seq, rec.seq), now, v.records + 1
+        v.seq, v.last_seen, v.records = rec.seq, now, v.records + 1
         v.state, v.error_m, v.residual_m = rec.state, rec.error_ewma_m, rec.residual_rms_m
         v.temperature_k, v.payload_kg = rec.temperature_k, rec.payload_kg
         v.sim_time_s = rec.sim_time_s
@@ -195,6 +220,38 @@ class FleetCore:
         )
         return True
 
+    def _in_order(self, v: RobotView, rec: Telemetry, now: float) -> bool:
+        """Whether a known robot's record may be applied. A seq at or below the last applied
+        one is a duplicate or a late record (``stale``: counted, never applied), unless the
+        robot restarted: seq 0, or any lower seq after it went offline (a new process starts
+        its count again). Far jumps ahead in seq or sim time are refused while it is online."""
+        key = f"{rec.cell}/{rec.robot_id}"
+        if v.seq < 0:
+            return True  # nothing applied since the coordinator started
+        if rec.seq <= v.seq:
+            if rec.seq < v.seq and (rec.seq == 0 or not v.online):
+                self._restarted(rec.robot_id, v)
+                return True
+            self.counters["records_out_of_order"] += 1
+            self.reject("stale", key=key, detail=f"seq {rec.seq} <= {v.seq}", now=now)
+            return False
+        if not v.online:
+            return True  # back after a silence: its clocks may have moved on by any amount
+        if rec.seq > v.seq + MAX_SEQ_JUMP:
+            # a spoofer setting seq near 2^53 would make every real record "stale"
+            self.reject("seq_jump", key=key, detail=str(rec.seq), now=now)
+            return False
+        if rec.sim_time_s - v.sim_time_s > MAX_SIM_STEP_S * (rec.seq - v.seq):
+            self.reject("sim_time_jump", key=key, detail=f"sim_time_s {rec.sim_time_s}", now=now)
+            return False
+        return True
+
+    def _restarted(self, robot: str, v: RobotView) -> None:
+        """A new session of the robot: its seq and sim clock start again, so do its charts."""
+        self.counters["robot_restarts"] += 1
+        v.seq = -1
+        self.engines.pop(robot, None)
+
     def _admit(self, rec: Telemetry, now: float) -> bool:
         """Admission of an id never seen: the declared fleet, or enrolment under a cap and a
         token-bucket rate. Refused ids leave no trace but a counter (nothing is journaled)."""
@@ -209,8 +266,9 @@ class FleetCore:
                 return False
             return True
         adm = self.cfg.admission
-        if len(self.views) >= adm.max_robots:
-            self.reject("admission_cap", key=key, detail=f"{adm.max_robots} robots", now=now)
+        if self._msg_left is not None and self._msg_left <= 0:
+            detail = f"{adm.enrol_per_message} per message"
+            self.reject("admission_rate", key=key, detail=detail, now=now)
             return False
         self._tokens = min(
             float(adm.enrol_burst), self._tokens + (now - self._token_t) * adm.enrol_per_s
@@ -219,17 +277,62 @@ class FleetCore:
         if self._tokens < 1.0:
             self.reject("admission_rate", key=key, detail=f"{adm.enrol_per_s}/s", now=now)
             return False
+        if len(self.views) >= adm.max_robots and not self._evict_one(now):
+            self.reject("admission_cap", key=key, detail=f"{adm.max_robots} robots", now=now)
+            return False
         self._tokens -= 1.0
+        if self._msg_left is not None:
+            self._msg_left -= 1
         return True
+
+    def _evictable_now(self, robot: str, v: RobotView, now: float) -> bool:
+        """Seen only briefly, silent past the TTL, never calibrated, nothing in flight or
+        waiting, and not declared: most likely an id a stranger made up."""
+        adm = self.cfg.admission
+        sched = self.scheduler
+        if v.records >= adm.evict_max_records or now - v.last_seen <= adm.evict_after_s:
+            return False
+        if self._declared is not None and robot in self._declared:
+            return False
+        info = sched.robots.get(robot)
+        if robot in sched.requests or (info is not None and info.calibrations > 0):
+            return False
+        return all(i.cmd.robot_id != robot for i in sched.inflight.values())
+
+    def _evict_one(self, now: float) -> bool:
+        """At the cap: retire the longest-silent evictable robot, if any (the candidate list is
+        rebuilt at most every EVICT_SCAN_PERIOD_S, so a flood of strangers costs no O(fleet)
+        scan per id)."""
+        if not self._evictable and now - self._evict_scan_t >= EVICT_SCAN_PERIOD_S:
+            self._evict_scan_t = now
+            found = [
+                (v.last_seen, r) for r, v in self.views.items() if self._evictable_now(r, v, now)
+            ]
+            self._evictable = [r for _, r in sorted(found, reverse=True)]
+        while self._evictable:
+            robot = self._evictable.pop()
+            v = self.views.get(robot)
+            if v is not None and self._evictable_now(robot, v, now):
+                self._retire(robot, now, "evicted")
+                return True
+        return False
+
+    def _retire(self, robot: str, now: float, why: str) -> None:
+        """Forget a robot (journaled: it stays gone after a restart)."""
+        self.counters[f"robots_{why}"] += 1
+        self.views.pop(robot, None)  # a robot retired at restore has no view yet
+        self.engines.pop(robot, None)
+        self._requested_at.pop(robot, None)
+        self._event({"kind": "retire", "t": now, "robot": robot, "why": why})
 
     def on_ack(self, ack: Ack, now: float, cell: str | None = None) -> None:
         """An ack from ``.../<cell>/<robot>/ack``; one for a command of another robot or cell
         (a forgery, or a stale one) changes nothing."""
-        inf = self.scheduler.inflight.get(ack.cmd_id)
-        if inf is None or inf.cmd.robot_id != ack.robot_id:
+        owner = self._ack_cell(ack.cmd_id, ack.robot_id, ack.status)
+        if owner is None:
             self.counters["acks_ignored"] += 1
             return
-        if cell is not None and cell != inf.cmd.cell:
+        if cell is not None and cell != owner:
             self.reject("ack_identity", key=f"{cell}/{ack.robot_id}", detail=ack.cmd_id, now=now)
             return
         self.counters[f"acks_{ack.status}"] += 1
@@ -263,11 +366,22 @@ class FleetCore:
             self.counters["resent_on_reconnect"] += 1
             self._event({"kind": "reachable", "t": now, "robot": robot})
 
+    def _ack_cell(self, cmd_id: str, robot: str, status: str) -> str | None:
+        """The cell of the open command an ack of ``robot`` answers: one in flight, or the
+        recalibration it dropped when it went offline (its done still counts); else None."""
+        sched = self.scheduler
+        inf = sched.inflight.get(cmd_id)
+        if inf is not None:
+            return inf.cmd.cell if inf.cmd.robot_id == robot else None
+        if sched.awaits_dropped(robot, cmd_id, status):
+            return sched.robots[robot].cell
+        return None
+
     def _reconcile(self, rec: Telemetry, now: float) -> None:
         """The robot reports the last command it acted on: a 'done' or 'rejected' ack lost
-        while the coordinator was down is recovered from telemetry."""
-        inf = self.scheduler.inflight[rec.last_cmd_id]
-        if inf.cmd.robot_id != rec.robot_id or rec.last_cmd_status not in ("done", "rejected"):
+        while the coordinator was down, or while the robot was marked offline, is recovered
+        from telemetry (a command already settled is reported in every record: ignored)."""
+        if self._ack_cell(rec.last_cmd_id, rec.robot_id, rec.last_cmd_status) is None:
             return
         self.counters["acks_from_telemetry"] += 1
         self.on_ack(
@@ -295,7 +409,8 @@ class FleetCore:
     def _offline(self, robot: str, now: float, why: str) -> None:
         self.views[robot].online = False
         self.counters[f"offline_{why}"] += 1
-        self._event({"kind": "offline", "t": now, "robot": robot, "why": why})
+        # requeue: its dropped recalibration waits again (journals without it did not)
+        self._event({"kind": "offline", "t": now, "robot": robot, "why": why, "requeue": True})
         if robot in self.engines:
             self.engines[robot].reset()
 

@@ -79,6 +79,21 @@ def json_logger(name: str = "fleetcal.coordinator", level: int = logging.INFO) -
     return log
 
 
+def _drain(
+    tag: str, poll: Callable[[], tuple[str, bytes] | None], items: list[tuple[str, str, bytes]]
+) -> int:
+    """Append up to MAX_BATCH_ITEMS of one input's samples to ``items``; return how many (the
+    cap bounds a turn, so one flooded input cannot stall the rest)."""
+    n = 0
+    while n < MAX_BATCH_ITEMS:
+        got = poll()
+        if got is None:
+            break
+        items.append((tag, got[0], got[1]))
+        n += 1
+    return n
+
+
 class Coordinator:
     def __init__(self, cfg: CoordinatorConfig, log: logging.Logger | None = None) -> None:
         self.cfg = cfg
@@ -109,6 +124,8 @@ class Coordinator:
         self._side_limiter = ReportLimiter(cfg.log_interval_s)
         self._beat = time.monotonic()  # last loop iteration, for /healthz and /readyz
         self._ready = False
+        self._backlog = 0  # items drained at the last turn from inputs it left unemptied
+        self._drained = 0  # items the loop's last turn drained
 
     def _emit(self, msg: str, level: int = logging.INFO, **fields: object) -> None:
         self.log.log(level, msg, extra={"fields": fields})
@@ -242,8 +259,14 @@ class Coordinator:
         action, robot = kv.get("action"), kv.get("robot")
         if action not in ("abort", "resume") or not keys.valid_name(robot):
             return json.dumps({"ok": False, "error": "need action=abort|resume;robot=ID"}).encode()
+        v = self.core.views.get(robot)  # a dict read from the zenoh thread: atomic
+        if v is None:
+            return json.dumps({"ok": False, "error": f"unknown robot: {robot}"}).encode()
         self._enqueue("order", robot or "", (action or "").encode())
-        return json.dumps({"ok": True, "queued": {"action": action, "robot": robot}}).encode()
+        out: dict = {"ok": True, "queued": {"action": action, "robot": robot}}
+        if not v.online:  # the scheduler holds it: nobody would receive it now
+            out["held"] = "robot offline: sent when it is back"
+        return json.dumps(out).encode()
 
     # ---------------------------------------------------------------- loop
     def _key_parts(self, tag: str, key: str) -> tuple[str, ...] | None:
@@ -274,7 +297,7 @@ class Coordinator:
             except CodecError as exc:
                 core.reject(exc.reason, key=key, detail=str(exc), now=now)
                 return False
-            return core.ingest(rec, now)
+            return core.ingest_many([rec], now)
         if tag == "batch":
             try:
                 res = decode_batch(payload, names[0])
@@ -283,10 +306,7 @@ class Coordinator:
                 return False
             for reason, n in res.rejected.items():
                 core.reject(reason, n, key=key, detail="record inside a batch", now=now)
-            hit = False
-            for rec in res.records:
-                hit |= core.ingest(rec, now)
-            return hit
+            return core.ingest_many(res.records, now)
         if tag == "ack":
             try:
                 ack = decode_ack(payload, names[1])
@@ -304,18 +324,21 @@ class Coordinator:
         return False
 
     def _collect(self, timeout_s: float) -> list[tuple[str, str, bytes]]:
+        """Drain up to MAX_BATCH_ITEMS per input. An input still holding items at the cap is
+        behind: what was taken from it counts in ``queue_depth`` (zenoh's FIFOs cannot be
+        counted), while an input emptied this turn left nothing waiting."""
         items: list[tuple[str, str, bytes]] = []
+        behind = 0
         for tag, poll in self._polls:  # acks first: they free slots
-            while len(items) < MAX_BATCH_ITEMS:
-                got = poll()
-                if got is None:
-                    break
-                items.append((tag, got[0], got[1]))
+            n = _drain(tag, poll, items)
+            if n >= MAX_BATCH_ITEMS:
+                behind += n
         try:  # never block in SimpleQueue.get: a plain sleep stays responsive to signals
             for _ in range(MAX_BATCH_ITEMS):
                 items.append(self._q.get_nowait())
         except queue.Empty:
             pass
+        self._backlog, self._drained = behind, len(items)
         if not items:
             time.sleep(timeout_s)
         return items
@@ -409,7 +432,10 @@ class Coordinator:
         st["page"] = {"offset": 0, "limit": STATUS_PAGE}
         self._rows = rows
         gauges = self.core.gauges()
-        gauges["queue_depth"] = self._q.qsize()
+        # what waits for the loop: the callbacks' queue now, and what its last turn took from
+        # inputs it could not empty (zenoh's FIFOs cannot be counted); throughput on its own
+        gauges["queue_depth"] = self._q.qsize() + self._backlog
+        gauges["drained_last_turn"] = self._drained
         gauges["process_cpu_seconds"] = time.process_time()  # opens no file, unlike psutil
         gauges["journal_entries"] = self.journal.journal_length()
         if self.http is not None:

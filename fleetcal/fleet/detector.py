@@ -215,6 +215,13 @@ class TriggerEngine:
         self.latched = False
         self.last_sample_t = -math.inf
 
+    def _sample_due(self, t: float) -> bool:
+        """A chart sample every ``sample_period_s`` of sim time. A clock that went backwards
+        (a robot restarted its sim clock, or one bogus future time was seen) starts the
+        sampling again from ``t``: waiting for the old time to come back would turn the
+        charts off for good."""
+        return t < self.last_sample_t or t - self.last_sample_t >= self.cfg.sample_period_s
+
     def observe(
         self, t: float, error_m: float, payload_kg: float, since_cal_s: float
     ) -> Trigger | None:
@@ -235,7 +242,7 @@ class TriggerEngine:
             trig = Trigger("payload_change", 0.5 + 0.5 * min(ratio, 1.0), payload_kg)
         elif cfg.maintenance_period_s is not None and since_cal_s >= cfg.maintenance_period_s:
             trig = Trigger("maintenance", 0.3 + 0.3 * min(ratio, 1.0), since_cal_s)
-        elif (cfg.use_cusum or cfg.use_ewma) and t - self.last_sample_t >= cfg.sample_period_s:
+        elif (cfg.use_cusum or cfg.use_ewma) and self._sample_due(t):
             self.last_sample_t = t
             c_alarm, e_alarm = self.chart.update(error_m)
             if cfg.use_cusum and c_alarm:

@@ -26,6 +26,7 @@ MAX_CONNECTIONS = 64  # served at once; each costs a thread and an fd
 SOCKET_TIMEOUT_S = 5.0  # per read or write
 REQUEST_DEADLINE_S = 10.0  # a whole request, however slowly it trickles in
 LISTEN_BACKLOG = 1024
+ALLOWED = "GET, HEAD"
 BUSY = b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
 
 _STATIC = {
@@ -45,6 +46,7 @@ class BoundedHTTPServer(ThreadingHTTPServer):
 
     daemon_threads = True
     request_queue_size = LISTEN_BACKLOG
+    allow_reuse_address = True  # a restart binds while the last run's sockets are in TIME-WAIT
 
     def __init__(
         self,
@@ -142,6 +144,27 @@ class StatusServer:
             protocol_version = "HTTP/1.0"  # one request per connection: no idle keep-alives
 
             def do_GET(self) -> None:
+                self._answer(send_body=True)
+
+            def do_HEAD(self) -> None:
+                self._answer(send_body=False)
+
+            def _not_allowed(self) -> None:
+                """Every page is read-only: 405 with the methods it does allow."""
+                self.send_response(405)
+                self.send_header("Allow", ALLOWED)
+                self.send_header("Content-Length", "0")
+                self.end_headers()
+
+            def __getattr__(self, name: str) -> Callable[[], None]:
+                """http.server looks up ``do_<METHOD>`` and answers 501 where there is none:
+                every method but GET and HEAD (POST, TRACE, CONNECT, an invented one) gets
+                405 with ``Allow`` here instead."""
+                if name.startswith("do_"):
+                    return self._not_allowed
+                raise AttributeError(name)
+
+            def _answer(self, send_body: bool) -> None:
                 path = urlsplit(self.path).path
                 status = 200
                 if path == "/metrics":
@@ -168,7 +191,8 @@ class StatusServer:
                 self.send_header("Content-Length", str(len(body)))
                 self.send_header("Cache-Control", "no-store")
                 self.end_headers()
-                self.wfile.write(body)
+                if send_body:  # HEAD: the same headers, no body
+                    self.wfile.write(body)
 
             def log_message(self, *_args: object) -> None:  # keep stderr for JSON logs
                 return

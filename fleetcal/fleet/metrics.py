@@ -32,15 +32,18 @@ LABELLED: tuple[tuple[str, str, str, tuple[str, ...], str], ...] = (
         "reason",
         (
             *("malformed", "oversized", "schema", "range", "identity", "overload", "key"),
-            *("seq_jump", "admission_unknown", "admission_cap", "admission_rate"),
+            *("seq_jump", "stale", "sim_time_jump"),
+            *("admission_unknown", "admission_cap", "admission_rate"),
             *("ack_malformed", "ack_schema", "ack_range", "ack_identity"),
         ),
         "Inputs dropped, by reason: malformed (not JSON), oversized, schema (wrong or missing "
         "fields), range (a value outside its accepted range), identity (robot or cell differs "
         "from the key, or a robot id claimed from a second cell), overload (the loop's queue "
         "was full), key (not a plain fleet key), seq_jump (a robot's seq jumped too far), "
+        "stale (a duplicate or late record: seq not above the robot's last one), "
+        "sim_time_jump (sim time implausibly far ahead of the robot's last), "
         "admission_* (an id the admission policy refused: unknown, over the cap, over the "
-        "enrolment rate); ack_* are the same checks on acks.",
+        "enrolment rate per second or per message); ack_* are the same checks on acks.",
     ),
     (
         "side_errors_",
@@ -88,7 +91,13 @@ LABELLED: tuple[tuple[str, str, str, tuple[str, ...], str], ...] = (
 
 PLAIN_COUNTERS = {
     "records_ingested": "Telemetry records accepted (single and batched).",
-    "records_out_of_order": "Records whose seq was not above the robot's last one.",
+    "records_out_of_order": "Records whose seq was not above the robot's last one (dropped, "
+    "as rejected reason stale).",
+    "robot_restarts": "Robots seen starting a new session (seq 0, or a lower seq after being "
+    "offline): seq and charts start again.",
+    "robots_evicted": "Robots forgotten at the admission cap: seen briefly, then silent.",
+    "robots_undeclared": "Robots restored from the journal but no longer declared (or declared "
+    "in another cell) in the fleet: forgotten at start-up.",
     "records_missing": "Gaps in robots' seq numbers: records published but never received.",
     "constraint_violations": "Distinct k-per-cell or overlap violations seen in the states the "
     "robots report (must stay 0).",
@@ -103,7 +112,10 @@ GAUGE_HELP = {
     "robots_calibrating": "Robots holding a calibration slot.",
     "requests_pending": "Recalibration requests waiting for a slot.",
     "commands_inflight": "Commands sent and not yet finished.",
-    "queue_depth": "Items waiting in the loop's input queue.",
+    "queue_depth": "Items waiting for the loop: its callback queue, plus what its last turn took "
+    "from inputs it left unemptied at the per-input cap (0 while it keeps up).",
+    "drained_last_turn": "Items (telemetry, acks, callbacks) the loop's last turn took: "
+    "throughput, not backlog.",
     "journal_entries": "Journal entries since the last snapshot.",
     "restored_entries": "Journal entries replayed at the last start.",
     "http_connections_active": "HTTP connections being served now (at most the cap).",

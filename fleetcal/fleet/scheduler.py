@@ -10,6 +10,10 @@ overlap never together. Order: severity plus ``aging_per_s`` x waiting time. No 
 request waiting for ``reserve_after_s`` moves ahead of younger ones (oldest first) and, if
 blocked, reserves its slot and its neighbours, so nothing new that conflicts with it can start;
 in-flight work ends (done, timeout or offline) in bounded time, so it is then served.
+
+A robot going offline mid-calibration gets its request queued again, and the dropped command's
+id is remembered: its robot may still finish it, and a later done for that id (ack or telemetry)
+settles the request instead of calibrating twice.
 """
 
 from __future__ import annotations
@@ -62,6 +66,13 @@ class RobotInfo:
     last_calibrated_at: float | None = None
     calibrations: int = 0
     next_cmd: int = 1
+    #: left the fleet (undeclared, or evicted); kept only so its command ids are never reused
+    retired: bool = False
+
+
+def _request_of(cmd: Command) -> Request:
+    """The request a command served (journals from before requests were kept in flight)."""
+    return Request(cmd.robot_id, cmd.cell, cmd.reason, cmd.severity, cmd.issued_at)
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,6 +91,8 @@ class Scheduler:
     requests: dict[str, Request] = field(default_factory=dict)
     inflight: dict[str, Inflight] = field(default_factory=dict)  # by cmd_id
     orders: dict[str, str] = field(default_factory=dict)  # robot -> abort | resume, to send
+    #: robot -> id of the recalibration dropped when it went offline: a later done still counts
+    dropped: dict[str, str] = field(default_factory=dict)
 
     # ---------------------------------------------------------------- events
     def observe(self, ev: dict) -> list[str]:
@@ -87,18 +100,20 @@ class Scheduler:
         kind, t = ev["kind"], float(ev["t"])
         if kind == "online":
             info = self.robots.setdefault(ev["robot"], RobotInfo(cell=ev["cell"]))
-            info.online = True
+            # a retired robot admitted again may come back in another (declared) cell
+            info.online, info.retired, info.cell = True, False, ev["cell"]
             return []
         if kind == "offline":
-            return self._offline(ev["robot"])
+            # journals from before re-queueing have no flag: their robots' requests were gone
+            return self._offline(ev["robot"], requeue=bool(ev.get("requeue")))
+        if kind == "retire":
+            return self._retire(ev["robot"])
         if kind == "request":
             return self._request(Request(ev["robot"], ev["cell"], ev["reason"], ev["severity"], t))
         if kind == "ack":
-            return self._ack(ev["cmd_id"], ev["status"], t)
+            return self._ack(ev["cmd_id"], ev["status"], t, ev.get("robot", ""))
         if kind == "order":
-            if ev["robot"] in self.robots and ev["action"] in ("abort", "resume"):
-                self.orders[ev["robot"]] = ev["action"]
-            return []
+            return self._order(ev["robot"], ev["action"])
         if kind == "reachable":
             return self._reachable(ev["robot"])
         raise ValueError(f"unknown event kind {kind!r}")
@@ -114,17 +129,53 @@ class Scheduler:
             old.severity, old.reason = req.severity, req.reason
         return []
 
-    def _offline(self, robot: str) -> list[str]:
+    def _order(self, robot: str, action: str) -> list[str]:
+        """An operator's abort or resume, for a robot of the fleet only (a retired one is
+        answered like an unknown one). An abort also cancels the robot's waiting request: it
+        would otherwise be issued again right after the abort."""
+        info = self.robots.get(robot)
+        if info is None or info.retired or action not in ("abort", "resume"):
+            return []
+        self.orders[robot] = action
+        if action == "abort":
+            self.requests.pop(robot, None)
+        return []
+
+    def _offline(self, robot: str, requeue: bool = False) -> list[str]:
+        """Free the robot's slots. A dropped recalibration is remembered by id and, with
+        ``requeue``, its request waits again to be served once the robot is back."""
         info = self.robots.get(robot)
         if info is None:
             return []
         info.online = False
         notes = []
         for cid, inf in list(self.inflight.items()):
-            if inf.cmd.robot_id == robot:
-                del self.inflight[cid]
-                notes.append(f"{robot}: offline, {cid} dropped, slot freed")
+            if inf.cmd.robot_id != robot:
+                continue
+            del self.inflight[cid]
+            notes.append(f"{robot}: offline, {cid} dropped, slot freed")
+            if inf.cmd.action == "recalibrate":
+                self.dropped[robot] = cid
+                if requeue:  # still needed: served when it is back, unless it finishes
+                    self.requests.setdefault(robot, inf.request or _request_of(inf.cmd))
         return notes
+
+    def _retire(self, robot: str) -> list[str]:
+        """The robot leaves the fleet: its requests, orders and commands go. A robot that was
+        never commanded leaves no trace; one that was keeps its counters (ids stay unique)."""
+        info = self.robots.get(robot)
+        if info is None:
+            return []
+        self.requests.pop(robot, None)
+        self.orders.pop(robot, None)
+        self.dropped.pop(robot, None)
+        for cid in [c for c, i in self.inflight.items() if i.cmd.robot_id == robot]:
+            del self.inflight[cid]
+        if info.next_cmd == 1 and info.calibrations == 0:
+            del self.robots[robot]
+        else:
+            info.retired, info.online = True, False
+        return [f"{robot}: retired"]
 
     def _reachable(self, robot: str) -> list[str]:
         """The robot was heard from after a restart: re-send its held commands now."""
@@ -138,21 +189,39 @@ class Scheduler:
     def held_robots(self) -> set[str]:
         return {i.cmd.robot_id for i in self.inflight.values() if i.held}
 
-    def _ack(self, cmd_id: str, status: str, t: float) -> list[str]:
+    def _ack(self, cmd_id: str, status: str, t: float, robot: str = "") -> list[str]:
         inf = self.inflight.get(cmd_id)
         if inf is None:
+            if robot and self.awaits_dropped(robot, cmd_id, status):
+                return self._dropped_ended(robot, cmd_id, status, t)
             return []  # duplicate or late ack: idempotent
         robot = inf.cmd.robot_id
         if inf.cmd.action != "recalibrate" or status in ("done", "rejected"):
             del self.inflight[cmd_id]
             if inf.cmd.action == "recalibrate" and status == "done":
-                info = self.robots[robot]
-                info.last_calibrated_at = t
-                info.calibrations += 1
+                self._calibrated(robot, t)
             return [f"{robot}: {cmd_id} {status}"]
         if not inf.accepted:
             inf.accepted, inf.accepted_at = True, t
         return []
+
+    def _calibrated(self, robot: str, t: float) -> None:
+        info = self.robots[robot]
+        info.last_calibrated_at = t
+        info.calibrations += 1
+
+    def awaits_dropped(self, robot: str, cmd_id: str, status: str) -> bool:
+        """Whether ``status`` ends the recalibration ``robot`` dropped when it went offline."""
+        return status in ("done", "rejected") and self.dropped.get(robot) == cmd_id
+
+    def _dropped_ended(self, robot: str, cmd_id: str, status: str, t: float) -> list[str]:
+        """The robot finished the command dropped while it was offline: done settles its
+        re-queued request (no second calibration); rejected leaves the request waiting."""
+        del self.dropped[robot]
+        if status == "done":
+            self.requests.pop(robot, None)
+            self._calibrated(robot, t)
+        return [f"{robot}: {cmd_id} {status} after it was dropped"]
 
     # ---------------------------------------------------------------- queries
     def _recal_of(self, robot: str) -> Inflight | None:
@@ -209,6 +278,8 @@ class Scheduler:
         pending_ids = {d.cmd.robot_id for d in out if d.kind in ("expire", "timeout")}
         pending_ids |= aborting
         for robot, action in self.orders.items():
+            if not self.robots[robot].online:
+                continue  # held until the robot is back: nobody would receive it
             out.append(Decision("issue", self._new_cmd(robot, action, "operator", 0.0, now), now))
         busy = {r for r in self.calibrating() if r not in pending_ids}
         used: dict[str, int] = {}
@@ -252,6 +323,7 @@ class Scheduler:
             else:
                 self.orders.pop(c.robot_id, None)
                 if c.action == "abort":  # the aborted calibration frees its slot now
+                    self.requests.pop(c.robot_id, None)  # and is not issued again
                     for cid, inf in list(self.inflight.items()):
                         if inf.cmd.robot_id == c.robot_id and inf.cmd.action == "recalibrate":
                             del self.inflight[cid]
@@ -283,6 +355,7 @@ class Scheduler:
             "requests": {r: asdict(q) for r, q in self.requests.items()},
             "inflight": {c: asdict(i) for c, i in self.inflight.items()},
             "orders": dict(self.orders),
+            "dropped": dict(self.dropped),
         }
 
     @classmethod
@@ -297,4 +370,5 @@ class Scheduler:
                 cmd=Command(**i.pop("cmd")), request=Request(**req) if req else None, **i
             )
         s.orders = dict(snap.get("orders", {}))
+        s.dropped = dict(snap.get("dropped", {}))
         return s

@@ -6,11 +6,21 @@ restart loads the snapshot and replays the tail, so a coordinator killed with SI
 with the same fleet state. WAL with ``synchronous=NORMAL`` survives a process crash (the
 requirement); pass ``fsync=True`` for ``synchronous=FULL`` if power loss must be survived too.
 A ``commands`` table keeps one row per command id for audits and the status page.
+
+One coordinator per journal: :class:`Journal` holds an exclusive ``flock`` on ``<db>.lock``
+(beside the file a symlinked ``<db>`` resolves to) for its lifetime (the kernel drops it when
+the process dies, SIGKILL included), so a second coordinator on the same file refuses to start
+instead of compacting away the first one's entries. A path that is not this journal (a
+directory, a file of another format or schema, a place that cannot be written) raises
+:class:`JournalError` before anything is written to it.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
+import os
 import sqlite3
 import threading
 from pathlib import Path
@@ -39,6 +49,94 @@ CREATE TABLE IF NOT EXISTS commands (
     updated_at REAL NOT NULL
 );
 """
+#: table -> the columns this code reads and writes (an existing file must have them all)
+_COLUMNS = {
+    "journal": {"seq", "t", "kind", "body"},
+    "snapshot": {"id", "upto", "body"},
+    "commands": {
+        *("cmd_id", "robot", "cell", "action", "reason", "issued_at", "sends", "status"),
+        "updated_at",
+    },
+}
+_SQLITE_TABLES = {"sqlite_sequence", "sqlite_stat1"}  # SQLite's own bookkeeping
+
+
+class JournalError(Exception):
+    """The journal file cannot be used; ``path`` names it, ``message`` says what was expected."""
+
+    def __init__(self, path: str, message: str) -> None:
+        super().__init__(f"{path}: {message}")
+        self.path, self.message = path, message
+
+
+def lock_path(path: str) -> str:
+    """The lock file of the journal at ``path``: beside the file the path resolves to, so a
+    symlink to a journal (or a path through a symlinked folder) takes the same lock. A hard
+    link is another name for the same file and is not detected: give each coordinator its own
+    journal file."""
+    return os.path.realpath(path) + ".lock"
+
+
+def _lock(path: str) -> tuple[int, bool]:
+    """Take the exclusive lock on the journal's lock file and write our pid into it; return its
+    fd and whether this call created the file."""
+    lock = lock_path(path)
+    try:
+        try:
+            fd, created = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644), True
+        except FileExistsError:
+            fd, created = os.open(lock, os.O_RDWR), False
+    except OSError as exc:
+        raise JournalError(
+            path, f"cannot create the lock file {lock}: {exc.strerror} (expected a writable folder)"
+        ) from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+        os.close(fd)
+        raise JournalError(
+            path,
+            f"journal in use by another coordinator (pid {holder}, lock {lock}); "
+            "stop it first or give this one its own --db",
+        ) from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+    return fd, created
+
+
+def _check_path(path: str) -> None:
+    """Refuse, before touching anything, a path that cannot be a journal file."""
+    p = Path(path)
+    if p.exists() and not p.is_file():
+        raise JournalError(path, "is not a regular file (expected an SQLite journal file)")
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise JournalError(path, f"cannot create its folder: {exc.strerror}") from None
+
+
+def _check_schema(db: sqlite3.Connection, path: str) -> None:
+    """An existing file must be empty or this journal: another application's tables are never
+    written to (a ``CREATE TABLE IF NOT EXISTS`` would add ours beside them)."""
+    rows = db.execute("SELECT name FROM sqlite_master WHERE type='table'").fetchall()
+    tables = {r[0] for r in rows} - _SQLITE_TABLES
+    foreign = sorted(tables - set(_COLUMNS))
+    if foreign:
+        raise JournalError(
+            path,
+            f"is an SQLite file of another application (table {foreign[0]!r}); "
+            "expected a fleetcal coordinator journal or a new file",
+        )
+    for table in sorted(tables):
+        cols = {r[1] for r in db.execute(f"PRAGMA table_info({table})")}
+        missing = ", ".join(repr(c) for c in sorted(_COLUMNS[table] - cols))
+        if missing:
+            raise JournalError(
+                path,
+                f"table {table!r} has no column {missing}: another schema, "
+                "expected a fleetcal coordinator journal",
+            )
 
 
 class Journal:
@@ -46,17 +144,52 @@ class Journal:
 
     def __init__(self, path: str | Path, fsync: bool = False) -> None:
         self.path = str(path)
+        self._lock_fd: int | None = None
+        created = False
         if self.path != ":memory:":
-            Path(self.path).parent.mkdir(parents=True, exist_ok=True)
-        self._db = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False)
+            _check_path(self.path)
+            self._lock_fd, created = _lock(self.path)
+        try:
+            self._db = self._open(fsync)
+        except BaseException:
+            if created:  # refused: leave the folder as it was (still holding the lock)
+                with contextlib.suppress(OSError):
+                    os.unlink(lock_path(self.path))
+            self._unlock()
+            raise
         self._lock = threading.Lock()
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute(f"PRAGMA synchronous={'FULL' if fsync else 'NORMAL'}")
-        self._db.executescript(_SCHEMA)
+
+    def _open(self, fsync: bool) -> sqlite3.Connection:
+        """Connect, check the schema and create what is missing; sqlite errors become one
+        :class:`JournalError` naming the file (a text or random file, a read-only place)."""
+        db = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False)
+        try:
+            _check_schema(db, self.path)
+            db.execute("PRAGMA journal_mode=WAL")
+            db.execute(f"PRAGMA synchronous={'FULL' if fsync else 'NORMAL'}")
+            db.executescript(_SCHEMA)
+        except sqlite3.Error as exc:
+            db.close()
+            raise JournalError(
+                self.path,
+                f"cannot use it as an SQLite journal: {exc} (expected a fleetcal "
+                "coordinator journal or a new file in a writable folder)",
+            ) from None
+        except JournalError:
+            db.close()
+            raise
+        return db
+
+    def _unlock(self) -> None:
+        if self._lock_fd is not None:
+            with contextlib.suppress(OSError):
+                os.close(self._lock_fd)  # closing the fd releases the flock
+            self._lock_fd = None
 
     def close(self) -> None:
         with self._lock:
             self._db.close()
+        self._unlock()
 
     def append(self, kind: str, t: float, body: dict) -> int:
         """Durably append one entry (committed before returning)."""
@@ -82,6 +215,8 @@ class Journal:
                             "UPDATE commands SET status=?, updated_at=? WHERE cmd_id=?",
                             (body["status"], t, body["cmd_id"]),
                         )
+                    elif body.get("kind") in ("offline", "retire"):
+                        self._abandon(cur, body, t)
                 cur.execute("COMMIT")
             except BaseException:
                 cur.execute("ROLLBACK")
@@ -106,6 +241,17 @@ class Journal:
                 "UPDATE commands SET status=?, updated_at=? WHERE cmd_id=?",
                 (body["kind"], t, c["cmd_id"]),
             )
+
+    @staticmethod
+    def _abandon(cur: sqlite3.Cursor, body: dict, t: float) -> None:
+        """The scheduler drops a robot's open commands when it goes offline (a recalibration is
+        queued again) or leaves the fleet: their rows say so instead of staying 'sent'."""
+        status = "offline" if body["kind"] == "offline" else "retired"
+        cur.execute(
+            "UPDATE commands SET status=?, updated_at=?"
+            " WHERE robot=? AND status IN ('sent', 'accepted')",
+            (status, t, body["robot"]),
+        )
 
     def load(self) -> tuple[dict | None, list[tuple[str, dict]]]:
         """Return (snapshot body or None, entries after it in order)."""

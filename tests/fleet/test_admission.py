@@ -98,3 +98,64 @@ def test_unauthenticated_mode_refuses_non_loopback_endpoints(tmp_path, endpoint)
     assert ok.authenticated
     for local in ("tcp/127.0.0.1:7447", "tcp/localhost:1", "tcp/[::1]:7447"):
         assert not CoordinatorConfig(listen=[local]).authenticated
+
+
+def test_one_message_enrols_a_bounded_number_of_ids(tmp_path):
+    core = make(tmp_path, admission={"enrol_per_message": 64})
+    assert not core.ingest_many([rec(f"s{i:05d}") for i in range(4096)], 1.0)
+    assert len(core.views) == 64
+    assert core.counters["rejected_admission_rate"] == 4096 - 64
+    core.ingest_many([rec("real")], 1.1)  # the next message enrols again
+    assert "real" in core.views
+
+
+def test_a_large_cell_enrols_in_its_first_batch_under_the_default_cap(tmp_path):
+    core = make(tmp_path)
+    cell = [rec(f"big-r{i:04d}", cell="big") for i in range(1000)]
+    core.ingest_many(cell, 1.0)
+    assert len(core.views) == 1000 and core.counters["rejected_admission_rate"] == 0
+    forged = [rec(f"s{i:05d}", cell="c9") for i in range(4096)]  # a full batch of invented ids
+    core.ingest_many(forged, 2.0)
+    assert len(core.views) == 1000 + 1024
+    assert core.counters["rejected_admission_rate"] == 4096 - 1024
+
+
+def test_strangers_silent_past_the_ttl_make_room_at_the_cap(tmp_path):
+    adm = {"max_robots": 20, "evict_after_s": 30.0, "evict_max_records": 5}
+    core = make(tmp_path, admission=adm)
+    for i in range(10):  # real robots, long-lived
+        for s in range(6):
+            core.ingest(rec(f"real{i}", s), s * 0.1)
+    core.ingest(rec("busy", 0, err=0.9e-3), 0.0)  # a command in flight: never evicted
+    core.tick(0.0)
+    for i in range(9):
+        core.ingest(rec(f"bogus{i}"), 1.0)
+    core.ingest(rec("late"), 2.0)
+    assert "late" not in core.views and core.counters["rejected_admission_cap"] == 1
+    core.ingest(rec("late"), 40.0)  # the strangers have been silent for 39 s
+    assert "late" in core.views and core.counters["robots_evicted"] == 1
+    for i in range(9):
+        core.ingest(rec(f"new{i}"), 41.0 + i)
+    assert core.counters["robots_evicted"] == 9
+    assert {f"real{i}" for i in range(10)} | {"busy"} <= set(core.views)
+    assert not any(r.startswith("bogus") for r in core.views)
+    core.flush()
+    core.journal.close()
+    again = make(tmp_path, admission=adm)  # evictions are journaled: gone after a restart
+    again.restore(50.0)
+    assert not any(r.startswith("bogus") for r in again.views) and "late" in again.views
+
+
+def test_restored_strangers_do_not_hold_the_cap_for_good(tmp_path):
+    adm = {"max_robots": 5, "evict_after_s": 30.0}
+    core = make(tmp_path, admission=adm)
+    for i in range(5):
+        core.ingest(rec(f"bogus{i}"), 0.0)
+    core.flush()
+    core.journal.close()
+    again = make(tmp_path, admission=adm)
+    again.restore(100.0)
+    again.ingest(rec("real"), 101.0)
+    assert "real" not in again.views  # just restarted: the others may reconnect yet
+    again.ingest(rec("real"), 131.0)
+    assert "real" in again.views and len(again.views) == 5

@@ -114,3 +114,12 @@ def test_charts_sample_at_their_own_period():
     for i in range(100):  # 10 Hz telemetry, 1 Hz chart
         eng.observe(i * 0.1, 1e-4, 0.0, 0.0)
     assert len(eng.chart.samples) == 10 and eng.chart.ready
+
+
+def test_a_clock_going_backwards_restarts_the_sampling():
+    eng = engine()
+    eng.observe(1e10, 1e-4, 0.0, 0.0)  # one far-future time
+    for i in range(200):  # then the robot's real clock, at 10 Hz
+        eng.observe(i * 0.1, 1e-4, 0.0, 0.0)
+    assert eng.chart.ready  # sampling resumed from the real clock ...
+    assert eng.last_sample_t == pytest.approx(19.0, abs=0.15)  # ... at its own period

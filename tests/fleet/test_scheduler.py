@@ -190,6 +190,8 @@ def test_snapshot_round_trip_and_replay_are_identical():
         log.append(("decision", d))
         s.commit(d)
     ev({"kind": "ack", "t": 2.0, "cmd_id": "c-1", "status": "accepted"})
+    ev({"kind": "offline", "t": 3.0, "robot": "c", "requeue": True})
+    assert s.dropped == {"c": "c-1"} and "c" in s.requests
     snap = s.snapshot()
     assert Scheduler.from_snapshot(s.cfg, snap).snapshot() == snap
     r = Scheduler(s.cfg)
@@ -234,3 +236,14 @@ def test_many_drift_at_once_constraints_hold(k):
                 done += 1
         t += 0.25
     assert done == 12
+
+
+def test_a_retired_robot_takes_no_orders():
+    s = make()
+    online(s, ["a"])
+    request(s, "a", 2.0, 0.0)
+    for d in s.tick(0.0):
+        s.commit(d)  # a has a command id: retired, not forgotten
+    s.observe({"kind": "retire", "t": 1.0, "robot": "a"})
+    s.observe({"kind": "order", "t": 1.1, "robot": "a", "action": "abort"})
+    assert s.robots["a"].retired and s.orders == {}

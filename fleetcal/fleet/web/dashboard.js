@@ -13,9 +13,11 @@ const REJECTED = {
   overload: "the coordinator's input queue was full: it is falling behind",
   key: "published on a key that is not a plain fleet key (wildcards, another site, bad names)",
   seq_jump: "a robot's sequence number jumped implausibly far (spoofing or a reset robot)",
+  stale: "a duplicate or late record (seq not above the robot's last one): not applied",
+  sim_time_jump: "a record's sim time implausibly far ahead of the robot's last one",
   admission_unknown: "a robot id that is not in the declared fleet",
   admission_cap: "a new robot id beyond the admission cap",
-  admission_rate: "new robot ids arriving faster than the enrolment rate",
+  admission_rate: "new robot ids arriving faster than the enrolment rate (per second or message)",
 };
 const BLOCKED = {
   k_per_cell: "cell slot limit",
