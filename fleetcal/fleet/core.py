@@ -186,7 +186,10 @@ class FleetCore:
             gap = now - v.last_seen
             v.gap_s = gap if v.records == 1 else 0.9 * v.gap_s + 0.1 * gap
             v.gap_max_s = max(gap, v.gap_max_s * GAP_MAX_DECAY)
-        if rec.last_cmd_id and rec.last_cmd_status in _FINAL:
+        if rec.last_cmd_id and (
+            rec.last_cmd_status in _FINAL
+            or self.scheduler.dropped.get(rec.robot_id) == rec.last_cmd_id  # still running it
+        ):
             self._reconcile(rec, now)
         if v.seq >= 0 and rec.seq > v.seq + 1:
             self.counters["records_missing"] += rec.seq - v.seq - 1
@@ -380,7 +383,8 @@ class FleetCore:
     def _reconcile(self, rec: Telemetry, now: float) -> None:
         """The robot reports the last command it acted on: a 'done' or 'rejected' ack lost
         while the coordinator was down, or while the robot was marked offline, is recovered
-        from telemetry (a command already settled is reported in every record: ignored)."""
+        from telemetry, and so is an 'accepted' for the command dropped while it was offline
+        (a command already settled is reported in every record: ignored)."""
         if self._ack_cell(rec.last_cmd_id, rec.robot_id, rec.last_cmd_status) is None:
             return
         self.counters["acks_from_telemetry"] += 1

@@ -211,13 +211,24 @@ class Scheduler:
         info.calibrations += 1
 
     def awaits_dropped(self, robot: str, cmd_id: str, status: str) -> bool:
-        """Whether ``status`` ends the recalibration ``robot`` dropped when it went offline."""
-        return status in ("done", "rejected") and self.dropped.get(robot) == cmd_id
+        """Whether ``status`` settles the recalibration ``robot`` dropped when it went
+        offline: it finished (done, rejected) or is still running it (accepted)."""
+        return status in ("accepted", "done", "rejected") and self.dropped.get(robot) == cmd_id
 
     def _dropped_ended(self, robot: str, cmd_id: str, status: str, t: float) -> list[str]:
-        """The robot finished the command dropped while it was offline: done settles its
-        re-queued request (no second calibration); rejected leaves the request waiting."""
+        """The robot answers the command dropped while it was offline: done settles its
+        re-queued request (no second calibration); rejected leaves the request waiting;
+        accepted (it is still calibrating) puts the command in flight again, holding its slot,
+        unless another recalibration was sent to it meanwhile."""
         del self.dropped[robot]
+        if status == "accepted":
+            if self._recal_of(robot) is not None or robot not in self.robots:
+                return [f"{robot}: {cmd_id} still running, superseded"]
+            cell = self.robots[robot].cell
+            cmd = Command(cmd_id, robot, cell, "recalibrate", "resumed", 0.0, 1, t)
+            request = self.requests.pop(robot, None)
+            self.inflight[cmd_id] = Inflight(cmd, t, True, t, request)
+            return [f"{robot}: {cmd_id} still running after it was dropped: in flight again"]
         if status == "done":
             self.requests.pop(robot, None)
             self._calibrated(robot, t)

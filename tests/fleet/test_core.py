@@ -313,3 +313,22 @@ def test_retired_robots_take_no_orders(tmp_path):
     assert again.scheduler.robots["r1"].retired
     again.order("r1", "abort", 1.1)
     assert again.scheduler.orders == {} and again.tick(1.2) == []
+
+
+def test_a_robot_still_calibrating_when_back_holds_its_slot_and_is_not_sent_a_second(tmp_path):
+    core = _core(tmp_path)
+    cid = _calibrating_then_offline(core)
+    core.ingest(_done_record(1, cid, "accepted"), 1.0)  # back, still on the dropped command
+    assert core.tick(1.0) == []  # no second recalibration
+    assert cid in core.scheduler.inflight and core.scheduler.calibrating() == {"r1": "c1"}
+    assert not core.scheduler.requests and not core.scheduler.dropped
+    core.ingest(_done_record(2, cid, "accepted"), 1.1)  # repeated: nothing more
+    assert core.counters["acks_from_telemetry"] == 1
+    core.ingest(_done_record(3, cid), 1.2)
+    assert core.scheduler.robots["r1"].calibrations == 1 and not core.scheduler.inflight
+    assert core.tick(1.3) == []
+    assert _audit(core) == [(cid, "recalibrate", "done")]
+    core.journal.close()
+    again = _core(tmp_path)  # the journal replays to the same state
+    again.restore(5.0)
+    assert again.scheduler.robots["r1"].calibrations == 1 and not again.scheduler.requests
