@@ -25,6 +25,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import functools
+import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -125,6 +126,34 @@ def freeze_normaliser(model: Any, mean: torch.Tensor, std: torch.Tensor) -> None
     norm._var.copy_((std**2).unsqueeze(0))
     norm.count.fill_(1)
     norm.until = 0  # EmpiricalNormalization.update returns once count >= until
+
+
+RUN_SETTINGS = "fleetcal_run.json"  # beside a run's model_*.pt: what a resume must match
+
+
+def run_settings(cfg: dict[str, Any]) -> dict[str, Any]:
+    """The settings that shape the networks' inputs and outputs: a resume under other ones
+    would load without an error and train on inputs the weights never saw."""
+    tr = cfg["training"]
+    return {
+        "estimator": str(tr.get("estimator", "ekf")),
+        "neighbours": bool(tr.get("neighbours", True)),
+        "cell_critic": bool(tr.get("cell_critic", True)),
+        "actor": str(cfg["runner"]["actor"].get("class_name", "")),
+    }
+
+
+def check_resume_settings(path: Path, cfg: dict[str, Any]) -> None:
+    """Refuse a resume whose run (the RUN_SETTINGS beside its checkpoint) had other settings;
+    runs written before the file existed are not checked."""
+    saved_file = path.parent / RUN_SETTINGS
+    if not saved_file.is_file():
+        return
+    saved, now = json.loads(saved_file.read_text()), run_settings(cfg)
+    differ = [f"{k} {saved.get(k)!r} -> {v!r}" for k, v in now.items() if saved.get(k) != v]
+    if differ:
+        why = f"its run was trained with other settings ({', '.join(differ)}); resume with theirs"
+        raise ConfigError(path, "--resume", why)
 
 
 def resume_from(runner: OnPolicyRunner, path: Path) -> None:
@@ -304,7 +333,10 @@ def train(
     iterations = int(tr["iterations"] if iterations is None else iterations)
     check_train_config(cfg)
     log_path, out_path = run_paths(log_dir, out, time.strftime("%Y%m%d-%H%M%S"))
+    if resume:
+        check_resume_settings(Path(resume), cfg)
     log_path.mkdir(parents=True, exist_ok=True)
+    (log_path / RUN_SETTINGS).write_text(json.dumps(run_settings(cfg), indent=1))
     torch.manual_seed(seed)
     np.random.seed(seed)
     # One intra-op thread: the nets are tiny, and on a shared 2-core machine two threads made

@@ -54,6 +54,9 @@ def test_logs_checkpoints_and_resume(tmp_path: Path) -> None:
         assert torch.equal(saved["actor_state_dict"][key], before["actor_state_dict"][key]), key
     with pytest.raises(ConfigError, match="not an rsl-rl model_"):
         train(tiny(), log_dir=tmp_path / "wrong", resume=res.checkpoint, log=lambda s: None)
+    # Settings that change the networks' inputs must be the run's own.
+    with pytest.raises(ConfigError, match="neighbours True -> False"):
+        train(tiny(neighbours=False), log_dir=tmp_path / "other", resume=last, log=lambda s: None)
 
 
 def test_divergence_guard_rolls_back_an_absurd_learning_rate(tmp_path: Path) -> None:
