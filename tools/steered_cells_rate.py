@@ -22,6 +22,7 @@ def measure(cells: int, steps: int, warmup: int, seed: int = 0) -> dict:
     """One cell count: agent-steps per CPU-s and where a step's CPU time goes."""
     import fleetcal.cells.cell_sim as cell_sim
     import fleetcal.cells.steered_ekf as steered_ekf
+    from fleetcal.bench.cell import timed
     from fleetcal.policies import training
 
     cfg = copy.deepcopy(training.load_train_config(None))
@@ -36,20 +37,9 @@ def measure(cells: int, steps: int, warmup: int, seed: int = 0) -> dict:
     for _ in range(warmup):
         world.step(act())
     spent = {"sims": 0.0, "filter": 0.0}
-
-    def timed(fn, key: str):
-        def wrapper(*a, **k):
-            c0 = time.process_time()
-            try:
-                return fn(*a, **k)
-            finally:
-                spent[key] += time.process_time() - c0
-
-        return wrapper
-
     sim_step, update = cell_sim.CellSimulation.step, steered_ekf.SteeredEKF.update
-    cell_sim.CellSimulation.step = timed(sim_step, "sims")
-    steered_ekf.SteeredEKF.update = timed(update, "filter")
+    cell_sim.CellSimulation.step = timed(sim_step, spent, "sims", time.process_time)
+    steered_ekf.SteeredEKF.update = timed(update, spent, "filter", time.process_time)
     try:
         actions = [act() for _ in range(steps)]
         c0 = time.process_time()

@@ -44,13 +44,15 @@ STAGES = ("twin", "fcl", "observation", "estimator")
 EPISODE_ITERATIONS = 40
 
 
-def _timed(fn, acc: dict, key: str):
+def timed(fn, acc: dict, key: str, clock=time.perf_counter):
+    """fn, adding the time each call takes (by ``clock``) to acc[key]."""
+
     def wrapper(*a, **k):
-        t0 = time.perf_counter()
+        t0 = clock()
         try:
             return fn(*a, **k)
         finally:
-            acc[key] += time.perf_counter() - t0
+            acc[key] += clock() - t0
 
     return wrapper
 
@@ -79,10 +81,10 @@ def measure(n_robots: int, steps: int, warmup: int, cold: bool, seed: int = 0) -
     for _ in range(warmup):
         cell.step(act())
     if world is not None:
-        world.check = _timed(world.check, acc, "fcl")
+        world.check = timed(world.check, acc, "fcl")
         hits0, checks0 = world.stats.cache_hits, world.stats.checks
-    cell.sim.step = _timed(cell.sim.step, acc, "sim")
-    cell._observe = _timed(cell._observe, acc, "observation")
+    cell.sim.step = timed(cell.sim.step, acc, "sim")
+    cell._observe = timed(cell._observe, acc, "observation")
     actions = [act() for _ in range(steps)]
     skipped = occluded = 0
     t0, c0 = time.perf_counter(), time.process_time()

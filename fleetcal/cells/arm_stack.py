@@ -75,13 +75,10 @@ class ArmStack:
         """Identification Jacobian (A, N - skip, 3, 39) of poses q[:, skip:] and the tool
         points (A, N, 3) of all of q: the first `skip` poses only need FK (validation poses
         evaluated in the same pass). live (A, N) bool: only those poses are evaluated, the
-        rest read zero (padding that zero weights multiply; skip must be 0)."""
-        if live is not None:
-            if skip:
-                raise ValueError("jacobian: live and skip do not combine")
-            live = np.ascontiguousarray(live, dtype=np.bool_)
-            return kin_kernels.jacobian_live(*self._tab, _f64(x), _f64(q), live)
-        return kin_kernels.jacobian(*self._tab, _f64(x), _f64(q), int(skip))
+        rest read zero (padding that zero weights multiply)."""
+        q = _f64(q)
+        live = np.ones(q.shape[:2], np.bool_) if live is None else np.asarray(live, np.bool_)
+        return kin_kernels.jacobian(*self._tab, _f64(x), q, int(skip), np.ascontiguousarray(live))
 
     def gauss_newton(
         self,

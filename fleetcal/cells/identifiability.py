@@ -23,7 +23,8 @@ def stacked_jacobian(geom: ArmGeometry, x: np.ndarray, q: np.ndarray) -> np.ndar
     from the compiled kernel)."""
     table = tuple(v[None] for v in pose_kernels.arm_table(geom))
     x = np.ascontiguousarray(x, dtype=float)[None]
-    J, _ = kin_kernels.jacobian(*table, x, np.ascontiguousarray(q, dtype=float)[None], 0)
+    q1 = np.ascontiguousarray(q, dtype=float)[None]
+    J, _ = kin_kernels.jacobian(*table, x, q1, 0, np.ones(q1.shape[:2], np.bool_))
     return J[0].reshape(-1, N_PARAMS)
 
 

@@ -141,10 +141,12 @@ def frames(sign, offset, a_nom, d_nom, alpha_nom, tool_nom, base_pos, base_rot, 
 
 
 @nb.njit(**JIT)
-def jacobian(sign, offset, a_nom, d_nom, alpha_nom, tool_nom, base_pos, base_rot, x, q, skip):
-    """Identification Jacobian (A, N - skip, 3, 39) of q[:, skip:] and points (A, N, 3)."""
+def jacobian(sign, offset, a_nom, d_nom, alpha_nom, tool_nom, base_pos, base_rot, x, q, skip, live):
+    """Identification Jacobian (A, N - skip, 3, 39) of q[:, skip:] and points (A, N, 3), at
+    the poses where live (A, N) is set; zeros (J rows and point) elsewhere: a re-solve
+    window's padding carries zero weight, so its rows only ever multiply zeros."""
     A, N = q.shape[0], q.shape[1]
-    J = np.empty((A, N - skip, 3, NP))
+    J = np.empty((A, N - skip, 3, NP))  # (np.zeros would take fresh pages: slower)
     pts = np.empty((A, N, 3))
     org, rot, midx = np.empty((NJ + 1, 3)), np.empty((NJ + 1, 3, 3)), np.empty((NJ, 3))
     lc, base = np.empty((NJ, 6)), np.empty((4, 3))
@@ -153,32 +155,14 @@ def jacobian(sign, offset, a_nom, d_nom, alpha_nom, tool_nom, base_pos, base_rot
             a_nom[r], d_nom[r], alpha_nom[r], tool_nom[r], base_pos[r], base_rot[r], x[r], lc, base
         )
         for n in range(N):
+            if not live[r, n]:
+                pts[r, n] = 0.0
+                if n >= skip:
+                    J[r, n - skip] = 0.0
+                continue
             _pose(sign[r], offset[r], x[r], q[r, n], lc, base, tool, org, rot, midx, pts[r, n])
             if n >= skip:
                 _jacobian_rows(org, rot, midx, pts[r, n], x[r], J[r, n - skip])
-    return J, pts
-
-
-@nb.njit(**JIT)
-def jacobian_live(sign, offset, a_nom, d_nom, alpha_nom, tool_nom, base_pos, base_rot, x, q, live):
-    """jacobian(..., skip=0) where live (A, N) is set, zeros (J rows and point) elsewhere: a
-    re-solve window's padding carries zero weight, so its rows only ever multiply zeros."""
-    A, N = q.shape[0], q.shape[1]
-    J = np.empty((A, N, 3, NP))  # (np.zeros would take fresh pages: slower)
-    pts = np.empty((A, N, 3))
-    org, rot, midx = np.empty((NJ + 1, 3)), np.empty((NJ + 1, 3, 3)), np.empty((NJ, 3))
-    lc, base = np.empty((NJ, 6)), np.empty((4, 3))
-    for r in range(A):
-        tool = _arm_setup(
-            a_nom[r], d_nom[r], alpha_nom[r], tool_nom[r], base_pos[r], base_rot[r], x[r], lc, base
-        )
-        for n in range(N):
-            if live[r, n]:
-                _pose(sign[r], offset[r], x[r], q[r, n], lc, base, tool, org, rot, midx, pts[r, n])
-                _jacobian_rows(org, rot, midx, pts[r, n], x[r], J[r, n])
-            else:
-                J[r, n] = 0.0
-                pts[r, n] = 0.0
     return J, pts
 
 
