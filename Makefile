@@ -36,10 +36,11 @@ test: $(STAMP) ## lint, format check and the whole test suite (layering included
 	$(BIN)/ruff format --check fleetcal tests tools examples
 	@# Tests that drive Ray in-process run in a pytest process of their own: a Ray driver that
 	@# loses its raylet exits at once, and it must not take the rest of the suite with it. On
-	@# a loaded 2-core machine that happens about once in a few runs, so they get one rerun; a
-	@# real failure fails both times.
+	@# a loaded 2-core machine that happens about once in a few runs (Ray's own "Tried to
+	@# complete task that was not pending" check, twice in a row once), so they get two reruns;
+	@# a real failure fails all three times.
 	$(BIN)/python -m pytest -m "not ray"
-	$(BIN)/python -m pytest -m ray || { echo "the Ray tests' process failed; running them once more"; $(BIN)/python -m pytest -m ray; }
+	$(BIN)/python -m pytest -m ray || { echo "the Ray tests' process failed; running them once more"; $(BIN)/python -m pytest -m ray; } || { echo "failed again; a last time"; $(BIN)/python -m pytest -m ray; }
 
 fuzz: $(STAMP) ## 100k fuzz examples per parser (codec, scenario and robot files)
 	FLEETCAL_FUZZ_EXAMPLES=100000 $(BIN)/python -m pytest tests/fuzz -p no:cacheprovider --timeout 0
