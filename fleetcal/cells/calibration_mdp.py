@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleetcal.cells.kinematics import ArmGeometry, identification_jacobian, tool_positions
+from fleetcal.cells.kinematics import ArmGeometry, chain, chain_jacobian
 from fleetcal.cells.params import N_PARAMS
 
 P_MAX = N_PARAMS
@@ -128,9 +128,10 @@ def residual_features(
     if len(q) == 0:
         return step, float("nan")
     idx = model.identifiable
-    pred = tool_positions(model.geom, x, q)[0]
+    c = chain(model.geom, x, q)
+    pred = c.point[0]
     r = (points - pred).reshape(-1)
-    J = identification_jacobian(model.geom, x, q)[0].reshape(-1, N_PARAMS)[:, idx]
+    J = chain_jacobian(model.geom, x, q, c)[0].reshape(-1, N_PARAMS)[:, idx]
     step[idx] = gauss_newton_step(r, J, model.meas_sigma_m / model.prior_sigma[idx])
     rms_mm = float(np.sqrt(np.mean(np.sum((points - pred) ** 2, axis=1))) * 1e3)
     return step, rms_mm

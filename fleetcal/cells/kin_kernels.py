@@ -93,6 +93,19 @@ def _cross_col(u0, u1, u2, v0, v1, v2, out, col):
 @nb.njit(**INLINE)
 def _jacobian_rows(org, rot, midx, point, x, J):
     """d(tool point)/dx of one pose, J (3, 39): screw axes of each elementary motion."""
+    _joint_columns(org, rot, midx, point, J)
+    p0, p1, p2 = point[0], point[1], point[2]
+    d0, d1, d2 = p0 - org[0, 0], p1 - org[0, 1], p2 - org[0, 2]
+    # R = Rz Ry Rx: rx turns about Rz Ry e_x, ry about Rz e_y, rz about world z.
+    cy, sy, cz, sz = np.cos(x[34]), np.sin(x[34]), np.cos(x[35]), np.sin(x[35])
+    _cross_col(cz * cy, sz * cy, -sy, d0, d1, d2, J, 33)
+    _cross_col(-sz, cz, 0.0, d0, d1, d2, J, 34)
+    _cross_col(0.0, 0.0, 1.0, d0, d1, d2, J, 35)
+
+
+@nb.njit(**INLINE)
+def _joint_columns(org, rot, midx, point, J):
+    """Every column of one pose's J (3, 39) but the base rotation's (33-35)."""
     p0, p1, p2 = point[0], point[1], point[2]
     for j in range(NJ):
         k = 5 * j
@@ -109,12 +122,17 @@ def _jacobian_rows(org, rot, midx, point, x, J):
         for c in range(3):
             J[i, 30 + c] = 1.0 if i == c else 0.0
             J[i, 36 + c] = rot[NJ, i, c]
-    d0, d1, d2 = p0 - org[0, 0], p1 - org[0, 1], p2 - org[0, 2]
-    # R = Rz Ry Rx: rx turns about Rz Ry e_x, ry about Rz e_y, rz about world z.
-    cy, sy, cz, sz = np.cos(x[34]), np.sin(x[34]), np.cos(x[35]), np.sin(x[35])
-    _cross_col(cz * cy, sz * cy, -sy, d0, d1, d2, J, 33)
-    _cross_col(-sz, cz, 0.0, d0, d1, d2, J, 34)
-    _cross_col(0.0, 0.0, 1.0, d0, d1, d2, J, 35)
+
+
+@nb.njit(**JIT)
+def chain_joint_columns(origins, rotations, mid_x, point, J):
+    """kinematics.chain_jacobian's columns but the base rotation's, from a chain's frames
+    (origins (R, N, 7, 3), rotations (R, N, 7, 3, 3), mid_x (R, N, 6, 3), point (R, N, 3))
+    into J (R, N, 3, 39). The same products and differences as numpy's cross, in the same
+    order: the same bits as the numpy loop it replaces (tests/cells/test_chain_jacobian.py)."""
+    for r in range(point.shape[0]):
+        for n in range(point.shape[1]):
+            _joint_columns(origins[r, n], rotations[r, n], mid_x[r, n], point[r, n], J[r, n])
 
 
 @nb.njit(**JIT)

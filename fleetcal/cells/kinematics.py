@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fleetcal.cells import kin_kernels
 from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.robot import N_JOINTS, Robot
 
@@ -128,22 +129,17 @@ def tool_positions(geom: ArmGeometry, x: np.ndarray, q: np.ndarray) -> np.ndarra
 
 def identification_jacobian(geom: ArmGeometry, x: np.ndarray, q: np.ndarray) -> np.ndarray:
     """d(tool point)/dx, shape (R, N, 3, 39), analytic (screw axes of each elementary motion)."""
-    c = chain(geom, x, q)
+    return chain_jacobian(geom, x, q, chain(geom, x, q))
+
+
+def chain_jacobian(geom: ArmGeometry, x: np.ndarray, q: np.ndarray, c: ChainState) -> np.ndarray:
+    """identification_jacobian from c, the chain already computed at (x, q): a solver that
+    needs the residual and the Jacobian at one point walks the chain once."""
     R, N = c.point.shape[:2]
     J = np.zeros((R, N, 3, N_PARAMS))
     p = c.point
-    for j in range(N_JOINTS):
-        o_prev, z_prev = c.origins[:, :, j], c.rotations[:, :, j, :, 2]
-        o_j, y_j = c.origins[:, :, j + 1], c.rotations[:, :, j + 1, :, 1]
-        xm = c.mid_x[:, :, j]
-        k = 5 * j
-        J[..., k] = np.cross(z_prev, p - o_prev)
-        J[..., k + 1] = z_prev
-        J[..., k + 2] = xm
-        J[..., k + 3] = np.cross(xm, p - o_j)
-        J[..., k + 4] = np.cross(y_j, p - o_j)
+    kin_kernels.chain_joint_columns(c.origins, c.rotations, c.mid_x, p, J)
     ob = c.origins[:, :, 0]
-    J[..., 30:33] = np.eye(3)
     dr = _as_batch(x, q)[0][:, 33:36]
     for r in range(R):
         ry, rz = dr[r, 1], dr[r, 2]
@@ -155,5 +151,4 @@ def identification_jacobian(geom: ArmGeometry, x: np.ndarray, q: np.ndarray) -> 
         J[r, :, :, 33] = np.cross(ax_x, arm)
         J[r, :, :, 34] = np.cross(ax_y, arm)
         J[r, :, :, 35] = np.cross(ax_z, arm)
-    J[..., 36:39] = c.rotations[:, :, N_JOINTS]
     return J

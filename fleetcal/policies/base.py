@@ -14,7 +14,13 @@ import numpy as np
 
 from fleetcal.cells.calibration_mdp import AgentModel, IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
-from fleetcal.cells.kinematics import ArmGeometry, identification_jacobian, tool_positions
+from fleetcal.cells.kinematics import (
+    ArmGeometry,
+    ChainState,
+    chain,
+    chain_jacobian,
+    tool_positions,
+)
 from fleetcal.cells.params import ANGULAR, N_PARAMS
 from fleetcal.cells.tracker import TrackerSpec
 
@@ -57,9 +63,21 @@ class CalibrationProblem:
         self, x: np.ndarray, q: np.ndarray, points: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Stacked residual r = measured - predicted (3n,) and J on the identifiable subset."""
-        J = identification_jacobian(self.geom, x, q)[0]
-        r = (points - tool_positions(self.geom, x, q)[0]).reshape(-1)
-        return r, J.reshape(-1, N_PARAMS)[:, self.identifiable]
+        c = chain(self.geom, x, q)
+        return self.residual(x, q, points, c), self.jacobian(x, q, c)
+
+    def residual(
+        self, x: np.ndarray, q: np.ndarray, points: np.ndarray, c: ChainState | None = None
+    ) -> np.ndarray:
+        """residual_and_jacobian's r alone (a solver's trial points need no Jacobian); c is
+        the chain at (x, q) where the caller has walked it already."""
+        c = chain(self.geom, x, q) if c is None else c
+        return (points - c.point[0]).reshape(-1)
+
+    def jacobian(self, x: np.ndarray, q: np.ndarray, c: ChainState | None = None) -> np.ndarray:
+        """residual_and_jacobian's J alone (c as in residual)."""
+        c = chain(self.geom, x, q) if c is None else c
+        return chain_jacobian(self.geom, x, q, c)[0].reshape(-1, N_PARAMS)[:, self.identifiable]
 
 
 def concat(batches: list[MeasurementBatch]) -> tuple[np.ndarray, np.ndarray]:

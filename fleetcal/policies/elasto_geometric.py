@@ -17,11 +17,12 @@ from scipy.optimize import least_squares
 
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
-from fleetcal.cells.kinematics import chain, identification_jacobian
+from fleetcal.cells.kinematics import ChainState, chain, chain_jacobian
 from fleetcal.cells.nominal_torques import NominalTorques
 from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.robot import N_JOINTS
 from fleetcal.policies.base import CalibrationProblem, Calibrator
+from fleetcal.policies.last_point import LastPoint
 from fleetcal.policies.options import check_options
 
 ARCMIN = np.deg2rad(1.0 / 60.0)
@@ -63,19 +64,21 @@ class ElastoGeometricCalibrator(Calibrator):
         tau = self.torques(q, payload_kg)
         return self.problem.predict(self.x, self._link_angles(q, tau, self.c, self.b))
 
-    def _residual_jacobian(self, x, c, b, q, tau, points):
-        pb = self.problem
+    def _walk(self, x, c, b, q, tau) -> tuple[np.ndarray, np.ndarray, ChainState]:
+        """Link angles and the chain at (x, c, b): residual and Jacobian both start here."""
         ql = self._link_angles(q, tau, c, b)
-        ch = chain(pb.geom, x, ql)
+        return x, ql, chain(self.problem.geom, x, ql)
+
+    def _jacobian(self, x, ql, ch, tau) -> np.ndarray:
+        pb = self.problem
         p = ch.point[0]
-        r = (points - p).reshape(-1)
-        Jg = identification_jacobian(pb.geom, x, ql)[0].reshape(-1, N_PARAMS)[:, pb.identifiable]
+        Jg = chain_jacobian(pb.geom, x, ql, ch)[0].reshape(-1, N_PARAMS)[:, pb.identifiable]
         z = ch.rotations[0, :, :N_JOINTS, :, 2]
         o = ch.origins[0, :, :N_JOINTS]
         dpdq = np.cross(z, p[:, None, :] - o) * pb.geom.robot.sign[None, :, None]  # (N, 6, 3)
         Jc = -(dpdq * tau[:, :, None]).transpose(0, 2, 1).reshape(-1, N_JOINTS)
         Jb = -(dpdq * np.sign(tau)[:, :, None]).transpose(0, 2, 1).reshape(-1, N_JOINTS)
-        return r, np.hstack([Jg, Jc, Jb])
+        return np.hstack([Jg, Jc, Jb])
 
     def update(
         self, batches: list[MeasurementBatch], context: IterationContext | None = None
@@ -107,13 +110,14 @@ class ElastoGeometricCalibrator(Calibrator):
             x[idx] = zz[:n]
             return x, zz[n : n + N_JOINTS], zz[n + N_JOINTS :]
 
+        at = LastPoint(lambda zz: self._walk(*split(zz), q, tau))  # one chain per point
+
         def fun(zz):
-            r, _ = self._residual_jacobian(*split(zz), q, tau, pts)
+            r = (pts - at(zz)[2].point[0]).reshape(-1)
             return np.concatenate([-r, w * zz])
 
         def jac(zz):
-            _, J = self._residual_jacobian(*split(zz), q, tau, pts)
-            return np.vstack([J, np.diag(w)])
+            return np.vstack([self._jacobian(*at(zz), tau), np.diag(w)])
 
         z0 = np.concatenate([self.x[idx], self.c, self.b])
         scale = np.concatenate(

@@ -19,7 +19,9 @@ from scipy.optimize import least_squares
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
 from fleetcal.cells.information import point_covariances
+from fleetcal.cells.kinematics import ChainState, chain
 from fleetcal.policies.base import CalibrationProblem, Calibrator, concat
+from fleetcal.policies.last_point import LastPoint
 from fleetcal.policies.options import check_options
 
 
@@ -61,14 +63,22 @@ class LeastSquaresCalibrator(Calibrator):
             x[idx] = z
             return x
 
+        def walk(z: np.ndarray) -> tuple[np.ndarray, ChainState]:
+            x = full(z)
+            return x, chain(pb.geom, x, q)
+
+        at = LastPoint(walk)  # fun and then jac at an accepted point: one chain
+
         def fun(z: np.ndarray) -> np.ndarray:
-            r, _ = pb.residual_and_jacobian(full(z), q, points)
+            x, c = at(z)
+            r = pb.residual(x, q, points, c)
             if white is not None:
                 r = np.einsum("nij,nj->ni", white, r.reshape(-1, 3)).reshape(-1)
             return np.concatenate([-r, w_prior * z])
 
         def jac(z: np.ndarray) -> np.ndarray:
-            _, J = pb.residual_and_jacobian(full(z), q, points)
+            x, c = at(z)
+            J = pb.jacobian(x, q, c)
             if white is not None:
                 J = np.einsum("nij,njp->nip", white, J.reshape(-1, 3, J.shape[1]))
                 J = J.reshape(-1, J.shape[2])
