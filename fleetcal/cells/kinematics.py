@@ -67,8 +67,8 @@ def _as_batch(x: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     q = np.asarray(q, float)
     if q.ndim == 2:
         q = q[None]
-    if x.ndim == 1:
-        x = np.broadcast_to(x, (q.shape[0], N_PARAMS))
+    if x.ndim == 1:  # one row is a view; broadcast_to costs more than most chains' arithmetic
+        x = x[None] if q.shape[0] == 1 else np.broadcast_to(x, (q.shape[0], N_PARAMS))
     return x, q
 
 
@@ -80,7 +80,10 @@ def chain(geom: ArmGeometry, x: np.ndarray, q: np.ndarray, length_scale=1.0) -> 
     x, q = _as_batch(x, q)
     R, N = q.shape[:2]
     rb = geom.robot
-    scale = np.broadcast_to(np.asarray(length_scale, float), (R,))[:, None]
+    if isinstance(length_scale, float | int):
+        scale = np.full((R, 1), float(length_scale))
+    else:
+        scale = np.broadcast_to(np.asarray(length_scale, float), (R,))[:, None]
     xj = x[:, :30].reshape(R, N_JOINTS, 5)
     theta = rb.sign * q + rb.offset + xj[:, None, :, 0]  # (R, N, 6)
     d = (rb.d * scale + xj[:, :, 1])[:, None, :]
@@ -91,24 +94,34 @@ def chain(geom: ArmGeometry, x: np.ndarray, q: np.ndarray, length_scale=1.0) -> 
     ca, sa = np.cos(alpha), np.sin(alpha)
     cb, sb = np.cos(beta), np.sin(beta)
     # Columns of Rz(theta) Rx(alpha) Ry(beta); the translation of the DH step is (a ct, a st, d).
-    col_x = np.stack([ct, st, np.zeros_like(ct)], -1)
-    col_y = np.stack([-st * ca, ct * ca, np.broadcast_to(sa, ct.shape)], -1)
-    col_z = np.stack([st * sa, -ct * sa, np.broadcast_to(ca, ct.shape)], -1)
+    # Written into preallocated arrays (a chain is called thousands of times per episode with
+    # a few poses, where np.stack's and broadcast_to's overhead was most of its cost).
+    cols = (*ct.shape, 3)
+    col_x = np.zeros(cols)
+    col_x[..., 0], col_x[..., 1] = ct, st
+    col_y = np.empty(cols)
+    col_y[..., 0], col_y[..., 1], col_y[..., 2] = -st * ca, ct * ca, sa
+    col_z = np.empty(cols)
+    col_z[..., 0], col_z[..., 1], col_z[..., 2] = st * sa, -ct * sa, ca
     cbe, sbe = cb[..., None], sb[..., None]
-    new_x = cbe * col_x - sbe * col_z
-    new_z = sbe * col_x + cbe * col_z
-    local_R = np.stack([new_x, col_y, new_z], -1)  # (R, N, 6, 3, 3)
-    local_t = np.stack([a * ct, a * st, np.broadcast_to(d, ct.shape)], -1)  # (R, N, 6, 3)
+    local_R = np.empty((*ct.shape, 3, 3))  # (R, N, 6, 3, 3), columns new_x, col_y, new_z
+    local_R[..., 0] = cbe * col_x - sbe * col_z
+    local_R[..., 1] = col_y
+    local_R[..., 2] = sbe * col_x + cbe * col_z
+    local_t = np.empty(cols)  # (R, N, 6, 3)
+    local_t[..., 0], local_t[..., 1], local_t[..., 2] = a * ct, a * st, d
 
     base_rot = geom.base_rotation
     dr = x[:, 33:36]
-    Rb = np.stack([rpy_matrix(*r) for r in dr]) @ base_rot  # (R, 3, 3)
+    if R == 1:
+        Rb = (rpy_matrix(*dr[0]) @ base_rot)[None]  # (1, 3, 3)
+    else:
+        Rb = np.stack([rpy_matrix(*r) for r in dr]) @ base_rot  # (R, 3, 3)
     ob = geom.base_position + x[:, 30:33]  # (R, 3)
     origins = np.empty((R, N, N_JOINTS + 1, 3))
     rotations = np.empty((R, N, N_JOINTS + 1, 3, 3))
     mid_x = np.empty((R, N, N_JOINTS, 3))
-    Rc = np.broadcast_to(Rb[:, None], (R, N, 3, 3))
-    oc = np.broadcast_to(ob[:, None], (R, N, 3))
+    Rc, oc = Rb[:, None], ob[:, None]  # (R, 1, 3, 3), (R, 1, 3): broadcast along the poses
     origins[:, :, 0] = oc
     rotations[:, :, 0] = Rc
     for j in range(N_JOINTS):

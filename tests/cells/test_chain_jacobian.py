@@ -1,6 +1,7 @@
-"""The identification Jacobian's joint columns come from a compiled loop, and the least-squares
-calibrators walk the chain once per evaluation: both give the bits of the numpy code they
-replace (the classic calibrators' recorded traces stay reproducible)."""
+"""The chain builds its frames without np.stack and broadcast_to, the identification Jacobian's
+joint columns come from a compiled loop, and the least-squares calibrators walk the chain once
+per evaluation: each gives the bits of the numpy code it replaces (the classic calibrators'
+recorded traces stay reproducible)."""
 
 from __future__ import annotations
 
@@ -9,11 +10,13 @@ import pytest
 
 from fleetcal.cells.kinematics import (
     ArmGeometry,
+    ChainState,
     chain,
     chain_jacobian,
     identification_jacobian,
     rot_y,
     rot_z,
+    rpy_matrix,
     tool_positions,
 )
 from fleetcal.cells.params import N_PARAMS
@@ -24,6 +27,68 @@ ARMS = [
     ArmGeometry.mounted(load_robot("ur5"), (0.4, -0.2, 0.1), (1.0, -2.0, 30.0)),
     ArmGeometry.mounted(load_robot("irb120"), (0.0, 0.0, 0.0)),
 ]
+
+
+def _numpy_chain(geom: ArmGeometry, x: np.ndarray, q: np.ndarray, length_scale=1.0) -> ChainState:
+    """The chain as it was built with np.stack and broadcast_to (the reference)."""
+    x, q = np.asarray(x, float), np.asarray(q, float)
+    q = q[None] if q.ndim == 2 else q
+    x = np.broadcast_to(x, (q.shape[0], N_PARAMS)) if x.ndim == 1 else x
+    R, N = q.shape[:2]
+    rb = geom.robot
+    scale = np.broadcast_to(np.asarray(length_scale, float), (R,))[:, None]
+    xj = x[:, :30].reshape(R, N_JOINTS, 5)
+    theta = rb.sign * q + rb.offset + xj[:, None, :, 0]
+    d = (rb.d * scale + xj[:, :, 1])[:, None, :]
+    a = (rb.a * scale + xj[:, :, 2])[:, None, :]
+    alpha = (rb.alpha + xj[:, :, 3])[:, None, :]
+    beta = xj[:, :, 4][:, None, :]
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    cb, sb = np.cos(beta), np.sin(beta)
+    col_x = np.stack([ct, st, np.zeros_like(ct)], -1)
+    col_y = np.stack([-st * ca, ct * ca, np.broadcast_to(sa, ct.shape)], -1)
+    col_z = np.stack([st * sa, -ct * sa, np.broadcast_to(ca, ct.shape)], -1)
+    cbe, sbe = cb[..., None], sb[..., None]
+    new_x = cbe * col_x - sbe * col_z
+    new_z = sbe * col_x + cbe * col_z
+    local_R = np.stack([new_x, col_y, new_z], -1)
+    local_t = np.stack([a * ct, a * st, np.broadcast_to(d, ct.shape)], -1)
+    Rb = np.stack([rpy_matrix(*r) for r in x[:, 33:36]]) @ geom.base_rotation
+    ob = geom.base_position + x[:, 30:33]
+    origins = np.empty((R, N, N_JOINTS + 1, 3))
+    rotations = np.empty((R, N, N_JOINTS + 1, 3, 3))
+    mid_x = np.empty((R, N, N_JOINTS, 3))
+    Rc = np.broadcast_to(Rb[:, None], (R, N, 3, 3))
+    oc = np.broadcast_to(ob[:, None], (R, N, 3))
+    origins[:, :, 0] = oc
+    rotations[:, :, 0] = Rc
+    for j in range(N_JOINTS):
+        mid_x[:, :, j] = np.einsum("rnij,rnj->rni", Rc, col_x[:, :, j])
+        oc = oc + np.einsum("rnij,rnj->rni", Rc, local_t[:, :, j])
+        Rc = Rc @ local_R[:, :, j]
+        origins[:, :, j + 1] = oc
+        rotations[:, :, j + 1] = Rc
+    tool = rb.tool_point * scale + x[:, 36:39]
+    point = oc + np.einsum("rnij,rj->rni", Rc, tool)
+    return ChainState(origins, rotations, mid_x, point)
+
+
+@pytest.mark.parametrize("arm", range(len(ARMS)))
+def test_the_chain_gives_the_bits_of_the_stacked_one(arm: int) -> None:
+    geom, rng = ARMS[arm], np.random.default_rng(10 + arm)
+    cases = []
+    for _ in range(20):
+        R, N = int(rng.integers(1, 4)), int(rng.integers(0, 40))
+        scale = rng.choice([1.0, 1.0002, None])
+        ls = rng.uniform(0.999, 1.001, R) if scale is None else float(scale)
+        cases.append((rng.normal(0, 3e-3, (R, N_PARAMS)), rng.uniform(-4, 4, (R, N, 6)), ls))
+    cases.append((rng.normal(0, 3e-3, N_PARAMS), rng.uniform(-4, 4, (9, 6)), 1.0))  # unbatched
+    cases.append((rng.normal(0, 3e-3, N_PARAMS), rng.uniform(-4, 4, (3, 5, 6)), 1.0))
+    for x, q, ls in cases:
+        new, old = chain(geom, x, q, ls), _numpy_chain(geom, x, q, ls)
+        for field in ("origins", "rotations", "mid_x", "point"):
+            assert np.array_equal(getattr(new, field), getattr(old, field)), field
 
 
 def _numpy_jacobian(geom: ArmGeometry, x: np.ndarray, q: np.ndarray) -> np.ndarray:
