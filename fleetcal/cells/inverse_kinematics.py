@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from fleetcal.cells import pose_kernels
-from fleetcal.cells.kinematics import ArmGeometry, chain
+from fleetcal.cells.kinematics import ArmGeometry, chain, cross3
 from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.robot import N_JOINTS
 
@@ -20,7 +20,7 @@ def joint_jacobian(geom: ArmGeometry, q: np.ndarray) -> tuple[np.ndarray, np.nda
     p = c.point[0]
     z = c.rotations[0, :, :N_JOINTS, :, 2]
     o = c.origins[0, :, :N_JOINTS]
-    J = np.cross(z, p[:, None, :] - o) * geom.robot.sign[None, :, None]
+    J = cross3(z, p[:, None, :] - o) * geom.robot.sign[None, :, None]
     return p, np.swapaxes(J, 1, 2)
 
 

@@ -35,6 +35,19 @@ def rpy_matrix(rx: float, ry: float, rz: float) -> np.ndarray:
     return rot_z(rz) @ rot_y(ry) @ rot_x(rx)
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.cross of 3-vectors a, b (..., 3), broadcast: the same products and differences, so
+    the same bits, without np.cross's axis handling (which cost more than its arithmetic on
+    the few poses of a calibrator's batch)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
 @dataclass(frozen=True)
 class ArmGeometry:
     """Nominal kinematics of one mounted arm: the robot type plus its base pose in the cell."""
@@ -161,7 +174,7 @@ def chain_jacobian(geom: ArmGeometry, x: np.ndarray, q: np.ndarray, c: ChainStat
         ax_y = rot_z(rz) @ np.array([0.0, 1.0, 0.0])
         ax_x = rot_z(rz) @ rot_y(ry) @ np.array([1.0, 0.0, 0.0])
         arm = p[r] - ob[r]
-        J[r, :, :, 33] = np.cross(ax_x, arm)
-        J[r, :, :, 34] = np.cross(ax_y, arm)
-        J[r, :, :, 35] = np.cross(ax_z, arm)
+        J[r, :, :, 33] = cross3(ax_x, arm)
+        J[r, :, :, 34] = cross3(ax_y, arm)
+        J[r, :, :, 35] = cross3(ax_z, arm)
     return J

@@ -17,7 +17,7 @@ from scipy.optimize import least_squares
 
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
-from fleetcal.cells.kinematics import ChainState, chain, chain_jacobian
+from fleetcal.cells.kinematics import ChainState, chain, chain_jacobian, cross3
 from fleetcal.cells.nominal_torques import NominalTorques
 from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.robot import N_JOINTS
@@ -75,7 +75,7 @@ class ElastoGeometricCalibrator(Calibrator):
         Jg = chain_jacobian(pb.geom, x, ql, ch)[0].reshape(-1, N_PARAMS)[:, pb.identifiable]
         z = ch.rotations[0, :, :N_JOINTS, :, 2]
         o = ch.origins[0, :, :N_JOINTS]
-        dpdq = np.cross(z, p[:, None, :] - o) * pb.geom.robot.sign[None, :, None]  # (N, 6, 3)
+        dpdq = cross3(z, p[:, None, :] - o) * pb.geom.robot.sign[None, :, None]  # (N, 6, 3)
         Jc = -(dpdq * tau[:, :, None]).transpose(0, 2, 1).reshape(-1, N_JOINTS)
         Jb = -(dpdq * np.sign(tau)[:, :, None]).transpose(0, 2, 1).reshape(-1, N_JOINTS)
         return np.hstack([Jg, Jc, Jb])

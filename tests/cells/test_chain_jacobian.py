@@ -13,6 +13,7 @@ from fleetcal.cells.kinematics import (
     ChainState,
     chain,
     chain_jacobian,
+    cross3,
     identification_jacobian,
     rot_y,
     rot_z,
@@ -154,3 +155,12 @@ def test_one_chain_gives_the_residual_and_jacobian_of_two() -> None:
     assert np.array_equal(problem.residual(x, q, points), r_two)
     c = chain(geom, x, q)
     assert np.array_equal(chain_jacobian(geom, x, q, c), identification_jacobian(geom, x, q))
+
+
+def test_cross3_gives_numpys_cross_bits_broadcast() -> None:
+    rng = np.random.default_rng(5)
+    for sa, sb in [((3,), (40, 3)), ((7, 6, 3), (7, 6, 3)), ((7, 1, 3), (1, 6, 3)), ((3,), (3,))]:
+        a, b = rng.normal(size=sa), rng.normal(size=sb)
+        a.flat[::5] = 0.0  # exact zeros keep their signs as np.cross gives them
+        assert np.array_equal(cross3(a, b), np.cross(a, b))
+        assert np.array_equal(np.signbit(cross3(a, b)), np.signbit(np.cross(a, b)))
