@@ -121,8 +121,8 @@ def run_episode(
             observe_cell(cals, out.batches, ctxs)
         for a in range(A):
             payload = float(out.payload_declared_kg[a])  # what the controller knows
-            val_pred = cals[a].predict(sim.validation_q[a], payload)
-            if k == 0:
+            if k == 0:  # later entries are the previous update's, scored at its end
+                val_pred = cals[a].predict(sim.validation_q[a], payload)
                 trace[a, 0] = e_rms_mm(out.validation_truth[a], val_pred)
             bs = out.batches[a]
             n = sum(len(b) for b in bs)
