@@ -12,15 +12,18 @@ from __future__ import annotations
 import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from fleetcal.cells import pose_library
 from fleetcal.cells.kinematics import ArmGeometry
 from fleetcal.cells.pose_library import MAX_ROUNDS, POOL, SAMPLES
 from fleetcal.cells.robot import Robot
 from fleetcal.cells.scenario_schema import PosesSection, Region
+
+if TYPE_CHECKING:
+    from scipy.interpolate import CubicSpline
 
 TRAJECTORY_CYCLE_S = 10.0
 
@@ -146,6 +149,10 @@ class PoseProgram:
             loop = np.vstack([waypoints, waypoints[:1]])
             period = TRAJECTORY_CYCLE_S / max(spec.speed_scale, 1e-6)
             t = np.linspace(0.0, period, len(loop))
+            # Imported here: scipy.interpolate is a third of every process's start-up, and
+            # only trajectory programs need it.
+            from scipy.interpolate import CubicSpline
+
             self._spline = CubicSpline(t, loop, bc_type="periodic")
             self._period = period
             self.poses = waypoints

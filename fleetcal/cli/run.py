@@ -84,7 +84,6 @@ def run_command(args: argparse.Namespace) -> int:
         TimeElapsedColumn,
     )
 
-    from fleetcal.experiments.plots import write_all
     from fleetcal.experiments.report import print_report
     from fleetcal.experiments.runner import RunRequest, prepare, run_scenario, write_results
 
@@ -124,6 +123,8 @@ def run_command(args: argparse.Namespace) -> int:
     path = write_results(doc, out)
     print_report(doc, console)
     if sc.output.plots and not args.no_plots:
+        from fleetcal.experiments.plots import write_all  # matplotlib: only when plotting
+
         for p in write_all(doc, out):
             console.print(f"plot: {p}")
     console.print(

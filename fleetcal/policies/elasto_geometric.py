@@ -13,7 +13,6 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
@@ -118,6 +117,8 @@ class ElastoGeometricCalibrator(Calibrator):
 
         def jac(zz):
             return np.vstack([self._jacobian(*at(zz), tau), np.diag(w)])
+
+        from scipy.optimize import least_squares  # here: scipy.optimize is slow to import
 
         z0 = np.concatenate([self.x[idx], self.c, self.b])
         scale = np.concatenate(

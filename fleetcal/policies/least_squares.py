@@ -14,7 +14,6 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import MeasurementBatch
@@ -83,6 +82,8 @@ class LeastSquaresCalibrator(Calibrator):
                 J = np.einsum("nij,njp->nip", white, J.reshape(-1, 3, J.shape[1]))
                 J = J.reshape(-1, J.shape[2])
             return np.vstack([J, np.diag(w_prior)])
+
+        from scipy.optimize import least_squares  # here: scipy.optimize is slow to import
 
         z0 = x0[idx]
         scale = pb.prior_sigma[idx]
