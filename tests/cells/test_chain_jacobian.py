@@ -86,6 +86,7 @@ def test_the_chain_gives_the_bits_of_the_stacked_one(arm: int) -> None:
         cases.append((rng.normal(0, 3e-3, (R, N_PARAMS)), rng.uniform(-4, 4, (R, N, 6)), ls))
     cases.append((rng.normal(0, 3e-3, N_PARAMS), rng.uniform(-4, 4, (9, 6)), 1.0))  # unbatched
     cases.append((rng.normal(0, 3e-3, N_PARAMS), rng.uniform(-4, 4, (3, 5, 6)), 1.0))
+    cases.append((rng.normal(0, 3e-3, (2, N_PARAMS)), np.zeros((2, 0, 6)), 1.0))  # no poses
     for x, q, ls in cases:
         new, old = chain(geom, x, q, ls), _numpy_chain(geom, x, q, ls)
         for field in ("origins", "rotations", "mid_x", "point"):
