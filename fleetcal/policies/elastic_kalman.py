@@ -133,7 +133,7 @@ class ElasticKalmanCalibrator(Calibrator):
 class MovingHorizonElasticCalibrator(ElasticKalmanCalibrator):
     """ekf_elastic that re-solves its last 40 batches after each update, relinearised with a
     soft-L1 loss (cells/moving_window.py): lm_elastic's fit over a sliding window, with the
-    filter's prior as the arrival cost, at a tenth of lm_elastic's update time. It is the
+    filter's prior as the arrival cost, at about a quarter of lm_elastic's update time. It is the
     filter the shipped policy steers."""
 
     name = "mhe_elastic"
