@@ -1,7 +1,9 @@
 """Batched forward kinematics and the identification Jacobian over (robots x poses).
 
-Pure numpy, no I/O: this is what every estimator believes about its arm. The same chain with
-the true parameters is what the MuJoCo twin compiles, and the two agree to 1e-9 m.
+Numpy, no I/O: this is what every estimator believes about its arm. The same chain with
+the true parameters is what the MuJoCo twin compiles, and the two agree to 1e-9 m. The
+Jacobian's joint columns come from a compiled loop (kin_kernels), loaded on first use so
+that importing this module does not load numba.
 """
 
 from __future__ import annotations
@@ -10,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleetcal.cells import kin_kernels
 from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.robot import N_JOINTS, Robot
 
@@ -80,8 +81,10 @@ def _as_batch(x: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     q = np.asarray(q, float)
     if q.ndim == 2:
         q = q[None]
-    if x.ndim == 1:  # one row is a view; broadcast_to costs more than most chains' arithmetic
-        x = x[None] if q.shape[0] == 1 else np.broadcast_to(x, (q.shape[0], N_PARAMS))
+    if x.shape == (N_PARAMS,) and q.shape[0] == 1:  # a view: cheaper than broadcast_to
+        x = x[None]
+    elif x.ndim == 1:
+        x = np.broadcast_to(x, (q.shape[0], N_PARAMS))
     return x, q
 
 
@@ -161,6 +164,8 @@ def identification_jacobian(geom: ArmGeometry, x: np.ndarray, q: np.ndarray) -> 
 def chain_jacobian(geom: ArmGeometry, x: np.ndarray, q: np.ndarray, c: ChainState) -> np.ndarray:
     """identification_jacobian from c, the chain already computed at (x, q): a solver that
     needs the residual and the Jacobian at one point walks the chain once."""
+    from fleetcal.cells import kin_kernels  # numba: loaded by the first Jacobian
+
     R, N = c.point.shape[:2]
     J = np.zeros((R, N, 3, N_PARAMS))
     p = c.point

@@ -10,6 +10,7 @@ parameters in one Levenberg-Marquardt/TRF solve with a weak prior (rigid, no bac
 
 from __future__ import annotations
 
+import importlib
 from collections import deque
 
 import numpy as np
@@ -48,6 +49,7 @@ class ElastoGeometricCalibrator(Calibrator):
         self.max_nfev = max_nfev
 
     def reset(self, problem: CalibrationProblem) -> np.ndarray:
+        importlib.import_module("scipy.optimize")  # loaded here, outside every timed update
         self.torques = NominalTorques(problem.geom, at_origin=False)
         self.history: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=self.window)
         self.c = np.zeros(N_JOINTS)
@@ -118,7 +120,7 @@ class ElastoGeometricCalibrator(Calibrator):
         def jac(zz):
             return np.vstack([self._jacobian(*at(zz), tau), np.diag(w)])
 
-        from scipy.optimize import least_squares  # here: scipy.optimize is slow to import
+        from scipy.optimize import least_squares  # slow to import: reset() loads it
 
         z0 = np.concatenate([self.x[idx], self.c, self.b])
         scale = np.concatenate(

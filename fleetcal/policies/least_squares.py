@@ -11,6 +11,7 @@ isotropic weighting is not (it sits about 1.3x above the Cramér-Rao bound).
 
 from __future__ import annotations
 
+import importlib
 from collections import deque
 
 import numpy as np
@@ -48,6 +49,7 @@ class LeastSquaresCalibrator(Calibrator):
         self.max_nfev = max_nfev
 
     def reset(self, problem: CalibrationProblem) -> np.ndarray:
+        importlib.import_module("scipy.optimize")  # loaded here, outside every timed update
         self.history: deque[MeasurementBatch] = deque(maxlen=self.window)
         return super().reset(problem)
 
@@ -83,7 +85,7 @@ class LeastSquaresCalibrator(Calibrator):
                 J = J.reshape(-1, J.shape[2])
             return np.vstack([J, np.diag(w_prior)])
 
-        from scipy.optimize import least_squares  # here: scipy.optimize is slow to import
+        from scipy.optimize import least_squares  # slow to import: reset() loads it
 
         z0 = x0[idx]
         scale = pb.prior_sigma[idx]

@@ -24,6 +24,12 @@ from fleetcal.cells.params import N_PARAMS
 from fleetcal.cells.robot import N_JOINTS, load_robot
 from fleetcal.policies.base import CalibrationProblem
 
+
+def _assert_same_bits(a: np.ndarray, b: np.ndarray) -> None:
+    """Equal values and equal signs of zero (np.array_equal alone takes -0.0 for 0.0)."""
+    assert np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
+
+
 ARMS = [
     ArmGeometry.mounted(load_robot("ur5"), (0.4, -0.2, 0.1), (1.0, -2.0, 30.0)),
     ArmGeometry.mounted(load_robot("irb120"), (0.0, 0.0, 0.0)),
@@ -90,7 +96,7 @@ def test_the_chain_gives_the_bits_of_the_stacked_one(arm: int) -> None:
     for x, q, ls in cases:
         new, old = chain(geom, x, q, ls), _numpy_chain(geom, x, q, ls)
         for field in ("origins", "rotations", "mid_x", "point"):
-            assert np.array_equal(getattr(new, field), getattr(old, field)), field
+            _assert_same_bits(getattr(new, field), getattr(old, field))
 
 
 def _numpy_jacobian(geom: ArmGeometry, x: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -131,9 +137,9 @@ def test_compiled_joint_columns_give_numpys_bits(arm: int) -> None:
         R, N = int(rng.integers(1, 4)), int(rng.integers(1, 40))
         x = rng.normal(0, 3e-3, (R, N_PARAMS))
         q = rng.uniform(-np.pi, np.pi, (R, N, N_JOINTS))
-        assert np.array_equal(identification_jacobian(geom, x, q), _numpy_jacobian(geom, x, q))
+        _assert_same_bits(identification_jacobian(geom, x, q), _numpy_jacobian(geom, x, q))
     x1, q1 = rng.normal(0, 3e-3, N_PARAMS), rng.uniform(-3, 3, (17, N_JOINTS))  # unbatched
-    assert np.array_equal(identification_jacobian(geom, x1, q1), _numpy_jacobian(geom, x1, q1))
+    _assert_same_bits(identification_jacobian(geom, x1, q1), _numpy_jacobian(geom, x1, q1))
 
 
 def test_one_chain_gives_the_residual_and_jacobian_of_two() -> None:
@@ -163,5 +169,4 @@ def test_cross3_gives_numpys_cross_bits_broadcast() -> None:
     for sa, sb in [((3,), (40, 3)), ((7, 6, 3), (7, 6, 3)), ((7, 1, 3), (1, 6, 3)), ((3,), (3,))]:
         a, b = rng.normal(size=sa), rng.normal(size=sb)
         a.flat[::5] = 0.0  # exact zeros keep their signs as np.cross gives them
-        assert np.array_equal(cross3(a, b), np.cross(a, b))
-        assert np.array_equal(np.signbit(cross3(a, b)), np.signbit(np.cross(a, b)))
+        _assert_same_bits(cross3(a, b), np.cross(a, b))
