@@ -7,7 +7,7 @@ validation poses per step, every truth effect on) driven by small random actions
 CalibrationCell. Per count it reports:
 
   step-only    agent-steps/s over `--steps` steps after `--warmup`, warm (the FCL memo on:
-               a grid program re-measures its 27 poses, so after the warm-up most checks
+               a grid program re-measures its 27 poses, so after the warm-up most instants
                are hits) and cold (memo off: what a trajectory program, whose poses never
                repeat, pays)
   episodes     agent-steps/s over `--episodes` whole episodes (reset + 40 iterations), warm
@@ -82,7 +82,7 @@ def measure(n_robots: int, steps: int, warmup: int, cold: bool, seed: int = 0) -
         cell.step(act())
     if world is not None:
         world.check = timed(world.check, acc, "fcl")
-        hits0, checks0 = world.stats.cache_hits, world.stats.checks
+        hits0, slots0 = world.stats.cache_hits, world.stats.slots
     cell.sim.step = timed(cell.sim.step, acc, "sim")
     cell._observe = timed(cell._observe, acc, "observation")
     actions = [act() for _ in range(steps)]
@@ -97,7 +97,7 @@ def measure(n_robots: int, steps: int, warmup: int, cold: bool, seed: int = 0) -
     acc["twin"] = acc["sim"] - acc["fcl"]
     acc["estimator"] = total - acc["sim"] - acc["observation"]
     hits = (world.stats.cache_hits - hits0) if world is not None else 0
-    checks = (world.stats.checks - checks0) if world is not None else 0
+    slots = (world.stats.slots - slots0) if world is not None else 0
     return {
         "robots": n_robots,
         "steps": steps,
@@ -107,7 +107,7 @@ def measure(n_robots: int, steps: int, warmup: int, cold: bool, seed: int = 0) -
         # CPU time of this process: what the figure would be on an otherwise idle core.
         "agent_steps_per_cpu_s": steps * n_robots / cpu,
         "share": {k: acc[k] / total for k in STAGES},
-        "fcl_cache_hit_rate": hits / checks if checks else None,
+        "fcl_cache_hit_rate": hits / slots if slots else None,
         "skipped_collision_per_step": skipped / steps,
         "lost_occlusion_per_step": occluded / steps,
         "build_s": build_s,

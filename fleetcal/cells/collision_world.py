@@ -13,13 +13,14 @@ the branch and bound per arm (nearest box first, stop once the next box is farth
 best distance): each arm looks at its few neighbours, not at every arm. Obstacles stay in
 FCL (each arm's links in a DynamicAABBTreeCollisionManager), queried only where an
 obstacle's box is nearer than the arm clearance already found. Clearance is exact below
-`clearance_cap_m`. Results are memoised on the commanded poses: static and grid programs
-repeat their pose sets.
+`clearance_cap_m`. Results are memoised per slot, on the commanded joints of every arm at
+that instant: static and grid programs repeat their poses, and a grid program's instants
+recur every few iterations even where the whole step's pose set recurs only once a cycle
+(27 poses, 8 a step: every 27 steps).
 """
 
 from __future__ import annotations
 
-import hashlib
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -38,7 +39,7 @@ from fleetcal.cells.scenario_schema import Obstacle
 
 CLEARANCE_CAP_M = 2.0  # beyond this the clearance is reported as the cap (the obs caps it too)
 BEAM_RADIUS_M = 0.002  # laser beam + reflector aperture, a thin capsule
-CACHE_ENTRIES = 1024  # memoised checks (keyed by a 128-bit digest of the commanded poses)
+CACHE_ENTRIES = 4096  # memoised slots (keyed by every arm's commanded joints at the instant)
 
 
 @dataclass
@@ -46,7 +47,8 @@ class WorkspaceStats:
     """Counters for the benchmark: how much reached FCL."""
 
     checks: int = 0
-    cache_hits: int = 0
+    slots: int = 0  # instants checked (a check of q (A, N, 6) checks N)
+    cache_hits: int = 0  # of those, answered by the memo
     distance_queries: int = 0
     beam_queries: int = 0
     poses_moved: int = 0
@@ -81,7 +83,8 @@ class CollisionWorld:
         self.beam_radius = float(beam_radius_m)
         self.tracker = np.asarray(tracker_position, float)
         self.stats = WorkspaceStats()
-        self._cache: OrderedDict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
+        # slot key -> clearances (A,) then sight lines blocked (A,) as 1.0 / 0.0
+        self._cache: OrderedDict[bytes, np.ndarray] = OrderedDict()
         self._cache_entries = int(cache_entries)
         caps = [link_capsules(g.robot) for g in self.arms]
         self.radii = np.array([[c.radius for c in cs] for cs in caps])  # (A, 6)
@@ -187,20 +190,42 @@ class CollisionWorld:
         """For commanded joints q (A, N, 6): collides (A, N) (clearance below the cell's
         min_clearance_m, contact included), clearance_m (A, N) to the nearest other arm or
         obstacle (capped), occluded (A, N) (beam from the tracker to the tool point hits
-        another arm or an obstacle)."""
+        another arm or an obstacle). Slot n depends on q[:, n] alone, so the memo answers
+        slot by slot and only the slots it has not seen reach the kernels and FCL."""
         q = np.ascontiguousarray(q, dtype=float)
+        N = q.shape[1]
         self.stats.checks += 1
-        key = hashlib.blake2b(q.tobytes(), digest_size=16).digest()
-        hit = self._cache.get(key)
-        if hit is not None:
-            self._cache.move_to_end(key)
-            self.stats.cache_hits += 1
-            return tuple(v.copy() for v in hit)  # type: ignore[return-value]
-        out = self._check(q)
-        self._cache[key] = out
-        if len(self._cache) > self._cache_entries:
-            self._cache.popitem(last=False)
-        return tuple(v.copy() for v in out)  # type: ignore[return-value]
+        self.stats.slots += N
+        if self._cache_entries <= 0 or N == 0:
+            return self._check(q)
+        rows = q.transpose(1, 0, 2).tobytes()
+        size = len(rows) // N
+        cache = self._cache
+        keys, found, missing = [], [], []
+        for n in range(N):
+            key = rows[n * size : (n + 1) * size]
+            hit = cache.get(key)
+            if hit is None:
+                missing.append(n)
+            else:
+                cache.move_to_end(key)
+            keys.append(key)
+            found.append(hit)
+        self.stats.cache_hits += N - len(missing)
+        if missing:
+            sub = self._check(q if len(missing) == N else np.ascontiguousarray(q[:, missing]))
+            # One row per slot: the arms' clearances, then their sight lines (0 or 1).
+            packed = np.concatenate([sub[1], sub[2]]).T.copy()
+            for j, n in enumerate(missing):
+                found[n] = cache[keys[n]] = packed[j]
+            while len(cache) > self._cache_entries:
+                cache.popitem(last=False)
+            if len(missing) == N:
+                return sub
+        packed, A = np.array(found), q.shape[0]  # (N, 2 A)
+        clearance = np.ascontiguousarray(packed[:, :A].T)
+        occluded = np.ascontiguousarray(packed[:, A:].T == 1.0)
+        return clearance < self.min_clearance, clearance, occluded
 
     def _check(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         A = q.shape[0]

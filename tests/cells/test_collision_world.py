@@ -171,7 +171,35 @@ def test_clearance_is_the_exact_minimum_distance() -> None:
     # Memoised: the same command gives the same answer without FCL.
     queries = world.stats.distance_queries
     np.testing.assert_array_equal(world.check(q)[1], clearance)
-    assert world.stats.distance_queries == queries and world.stats.cache_hits == 1
+    assert world.stats.distance_queries == queries and world.stats.cache_hits == q.shape[1]
+
+
+def test_memo_answers_each_slot_as_a_fresh_check_would() -> None:
+    """Checks drawn from a pool of instants, repeated in new combinations: the memo answers
+    every slot it has seen, and each answer is the unmemoised check's, bit for bit (arm
+    contacts, an obstacle, blocked sight lines)."""
+    from fleetcal.cells.scenario_schema import Obstacle
+
+    arms = [ArmGeometry.mounted(UR5, b) for b in ((0, 0, 0), (-0.6, 0, 0), (0, 0.7, 0))]
+    box = [Obstacle(center_m=(0.3, -0.4, 0.3), size_m=(0.3, 0.3, 0.6))]
+    world, fresh = CollisionWorld(arms, box), CollisionWorld(arms, box, cache_entries=0)
+    rng = np.random.default_rng(7)
+    pool = rng.uniform(-2.5, 2.5, (24, 3, 6))
+    pool[::3, 0] = Q_ZERO  # arm 0 reaches through arm 1's base column
+    seen: set[int] = set()
+    for _ in range(12):
+        picks = rng.integers(0, len(pool), 8)
+        q = np.ascontiguousarray(pool[picks].transpose(1, 0, 2))
+        hits = world.stats.cache_hits
+        got, want = world.check(q), fresh.check(q)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(g, w)
+            assert np.array_equal(np.signbit(g), np.signbit(w))
+        assert world.stats.cache_hits - hits == sum(int(p) in seen for p in picks)
+        seen.update(int(p) for p in picks)
+    everything = fresh.check(np.ascontiguousarray(pool.transpose(1, 0, 2)))
+    assert everything[0].any() and everything[2].any() and fresh.stats.poses_moved > 0
+    assert world.stats.cache_hits > 0 and world.stats.poses_moved < fresh.stats.poses_moved
 
 
 def test_own_links_never_count() -> None:
