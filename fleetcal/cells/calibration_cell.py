@@ -39,7 +39,7 @@ from fleetcal.cells.cell_batch_mdp import (
 )
 from fleetcal.cells.cell_sim import CellSimulation, IterationOutcome, WorkspaceChecker
 from fleetcal.cells.collision_world import workspace_for
-from fleetcal.cells.identifiability import identifiable_subset
+from fleetcal.cells.identifiability import identifiable_subsets
 from fleetcal.cells.iteration_context import ContextColumns, context_columns
 from fleetcal.cells.params import ANGULAR
 from fleetcal.cells.scenario_loader import LoadedScenario
@@ -57,19 +57,21 @@ def state_dim(n_agents: int) -> int:
     return n_agents * (OBS_DIM + PRIV_DIM)
 
 
-def agent_model_for(sim: CellSimulation, arm: int) -> AgentModel:
-    """What arm's agent legitimately knows: nominal model, identifiable subset of its pose
-    program, trust region, datasheet prior and measurement sigma."""
-    geom = sim.arms[arm]
-    idx = identifiable_subset(
-        geom, sim.programs[arm].identification_poses(), sim.loaded.scenario.hayati
+def agent_models_for(sim: CellSimulation) -> list[AgentModel]:
+    """What each arm's agent legitimately knows: nominal model, identifiable subset of its
+    pose program, trust region, datasheet prior and measurement sigma."""
+    subsets = identifiable_subsets(
+        sim.arms, [p.identification_poses() for p in sim.programs], sim.loaded.scenario.hayati
     )
     trust = np.where(ANGULAR, TRUST_ANGLE_DEG * DEG, TRUST_LENGTH_MM * 1e-3)
     prior = np.where(ANGULAR, PRIOR_ANGLE_DEG * DEG, PRIOR_LENGTH_MM * 1e-3)
     prior[30:33], prior[33:36] = PRIOR_BASE_MM * 1e-3, PRIOR_BASE_DEG * DEG
     spec = sim.tracker.spec
-    sigma = float(np.hypot(spec.transverse_um * 1e-6, sim.loaded.robots[arm].repeatability / 3.6))
-    return AgentModel(geom, idx, trust, prior, sigma)
+    models = []
+    for geom, idx, robot in zip(sim.arms, subsets, sim.loaded.robots, strict=True):
+        sigma = float(np.hypot(spec.transverse_um * 1e-6, robot.repeatability / 3.6))
+        models.append(AgentModel(geom, idx, trust.copy(), prior.copy(), sigma))
+    return models
 
 
 class CalibrationCell:
@@ -125,7 +127,7 @@ class CalibrationCell:
         (compiled pose kernels, the twin compiled once per layout), so a repeated episode is
         simply rebuilt from its seed."""
         sim = CellSimulation(self.loaded, episode, self.workspace)
-        return sim, [agent_model_for(sim, a) for a in range(self.n_agents)]
+        return sim, agent_models_for(sim)
 
     def _advance(self) -> None:
         """One simulation iteration: new batches and new truth."""
@@ -254,4 +256,4 @@ class CalibrationCell:
         return state_dim(self.n_agents)
 
 
-__all__ = ["PRIV_DIM", "CalibrationCell", "agent_model_for", "state_dim"]
+__all__ = ["PRIV_DIM", "CalibrationCell", "agent_models_for", "state_dim"]

@@ -7,6 +7,8 @@ position-only tracker and an off-axis tool point a 6R arm yields 4R + 2P + 3 = 2
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numba as nb
 import numpy as np
 
@@ -32,10 +34,38 @@ def identifiable_subset(
     geom: ArmGeometry, q: np.ndarray, hayati: bool = True, tol: float = RANK_TOL
 ) -> np.ndarray:
     """Sorted indices of the identifiable parameters for poses q (N, 6)."""
-    cand = np.flatnonzero(candidate_mask(geom.robot, hayati))
-    J = stacked_jacobian(geom, np.zeros(N_PARAMS), q)[:, cand] * typical_scale()[cand]
-    J = J / np.maximum(np.linalg.norm(J, axis=0), 1e-300)
-    return np.sort(cand[pivoted_rank_columns(J, tol)])
+    return identifiable_subsets([geom], [q], hayati, tol)[0]
+
+
+def identifiable_subsets(
+    geoms: Sequence[ArmGeometry],
+    qs: Sequence[np.ndarray],
+    hayati: bool = True,
+    tol: float = RANK_TOL,
+) -> list[np.ndarray]:
+    """identifiable_subset of every arm (poses qs[i] for geoms[i]). Arms of one robot and
+    pose count share one Jacobian call and one stacked QR: a reset pays the calls' overhead
+    once per group instead of once per arm, and each arm's matrices, R and subset are the
+    ones it gets alone (LAPACK runs on each matrix of the stack in turn)."""
+    if len(geoms) != len(qs):
+        raise ValueError(f"{len(geoms)} arms but {len(qs)} pose sets")
+    groups: dict[tuple[int, int], list[int]] = {}
+    for i, (geom, q) in enumerate(zip(geoms, qs, strict=True)):
+        groups.setdefault((id(geom.robot), len(q)), []).append(i)
+    out: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * len(geoms)
+    for members in groups.values():
+        cand = np.flatnonzero(candidate_mask(geoms[members[0]].robot, hayati))
+        tables = [pose_kernels.arm_table(geoms[i]) for i in members]
+        table = tuple(np.stack(column) for column in zip(*tables, strict=True))
+        q = np.stack([np.ascontiguousarray(qs[i], dtype=float) for i in members])
+        x = np.zeros((len(members), N_PARAMS))
+        J, _ = kin_kernels.jacobian(*table, x, q, 0, np.ones(q.shape[:2], np.bool_))
+        J = J.reshape(len(members), -1, N_PARAMS)[:, :, cand] * typical_scale()[cand]
+        J = J / np.maximum(np.linalg.norm(J, axis=1, keepdims=True), 1e-300)
+        R = np.ascontiguousarray(np.linalg.qr(J, mode="r"))
+        for k, i in enumerate(members):
+            out[i] = np.sort(cand[_pivot_columns(R[k], float(tol), TIE_TOL)])
+    return out
 
 
 def pivoted_rank_columns(J: np.ndarray, tol: float = RANK_TOL) -> np.ndarray:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fleetcal.cells.arm_stack import ArmStack
-from fleetcal.cells.calibration_cell import agent_model_for
+from fleetcal.cells.calibration_cell import agent_models_for
 from fleetcal.cells.calibration_mdp import RESIDUAL_FLOOR_MM, RewardConfig
 from fleetcal.cells.cell_batch_mdp import pad_batches
 from fleetcal.cells.cell_sim import CellSimulation, IterationOutcome
@@ -128,9 +128,9 @@ class SteeredCells:
         else:
             raise RuntimeError(f"cell {c}: {MAX_RESET_TRIES} consecutive worlds failed to build")
         rows = self.rows[c]
-        for i, r in enumerate(rows):
+        for i, (r, model) in enumerate(zip(rows, agent_models_for(sim), strict=True)):
             self._arms[r] = sim.arms[i]
-            self._models[r] = agent_model_for(sim, i)
+            self._models[r] = model
         out = sim.step()
         self.slots[c] = _Slot(
             sim,
