@@ -41,8 +41,8 @@ def candidate_mask(robot: Robot, hayati: bool = True) -> np.ndarray:
     """Parameters an estimator may touch before the identifiability analysis."""
     mask = np.ones(N_PARAMS, dtype=bool)
     parallel = set(robot.parallel_joints) if hayati else set()
-    for j in range(N_JOINTS):
-        mask[index(j, "dbeta")] = j in parallel
+    beta = mask[: N_JOINTS * len(PER_JOINT)].reshape(N_JOINTS, len(PER_JOINT))  # a view
+    beta[:, PER_JOINT.index("dbeta")] = [j in parallel for j in range(N_JOINTS)]
     return mask
 
 

@@ -14,7 +14,7 @@ from fleetcal.cells.effects import (
     ThermalExpansion,
     Wear,
 )
-from fleetcal.cells.params import N_PARAMS, candidate_mask, index
+from fleetcal.cells.params import N_PARAMS, PER_JOINT, candidate_mask
 from fleetcal.cells.readings import PayloadTruth
 from fleetcal.cells.robot import N_JOINTS, Robot
 from fleetcal.cells.scenario_schema import EffectsSection, ErrorsSection, ReadingsSection
@@ -33,12 +33,12 @@ def draw_geometric_errors(
     z = rng.standard_normal(N_PARAMS)
     sigma = np.zeros(N_PARAMS)
     deg, mm = np.deg2rad(1.0), 1e-3
-    for j in range(N_JOINTS):
-        sigma[index(j, "dtheta")] = errors.joint_offset_deg * deg
-        sigma[index(j, "dd")] = errors.length_mm * mm
-        sigma[index(j, "da")] = errors.length_mm * mm
-        sigma[index(j, "dalpha")] = errors.twist_deg * deg
-        sigma[index(j, "dbeta")] = errors.beta_deg * deg
+    per_joint = sigma[: N_JOINTS * len(PER_JOINT)].reshape(N_JOINTS, len(PER_JOINT))  # a view
+    per_joint[:, PER_JOINT.index("dtheta")] = errors.joint_offset_deg * deg
+    per_joint[:, PER_JOINT.index("dd")] = errors.length_mm * mm
+    per_joint[:, PER_JOINT.index("da")] = errors.length_mm * mm
+    per_joint[:, PER_JOINT.index("dalpha")] = errors.twist_deg * deg
+    per_joint[:, PER_JOINT.index("dbeta")] = errors.beta_deg * deg
     sigma[30:33] = errors.base_position_mm * mm
     sigma[33:36] = errors.base_rotation_deg * deg
     sigma[36:39] = errors.tool_mm * mm
