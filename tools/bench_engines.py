@@ -44,7 +44,10 @@ def _sweep(engine: str, args: argparse.Namespace) -> dict:
     t0 = time.perf_counter()
     recs = read_records(run_suite(req, log=lambda _: None))
     wall = time.perf_counter() - t0
-    work = sum(r["wall_s"] for rec in recs.values() for r in rec["rows"].values())
+    work = sum(
+        rec.get("world_s", 0.0) + sum(r["wall_s"] for r in rec["rows"].values())
+        for rec in recs.values()
+    )
     traces = {f"{k[0]}/{k[1]}": {n: r["trace_mm"] for n, r in rec["rows"].items()}
               for k, rec in recs.items()}  # fmt: skip
     jobs = len(recs)

@@ -13,11 +13,11 @@ from typing import Protocol
 import numpy as np
 
 from fleetcal.cells.cell_sim import CellSimulation, IterationOutcome
-from fleetcal.cells.information import information_limit, predicted_e_rms_m
 from fleetcal.cells.iteration_context import contexts_for
 from fleetcal.cells.metrics import e_rms_mm, iso9283
 from fleetcal.cells.scenario_loader import LoadedScenario
 from fleetcal.cells.scenario_schema import CalibratorEntry, Scenario
+from fleetcal.experiments.recorded_world import ClosingTruth, RecordedWorld, closing_truth
 from fleetcal.policies.base import Calibrator
 from fleetcal.policies.problem import problem_for
 from fleetcal.policies.registry import make_calibrator
@@ -64,25 +64,6 @@ class EpisodeResult:
     extra: dict = field(default_factory=dict)
 
 
-def information_limits(sim: CellSimulation, identifiable: list[np.ndarray], iterations: int):
-    """Per arm: (CRB-predicted interpolation E_rms, extrapolation E_rms) in mm for every pose
-    the program plans over the episode, with the tracker's covariance and the arm's scatter."""
-    crb, crb_ext = np.zeros(sim.n_arms), np.zeros(sim.n_arms)
-    for a in range(sim.n_arms):
-        prog = sim.programs[a]
-        qm = np.concatenate([prog.poses_for(k).q for k in range(iterations)])
-        scatter = sim.truths[a].repeatability.sigma_m
-        lim = information_limit(
-            sim.arms[a], identifiable[a], qm, sim.validation_q[a], sim.tracker.spec, scatter
-        )
-        crb[a] = lim.predicted_e_rms_mm
-        crb_ext[a] = (
-            predicted_e_rms_m(sim.arms[a], identifiable[a], lim.covariance, sim.extrapolation_q[a])
-            * 1e3
-        )
-    return crb, crb_ext
-
-
 def run_episode(
     loaded: LoadedScenario,
     entry: CalibratorEntry,
@@ -90,17 +71,29 @@ def run_episode(
     workspace: object = "auto",
     observer: EpisodeObserver | None = None,
     closing_scores: bool = True,
+    world: RecordedWorld | None = None,
 ) -> EpisodeResult:
     """workspace: "auto" lets the cell build its FCL world; None disables collision checks.
     closing_scores=False leaves out the scores taken after the last iteration (extrapolation,
     ISO 9283, the information limits stay NaN), which the regime suite does not record; they
-    change nothing before them, and cost a cheap row's episode about a third of its time."""
+    change nothing before them, and cost a cheap row's episode about a third of its time.
+    world: this episode already simulated (RecordedWorld of the same scenario and episode;
+    workspace is then its own): the calibrator reads the recording, bitwise what a live
+    simulation would give it. An observer watches a live simulation only."""
     sc = loaded.scenario
-    sim = (
-        CellSimulation(loaded, episode)
-        if workspace == "auto"
-        else CellSimulation(loaded, episode, workspace)
-    )
+    if world is not None:
+        if observer is not None:
+            raise ValueError("an observer watches a live simulation, not a recorded world")
+        if world.episode != episode or len(world.outcomes) != sc.iterations:
+            raise ValueError(
+                f"the recorded world is episode {world.episode} of {len(world.outcomes)}"
+                f" iterations, not episode {episode} of {sc.iterations}"
+            )
+        sim = world.sim
+    elif workspace == "auto":
+        sim = CellSimulation(loaded, episode)
+    else:
+        sim = CellSimulation(loaded, episode, workspace)
     A, K = sim.n_arms, sc.iterations
     problems = [problem_for(sim, a) for a in range(A)]
     cals = [make_calibrator(entry.kind, dict(entry.options), entry.name) for _ in range(A)]
@@ -115,8 +108,11 @@ def run_episode(
     temps = np.zeros((A, K))
     upd_ms = np.zeros((A, K))
     for k in range(K):
-        out = sim.step()
-        ctxs = contexts_for(sim, out)
+        if world is None:
+            out = sim.step()
+            ctxs = contexts_for(sim, out)
+        else:
+            out, ctxs = world.outcomes[k], world.contexts[k]
         if observe_cell is not None:
             observe_cell(cals, out.batches, ctxs)
         for a in range(A):
@@ -166,30 +162,37 @@ def run_episode(
         crb_extrapolation_mm=nan.copy(),
     )
     if closing_scores:
-        _closing_scores(result, sim, cals, [pb.identifiable for pb in problems], sc)
+        identifiable = [pb.identifiable for pb in problems]
+        truth = (
+            closing_truth(sim, identifiable, K, sc.validation.iso_cycles)
+            if world is None
+            else world.closing(identifiable)
+        )
+        _closing_scores(result, truth, sim, cals, sc)
     return result
 
 
 def _closing_scores(
     result: EpisodeResult,
+    truth: ClosingTruth,
     sim: CellSimulation,
     cals: list[Calibrator],
-    identifiable: list[np.ndarray],
     sc: Scenario,
 ) -> None:
     """Extrapolation E_rms, ISO 9283 AP/RP and the information limits, after the last
     iteration, into result: what `fleetcal run` reports beside the trace. Apart, so that a
     caller that keeps only the trace (the regime suite) need not pay for them."""
     A, K = sim.n_arms, sc.iterations
-    ext_truth = sim.extrapolation_truth()
+    ext_truth = truth.extrapolation
     ext = result.extrapolation_mm
     last_payload = sim.schedule.at(K - 1).payload_kg
     for a in range(A):
         if len(sim.extrapolation_q[a]):
             pred = cals[a].predict(sim.extrapolation_q[a], float(last_payload[a]))
             ext[a] = e_rms_mm(ext_truth[a], pred)
-    result.crb_mm, result.crb_extrapolation_mm = information_limits(sim, identifiable, K)
-    attained = sim.iso_cycles(sc.validation.iso_cycles)
+    result.crb_mm = truth.crb_mm.copy()
+    result.crb_extrapolation_mm = truth.crb_extrapolation_mm.copy()
+    attained = truth.iso_attained
     ap, rp = result.iso_ap_mm, result.iso_rp_mm
     for a in range(A):
         commanded = cals[a].predict(sim.iso_q[a], float(sim.schedule.at(K - 1).payload_kg[a]))

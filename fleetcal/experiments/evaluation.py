@@ -32,12 +32,14 @@ def calibrator_entries(
 def _paired_episode(scenario: str, entries: list[dict], episode: int) -> list | None:
     """Every calibrator on one world; None when the world cannot be built."""
     from fleetcal.experiments.episode import run_episode
+    from fleetcal.experiments.recorded_world import RecordedWorld
 
     loaded = load_scenario(scenario)
-    try:
-        return [run_episode(loaded, CalibratorEntry(**c), episode) for c in entries]
+    try:  # simulated once: every calibrator reads the same recording
+        world = RecordedWorld(loaded, episode)
     except UnbuildableWorldError:  # skipped for all; a bad input stops the run
         return None
+    return [run_episode(loaded, CalibratorEntry(**c), episode, world=world) for c in entries]
 
 
 def evaluate(

@@ -26,6 +26,7 @@ from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.engine import EngineSpec, open_engine
 from fleetcal.experiments.episode import EpisodeResult, run_episode
 from fleetcal.experiments.provenance import stamp
+from fleetcal.experiments.recorded_world import RecordedWorld
 from fleetcal.policies.checkpoint_check import unusable_reason
 from fleetcal.policies.options import check_options
 from fleetcal.policies.registry import option_names
@@ -223,11 +224,13 @@ def run_scenario(
     if telemetry:
         results = _run_with_telemetry(loaded, jobs, telemetry, site, warn, progress)
     elif req.engine == "local" and req.workers <= 1:
-        for e, ep in jobs:
-            results[(e.name, ep)] = run_episode(loaded, e, ep)
-            done += 1
-            if progress:
-                progress(done, len(jobs))
+        for ep in range(sc.episodes):  # one simulation of each world for every calibrator
+            world = RecordedWorld(loaded, ep)
+            for e in entries:
+                results[(e.name, ep)] = run_episode(loaded, e, ep, world=world)
+                done += 1
+                if progress:
+                    progress(done, len(jobs))
     else:
         args = [(_picklable(source), overrides, e.model_dump(), ep) for e, ep in jobs]
         with open_engine(EngineSpec(req.engine, req.workers, req.address)) as engine:

@@ -8,9 +8,10 @@ training used. A test checks the two ranges stay disjoint.
 
 Rows: the classics at their default tuning, every point of the oracle's tuning grid
 (policies/tuning_grid.py) and, unless left out, `rl` on one checkpoint. All rows of a seed run
-on the same world (common random numbers); a seed whose world cannot be built is skipped for
-every row and recorded. Seeds run outer, scenarios inner, so a run stopped early still has the
-same seeds for every scenario.
+on the same world (common random numbers), simulated once and read by every row
+(experiments/recorded_world.py; the record's `world_s`, apart from each row's `wall_s`); a
+seed whose world cannot be built is skipped for every row and recorded. Seeds run outer,
+scenarios inner, so a run stopped early still has the same seeds for every scenario.
 
 A job is one scenario x one seed with every row (so a world that cannot be built is skipped for
 all rows at once); jobs run in this process, on a process pool or as Ray tasks
@@ -42,6 +43,7 @@ from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.engine import EngineSpec, open_engine
 from fleetcal.experiments.episode import run_episode
 from fleetcal.experiments.provenance import git_commit
+from fleetcal.experiments.recorded_world import RecordedWorld
 from fleetcal.policies.tuning_grid import DEFAULT_CLASSICS, oracle_grid
 
 SUITE_EPISODE_OFFSET = 900_000
@@ -169,14 +171,16 @@ def run_seed(
         "rows": {},
     }
     rec["git_commit"] = commit
+    t0 = time.perf_counter()
+    try:  # one simulation of this world for every row (the cell never sees an estimate)
+        world = RecordedWorld(loaded, episode)
+    except UnbuildableWorldError as exc:  # skip this seed for all rows
+        rec["skipped"] = str(exc)
+        return rec
+    rec["world_s"] = time.perf_counter() - t0
     for entry, ident in zip(entries, identities, strict=True):
         t0 = time.perf_counter()
-        try:
-            res = run_episode(loaded, entry, episode, closing_scores=False)
-        except UnbuildableWorldError as exc:  # skip this seed for all rows
-            rec["skipped"] = str(exc)
-            rec["rows"] = {}
-            return rec
+        res = run_episode(loaded, entry, episode, closing_scores=False, world=world)
         rec["rows"][entry.name] = {
             "identity": ident,
             "trace_mm": np.round(res.trace_mm, TRACE_DECIMALS).tolist(),

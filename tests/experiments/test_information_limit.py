@@ -9,7 +9,8 @@ from fleetcal.cells.information import information_limit, point_covariances
 from fleetcal.cells.scenario_loader import scenario_from_text
 from fleetcal.cells.scenario_schema import UNMODELLED, CalibratorEntry
 from fleetcal.cells.tracker import TrackerSpec
-from fleetcal.experiments.episode import information_limits, run_episode
+from fleetcal.experiments.episode import run_episode
+from fleetcal.experiments.recorded_world import information_limits
 from fleetcal.policies.problem import problem_for
 
 OFF = ("compliance", "backlash", "thermal", "wear", "repeatability", *UNMODELLED)
