@@ -88,15 +88,28 @@ def check_calibrators(loaded: LoadedScenario, names: list[str] | None) -> list[C
     return entries
 
 
-def _episode_job(
-    source: str | Mapping[str, Any], overrides: dict, entry: dict, episode: int
-) -> EpisodeResult:
+def _loaded(source: str | Mapping[str, Any], overrides: dict) -> LoadedScenario:
     loaded = load_scenario(source)
     if overrides:
         from fleetcal.cells.scenario_loader import with_overrides
 
         loaded = with_overrides(loaded, **overrides)
-    return run_episode(loaded, CalibratorEntry(**entry), episode)
+    return loaded
+
+
+def _episode_job(
+    source: str | Mapping[str, Any], overrides: dict, entry: dict, episode: int
+) -> EpisodeResult:
+    return run_episode(_loaded(source, overrides), CalibratorEntry(**entry), episode)
+
+
+def _world_job(
+    source: str | Mapping[str, Any], overrides: dict, entries: list[dict], episode: int
+) -> list[EpisodeResult]:
+    """Every calibrator on one world, simulated once (RecordedWorld)."""
+    loaded = _loaded(source, overrides)
+    world = RecordedWorld(loaded, episode)
+    return [run_episode(loaded, CalibratorEntry(**e), episode, world=world) for e in entries]
 
 
 def _num(values: np.ndarray, a: int) -> float | None:
@@ -231,7 +244,17 @@ def run_scenario(
                 done += 1
                 if progress:
                     progress(done, len(jobs))
-    else:
+    elif sc.episodes >= req.workers:  # a task per world: every worker still has one to run
+        dumped = [e.model_dump() for e in entries]
+        args = [(_picklable(source), overrides, dumped, ep) for ep in range(sc.episodes)]
+        with open_engine(EngineSpec(req.engine, req.workers, req.address)) as engine:
+            for ep, row in engine.imap(_world_job, args):
+                for e, res in zip(entries, row, strict=True):
+                    results[(e.name, ep)] = res
+                done += len(entries)
+                if progress:
+                    progress(done, len(jobs))
+    else:  # fewer worlds than workers: a task per calibrator and world
         args = [(_picklable(source), overrides, e.model_dump(), ep) for e, ep in jobs]
         with open_engine(EngineSpec(req.engine, req.workers, req.address)) as engine:
             for i, res in engine.imap(_episode_job, args):

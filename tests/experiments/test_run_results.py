@@ -30,12 +30,19 @@ def _scenario(tmp_path: Path) -> Path:
 
 
 def test_results_do_not_depend_on_workers(tmp_path):
+    """1 worker (recorded worlds in this process), 2 (a task per world) and 4 (more workers
+    than the 3 worlds: a task per calibrator and world) give the same episodes."""
     p = _scenario(tmp_path)
-    one = run_scenario(RunRequest(p, workers=1))
-    two = run_scenario(RunRequest(p, workers=2))
-    assert [e["robots"][0]["trace_mm"] for e in one["episodes"]] == [
-        e["robots"][0]["trace_mm"] for e in two["episodes"]
-    ]
+
+    def episodes(workers: int) -> list:
+        doc = run_scenario(RunRequest(p, workers=workers))
+        return [
+            (e["calibrator"], e["episode"], e["robots"][0]["trace_mm"], e["robots"][0]["iso_ap_mm"])
+            for e in doc["episodes"]
+        ]
+
+    one = episodes(1)
+    assert len(one) == 6 and episodes(2) == one and episodes(4) == one
 
 
 def test_run_writes_documented_results_and_report_rebuilds(tmp_path, capsys):
