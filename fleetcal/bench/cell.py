@@ -8,8 +8,9 @@ CalibrationCell. Per count it reports:
 
   step-only    agent-steps/s over `--steps` steps after `--warmup`, warm (the FCL memo on:
                a grid program re-measures its 27 poses, so after the warm-up most instants
-               are hits) and cold (memo off: what a trajectory program, whose poses never
-               repeat, pays)
+               are hits) and cold (memo off: every instant computed, as for poses never
+               seen before; with the memo on, such a check also pays the memo's
+               bookkeeping, about 18 us at 4 arms)
   episodes     agent-steps/s over `--episodes` whole episodes (reset + 40 iterations), warm
                and cold (bench.cell_episodes), their ratio to step-only, the reset time
   PettingZoo   pettingzoo.test.performance_benchmark's turns/s on the AEC env (resets

@@ -77,13 +77,17 @@ def run_episode(
     closing_scores=False leaves out the scores taken after the last iteration (extrapolation,
     ISO 9283, the information limits stay NaN), which the regime suite does not record; they
     change nothing before them, and cost a cheap row's episode about a third of its time.
-    world: this episode already simulated (RecordedWorld of the same scenario and episode;
-    workspace is then its own): the calibrator reads the recording, bitwise what a live
-    simulation would give it. An observer watches a live simulation only."""
+    world: this episode already simulated (a RecordedWorld of this `loaded` object and
+    episode; workspace is then its own): the calibrator reads the recording, bitwise what a
+    live simulation would give it. An observer watches a live simulation only."""
     sc = loaded.scenario
     if world is not None:
         if observer is not None:
             raise ValueError("an observer watches a live simulation, not a recorded world")
+        if world.loaded is not loaded:
+            raise ValueError("the recorded world was simulated from another loaded scenario")
+        if workspace != "auto":
+            raise ValueError("a recorded world has its workspace: pass it to RecordedWorld")
         if world.episode != episode or len(world.outcomes) != sc.iterations:
             raise ValueError(
                 f"the recorded world is episode {world.episode} of {len(world.outcomes)}"

@@ -244,7 +244,7 @@ def run_scenario(
                 done += 1
                 if progress:
                     progress(done, len(jobs))
-    elif sc.episodes >= req.workers:  # a task per world: every worker still has one to run
+    elif task_per_world(sc.episodes, req.workers, req.address):
         dumped = [e.model_dump() for e in entries]
         args = [(_picklable(source), overrides, dumped, ep) for ep in range(sc.episodes)]
         with open_engine(EngineSpec(req.engine, req.workers, req.address)) as engine:
@@ -276,6 +276,17 @@ def run_scenario(
         **stamp(),
         "episodes": [episode_record(r, models) for r in ordered],
     }
+
+
+def task_per_world(episodes: int, workers: int, address: str | None) -> bool:
+    """Whether to run a task per world (every calibrator on one recording) rather than one
+    per calibrator and world. It saves each row its world's simulation, but its tasks are as
+    many times coarser as there are calibrators: only where the worlds still fill every
+    worker, in even rounds or many of them. A cluster at `address` sets its own size, which
+    is not known here: it keeps the fine tasks."""
+    if address is not None or workers <= 1:
+        return address is None
+    return episodes % workers == 0 or episodes >= 3 * workers
 
 
 def _picklable(source: Path | Mapping[str, Any]) -> str | dict:

@@ -37,7 +37,7 @@ def test_every_calibrator_reads_the_recording_as_the_live_world(scenario, episod
     """Every kind, run one after another on one recording (as `fleetcal run` and the suite
     do), against each run alone on its own live simulation: closing scores included, and
     the 4-arm cell with its collisions, occlusions and thermal ramp."""
-    loaded = with_overrides(load_scenario(SCENARIOS / scenario), iterations=12)
+    loaded = with_overrides(load_scenario(SCENARIOS / scenario), iterations=24)  # fault at 20
     entries = [CalibratorEntry(name=k, kind=k) for k in [*KINDS, "rl", "rl_bank"]]
     world = RecordedWorld(loaded, episode)
     shared = [run_episode(loaded, e, episode, world=world) for e in entries]
@@ -54,9 +54,14 @@ def test_a_recording_serves_only_its_own_episode() -> None:
     lm = CalibratorEntry(name="lm", kind="lm")
     with pytest.raises(ValueError, match="episode 0 of 3 iterations, not episode 1 of 3"):
         run_episode(loaded, lm, 1, world=world)
-    longer = with_overrides(loaded, iterations=4)
-    with pytest.raises(ValueError, match="not episode 0 of 4"):
-        run_episode(longer, lm, 0, world=world)
+    for other in (
+        with_overrides(loaded, iterations=4),
+        load_scenario(SCENARIOS / "quickstart.yaml"),
+    ):
+        with pytest.raises(ValueError, match="another loaded scenario"):
+            run_episode(other, lm, 0, world=world)
+    with pytest.raises(ValueError, match="pass it to RecordedWorld"):
+        run_episode(loaded, lm, 0, world=world, workspace=None)
     with pytest.raises(ValueError, match="observer watches a live simulation"):
         run_episode(loaded, lm, 0, world=world, observer=object())  # type: ignore[arg-type]
     identifiable = [np.arange(27)]

@@ -30,8 +30,8 @@ def _scenario(tmp_path: Path) -> Path:
 
 
 def test_results_do_not_depend_on_workers(tmp_path):
-    """1 worker (recorded worlds in this process), 2 (a task per world) and 4 (more workers
-    than the 3 worlds: a task per calibrator and world) give the same episodes."""
+    """1 worker (recorded worlds in this process), 3 (a task per world) and 2 (3 worlds do
+    not fill 2 workers evenly: a task per calibrator and world) give the same episodes."""
     p = _scenario(tmp_path)
 
     def episodes(workers: int) -> list:
@@ -42,7 +42,7 @@ def test_results_do_not_depend_on_workers(tmp_path):
         ]
 
     one = episodes(1)
-    assert len(one) == 6 and episodes(2) == one and episodes(4) == one
+    assert len(one) == 6 and episodes(3) == one and episodes(2) == one
 
 
 def test_run_writes_documented_results_and_report_rebuilds(tmp_path, capsys):
@@ -77,3 +77,12 @@ def test_run_writes_documented_results_and_report_rebuilds(tmp_path, capsys):
     assert "Comparison of runs" in text
     assert "CRB" in text and "extrap." in text
     assert (out / "convergence.png").exists()
+
+
+def test_a_task_per_world_only_where_the_worlds_fill_the_workers():
+    from fleetcal.experiments.runner import task_per_world
+
+    assert task_per_world(4, 2, None) and task_per_world(7, 2, None)  # even; many rounds
+    assert not task_per_world(3, 2, None) and not task_per_world(5, 4, None)
+    assert task_per_world(12, 4, None) and not task_per_world(1, 8, None)
+    assert not task_per_world(40, 4, "auto")  # a cluster's size is its own
