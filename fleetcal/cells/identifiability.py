@@ -68,20 +68,15 @@ def identifiable_subsets(
     return out
 
 
-def pivoted_rank_columns(J: np.ndarray, tol: float = RANK_TOL) -> np.ndarray:
-    """Columns of J kept by QR with column pivoting: each step takes the column with the
-    largest norm orthogonal to those already taken, until that norm falls below tol x the
-    first. Norms within TIE_TOL of the largest count as equal and the lowest column wins:
-    of two exactly dependent parameters (j1 dd and base z) the choice is then a property of
-    the model, not of the last bit of the poses (LAPACK's pivot breaks such ties by
-    rounding). Works on R of J = QR, whose columns have J's norms and inner products."""
-    R = np.ascontiguousarray(np.linalg.qr(J, mode="r"))
-    return _pivot_columns(R, float(tol), TIE_TOL)
-
-
 @nb.njit(cache=True, nogil=True)
 def _pivot_columns(R: np.ndarray, tol: float, tie: float) -> np.ndarray:
-    """pivoted_rank_columns' pivoting (modified Gram-Schmidt, twice) on R (L, L), in place."""
+    """Columns of J kept by QR with column pivoting, worked on R of J = QR (its columns have
+    J's norms and inner products; modified Gram-Schmidt, twice, in place): each step takes
+    the column with the largest norm orthogonal to those already taken, until that norm
+    falls below tol x the first. Norms within `tie` of the largest count as equal and the
+    lowest column wins: of two exactly dependent parameters (j1 dd and base z) the choice
+    is then a property of the model, not of the last bit of the poses (LAPACK's pivot
+    breaks such ties by rounding)."""
     m, L = R.shape
     taken = np.zeros(L, dtype=np.bool_)
     chosen = np.empty(L, dtype=np.int64)

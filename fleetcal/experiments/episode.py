@@ -88,7 +88,7 @@ def run_episode(
             raise ValueError("the recorded world was simulated from another loaded scenario")
         if workspace != "auto":
             raise ValueError("a recorded world has its workspace: pass it to RecordedWorld")
-        if world.episode != episode or len(world.outcomes) != sc.iterations:
+        if world.episode != episode:  # (its iterations are this scenario's: same `loaded`)
             raise ValueError(
                 f"the recorded world is episode {world.episode} of {len(world.outcomes)}"
                 f" iterations, not episode {episode} of {sc.iterations}"
