@@ -141,7 +141,7 @@ class CellSimulation:
         self.programs: list[PoseProgram] = []
         self.validation_q: list[np.ndarray] = []
         self.iso_q: list[np.ndarray] = []
-        self.extrapolation_q: list[np.ndarray] = []
+        self._extrapolation_q: list[np.ndarray] | None = None  # drawn on first use
         self.regions = [arm_region(loaded, i) for i in range(len(self.arms))]
         for i, geom in enumerate(self.arms):
             region = self.regions[i]
@@ -158,9 +158,6 @@ class CellSimulation:
                 )
                 self.iso_q.append(
                     reach_targets(geom, iso_cube_targets(geom, region), region, rngs["validation"])
-                )
-                self.extrapolation_q.append(
-                    extrapolation_poses(geom, region, sc.validation, rngs["extrapolation"])
                 )
             except UnreachableRegionError as exc:
                 why = f"robot '{loaded.robot_ids[i]}': poses region unreachable from its base"
@@ -204,6 +201,19 @@ class CellSimulation:
     @property
     def n_arms(self) -> int:
         return len(self.arms)
+
+    @property
+    def extrapolation_q(self) -> list[np.ndarray]:
+        """Each arm's held-out poses outside its region (extrapolation_poses), drawn on first
+        use: they have a stream of their own that nothing else reads, so when they are drawn
+        moves no other number, and an env, which never asks, does not pay for them."""
+        if self._extrapolation_q is None:
+            spec, rng = self.loaded.scenario.validation, self.rng["extrapolation"]
+            self._extrapolation_q = [
+                extrapolation_poses(geom, region, spec, rng)
+                for geom, region in zip(self.arms, self.regions, strict=True)
+            ]
+        return self._extrapolation_q
 
     @property
     def truths(self) -> list[ArmTruth]:

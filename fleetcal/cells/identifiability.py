@@ -76,45 +76,112 @@ def _pivot_columns(R: np.ndarray, tol: float, tie: float) -> np.ndarray:
     falls below tol x the first. Norms within `tie` of the largest count as equal and the
     lowest column wins: of two exactly dependent parameters (j1 dd and base z) the choice
     is then a property of the model, not of the last bit of the poses (LAPACK's pivot
-    breaks such ties by rounding)."""
+    breaks such ties by rounding).
+
+    R is upper triangular, so column c is zero below row c until a taken column's rows are
+    subtracted from it: the sums stop at the last row any column can be nonzero in. A sum
+    that starts at +0 and skips (or adds) exact-zero terms is the same sum, so every norm,
+    dot and pick is what the loops over all rows give. Four columns are worked at a time,
+    each its own sum in row order: the same numbers, with four additions in flight instead
+    of one. A non-finite R, or a pivot norm whose inverse overflows, would turn the zero
+    terms into NaN: then every row is worked."""
     m, L = R.shape
     taken = np.zeros(L, dtype=np.bool_)
     chosen = np.empty(L, dtype=np.int64)
     norms = np.empty(L)
+    open_cols = np.empty(L, dtype=np.int64)
+    rows = 1 if np.isfinite(R).all() else m  # rows that can be nonzero in an open column
     count = 0
     first = 0.0
     for _ in range(L):
-        top = 0.0
+        n_open = 0
         for c in range(L):
             if not taken[c]:
-                s = 0.0
-                for i in range(m):
-                    s += R[i, c] * R[i, c]
-                norms[c] = np.sqrt(s)
-                top = max(top, norms[c])
+                open_cols[n_open] = c
+                n_open += 1
+        height = m if rows == m else min(max(open_cols[n_open - 1] + 1, rows), m)
+        _column_norms(R, open_cols, n_open, height, norms)
+        top = 0.0
+        for k in range(n_open):
+            top = max(top, norms[open_cols[k]])
         if count == 0:
             first = top
         if top <= tol * first or top == 0.0:
             break
         pick = -1
-        for c in range(L):
-            if not taken[c] and norms[c] >= top * (1.0 - tie):
+        for k in range(n_open):
+            c = open_cols[k]
+            if norms[c] >= top * (1.0 - tie):
                 pick = c
                 break
         taken[pick] = True
         chosen[count] = pick
         count += 1
         inv = 1.0 / norms[pick]
-        for c in range(L):
-            if taken[c]:
-                continue
-            for _rep in range(2):
-                dot = 0.0
-                for i in range(m):
-                    dot += R[i, pick] * inv * R[i, c]
-                for i in range(m):
-                    R[i, c] -= dot * R[i, pick] * inv
+        if not np.isfinite(inv):
+            rows = m
+        rows = m if rows == m else min(max(rows, pick + 1), m)
+        n_left = 0
+        for k in range(n_open):
+            if open_cols[k] != pick:
+                open_cols[n_left] = open_cols[k]
+                n_left += 1
+        _subtract_projections(R, pick, inv, open_cols, n_left, rows)
     return chosen[:count].copy()
+
+
+@nb.njit(cache=True, nogil=True)
+def _column_norms(R, cols, n, height, out):
+    """out[c] = sqrt(sum_i R[i, c]^2) over rows < height for the n columns cols[:n]."""
+    k = 0
+    while k + 4 <= n:
+        c0, c1, c2, c3 = cols[k], cols[k + 1], cols[k + 2], cols[k + 3]
+        s0 = s1 = s2 = s3 = 0.0
+        for i in range(height):
+            s0 += R[i, c0] * R[i, c0]
+            s1 += R[i, c1] * R[i, c1]
+            s2 += R[i, c2] * R[i, c2]
+            s3 += R[i, c3] * R[i, c3]
+        out[c0], out[c1], out[c2], out[c3] = np.sqrt(s0), np.sqrt(s1), np.sqrt(s2), np.sqrt(s3)
+        k += 4
+    for j in range(k, n):
+        c = cols[j]
+        s = 0.0
+        for i in range(height):
+            s += R[i, c] * R[i, c]
+        out[c] = np.sqrt(s)
+
+
+@nb.njit(cache=True, nogil=True)
+def _subtract_projections(R, pick, inv, cols, n, rows):
+    """Each column of cols[:n] loses its component along column `pick` (norm 1 / inv),
+    twice, over rows < rows (column pick is zero below)."""
+    k = 0
+    while k + 4 <= n:
+        c0, c1, c2, c3 = cols[k], cols[k + 1], cols[k + 2], cols[k + 3]
+        for _rep in range(2):
+            d0 = d1 = d2 = d3 = 0.0
+            for i in range(rows):
+                w = R[i, pick] * inv
+                d0 += w * R[i, c0]
+                d1 += w * R[i, c1]
+                d2 += w * R[i, c2]
+                d3 += w * R[i, c3]
+            for i in range(rows):
+                p = R[i, pick]
+                R[i, c0] -= d0 * p * inv
+                R[i, c1] -= d1 * p * inv
+                R[i, c2] -= d2 * p * inv
+                R[i, c3] -= d3 * p * inv
+        k += 4
+    for j in range(k, n):
+        c = cols[j]
+        for _rep in range(2):
+            dot = 0.0
+            for i in range(rows):
+                dot += R[i, pick] * inv * R[i, c]
+            for i in range(rows):
+                R[i, c] -= dot * R[i, pick] * inv
 
 
 def observability(J_scaled: np.ndarray) -> dict[str, float]:

@@ -98,10 +98,17 @@ def _lattice_of(center: tuple, size: tuple, count: int) -> np.ndarray:
 def iso_cube_targets(geom: ArmGeometry, region: Region) -> np.ndarray:
     """ISO 9283 P1..P5 in the arm's base frame: the cube centre and four points on its
     diagonal plane, 10 % in from the corners, for a cube of side 0.8 x the region's
-    smallest edge."""
-    half = 0.8 * float(np.min(region.size_m)) / 2
+    smallest edge. Computed once per box (read-only): every arm of every reset asks."""
+    return _iso_cube_of(tuple(map(float, region.center_m)), tuple(map(float, region.size_m)))
+
+
+@functools.lru_cache(maxsize=64)
+def _iso_cube_of(center: tuple, size: tuple) -> np.ndarray:
+    half = 0.8 * float(np.min(size)) / 2
     corners = np.array([[1, 1, 1], [1, -1, -1], [-1, -1, -1], [-1, 1, 1]], float) * half * 0.8
-    return np.asarray(region.center_m, dtype=float) + np.vstack([[0.0, 0.0, 0.0], corners])
+    p = np.asarray(center, dtype=float) + np.vstack([[0.0, 0.0, 0.0], corners])
+    p.flags.writeable = False
+    return p
 
 
 def reach_targets(

@@ -17,7 +17,12 @@ from fleetcal.cells.effects import (
 from fleetcal.cells.params import N_PARAMS, PER_JOINT, candidate_mask
 from fleetcal.cells.readings import PayloadTruth
 from fleetcal.cells.robot import N_JOINTS, Robot
-from fleetcal.cells.scenario_schema import EffectsSection, ErrorsSection, ReadingsSection
+from fleetcal.cells.scenario_schema import (
+    BendingSection,
+    EffectsSection,
+    ErrorsSection,
+    ReadingsSection,
+)
 from fleetcal.cells.unmodelled import (
     HardeningStiffness,
     LinkBending,
@@ -31,6 +36,12 @@ def draw_geometric_errors(
 ) -> np.ndarray:
     """x_true ~ N(0, diag(sigma^2)) with the scenario's 1-sigma magnitudes (39 normals drawn)."""
     z = rng.standard_normal(N_PARAMS)
+    sigma, mask = _fixed(robot, errors)
+    return z * sigma * mask
+
+
+def geometric_sigma(errors: ErrorsSection) -> np.ndarray:
+    """(39,) the scenario's 1-sigma magnitude of each geometric error parameter."""
     sigma = np.zeros(N_PARAMS)
     deg, mm = np.deg2rad(1.0), 1e-3
     per_joint = sigma[: N_JOINTS * len(PER_JOINT)].reshape(N_JOINTS, len(PER_JOINT))  # a view
@@ -42,8 +53,55 @@ def draw_geometric_errors(
     sigma[30:33] = errors.base_position_mm * mm
     sigma[33:36] = errors.base_rotation_deg * deg
     sigma[36:39] = errors.tool_mm * mm
+    return sigma
+
+
+FIXED_ENTRIES = 256
+_fixed_parts: dict[tuple[int, int], tuple[Robot, ErrorsSection, tuple]] = {}
+
+
+def clear() -> None:
+    """Forget what draws keep per robot and section (tests compare a cached and a fresh
+    build)."""
+    _fixed_parts.clear()
+    _bendings.clear()
+
+
+def _fixed(robot: Robot, errors: ErrorsSection) -> tuple[np.ndarray, np.ndarray]:
+    """The draw's sigma (39,) and candidate mask (39,), read-only: they depend on the robot
+    and the errors section alone, and a 64-arm reset asked for them 64 times. Kept per pair
+    of objects (held here, so their ids cannot be reused; both are immutable)."""
+    hit = _fixed_parts.get((id(robot), id(errors)))
+    if hit is not None and hit[0] is robot and hit[1] is errors:
+        return hit[2]
     # Beta only exists where the axes are parallel; elsewhere dalpha already tilts the axis.
-    return z * sigma * candidate_mask(robot, hayati=True)
+    parts = (geometric_sigma(errors), candidate_mask(robot, hayati=True))
+    for v in parts:
+        v.flags.writeable = False
+    if len(_fixed_parts) >= FIXED_ENTRIES:
+        _fixed_parts.clear()
+    _fixed_parts[(id(robot), id(errors))] = (robot, errors, parts)
+    return parts
+
+
+_bendings: dict[tuple[int, int], tuple[Robot, BendingSection, LinkBending]] = {}
+
+
+def _bending(robot: Robot, section: BendingSection) -> LinkBending:
+    """LinkBending.of the robot's links (no random number), computed once per pair of
+    objects like _fixed; each truth gets its own copy."""
+    hit = _bendings.get((id(robot), id(section)))
+    if hit is None or hit[0] is not robot or hit[1] is not section:
+        b = section
+        lengths = np.hypot(robot.a, robot.d)
+        made = LinkBending.of(
+            lengths, robot.link_radii, b.youngs_modulus_GPa, b.wall_mm, b.scale, b.enabled
+        )
+        if len(_bendings) >= FIXED_ENTRIES:
+            _bendings.clear()
+        hit = _bendings[(id(robot), id(section))] = (robot, section, made)
+    made = hit[2]
+    return LinkBending(made.ei.copy(), made.scale, made.enabled)
 
 
 @dataclass
@@ -84,7 +142,6 @@ class ArmTruth:
         )
         tr, hd, bd, gr = effects.transmission, effects.hardening, effects.bending, effects.gradient
         u = unmodelled_rng
-        lengths = np.hypot(robot.a, robot.d)
         return ArmTruth(
             x_geometric=x,
             compliance=compliance,
@@ -102,9 +159,7 @@ class ArmTruth:
                 tr.accuracy_arcmin, tr.gear_ratio, tr.scale, u, tr.enabled
             ),
             hardening=HardeningStiffness.of(compliance.stiffness, hd.scale, hd.enabled),
-            bending=LinkBending.of(
-                lengths, robot.link_radii, bd.youngs_modulus_GPa, bd.wall_mm, bd.scale, bd.enabled
-            ),
+            bending=_bending(robot, bd),
             gradient=TemperatureGradient.draw(
                 t.motor_rise_K, gr.spread, t.tau_min_s, t.tau_max_s, u, gr.enabled and t.enabled
             ),

@@ -80,3 +80,63 @@ def test_stacked_qr_is_each_matrix_alone() -> None:
 def test_counts_must_match() -> None:
     with pytest.raises(ValueError, match="2 arms but 1 pose sets"):
         identifiable_subsets([ArmGeometry.mounted(load_robot("ur5"))] * 2, [np.zeros((3, 6))])
+
+
+def _pivot_every_row(R: np.ndarray, tol: float, tie: float) -> np.ndarray:
+    """The pivoting's definition, loops over every row of every column (plain Python)."""
+    R = R.copy()
+    m, L = R.shape
+    taken, chosen, first = [False] * L, [], 0.0
+    for _ in range(L):
+        norms = {}
+        for c in range(L):
+            if not taken[c]:
+                s = 0.0
+                for i in range(m):
+                    s += R[i, c] * R[i, c]
+                norms[c] = float(np.sqrt(s))
+        top = 0.0
+        for v in norms.values():
+            top = max(top, v)  # a NaN norm never wins
+        first = top if not chosen else first
+        if top <= tol * first or top == 0.0:
+            break
+        pick = min(c for c, v in norms.items() if v >= top * (1.0 - tie))
+        taken[pick] = True
+        chosen.append(pick)
+        inv = 1.0 / norms[pick]
+        for c in range(L):
+            if taken[c]:
+                continue
+            for _rep in range(2):
+                dot = 0.0
+                for i in range(m):
+                    dot += R[i, pick] * inv * R[i, c]
+                for i in range(m):
+                    R[i, c] -= dot * R[i, pick] * inv
+    return np.array(chosen, dtype=np.int64)
+
+
+def test_pivoting_skips_only_rows_that_are_zero() -> None:
+    """The kernel stops its sums at the rows that can be nonzero and works four columns at a
+    time: its picks are those of the loops over every row, on triangular R with dependent,
+    tiny (a pivot whose inverse overflows), zero and non-finite columns, more or fewer rows
+    than columns, and tolerances 0 and 1e-6."""
+    rng = np.random.default_rng(11)
+    for _ in range(150):
+        rows, L = int(rng.integers(0, 14)), int(rng.integers(0, 13))
+        J = rng.standard_normal((rows, L))
+        for _ in range(int(rng.integers(0, 4))):
+            a, b = rng.integers(0, max(L, 1), 2)
+            if L:
+                J[:, a] = J[:, b] * rng.choice([1.0, -1.0, 1e-7, 0.0])
+        R = np.ascontiguousarray(np.linalg.qr(J, mode="r")) if rows and L else np.zeros((0, L))
+        if R.size and rng.random() < 0.2:
+            R[:, rng.integers(0, L)] *= 1e-310
+        if R.size and rng.random() < 0.1:
+            R[rng.integers(0, R.shape[0]), rng.integers(0, L)] = rng.choice([np.nan, np.inf])
+        for tol in (RANK_TOL, 0.0):
+            got = identifiability._pivot_columns(R.copy(), tol, TIE_TOL)
+            with np.errstate(invalid="ignore", over="ignore"):  # the NaN and inf cases
+                want = _pivot_every_row(R, tol, TIE_TOL)
+            np.testing.assert_array_equal(got, want)

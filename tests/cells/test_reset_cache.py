@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fleetcal.cells import cell_sim, extrapolation_poses, pose_library, twin_model
+from fleetcal.cells import cell_sim, extrapolation_poses, pose_library, truth, twin_model
 from fleetcal.cells.calibration_cell import CalibrationCell
 from fleetcal.cells.cell_layouts import grid_cell
 from fleetcal.cells.twin_model import TwinModel
@@ -33,11 +33,44 @@ def test_cached_reset_equals_a_build_from_scratch_bitwise() -> None:
         twin_model._spares.clear()
         pose_library.clear()
         extrapolation_poses.clear()
+        truth.clear()
         want = _episode(cold, episode)
         got = _episode(warm, episode)
         assert len(got) == len(want)
         for g, w in zip(got, want, strict=True):
             assert g.tobytes() == w.tobytes()
+
+
+def test_extrapolation_poses_drawn_late_move_nothing() -> None:
+    """A simulation draws its extrapolation poses when first asked (an env never asks): asked
+    before the first step or after the last, they and every iteration are the same."""
+    loaded = grid_cell(3, iterations=6)
+    early, late = cell_sim.CellSimulation(loaded, 4), cell_sim.CellSimulation(loaded, 4)
+    first = [q.copy() for q in early.extrapolation_q]
+    assert sum(len(q) for q in first) > 0
+    for _ in range(6):
+        a, b = early.step(), late.step()
+        assert a.validation_truth.tobytes() == b.validation_truth.tobytes()
+        for ba, bb in zip(a.batches, b.batches, strict=True):
+            assert [x.points.tobytes() for x in ba] == [x.points.tobytes() for x in bb]
+    assert [q.tobytes() for q in late.extrapolation_q] == [q.tobytes() for q in first]
+    assert [t.tobytes() for t in late.extrapolation_truth()] == [
+        t.tobytes() for t in early.extrapolation_truth()
+    ]
+
+
+def test_truths_share_no_arrays() -> None:
+    """What a draw keeps per robot and section is read-only or copied: editing one arm's
+    truth leaves the others', and the next draw's, as they were."""
+    sim = cell_sim.CellSimulation(grid_cell(2), 0)
+    a, b = sim.truths
+    before = b.bending.ei.copy()
+    a.bending.ei[:] = 1.0
+    a.x_geometric[:] = 0.0
+    assert b.bending.ei.tobytes() == before.tobytes()
+    again = cell_sim.CellSimulation(grid_cell(2), 0).truths
+    assert again[0].bending.ei.tobytes() == before.tobytes()  # both arms are UR5s
+    assert np.any(again[0].x_geometric != 0.0)
 
 
 def test_twins_of_one_layout_share_no_state() -> None:
