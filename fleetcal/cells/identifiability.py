@@ -84,7 +84,8 @@ def _pivot_columns(R: np.ndarray, tol: float, tie: float) -> np.ndarray:
     dot and pick is what the loops over all rows give. Four columns are worked at a time,
     each its own sum in row order: the same numbers, with four additions in flight instead
     of one. A non-finite R, or a pivot norm whose inverse overflows, would turn the zero
-    terms into NaN: then every row is worked."""
+    terms into NaN: then every row is worked. R must be upper triangular (QR's R, as
+    identifiable_subsets passes it) and 0 <= tie < 1."""
     m, L = R.shape
     taken = np.zeros(L, dtype=np.bool_)
     chosen = np.empty(L, dtype=np.int64)
