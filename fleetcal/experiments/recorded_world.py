@@ -88,9 +88,22 @@ class RecordedWorld:
             self.outcomes.append(out)
             self.contexts.append(contexts_for(self.sim, out))
         self._closing: tuple[list[np.ndarray], ClosingTruth] | None = None
+        self.released = False
+
+    def release(self) -> None:
+        """Hand the twin's MuJoCo model to the next simulation of its layout (twin_model's
+        spares): what rows read (outcomes, contexts, poses) stays, the model per world does
+        not. The closing truths need the twin: closing() refuses a released world unless
+        they were taken before."""
+        self.sim.twin.release()
+        self.released = True
 
     def closing(self, identifiable: list[np.ndarray]) -> ClosingTruth:
         """closing_truth of the recorded simulation, taken at the first call and shared."""
+        if self._closing is None and self.released:
+            raise RuntimeError(
+                "this recorded world was released without its closing truths: record it again"
+            )
         if self._closing is None:
             sc = self.loaded.scenario
             truth = closing_truth(self.sim, identifiable, sc.iterations, sc.validation.iso_cycles)

@@ -44,6 +44,7 @@ from fleetcal.experiments.engine import EngineSpec, open_engine
 from fleetcal.experiments.episode import run_episode
 from fleetcal.experiments.provenance import git_commit
 from fleetcal.experiments.recorded_world import RecordedWorld
+from fleetcal.experiments.world_cache import WorldCache
 from fleetcal.policies.tuning_grid import DEFAULT_CLASSICS, oracle_grid
 
 SUITE_EPISODE_OFFSET = 900_000
@@ -149,17 +150,27 @@ def run_seed(
     seed_index: int,
     commit: str = "unknown",
     validation: bool = False,
+    worlds: WorldCache | None = None,
 ) -> dict[str, Any]:
     """One scenario x one seed: every given row on the same world. `commit`: the code the
     run imported (taken when the run starts, not when the record is written). `validation`:
     episode seed_index instead of the held-out suite seed, the validation episodes a
-    candidate is chosen on (never a suite seed)."""
-    loaded = load_scenario(path)
+    candidate is chosen on (never a suite seed). `worlds`: where the world may already be
+    recorded (a caller that runs rows one at a time on the same seeds); `world_s` is then
+    the lookup's (loading and simulating where the world was not kept)."""
     episode = seed_index if validation else suite_episode(seed_index)
+    digest = _digest(path)
+    world: RecordedWorld | str
+    if worlds is not None:
+        t0 = time.perf_counter()
+        loaded, world = worlds.get(path, digest, episode)
+        world_s = time.perf_counter() - t0
+    else:
+        loaded = load_scenario(path)
     rec: dict[str, Any] = {
         "schema": RECORD_SCHEMA,
         "file": path.stem,
-        "file_sha256": _digest(path),
+        "file_sha256": digest,
         "scenario": loaded.scenario.name,
         "tags": list(loaded.scenario.tags),
         "disturbances": _disturbances(loaded),
@@ -171,13 +182,17 @@ def run_seed(
         "rows": {},
     }
     rec["git_commit"] = commit
-    t0 = time.perf_counter()
-    try:  # one simulation of this world for every row (the cell never sees an estimate)
-        world = RecordedWorld(loaded, episode)
-    except UnbuildableWorldError as exc:  # skip this seed for all rows
-        rec["skipped"] = str(exc)
+    if worlds is None:
+        t0 = time.perf_counter()
+        try:  # one simulation of this world for every row (the cell never sees an estimate)
+            world = RecordedWorld(loaded, episode)
+        except UnbuildableWorldError as exc:  # skip this seed for all rows
+            world = str(exc)
+        world_s = time.perf_counter() - t0
+    if isinstance(world, str):
+        rec["skipped"] = world
         return rec
-    rec["world_s"] = time.perf_counter() - t0
+    rec["world_s"] = world_s
     for entry, ident in zip(entries, identities, strict=True):
         t0 = time.perf_counter()
         res = run_episode(loaded, entry, episode, closing_scores=False, world=world)

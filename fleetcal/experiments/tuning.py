@@ -24,6 +24,7 @@ from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.suite import SUITE_EPISODE_OFFSET, row_identity, run_seed
 from fleetcal.experiments.suite_metrics import pick_oracle
 from fleetcal.experiments.suite_report import score_row
+from fleetcal.experiments.world_cache import WorldCache
 from fleetcal.policies.tuning_grid import DEFAULT_CLASSICS, oracle_grid
 
 TRIALS_FILE = "trials.jsonl"
@@ -51,14 +52,19 @@ def grid(kinds: Sequence[str] | None = None) -> list[CalibratorEntry]:
     return [e for e in entries if not kinds or e.kind in kinds]
 
 
+# The worlds this process has simulated: the trials of one scenario share them (world_cache).
+_worlds = WorldCache()
+
+
 def run_trial(scenario: str, row: dict[str, Any], seeds: int, commit: str) -> dict[str, Any]:
     """One grid point on one scenario over seeds 0..seeds-1: E_T per seed (None: skipped)."""
     entry = CalibratorEntry(**row)
     ident = row_identity(entry)
     t0 = time.perf_counter()
     per_seed: list[float | None] = []
+    _worlds.fit(seeds)
     for i in range(seeds):
-        rec = run_seed(Path(scenario), [entry], [ident], i, commit)
+        rec = run_seed(Path(scenario), [entry], [ident], i, commit, worlds=_worlds)
         per_seed.append(None if rec["skipped"] else score_row(rec, entry.name).e_t_mm)
     kept = [v for v in per_seed if v is not None]
     return {
