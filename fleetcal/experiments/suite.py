@@ -159,14 +159,15 @@ def run_seed(
     recorded (a caller that runs rows one at a time on the same seeds); `world_s` is then
     the lookup's (loading and simulating where the world was not kept)."""
     episode = seed_index if validation else suite_episode(seed_index)
-    digest = _digest(path)
-    world: RecordedWorld | str
-    if worlds is not None:
+    world: RecordedWorld | str | None = None
+    if worlds is not None and Path(path).is_file():
+        digest = _digest(path)
         t0 = time.perf_counter()
         loaded, world = worlds.get(path, digest, episode)
         world_s = time.perf_counter() - t0
     else:
-        loaded = load_scenario(path)
+        loaded = load_scenario(path)  # a missing or bad file: its one-line ConfigError
+        digest = _digest(path)
     rec: dict[str, Any] = {
         "schema": RECORD_SCHEMA,
         "file": path.stem,
@@ -182,7 +183,7 @@ def run_seed(
         "rows": {},
     }
     rec["git_commit"] = commit
-    if worlds is None:
+    if world is None:
         t0 = time.perf_counter()
         try:  # one simulation of this world for every row (the cell never sees an estimate)
             world = RecordedWorld(loaded, episode)

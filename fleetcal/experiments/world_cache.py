@@ -7,7 +7,8 @@ A row reads a recording bitwise as it reads a live simulation (recorded_world.py
 cached world changes no score. The worlds are kept without their twins (RecordedWorld.release:
 a 4-arm world then takes about 0.6 MB instead of 9.7 MB), so they serve rows without closing
 scores, as the suite records them. Keyed by the scenario file's path and content digest and
-the episode: an edited file is simulated anew.
+the episode: an edited scenario file is simulated anew, a robot file it names is taken as it
+was when first read (within one tune run, as every other file of it).
 """
 
 from __future__ import annotations

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.episode import run_episode
@@ -81,3 +82,10 @@ def test_a_released_world_refuses_the_closing_truths(tmp_path: Path) -> None:
     run_episode(loaded, ROWS[1], 0, closing_scores=False, world=world)  # rows still read it
     with pytest.raises(RuntimeError, match="released"):
         run_episode(loaded, ROWS[1], 0, world=world)
+
+
+def test_a_missing_file_is_the_usual_one_line_error(tmp_path: Path) -> None:
+    gone = tmp_path / "gone.yaml"
+    for worlds in (None, WorldCache()):
+        with pytest.raises(ConfigError, match=r"gone\.yaml"):
+            run_seed(gone, ROWS[:1], [row_identity(ROWS[0])], 0, worlds=worlds)
