@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
@@ -56,8 +58,13 @@ def geometric_sigma(errors: ErrorsSection) -> np.ndarray:
     return sigma
 
 
+T = TypeVar("T")
 FIXED_ENTRIES = 256
-_fixed_parts: dict[tuple[int, int], tuple[Robot, ErrorsSection, tuple]] = {}
+# What a draw computes from the robot and a scenario section alone (no random number), kept
+# per pair of objects: a 64-arm reset asked for each 64 times. The objects are held here, so
+# their ids cannot be reused, and both are immutable.
+_fixed_parts: dict[tuple[int, int], tuple[object, object, object]] = {}
+_bendings: dict[tuple[int, int], tuple[object, object, object]] = {}
 
 
 def clear() -> None:
@@ -67,40 +74,41 @@ def clear() -> None:
     _bendings.clear()
 
 
-def _fixed(robot: Robot, errors: ErrorsSection) -> tuple[np.ndarray, np.ndarray]:
-    """The draw's sigma (39,) and candidate mask (39,), read-only: they depend on the robot
-    and the errors section alone, and a 64-arm reset asked for them 64 times. Kept per pair
-    of objects (held here, so their ids cannot be reused; both are immutable)."""
-    hit = _fixed_parts.get((id(robot), id(errors)))
-    if hit is not None and hit[0] is robot and hit[1] is errors:
+def _kept(store: dict, robot: Robot, section: object, make: Callable[[], T]) -> T:
+    """make(), computed once per (robot, section) pair of objects in store."""
+    hit = store.get((id(robot), id(section)))
+    if hit is not None and hit[0] is robot and hit[1] is section:
         return hit[2]
-    # Beta only exists where the axes are parallel; elsewhere dalpha already tilts the axis.
-    parts = (geometric_sigma(errors), candidate_mask(robot, hayati=True))
-    for v in parts:
-        v.flags.writeable = False
-    if len(_fixed_parts) >= FIXED_ENTRIES:
-        _fixed_parts.clear()
-    _fixed_parts[(id(robot), id(errors))] = (robot, errors, parts)
-    return parts
+    value = make()
+    if len(store) >= FIXED_ENTRIES:
+        store.clear()
+    store[(id(robot), id(section))] = (robot, section, value)
+    return value
 
 
-_bendings: dict[tuple[int, int], tuple[Robot, BendingSection, LinkBending]] = {}
+def _fixed(robot: Robot, errors: ErrorsSection) -> tuple[np.ndarray, np.ndarray]:
+    """The draw's sigma (39,) and candidate mask (39,), read-only."""
+
+    def make() -> tuple[np.ndarray, np.ndarray]:
+        # Beta only exists where the axes are parallel; elsewhere dalpha already tilts it.
+        parts = (geometric_sigma(errors), candidate_mask(robot, hayati=True))
+        for v in parts:
+            v.flags.writeable = False
+        return parts
+
+    return _kept(_fixed_parts, robot, errors, make)
 
 
 def _bending(robot: Robot, section: BendingSection) -> LinkBending:
-    """LinkBending.of the robot's links (no random number), computed once per pair of
-    objects like _fixed; each truth gets its own copy."""
-    hit = _bendings.get((id(robot), id(section)))
-    if hit is None or hit[0] is not robot or hit[1] is not section:
-        b = section
-        lengths = np.hypot(robot.a, robot.d)
-        made = LinkBending.of(
+    """LinkBending.of the robot's links; each truth gets its own copy."""
+
+    def make() -> LinkBending:
+        b, lengths = section, np.hypot(robot.a, robot.d)
+        return LinkBending.of(
             lengths, robot.link_radii, b.youngs_modulus_GPa, b.wall_mm, b.scale, b.enabled
         )
-        if len(_bendings) >= FIXED_ENTRIES:
-            _bendings.clear()
-        hit = _bendings[(id(robot), id(section))] = (robot, section, made)
-    made = hit[2]
+
+    made = _kept(_bendings, robot, section, make)
     return LinkBending(made.ei.copy(), made.scale, made.enabled)
 
 
