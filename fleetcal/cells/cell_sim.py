@@ -17,7 +17,6 @@ from fleetcal.cells.disturbances import Conditions, DisturbanceSchedule
 from fleetcal.cells.effects import FirstOrderTemperature
 from fleetcal.cells.errors import ConfigError, UnbuildableWorldError
 from fleetcal.cells.extrapolation_poses import extrapolation_poses
-from fleetcal.cells.mdp_kernels import compact_readings, delivery
 from fleetcal.cells.poses import (
     PoseProgram,
     UnreachableRegionError,
@@ -27,6 +26,7 @@ from fleetcal.cells.poses import (
     reach_targets,
     sample_in_region,
 )
+from fleetcal.cells.reading_kernels import delivered_readings, seen_points
 from fleetcal.cells.readings import SensorBank
 from fleetcal.cells.robot import N_JOINTS
 from fleetcal.cells.scenario_loader import LoadedScenario
@@ -334,35 +334,38 @@ class CellSimulation:
         payload[:] = cond.payload_kg[:, None]
         qvel, qacc = self._measured_poses(k, q, payload)
         truth = self.true_positions(q, payload, cond.fault_rad, qvel, qacc)
-        meas_true = truth[:, :N]
         # One draw for every arm: the generator's stream is the arms' draws back to back.
-        sigma = self._stack.sigma_m
         normals = self.rng["repeatability"].standard_normal((2, A, N, 3))  # scatter, vibration
-        scatter = normals[0] * sigma[:, None, None]
-        vib = normals[1] * cond.vibration_m[:, None, None]
         seat = self.rng["registration"].standard_normal((A, N, 3))
-        seen = self.registration.apply(
-            meas_true + scatter + vib,
-            np.asarray(self.tracker.spec.position, float),
-            self.ambient.value_K,
-            seat,
-        )
-        reading = self.tracker.measure(
-            seen,
-            self.rng["tracker"],
-            noise_factor=cond.noise_factor[:, None],
-            extra_dropout=cond.dropout[:, None],
-            extra_outlier_rate=cond.outlier_rate[:, None],
-        )
+        origin = self.tracker.origin
+        pts, rel = seen_points(truth, N, normals, self._stack.sigma_m, cond.vibration_m, origin)
+        reg = self.registration
+        if reg.enabled:
+            skew, shift = reg.rotation_and_shift(origin, self.ambient.value_K)
+            rotated = rel @ skew.T  # BLAS, as TrackerRegistration.apply has it
+        else:
+            shift, rotated = origin, rel  # read by nothing
+        z, u, out_dir, out_mag = self.tracker.draws((A, N), self.rng["tracker"])
         if self.workspace is not None:
             collides, clearance, occluded = self.workspace.check(q[:, :N])
         else:
             collides, occluded = np.zeros((A, N), dtype=bool), np.zeros((A, N), dtype=bool)
             clearance = np.full((A, N), np.inf)
-        delivered, skipped, lost_occ, lost_trk, clear_min = delivery(
-            reading.valid, collides, occluded, clearance
-        )
-        batches, fresh = self._deliver(k, q[:, :N], reading.points, delivered, cond.delay)
+        spec = self.tracker.spec
+        fresh_path = not self._queued and spec.delay_iterations <= 0 and not cond.delayed
+        points, delivered, skipped, lost_occ, lost_trk, clear_min, *packed = delivered_readings(
+            pts, rotated, shift, seat, reg.seating_sigma_m, reg.enabled, z, u, out_dir, out_mag,
+            cond.noise_factor, spec.dropout_rate + cond.dropout,
+            spec.outlier_rate + cond.outlier_rate, origin, float(spec.radial_um),
+            float(spec.transverse_um), float(spec.growth_um_per_m),
+            float(spec.reference_distance_m), collides, occluded, clearance, q[:, :N], fresh_path,
+        )  # fmt: skip
+        if fresh_path:
+            qc, pc, _, counts = fresh = tuple(packed)
+            rows = enumerate(counts.tolist())
+            batches = [[MeasurementBatch(k, qc[a, :n], pc[a, :n])] for a, n in rows]
+        else:
+            batches, fresh = self._delayed(k, q[:, :N], points, delivered, cond.delay), None
         temps = self._stack.temperatures(self.ambient.value_K)
         sensed = self.sensors.read(temps, self.rng["readings"].standard_normal(A))
         ambient = np.array([self.ambient.value_K])
@@ -412,24 +415,19 @@ class CellSimulation:
                 payload[a, :N] += batch.payload_kg
         return qvel, qacc
 
-    def _deliver(
+    def _delayed(
         self, k: int, q: np.ndarray, points: np.ndarray, delivered: np.ndarray, delay: np.ndarray
-    ) -> tuple[list[list[MeasurementBatch]], tuple | None]:
+    ) -> list[list[MeasurementBatch]]:
         """This iteration's readings (A, N) through each arm's delay line: per arm, the
-        batches that arrive now, and IterationOutcome.fresh where no delay holds any back."""
+        batches that arrive now (a step where no delay holds any back skips the lines)."""
         min_delay = self.tracker.spec.delay_iterations
-        if not self._queued and min_delay <= 0 and not np.any(delay > 0):
-            fresh = compact_readings(q, points, delivered)
-            qc, pc, _, counts = fresh
-            rows = enumerate(counts.tolist())
-            return [[MeasurementBatch(k, qc[a, :n], pc[a, :n])] for a, n in rows], fresh
         batches = []
         delays = delay.tolist()
         for a, (line, m) in enumerate(zip(self.delay_lines, delivered, strict=True)):
             line.push(k, max(delays[a], min_delay), MeasurementBatch(k, q[a][m], points[a][m]))
             batches.append(line.pop_ready(k))
         self._queued = any(len(line) for line in self.delay_lines)
-        return batches, None
+        return batches
 
     def extrapolation_truth(self) -> list[np.ndarray]:
         """True tool points (V_a, 3) per arm at the extrapolation poses, at rest, in the state

@@ -8,6 +8,7 @@ hit the arms they name. Conditions are what the cell simulation applies this ite
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -26,6 +27,11 @@ class Conditions:
     noise_factor: np.ndarray
     outlier_rate: np.ndarray
     fault_rad: np.ndarray  # (A, 6) encoder offset steps currently in force
+
+    @cached_property
+    def delayed(self) -> bool:
+        """Whether any arm's readings are held back (conditions are read-only: kept)."""
+        return bool(np.any(self.delay > 0))
 
 
 def _active(d: Disturbance, k: int) -> bool:

@@ -55,10 +55,7 @@ class TrackerModel:
     ) -> TrackerReading:
         s = self.spec
         shape = true_points.shape[:-1]
-        z = rng.standard_normal((*shape, 3))
-        u = rng.random((2, *shape))  # dropout then outlier uniforms (one stream, in order)
-        out_dir = rng.standard_normal((*shape, 3))
-        out_mag = rng.uniform(s.outlier_min_mm, s.outlier_max_mm, shape) * 1e-3
+        z, u, out_dir, out_mag = self.draws(shape, rng)
         tp = np.ascontiguousarray(true_points, dtype=float)
 
         def per_point(v: float | np.ndarray) -> np.ndarray:
@@ -83,6 +80,19 @@ class TrackerModel:
             float(s.reference_distance_m),
         )
         return TrackerReading(points.reshape(tp.shape), valid.reshape(shape))
+
+    def draws(
+        self, shape: tuple[int, ...], rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The random numbers of readings of `shape` points, in the stream's order: noise
+        normals (*shape, 3), dropout then outlier uniforms (2, *shape), outlier directions
+        (*shape, 3) and magnitudes in metres (*shape)."""
+        s = self.spec
+        z = rng.standard_normal((*shape, 3))
+        u = rng.random((2, *shape))
+        out_dir = rng.standard_normal((*shape, 3))
+        out_mag = rng.uniform(s.outlier_min_mm, s.outlier_max_mm, shape) * 1e-3
+        return z, u, out_dir, out_mag
 
 
 class DelayLine:

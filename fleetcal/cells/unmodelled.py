@@ -160,13 +160,21 @@ class TrackerRegistration:
         """Points (..., 3) as the drifted tracker sees them; seat (..., 3) standard normals."""
         if not self.enabled:
             return points
+        skew, shift = self.rotation_and_shift(origin, ambient_K)
+        rel = points - origin
+        return points + rel @ skew.T + shift + seat * self.seating_sigma_m
+
+    def rotation_and_shift(
+        self, origin: np.ndarray, ambient_K: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The drift's small rotation as a skew matrix (3, 3) and its translation (3,), the
+        stand's growth included: apply adds rel @ skew.T + shift to each point."""
         rx, ry, rz = self.rotation_rad
         skew = np.array([[0.0, -rz, ry], [rz, 0.0, -rx], [-ry, rx, 0.0]])
-        rel = points - origin
         shift = self.translation_m + np.array(
             [0.0, 0.0, self.stand_alpha_per_K * origin[2] * ambient_K]
         )
-        return points + rel @ skew.T + shift + seat * self.seating_sigma_m
+        return skew, shift
 
 
 @dataclass
