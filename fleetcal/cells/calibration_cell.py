@@ -200,7 +200,10 @@ class CalibrationCell:
             k,
             self.horizon,
         )
-        delivered = [sum(len(b) for b in bs) for bs in out.batches]
+        if out.fresh is not None:  # the step's own counts: one batch per arm, nothing held
+            delivered = out.fresh[3].tolist()
+        else:
+            delivered = [sum(len(b) for b in bs) for bs in out.batches]
         cols = zip(
             e_new.tolist(),
             np.asarray(self.e_prev_mm, float).tolist(),

@@ -236,6 +236,8 @@ class CollisionWorld:
         )  # fmt: skip
         self.stats.distance_queries += int(pairs)
         self.stats.beam_queries += int(beams)
+        if not len(self.obstacle_lo):  # nothing but arms: the kernel's answer is all of it
+            return clearance < self.min_clearance, clearance, occluded
         # Obstacles (any FCL shape): only where the box gap could beat the arm clearance.
         need = obs_gap < clearance
         if need.any():
