@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_loader import LoadedScenario
 from fleetcal.cells.scenario_loader import load_scenario as _load
 from fleetcal.experiments.runner import (
@@ -110,6 +111,12 @@ def run(
         source = scenario
     if isinstance(source, Mapping):
         load_scenario(source)  # errors name the field before any work
+    if isinstance(calibrators, str) or (calibrators is not None and not list(calibrators)):
+        raise ConfigError(
+            None, "calibrators", f"a non-empty list of names, e.g. ['lm'] (got {calibrators!r})"
+        )
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError(None, "workers", f"an integer >= 1 (got {workers!r})")
     req = RunRequest(
         source,
         episodes,

@@ -43,6 +43,7 @@ import numpy as np
 DEFAULT_ROBOTS = "1,2,4,8,16,32,64"
 STAGES = ("twin", "fcl", "observation", "estimator")
 EPISODE_ITERATIONS = 40
+MAX_ROBOTS = 1024  # a grid cell of more arms is not a work cell (and its file passes 1 MiB)
 
 
 def timed(fn, acc: dict, key: str, clock=time.perf_counter):
@@ -213,10 +214,17 @@ def _plot(rows: list[dict], path: Path, title: str) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from fleetcal.cells.option_values import int_list
+    from fleetcal.cells.errors import ConfigError
+    from fleetcal.cells.option_values import at_least, int_list, output_dir
     from fleetcal.experiments.provenance import stamp
 
     counts = int_list(args.robots, "--robots")
+    at_least(args.steps, "--steps")
+    at_least(args.warmup, "--warmup", 0)
+    at_least(args.episodes, "--episodes")
+    if max(counts) > MAX_ROBOTS:
+        raise ConfigError(None, "--robots", f"at most {MAX_ROBOTS} arms a cell (got {max(counts)})")
+    out = output_dir(Path(args.out), "--out")
     rows = []
     for n in counts:
         rows.append(_child(n, args))
@@ -233,8 +241,6 @@ def main(args: argparse.Namespace) -> int:
         f"({os.cpu_count()} cores)"
     )
     _table(rows, title)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     config = {
         "steps": args.steps,
         "warmup": args.warmup,

@@ -148,6 +148,10 @@ def _check_robots(robots: list[str]) -> list[str]:
 
 def main(robots: list[str], out: Path | None) -> int:
     _check_robots(robots)
+    if out is not None:
+        from fleetcal.cells.option_values import output_dir
+
+        output_dir(out, "--out")
     console = Console(width=150)
     rows = [bench_robot(r) for r in robots]
     t = Table(title="fleetcal core benchmark (one core, median of repeated calls)")

@@ -329,9 +329,10 @@ def _fmt(r: dict) -> str:
 
 
 def main_from_args(args: argparse.Namespace) -> int:
-    from fleetcal.cells.option_values import int_list
+    from fleetcal.cells.option_values import int_list, output_dir
 
     sizes = int_list(args.robots, "--robots")
+    output_dir(Path(args.out), "--out")
     res = run(
         sizes,
         Path(args.out),

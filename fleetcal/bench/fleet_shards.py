@@ -257,12 +257,13 @@ def run(
 
 def main_from_args(args) -> int:
     from fleetcal.cells.errors import ConfigError
-    from fleetcal.cells.option_values import int_list
+    from fleetcal.cells.option_values import int_list, output_dir
 
     # SIGTERM unwinds like an exception, so the mesh's processes are killed on the way out
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     sizes = int_list(args.robots, "--robots")
     shard_counts = int_list(args.shards, "--shards")
+    output_dir(Path(args.out), "--out")
     if args.routers < 1:
         raise ConfigError(None, "--routers", f"must be at least 1, not {args.routers}")
     if args.no_batch:

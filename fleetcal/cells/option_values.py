@@ -5,6 +5,7 @@ Here, at the bottom of the layering, so the benchmarks and the CLI share one spe
 from __future__ import annotations
 
 import re
+import tempfile
 from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
@@ -33,7 +34,10 @@ def endpoint(text: str, option: str) -> str:
 def int_list(text: str, option: str, minimum: int = 1) -> list[int]:
     """A comma list of integers, each >= ``minimum``, e.g. ``1,2,4``."""
     out = []
-    for part in (p.strip() for p in str(text).split(",")):
+    parts = [p.strip() for p in str(text).split(",")]
+    if len(parts) > 1 and not all(parts):
+        raise ConfigError(None, option, f"'{text}' has an empty entry; expected e.g. 1,2,4,8")
+    for part in parts:
         if not part:
             continue
         if not part.isdigit() or int(part) < minimum:
@@ -51,6 +55,34 @@ def at_least(value: int | None, option: str, minimum: int = 1) -> int | None:
     if value is not None and value < minimum:
         raise ConfigError(None, option, f"must be >= {minimum} (got {value})")
     return value
+
+
+def output_dir(path: Path, option: str) -> Path:
+    """A folder results go to, created now (parents too) and checked writable: a run finds
+    out before its work, not after it, that it cannot keep the results."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise ConfigError(path, option, "is a file, not a folder") from None
+    except OSError as exc:
+        raise ConfigError(path, option, f"cannot create this folder: {exc.strerror}") from None
+    try:  # root passes os.access everywhere: only a real file says the folder takes files
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise ConfigError(path, option, f"cannot write in this folder: {exc.strerror}") from None
+    return path
+
+
+def output_file(path: Path, option: str) -> Path:
+    """A file a command will write: its folder is created now and checked writable, and the
+    path itself must not be a folder."""
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(path, option, "is a folder; expected a file name")
+    output_dir(path.parent, option)
+    return path
 
 
 def existing_file(path: Path | None, option: str) -> Path | None:

@@ -14,9 +14,10 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.plain_numbers import refuse_lax_numbers
 from fleetcal.cells.validation import validate_document
 from fleetcal.cells.yaml_source import load_yaml
 
@@ -36,6 +37,12 @@ _STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 class _JointFile(BaseModel):
     model_config = _STRICT
+
+    @model_validator(mode="before")
+    @classmethod
+    def _plain_numbers(cls, data: Any) -> Any:
+        return refuse_lax_numbers(cls, data)
+
     a_m: Length
     alpha_deg: Angle
     d_m: Length
@@ -86,6 +93,12 @@ def _six_within(lo: float, hi: float):
 
 class _Workspace(BaseModel):
     model_config = _STRICT
+
+    @model_validator(mode="before")
+    @classmethod
+    def _plain_numbers(cls, data: Any) -> Any:
+        return refuse_lax_numbers(cls, data)
+
     center_m: tuple[Length, Length, Length]
     size_m: tuple[Length, Length, Length]
 
@@ -99,6 +112,12 @@ class _Workspace(BaseModel):
 
 class _RobotFile(BaseModel):
     model_config = _STRICT
+
+    @model_validator(mode="before")
+    @classmethod
+    def _plain_numbers(cls, data: Any) -> Any:
+        return refuse_lax_numbers(cls, data)
+
     name: str = Field(min_length=1, max_length=200)
     source: str = ""
     joints: list[_JointFile] = Field(max_length=64)

@@ -15,6 +15,7 @@ from pathlib import Path
 import yaml
 
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.option_values import output_dir
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 
@@ -88,6 +89,7 @@ def copy_out(name: str, dest_dir: Path) -> list[Path]:
     if not looks_like_name(name):
         raise ConfigError(None, "--copy", f"'{name}' is a path; give a shipped scenario's name")
     src = resolve(name, "--copy")
+    output_dir(dest_dir, "--to")
     pairs = [(src, dest_dir / src.name)]
     pairs += [(src.parent / rel, dest_dir / rel) for rel in _companions(src)]
     for _, dst in pairs:

@@ -11,6 +11,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from fleetcal.cells.plain_numbers import refuse_lax_numbers
+
 # Every float is finite (allow_inf_nan=False below) and bounded: a user file may hold 1e308.
 Metres = Annotated[float, Field(ge=-100.0, le=100.0)]
 Vec3 = tuple[Metres, Metres, Metres]
@@ -27,6 +29,11 @@ Arcmin = Annotated[float, Field(ge=0, le=600.0)]
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _plain_numbers(cls, data: Any) -> Any:
+        return refuse_lax_numbers(cls, data)
 
 
 class BasePose(_Strict):
@@ -301,6 +308,18 @@ class RewardSection(_Strict):
 class OutputSection(_Strict):
     dir: str = "runs/{name}"
     plots: bool = True
+
+    @field_validator("dir")
+    @classmethod
+    def _placeholders(cls, v: str) -> str:
+        try:
+            v.format(name="name")
+        except (KeyError, IndexError, ValueError, AttributeError):
+            raise ValueError(
+                f"{v!r}: the only placeholder is {{name}} (the scenario's name); "
+                "write braces as {{ and }}"
+            ) from None
+        return v
 
 
 def _default_calibrators() -> list[CalibratorEntry]:

@@ -10,6 +10,9 @@ from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.option_values import at_least
 from fleetcal.experiments.engine import ENGINES, EngineSpec, check_address, check_ray_installed
 
+#: More worker processes than this is a typo, not a sweep (each one forks and compiles).
+MAX_WORKERS = 512
+
 
 def add_engine_options(p: argparse.ArgumentParser, workers_help: str) -> None:
     p.add_argument(
@@ -31,6 +34,11 @@ def engine_spec(args: argparse.Namespace, local_default: int = 1) -> EngineSpec:
     """The checked engine; --workers defaults to `local_default` locally and to every CPU of
     this machine for a local Ray cluster."""
     at_least(args.workers, "--workers")
+    if args.workers is not None and args.workers > MAX_WORKERS:
+        raise ConfigError(
+            None, "--workers", f"at most {MAX_WORKERS} (got {args.workers}); this machine has "
+            f"{os.cpu_count()} CPUs",
+        )  # fmt: skip
     if args.engine != "ray":
         if args.address is not None:
             raise ConfigError(None, "--address", "only means something with --engine ray")

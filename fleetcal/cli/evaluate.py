@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
-from fleetcal.cells.option_values import at_least
+from fleetcal.cells.option_values import at_least, output_dir, output_file
 from fleetcal.cli.engine_options import add_engine_options, engine_spec
 
 SUITE_SEEDS = 50
@@ -69,6 +69,10 @@ def _check(args: argparse.Namespace) -> Path:
     _check_checkpoint(args)
     if args.json is not None and not args.json.parent.is_dir():
         raise ConfigError(args.json, "--json", "its folder does not exist")
+    if args.json is not None and args.json.suffix.lower() != ".json":
+        raise ConfigError(args.json, "--json", "writes JSON: give a file name ending in .json")
+    if args.json is not None:
+        output_file(args.json, "--json")
     return scenario
 
 
@@ -98,6 +102,7 @@ def _evaluate_suite(args: argparse.Namespace) -> int:
     args.seeds = SUITE_SEEDS if args.seeds is None else args.seeds
     args.out = SUITE_OUT if args.out is None else args.out
     at_least(args.seeds, "--seeds")
+    output_dir(args.out, "--out")
     spec = engine_spec(args)
     if args.rl:
         _check_checkpoint(args)

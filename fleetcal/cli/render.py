@@ -18,7 +18,7 @@ import numpy as np
 
 from fleetcal.cells.calibration_mdp import P_MAX
 from fleetcal.cells.errors import ConfigError
-from fleetcal.cells.option_values import at_least
+from fleetcal.cells.option_values import at_least, output_file
 
 GIF_WIDTH, FPS = 480, 4.0  # the animation's defaults
 
@@ -70,6 +70,9 @@ def _check(args: argparse.Namespace, horizon: int) -> None:
         raise ConfigError(None, "--out", f"must end in .png (got {args.out})")
     if args.gif is not None and args.gif.suffix.lower() != ".gif":
         raise ConfigError(None, "--gif", f"must end in .gif (got {args.gif})")
+    output_file(args.out, "--out")
+    if args.gif is not None:
+        output_file(args.gif, "--gif")
     for name in ("width", "height", "gif_width"):
         if not 16 <= getattr(args, name) <= 4096:
             raise ConfigError(None, f"--{name.replace('_', '-')}", "must be in 16..4096 pixels")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -58,6 +59,19 @@ def _check_numbers(args: argparse.Namespace) -> None:
         raise ConfigError(None, "--calibrators", "empty: name at least one calibrator")
 
 
+def _earlier_run(out: Path) -> str | None:
+    """What this run will replace in out, said before it starts (Ctrl-C keeps it)."""
+    path = out / "results.json"
+    if not path.is_file():
+        return None
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        what = f"'{doc['scenario']['name']}', {len(doc['episodes'])} episode runs, {doc['created']}"
+    except (OSError, ValueError, KeyError, TypeError):
+        what = "a file this version cannot read"
+    return f"{path} holds an earlier run ({what}); this run replaces it"
+
+
 PIPE_WIDTH = 260
 
 
@@ -85,7 +99,14 @@ def run_command(args: argparse.Namespace) -> int:
     )
 
     from fleetcal.experiments.report import print_report
-    from fleetcal.experiments.runner import RunRequest, prepare, run_scenario, write_results
+    from fleetcal.experiments.runner import (
+        RunRequest,
+        check_telemetry_names,
+        prepare,
+        run_scenario,
+        unmeasured,
+        write_results,
+    )
 
     req = RunRequest(
         args.scenario,
@@ -99,8 +120,13 @@ def run_command(args: argparse.Namespace) -> int:
     )
     with console.status("loading the scenario and compiling kernels"):
         prep = prepare(req)
+    if args.telemetry is not None:
+        check_telemetry_names(prep.loaded)
     sc = prep.loaded.scenario
-    out = args.out or Path(sc.output.dir.format(name=sc.name))
+    out = checks.output_dir(args.out or Path(sc.output.dir.format(name=sc.name)), "--out")
+    earlier = _earlier_run(out)
+    if earlier:
+        errors.print(f"[bold yellow]warning:[/] {earlier}", highlight=False)
     with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -122,11 +148,18 @@ def run_command(args: argparse.Namespace) -> int:
         )
     path = write_results(doc, out)
     print_report(doc, console)
+    for line in unmeasured(doc):
+        errors.print(f"[bold yellow]warning:[/] {line}", highlight=False)
     if sc.output.plots and not args.no_plots:
         from fleetcal.experiments.plots import write_all  # matplotlib: only when plotting
 
         for p in write_all(doc, out):
             console.print(f"plot: {p}")
+    else:
+        from fleetcal.experiments.plots import remove_plots
+
+        for p in remove_plots(out):
+            console.print(f"removed {p} (an earlier run's plot)")
     console.print(
         f"results: {path}  ({len(doc['episodes'])} episode runs in {doc['wall_time_s']:.1f} s, "
         f"as the bar shows; {time.perf_counter() - t_start:.1f} s in all with loading, "

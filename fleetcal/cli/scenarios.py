@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_catalog import copy_out, shipped
 
 
@@ -23,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument(
         "--to",
         type=Path,
-        default=Path("."),
+        default=None,
         metavar="DIR",
         help="folder to copy into (default: the current directory)",
     )
@@ -31,8 +32,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _scenarios(args: argparse.Namespace) -> int:
+    if args.to is not None and not args.copy:
+        raise ConfigError(None, "--to", "only means something with --copy NAME")
     if args.copy:
-        written = copy_out(args.copy, args.to)
+        written = copy_out(args.copy, Path(".") if args.to is None else args.to)
         for p in written:
             print(f"copied: {p}")
         command = "factory" if any(p.name.endswith(".factory.yml") for p in written) else "run"

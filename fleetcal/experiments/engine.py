@@ -55,7 +55,8 @@ class LocalEngine:
             for i, job in enumerate(jobs):
                 yield i, fn(*job)
             return
-        with ProcessPoolExecutor(max_workers=self.workers) as pool:
+        # Never more processes than jobs: each one costs a fork and a model compile.
+        with ProcessPoolExecutor(max_workers=max(1, min(self.workers, len(jobs)))) as pool:
             futs = [pool.submit(fn, *job) for job in jobs]
             try:
                 if ordered:

@@ -117,11 +117,24 @@ def final_distribution(doc: dict, path: Path) -> Path:
     return path
 
 
+PLOT_FILES = ("convergence.png", "disturbances.png", "final_error.png")
+
+
+def remove_plots(out_dir: Path) -> list[Path]:
+    """Delete the plots an earlier run left in out_dir (they would describe another run
+    beside this one's results.json); returns what was removed."""
+    gone = [out_dir / name for name in PLOT_FILES if (out_dir / name).is_file()]
+    for p in gone:
+        p.unlink()
+    return gone
+
+
 def write_all(doc: dict, out_dir: Path) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
+    remove_plots(out_dir)  # a run without disturbances writes no disturbances.png
     paths = [
-        convergence(doc, out_dir / "convergence.png"),
-        disturbance_windows(doc, out_dir / "disturbances.png"),
-        final_distribution(doc, out_dir / "final_error.png"),
+        convergence(doc, out_dir / PLOT_FILES[0]),
+        disturbance_windows(doc, out_dir / PLOT_FILES[1]),
+        final_distribution(doc, out_dir / PLOT_FILES[2]),
     ]
     return [p for p in paths if p is not None]

@@ -14,6 +14,7 @@ from rich.console import Console
 from rich.table import Table
 
 from fleetcal.cells.errors import ConfigError
+from fleetcal.experiments.results_check import check_results
 from fleetcal.experiments.summary import GroupSummary, Stat, summarize
 
 
@@ -224,6 +225,7 @@ def load_results(run_dir: Path) -> dict:
         raise ConfigError(path, "", f"not valid JSON: {exc.msg}", exc.lineno) from None
     if not isinstance(doc, dict) or not str(doc.get("schema", "")).startswith("fleetcal.results/"):
         raise ConfigError(path, "schema", "not a fleetcal results file")
+    check_results(doc, path)
     with damaged_results(path):  # the tables read every field a report needs
         groups = summarize(doc)
         results_table(doc, groups=groups)

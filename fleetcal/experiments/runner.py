@@ -8,6 +8,7 @@ that looks complete.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
@@ -22,16 +23,15 @@ from fleetcal.cells.cell_sim import CellSimulation
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_catalog import resolve
 from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
-from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.cells.scenario_schema import CalibratorEntry, Scenario
 from fleetcal.experiments.engine import EngineSpec, open_engine
 from fleetcal.experiments.episode import EpisodeResult, run_episode
 from fleetcal.experiments.provenance import stamp
 from fleetcal.experiments.recorded_world import RecordedWorld
+from fleetcal.experiments.results_check import RESULTS_SCHEMA
 from fleetcal.policies.checkpoint_check import unusable_reason
 from fleetcal.policies.options import check_options
 from fleetcal.policies.registry import option_names
-
-RESULTS_SCHEMA = "fleetcal.results/1"
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,11 @@ def check_calibrators(loaded: LoadedScenario, names: list[str] | None) -> list[C
     entries = list(loaded.scenario.calibrators)
     index = {e.name: i for i, e in enumerate(entries)}
     if names:
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:  # the same row twice would pool each seed twice in the statistics
+            raise ConfigError(
+                loaded.path, "--calibrators", f"names {twice} more than once: list each once"
+            )
         builtin = get_args(CalibratorEntry.model_fields["kind"].annotation)
         chosen = []
         for n in names:
@@ -163,6 +168,7 @@ def _run_with_telemetry(
     from fleetcal.experiments.telemetry_observer import DEFAULT_SITE, TelemetryObserver
 
     sc = loaded.scenario
+    check_telemetry_names(loaded)
     obs = TelemetryObserver(
         endpoint, sc.name, loaded.robot_ids, sc.iteration_period_s, site or DEFAULT_SITE
     )
@@ -181,6 +187,24 @@ def _run_with_telemetry(
     return results
 
 
+def check_telemetry_names(loaded: LoadedScenario) -> None:
+    """The cell and robot names the telemetry keys are built of, before any session opens:
+    a scenario may use names (and lengths) that zenoh keys reserve."""
+    from fleetcal.experiments.telemetry_observer import cell_name
+    from fleetcal.fleet.keys import valid_name
+
+    cell = cell_name(loaded.scenario.name)
+    rule = "use 1-64 of [A-Za-z0-9_-.] that is not a reserved key word (telemetry, cmd, ...)"
+    if not valid_name(cell):
+        raise loaded.doc.error("name", f"{cell!r} cannot name a telemetry cell: {rule}")
+    for i, rid in enumerate(loaded.robot_ids):
+        if not valid_name(f"{cell}.{rid}"):
+            raise loaded.doc.error(
+                f"cell.robots.{i}.id",
+                f"telemetry names this robot {cell}.{rid!r}: {rule} (a shorter id or name)",
+            )
+
+
 @dataclass(frozen=True)
 class PreparedRun:
     """A checked request: the scenario with overrides applied and the calibrators to run."""
@@ -197,11 +221,11 @@ def prepare(req: RunRequest) -> PreparedRun:
         req.scenario_path if isinstance(req.scenario_path, Mapping) else resolve(req.scenario_path)
     )
     loaded = load_scenario(source)
-    overrides = {}
-    if req.episodes is not None:
-        overrides["episodes"] = req.episodes
-    if req.iterations is not None:
-        overrides["iterations"] = req.iterations
+    overrides = {
+        key: _within_bounds(loaded, key, value)
+        for key, value in (("episodes", req.episodes), ("iterations", req.iterations))
+        if value is not None
+    }
     if overrides:
         from fleetcal.cells.scenario_loader import with_overrides
 
@@ -209,6 +233,19 @@ def prepare(req: RunRequest) -> PreparedRun:
     entries = check_calibrators(loaded, req.calibrators)
     CellSimulation(loaded, 0)  # fail fast on unreachable regions before any worker starts
     return PreparedRun(source, loaded, overrides, entries)
+
+
+def _within_bounds(loaded: LoadedScenario, key: str, value: object) -> int:
+    """An episodes or iterations override, held to the bounds the file's own field has."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(None, key, f"must be a whole number (got {value!r})")
+    for bound in Scenario.model_fields[key].metadata:
+        low, high = getattr(bound, "ge", None), getattr(bound, "le", None)
+        if low is not None and value < low:
+            raise ConfigError(None, key, f"must be >= {low} (got {value})")
+        if high is not None and value > high:
+            raise ConfigError(None, key, f"must be <= {high}, as in a scenario file (got {value})")
+    return value
 
 
 def run_scenario(
@@ -278,6 +315,25 @@ def run_scenario(
     }
 
 
+def unmeasured(doc: dict) -> list[str]:
+    """One line per robot that delivered no reading in any episode (every pose collided or
+    was hidden from the tracker): its rows are the uncalibrated model, not a result."""
+    totals: dict[str, list[int]] = {}
+    for ep in doc["episodes"]:
+        for r in ep["robots"]:
+            t = totals.setdefault(r["id"], [0, 0, 0])
+            t[0] += sum(r["delivered"])
+            t[1] += sum(r["skipped_collision"])
+            t[2] += sum(r["lost_occlusion"])
+    return [
+        f"robot '{rid}' delivered no reading in any episode ({skipped} poses skipped as "
+        f"collisions, {hidden} hidden from the tracker): its rows show the uncalibrated model; "
+        "check cell.obstacles, the robots' bases and the poses region"
+        for rid, (got, skipped, hidden) in totals.items()
+        if got == 0
+    ]
+
+
 def task_per_world(episodes: int, workers: int, address: str | None) -> bool:
     """Whether to run a task per world (every calibrator on one recording) rather than one
     per calibrator and world. It saves each row its world's simulation, but its tasks are as
@@ -302,9 +358,14 @@ def output_dir(req: RunRequest, scenario_name: str) -> Path:
 
 def write_results(doc: dict, out_dir: Path) -> Path:
     """Atomic write: results.json appears only when complete."""
-    out_dir.mkdir(parents=True, exist_ok=True)
     final = out_dir / "results.json"
     tmp = out_dir / f".results.json.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps(doc, indent=1), encoding="utf-8")
-    tmp.replace(final)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(json.dumps(doc, indent=1), encoding="utf-8")
+        tmp.replace(final)
+    except OSError as exc:  # a full disk, a folder gone: one line, not a traceback
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise ConfigError(out_dir, "--out", f"cannot write results.json: {exc}") from None
     return final

@@ -51,6 +51,7 @@ SUITE_EPISODE_OFFSET = 900_000
 MAX_SEEDS = 100_000  # keeps the suite below the training offset
 EPISODES_FILE = "episodes.jsonl"
 RECORD_SCHEMA = "fleetcal.suite-episode/1"
+RECORD_KEYS = frozenset({"file", "seed_index", "file_sha256", "skipped", "rows"})
 TRACE_DECIMALS = 5  # 0.01 um: far below any difference the table shows
 
 Log = Callable[[str], None]
@@ -212,11 +213,16 @@ def read_records(path: Path) -> dict[tuple[str, int], dict[str, Any]]:
     out: dict[tuple[str, int], dict[str, Any]] = {}
     if not path.exists():
         return out
-    for line in path.read_text().splitlines():
+    for number, line in enumerate(path.read_text().splitlines(), 1):
         try:
             rec = json.loads(line)
         except json.JSONDecodeError:
-            continue
+            continue  # a line cut short by a stopped run: its episode is run again
+        if not isinstance(rec, dict) or not rec.keys() >= RECORD_KEYS:
+            raise ConfigError(
+                path, "", f"is not an episode record of `evaluate --suite` (needs the keys "
+                f"{sorted(RECORD_KEYS)}): move it away or pick another --out", line=number,
+            )  # fmt: skip
         key = (rec["file"], int(rec["seed_index"]))
         old = out.get(key)
         if old is None or old["file_sha256"] != rec["file_sha256"] or rec["skipped"]:
@@ -254,6 +260,8 @@ def run_suite(req: SuiteRequest, log: Log = print) -> Path:
     req.out_dir.mkdir(parents=True, exist_ok=True)
     out = req.out_dir / EPISODES_FILE
     if not req.resume and out.exists():
+        held = sum(1 for line in out.read_text().splitlines() if line.strip())
+        log(f"suite: {out} held {held} records of an earlier run: starting over (--resume keeps)")
         out.unlink()
     have = read_records(out)
     jobs = []

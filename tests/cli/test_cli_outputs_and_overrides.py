@@ -1,0 +1,177 @@
+"""Where results go and what overrides may say: an unusable folder, a count beyond the file's
+bounds or a calibrator named twice is one line before any episode runs; a re-run says what
+it replaces; a damaged results.json is refused, not tabled."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fleetcal import api
+from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.option_values import int_list
+from fleetcal.cells.scenario_loader import load_scenario
+from fleetcal.experiments.report import load_results
+from fleetcal.experiments.suite import read_records
+
+FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
+SMALL = ("--episodes", "1", "--iterations", "2", "--calibrators", "lm")
+
+
+def _cli(*argv: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([FLEETCAL, *argv], capture_output=True, text=True, timeout=300, cwd=cwd)
+
+
+def _fail(*argv: str, cwd: Path) -> str:
+    proc = _cli(*argv, cwd=cwd)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 2, out
+    assert "Traceback" not in out and "━" not in out, out  # no progress bar: nothing ran
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    return " ".join(lines[0].split())
+
+
+def test_an_out_folder_that_cannot_be_one_is_refused_before_the_run(tmp_path):
+    (tmp_path / "afile").write_text("x")
+    err = _fail("run", "quickstart", *SMALL, "--out", "afile", cwd=tmp_path)
+    assert "afile" in err and "--out" in err and "not a folder" in err
+    err = _fail("run", "quickstart", *SMALL, "--out", "afile/sub", cwd=tmp_path)
+    assert "--out" in err and "cannot create" in err
+    assert not (tmp_path / "runs").exists()
+
+
+def test_counts_beyond_the_files_bounds_and_a_calibrator_twice(tmp_path):
+    err = _fail("run", "quickstart", "--iterations", "999999999", cwd=tmp_path)
+    assert "iterations" in err and "<= 100000" in err
+    err = _fail("run", "quickstart", "--calibrators", "lm,ekf,lm", cwd=tmp_path)
+    assert "--calibrators" in err and "['lm']" in err
+    assert "at most" in _fail("run", "quickstart", "--workers", "100000", cwd=tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"episodes": 0}, "episodes"),
+        ({"episodes": True}, "episodes"),
+        ({"episodes": 2.5}, "episodes"),
+        ({"iterations": 0}, "iterations"),
+        ({"calibrators": "lm"}, "calibrators"),
+        ({"calibrators": []}, "calibrators"),
+        ({"workers": 0}, "workers"),
+    ],
+)
+def test_api_arguments_are_held_to_the_same_rules(kwargs, field):
+    args = {"episodes": 1, "iterations": 1, "calibrators": ["lm"], **kwargs}
+    with pytest.raises(ConfigError) as e:
+        api.run("quickstart", **args)
+    assert e.value.field == field
+
+
+def test_a_rerun_says_what_it_replaces_and_leaves_no_stale_plot(tmp_path):
+    first = _cli("run", "quickstart", *SMALL, "--out", "o", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    assert (tmp_path / "o" / "convergence.png").is_file()
+    again = _cli("run", "quickstart", *SMALL, "--out", "o", "--no-plots", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert "holds an earlier run ('quickstart', 1 episode runs" in " ".join(again.stderr.split())
+    assert not (tmp_path / "o" / "convergence.png").exists()
+    assert "removed" in again.stdout
+
+
+def test_a_cell_where_every_pose_collides_warns(tmp_path):
+    (tmp_path / "wall.yaml").write_text(
+        "name: wall\nepisodes: 1\niterations: 2\ncell:\n  robots: [{id: r0, model: ur5}]\n"
+        "  obstacles: [{name: w, center_m: [0, 0, 0.5], size_m: [4, 4, 4]}]\n"
+        "calibrators: [{name: lm, kind: lm}]\n"
+    )
+    proc = _cli("run", "wall.yaml", "--out", "o", "--no-plots", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "robot 'r0' delivered no reading in any episode" in " ".join(proc.stderr.split())
+
+
+def test_other_commands_check_their_outputs_first(tmp_path):
+    (tmp_path / "afile").write_text("x")
+    assert "not a folder" in _fail("render", "quickstart", "--out", "afile/x.png", cwd=tmp_path)
+    assert "--to" in _fail("scenarios", "--copy", "quickstart", "--to", "afile", cwd=tmp_path)
+    assert "--copy" in _fail("scenarios", "--to", "somewhere", cwd=tmp_path)
+    assert "--steps" in _fail("bench", "cell", "--robots", "1", "--steps", "0", cwd=tmp_path)
+    assert "empty entry" in _fail("bench", "fleet", "--robots", "10,,20", cwd=tmp_path)
+    err = _fail("evaluate", "--scenario", "quickstart", "--json", "s.yaml", cwd=tmp_path)
+    assert "--json" in err and ".json" in err
+
+
+def test_int_lists_refuse_empty_entries():
+    assert int_list("1,2,4", "--x") == [1, 2, 4]
+    with pytest.raises(ConfigError):
+        int_list("1,,4", "--x")
+
+
+@pytest.mark.parametrize(
+    ("line", "field"),
+    [
+        ("episodes: true", "episodes"),
+        ("episodes: '2'", "episodes"),
+        ("episodes: 2.0", "episodes"),
+        ("output: {dir: 'runs/{nme}'}", "output.dir"),
+        ("output: {dir: 'runs/{'}", "output.dir"),
+    ],
+)
+def test_scenario_values_that_lax_parsing_would_bend(tmp_path, line, field):
+    path = tmp_path / "s.yaml"
+    path.write_text(f"name: s\n{line}\ncell:\n  robots: [{{id: r0, model: ur5}}]\n")
+    with pytest.raises(ConfigError) as e:
+        load_scenario(path)
+    assert e.value.field == field
+
+
+def _results(tmp_path: Path) -> Path:
+    res = api.run("quickstart", episodes=2, iterations=2, calibrators=["lm", "ekf"])
+    path = tmp_path / "results.json"
+    path.write_text(res.to_json())
+    load_results(path)  # the genuine file reads
+    return path
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (lambda d: d.update(schema="fleetcal.results/9"), "schema"),
+        (lambda d: d.update(episodes=[]), "episodes"),
+        (lambda d: d["episodes"][0].update(calibrator="ghost"), "episodes.0.calibrator"),
+        (lambda d: d["episodes"][1].update(d["episodes"][0]), "episodes.1"),
+        (lambda d: d["episodes"][0]["robots"][0]["trace_mm"].pop(), "episodes.0.robots.0.trace_mm"),
+        (
+            lambda d: d["episodes"][0]["robots"][0]["trace_mm"].__setitem__(1, None),
+            "episodes.0.robots.0.trace_mm",
+        ),
+    ],
+)
+def test_report_refuses_an_edited_results_file(tmp_path, edit, field):
+    path = _results(tmp_path)
+    doc = json.loads(path.read_text())
+    edit(doc)
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ConfigError) as e:
+        load_results(path)
+    assert e.value.field == field
+
+
+def test_a_foreign_line_in_the_suite_records(tmp_path):
+    path = tmp_path / "episodes.jsonl"
+    path.write_text('{"garbage": 1}\n')
+    with pytest.raises(ConfigError) as e:
+        read_records(path)
+    assert e.value.line == 1 and "episode record" in e.value.message
+    path.write_text('{"file": "a", "seed_ind')  # cut short by a stopped run: run again
+    assert read_records(path) == {}
+
+
+def test_telemetry_names_the_keys_reserve_are_refused_before_any_session(tmp_path):
+    (tmp_path / "t.yaml").write_text(
+        "name: telemetry\nepisodes: 1\niterations: 2\ncell:\n  robots: [{id: r0, model: ur5}]\n"
+    )
+    err = _fail("run", "t.yaml", "--telemetry", "tcp/127.0.0.1:9", cwd=tmp_path)
+    assert "t.yaml:1" in err and "field 'name'" in err and "reserved" in err
