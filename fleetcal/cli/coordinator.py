@@ -28,7 +28,7 @@ def _run_coordinator(args: argparse.Namespace) -> int:
     from fleetcal.cells.option_values import endpoint
     from fleetcal.cells.validation import field_and_message
     from fleetcal.cells.yaml_source import load_yaml
-    from fleetcal.fleet.config import CoordinatorConfig
+    from fleetcal.fleet.config import ConfigShapeError, CoordinatorConfig
     from fleetcal.fleet.daemon import serve
     from fleetcal.fleet.store import JournalError
 
@@ -54,6 +54,8 @@ def _run_coordinator(args: argparse.Namespace) -> int:
         if flag is not None and getattr(args, flag[2:].replace("-", "_"), None) is not None:
             raise ConfigError(None, flag, why) from None  # the value came from the command line
         raise ConfigError(args.config, field, why) from None
+    except ConfigShapeError as exc:
+        raise ConfigError(args.config, "", str(exc)) from None
     except (OSError, ValueError, yaml.YAMLError) as exc:  # unreadable file, YAML/JSON syntax
         raise ConfigError(args.config, "", f"cannot read the config: {exc}") from None
     if cfg.http_port:

@@ -41,6 +41,8 @@ def _export(args: argparse.Namespace) -> int:
             INPUT,
             "[batch, obs_dim]",
         )
+    if Path(ckpt).is_dir():
+        raise ConfigError(ckpt, "--checkpoint", "is a folder; expected a checkpoint file")
     why = unusable_reason("rl_bank" if args.bank_selector else "rl", ckpt)
     if why is not None:
         raise ConfigError(ckpt, "--checkpoint", why)
@@ -48,8 +50,11 @@ def _export(args: argparse.Namespace) -> int:
         raise ConfigError(None, "--onnx", f"must end in .onnx (got {args.onnx})")
     try:
         args.onnx.parent.mkdir(parents=True, exist_ok=True)  # as render and run create theirs
+    except FileExistsError:
+        raise ConfigError(args.onnx.parent, "--onnx", "is a file, not a folder") from None
     except OSError as exc:
-        raise ConfigError(None, "--onnx", f"cannot create its folder: {exc.strerror}") from None
+        why = f"cannot create its folder {args.onnx.parent}: {exc.strerror}"
+        raise ConfigError(None, "--onnx", why) from None
     if args.onnx.is_dir():
         raise ConfigError(None, "--onnx", f"{args.onnx} is a folder; name the .onnx file to write")
     try:

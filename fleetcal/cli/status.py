@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 
@@ -24,7 +25,12 @@ def _run_status(args: argparse.Namespace) -> int:
     except FleetUnreachableError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    print(json.dumps(rows, indent=2) if args.json else fleet_table(rows))
+    try:
+        print(json.dumps(rows, indent=2) if args.json else fleet_table(rows))
+        sys.stdout.flush()  # inside the try: a reader gone (`| head`) shows here, not at exit
+    except BrokenPipeError:
+        # the reader took what it wanted: exit quietly, with nothing left for the exit flush
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 

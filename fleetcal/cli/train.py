@@ -42,8 +42,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     from fleetcal.cells.errors import ConfigError
-    from fleetcal.cells.option_values import at_least, torch_file
+    from fleetcal.cells.option_values import at_least, output_dir, torch_file
     from fleetcal.policies.training import (
+        check_resume_file,
         check_train_config,
         load_train_config,
         recurrent_actor,
@@ -51,6 +52,8 @@ def _train(args: argparse.Namespace) -> int:
     )
 
     for p, what in ((args.config, "--config"), (args.resume, "--resume")):
+        if p is not None and p.is_dir():
+            raise ConfigError(p, what, "is a folder; expected a file")
         if p is not None and not p.is_file():
             raise ConfigError(p, what, "file not found")
     at_least(args.iterations, "--iterations", 0)
@@ -75,6 +78,15 @@ def _train(args: argparse.Namespace) -> int:
         check_train_config(cfg)
     except ValueError as exc:
         raise ConfigError(args.config or "the shipped train_config.yaml", "", str(exc)) from None
+    if args.resume is not None:
+        check_resume_file(args.resume)  # before any folder is made or network printed
+    # where the results go, made and checked now: not found out after the training
+    if args.log_dir is not None:
+        output_dir(args.log_dir, "--log-dir")
+    if args.out is not None:
+        if args.out.is_dir():
+            raise ConfigError(args.out, "--out", "is a folder; expected a file name")
+        output_dir(args.out.parent, "--out")
     res = train(cfg, args.iterations, args.out, args.log_dir, seed, args.resume)
     print(f"trained in {res.wall_s:.0f} s; final mean episode return {res.final_reward:.3f}")
     print(f"checkpoint: {res.checkpoint}")

@@ -23,6 +23,7 @@ Typical use in a runner::
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections import deque
@@ -40,6 +41,7 @@ from fleetcal.fleet.codec import (
     encode_telemetry,
 )
 from fleetcal.fleet.transport import DEFAULT_ENDPOINT, Transport, make_config
+from fleetcal.fleet.zenoh_overrides import override_conflict
 
 #: How long a telemetry sample may wait for room in the send queue before it is dropped. zenoh's
 #: default (1 ms) drops samples whenever the robot's process is descheduled for a moment on a
@@ -52,6 +54,18 @@ DATA_QUEUE_BATCHES = 16
 #: exceeds a 3 s staleness limit; 100 ms doubling to 1 s finds it again within about a second.
 RETRY_INIT_MS = 100
 RETRY_MAX_MS = 1000
+#: After this long with its own session connected to nobody, an agent warns once: wrong
+#: credentials or certificates, or nothing listening (zenoh itself keeps retrying silently)
+NO_ROUTE_WARN_S = 3.0
+log = logging.getLogger(__name__)
+#: zenoh settings a robot session's own arguments set: overrides may not undo them
+_AGENT_OWNED = {
+    "mode": "mode",
+    "listen/endpoints": "nothing (a robot session never listens)",
+    "connect/endpoints": "connect",
+    "transport/auth": "user and password",
+    "scouting/multicast": "nothing (robots connect to the endpoints given, never scout)",
+}
 
 
 def agent_config(
@@ -62,7 +76,11 @@ def agent_config(
     overrides: dict | None = None,
 ):
     """zenoh config of a robot-side session: connect only, never listen. ``overrides`` adds
-    raw zenoh settings (TLS certificates, for example)."""
+    raw zenoh settings (TLS certificates, for example), never endpoints, mode, credentials or
+    multicast scouting."""
+    clash = override_conflict(overrides, _AGENT_OWNED)
+    if clash is not None:
+        raise ValueError(f"zenoh override {clash[0]!r}: set by {clash[1]}, not by an override")
     return make_config(
         mode=mode,
         listen=[],
@@ -122,6 +140,9 @@ class RobotTelemetryAgent:
         connect = [endpoint] if isinstance(endpoint, str) else list(endpoint)
         self._owns_transport = transport is None
         self.transport = transport or Transport(agent_config(connect, mode, user, password))
+        self._connect = connect
+        #: monotonic time of the one check for a route (None: checked, or not this agent's)
+        self._route_check_at = time.monotonic() + NO_ROUTE_WARN_S if transport is None else None
         self._seq: dict[str, int] = dict.fromkeys(self.robot_ids, 0)
         self._inbox: deque[tuple[float, bytes]] = deque()
         #: wall-clock arrival of each command id's first delivery (for latency measurements)
@@ -194,7 +215,25 @@ class RobotTelemetryAgent:
             for r in recs:
                 self._puts[r.robot_id](encode_telemetry(r))
         self.counters["published"] += len(recs)
+        if self._route_check_at is not None and time.monotonic() >= self._route_check_at:
+            self._route_check_at = None
+            self._warn_if_unconnected()
         return len(recs)
+
+    def _warn_if_unconnected(self) -> None:
+        """One warning when this agent's session reached no peer or router at all: its records
+        go nowhere, yet nothing fails (a refused handshake looks like an absent listener)."""
+        if self.transport.peers():
+            return
+        self.counters["no_route_warnings"] = 1
+        log.warning(
+            "telemetry agent for %s/%s: no session reached at %s after %.0f s (wrong "
+            "user/password or certificate, or nothing listening): its records go nowhere",
+            self.site,
+            self.cell,
+            ", ".join(self._connect),
+            NO_ROUTE_WARN_S,
+        )
 
     # ---------------------------------------------------------------- commands
     def poll_commands(self) -> list[Command]:

@@ -4,19 +4,63 @@ the pure modules' settings. Units: SI unless the key says otherwise (``limit_mm`
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from fleetcal.fleet.detector import ChartLimits, TriggerConfig, fleet_arl0
 from fleetcal.fleet.keys import check_name, shard_prefix
 from fleetcal.fleet.scheduler import SchedulerConfig
+from fleetcal.fleet.zenoh_overrides import override_conflict
+
+
+class ConfigShapeError(ValueError):
+    """The file parsed, but its top level is not a mapping of fields."""
+
+
+def _numeric(annotation: Any) -> bool:
+    args = get_args(annotation) or (annotation,)
+    return bool not in args and any(a in (int, float) for a in args)
 
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_bool_numbers(cls, v: Any, info: ValidationInfo) -> Any:
+        """YAML's ``true`` is not 1: a boolean where a number belongs is a mistake."""
+        field = cls.model_fields.get(info.field_name or "")
+        if field is not None and _numeric(field.annotation):
+            items = v if isinstance(v, list | tuple) else [v]
+            if any(isinstance(x, bool) for x in items):
+                raise ValueError("expected a number, not a boolean")
+        return v
+
+
+def readable_file(path: str | None) -> str | None:
+    """A file zenoh will open at start: checked here, so its absence is a config error that
+    names the field rather than a listen failure."""
+    if path is None:
+        return path
+    p = Path(path)
+    if not p.exists():
+        raise ValueError("file not found")
+    if p.is_dir():
+        raise ValueError("is a directory, not a file")
+    if not os.access(p, os.R_OK):
+        raise ValueError("file not readable (permissions)")
+    return path
 
 
 class TriggerSettings(_Strict):
@@ -64,6 +108,8 @@ class AuthSettings(_Strict):
     password: str | None = None
     dictionary_file: str | None = None
 
+    _file = field_validator("dictionary_file")(readable_file)
+
 
 class TlsSettings(_Strict):
     """zenoh ``transport/link/tls`` (file paths, PEM). With ``enable_mtls`` every connecting
@@ -77,6 +123,14 @@ class TlsSettings(_Strict):
     connect_private_key: str | None = None
     connect_certificate: str | None = None
     verify_name_on_connect: bool = True
+
+    _files = field_validator(
+        "root_ca_certificate",
+        "listen_private_key",
+        "listen_certificate",
+        "connect_private_key",
+        "connect_certificate",
+    )(readable_file)
 
     def zenoh_keys(self) -> dict[str, Any]:
         return {k: v for k, v in self.model_dump().items() if v is not None}
@@ -117,6 +171,17 @@ class AclSettings(_Strict):
     per: Literal["robot", "cell"] = "robot"
     subject: Literal["usernames", "cert_common_names"] = "usernames"
     operators: list[str] = Field(default_factory=lambda: ["operator"])
+
+
+#: zenoh settings the coordinator config sets through its own fields: the field to use instead
+_ZENOH_OWNED = {
+    "mode": "'router'",
+    "listen/endpoints": "'listen'",
+    "connect/endpoints": "'connect'",
+    "transport/auth": "'auth'",
+    "transport/link/tls": "'tls'",
+    "access_control": "'access_control' or 'acl'",
+}
 
 
 class CoordinatorConfig(_Strict):
@@ -198,6 +263,20 @@ class CoordinatorConfig(_Strict):
         unauthenticated mode is for development on 127.0.0.1 only."""
         if self.acl is not None and (self.fleet is None or self.access_control is not None):
             raise ValueError("acl needs a declared fleet and replaces access_control")
+        if self.acl is not None and not self.authenticated:
+            raise ValueError(
+                "acl: needs auth.dictionary_file or tls.enable_mtls: its policy denies every "
+                "session it cannot identify, so without authentication no robot gets through"
+            )
+        owned = {k: f"is set by the field {f}: use that field" for k, f in _ZENOH_OWNED.items()}
+        if not self.authenticated:
+            owned["scouting/multicast"] = (
+                "turns on multicast scouting, which needs auth (auth.dictionary_file or "
+                "tls.enable_mtls): unauthenticated, the coordinator stays on loopback"
+            )
+        clash = override_conflict(self.zenoh, owned)
+        if clash is not None:  # a parent key resets its children: give nested keys as paths
+            raise ValueError(f"zenoh: key {clash[0]!r} {clash[1]}")
         if not self.authenticated:
             exposed = [e for e in self.listen if not is_loopback(e)]
             if exposed:
@@ -229,10 +308,16 @@ class CoordinatorConfig(_Strict):
 
     @classmethod
     def load(cls, path: str | Path | None, **overrides: Any) -> CoordinatorConfig:
-        data: dict[str, Any] = {}
+        data: Any = {}
         if path is not None:
             text = Path(path).read_text()
-            data = json.loads(text) if str(path).endswith(".json") else yaml.safe_load(text) or {}
+            data = json.loads(text) if str(path).endswith(".json") else yaml.safe_load(text)
+            data = {} if data is None else data
+            if not isinstance(data, dict):
+                raise ConfigShapeError(
+                    "expected a mapping of keys at the top level (site: ..., listen: [...]), "
+                    f"not a {type(data).__name__}"
+                )
         data.update({k: v for k, v in overrides.items() if v is not None})
         return cls.model_validate(data)
 

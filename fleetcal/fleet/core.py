@@ -88,6 +88,9 @@ class FleetCore(Admission):
         self._evict_scan_t = -math.inf
         #: the latest decision (kind, robot, reason, t) for the fleet table
         self.last_decision: dict | None = None
+        #: robot -> its clock (``sent_at``) at its last done/rejected ack: records it sent
+        #: before that describe the old calibration and must not re-arm its charts
+        self._settled_at: dict[str, float] = {}
 
     # ---------------------------------------------------------------- durability
     def restore(self, now: float) -> int:
@@ -197,6 +200,8 @@ class FleetCore(Admission):
         v.state, v.error_m, v.residual_m = rec.state, rec.error_ewma_m, rec.residual_rms_m
         v.temperature_k, v.payload_kg = rec.temperature_k, rec.payload_kg
         v.sim_time_s = rec.sim_time_s
+        if self._before_settled(rec):
+            return False
         if rec.state != "producing" or rec.robot_id in self._busy:
             return False  # charts watch production only
         eng = self.engines.get(rec.robot_id)
@@ -248,11 +253,25 @@ class FleetCore(Admission):
             return False
         return True
 
+    def _before_settled(self, rec: Telemetry) -> bool:
+        """Whether the robot sent ``rec`` before its last done/rejected ack (by its own clock):
+        acks overtake telemetry (their own FIFO, a higher priority), and such a record, still
+        over the limit, would re-arm the trigger its calibration has just cleared."""
+        fence = self._settled_at.get(rec.robot_id)
+        if fence is None:
+            return False
+        if rec.sent_at and rec.sent_at < fence:
+            self.counters["records_before_done"] += 1
+            return True
+        del self._settled_at[rec.robot_id]  # the robot is past it: one lookup per record
+        return False
+
     def _restarted(self, robot: str, v: RobotView) -> None:
         """A new session of the robot: its seq and sim clock start again, so do its charts."""
         self.counters["robot_restarts"] += 1
         v.seq = -1
         self.engines.pop(robot, None)
+        self._settled_at.pop(robot, None)  # a new process: a new clock, maybe
 
     def _retire(self, robot: str, now: float, why: str) -> None:
         """Forget a robot (journaled: it stays gone after a restart)."""
@@ -260,6 +279,7 @@ class FleetCore(Admission):
         self.views.pop(robot, None)  # a robot retired at restore has no view yet
         self.engines.pop(robot, None)
         self._requested_at.pop(robot, None)
+        self._settled_at.pop(robot, None)
         self._event({"kind": "retire", "t": now, "robot": robot, "why": why})
 
     def on_ack(self, ack: Ack, now: float, cell: str | None = None) -> None:
@@ -283,8 +303,12 @@ class FleetCore(Admission):
             }
         )
         self.flush()  # acks are rare and free slots: applied at once
-        if ack.status in ("done", "rejected") and ack.robot_id in self.engines:
-            self.engines[ack.robot_id].reset()
+        if ack.status in _FINAL:
+            if ack.sent_at > 0:
+                prev = self._settled_at.get(ack.robot_id, 0.0)
+                self._settled_at[ack.robot_id] = max(prev, ack.sent_at)
+            if ack.robot_id in self.engines:
+                self.engines[ack.robot_id].reset()
 
     def on_liveliness(self, robot: str, alive: bool, now: float, cell: str | None = None) -> None:
         v = self.views.get(robot)

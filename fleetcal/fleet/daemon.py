@@ -254,8 +254,14 @@ class Coordinator:
         return json.dumps(page).encode()
 
     def _control(self, params: str) -> bytes:
-        """``.../coordinator/control?action=abort;robot=r1``: queue an operator order."""
-        kv = dict(p.split("=", 1) for p in params.split(";") if "=" in p)
+        """``.../coordinator/control?action=abort;robot=r1``: queue an operator order. A
+        repeated parameter is refused: acting on one of two robots named is a guess."""
+        pairs = [p.split("=", 1) for p in params.split(";") if "=" in p]
+        kv = dict(pairs)
+        if len(kv) != len(pairs):
+            names = sorted({k for k, _ in pairs if [x for x, _ in pairs].count(k) > 1})
+            why = f"repeated parameter(s) {', '.join(names)}: one order names one robot once"
+            return json.dumps({"ok": False, "error": clip(why)}).encode()
         action, robot = kv.get("action"), kv.get("robot")
         if action not in ("abort", "resume") or not keys.valid_name(robot):
             return json.dumps({"ok": False, "error": "need action=abort|resume;robot=ID"}).encode()

@@ -99,6 +99,8 @@ PLAIN_COUNTERS = {
     "robots_undeclared": "Robots restored from the journal but no longer declared (or declared "
     "in another cell) in the fleet: forgotten at start-up.",
     "records_missing": "Gaps in robots' seq numbers: records published but never received.",
+    "records_before_done": "Records a robot sent before its last done or rejected ack, "
+    "arriving after it: applied to its state, kept off its charts.",
     "constraint_violations": "Distinct k-per-cell or overlap violations seen in the states the "
     "robots report (must stay 0).",
     "internal_errors": "Inputs that raised an unexpected exception in the loop (a bug).",

@@ -18,6 +18,8 @@ def unusable_reason(kind: str, path: str | Path) -> str | None:
 
     path = Path(path)
     command = "fleetcal train-bank" if kind == "rl_bank" else "fleetcal train"
+    if path.is_dir():
+        return f"{path} is a folder; expected a checkpoint file (written by `{command}`)"
     if not path.is_file():
         return f"file not found: {path} (write one with `{command}`)"
     what = "bank selector" if kind == "rl_bank" else "policy checkpoint"

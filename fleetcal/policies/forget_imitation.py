@@ -31,6 +31,7 @@ the policy's own earlier outputs.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import multiprocessing
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -56,18 +57,44 @@ Log = Callable[[str], None]
 
 
 def checked_section(d: dict[str, Any] | None, cls: type, section: str) -> dict[str, Any]:
-    """A copy of a config section with its keys checked against the dataclass `cls` and its
-    `forgets` (if given) sorted and checked: errors name `section` and the field."""
+    """A copy of a config section with its keys and value types checked against the dataclass
+    `cls` (its defaults' types) and its `forgets` (if given) sorted and checked: errors name
+    `section` and the field."""
+    if d is not None and not isinstance(d, dict):
+        raise ValueError(f"{section}: expected a section of keys, got {d!r}")
     d = dict(d or {})
-    known = set(cls.__dataclass_fields__)
-    unknown = sorted(set(d) - known)
+    known = {f.name: str(f.type) for f in dataclasses.fields(cls)}
+    unknown = sorted(set(d) - set(known))
     if unknown:
         raise ValueError(f"{section}: unknown key(s) {unknown}; expected {sorted(known)}")
+    for key, value in d.items():
+        _check_type(f"{section}.{key}", value, known[key])
     if "forgets" in d:
         d["forgets"] = tuple(sorted(float(f) for f in d["forgets"]))
         if any(not 0.0 <= f < 1.0 for f in d["forgets"]) or len(d["forgets"]) < 2:
             raise ValueError(f"{section}.forgets: expected 2+ fractions in [0, 1)")
     return d
+
+
+def _check_type(field: str, value: Any, annotation: str) -> None:
+    """`value` of the field's declared kind (`bool`, `int`, `float`, `tuple[int | float, ...]`):
+    YAML's "0.1" or true where a number belongs is a mistake, not a value to coerce."""
+    integer = "int" in annotation
+
+    def number(v: Any) -> bool:
+        return isinstance(v, int if integer else int | float) and not isinstance(v, bool)
+
+    if annotation == "bool":
+        ok, what = isinstance(value, bool), "true or false"
+    elif annotation.startswith("tuple"):
+        ok = isinstance(value, list | tuple) and all(number(v) for v in value)
+        what = f"a list of {'integers' if integer else 'numbers'}"
+    elif annotation in ("int", "float"):
+        ok, what = number(value), "an integer" if integer else "a number"
+    else:
+        return
+    if not ok:
+        raise ValueError(f"{field}: expected {what}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -90,6 +117,13 @@ class ImitationConfig:
     @staticmethod
     def from_dict(d: dict[str, Any] | None) -> ImitationConfig:
         d = checked_section(d, ImitationConfig, "training.imitation")
+        for k in ("steps", "horizon", "epochs", "batch", "workers"):
+            if k in d and d[k] < 1:
+                raise ValueError(f"training.imitation.{k}: expected an integer >= 1, got {d[k]}")
+        for k in ("learning_rate", "holdout"):
+            if k in d and not 0 < d[k] < (1 if k == "holdout" else float("inf")):
+                what = "in (0, 1)" if k == "holdout" else "> 0"
+                raise ValueError(f"training.imitation.{k}: expected a number {what}, got {d[k]}")
         if d.get("windows"):
             d["windows"] = tuple(sorted({int(w) for w in d["windows"]}, reverse=True))
             w = d["windows"]

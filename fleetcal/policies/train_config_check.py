@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import importlib
 import inspect
 from typing import Any
 
@@ -32,11 +31,33 @@ SCALARS: dict[str, tuple[str, float | None]] = {
 TRAINING_KEYS = {*SCALARS, "arms_per_cell", "estimator", "imitation", "branching", "explore"}
 MAX_SEED = 2**32 - 1
 RUNNER_SUPPLIED = {"self", "actor", "critic", "storage", "device", "multi_gpu_cfg"}
+#: what a network's constructor gets from rsl-rl, not from its config section
+MODEL_SUPPLIED = {"self", "obs", "obs_groups", "obs_set", "output_dim", "cnns"}
+#: the keys rsl-rl's OnPolicyRunner (5.x) and its logger read; any other is a typo
+RUNNER_KEYS = {
+    "num_steps_per_env",
+    "save_interval",
+    "check_for_nan",
+    "obs_groups",
+    "algorithm",
+    "actor",
+    "critic",
+    "logger",
+    "wandb_project",
+    "neptune_project",
+    "run_name",
+    "torch_compile_mode",
+}
+#: the sections of a training config
+SECTIONS = {"runner", "training", "reward", "regimes"}
 
 
 def check_train_config(cfg: dict[str, Any]) -> None:
     """Raise ValueError naming the field (e.g. `training.guard_every: expected an integer
     >= 1, got 0`) for anything `fleetcal train` would misread."""
+    unknown = sorted(set(cfg) - SECTIONS)
+    if unknown:
+        raise ValueError(f"unknown section(s) {unknown}{_near(unknown[0], SECTIONS)}")
     RegimeRanges.from_dict(cfg.get("regimes"))
     tr = cfg["training"]
     unknown = sorted(set(tr) - TRAINING_KEYS)
@@ -110,36 +131,121 @@ def _check_reward(reward: Any) -> None:
 
 
 def _check_runner(runner: dict[str, Any]) -> None:
+    unknown = sorted(set(runner) - RUNNER_KEYS)
+    if unknown:
+        raise ValueError(f"runner: unknown key(s) {unknown}{_near(unknown[0], RUNNER_KEYS)}")
     _scalar("runner.num_steps_per_env", runner.get("num_steps_per_env"), "int", 1)
-    algo = runner.get("algorithm")
-    if not isinstance(algo, dict) or "class_name" not in algo:
-        raise ValueError("runner.algorithm: expected a section with a class_name")
-    lr = algo.get("learning_rate")
-    if lr is not None:
-        _scalar("runner.algorithm.learning_rate", lr, "positive", None)
-    params = _init_parameters(str(algo["class_name"]))
-    if params is not None:
-        # rsl-rl passes the networks, storage, device and multi-GPU config itself, and takes
-        # share_cnn_encoders out of the section before it calls the class
-        params = (params - RUNNER_SUPPLIED) | {"share_cnn_encoders"}
-        unknown = sorted(set(algo) - {"class_name"} - params)
-        if unknown:
-            near = difflib.get_close_matches(unknown[0], sorted(params), n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else ""
+    if "save_interval" in runner:
+        _scalar("runner.save_interval", runner["save_interval"], "int", 1)
+    if "check_for_nan" in runner:
+        _scalar("runner.check_for_nan", runner["check_for_nan"], "bool", None)
+    algo = _section(runner, "algorithm", RUNNER_SUPPLIED, extra={"share_cnn_encoders"})
+    for key in ("num_learning_epochs", "num_mini_batches"):
+        if key in algo:
+            _scalar(f"runner.algorithm.{key}", algo[key], "int", 1)
+    for key in ("gamma", "lam"):
+        if key in algo and not (_is_number(algo[key]) and 0 < algo[key] <= 1):
             raise ValueError(
-                f"runner.algorithm: unknown key(s) {unknown} for {algo['class_name']}{hint}"
+                f"runner.algorithm.{key}: expected a number in (0, 1], got {algo[key]!r}"
             )
+    for key in ("learning_rate", "clip_param", "max_grad_norm"):
+        if key in algo:
+            _scalar(f"runner.algorithm.{key}", algo[key], "positive", None)
+    for key in ("value_loss_coef", "entropy_coef"):
+        if key in algo:
+            _scalar(f"runner.algorithm.{key}", algo[key], "number", 0.0)
+    if algo.get("schedule", "fixed") not in ("adaptive", "fixed"):
+        raise ValueError(
+            f"runner.algorithm.schedule: {algo['schedule']!r}, expected 'adaptive' or 'fixed'"
+        )
+    for net in ("actor", "critic"):
+        _check_network(runner, net)
 
 
-def _init_parameters(class_name: str) -> set[str] | None:
-    """Keyword parameters of `module:Class`'s constructor; None where it takes **kwargs or
-    does not resolve (rsl-rl reports that itself)."""
-    module, _, name = class_name.partition(":")
+def _check_network(runner: dict[str, Any], net: str) -> None:
+    """`runner.actor` / `runner.critic`: a class rsl-rl can build and the values it takes."""
+    sec = _section(runner, net, MODEL_SUPPLIED)
+    dims = sec.get("hidden_dims")
+    if "hidden_dims" in sec and (
+        not isinstance(dims, list) or not dims or not all(_is_int(d) and d >= 1 for d in dims)
+    ):
+        raise ValueError(
+            f"runner.{net}.hidden_dims: expected a non-empty list of integers >= 1, got {dims!r}"
+        )
+    if "activation" in sec and not isinstance(sec["activation"], str):
+        raise ValueError(
+            f"runner.{net}.activation: expected a name such as elu, got {sec['activation']!r}"
+        )
+    if "obs_normalization" in sec:
+        _scalar(f"runner.{net}.obs_normalization", sec["obs_normalization"], "bool", None)
+    if sec.get("distribution_cfg") is not None:
+        dist = _section(sec, "distribution_cfg", {"self", "output_dim"}, f"runner.{net}")
+        if "init_std" in dist:
+            _scalar(f"runner.{net}.distribution_cfg.init_std", dist["init_std"], "positive", None)
+
+
+def _section(
+    parent: dict[str, Any],
+    key: str,
+    supplied: set[str],
+    where: str = "runner",
+    extra: frozenset[str] = frozenset(),
+) -> dict[str, Any]:
+    """`parent[key]`: a section whose class_name resolves as rsl-rl resolves it, with only
+    keys that class's constructor takes (where it names them)."""
+    field = f"{where}.{key}"
+    sec = parent.get(key)
+    if not isinstance(sec, dict) or "class_name" not in sec:
+        raise ValueError(f"{field}: expected a section with a class_name, got {sec!r}")
+    name = sec["class_name"]
+    cls = _resolve(f"{field}.class_name", name)
+    params = _init_parameters(cls)
+    if params is not None:
+        params = (params - supplied) | set(extra)
+        unknown = sorted(set(sec) - {"class_name"} - params)
+        if unknown:
+            raise ValueError(
+                f"{field}: unknown key(s) {unknown} for {name}{_near(unknown[0], params)}"
+            )
+    return sec
+
+
+def _near(word: str, choices: set[str]) -> str:
+    near = difflib.get_close_matches(word, sorted(choices), n=1)
+    return f" (did you mean {near[0]!r}?)" if near else f"; valid: {sorted(choices)}"
+
+
+def _resolve(field: str, name: Any) -> type:
+    """The class rsl-rl would build (``module:Class``, ``module.Class`` or an rsl-rl name)."""
+    from rsl_rl.utils.utils import resolve_callable
+
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"{field}: expected 'module:Class', got {name!r}")
     try:
-        cls = getattr(importlib.import_module(module), name)
-        sig = inspect.signature(cls.__init__)
-    except (ImportError, AttributeError, ValueError, TypeError):
-        return None
-    if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
-        return None
-    return set(sig.parameters)
+        cls = resolve_callable(name)
+    except (ImportError, AttributeError, ValueError, TypeError) as exc:
+        why = " ".join(str(exc).split())[:160]
+        raise ValueError(f"{field}: cannot import {name!r} ({why})") from None
+    if not inspect.isclass(cls):
+        raise ValueError(f"{field}: {name!r} is not a class")
+    return cls
+
+
+def _init_parameters(cls: type) -> set[str] | None:
+    """Keyword parameters of a class's constructor, through subclasses that pass **kwargs on
+    to their base; None where the chain ends in **kwargs (nothing to check against)."""
+    names: set[str] = set()
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        try:
+            sig = inspect.signature(init)
+        except (ValueError, TypeError):
+            return None
+        names |= {
+            n for n, p in sig.parameters.items() if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)
+        }
+        if not any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
+            return names
+    return None

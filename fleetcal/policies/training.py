@@ -156,17 +156,28 @@ def check_resume_settings(path: Path, cfg: dict[str, Any]) -> None:
         raise ConfigError(path, "--resume", why)
 
 
+def check_resume_file(path: Path) -> None:
+    """Refuse a --resume file that is no rsl-rl model_*.pt (text, truncated, an exported
+    policy) before any folder is made or network built: a ConfigError naming it."""
+    if Path(path).is_dir():
+        raise ConfigError(path, "--resume", "is a folder; expected a model_*.pt file")
+    try:
+        saved = torch.load(path, map_location="cpu", weights_only=False)
+    except FileNotFoundError:
+        raise ConfigError(path, "--resume", "file not found") from None
+    except Exception as exc:  # any unreadable file is the same user error
+        why = " ".join(str(exc).split()).split(". ")[0][:160]
+        raise ConfigError(path, "--resume", f"not a torch checkpoint ({why})") from None
+    if not isinstance(saved, dict) or "actor_state_dict" not in saved:
+        why = "not an rsl-rl model_*.pt (an exported policy cannot resume; use a model_*.pt"
+        raise ConfigError(path, "--resume", why + " from the run's log dir)")
+
+
 def resume_from(runner: OnPolicyRunner, path: Path) -> None:
     """Load an rsl-rl model_*.pt into the runner and keep the actor's normaliser frozen, as
     the run that wrote it had it (the freeze is not part of the saved state); a file that
     is no such checkpoint, or one of another network, is a ConfigError naming it."""
-    try:
-        saved = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # any unreadable file is the same user error
-        raise ConfigError(path, "--resume", f"not a torch checkpoint ({exc})") from None
-    if not isinstance(saved, dict) or "actor_state_dict" not in saved:
-        why = "not an rsl-rl model_*.pt (an exported policy cannot resume; use a model_*.pt"
-        raise ConfigError(path, "--resume", why + " from the run's log dir)")
+    check_resume_file(path)
     try:
         runner.load(str(path))
     except (RuntimeError, KeyError, ValueError) as exc:  # networks, missing parts, optimizer
@@ -334,6 +345,7 @@ def train(
     check_train_config(cfg)
     log_path, out_path = run_paths(log_dir, out, time.strftime("%Y%m%d-%H%M%S"))
     if resume:
+        check_resume_file(Path(resume))
         check_resume_settings(Path(resume), cfg)
     log_path.mkdir(parents=True, exist_ok=True)
     (log_path / RUN_SETTINGS).write_text(json.dumps(run_settings(cfg), indent=1))
@@ -442,7 +454,12 @@ def train(
     result.wall_s = time.perf_counter() - t_start
     result.iterations = done_its
     meta = _metadata(cfg, seed, env, result, commit)
-    save_actor(runner.alg.get_policy(), out_path, meta)
+    try:
+        save_actor(runner.alg.get_policy(), out_path, meta)
+    except OSError as exc:  # the folder went away or became read-only while training
+        kept = save_actor(runner.alg.get_policy(), log_path / f"unsaved-{out_path.name}", meta)
+        why = f"cannot write it ({exc.strerror or exc}); the trained policy is kept in {kept}"
+        raise ConfigError(out_path, "--out", why) from None
     log(
         f"trained {done_its} iterations in {result.wall_s:.0f} s: collection "
         f"{result.collect_samples_per_s:.0f} samples/s, update "

@@ -43,6 +43,16 @@ def test_orders_for_unknown_robots_are_refused_for_offline_ones_held(coord):
     assert [c.action for c in coord.core.tick(6.0)] == ["resume"]  # ... but once it is back
 
 
+def test_an_order_naming_a_parameter_twice_is_refused(coord):
+    coord.core.ingest(rec("r1"), 0.0)
+    coord.core.ingest(rec("r2"), 0.0)
+    for params in ("action=abort;robot=r1;robot=r2", "action=abort;action=resume;robot=r1"):
+        out = json.loads(coord._control(params))
+        assert out["ok"] is False and "repeated parameter(s)" in out["error"], out
+    assert coord._q.empty()  # nothing queued for either robot
+    assert json.loads(coord._control("action=abort;robot=r2"))["ok"] is True
+
+
 def _fifo(n: int) -> Callable[[], tuple[str, bytes] | None]:
     """A zenoh-like poll holding ``n`` samples (``n`` < 0: a flood that never empties)."""
     left = [n]

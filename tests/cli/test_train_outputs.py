@@ -1,0 +1,94 @@
+"""`fleetcal train` finds out before any training, and before it makes a folder, that it could
+not keep its results or could not resume: one line naming the option, exit 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from fleetcal.policies.policy_checkpoint import shipped_checkpoint
+
+FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
+
+
+def _train_fails(cwd: Path, *argv: str) -> str:
+    proc = subprocess.run(
+        [FLEETCAL, "train", "--iterations", "0", *argv],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        cwd=cwd,
+    )
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 2, out
+    assert "Traceback" not in out and "Actor Model" not in out, out  # no network built
+    lines = [ln for ln in out.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), out
+    assert not (cwd / "runs").exists()  # no run folder (nor fleetcal_run.json) left behind
+    return lines[0]
+
+
+def test_an_out_path_under_a_file_or_nowhere(tmp_path):
+    (tmp_path / "f.txt").write_text("x")
+    assert _train_fails(tmp_path, "--out", "f.txt/p.pt") == (
+        "error: f.txt: field '--out' is a file, not a folder"
+    )
+    line = _train_fails(tmp_path, "--out", "/proc/nowhere/p.pt")
+    assert line.startswith("error: /proc/nowhere: field '--out' cannot create this folder")
+
+
+def test_a_log_dir_that_is_a_file(tmp_path):
+    (tmp_path / "logs").write_text("x")
+    line = _train_fails(tmp_path, "--log-dir", "logs")
+    assert line == "error: logs: field '--log-dir' is a file, not a folder"
+
+
+def _truncated(path: Path) -> None:
+    torch.save({"actor_state_dict": {"w": torch.zeros(4096)}}, path)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+
+
+@pytest.mark.parametrize(
+    ("make", "expected"),
+    [
+        (lambda p: p.write_text("not a checkpoint\n"), "not a torch checkpoint"),
+        (_truncated, "not a torch checkpoint"),
+        (lambda p: p.write_bytes(shipped_checkpoint().read_bytes()), "an exported policy cannot"),
+        (lambda p: p.mkdir(), "is a folder; expected a file"),
+    ],
+)
+def test_a_resume_file_that_is_no_model_checkpoint(tmp_path, make, expected):
+    make(tmp_path / "model.pt")
+    logs = tmp_path / "logs"
+    line = _train_fails(tmp_path, "--resume", "model.pt", "--log-dir", str(logs))
+    assert line.startswith("error: model.pt: field '--resume' ") and expected in line
+    assert not logs.exists()
+
+
+def _export_fails(cwd: Path, *argv: str) -> str:
+    proc = subprocess.run(
+        [FLEETCAL, "export", *argv], capture_output=True, text=True, timeout=120, cwd=cwd
+    )
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, proc.stderr
+    return lines[0]
+
+
+def test_export_names_the_folder_it_cannot_make_and_a_folder_checkpoint(tmp_path):
+    line = _export_fails(tmp_path, "--onnx", "/proc/nowhere/p.onnx")
+    assert (
+        line == "error: --onnx: cannot create its folder /proc/nowhere: No such file or directory"
+    )
+    (tmp_path / "f.txt").write_text("x")
+    line = _export_fails(tmp_path, "--onnx", "f.txt/p.onnx")
+    assert line == "error: f.txt: field '--onnx' is a file, not a folder"
+    (tmp_path / "dir.pt").mkdir()
+    line = _export_fails(tmp_path, "--checkpoint", "dir.pt", "--onnx", "p.onnx")
+    assert line == "error: dir.pt: field '--checkpoint' is a folder; expected a checkpoint file"
+    assert not (tmp_path / "p.onnx").exists()

@@ -1,0 +1,164 @@
+"""Coordinator config mistakes found before zenoh starts: raw overrides that would undo the
+loopback-only rule, an access policy nobody can pass, missing credential files, files that are
+not a mapping, booleans for numbers. Each is one line naming the file and field, exit 2."""
+
+from __future__ import annotations
+
+import json
+import re
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from fleet_procs import free_port
+from pydantic import ValidationError
+
+from fleetcal.fleet.agent import agent_config
+from fleetcal.fleet.config import ConfigShapeError, CoordinatorConfig
+
+
+def _coordinator_fails(tmp_path: Path, config: str, name: str = "c.yaml") -> str:
+    (tmp_path / name).write_text(config)
+    argv = ["coordinator", "--config", name, "--db", "c.db", "--http-port", "0"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "fleetcal.cli.coordinator", *argv],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 2, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert not (tmp_path / "c.db").exists()  # refused before the journal was opened
+    return lines[0]
+
+
+@pytest.mark.parametrize(
+    ("zenoh", "field"),
+    [
+        ({"listen/endpoints": ["tcp/0.0.0.0:7450"]}, "'listen'"),
+        ({"listen": {"endpoints": ["tcp/0.0.0.0:7450"]}}, "'listen'"),
+        ({"/listen//endpoints": ["tcp/0.0.0.0:7450"]}, "'listen'"),
+        ({"connect/endpoints": ["tcp/10.0.0.1:7447"]}, "'connect'"),
+        ({"mode": "router"}, "'router'"),
+        ({"transport/auth/usrpwd/dictionary_file": "x"}, "'auth'"),
+        ({"transport": {"link": {"tx": {"lease": 1000}}}}, "'auth'"),
+        ({"transport/link/tls/root_ca_certificate": "x"}, "'tls'"),
+        ({"access_control": {"enabled": False}}, "'access_control' or 'acl'"),
+    ],
+)
+def test_zenoh_overrides_may_not_set_what_the_config_owns(zenoh, field):
+    with pytest.raises(ValidationError, match=re.escape(f"is set by the field {field}")):
+        CoordinatorConfig(zenoh=zenoh)
+
+
+@pytest.mark.parametrize(
+    "zenoh",
+    [
+        {"scouting/multicast/enabled": True},
+        {"scouting/multicast/listen": True},
+        {"scouting": {"gossip": {"enabled": False}}},  # a parent resets multicast to zenoh's on
+    ],
+)
+def test_multicast_scouting_needs_authentication(tmp_path, zenoh):
+    with pytest.raises(ValidationError, match="multicast scouting, which needs auth"):
+        CoordinatorConfig(zenoh=zenoh)
+    creds = tmp_path / "creds.txt"
+    creds.write_text("r1:secret\n")
+    assert CoordinatorConfig(zenoh=zenoh, auth={"dictionary_file": str(creds)}).zenoh == zenoh
+
+
+def test_other_zenoh_overrides_still_apply():
+    cfg = CoordinatorConfig(zenoh={"transport/link/tx/lease": 10000, "listen/timeout_ms": 500})
+    assert cfg.zenoh["transport/link/tx/lease"] == 10000
+
+
+def test_an_override_of_the_listen_endpoints_binds_nothing(tmp_path):
+    """The reported bypass: the override would have listened on 0.0.0.0 unauthenticated."""
+    port, exposed = free_port(), free_port()
+    config = yaml.safe_dump(
+        {
+            "listen": [f"tcp/127.0.0.1:{port}"],
+            "zenoh": {"listen/endpoints": [f"tcp/0.0.0.0:{exposed}"]},
+        }
+    )
+    line = _coordinator_fails(tmp_path, config)
+    assert line == (
+        "error: c.yaml: field 'zenoh' key 'listen/endpoints' is set by the field 'listen': "
+        "use that field"
+    )
+    with socket.socket() as s:
+        s.bind(("0.0.0.0", exposed))  # still free: nothing listened there
+
+
+def test_robot_sessions_refuse_endpoint_and_scouting_overrides():
+    for bad in (
+        {"listen/endpoints": ["tcp/0.0.0.0:7450"]},
+        {"scouting/multicast/enabled": True},
+        {"scouting": {}},
+        {"transport/auth/usrpwd/user": "r2"},
+        {"mode": "router"},
+    ):
+        with pytest.raises(ValueError, match="not by an override"):
+            agent_config(["tcp/127.0.0.1:7447"], overrides=bad)
+    cfg = agent_config(["tcp/127.0.0.1:7447"], overrides={"transport/link/tls/enable_mtls": True})
+    assert json.loads(cfg.get_json("transport/link/tls/enable_mtls")) is True
+    assert json.loads(cfg.get_json("listen/endpoints")) == []
+
+
+def test_acl_without_authentication_is_refused(tmp_path):
+    line = _coordinator_fails(tmp_path, "fleet: {c1: [r1]}\nacl: {per: robot}\n")
+    assert line.startswith(
+        "error: c.yaml: field 'acl' needs auth.dictionary_file or tls.enable_mtls"
+    )
+    creds = tmp_path / "creds.txt"
+    creds.write_text("r1:secret\n")
+    ok = CoordinatorConfig(fleet={"c1": ["r1"]}, acl={}, auth={"dictionary_file": str(creds)})
+    assert ok.access_policy()["default_permission"] == "deny"
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "kind"),
+    [("l.yaml", "- a\n- b\n", "list"), ("s.yaml", "hello\n", "str"), ("l.json", "[1, 2]", "list")],
+)
+def test_a_config_that_is_not_a_mapping(tmp_path, name, text, kind):
+    line = _coordinator_fails(tmp_path, text, name)
+    assert line == f"error: {name}: expected a mapping of keys at the top level " + (
+        f"(site: ..., listen: [...]), not a {kind}"
+    )
+    with pytest.raises(ConfigShapeError):
+        CoordinatorConfig.load(tmp_path / name)
+
+
+def test_an_empty_json_config_is_the_defaults(tmp_path):
+    (tmp_path / "n.json").write_text("null")
+    assert CoordinatorConfig.load(tmp_path / "n.json").site == "site"
+
+
+def test_credential_files_are_checked_in_the_config(tmp_path):
+    missing = tmp_path / "nope.txt"
+    line = _coordinator_fails(tmp_path, f"auth: {{dictionary_file: {missing}}}\n")
+    assert line == f"error: c.yaml: field 'auth.dictionary_file' file not found (got '{missing}')"
+    line = _coordinator_fails(tmp_path, f"auth: {{dictionary_file: {tmp_path}}}\n")
+    assert "field 'auth.dictionary_file' is a directory, not a file" in line
+    line = _coordinator_fails(
+        tmp_path, f"tls: {{enable_mtls: true, root_ca_certificate: {missing}}}\n"
+    )
+    assert "field 'tls.root_ca_certificate' file not found" in line
+
+
+@pytest.mark.parametrize(
+    "bad", [{"stale_after_s": True}, {"http_port": False}, {"triggers": {"limit_mm": True}}]
+)
+def test_booleans_are_not_numbers(bad):
+    with pytest.raises(ValidationError, match="expected a number, not a boolean"):
+        CoordinatorConfig(**bad)
+
+
+def test_whole_numbers_still_fill_float_fields():
+    cfg = CoordinatorConfig(stale_after_s=2, triggers={"limit_mm": 1}, workspaces={})
+    assert cfg.stale_after_s == 2.0 and cfg.triggers.limit_mm == 1.0
