@@ -121,6 +121,8 @@ def load_yaml(path: str | Path) -> YamlDocument:
     try:
         if p.is_dir():
             raise ConfigError(p, "", "is a folder, not a YAML file")
+        if p.exists() and not p.is_file():  # /dev/null, a pipe, a socket
+            raise ConfigError(p, "", "is not a regular file; expected a YAML file")
         if not p.is_file():
             raise ConfigError(p, "", "file not found")
         if p.stat().st_size > MAX_FILE_BYTES:

@@ -175,3 +175,9 @@ def test_telemetry_names_the_keys_reserve_are_refused_before_any_session(tmp_pat
     )
     err = _fail("run", "t.yaml", "--telemetry", "tcp/127.0.0.1:9", cwd=tmp_path)
     assert "t.yaml:1" in err and "field 'name'" in err and "reserved" in err
+
+
+def test_a_scenario_path_that_is_no_regular_file():
+    with pytest.raises(ConfigError) as e:
+        load_scenario("/dev/null")
+    assert "not a regular file" in e.value.message
