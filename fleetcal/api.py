@@ -10,6 +10,7 @@ asked. The same runner as ``fleetcal run``; results are the same document (``res
 from __future__ import annotations
 
 import json
+import numbers
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -111,11 +112,13 @@ def run(
         source = scenario
     if isinstance(source, Mapping):
         load_scenario(source)  # errors name the field before any work
-    if isinstance(calibrators, str) or (calibrators is not None and not list(calibrators)):
+    if calibrators is not None and not isinstance(calibrators, str):
+        calibrators = list(calibrators)  # once: an iterator would be empty the second time
+    if isinstance(calibrators, str) or (calibrators is not None and not calibrators):
         raise ConfigError(
             None, "calibrators", f"a non-empty list of names, e.g. ['lm'] (got {calibrators!r})"
         )
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+    if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
         raise ConfigError(None, "workers", f"an integer >= 1 (got {workers!r})")
     req = RunRequest(
         source,
@@ -123,7 +126,7 @@ def run(
         iterations,
         Path(out) if out is not None else None,
         list(calibrators) if calibrators is not None else None,
-        workers,
+        int(workers),
         engine,
         address,
     )

@@ -81,6 +81,13 @@ def output_file(path: Path, option: str) -> Path:
     path = Path(path)
     if path.is_dir():
         raise ConfigError(path, option, "is a folder; expected a file name")
+    if path.is_file():  # written in place: the file must take writes, not its folder
+        try:
+            with open(path, "ab"):
+                pass
+        except OSError as exc:
+            raise ConfigError(path, option, f"cannot write this file: {exc.strerror}") from None
+        return path
     output_dir(path.parent, option)
     return path
 

@@ -7,6 +7,7 @@ a string and robot files written that way are common."""
 
 from __future__ import annotations
 
+import numbers
 import types
 import typing
 from typing import Any
@@ -14,30 +15,56 @@ from typing import Any
 from pydantic import BaseModel
 
 
-def _kinds(annotation: Any) -> set[type]:
-    """The plain types an annotation admits (int, float, bool, ...), unions unpacked."""
+def _members(annotation: Any) -> list[Any]:
+    """The annotations a union admits, each with its Annotated metadata taken off."""
     origin = typing.get_origin(annotation)
     if origin is typing.Union or origin is types.UnionType:
-        return set().union(*(_kinds(a) for a in typing.get_args(annotation)))
+        return [m for a in typing.get_args(annotation) for m in _members(a)]
     if origin is typing.Annotated:
-        return _kinds(typing.get_args(annotation)[0])
-    return {annotation} if isinstance(annotation, type) else set()
+        return _members(typing.get_args(annotation)[0])
+    return [annotation]
+
+
+def _kinds(annotation: Any) -> set[type]:
+    """The plain types an annotation admits (int, float, bool, ...)."""
+    return {m for m in _members(annotation) if isinstance(m, type)}
+
+
+def _items(annotation: Any) -> set[type]:
+    """The plain types of a list's or tuple's items (tuple[float, float, float] -> {float})."""
+    out: set[type] = set()
+    for m in _members(annotation):
+        if typing.get_origin(m) in (list, tuple):
+            out |= {k for a in typing.get_args(m) if a is not ... for k in _kinds(a)}
+    return out
+
+
+def _bent(value: Any, kinds: set[type]) -> str | None:
+    """What a lax reading would bend value into, or None when it is a plain value of kinds."""
+    if bool in kinds or not kinds & {int, float}:
+        return None
+    whole = int in kinds and float not in kinds
+    plain_int = isinstance(value, numbers.Integral) and not isinstance(value, bool)
+    if isinstance(value, bool) or (whole and not plain_int):
+        return "an integer" if whole else "a number"
+    return None
 
 
 def refuse_lax_numbers(model: type[BaseModel], data: Any) -> Any:
-    """A `mode="before"` check: a bool where a number is expected, or a string or a float
-    where a whole number is, raises naming the key."""
+    """A `mode="before"` check: a bool where a number is expected (also as a list's or a
+    tuple's item), or a string or a float where a whole number is, raises naming the key."""
     if not isinstance(data, dict):
         return data
     for key, value in data.items():
         field = model.model_fields.get(key) if isinstance(key, str) else None
         if field is None:
             continue
-        kinds = _kinds(field.annotation)
-        if bool in kinds or not kinds & {int, float}:
-            continue
-        whole = int in kinds and float not in kinds
-        if isinstance(value, bool) or (whole and not isinstance(value, int)):
-            want = "an integer" if whole else "a number"
+        want = _bent(value, _kinds(field.annotation))
+        if want is None and isinstance(value, list | tuple):
+            item_kinds = _items(field.annotation)
+            want = next((w for w in (_bent(v, item_kinds) for v in value) if w), None)
+            if want is not None:
+                raise ValueError(f"{key}: expected {want} in every item, got {list(value)!r}")
+        if want is not None:
             raise ValueError(f"{key}: expected {want}, got {value!r}")
     return data

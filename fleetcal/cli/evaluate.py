@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
-from fleetcal.cells.option_values import at_least, output_dir, output_file
+from fleetcal.cells.option_values import at_least, output_file
 from fleetcal.cli.engine_options import add_engine_options, engine_spec
 
 SUITE_SEEDS = 50
@@ -102,7 +102,6 @@ def _evaluate_suite(args: argparse.Namespace) -> int:
     args.seeds = SUITE_SEEDS if args.seeds is None else args.seeds
     args.out = SUITE_OUT if args.out is None else args.out
     at_least(args.seeds, "--seeds")
-    output_dir(args.out, "--out")
     spec = engine_spec(args)
     if args.rl:
         _check_checkpoint(args)

@@ -70,14 +70,14 @@ def _check(args: argparse.Namespace, horizon: int) -> None:
         raise ConfigError(None, "--out", f"must end in .png (got {args.out})")
     if args.gif is not None and args.gif.suffix.lower() != ".gif":
         raise ConfigError(None, "--gif", f"must end in .gif (got {args.gif})")
-    output_file(args.out, "--out")
-    if args.gif is not None:
-        output_file(args.gif, "--gif")
     for name in ("width", "height", "gif_width"):
         if not 16 <= getattr(args, name) <= 4096:
             raise ConfigError(None, f"--{name.replace('_', '-')}", "must be in 16..4096 pixels")
     if not 0 < args.fps <= 60:
         raise ConfigError(None, "--fps", f"must be in (0, 60] (got {args.fps})")
+    output_file(args.out, "--out")  # last: a refused option leaves no folder behind
+    if args.gif is not None:
+        output_file(args.gif, "--gif")
 
 
 def gauss_newton_actions(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

@@ -88,6 +88,8 @@ def run_command(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
     console = make_console()
     errors = Console(stderr=True)
+    if not errors.is_terminal:  # one line per warning in logs, as the tables
+        errors = Console(stderr=True, width=PIPE_WIDTH)
     _check_numbers(args)
     spec = engine_spec(args)
     from rich.progress import (
@@ -146,6 +148,11 @@ def run_command(args: argparse.Namespace) -> int:
         doc = run_scenario(
             req, progress, telemetry=args.telemetry, site=args.site, warn=warn, prepared=prep
         )
+    stale = []
+    if earlier:  # plots beside the results this run replaces describe that run
+        from fleetcal.experiments.plots import remove_plots
+
+        stale = remove_plots(out)
     path = write_results(doc, out)
     print_report(doc, console)
     for line in unmeasured(doc):
@@ -156,9 +163,7 @@ def run_command(args: argparse.Namespace) -> int:
         for p in write_all(doc, out):
             console.print(f"plot: {p}")
     else:
-        from fleetcal.experiments.plots import remove_plots
-
-        for p in remove_plots(out):
+        for p in stale:
             console.print(f"removed {p} (an earlier run's plot)")
     console.print(
         f"results: {path}  ({len(doc['episodes'])} episode runs in {doc['wall_time_s']:.1f} s, "

@@ -122,7 +122,8 @@ PLOT_FILES = ("convergence.png", "disturbances.png", "final_error.png")
 
 def remove_plots(out_dir: Path) -> list[Path]:
     """Delete the plots an earlier run left in out_dir (they would describe another run
-    beside this one's results.json); returns what was removed."""
+    beside this one's results.json, and a run without disturbances writes no
+    disturbances.png); returns what was removed. Only for a folder that held results."""
     gone = [out_dir / name for name in PLOT_FILES if (out_dir / name).is_file()]
     for p in gone:
         p.unlink()
@@ -131,7 +132,6 @@ def remove_plots(out_dir: Path) -> list[Path]:
 
 def write_all(doc: dict, out_dir: Path) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
-    remove_plots(out_dir)  # a run without disturbances writes no disturbances.png
     paths = [
         convergence(doc, out_dir / PLOT_FILES[0]),
         disturbance_windows(doc, out_dir / PLOT_FILES[1]),

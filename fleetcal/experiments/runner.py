@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import numbers
 import os
 import time
 from collections.abc import Callable, Mapping
@@ -237,8 +238,9 @@ def prepare(req: RunRequest) -> PreparedRun:
 
 def _within_bounds(loaded: LoadedScenario, key: str, value: object) -> int:
     """An episodes or iterations override, held to the bounds the file's own field has."""
-    if isinstance(value, bool) or not isinstance(value, int):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ConfigError(None, key, f"must be a whole number (got {value!r})")
+    value = int(value)
     for bound in Scenario.model_fields[key].metadata:
         low, high = getattr(bound, "ge", None), getattr(bound, "le", None)
         if low is not None and value < low:

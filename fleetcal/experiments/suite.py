@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from fleetcal.cells.errors import ConfigError, UnbuildableWorldError
+from fleetcal.cells.option_values import output_dir
 from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.engine import EngineSpec, open_engine
@@ -257,7 +258,7 @@ def run_suite(req: SuiteRequest, log: Log = print) -> Path:
         load_scenario(f)  # bad input fails before any episode runs
     entries = suite_rows(req.include_rl, req.checkpoint)
     idents = [row_identity(e) for e in entries]
-    req.out_dir.mkdir(parents=True, exist_ok=True)
+    output_dir(req.out_dir, "--out")  # after every input, before any episode
     out = req.out_dir / EPISODES_FILE
     if not req.resume and out.exists():
         held = sum(1 for line in out.read_text().splitlines() if line.strip())

@@ -56,6 +56,8 @@ MAX_SEQ_JUMP = 100_000
 MAX_SIM_STEP_S = 86_400.0
 #: ack statuses that end a command
 _FINAL = ("done", "rejected")
+#: Records at most kept off a robot's charts after a done ack, when none reports it
+FENCE_RECORDS = 3
 
 
 class FleetCore(Admission):
@@ -88,9 +90,9 @@ class FleetCore(Admission):
         self._evict_scan_t = -math.inf
         #: the latest decision (kind, robot, reason, t) for the fleet table
         self.last_decision: dict | None = None
-        #: robot -> its clock (``sent_at``) at its last done/rejected ack: records it sent
-        #: before that describe the old calibration and must not re-arm its charts
-        self._settled_at: dict[str, float] = {}
+        #: robot -> [command id of its last done/rejected ack, records kept off its charts
+        #: since]: until a record reports that command finished, it was sent before the ack
+        self._settled: dict[str, list] = {}
 
     # ---------------------------------------------------------------- durability
     def restore(self, now: float) -> int:
@@ -254,24 +256,29 @@ class FleetCore(Admission):
         return True
 
     def _before_settled(self, rec: Telemetry) -> bool:
-        """Whether the robot sent ``rec`` before its last done/rejected ack (by its own clock):
-        acks overtake telemetry (their own FIFO, a higher priority), and such a record, still
-        over the limit, would re-arm the trigger its calibration has just cleared."""
-        fence = self._settled_at.get(rec.robot_id)
+        """Whether ``rec`` was sent before the robot's last done/rejected ack: acks overtake
+        telemetry (their own FIFO, a higher priority), and such a record, still over the
+        limit, would re-arm the trigger its calibration has just cleared. Every record says
+        which command its robot last acked, and how (no clock is compared): one that does
+        not report the finished command yet is older. A publisher that never reports its
+        commands has at most FENCE_RECORDS records kept off the charts after each done."""
+        fence = self._settled.get(rec.robot_id)
         if fence is None:
             return False
-        if rec.sent_at and rec.sent_at < fence:
-            self.counters["records_before_done"] += 1
-            return True
-        del self._settled_at[rec.robot_id]  # the robot is past it: one lookup per record
-        return False
+        reported = rec.last_cmd_id == fence[0] and rec.last_cmd_status in _FINAL
+        if reported or fence[1] >= FENCE_RECORDS:
+            del self._settled[rec.robot_id]  # the robot is past it: one lookup per record
+            return False
+        fence[1] += 1
+        self.counters["records_before_done"] += 1
+        return True
 
     def _restarted(self, robot: str, v: RobotView) -> None:
         """A new session of the robot: its seq and sim clock start again, so do its charts."""
         self.counters["robot_restarts"] += 1
         v.seq = -1
         self.engines.pop(robot, None)
-        self._settled_at.pop(robot, None)  # a new process: a new clock, maybe
+        self._settled.pop(robot, None)  # a new process: its charts start again anyway
 
     def _retire(self, robot: str, now: float, why: str) -> None:
         """Forget a robot (journaled: it stays gone after a restart)."""
@@ -279,7 +286,7 @@ class FleetCore(Admission):
         self.views.pop(robot, None)  # a robot retired at restore has no view yet
         self.engines.pop(robot, None)
         self._requested_at.pop(robot, None)
-        self._settled_at.pop(robot, None)
+        self._settled.pop(robot, None)
         self._event({"kind": "retire", "t": now, "robot": robot, "why": why})
 
     def on_ack(self, ack: Ack, now: float, cell: str | None = None) -> None:
@@ -304,9 +311,7 @@ class FleetCore(Admission):
         )
         self.flush()  # acks are rare and free slots: applied at once
         if ack.status in _FINAL:
-            if ack.sent_at > 0:
-                prev = self._settled_at.get(ack.robot_id, 0.0)
-                self._settled_at[ack.robot_id] = max(prev, ack.sent_at)
+            self._settled[ack.robot_id] = [ack.cmd_id, 0]
             if ack.robot_id in self.engines:
                 self.engines[ack.robot_id].reset()
 

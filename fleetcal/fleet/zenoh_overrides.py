@@ -7,6 +7,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+SCOUTING_OFF = ("scouting", "multicast", "enabled")
+
 
 def _path(key: str) -> tuple[str, ...]:
     return tuple(p for p in str(key).split("/") if p)  # zenoh ignores empty chunks
@@ -18,8 +20,10 @@ def override_conflict(
     """(override key, owner) of the first raw override that sets an ``owned`` key path or a
     parent of one (inserting a parent resets everything below it to zenoh's defaults: e.g.
     ``scouting: {...}`` turns multicast scouting back on); None when all are free."""
-    for key in overrides or {}:
+    for key, value in (overrides or {}).items():
         k = _path(key)
+        if k == SCOUTING_OFF and value is False:
+            continue  # what fleetcal sets anyway: turning it off again only tightens
         for path, owner in owned.items():
             o = _path(path)
             if k[: len(o)] == o or o[: len(k)] == k:

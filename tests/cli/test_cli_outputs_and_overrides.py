@@ -181,3 +181,30 @@ def test_a_scenario_path_that_is_no_regular_file():
     with pytest.raises(ConfigError) as e:
         load_scenario("/dev/null")
     assert "not a regular file" in e.value.message
+
+
+def test_numpy_integers_and_iterators_are_plain_arguments():
+    import numpy as np
+
+    res = api.run("quickstart", episodes=np.int64(1), iterations=1, calibrators=iter(["lm"]))
+    assert [c["name"] for c in json.loads(res.to_json())["calibrators"]] == ["lm"]
+    loaded = load_scenario(
+        {"name": "s", "episodes": np.int64(3), "cell": {"robots": [{"id": "r", "model": "ur5"}]}}
+    )
+    assert loaded.scenario.episodes == 3
+
+
+def test_a_boolean_inside_a_list_of_numbers_is_refused(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(
+        "name: s\ncell:\n  robots:\n    - {id: r0, model: ur5, base: {position_m: [true, 0, 0]}}\n"
+    )
+    with pytest.raises(ConfigError) as e:
+        load_scenario(path)
+    assert e.value.field.endswith("position_m") and "every item" in e.value.message
+
+
+def test_a_refused_option_leaves_no_folder_behind(tmp_path):
+    _fail("render", "quickstart", "--width", "5", cwd=tmp_path)
+    _fail("evaluate", "--suite", str(tmp_path / "nowhere"), cwd=tmp_path)
+    assert not (tmp_path / "runs").exists()

@@ -75,6 +75,8 @@ def test_multicast_scouting_needs_authentication(tmp_path, zenoh):
 def test_other_zenoh_overrides_still_apply():
     cfg = CoordinatorConfig(zenoh={"transport/link/tx/lease": 10000, "listen/timeout_ms": 500})
     assert cfg.zenoh["transport/link/tx/lease"] == 10000
+    off = CoordinatorConfig(zenoh={"scouting/multicast/enabled": False})  # only tightens
+    assert off.zenoh == {"scouting/multicast/enabled": False}
 
 
 def test_an_override_of_the_listen_endpoints_binds_nothing(tmp_path):
