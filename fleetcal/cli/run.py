@@ -6,12 +6,16 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 
 from fleetcal.cells import option_values as checks
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cli.engine_options import add_engine_options, engine_spec
+
+if TYPE_CHECKING:
+    from fleetcal.experiments.run_journal import RunJournal
 
 # The runner, plots and tables load in run_command: `fleetcal --help` and option errors stay fast.
 
@@ -43,6 +47,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="coordinator site the telemetry goes to (default: the coordinator's default, 'site')",
     )
     r.add_argument("--no-plots", action="store_true", help="skip convergence.png/final_error.png")
+    r.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the episodes an interrupted run of the same scenario, calibrators and code "
+        "finished in --out (episodes.partial.jsonl) and run only the rest",
+    )
     r.set_defaults(func=run_command)
 
 
@@ -70,6 +80,24 @@ def _earlier_run(out: Path) -> str | None:
     except (OSError, ValueError, KeyError, TypeError):
         what = "a file this version cannot read"
     return f"{path} holds an earlier run ({what}); this run replaces it"
+
+
+def _journal_notes(journal: RunJournal, resume: bool) -> list[str]:
+    """What the journal in --out holds, said before the run starts."""
+    notes = []
+    if not resume and journal.held:
+        notes.append(
+            f"{journal.path} holds {journal.held} episode runs of an interrupted run: starting "
+            "over (--resume keeps them)"
+        )
+    if resume and journal.other:
+        notes.append(
+            f"{journal.other} episode runs in {journal.path} are of another scenario, calibrator "
+            "set or code version: running them again"
+        )
+    if resume and not journal.kept:
+        notes.append(f"--resume: no finished episode of this run in {journal.path}: running all")
+    return notes
 
 
 PIPE_WIDTH = 260
@@ -126,9 +154,15 @@ def run_command(args: argparse.Namespace) -> int:
         check_telemetry_names(prep.loaded)
     sc = prep.loaded.scenario
     out = checks.output_dir(args.out or Path(sc.output.dir.format(name=sc.name)), "--out")
+    from fleetcal.experiments.run_journal import RunJournal, run_identity
+
+    journal = RunJournal(out, run_identity(sc, prep.entries), args.resume)
+    for line in _journal_notes(journal, args.resume):
+        errors.print(f"[bold yellow]warning:[/] {line}", highlight=False)
     earlier = _earlier_run(out)
     if earlier:
         errors.print(f"[bold yellow]warning:[/] {earlier}", highlight=False)
+    journal.open()
     with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -145,15 +179,34 @@ def run_command(args: argparse.Namespace) -> int:
         def warn(message: str) -> None:  # stderr: stdout keeps the results alone
             errors.print(f"[bold yellow]warning:[/] {message}", highlight=False)
 
-        doc = run_scenario(
-            req, progress, telemetry=args.telemetry, site=args.site, warn=warn, prepared=prep
-        )
+        try:
+            doc = run_scenario(
+                req,
+                progress,
+                telemetry=args.telemetry,
+                site=args.site,
+                warn=warn,
+                prepared=prep,
+                journal=journal,
+            )
+        except KeyboardInterrupt:
+            journal.close()
+            bar.stop()
+            errors.print(
+                f"interrupted: the finished episode runs are kept in {journal.path}; the same "
+                "command with --resume runs only the rest",
+                highlight=False,
+            )
+            return 130
+        finally:
+            journal.close()
     stale = []
     if earlier:  # plots beside the results this run replaces describe that run
         from fleetcal.experiments.plots import remove_plots
 
         stale = remove_plots(out)
     path = write_results(doc, out)
+    journal.remove()
     print_report(doc, console)
     for line in unmeasured(doc):
         errors.print(f"[bold yellow]warning:[/] {line}", highlight=False)
@@ -165,9 +218,12 @@ def run_command(args: argparse.Namespace) -> int:
     else:
         for p in stale:
             console.print(f"removed {p} (an earlier run's plot)")
+    kept = doc["resumed_episode_runs"]
+    ran = len(doc["episodes"]) - kept
     console.print(
-        f"results: {path}  ({len(doc['episodes'])} episode runs in {doc['wall_time_s']:.1f} s, "
-        f"as the bar shows; {time.perf_counter() - t_start:.1f} s in all with loading, "
+        f"results: {path}  ({ran} episode runs in {doc['wall_time_s']:.1f} s, "
+        + (f"{kept} kept from the interrupted run, " if kept else "")
+        + f"as the bar shows; {time.perf_counter() - t_start:.1f} s in all with loading, "
         "kernel compilation, tables and plots)"
     )
     return 0

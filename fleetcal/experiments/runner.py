@@ -30,6 +30,7 @@ from fleetcal.experiments.episode import EpisodeResult, run_episode
 from fleetcal.experiments.provenance import stamp
 from fleetcal.experiments.recorded_world import RecordedWorld
 from fleetcal.experiments.results_check import RESULTS_SCHEMA
+from fleetcal.experiments.run_journal import RunJournal
 from fleetcal.policies.checkpoint_check import unusable_reason
 from fleetcal.policies.options import check_options
 from fleetcal.policies.registry import option_names
@@ -163,9 +164,10 @@ def _run_with_telemetry(
     endpoint: str,
     site: str | None,
     warn: Callable[[str], None] | None,
-    progress: Callable[[int, int], None] | None,
-) -> dict[tuple[str, int], EpisodeResult]:
-    """Every job in this process, as successive sessions of one cell's robots."""
+    finished: Callable[[EpisodeResult], None],
+) -> None:
+    """Every job in this process, as successive sessions of one cell's robots; each result
+    goes to finished."""
     from fleetcal.experiments.telemetry_observer import DEFAULT_SITE, TelemetryObserver
 
     sc = loaded.scenario
@@ -173,19 +175,15 @@ def _run_with_telemetry(
     obs = TelemetryObserver(
         endpoint, sc.name, loaded.robot_ids, sc.iteration_period_s, site or DEFAULT_SITE
     )
-    results = {}
     try:
         problem = obs.check_coordinator()
         if problem and warn:
             warn(problem)
-        for i, (e, ep) in enumerate(jobs):
+        for e, ep in jobs:
             obs.start_session(e.name, ep)
-            results[(e.name, ep)] = run_episode(loaded, e, ep, observer=obs)
-            if progress:
-                progress(i + 1, len(jobs))
+            finished(run_episode(loaded, e, ep, observer=obs))
     finally:
         obs.close()
-    return results
 
 
 def check_telemetry_names(loaded: LoadedScenario) -> None:
@@ -258,51 +256,62 @@ def run_scenario(
     site: str | None = None,
     warn: Callable[[str], None] | None = None,
     prepared: PreparedRun | None = None,
+    journal: RunJournal | None = None,
 ) -> dict:
     """Run everything, return the results document (not yet written).
 
     With telemetry (a zenoh endpoint) episodes run in this process and stream to the
     coordinator of ``site``, obeying its commands; --workers is then ignored. ``warn`` gets a
     one-line message when no coordinator answers. ``wall_time_s`` covers the episodes only
-    (not :func:`prepare`)."""
+    (not :func:`prepare`). A ``journal`` (opened) gets each episode's record as it finishes;
+    the episodes it already keeps are not run again."""
     prep = prepared or prepare(req)
     source, loaded, overrides, entries = prep.source, prep.loaded, prep.overrides, prep.entries
     sc = loaded.scenario
     jobs = [(e, ep) for e in entries for ep in range(sc.episodes)]
     models = [r.name for r in loaded.robots]
+    kept = dict(journal.kept) if journal is not None else {}
+    records: dict[tuple[str, int], dict] = {k: v for k, v in kept.items() if k in _keys(jobs)}
+    todo = [(e, ep) for e, ep in jobs if (e.name, ep) not in records]
     t0 = time.perf_counter()
-    results: dict[tuple[str, int], EpisodeResult] = {}
-    done = 0
-    if telemetry:
-        results = _run_with_telemetry(loaded, jobs, telemetry, site, warn, progress)
+
+    def finished(res: EpisodeResult) -> None:
+        rec = episode_record(res, models)
+        records[(res.calibrator, res.episode)] = rec
+        if journal is not None:
+            journal.add(rec)
+        if progress:
+            progress(len(records), len(jobs))
+
+    if progress and records:
+        progress(len(records), len(jobs))
+    if not todo:
+        pass  # a resumed run whose episodes were all kept
+    elif telemetry:
+        _run_with_telemetry(loaded, todo, telemetry, site, warn, finished)
     elif req.engine == "local" and req.workers <= 1:
-        for ep in range(sc.episodes):  # one simulation of each world for every calibrator
+        for ep in sorted({ep for _, ep in todo}):  # one simulation of each world for its rows
             world = RecordedWorld(loaded, ep)
-            for e in entries:
-                results[(e.name, ep)] = run_episode(loaded, e, ep, world=world)
-                done += 1
-                if progress:
-                    progress(done, len(jobs))
+            for e in [e for e, j in todo if j == ep]:
+                finished(run_episode(loaded, e, ep, world=world))
     elif task_per_world(sc.episodes, req.workers, req.address):
-        dumped = [e.model_dump() for e in entries]
-        args = [(_picklable(source), overrides, dumped, ep) for ep in range(sc.episodes)]
+        worlds: dict[int, list[CalibratorEntry]] = {}
+        for e, ep in todo:
+            worlds.setdefault(ep, []).append(e)
+        args = [
+            (_picklable(source), overrides, [e.model_dump() for e in rows], ep)
+            for ep, rows in worlds.items()
+        ]
         with open_engine(EngineSpec(req.engine, req.workers, req.address)) as engine:
-            for ep, row in engine.imap(_world_job, args):
-                for e, res in zip(entries, row, strict=True):
-                    results[(e.name, ep)] = res
-                done += len(entries)
-                if progress:
-                    progress(done, len(jobs))
+            for _, row in engine.imap(_world_job, args):
+                for res in row:
+                    finished(res)
     else:  # fewer worlds than workers: a task per calibrator and world
-        args = [(_picklable(source), overrides, e.model_dump(), ep) for e, ep in jobs]
+        args = [(_picklable(source), overrides, e.model_dump(), ep) for e, ep in todo]
         with open_engine(EngineSpec(req.engine, req.workers, req.address)) as engine:
-            for i, res in engine.imap(_episode_job, args):
-                results[(jobs[i][0].name, jobs[i][1])] = res
-                done += 1
-                if progress:
-                    progress(done, len(jobs))
+            for _, res in engine.imap(_episode_job, args):
+                finished(res)
     wall = time.perf_counter() - t0
-    ordered = [results[(e.name, ep)] for e, ep in jobs]
     return {
         "schema": RESULTS_SCHEMA,
         "scenario_file": None if isinstance(source, Mapping) else str(source),
@@ -313,8 +322,13 @@ def run_scenario(
         "workers": req.workers,
         "engine": req.engine,
         **stamp(),
-        "episodes": [episode_record(r, models) for r in ordered],
+        "resumed_episode_runs": len(jobs) - len(todo),
+        "episodes": [records[(e.name, ep)] for e, ep in jobs],
     }
+
+
+def _keys(jobs: list[tuple[CalibratorEntry, int]]) -> set[tuple[str, int]]:
+    return {(e.name, ep) for e, ep in jobs}
 
 
 def unmeasured(doc: dict) -> list[str]:
