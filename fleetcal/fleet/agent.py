@@ -60,11 +60,14 @@ NO_ROUTE_WARN_S = 3.0
 log = logging.getLogger(__name__)
 #: zenoh settings a robot session's own arguments set: overrides may not undo them
 _AGENT_OWNED = {
-    "mode": "mode",
-    "listen/endpoints": "nothing (a robot session never listens)",
-    "connect/endpoints": "connect",
-    "transport/auth": "user and password",
-    "scouting/multicast": "nothing (robots connect to the endpoints given, never scout)",
+    path: f"set by {owner}, not by an override"
+    for path, owner in {
+        "mode": "mode",
+        "listen/endpoints": "nothing (a robot session never listens)",
+        "connect/endpoints": "connect",
+        "transport/auth": "user and password",
+        "scouting/multicast": "nothing (robots connect to the endpoints given, never scout)",
+    }.items()
 }
 
 
@@ -80,7 +83,7 @@ def agent_config(
     multicast scouting."""
     clash = override_conflict(overrides, _AGENT_OWNED)
     if clash is not None:
-        raise ValueError(f"zenoh override {clash[0]!r}: set by {clash[1]}, not by an override")
+        raise ValueError(f"zenoh override {clash[0]!r}: {clash[1]}")
     return make_config(
         mode=mode,
         listen=[],

@@ -6,18 +6,18 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any, Literal, get_args
+from typing import Any, Literal
 
 import yaml
 from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
-    ValidationInfo,
     field_validator,
     model_validator,
 )
 
+from fleetcal.cells.plain_numbers import refuse_lax_numbers
 from fleetcal.fleet.detector import ChartLimits, TriggerConfig, fleet_arl0
 from fleetcal.fleet.keys import check_name, shard_prefix
 from fleetcal.fleet.scheduler import SchedulerConfig
@@ -28,24 +28,14 @@ class ConfigShapeError(ValueError):
     """The file parsed, but its top level is not a mapping of fields."""
 
 
-def _numeric(annotation: Any) -> bool:
-    args = get_args(annotation) or (annotation,)
-    return bool not in args and any(a in (int, float) for a in args)
-
-
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    @field_validator("*", mode="before")
+    @model_validator(mode="before")
     @classmethod
-    def _no_bool_numbers(cls, v: Any, info: ValidationInfo) -> Any:
-        """YAML's ``true`` is not 1: a boolean where a number belongs is a mistake."""
-        field = cls.model_fields.get(info.field_name or "")
-        if field is not None and _numeric(field.annotation):
-            items = v if isinstance(v, list | tuple) else [v]
-            if any(isinstance(x, bool) for x in items):
-                raise ValueError("expected a number, not a boolean")
-        return v
+    def _plain_numbers(cls, data: Any) -> Any:
+        """YAML's ``true`` is not 1 and ``"9464"`` is not a port: the scenario files' rule."""
+        return refuse_lax_numbers(cls, data)
 
 
 def readable_file(path: str | None) -> str | None:

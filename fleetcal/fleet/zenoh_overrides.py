@@ -8,6 +8,19 @@ from collections.abc import Mapping
 from typing import Any
 
 SCOUTING_OFF = ("scouting", "multicast", "enabled")
+ADMIN_WRITE_OFF = ("adminspace", "permissions", "write")
+#: paths whose ``false`` only tightens what fleetcal sets (or zenoh defaults to)
+OFF_IS_SAFE = (SCOUTING_OFF, ADMIN_WRITE_OFF)
+#: zenoh settings no fleetcal session takes from an override, whoever owns the rest: plugins
+#: (the REST plugin alone opens an HTTP port on every interface) and remote writes to the
+#: admin space (a peer could rewrite the session's config: endpoints, credentials)
+NEVER_OVERRIDDEN = {
+    "plugins": "loads zenoh plugins (one opens an HTTP port on every interface): fleetcal "
+    "sessions load none",
+    "plugins_loading": "loads zenoh plugins from disk: fleetcal sessions load none",
+    "adminspace/permissions/write": "lets a peer rewrite this session's config (endpoints, "
+    "credentials) through the admin space: only false is allowed; give nested keys as paths",
+}
 
 
 def _path(key: str) -> tuple[str, ...]:
@@ -22,9 +35,9 @@ def override_conflict(
     ``scouting: {...}`` turns multicast scouting back on); None when all are free."""
     for key, value in (overrides or {}).items():
         k = _path(key)
-        if k == SCOUTING_OFF and value is False:
-            continue  # what fleetcal sets anyway: turning it off again only tightens
-        for path, owner in owned.items():
+        if k in OFF_IS_SAFE and value is False:
+            continue  # what fleetcal sets (or zenoh defaults to) anyway: off only tightens
+        for path, owner in {**NEVER_OVERRIDDEN, **owned}.items():
             o = _path(path)
             if k[: len(o)] == o or o[: len(k)] == k:
                 return str(key), owner

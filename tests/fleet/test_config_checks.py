@@ -79,6 +79,25 @@ def test_other_zenoh_overrides_still_apply():
     assert off.zenoh == {"scouting/multicast/enabled": False}
 
 
+@pytest.mark.parametrize(
+    "zenoh",
+    [
+        {"plugins/rest/http_port": 8000},
+        {"plugins_loading/enabled": True},
+        {"adminspace/permissions/write": True},
+        {"adminspace": {"enabled": True}},  # a parent resets write to whatever it says
+    ],
+)
+def test_no_session_loads_plugins_or_opens_its_admin_space_to_writes(zenoh):
+    with pytest.raises(ValidationError, match=r"plugin|rewrite this session's config"):
+        CoordinatorConfig(zenoh=zenoh)
+    with pytest.raises(ValueError, match=r"plugin|rewrite this session's config"):
+        agent_config(["tcp/127.0.0.1:7447"], overrides=zenoh)
+    off = {"adminspace/permissions/write": False, "adminspace/enabled": True}
+    assert CoordinatorConfig(zenoh=off).zenoh == off  # reading the admin space stays possible
+    agent_config(["tcp/127.0.0.1:7447"], overrides=off)
+
+
 def test_an_override_of_the_listen_endpoints_binds_nothing(tmp_path):
     """The reported bypass: the override would have listened on 0.0.0.0 unauthenticated."""
     port, exposed = free_port(), free_port()
@@ -157,7 +176,13 @@ def test_credential_files_are_checked_in_the_config(tmp_path):
     "bad", [{"stale_after_s": True}, {"http_port": False}, {"triggers": {"limit_mm": True}}]
 )
 def test_booleans_are_not_numbers(bad):
-    with pytest.raises(ValidationError, match="expected a number, not a boolean"):
+    with pytest.raises(ValidationError, match=r"expected (a number|an integer), got (False|True)"):
+        CoordinatorConfig(**bad)
+
+
+@pytest.mark.parametrize("bad", [{"http_port": "9464"}, {"http_port": 9464.0}])
+def test_whole_number_fields_take_integers_only(bad):
+    with pytest.raises(ValidationError, match="http_port: expected an integer"):
         CoordinatorConfig(**bad)
 
 
