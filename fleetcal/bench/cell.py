@@ -23,6 +23,10 @@ Time shares of the cold step come from timing the cell's own stages:
   observation residuals, Jacobian, Gauss-Newton step and observation layout
   estimator   the rest of a step: action -> estimate, true E_rms, reward, infos
 
+The MuJoCo column is the CPU time of the twin's four MuJoCo passes per arm and step, timed
+on the cell's own model after the run, and in brackets the agent-steps per CPU-s that this
+work alone would allow: the ceiling of the cell as its twin is built, whatever the rest costs.
+
 Rates are wall clock; "per CPU-s" divides by the process's CPU time instead, which is the
 fairer figure on a shared machine (another process on the same core inflates wall time).
 """
@@ -113,8 +117,27 @@ def measure(n_robots: int, steps: int, warmup: int, cold: bool, seed: int = 0) -
         "skipped_collision_per_step": skipped / steps,
         "lost_occlusion_per_step": occluded / steps,
         "build_s": build_s,
+        "mujoco_us_per_arm_step": mujoco_floor_us(cell.sim.twin, max(20, 800 // n_robots))
+        / n_robots,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
+
+
+def mujoco_floor_us(twin, repeats: int = 200) -> float:
+    """CPU microseconds of the twin's four MuJoCo passes of one step (kinematics, centres
+    of mass and RNE for the holding torques, kinematics again at the deflected angles), on
+    its own model: work a step pays per replica whatever the Python around it costs, so
+    1e6 / (this / arms) caps the agent-steps per CPU-s of the cell as the twin is built."""
+    import mujoco
+
+    m, d, torque = twin.model, twin.data, np.zeros(twin.model.nv)
+    c0 = time.process_time()
+    for _ in range(repeats):
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_rne(m, d, 0, torque)
+        mujoco.mj_kinematics(m, d)
+    return (time.process_time() - c0) / repeats * 1e6
 
 
 def _child(n: int, args: argparse.Namespace) -> dict:
@@ -152,8 +175,8 @@ def _table(rows: list[dict], title: str) -> None:
     t = Table(title=title)
     cols = ("robots", "step warm /s", "per CPU-s", "step cold /s", "per CPU-s",
             "episodes warm /CPU-s", "episodes cold /CPU-s", "ep/step warm", "ep/step cold",
-            "reset ms", "PettingZoo turns/s (CPU-s)", "FCL % cold", "skip/step", "occl/step",
-            "peak MB")  # fmt: skip
+            "reset ms", "PettingZoo turns/s (CPU-s)", "FCL % cold", "MuJoCo us/arm (cap /s)",
+            "skip/step", "occl/step", "peak MB")  # fmt: skip
     for col in cols:
         t.add_column(col, justify="right")
     for r in rows:
@@ -173,6 +196,7 @@ def _table(rows: list[dict], title: str) -> None:
             f"{ec['reset_cpu_ms']:.1f}",
             "-" if pz is None else f"{pz['turns_per_s']:,.0f} ({pz['turns_per_cpu_s']:,.0f})",
             f"{100 * c['share']['fcl']:.0f}",
+            f"{c['mujoco_us_per_arm_step']:.1f} ({1e6 / c['mujoco_us_per_arm_step']:,.0f})",
             f"{c['skipped_collision_per_step']:.2f}",
             f"{c['lost_occlusion_per_step']:.2f}",
             f"{r['peak_rss_mb']:.0f}",
