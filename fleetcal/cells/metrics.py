@@ -101,6 +101,20 @@ def iso9283(attained: np.ndarray, commanded: np.ndarray) -> tuple[np.ndarray, np
     return ap * 1e3, rp * 1e3
 
 
+#: fewer samples than this and a percentile bootstrap interval covers far less than its level
+#: (two samples give about their range): tables print no interval then
+MIN_CI_SAMPLES = 5
+
+
+def ci_text(lo: float, hi: float, n: int, digits: int = 3) -> str:
+    """The interval as tables print it: '-' without samples, and no interval from too few."""
+    if n == 0:
+        return "-"
+    if n < MIN_CI_SAMPLES:
+        return f"n={n}: too few"
+    return f"[{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
 def bootstrap_ci(
     values: np.ndarray, level: float = 0.95, resamples: int = 2000, seed: int = 0
 ) -> tuple[float, float]:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from fleetcal.cells.errors import UnbuildableWorldError
-from fleetcal.cells.metrics import SUB_MM, bootstrap_ci, iterations_to
+from fleetcal.cells.metrics import SUB_MM, bootstrap_ci, ci_text, iterations_to
 from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.engine import EngineSpec, open_engine
@@ -93,7 +93,7 @@ def format_table(report: dict) -> str:
                 diff = f"{np.mean(f - np.array(rl[rid]['final'])):+.3f}"
             lines.append(
                 f"{name:<20}{rid:<10}{f.mean():>13.3f} ± {f.std(ddof=1) if len(f) > 1 else 0:.3f}"
-                f"{f'[{lo:.3f}, {hi:.3f}]':>18}{sub:>15}{diff:>11}{np.mean(r['ms']):>11.2f}"
+                f"{ci_text(lo, hi, len(f)):>18}{sub:>15}{diff:>11}{np.mean(r['ms']):>11.2f}"
             )
     lines.append("vs rl: mean paired (calibrator - rl) final E_rms; > 0 means rl is better")
     return "\n".join(lines)

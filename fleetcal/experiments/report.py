@@ -14,6 +14,7 @@ from rich.console import Console
 from rich.table import Table
 
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.metrics import ci_text
 from fleetcal.experiments.results_check import check_results
 from fleetcal.experiments.summary import GroupSummary, Stat, summarize
 
@@ -33,7 +34,7 @@ def _mean(s: Stat, digits: int = 3) -> str:
 
 
 def _ci(s: Stat, digits: int = 3) -> str:
-    return "-" if s.n == 0 else f"[{s.lo:.{digits}f}, {s.hi:.{digits}f}]"
+    return ci_text(s.lo, s.hi, s.n, digits)
 
 
 RESULT_COLUMNS = (
