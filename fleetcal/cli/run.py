@@ -87,13 +87,13 @@ def _journal_notes(journal: RunJournal, resume: bool) -> list[str]:
     notes = []
     if not resume and journal.held:
         notes.append(
-            f"{journal.path} holds {journal.held} episode runs of an interrupted run: starting "
-            "over (--resume keeps them)"
+            f"{journal.path} holds {journal.held} episode runs of an interrupted run: this run "
+            "does not use them (--resume would) and they go once it is written"
         )
     if resume and journal.other:
         notes.append(
-            f"{journal.other} episode runs in {journal.path} are of another scenario, calibrator "
-            "set or code version: running them again"
+            f"{journal.other} episode runs in {journal.path} are of another scenario, robot "
+            "file, calibrator or code version, or past --episodes: this run does not use them"
         )
     if resume and not journal.kept:
         notes.append(f"--resume: no finished episode of this run in {journal.path}: running all")
@@ -154,9 +154,10 @@ def run_command(args: argparse.Namespace) -> int:
         check_telemetry_names(prep.loaded)
     sc = prep.loaded.scenario
     out = checks.output_dir(args.out or Path(sc.output.dir.format(name=sc.name)), "--out")
-    from fleetcal.experiments.run_journal import RunJournal, run_identity
+    from fleetcal.experiments.run_journal import RunJournal, row_key, world_identity
 
-    journal = RunJournal(out, run_identity(sc, prep.entries), args.resume)
+    rows = {e.name: row_key(e) for e in prep.entries}
+    journal = RunJournal(out, world_identity(prep.loaded), rows, args.resume, sc.episodes)
     for line in _journal_notes(journal, args.resume):
         errors.print(f"[bold yellow]warning:[/] {line}", highlight=False)
     earlier = _earlier_run(out)
@@ -192,9 +193,10 @@ def run_command(args: argparse.Namespace) -> int:
         except KeyboardInterrupt:
             journal.close()
             bar.stop()
+            total = len(prep.entries) * sc.episodes
             errors.print(
-                f"interrupted: the finished episode runs are kept in {journal.path}; the same "
-                "command with --resume runs only the rest",
+                f"interrupted: {journal.saved} of {total} episode runs are kept in "
+                f"{journal.path}; the same command with --resume runs only the rest",
                 highlight=False,
             )
             return 130

@@ -7,8 +7,11 @@ Ray engine is opened (experiments/ray_engine.py), so the local engine needs no R
 
 from __future__ import annotations
 
+import ctypes
 import os
+import signal
 import socket
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
@@ -42,6 +45,24 @@ class Engine(Protocol):
         ...
 
 
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """A pool worker's initializer: on Linux the kernel ends the worker when the process
+    that started it dies (SIGKILL, SIGTERM, a closed terminal), instead of the worker running
+    its jobs on, reparented to init, holding the caller's pipes open."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent_pid:  # the parent died before the request took hold
+        os._exit(1)
+
+
 class LocalEngine:
     """This process when workers <= 1 (no pickling, easiest to debug), else a process pool."""
 
@@ -56,7 +77,10 @@ class LocalEngine:
                 yield i, fn(*job)
             return
         # Never more processes than jobs: each one costs a fork and a model compile.
-        with ProcessPoolExecutor(max_workers=max(1, min(self.workers, len(jobs)))) as pool:
+        workers = max(1, min(self.workers, len(jobs)))
+        with ProcessPoolExecutor(
+            workers, initializer=die_with_parent, initargs=(os.getpid(),)
+        ) as pool:
             futs = [pool.submit(fn, *job) for job in jobs]
             try:
                 if ordered:

@@ -1,45 +1,91 @@
 """A run's finished episodes, one JSON line each as they finish, so a run stopped by Ctrl-C,
 a closed terminal or a killed job keeps them: `fleetcal run --resume` runs only the rest.
 
-Every episode is seeded by (scenario seed, episode index) alone, so an episode run now is the
-episode the stopped run would have run; a record is kept only for the same run identity (the
-resolved scenario, each calibrator's row identity with its checkpoint bytes, the code's commit
-and package versions). The file sits beside results.json and goes once results.json is
-written.
+Every episode is seeded by (scenario seed, episode index) alone, and a calibrator's record
+depends on its own row only, so a kept record stands for the one this run would make when
+three things match: the world (the resolved scenario without its episode count, calibrator
+list and output section; the robot tables as loaded; the code's sources and package versions),
+the row (its name and identity, a checkpoint by its bytes) and an episode index this run has.
+Lines are only ever appended: a run that uses none of them loses none of them. Each record
+carries its own checksum, so an edited or damaged one is refused rather than tabled. The file
+sits beside results.json and goes once results.json is written.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import hashlib
 import json
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
+
 from fleetcal.cells.errors import ConfigError
-from fleetcal.cells.scenario_schema import CalibratorEntry, Scenario
-from fleetcal.experiments.provenance import git_commit, package_versions
+from fleetcal.cells.scenario_loader import LoadedScenario
+from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.experiments.provenance import package_versions
 from fleetcal.experiments.suite import row_identity
 
 JOURNAL_FILE = "episodes.partial.jsonl"
-JOURNAL_SCHEMA = "fleetcal.run-episode/1"
-LINE_KEYS = frozenset({"schema", "run", "record"})
+JOURNAL_SCHEMA = "fleetcal.run-episode/2"
+LINE_KEYS = frozenset({"schema", "world", "row", "sha256", "record"})
+#: scenario fields that change no episode's record
+NOT_IN_WORLD = ("episodes", "calibrators", "output", "description", "tags")
 
 
-def run_identity(scenario: Scenario, entries: list[CalibratorEntry]) -> str:
-    """What two runs must share for one's episodes to stand in for the other's."""
+def _sha(data: bytes | str) -> str:
+    raw = data.encode() if isinstance(data, str) else data
+    return hashlib.sha256(raw).hexdigest()[:24]
+
+
+@functools.cache
+def code_digest() -> str:
+    """The package's own sources: a tree edited after the interruption (a dirty checkout
+    stays `-dirty` whatever the edit) is another code version."""
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parents[1]  # the fleetcal package
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:24]
+
+
+def _robot_digest(robot: object) -> list[Any]:
+    out: list[Any] = []
+    for f in dataclasses.fields(robot):  # type: ignore[arg-type]
+        v = getattr(robot, f.name)
+        out.append(_sha(np.ascontiguousarray(v).tobytes()) if isinstance(v, np.ndarray) else v)
+    return out
+
+
+def world_identity(loaded: LoadedScenario) -> str:
+    """What every kept record's world must share with this run's."""
+    scenario = loaded.scenario.model_dump(mode="json", exclude=set(NOT_IN_WORLD))
     ident = {
-        "scenario": scenario.model_dump(mode="json"),
-        "rows": [[e.name, row_identity(e)] for e in entries],
-        "code": git_commit(),
+        "scenario": scenario,
+        "robots": [_robot_digest(r) for r in loaded.robots],  # a robot file's contents
+        "code": code_digest(),
         "versions": package_versions(),
     }
-    return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:24]
+    return _sha(json.dumps(ident, sort_keys=True, default=repr))
 
 
-def read_journal(path: Path, identity: str) -> tuple[dict[tuple[str, int], dict], int]:
-    """(calibrator, episode) -> record of this run identity, and how many lines belong to
-    another run. A line cut short (the run stopped mid-write) is ignored: its episode runs
-    again."""
+def row_key(entry: CalibratorEntry) -> str:
+    return _sha(json.dumps([entry.name, row_identity(entry)]))
+
+
+def _record_sha(record: dict) -> str:
+    return _sha(json.dumps(record, sort_keys=True))
+
+
+def read_journal(
+    path: Path, world: str, rows: dict[str, str], episodes: int
+) -> tuple[dict[tuple[str, int], dict], int]:
+    """(calibrator, episode) -> kept record, and how many records this run cannot use (another
+    world, a row it does not run, an episode past its count). rows: calibrator name -> row_key.
+    A line cut short (the run stopped mid-write) is skipped: its episode runs again."""
     kept: dict[tuple[str, int], dict] = {}
     other = 0
     try:
@@ -63,55 +109,72 @@ def read_journal(path: Path, identity: str) -> tuple[dict[tuple[str, int], dict]
                 path, "", f"is not a journal of `fleetcal run` (each line {sorted(LINE_KEYS)}, "
                 f"schema {JOURNAL_SCHEMA!r}): move it away or pick another --out", line=number,
             )  # fmt: skip
-        if doc["run"] != identity:
+        rec = doc["record"]
+        if doc["sha256"] != _record_sha(rec):
+            raise ConfigError(
+                path, "", "holds an edited or damaged episode record (its checksum differs): "
+                "move the file away, or run without --resume", line=number,
+            )  # fmt: skip
+        name, episode = rec.get("calibrator"), rec.get("episode")
+        usable = (
+            doc["world"] == world
+            and rows.get(name) == doc["row"]
+            and isinstance(episode, int)
+            and 0 <= episode < episodes
+        )
+        if not usable:
             other += 1
             continue
-        rec = doc["record"]
-        kept[(str(rec.get("calibrator")), int(rec.get("episode", -1)))] = rec
+        kept[(name, episode)] = rec
     return kept, other
 
 
 class RunJournal:
     """Appends each finished episode's record to out_dir/JOURNAL_FILE, flushed at once."""
 
-    def __init__(self, out_dir: Path, identity: str, resume: bool) -> None:
-        """resume: keep the records of this identity already there (self.kept); otherwise
-        the file starts empty. self.held counts the lines found without --resume, and
-        self.other the lines of another run found with it."""
+    def __init__(
+        self, out_dir: Path, world: str, rows: dict[str, str], resume: bool, episodes: int
+    ) -> None:
+        """rows: calibrator name -> row_key. resume: keep the usable records already there
+        (self.kept; self.other counts the rest); without it nothing there is read, only
+        counted (self.held), and nothing there is lost either."""
         self.path = Path(out_dir) / JOURNAL_FILE
-        self.identity = identity
+        self.world, self.rows = world, rows
         self.kept: dict[tuple[str, int], dict] = {}
-        self.held = self.other = 0
+        self.held = self.other = self.written = 0
         if resume:
-            self.kept, self.other = read_journal(self.path, identity)
+            self.kept, self.other = read_journal(self.path, world, rows, episodes)
         elif self.path.is_file():
             self.held = _lines(self.path)
         self._fh: IO[str] | None = None
-        self._resume = resume
+
+    @property
+    def saved(self) -> int:
+        """Episode runs of this run the file holds: kept ones and those added since."""
+        return len(self.kept) + self.written
 
     def open(self) -> None:
-        """Start writing: the kept records first (a journal of other runs' lines is
-        rewritten without them), then each add()."""
         try:
-            self._fh = open(self.path, "w", encoding="utf-8")  # noqa: SIM115 (closed in close)
-            for rec in self.kept.values():
-                self._write(rec)
+            self._fh = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 (closed in close)
         except OSError as exc:
             raise ConfigError(self.path, "--out", f"cannot write the journal: {exc}") from None
 
     def add(self, record: dict[str, Any]) -> None:
         if self._fh is None:
             raise RuntimeError("open() the journal first")
+        line = {
+            "schema": JOURNAL_SCHEMA,
+            "world": self.world,
+            "row": self.rows[record["calibrator"]],
+            "sha256": _record_sha(record),
+            "record": record,
+        }
         try:
-            self._write(record)
+            self._fh.write(json.dumps(line) + "\n")
+            self._fh.flush()
         except OSError as exc:
             raise ConfigError(self.path, "--out", f"cannot write the journal: {exc}") from None
-
-    def _write(self, record: dict[str, Any]) -> None:
-        assert self._fh is not None
-        line = {"schema": JOURNAL_SCHEMA, "run": self.identity, "record": record}
-        self._fh.write(json.dumps(line) + "\n")
-        self._fh.flush()
+        self.written += 1
 
     def close(self) -> None:
         if self._fh is not None:

@@ -2,7 +2,10 @@
 episodes.partial.jsonl, and resuming runs only the rest, to the same records an
 uninterrupted run writes (episodes are seeded by index alone)."""
 
+import contextlib
+import dataclasses
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -12,9 +15,9 @@ from pathlib import Path
 import pytest
 
 from fleetcal.cells.errors import ConfigError
-from fleetcal.cells.scenario_loader import load_scenario
+from fleetcal.cells.scenario_loader import load_scenario, with_overrides
 from fleetcal.cells.scenario_schema import CalibratorEntry
-from fleetcal.experiments.run_journal import JOURNAL_FILE, RunJournal, run_identity
+from fleetcal.experiments.run_journal import JOURNAL_FILE, RunJournal, row_key, world_identity
 
 FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
 RUN = ("run", "quickstart", "--episodes", "8", "--calibrators", "lm,ekf", "--no-plots")
@@ -75,52 +78,121 @@ def test_an_interrupted_run_resumes_to_the_records_of_an_uninterrupted_one(tmp_p
     assert not (part / JOURNAL_FILE).exists()
 
 
-def test_without_resume_a_journal_is_said_and_started_over(tmp_path):
-    small = ("run", "quickstart", "--episodes", "2", "--iterations", "3", "--calibrators", "lm")
-    assert _run(*small, "--out", "o", cwd=tmp_path).returncode == 0
-    journal = tmp_path / "o" / JOURNAL_FILE
-    line = {"schema": "fleetcal.run-episode/1", "run": "x", "record": {}}
-    journal.write_text(json.dumps(line) + "\n")
-    proc = _run(*small, "--out", "o", cwd=tmp_path)
+def test_a_run_without_resume_loses_no_journal_and_a_resume_keeps_what_still_fits(tmp_path):
+    stopped = _interrupted(tmp_path / "o", 3)
+    assert stopped.returncode == 130, stopped.stderr
+    held = len((tmp_path / "o" / JOURNAL_FILE).read_text().splitlines())
+    assert f"interrupted: {held} of 16 episode runs are kept" in " ".join(stopped.stderr.split())
+
+    # the same folder, no --resume, stopped at once: the earlier lines are still there
+    again = _interrupted(tmp_path / "o", held + 1)
+    assert "this run does not use them" in " ".join(again.stderr.split())
+    assert len((tmp_path / "o" / JOURNAL_FILE).read_text().splitlines()) > held
+
+    # more episodes and the rows in another order: every kept record still counts
+    more = ("--episodes", "9", "--calibrators", "ekf,lm")
+    proc = _run(*RUN, "--out", "o", "--resume", *more, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert "holds 1 episode runs of an interrupted run: starting over" in " ".join(
-        proc.stderr.split()
+    kept = json.loads((tmp_path / "o" / "results.json").read_text())["resumed_episode_runs"]
+    assert held <= kept < 18, proc.stdout
+    whole = _run(*RUN, "--out", "whole", *more, cwd=tmp_path)
+    assert whole.returncode == 0, whole.stderr
+    assert _records(tmp_path / "o" / "results.json") == _records(
+        tmp_path / "whole" / "results.json"
     )
-    assert not journal.exists()
 
 
-def test_records_of_another_run_are_not_kept(tmp_path):
-    loaded = load_scenario("quickstart")
-    lm = [CalibratorEntry(name="lm", kind="lm")]
-    ident = run_identity(loaded.scenario, lm)
-    other = run_identity(
-        loaded.scenario, [CalibratorEntry(name="lm", kind="lm", options={"lam0": 1.0})]
-    )
-    assert ident != other
-    longer = loaded.scenario.model_copy(update={"iterations": 31})
-    assert run_identity(longer, lm) != ident
+def _journal(tmp_path: Path, world: str = "w", rows: dict | None = None) -> RunJournal:
+    rows = rows or {"lm": "row-lm"}
+    return RunJournal(tmp_path, world, rows, resume=True, episodes=3)
 
-    j = RunJournal(tmp_path, other, resume=False)
+
+def test_records_of_another_world_row_or_episode_count_are_not_kept(tmp_path):
+    j = _journal(tmp_path)
     j.open()
-    j.add({"calibrator": "lm", "episode": 0, "robots": []})
+    for ep in range(3):
+        j.add({"calibrator": "lm", "episode": ep, "robots": []})
     j.close()
-    again = RunJournal(tmp_path, ident, resume=True)
-    assert again.kept == {} and again.other == 1
-    same = RunJournal(tmp_path, other, resume=True)
-    assert list(same.kept) == [("lm", 0)] and same.other == 0
+    assert sorted(_journal(tmp_path).kept) == [("lm", 0), ("lm", 1), ("lm", 2)]
+    other_world = _journal(tmp_path, world="w2")
+    assert other_world.kept == {} and other_world.other == 3
+    other_row = _journal(tmp_path, rows={"lm": "row-lm-with-other-options"})
+    assert other_row.kept == {} and other_row.other == 3
+    fewer = RunJournal(tmp_path, "w", {"lm": "row-lm"}, resume=True, episodes=2)
+    assert sorted(fewer.kept) == [("lm", 0), ("lm", 1)] and fewer.other == 1
 
 
-def test_a_line_cut_short_runs_again_and_a_foreign_file_is_refused(tmp_path):
-    j = RunJournal(tmp_path, "id", resume=False)
+def test_the_world_is_the_scenario_its_robot_tables_and_the_code(tmp_path):
+    loaded = load_scenario("quickstart")
+    world = world_identity(loaded)
+    assert world_identity(with_overrides(loaded, episodes=3)) == world  # counts are not worlds
+    assert world_identity(with_overrides(loaded, iterations=31)) != world
+    robot = dataclasses.replace(loaded.robots[0], repeatability=loaded.robots[0].repeatability * 2)
+    edited = dataclasses.replace(loaded, robots=(robot,))
+    assert world_identity(edited) != world  # the robot file changed, its path did not
+    lm = CalibratorEntry(name="lm", kind="lm")
+    assert row_key(lm) != row_key(CalibratorEntry(name="lm", kind="lm", options={"lam0": 1.0}))
+    assert row_key(lm) != row_key(CalibratorEntry(name="lm2", kind="lm"))
+
+
+def test_a_line_cut_short_runs_again_and_an_edited_or_foreign_one_is_refused(tmp_path):
+    j = _journal(tmp_path)
     j.open()
-    j.add({"calibrator": "lm", "episode": 0})
-    j.add({"calibrator": "lm", "episode": 1})
+    j.add({"calibrator": "lm", "episode": 0, "robots": [{"trace_mm": [1.0, 0.5]}]})
+    j.add({"calibrator": "lm", "episode": 1, "robots": [{"trace_mm": [1.0, 0.4]}]})
     j.close()
     path = tmp_path / JOURNAL_FILE
-    path.write_text(path.read_text()[:-20])  # the run died mid-write
-    assert list(RunJournal(tmp_path, "id", resume=True).kept) == [("lm", 0)]
+    text = path.read_text()
+    path.write_text(text[:-20])  # the run died mid-write
+    assert list(_journal(tmp_path).kept) == [("lm", 0)]
+
+    path.write_text(text.replace("0.4", "0.04"))  # a hand-made improvement
+    with pytest.raises(ConfigError) as exc:
+        _journal(tmp_path)
+    assert f"{JOURNAL_FILE}:2:" in exc.value.describe() and "checksum" in exc.value.describe()
 
     path.write_text('{"file": "quickstart", "seed_index": 0}\n')  # a suite's episodes file
     with pytest.raises(ConfigError) as exc:
-        RunJournal(tmp_path, "id", resume=True)
+        _journal(tmp_path)
     assert JOURNAL_FILE in exc.value.describe() and "not a journal" in exc.value.describe()
+
+
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is pid (from /proc: no extra dependency)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_a_killed_run_takes_its_worker_processes_with_it(tmp_path, sig):
+    out = tmp_path / "k"
+    proc = subprocess.Popen(
+        [FLEETCAL, *RUN, "--out", str(out), "--workers", "2", "--episodes", "20"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    journal, deadline = out / JOURNAL_FILE, time.monotonic() + 240
+    while proc.poll() is None and time.monotonic() < deadline:
+        if journal.is_file() and journal.read_text().count("\n") >= 1:
+            break
+        time.sleep(0.02)
+    workers = _children(proc.pid)
+    assert len(workers) >= 2, workers  # the pool's processes (and its resource tracker)
+    proc.send_signal(sig)
+    proc.wait(timeout=30)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and any(Path(f"/proc/{w}").exists() for w in workers):
+        time.sleep(0.1)
+    alive = [w for w in workers if Path(f"/proc/{w}").exists()]
+    for w in alive:  # leave nothing behind whatever the outcome
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(w, signal.SIGKILL)
+    assert not alive, f"workers {alive} outlived their run"
