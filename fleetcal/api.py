@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import numbers
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +23,7 @@ from fleetcal.cells.scenario_loader import load_scenario as _load
 from fleetcal.experiments.runner import (
     RunRequest,
     check_calibrators,
+    prepare,
     run_scenario,
     write_results,
 )
@@ -130,7 +132,10 @@ def run(
         engine,
         address,
     )
-    res = Results(run_scenario(req, progress))
+    prep = prepare(req)
+    for line in prep.warnings:
+        warnings.warn(line, stacklevel=2)
+    res = Results(run_scenario(req, progress, prepared=prep))
     if out is not None:
         res.write(out)
     return res

@@ -156,6 +156,8 @@ def run_command(args: argparse.Namespace) -> int:
     out = checks.output_dir(args.out or Path(sc.output.dir.format(name=sc.name)), "--out")
     from fleetcal.experiments.run_journal import RunJournal, row_key, world_identity
 
+    for line in prep.warnings:
+        errors.print(f"[bold yellow]warning:[/] {line}", highlight=False)
     rows = {e.name: row_key(e) for e in prep.entries}
     journal = RunJournal(out, world_identity(prep.loaded), rows, args.resume, sc.episodes)
     for line in _journal_notes(journal, args.resume):

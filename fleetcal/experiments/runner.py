@@ -14,7 +14,7 @@ import numbers
 import os
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, get_args
 
@@ -212,6 +212,7 @@ class PreparedRun:
     loaded: LoadedScenario
     overrides: dict
     entries: list[CalibratorEntry]
+    warnings: list[str] = field(default_factory=list)  # said before the run starts
 
 
 def prepare(req: RunRequest) -> PreparedRun:
@@ -231,7 +232,20 @@ def prepare(req: RunRequest) -> PreparedRun:
         loaded = with_overrides(loaded, **overrides)
     entries = check_calibrators(loaded, req.calibrators)
     CellSimulation(loaded, 0)  # fail fast on unreachable regions before any worker starts
-    return PreparedRun(source, loaded, overrides, entries)
+    return PreparedRun(source, loaded, overrides, entries, cut_disturbances(loaded))
+
+
+def cut_disturbances(loaded: LoadedScenario) -> list[str]:
+    """One line per disturbance an --iterations override ends before (a file's own
+    `iterations` may not): a quick look is allowed, but the run then lacks what the scenario
+    is about, and says so."""
+    sc = loaded.scenario
+    cut = [(i, d) for i, d in enumerate(sc.disturbances) if d.start >= sc.iterations]
+    return [
+        f"--iterations {sc.iterations} ends before disturbances.{i} ({d.type}) starts at "
+        f"iteration {d.start}: this run does not include it (give at least {d.start + 1})"
+        for i, d in cut
+    ]
 
 
 def _within_bounds(loaded: LoadedScenario, key: str, value: object) -> int:

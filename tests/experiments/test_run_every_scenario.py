@@ -1,11 +1,16 @@
 """Contract test over the scenario registry: every file in scenarios/ loads and runs."""
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from fleetcal.experiments.runner import RunRequest, run_scenario
+import fleetcal
+from fleetcal.experiments.runner import RunRequest, prepare, run_scenario
+
+FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
 
 SCENARIOS = sorted((Path(__file__).resolve().parents[2] / "scenarios").glob("*.yaml"))
 
@@ -42,3 +47,18 @@ def test_scenario_runs_a_few_iterations(path):
             assert trace.shape == (4,)
             assert np.all(np.isfinite(trace))
             assert trace[0] > 0.3  # uncalibrated arms are off by a millimetre or more
+
+
+def test_an_iterations_override_that_ends_before_a_disturbance_says_so(tmp_path):
+    path = next(p for p in SCENARIOS if p.stem == "joint_fault")
+    assert prepare(RunRequest(path, episodes=1, iterations=21)).warnings == []
+    (line,) = prepare(RunRequest(path, episodes=1, iterations=5)).warnings
+    assert "--iterations 5 ends before disturbances.0 (joint_fault) starts at iteration 20" in line
+    with pytest.warns(UserWarning, match="does not include it"):
+        fleetcal.run(path, episodes=1, iterations=2, calibrators=["lm"])
+    proc = subprocess.run(
+        [FLEETCAL, "run", str(path), "--episodes", "1", "--iterations", "2", "--calibrators",
+         "lm", "--no-plots", "--out", str(tmp_path / "o")],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0 and "warning: --iterations 2 ends before" in proc.stderr
