@@ -30,6 +30,14 @@ import psutil
 P99_TARGET_S = 0.100
 
 
+def publishing_span(total_s: float, rate_hz: float) -> tuple[float, float]:
+    """(ticks, span_s) of a robot that publishes at t = 0, 1/rate, ... while t < total_s:
+    ceil(total_s x rate) ticks, each standing for one period (dividing the records by
+    total_s would count one period too many)."""
+    ticks = total_s * rate_hz
+    return ticks, math.ceil(ticks - 1e-9) / rate_hz
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -202,10 +210,7 @@ def run_size(
     c = st["counters"]
     ingested = c.get("records_ingested", 0)
     lat = np.array([x for r in res for x in r["latencies_s"]])
-    # A robot publishes at t = 0, 1/rate, ... while t < warm + duration: ceil(that x rate)
-    # ticks, each standing for one period (dividing by warm + duration counted one too many).
-    ticks = (warm + duration_s) * rate_hz
-    span_s = math.ceil(ticks - 1e-9) / rate_hz
+    ticks, span_s = publishing_span(warm + duration_s, rate_hz)
     late = max(r["ticks_late"] for r in res) / ticks if res else 0.0
     row = {
         "robots": n,

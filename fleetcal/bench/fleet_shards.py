@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fleetcal.bench.fleet import P99_TARGET_S, _stamp
+from fleetcal.bench.fleet import P99_TARGET_S, _stamp, publishing_span
 from fleetcal.bench.fleet_mesh import SITE, Mesh
 
 #: a row losing more than this is past the machine: larger fleets of that shard count are skipped
@@ -139,7 +139,8 @@ def _row(n, shards, routers, rate_hz, total_s, res, final, cpu, window) -> dict:
     published = sum(r["published"] for r in res)
     ingested = sum(st["counters"].get("records_ingested", 0) for st in final)
     lat = np.array([x for r in res for x in r["latencies_s"]])
-    late = max(r["ticks_late"] for r in res) / (total_s * rate_hz) if res else 0.0
+    ticks, span_s = publishing_span(total_s, rate_hz)
+    late = max(r["ticks_late"] for r in res) / ticks if res else 0.0
 
     def role(prefix: str) -> list[float]:
         return [v for k, v in cpu.items() if k.startswith(prefix)]
@@ -149,7 +150,7 @@ def _row(n, shards, routers, rate_hz, total_s, res, final, cpu, window) -> dict:
         "shards": shards,
         "routers": routers,
         "offered_per_s": n * rate_hz,
-        "ingested_per_s": ingested / total_s,
+        "ingested_per_s": ingested / span_s,
         "window_per_s": window,
         "published": published,
         "ingested": ingested,

@@ -65,6 +65,12 @@ def _check_numbers(args: argparse.Namespace) -> None:
         checks.endpoint(args.telemetry, "--telemetry")
     if args.site is not None and args.telemetry is None:
         raise ConfigError(None, "--site", "only means something with --telemetry ENDPOINT")
+    if args.site is not None:
+        from fleetcal.fleet.keys import valid_name
+
+        if not valid_name(args.site):
+            why = f"{args.site!r}: use 1-64 of [A-Za-z0-9_-.], not a reserved key word"
+            raise ConfigError(None, "--site", why + " (telemetry, cmd, coordinator, ...)")
     if args.calibrators is not None and not args.calibrators:
         raise ConfigError(None, "--calibrators", "empty: name at least one calibrator")
 

@@ -42,7 +42,7 @@ CHANNEL_CAPACITY = 65_536
 MAX_BATCH_ITEMS = 20_000
 STATUS_PERIOD_S = 0.5
 WATCHDOG_PERIOD_S = 0.1
-#: robots per status page (zenoh queryable ``?offset=N;limit=M``, HTTP shows the first page)
+#: robots per status page (zenoh queryable ``?offset=N;limit=M``, HTTP ``?offset=N&limit=M``)
 STATUS_PAGE = 500
 FLEET_PERIOD_S = 5.0  # the dashboard's shard table refresh
 FLEET_TIMEOUT_S = 2.0
@@ -168,6 +168,7 @@ class Coordinator:
                 self.health,
                 lambda: self.trends.snapshot,
                 lambda: self._fleet,
+                self._status_query,
             )
             if self._side("http", self.http.start) is False:
                 self.http = None

@@ -132,6 +132,7 @@ class StatusServer:
         get_health: Callable[[], dict] = _health_default,
         get_trends: Callable[[], dict] = dict,
         get_fleet: Callable[[], dict] = dict,
+        get_status_page: Callable[[str], bytes] | None = None,
         *,
         max_connections: int = MAX_CONNECTIONS,
         socket_timeout_s: float = SOCKET_TIMEOUT_S,
@@ -165,10 +166,14 @@ class StatusServer:
                 raise AttributeError(name)
 
             def _answer(self, send_body: bool) -> None:
-                path = urlsplit(self.path).path
+                url = urlsplit(self.path)
+                path = url.path
                 status = 200
                 if path == "/metrics":
                     body, ctype = outer.get_metrics().encode(), METRICS_CONTENT_TYPE
+                elif path == "/status.json" and url.query and get_status_page is not None:
+                    # ?offset=N&limit=M: the zenoh status query's pages (';' there)
+                    body, ctype = get_status_page(url.query.replace("&", ";")), "application/json"
                 elif path == "/status.json":
                     body, ctype = json.dumps(outer.get_status()).encode(), "application/json"
                 elif path == "/trends.json":

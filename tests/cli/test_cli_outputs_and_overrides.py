@@ -208,3 +208,13 @@ def test_a_refused_option_leaves_no_folder_behind(tmp_path):
     _fail("render", "quickstart", "--width", "5", cwd=tmp_path)
     _fail("evaluate", "--suite", str(tmp_path / "nowhere"), cwd=tmp_path)
     assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize("site", ["bad/site", "", "coordinator", "a*b"])
+def test_a_telemetry_site_that_cannot_name_keys_is_refused_before_the_run(tmp_path, site):
+    err = _fail(
+        "run", "quickstart", *SMALL, "--telemetry", "tcp/127.0.0.1:17999", "--site", site,
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert "--site" in err and "1-64 of" in err
+    assert not (tmp_path / "runs").exists()

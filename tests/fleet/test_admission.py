@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import time
+import urllib.request
 
 import pytest
 from pydantic import ValidationError
@@ -12,6 +13,7 @@ from pydantic import ValidationError
 from fleetcal.fleet.codec import Telemetry
 from fleetcal.fleet.config import CoordinatorConfig
 from fleetcal.fleet.core import FleetCore
+from fleetcal.fleet.http_status import StatusServer
 from fleetcal.fleet.store import Journal
 
 
@@ -85,6 +87,21 @@ def test_status_page_is_bounded(tmp_path):
     page = json.loads(c._status_query("offset=1400;limit=500"))
     assert next(iter(page["robots"])) == "r01400" and len(page["robots"]) == 100
     assert len(json.loads(c._status_query("limit=99999"))["robots"]) == STATUS_PAGE
+    # the HTTP status pages the same way (?offset=N&limit=M)
+    server = StatusServer(
+        0, lambda: c._status, lambda: "", get_status_page=c._status_query
+    )  # fmt: skip
+    server.start()
+    try:
+        url = f"http://127.0.0.1:{server.port}/status.json"
+        with urllib.request.urlopen(url + "?offset=1400&limit=500", timeout=5) as r:
+            page = json.loads(r.read())
+        assert next(iter(page["robots"])) == "r01400" and len(page["robots"]) == 100
+        assert page["page"] == {"offset": 1400, "limit": 500}
+        with urllib.request.urlopen(url, timeout=5) as r:
+            assert len(json.loads(r.read())["robots"]) == STATUS_PAGE
+    finally:
+        server.stop()
     c.journal.close()
 
 
