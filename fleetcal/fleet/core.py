@@ -453,9 +453,11 @@ class FleetCore(Admission):
                 "cell": v.cell,
                 "online": v.online,
                 "state": v.state if v.online else "offline",
-                "error_mm": round(v.error_m * 1e3, 4),
-                "seq": v.seq,
-                "last_seen_s": round(now - v.last_seen, 3),
+                # null until a robot restored from the journal speaks again: its last
+                # values were not journaled, and 0 would read as a calibrated robot
+                "error_mm": round(v.error_m * 1e3, 4) if v.heard else None,
+                "seq": v.seq if v.heard else None,
+                "last_seen_s": round(now - v.last_seen, 3) if v.heard else None,
                 "slot": r in calibrating,
                 "pending": sched.requests[r].reason if r in sched.requests else None,
                 "calibrations": info.calibrations if info else 0,

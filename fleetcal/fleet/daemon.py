@@ -115,7 +115,10 @@ class Coordinator:
         self.metrics = CoordinatorMetrics(
             self._metric_counters,
             lambda: self._gauges,
-            lambda: ((r, v.cell, v.error_m, v.online) for r, v in self.core.views.items()),
+            lambda: (
+                (r, v.cell, v.error_m if v.heard else None, v.online)
+                for r, v in self.core.views.items()
+            ),
             limit_m=cfg.triggers.limit_mm * 1e-3,
         )
         self.core.on_decision_latency = self.metrics.observe_latency

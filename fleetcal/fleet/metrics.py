@@ -133,7 +133,7 @@ class _CoreCollector(Collector):
         self,
         counters: Callable[[], Mapping[str, float]],
         gauges: Callable[[], Mapping[str, float]],
-        robots: Callable[[], Iterable[tuple[str, str, float, bool]]],
+        robots: Callable[[], Iterable[tuple[str, str, float | None, bool]]],
         limit_m: float,
         max_robot_series: int,
     ) -> None:
@@ -181,7 +181,8 @@ class _CoreCollector(Collector):
         for robot, cell, error_m, is_online in self._robots():
             n += 1
             if n <= self.max_robot_series:
-                err.add_metric([cell, robot], error_m)
+                if error_m is not None:  # None: not heard since a restart, no value to export
+                    err.add_metric([cell, robot], error_m)
                 online.add_metric([cell, robot], float(is_online))
         yield err
         yield online
@@ -199,7 +200,7 @@ class CoordinatorMetrics:
         self,
         counters: Callable[[], Mapping[str, float]],
         gauges: Callable[[], Mapping[str, float]],
-        robots: Callable[[], Iterable[tuple[str, str, float, bool]]],
+        robots: Callable[[], Iterable[tuple[str, str, float | None, bool]]],
         limit_m: float,
         max_robot_series: int = MAX_ROBOT_SERIES,
     ) -> None:

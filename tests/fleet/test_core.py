@@ -93,6 +93,27 @@ def test_restart_restores_same_state(tmp_path):
     assert len(ids) == len(set(ids)) == 2
 
 
+def test_a_restored_robot_reports_no_value_it_has_not_sent_since(tmp_path):
+    """Telemetry is not journaled: after a restart a robot's error, seq and last record are
+    unknown (null) until it speaks, not 0, which read as a calibrated robot and cleared the
+    error gauge behind an over-the-limit alert."""
+    db = str(tmp_path / "j.db")
+    cfg = CoordinatorConfig(db=db)
+    core = FleetCore(cfg, Journal(db))
+    core.ingest(rec("r1", 0, 2.1e-3), 0.0)
+    core.tick(0.0)
+    assert core.status(0.0)["robots"]["r1"]["error_mm"] == 2.1
+    core.journal.close()
+
+    core2 = FleetCore(cfg, Journal(db))
+    core2.restore(30.0)
+    row = core2.status(31.0)["robots"]["r1"]
+    assert (row["error_mm"], row["seq"], row["last_seen_s"]) == (None, None, None)
+    core2.ingest(rec("r1", 7, 1.5e-3), 32.0)
+    row = core2.status(32.5)["robots"]["r1"]
+    assert (row["error_mm"], row["seq"], row["last_seen_s"]) == (1.5, 7, 0.5)
+
+
 def _core(tmp_path, **cfg) -> FleetCore:
     c = CoordinatorConfig(db=str(tmp_path / "j.db"), **cfg)
     return FleetCore(c, Journal(c.db))

@@ -21,6 +21,11 @@ ROOT = Path(__file__).resolve().parents[2]
 FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
 
 
+#: past the cell's thermal ramp at iteration 25: a shorter run warns that it lacks it
+ITERATIONS = 26
+RECORDS = 4 * 3 * ITERATIONS  # 4 arms x 3 calibrators
+
+
 def _readme_command(prefix: str) -> list[str]:
     """The README line that starts with ``prefix``, split as a shell would (comment dropped)."""
     for line in (ROOT / "README.md").read_text().splitlines():
@@ -69,7 +74,7 @@ def test_readme_coordinator_pair_ingests(tmp_path):
                 "--episodes",
                 "1",
                 "--iterations",
-                "15",
+                str(ITERATIONS),
                 "--no-plots",
                 "--out",
                 str(tmp_path / "run"),
@@ -84,15 +89,15 @@ def test_readme_coordinator_pair_ingests(tmp_path):
         assert "warning" not in out, out[-3000:]
         st = wait_for(
             lambda: (
-                (s := _status(http_port))["counters"].get("records_ingested", 0) >= 4 * 45 and s
+                (s := _status(http_port))["counters"].get("records_ingested", 0) >= RECORDS and s
             ),
             10.0,
             what="every record ingested",
         )
         print(f"run with telemetry: {time.monotonic() - t0:.1f} s; counters {st['counters']}")
         c = st["counters"]
-        # 4 arms x 3 calibrators x 15 iterations, all from one cell's four robots
-        assert c["records_ingested"] == 4 * 3 * 15
+        # 4 arms x 3 calibrators x ITERATIONS, all from one cell's four robots
+        assert c["records_ingested"] == 4 * 3 * ITERATIONS
         assert c.get("rejected_identity", 0) == 0
         assert not [k for k in c if k.startswith("rejected_")], c
         assert c.get("decisions_issue", 0) >= 1  # recalibration commands were sent ...
@@ -104,7 +109,7 @@ def test_readme_coordinator_pair_ingests(tmp_path):
             "multi-robot-cell.ur5_b",
         ]
         assert {r["cell"] for r in st["robots"].values()} == {"multi-robot-cell"}
-        assert all(r["seq"] == 3 * 15 - 1 for r in st["robots"].values())
+        assert all(r["seq"] == 3 * ITERATIONS - 1 for r in st["robots"].values())
     finally:
         coord.terminate()
         coord.wait(20)

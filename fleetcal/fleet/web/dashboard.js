@@ -131,8 +131,9 @@ function render(st) {
   fill(
     $("#robots tbody"),
     shown.map(([id, v]) => {
-      const frac = Math.min(v.error_mm / limitMm, 1.5);
-      const isOver = v.error_mm > limitMm;
+      const known = v.error_mm != null; // null: not heard since the coordinator restarted
+      const frac = known ? Math.min(v.error_mm / limitMm, 1.5) : 0;
+      const isOver = known && v.error_mm > limitMm;
       const bar = el("span", { class: "bar" + (isOver ? " over" : "") }, el("i"));
       bar.firstChild.style.width = `${Math.min(frac / 1.5, 1) * 100}%`;
       const w = waitingFor[id];
@@ -142,9 +143,11 @@ function render(st) {
         el("td", {}, v.cell),
         el("td", {}, id),
         el("td", {}, el("span", { class: `chip ${v.state}` }, v.state)),
-        el("td", { class: "err" }, bar, `${v.error_mm.toFixed(3)} / ${limitMm} mm`),
-        el("td", {}, sparkline(series(id, now, v.error_mm, v.online), limitMm)),
-        el("td", { title: clock(now - v.last_seen_s) }, ago(v.last_seen_s)),
+        el("td", { class: "err" }, bar, known ? `${v.error_mm.toFixed(3)} / ${limitMm} mm` : "unknown"),
+        el("td", {}, sparkline(series(id, now, v.error_mm, v.online && known), limitMm)),
+        v.last_seen_s == null
+          ? el("td", { title: "no record since the coordinator restarted" }, "not since restart")
+          : el("td", { title: clock(now - v.last_seen_s) }, ago(v.last_seen_s)),
         el("td", {}, v.calibrations),
         el("td", {}, w ? `${w.trigger}: ${BLOCKED[w.blocked_by] || w.blocked_by}` : ""),
       );
