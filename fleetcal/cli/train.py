@@ -18,7 +18,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     t.add_argument("--resume", type=Path, help="an rsl-rl model_*.pt to continue from")
     t.add_argument("--seed", type=int, help="training seed (default: the config's, else 0)")
-    t.add_argument("--max-wall-s", type=float, help="stop after this wall time (then export)")
+    t.add_argument(
+        "--max-wall-s",
+        type=float,
+        help="stop after this wall time, then export (checked between the warm-start phases "
+        "and PPO chunks: a phase begun runs to its end)",
+    )
     t.add_argument(
         "--reward",
         choices=["multi_objective", "sparse", "time_weighted"],

@@ -367,6 +367,15 @@ def train(
 
     runner.alg.update = timed_update  # type: ignore[method-assign]
     result = TrainResult(out_path, log_path, 0.0, iterations)
+    max_wall = float(tr.get("max_wall_s", float("inf")))
+
+    def spent(phase: str) -> bool:
+        """The wall budget is checked between phases (one begun runs to its end)."""
+        if time.perf_counter() - t_start <= max_wall:
+            return False
+        log(f"wall-clock budget of {max_wall:.0f} s reached before {phase}: skipped")
+        return True
+
     if resume:
         resume_from(runner, Path(resume))
         log(f"resumed from {resume} at iteration {runner.current_learning_iteration}")
@@ -374,12 +383,13 @@ def train(
         obs, result.baseline_return = baseline_rollout(env, int(tr.get("baseline_steps", 40)))
         freeze_normaliser(runner.alg.actor, *fixed_normaliser(obs))
         log(
-            f"baseline (default EKF, zero action): {len(obs)} samples, mean episode return "
+            f"baseline ({tr.get('estimator', 'ekf')} with its default forget, zero action): "
+            f"{len(obs)} samples, mean episode return "
             f"{result.baseline_return:.3f}"
         )
-        if tr.get("imitation") is not None:
+        if tr.get("imitation") is not None and not spent("the imitation warm start"):
             result.imitation = warm_start(runner, cfg, seed, log)
-        if tr.get("branching") is not None:
+        if tr.get("branching") is not None and not spent("the branching refit"):
             result.branching = branch_refit(runner, cfg, seed, log, log_path)
     if tr.get("explore"):
         explore_only(runner, list(tr["explore"]))
@@ -391,7 +401,6 @@ def train(
     samples_per_it = int(cfg["runner"]["num_steps_per_env"]) * env.num_envs
     t_collect0, steps0 = time.perf_counter(), env.agent_steps
     done_its = 0
-    max_wall = float(tr.get("max_wall_s", float("inf")))
     while done_its < iterations:
         if time.perf_counter() - t_start > max_wall:
             log(f"wall-clock budget of {max_wall:.0f} s reached after {done_its} iterations")

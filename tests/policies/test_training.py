@@ -89,3 +89,17 @@ def test_explore_only_moves_the_named_knob_and_keeps_the_rest_at_zero(tmp_path: 
 def test_unknown_knob_is_a_config_error() -> None:
     with pytest.raises(ValueError, match=r"training\.explore: unknown knob"):
         check_train_config(tiny(explore=["forgett"]))
+
+
+def test_a_spent_wall_budget_skips_the_warm_start_and_exports(tmp_path):
+    """--max-wall-s is checked between phases too: a budget the baseline rollout already
+    used up skips the imitation warm start instead of running it to its end."""
+    cfg = tiny(
+        max_wall_s=1e-3,
+        imitation={"steps": 25, "horizon": 5, "epochs": 3, "forgets": [0.0, 0.15, 0.3]},
+    )
+    lines: list[str] = []
+    res = train(cfg, iterations=5, log_dir=tmp_path / "run", log=lines.append)
+    assert any("reached before the imitation warm start: skipped" in s for s in lines), lines
+    assert not any(s.startswith("imitation:") for s in lines)
+    assert res.imitation == {} and res.checkpoint.is_file()
