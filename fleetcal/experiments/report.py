@@ -213,17 +213,34 @@ def comparison_table(docs: list[tuple[str, dict]]) -> Table:
             cells.setdefault((g.calibrator, g.robot), {})[label] = _ms(g.final)
     for (cal, model), row in cells.items():
         t.add_row(cal, model, *[row.get(label, "-") for label, _ in docs])
+    shapes = {label: _shape(doc) for label, doc in docs}
+    if len(set(shapes.values())) > 1:  # each column is its own run's last iteration
+        t.caption = "the runs differ: " + ", ".join(
+            f"{label} {it} iterations x {ep} episodes" for label, (it, ep) in shapes.items()
+        )
     return t
+
+
+def _shape(doc: dict) -> tuple[int, int]:
+    """(iterations, episodes) of a run: what its final E_rms is over."""
+    episodes = {ep["episode"] for ep in doc["episodes"]}
+    return int(doc["scenario"]["iterations"]), len(episodes)
 
 
 def load_results(run_dir: Path) -> dict:
     path = run_dir / "results.json" if run_dir.is_dir() else run_dir
+    if path.is_dir():
+        raise ConfigError(path, "", "is a folder, not a results file")
     if not path.is_file():
         raise ConfigError(path, "", "no results.json here (run `fleetcal run` first)")
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise ConfigError(path, "", f"not valid JSON: {exc.msg}", exc.lineno) from None
+    except UnicodeDecodeError:
+        raise ConfigError(path, "", "not a results file (not UTF-8 text)") from None
+    except OSError as exc:
+        raise ConfigError(path, "", f"cannot read it: {exc.strerror or exc}") from None
     if not isinstance(doc, dict) or not str(doc.get("schema", "")).startswith("fleetcal.results/"):
         raise ConfigError(path, "schema", "not a fleetcal results file")
     check_results(doc, path)

@@ -147,6 +147,13 @@ def _results(tmp_path: Path) -> Path:
             lambda d: d["episodes"][0]["robots"][0]["trace_mm"].__setitem__(1, None),
             "episodes.0.robots.0.trace_mm",
         ),
+        (lambda d: d["episodes"].pop(), "episodes"),  # ekf over one seed, lm over two
+        (lambda d: d["episodes"][0].update(robots=[]), "episodes.0.robots"),
+        (lambda d: d["episodes"][0]["robots"][0].pop("crb_mm"), "episodes.0.robots.0.crb_mm"),
+        (
+            lambda d: d["episodes"][0]["robots"][0].update(iso_ap_mm="x"),
+            "episodes.0.robots.0.iso_ap_mm",
+        ),
     ],
 )
 def test_report_refuses_an_edited_results_file(tmp_path, edit, field):
@@ -157,6 +164,14 @@ def test_report_refuses_an_edited_results_file(tmp_path, edit, field):
     with pytest.raises(ConfigError) as e:
         load_results(path)
     assert e.value.field == field
+
+
+def test_report_names_a_file_that_is_no_text_or_a_folder(tmp_path):
+    (tmp_path / "x.png").write_bytes(b"\x89PNG\r\n\xff\xfe")
+    err = _fail("report", "x.png", cwd=tmp_path)
+    assert "x.png" in err and "not UTF-8" in err
+    (tmp_path / "rd" / "results.json").mkdir(parents=True)
+    assert "is a folder, not a results file" in _fail("report", "rd", cwd=tmp_path)
 
 
 def test_a_foreign_line_in_the_suite_records(tmp_path):
@@ -218,3 +233,18 @@ def test_a_telemetry_site_that_cannot_name_keys_is_refused_before_the_run(tmp_pa
     )  # fmt: skip
     assert "--site" in err and "1-64 of" in err
     assert not (tmp_path / "runs").exists()
+
+
+def test_a_comparison_of_runs_of_other_lengths_says_so(tmp_path):
+    from rich.console import Console
+
+    from fleetcal.experiments.report import comparison_table
+
+    short = api.run("quickstart", episodes=2, iterations=2, calibrators=["lm"]).doc
+    longer = api.run("quickstart", episodes=1, iterations=3, calibrators=["lm"]).doc
+    console = Console(width=200, record=True)
+    console.print(comparison_table([("a", short), ("b", short)]))
+    assert "the runs differ" not in console.export_text()
+    console.print(comparison_table([("a", short), ("b", longer)]))
+    text = " ".join(console.export_text().split())
+    assert "the runs differ: a 2 iterations x 2 episodes, b 3 iterations x 1 episodes" in text
