@@ -19,6 +19,8 @@ SCENARIO_SCHEMA_DOC = "docs/scenarios.md"
 
 def _explain(err: dict, schema_doc: str = SCENARIO_SCHEMA_DOC) -> str:
     kind = err.get("type", "")
+    if kind == "extra_forbidden" and "instead_of" in err:
+        return f"unknown key, and the required field '{err['instead_of']}' is missing: misspelt?"
     if kind == "extra_forbidden":
         return f"unknown key (check the spelling; see {schema_doc} for the schema)"
     if kind == "missing":
@@ -68,4 +70,16 @@ def config_error_from(
     exc: ValidationError, doc: YamlDocument, prefix: str, schema_doc: str = SCENARIO_SCHEMA_DOC
 ) -> ConfigError:
     """The first error as a ConfigError naming the file, line and field."""
-    return doc.error(*field_and_message(exc.errors()[0], prefix, schema_doc))
+    return doc.error(*field_and_message(first_error(exc.errors()), prefix, schema_doc))
+
+
+def first_error(errors: list) -> dict:
+    """The error to report: pydantic lists a missing field before an unknown key beside it,
+    but `nam: x` is the user's misspelling of `name`, and only the unknown key has a line."""
+    first = errors[0]
+    if first.get("type") == "missing":
+        parent = tuple(first["loc"][:-1])
+        for e in errors:
+            if e.get("type") == "extra_forbidden" and tuple(e["loc"][:-1]) == parent:
+                return {**e, "instead_of": first["loc"][-1]}
+    return first

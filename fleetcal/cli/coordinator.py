@@ -26,7 +26,7 @@ def _run_coordinator(args: argparse.Namespace) -> int:
 
     from fleetcal.cells.errors import ConfigError
     from fleetcal.cells.option_values import endpoint
-    from fleetcal.cells.validation import field_and_message
+    from fleetcal.cells.validation import field_and_message, first_error
     from fleetcal.cells.yaml_source import load_yaml
     from fleetcal.fleet.config import ConfigShapeError, CoordinatorConfig
     from fleetcal.fleet.daemon import serve
@@ -49,7 +49,7 @@ def _run_coordinator(args: argparse.Namespace) -> int:
             http_port=args.http_port,
         )
     except ValidationError as exc:  # one line naming the field, exit 2 (bad input)
-        field, why = field_and_message(exc.errors()[0], schema_doc="docs/fleet.md")
+        field, why = field_and_message(first_error(exc.errors()), schema_doc="docs/fleet.md")
         flag = _FLAGS.get(field.split(".")[0])
         if flag is not None and getattr(args, flag[2:].replace("-", "_"), None) is not None:
             raise ConfigError(None, flag, why) from None  # the value came from the command line
