@@ -1,9 +1,11 @@
-"""Counts are whole numbers and switches are booleans, whatever pydantic's lax mode takes.
+"""Numbers are numbers, counts are whole numbers and switches are booleans, whatever
+pydantic's lax mode takes.
 
 Why: lax validation reads `episodes: true` as 1 episode, `episodes: "2"` and `episodes: 2.0`
-as 2, and a `true` length as 1.0 m: typos a user should hear about, not a run that means
-something else. Floats still take numeric strings, because PyYAML reads `1.5e5` (no dot) as
-a string and robot files written that way are common."""
+as 2, `radial_um: "5"` as 5, `hayati: "false"` as False and a `true` length as 1.0 m: typos
+(or a quoted value) a user should hear about, not a run that means something else. Files
+load with yaml_source.NumbersLoader, which reads `1.5e5` as a float (PyYAML alone left it a
+string), so a number written the common way is still a number."""
 
 from __future__ import annotations
 
@@ -39,27 +41,39 @@ def _items(annotation: Any) -> set[type]:
     return out
 
 
-def _bent(value: Any, kinds: set[type]) -> str | None:
+def _is_switch(annotation: Any) -> bool:
+    """bool, or bool | None: nothing else (a mapping or a list) is allowed in its place."""
+    members = _members(annotation)
+    return bool(members) and all(m in (bool, type(None)) for m in members)
+
+
+def _bent(value: Any, kinds: set[type], switch: bool = False) -> str | None:
     """What a lax reading would bend value into, or None when it is a plain value of kinds."""
+    if value is None or str in kinds:
+        return None  # None is the field's own business; a union with text takes text
+    if switch:  # "false" and 1 are not booleans
+        return None if isinstance(value, bool) else "a boolean (true or false)"
     if bool in kinds or not kinds & {int, float}:
         return None
     whole = int in kinds and float not in kinds
-    plain_int = isinstance(value, numbers.Integral) and not isinstance(value, bool)
-    if isinstance(value, bool) or (whole and not plain_int):
+    if isinstance(value, bool | str):
         return "an integer" if whole else "a number"
+    if whole and not isinstance(value, numbers.Integral):
+        return "an integer"
     return None
 
 
 def refuse_lax_numbers(model: type[BaseModel], data: Any) -> Any:
-    """A `mode="before"` check: a bool where a number is expected (also as a list's or a
-    tuple's item), or a string or a float where a whole number is, raises naming the key."""
+    """A `mode="before"` check: a bool or a string where a number is expected (also as a
+    list's or a tuple's item), a float where a whole number is, or anything but true or
+    false for a switch, raises naming the key."""
     if not isinstance(data, dict):
         return data
     for key, value in data.items():
         field = model.model_fields.get(key) if isinstance(key, str) else None
         if field is None:
             continue
-        want = _bent(value, _kinds(field.annotation))
+        want = _bent(value, _kinds(field.annotation), _is_switch(field.annotation))
         if want is None and isinstance(value, list | tuple):
             item_kinds = _items(field.annotation)
             want = next((w for w in (_bent(v, item_kinds) for v in value) if w), None)

@@ -8,7 +8,6 @@ import os
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -18,6 +17,7 @@ from pydantic import (
 )
 
 from fleetcal.cells.plain_numbers import refuse_lax_numbers
+from fleetcal.cells.yaml_source import load_text
 from fleetcal.fleet.detector import ChartLimits, TriggerConfig, fleet_arl0
 from fleetcal.fleet.keys import check_name, shard_prefix
 from fleetcal.fleet.scheduler import SchedulerConfig
@@ -301,7 +301,7 @@ class CoordinatorConfig(_Strict):
         data: Any = {}
         if path is not None:
             text = Path(path).read_text()
-            data = json.loads(text) if str(path).endswith(".json") else yaml.safe_load(text)
+            data = json.loads(text) if str(path).endswith(".json") else load_text(text)
             data = {} if data is None else data
             if not isinstance(data, dict):
                 raise ConfigShapeError(

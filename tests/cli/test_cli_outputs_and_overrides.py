@@ -117,6 +117,10 @@ def test_int_lists_refuse_empty_entries():
         ("episodes: 2.0", "episodes"),
         ("output: {dir: 'runs/{nme}'}", "output.dir"),
         ("output: {dir: 'runs/{'}", "output.dir"),
+        ("iteration_period_s: '60'", "iteration_period_s"),  # a quoted number
+        ("hayati: 'false'", "hayati"),  # a quoted switch: lax mode read it as False
+        ("hayati: 1", "hayati"),
+        ("effects: {wear: {enabled: 'yes'}}", "effects.wear.enabled"),
     ],
 )
 def test_scenario_values_that_lax_parsing_would_bend(tmp_path, line, field):
@@ -125,6 +129,17 @@ def test_scenario_values_that_lax_parsing_would_bend(tmp_path, line, field):
     with pytest.raises(ConfigError) as e:
         load_scenario(path)
     assert e.value.field == field
+
+
+def test_numbers_written_the_common_way_are_numbers(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(
+        "name: s\niteration_period_s: 6e1\ncell:\n  robots: [{id: r0, model: ur5}]\n"
+        "  tracker: {radial_um: 5e0, transverse_um: 1.0e+1}\n"
+    )
+    sc = load_scenario(path).scenario
+    assert sc.iteration_period_s == 60.0 and sc.cell.tracker.radial_um == 5.0
+    assert sc.cell.tracker.transverse_um == 10.0
 
 
 def _results(tmp_path: Path) -> Path:
