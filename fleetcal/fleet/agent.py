@@ -225,8 +225,10 @@ class RobotTelemetryAgent:
 
     def _warn_if_unconnected(self) -> None:
         """One warning when this agent's session reached no peer or router at all: its records
-        go nowhere, yet nothing fails (a refused handshake looks like an absent listener)."""
-        if self.transport.peers():
+        go nowhere, yet nothing fails (a refused handshake looks like an absent listener). A
+        session that did reach the coordinator, which has since gone away, is not that case:
+        its outage is counted (presence.outages) and its commands are re-sent on return."""
+        if self.transport.peers() or self.presence.online or self.presence.outages:
             return
         self.counters["no_route_warnings"] = 1
         log.warning(

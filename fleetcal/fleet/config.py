@@ -16,6 +16,8 @@ from pydantic import (
     model_validator,
 )
 
+from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.option_values import endpoint
 from fleetcal.cells.plain_numbers import refuse_lax_numbers
 from fleetcal.cells.yaml_source import load_text
 from fleetcal.fleet.detector import ChartLimits, TriggerConfig, fleet_arl0
@@ -246,6 +248,18 @@ class CoordinatorConfig(_Strict):
     def authenticated(self) -> bool:
         """Connecting sessions must prove who they are (usrpwd dictionary or mutual TLS)."""
         return bool(self.auth.dictionary_file) or bool(self.tls and self.tls.enable_mtls)
+
+    @field_validator("listen", "connect")
+    @classmethod
+    def _endpoints(cls, v: list[str]) -> list[str]:
+        """Each a zenoh locator, checked here: zenoh's own error names its Rust source file
+        and reads like a port in use."""
+        for text in v:
+            try:
+                endpoint(str(text), "")
+            except ConfigError as exc:
+                raise ValueError(exc.message) from None
+        return v
 
     @model_validator(mode="after")
     def _unauthenticated_is_loopback_only(self) -> CoordinatorConfig:

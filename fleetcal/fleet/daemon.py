@@ -8,9 +8,11 @@ and close the session. Logs are JSON lines on stderr.
 
 from __future__ import annotations
 
+import contextlib
 import faulthandler
 import json
 import logging
+import os
 import queue
 import signal
 import sys
@@ -32,7 +34,7 @@ from fleetcal.fleet.http_status import StatusServer
 from fleetcal.fleet.metrics import CoordinatorMetrics
 from fleetcal.fleet.rejections import ReportLimiter, clip
 from fleetcal.fleet.shard_status import gather, shard_summary
-from fleetcal.fleet.store import Journal
+from fleetcal.fleet.store import Journal, lock_path
 from fleetcal.fleet.transport import Transport, make_config
 from fleetcal.fleet.trends import Trends
 from fleetcal.fleet.waits import waiting
@@ -483,6 +485,7 @@ class Coordinator:
 
 def serve(cfg: CoordinatorConfig) -> int:
     """Run until SIGINT or SIGTERM; return the process exit code."""
+    fresh = not os.path.exists(cfg.db)
     coord = Coordinator(cfg)
     faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID` dumps every thread's stack
 
@@ -492,7 +495,17 @@ def serve(cfg: CoordinatorConfig) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    coord.start()
+    try:
+        coord.start()
+    except BaseException:  # a listen endpoint taken, say: leave no journal this start made
+        if coord.transport is not None:
+            coord.transport.close()
+        coord.journal.close()
+        if fresh:
+            for path in (cfg.db, cfg.db + "-wal", cfg.db + "-shm", lock_path(cfg.db)):
+                with contextlib.suppress(OSError):
+                    os.unlink(path)
+        raise
     try:
         coord.run()
     finally:

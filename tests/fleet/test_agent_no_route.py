@@ -51,6 +51,21 @@ def test_a_wrong_password_is_reported_once(tmp_path, coordinator, caplog, monkey
             assert "wrong user/password" in lines[0]
 
 
+def test_a_coordinator_that_dies_after_the_session_reached_it_is_no_wrong_password(
+    coordinator, caplog, monkeypatch
+):
+    c = coordinator({"site": "gone"})
+    monkeypatch.setattr(agent_module, "NO_ROUTE_WARN_S", 1.5)
+    caplog.set_level(logging.WARNING, logger="fleetcal.fleet.agent")
+    with RobotTelemetryAgent(c.endpoint, "gone", "c1", ["r1"]) as agent:
+        _publish_for(agent, 0.7)
+        assert agent.coordinator_online
+        c.kill()  # SIGKILL, before the agent's route check
+        _publish_for(agent, 1.5)
+        assert not agent.coordinator_online and agent.coordinator_outages == 1
+    assert not [r.getMessage() for r in caplog.records if "no session reached" in r.getMessage()]
+
+
 def test_status_json_into_a_closed_pipe_exits_quietly(coordinator):
     """``| head -1`` and the like: the reader is gone before the table is written."""
     c = coordinator({"site": "pipe"})

@@ -189,3 +189,25 @@ def test_whole_number_fields_take_integers_only(bad):
 def test_whole_numbers_still_fill_float_fields():
     cfg = CoordinatorConfig(stale_after_s=2, triggers={"limit_mm": 1}, workspaces={})
     assert cfg.stale_after_s == 2.0 and cfg.triggers.limit_mm == 1.0
+
+
+@pytest.mark.parametrize("bad", ["tpc/127.0.0.1:17521", "tcp/127.0.0.1", "tcp/127.0.0.1:0"])
+def test_an_endpoint_that_is_no_locator_is_named_in_the_config(tmp_path, bad):
+    line = _coordinator_fails(tmp_path, yaml.safe_dump({"listen": [bad]}))
+    assert line.startswith("error: c.yaml: field 'listen'") and "is not a zenoh endpoint" in line
+    with pytest.raises(ValidationError, match="is not a zenoh endpoint"):
+        CoordinatorConfig(connect=[bad])
+
+
+def test_a_start_that_cannot_listen_leaves_no_journal_behind(tmp_path):
+    port = free_port()
+    with socket.socket() as holder:  # the port is taken, as by another coordinator
+        holder.bind(("127.0.0.1", port))
+        holder.listen()
+        argv = ["coordinator", "--listen", f"tcp/127.0.0.1:{port}", "--db", "c.db"]
+        proc = subprocess.run(
+            [sys.executable, "-m", "fleetcal.cli.coordinator", *argv, "--http-port", "0"],
+            capture_output=True, text=True, timeout=60, cwd=tmp_path,
+        )  # fmt: skip
+    assert proc.returncode == 2 and "address already in use" in proc.stderr, proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # no c.db, -wal, -shm or .lock
