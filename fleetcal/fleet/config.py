@@ -50,6 +50,8 @@ def readable_file(path: str | None) -> str | None:
         raise ValueError("file not found")
     if p.is_dir():
         raise ValueError("is a directory, not a file")
+    if not p.is_file():  # /dev/null, a FIFO: zenoh would read nothing (or block)
+        raise ValueError("is not a regular file")
     if not os.access(p, os.R_OK):
         raise ValueError("file not readable (permissions)")
     return path
@@ -248,6 +250,13 @@ class CoordinatorConfig(_Strict):
     def authenticated(self) -> bool:
         """Connecting sessions must prove who they are (usrpwd dictionary or mutual TLS)."""
         return bool(self.auth.dictionary_file) or bool(self.tls and self.tls.enable_mtls)
+
+    @field_validator("db")
+    @classmethod
+    def _db_path(cls, v: str) -> str:
+        if not v.strip():
+            raise ValueError("empty: expected the journal's file path (fleetcal-coordinator.db)")
+        return v
 
     @field_validator("listen", "connect")
     @classmethod

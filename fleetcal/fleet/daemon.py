@@ -268,6 +268,10 @@ class Coordinator:
             names = sorted({k for k, _ in pairs if [x for x, _ in pairs].count(k) > 1})
             why = f"repeated parameter(s) {', '.join(names)}: one order names one robot once"
             return json.dumps({"ok": False, "error": clip(why)}).encode()
+        unknown = sorted(set(kv) - {"action", "robot"})
+        if unknown:  # a typo'd or invented parameter: the order may not mean what was sent
+            why = f"unknown parameter(s) {', '.join(unknown)}: an order takes action and robot"
+            return json.dumps({"ok": False, "error": clip(why)}).encode()
         action, robot = kv.get("action"), kv.get("robot")
         if action not in ("abort", "resume") or not keys.valid_name(robot):
             return json.dumps({"ok": False, "error": "need action=abort|resume;robot=ID"}).encode()

@@ -166,6 +166,8 @@ def test_credential_files_are_checked_in_the_config(tmp_path):
     assert line == f"error: c.yaml: field 'auth.dictionary_file' file not found (got '{missing}')"
     line = _coordinator_fails(tmp_path, f"auth: {{dictionary_file: {tmp_path}}}\n")
     assert "field 'auth.dictionary_file' is a directory, not a file" in line
+    line = _coordinator_fails(tmp_path, "auth: {dictionary_file: /dev/null}\n")
+    assert "field 'auth.dictionary_file' is not a regular file" in line
     line = _coordinator_fails(
         tmp_path, f"tls: {{enable_mtls: true, root_ca_certificate: {missing}}}\n"
     )
@@ -211,3 +213,8 @@ def test_a_start_that_cannot_listen_leaves_no_journal_behind(tmp_path):
         )  # fmt: skip
     assert proc.returncode == 2 and "address already in use" in proc.stderr, proc.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == []  # no c.db, -wal, -shm or .lock
+
+
+def test_an_empty_journal_path_is_refused():
+    with pytest.raises(ValidationError, match="journal's file path"):
+        CoordinatorConfig(db="")

@@ -53,6 +53,14 @@ def test_an_order_naming_a_parameter_twice_is_refused(coord):
     assert json.loads(coord._control("action=abort;robot=r2"))["ok"] is True
 
 
+def test_an_order_with_an_unknown_parameter_is_refused(coord):
+    coord.core.ingest(rec("r1"), 0.0)
+    for params in ("action=abort;robot=r1;extra=1", "action=abort;robott=r1;robot=r1"):
+        out = json.loads(coord._control(params))
+        assert out["ok"] is False and "unknown parameter(s)" in out["error"], out
+    assert coord._q.empty()
+
+
 def _fifo(n: int) -> Callable[[], tuple[str, bytes] | None]:
     """A zenoh-like poll holding ``n`` samples (``n`` < 0: a flood that never empties)."""
     left = [n]
