@@ -143,6 +143,9 @@ def _check_robots(robots: list[str]) -> list[str]:
         raise ConfigError(
             None, "--robots", f"unknown robot(s) {bad}; built-in robots: {list(BUILTIN_ROBOTS)}"
         )
+    twice = sorted({r for r in robots if robots.count(r) > 1})
+    if twice:
+        raise ConfigError(None, "--robots", f"names {twice} more than once: list each once")
     return robots
 
 

@@ -452,8 +452,12 @@ def train(
         result.history.append(row)
         log(
             f"ppo {done_its}/{iterations} (iteration {runner.current_learning_iteration}): "
-            f"return {ret:.3f}, final "
-            f"E_rms {e_fin:.3f} mm, {len(fin)} episodes, collect "
+            + (
+                f"return {ret:.3f}, final E_rms {e_fin:.3f} mm, {len(fin)} episodes, "
+                if fin
+                else "no episode ended in these iterations (episodes are longer), "
+            )
+            + "collect "
             f"{row['collect_samples_per_s']:.0f} samples/s, update "
             f"{row['update_samples_per_s']:.0f} samples/s, lr {row['learning_rate']:.1e}"
         )

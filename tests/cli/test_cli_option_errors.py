@@ -72,6 +72,8 @@ def test_non_numeric_robot_list():
 def test_unknown_bench_core_robot():
     err = _fail("bench", "core", "--robots", "ur5,ur6")
     assert "--robots" in err and "ur6" in err and "irb120" in err
+    err = _fail("bench", "core", "--robots", "ur5,ur5")
+    assert "--robots" in err and "more than once" in err
 
 
 def test_missing_checkpoint():
