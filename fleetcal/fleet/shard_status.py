@@ -78,8 +78,11 @@ def fleet_table(rows: list[dict[str, Any]], now: float | None = None) -> str:
         ]
         for r in rows
     ]
+    shards = len({str(r.get("prefix")) for r in rows})
+    label = f"total ({shards} shard{'' if shards == 1 else 's'}"
+    label += f", {len(rows)} coordinators)" if shards != len(rows) else ")"
     tot = [
-        f"total ({len(rows)} shard{'' if len(rows) == 1 else 's'})",
+        label,
         *(str(sum(int(r[c]) for r in rows)) for c in COLUMNS[1:6]),
         "",
     ]
@@ -90,7 +93,10 @@ def fleet_table(rows: list[dict[str, Any]], now: float | None = None) -> str:
     ]
     dup = [p for p, n in Counter(str(r.get("prefix")) for r in rows).items() if n > 1]
     if dup:
-        text.append(f"warning: shard(s) {', '.join(dup)} answered by more than one coordinator")
+        text.append(
+            f"warning: shard(s) {', '.join(dup)} answered by more than one coordinator (the "
+            "total counts each coordinator's robots)"
+        )
     return "\n".join(text)
 
 

@@ -63,3 +63,4 @@ def test_table_lines_totals_and_duplicates():
     assert "warning" not in "\n".join(text)
     dup = fleet_table([*rows, _summary("plant/g1", "c", 6, 6)], now=100.0)
     assert dup.splitlines()[-1].startswith("warning: shard(s) plant/g1 answered by more than one")
+    assert "total (2 shards, 3 coordinators)" in dup  # two shards, whatever answers them
