@@ -189,6 +189,13 @@ class Coordinator:
                 logging.WARNING,
                 listen=cfg.listen,
             )
+        exposed = open_to_others(cfg.auth.dictionary_file)
+        if exposed is not None:
+            self._emit(
+                f"credentials file {cfg.auth.dictionary_file} is readable by other users "
+                f"(mode {exposed:o}): every robot's password is in it; chmod 600 it",
+                logging.WARNING,
+            )
         self._emit(
             "coordinator started",
             site=cfg.site,
@@ -485,6 +492,17 @@ class Coordinator:
                 self.transport.close()
             self.journal.close()
         self._emit("coordinator stopped", counters=dict(self.core.counters))
+
+
+def open_to_others(path: str | None) -> int | None:
+    """The permission bits of a file group or others may read (None: private, or no file)."""
+    if path is None:
+        return None
+    try:
+        mode = os.stat(path).st_mode & 0o777
+    except OSError:
+        return None
+    return mode if mode & 0o077 else None
 
 
 def serve(cfg: CoordinatorConfig) -> int:

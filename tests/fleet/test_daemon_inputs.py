@@ -147,3 +147,16 @@ def test_a_batch_record_of_another_schema_is_refused():
     batch = json.dumps({"schema": codec.SCHEMA_BATCH, "cell": "c1", "records": [huge, own]})
     res = codec.decode_batch(batch, "c1")
     assert [r.robot_id for r in res.records] == ["own"] and res.rejected == {"schema": 1}
+
+
+def test_a_credentials_file_others_may_read_is_named_in_a_warning(tmp_path, coordinator):
+    """A started coordinator says so in its log (the docs ask for 0600): every robot's
+    password is in that file."""
+    creds = tmp_path / "credentials.txt"
+    creds.write_text("r1:secret\n")
+    for mode, warned in ((0o644, True), (0o600, False)):
+        creds.chmod(mode)
+        c = coordinator({"site": f"m{mode:o}", "auth": {"dictionary_file": str(creds)}})
+        lines = [e.get("msg", "") for e in c.logs()]
+        assert any("is readable by other users (mode 644)" in m for m in lines) is warned, lines
+        c.stop()
