@@ -11,8 +11,10 @@ from pathlib import Path
 from fleetcal.cells.errors import ConfigError
 
 _IP_PROTOS = ("tcp", "udp", "tls", "quic", "ws")
+# zenoh locators may carry ?metadata and #config parts, and an IPv6 host a %zone
 _ENDPOINT = re.compile(
-    r"^(?P<proto>[a-z-]+)/(?P<host>\[[0-9A-Fa-f:]+\]|[A-Za-z0-9.\-]+):(?P<port>\d+)$"
+    r"^(?P<proto>[a-z-]+)/(?P<host>\[[0-9A-Fa-f:]+(?:%[A-Za-z0-9_.\-]+)?\]|[A-Za-z0-9.\-]+)"
+    r":(?P<port>\d+)(?:\?[^#\s]*)?(?:#\S*)?$"
 )
 
 

@@ -3,13 +3,15 @@ pydantic's lax mode takes.
 
 Why: lax validation reads `episodes: true` as 1 episode, `episodes: "2"` and `episodes: 2.0`
 as 2, `radial_um: "5"` as 5, `hayati: "false"` as False and a `true` length as 1.0 m: typos
-(or a quoted value) a user should hear about, not a run that means something else. Files
-load with yaml_source.NumbersLoader, which reads `1.5e5` as a float (PyYAML alone left it a
-string), so a number written the common way is still a number."""
+(or a quoted value) a user should hear about, not a run that means something else. One kind
+of string still is a number where a float belongs: exponent notation without a dot or a
+signed exponent (`1.5e5`, `1e-3`), which PyYAML (YAML 1.1) reads as a string although every
+user means the number. Only number fields convert it: an id or a name `1e3` stays text."""
 
 from __future__ import annotations
 
 import numbers
+import re
 import types
 import typing
 from typing import Any
@@ -47,6 +49,17 @@ def _is_switch(annotation: Any) -> bool:
     return bool(members) and all(m in (bool, type(None)) for m in members)
 
 
+#: what PyYAML leaves a string but means a float: 1.5e5, 1e-3, .5e3, -2E+4
+_EXPONENT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+$")
+
+
+def _as_float(value: Any, kinds: set[type]) -> Any:
+    """value, or the float an exponent-notation string in a float field means."""
+    if isinstance(value, str) and float in kinds and str not in kinds and _EXPONENT.match(value):
+        return float(value.replace("_", ""))
+    return value
+
+
 def _bent(value: Any, kinds: set[type], switch: bool = False) -> str | None:
     """What a lax reading would bend value into, or None when it is a plain value of kinds."""
     if value is None or str in kinds:
@@ -69,16 +82,21 @@ def refuse_lax_numbers(model: type[BaseModel], data: Any) -> Any:
     false for a switch, raises naming the key."""
     if not isinstance(data, dict):
         return data
+    out = dict(data)
     for key, value in data.items():
         field = model.model_fields.get(key) if isinstance(key, str) else None
         if field is None:
             continue
-        want = _bent(value, _kinds(field.annotation), _is_switch(field.annotation))
+        kinds = _kinds(field.annotation)
+        value = out[key] = _as_float(value, kinds)
+        want = _bent(value, kinds, _is_switch(field.annotation))
         if want is None and isinstance(value, list | tuple):
             item_kinds = _items(field.annotation)
-            want = next((w for w in (_bent(v, item_kinds) for v in value) if w), None)
+            items = [_as_float(v, item_kinds) for v in value]
+            out[key] = type(value)(items)
+            want = next((w for w in (_bent(v, item_kinds) for v in items) if w), None)
             if want is not None:
                 raise ValueError(f"{key}: expected {want} in every item, got {list(value)!r}")
         if want is not None:
             raise ValueError(f"{key}: expected {want}, got {value!r}")
-    return data
+    return out

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import re
 from typing import TypeVar
 
@@ -78,8 +79,10 @@ def first_error(errors: list) -> dict:
     but `nam: x` is the user's misspelling of `name`, and only the unknown key has a line."""
     first = errors[0]
     if first.get("type") == "missing":
-        parent = tuple(first["loc"][:-1])
+        parent, wanted = tuple(first["loc"][:-1]), str(first["loc"][-1])
         for e in errors:
-            if e.get("type") == "extra_forbidden" and tuple(e["loc"][:-1]) == parent:
-                return {**e, "instead_of": first["loc"][-1]}
+            if e.get("type") != "extra_forbidden" or tuple(e["loc"][:-1]) != parent:
+                continue
+            if difflib.get_close_matches(str(e["loc"][-1]), [wanted], n=1, cutoff=0.6):
+                return {**e, "instead_of": wanted}
     return first

@@ -23,24 +23,6 @@ MAX_INT_DIGITS = 30
 _LONG_INT = re.compile(rf"^[-+]?[0-9_]{{{MAX_INT_DIGITS + 1},}}$")
 
 
-class NumbersLoader(yaml.SafeLoader):
-    """PyYAML's safe loader, reading `1.5e5` and `1e-3` as the floats they are: YAML 1.1
-    wants a dot and a signed exponent (`1.5e+5`), so PyYAML left them strings, and files
-    written the common way could only load while strings passed for numbers."""
-
-
-NumbersLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
-
-
-def load_text(text: str) -> Any:
-    """The data of YAML text, numbers as numbers (NumbersLoader)."""
-    return yaml.load(text, Loader=NumbersLoader)  # a SafeLoader subclass: plain data only
-
-
 class YamlDocument:
     """Parsed YAML plus a map from dotted field paths to 1-based line numbers."""
 
@@ -114,8 +96,8 @@ def parse_yaml(text: str, path: Path | None = None) -> YamlDocument:
         raise ConfigError(path, "", f"file larger than {MAX_FILE_BYTES} bytes")
     try:
         _screen(text, path)
-        node = yaml.compose(text, Loader=NumbersLoader)
-        data = load_text(text)
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        data = yaml.safe_load(text)
     except ConfigError:
         raise
     except yaml.YAMLError as exc:

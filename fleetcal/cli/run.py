@@ -165,7 +165,8 @@ def run_command(args: argparse.Namespace) -> int:
     for line in prep.warnings:
         errors.print(f"[bold yellow]warning:[/] {line}", highlight=False)
     rows = {e.name: row_key(e) for e in prep.entries}
-    journal = RunJournal(out, world_identity(prep.loaded), rows, args.resume, sc.episodes)
+    world = world_identity(prep.loaded, telemetry=args.telemetry is not None)
+    journal = RunJournal(out, world, rows, args.resume, sc.episodes)
     for line in _journal_notes(journal, args.resume):
         errors.print(f"[bold yellow]warning:[/] {line}", highlight=False)
     earlier = _earlier_run(out)

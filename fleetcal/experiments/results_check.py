@@ -46,9 +46,10 @@ def check_results(doc: dict[str, Any], path: Path) -> None:
             raise ConfigError(path, where, f"calibrator {key[0]!r} episode {key[1]!r} twice")
         seen.add(key)
         robots = ep.get("robots")
-        ids = (
-            [r.get("id") for r in robots if isinstance(r, dict)] if isinstance(robots, list) else []
-        )
+        robots = robots if isinstance(robots, list) else []
+        if not all(isinstance(r, dict) for r in robots):
+            raise ConfigError(path, f"{where}.robots", "holds an entry that is not an arm record")
+        ids = [r.get("id") for r in robots]
         if ids != arms:
             raise ConfigError(
                 path, f"{where}.robots", f"arms {ids}, the scenario's are {arms} (in its order)"

@@ -4,7 +4,8 @@ a closed terminal or a killed job keeps them: `fleetcal run --resume` runs only 
 Every episode is seeded by (scenario seed, episode index) alone, and a calibrator's record
 depends on its own row only, so a kept record stands for the one this run would make when
 three things match: the world (the resolved scenario without its episode count, calibrator
-list and output section; the robot tables as loaded; the code's sources and package versions),
+list and output section; the robot tables as loaded; the code's sources and package versions;
+whether a coordinator took part; the BLAS threads and the processor type),
 the row (its name and identity, a checkpoint by its bytes) and an episode index this run has.
 Lines are only ever appended: a run that uses none of them loses none of them. Each record
 carries its own checksum, so an edited or damaged one is refused rather than tabled. The file
@@ -17,6 +18,7 @@ import dataclasses
 import functools
 import hashlib
 import json
+import platform
 from pathlib import Path
 from typing import IO, Any
 
@@ -25,6 +27,7 @@ import numpy as np
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_loader import LoadedScenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
+from fleetcal.experiments.engine import blas_caps
 from fleetcal.experiments.provenance import package_versions
 from fleetcal.experiments.suite import row_identity
 
@@ -60,14 +63,19 @@ def _robot_digest(robot: object) -> list[Any]:
     return out
 
 
-def world_identity(loaded: LoadedScenario) -> str:
-    """What every kept record's world must share with this run's."""
+def world_identity(loaded: LoadedScenario, telemetry: bool = False) -> str:
+    """What every kept record's world must share with this run's: also whether a coordinator
+    took part (its orders change the records), the BLAS thread settings and the processor
+    type (either can move the last bits)."""
     scenario = loaded.scenario.model_dump(mode="json", exclude=set(NOT_IN_WORLD))
     ident = {
         "scenario": scenario,
         "robots": [_robot_digest(r) for r in loaded.robots],  # a robot file's contents
         "code": code_digest(),
         "versions": package_versions(),
+        "telemetry": telemetry,
+        "blas": blas_caps(),
+        "processor": [platform.machine(), platform.processor()],
     }
     return _sha(json.dumps(ident, sort_keys=True, default=repr))
 

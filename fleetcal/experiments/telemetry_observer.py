@@ -94,7 +94,9 @@ class TelemetryObserver:
 
     def _continue_sequence(self, raw: bytes) -> None:
         robots = json.loads(raw).get("robots", {})
+        # a robot a restarted coordinator has not heard from yet has no seq (null)
         last = [robots[r]["seq"] for r in self.robot_ids if r in robots]
+        last = [v for v in last if isinstance(v, int) and not isinstance(v, bool)]
         if last:
             self.seq = max(last) + 1
 

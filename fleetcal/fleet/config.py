@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 from typing import Any, Literal
 
+import yaml
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -19,7 +20,6 @@ from pydantic import (
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.option_values import endpoint
 from fleetcal.cells.plain_numbers import refuse_lax_numbers
-from fleetcal.cells.yaml_source import load_text
 from fleetcal.fleet.detector import ChartLimits, TriggerConfig, fleet_arl0
 from fleetcal.fleet.keys import check_name, shard_prefix
 from fleetcal.fleet.scheduler import SchedulerConfig
@@ -153,7 +153,8 @@ def is_loopback(endpoint: str) -> bool:
     proto, _, rest = endpoint.partition("/")
     if proto.startswith("unixsock"):
         return True
-    host = rest.split("#", 1)[0].rsplit(":", 1)[0].strip("[]")
+    host = rest.split("#", 1)[0].split("?", 1)[0].rsplit(":", 1)[0].strip("[]")
+    host = host.split("%", 1)[0]  # an IPv6 zone
     return host == "localhost" or host == "::1" or host.startswith("127.")
 
 
@@ -324,7 +325,7 @@ class CoordinatorConfig(_Strict):
         data: Any = {}
         if path is not None:
             text = Path(path).read_text()
-            data = json.loads(text) if str(path).endswith(".json") else load_text(text)
+            data = json.loads(text) if str(path).endswith(".json") else yaml.safe_load(text)
             data = {} if data is None else data
             if not isinstance(data, dict):
                 raise ConfigShapeError(

@@ -41,6 +41,7 @@ class RobotView:
     records: int = 0
     online: bool = True
     heard: bool = True  # False for robots restored from the journal until they speak again
+    reported: bool = True  # False for restored robots until their first record (not a token)
     gap_s: float = 0.0  # EWMA of the wall time between this robot's records
     gap_max_s: float = 0.0  # slowly decaying maximum of that gap
 
@@ -115,7 +116,7 @@ class FleetCore(Admission):
                 self._retire(robot, now, "undeclared")
                 continue
             self.views[robot] = RobotView(
-                cell=info.cell, last_seen=now, online=info.online, heard=False
+                cell=info.cell, last_seen=now, online=info.online, heard=False, reported=False
             )
         self.flush()
         self.counters["restored_entries"] = len(entries)
@@ -200,6 +201,7 @@ class FleetCore(Admission):
         self.counters["records_ingested"] += 1
         v.seq, v.last_seen, v.records = rec.seq, now, v.records + 1
         v.state, v.error_m, v.residual_m = rec.state, rec.error_ewma_m, rec.residual_rms_m
+        v.reported = True
         v.temperature_k, v.payload_kg = rec.temperature_k, rec.payload_kg
         v.sim_time_s = rec.sim_time_s
         if self._before_settled(rec):
@@ -455,9 +457,9 @@ class FleetCore(Admission):
                 "state": v.state if v.online else "offline",
                 # null until a robot restored from the journal speaks again: its last
                 # values were not journaled, and 0 would read as a calibrated robot
-                "error_mm": round(v.error_m * 1e3, 4) if v.heard else None,
-                "seq": v.seq if v.heard else None,
-                "last_seen_s": round(now - v.last_seen, 3) if v.heard else None,
+                "error_mm": round(v.error_m * 1e3, 4) if v.reported else None,
+                "seq": v.seq if v.reported else None,
+                "last_seen_s": round(now - v.last_seen, 3) if v.reported else None,
                 "slot": r in calibrating,
                 "pending": sched.requests[r].reason if r in sched.requests else None,
                 "calibrations": info.calibrations if info else 0,

@@ -118,7 +118,7 @@ class Coordinator:
             self._metric_counters,
             lambda: self._gauges,
             lambda: (
-                (r, v.cell, v.error_m if v.heard else None, v.online)
+                (r, v.cell, v.error_m if v.reported else None, v.online)
                 for r, v in self.core.views.items()
             ),
             limit_m=cfg.triggers.limit_mm * 1e-3,

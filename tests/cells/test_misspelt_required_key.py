@@ -35,3 +35,13 @@ def test_a_missing_field_alone_is_still_said_so(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as exc:
         load_scenario(path)
     assert "field 'name' required field is missing" in exc.value.describe()
+
+
+def test_an_unknown_key_unlike_the_missing_field_is_not_called_its_misspelling(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "s.yaml"
+    path.write_text("descripton: x\ncell:\n  robots: [{id: r0}]\n")
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(path)
+    assert "field 'name' required field is missing" in exc.value.describe()

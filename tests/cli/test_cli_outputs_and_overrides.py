@@ -142,6 +142,17 @@ def test_numbers_written_the_common_way_are_numbers(tmp_path):
     assert sc.cell.tracker.transverse_um == 10.0
 
 
+def test_exponent_notation_is_a_number_in_number_fields_only(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(
+        "name: s\ncell:\n  robots: [{id: 1e3, model: ur5}]\n  tracker: {radial_um: .5e1}\n"
+        "calibrators: [{name: 1e2, kind: lm}]\n"
+    )
+    sc = load_scenario(path).scenario
+    assert sc.cell.robots[0].id == "1e3" and sc.calibrators[0].name == "1e2"  # names stay text
+    assert sc.cell.tracker.radial_um == 5.0
+
+
 def _results(tmp_path: Path) -> Path:
     res = api.run("quickstart", episodes=2, iterations=2, calibrators=["lm", "ekf"])
     path = tmp_path / "results.json"
@@ -164,6 +175,7 @@ def _results(tmp_path: Path) -> Path:
         ),
         (lambda d: d["episodes"].pop(), "episodes"),  # ekf over one seed, lm over two
         (lambda d: d["episodes"][0].update(robots=[]), "episodes.0.robots"),
+        (lambda d: d["episodes"][0]["robots"].append(5), "episodes.0.robots"),
         (lambda d: d["episodes"][0]["robots"][0].pop("crb_mm"), "episodes.0.robots.0.crb_mm"),
         (
             lambda d: d["episodes"][0]["robots"][0].update(iso_ap_mm="x"),

@@ -127,6 +127,7 @@ def test_the_world_is_the_scenario_its_robot_tables_and_the_code(tmp_path):
     world = world_identity(loaded)
     assert world_identity(with_overrides(loaded, episodes=3)) == world  # counts are not worlds
     assert world_identity(with_overrides(loaded, iterations=31)) != world
+    assert world_identity(loaded, telemetry=True) != world  # a coordinator's orders took part
     robot = dataclasses.replace(loaded.robots[0], repeatability=loaded.robots[0].repeatability * 2)
     edited = dataclasses.replace(loaded, robots=(robot,))
     assert world_identity(edited) != world  # the robot file changed, its path did not

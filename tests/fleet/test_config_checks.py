@@ -218,3 +218,23 @@ def test_a_start_that_cannot_listen_leaves_no_journal_behind(tmp_path):
 def test_an_empty_journal_path_is_refused():
     with pytest.raises(ValidationError, match="journal's file path"):
         CoordinatorConfig(db="")
+
+
+@pytest.mark.parametrize(
+    ("locator", "local"),
+    [
+        ("tcp/127.0.0.1:7447#iface=lo", True),
+        ("tcp/127.0.0.1:7447?prio=1-7", True),
+        ("tcp/[::1%lo]:7447", True),
+        ("tcp/0.0.0.0:7447?x=127.0.0.1:5", False),
+    ],
+)
+def test_locators_with_metadata_config_or_a_zone_are_zenohs(locator, local):
+    from fleetcal.fleet.config import is_loopback
+
+    assert is_loopback(locator) is local
+    if local:
+        assert CoordinatorConfig(listen=[locator]).listen == [locator]
+    else:
+        with pytest.raises(ValidationError, match="not loopback"):
+            CoordinatorConfig(listen=[locator])

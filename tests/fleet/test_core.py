@@ -109,6 +109,9 @@ def test_a_restored_robot_reports_no_value_it_has_not_sent_since(tmp_path):
     core2.restore(30.0)
     row = core2.status(31.0)["robots"]["r1"]
     assert (row["error_mm"], row["seq"], row["last_seen_s"]) == (None, None, None)
+    core2.on_liveliness("r1", True, 31.5, cell="c1")  # its token is back: still no record
+    row = core2.status(32.0)["robots"]["r1"]
+    assert (row["error_mm"], row["seq"], row["last_seen_s"]) == (None, None, None)
     core2.ingest(rec("r1", 7, 1.5e-3), 32.0)
     row = core2.status(32.5)["robots"]["r1"]
     assert (row["error_mm"], row["seq"], row["last_seen_s"]) == (1.5, 7, 0.5)

@@ -196,6 +196,15 @@ function render(st) {
   $("#offline").replaceChildren(
     ...(offline.length
       ? offline.map(([id, v]) => {
+          if (v.last_seen_s == null) {
+            // restored from the journal: no record since the coordinator restarted
+            return el(
+              "li",
+              { "data-robot": id },
+              el("b", {}, `${v.cell}/${id}`),
+              ": no record since the coordinator restarted; it comes back with its next record.",
+            );
+          }
           const why =
             v.last_seen_s > staleS
               ? `no telemetry for ${v.last_seen_s.toFixed(0)} s (stale after ${staleS} s), or ` +
