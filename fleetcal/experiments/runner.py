@@ -285,7 +285,8 @@ def run_scenario(
     jobs = [(e, ep) for e in entries for ep in range(sc.episodes)]
     models = [r.name for r in loaded.robots]
     kept = dict(journal.kept) if journal is not None else {}
-    records: dict[tuple[str, int], dict] = {k: v for k, v in kept.items() if k in _keys(jobs)}
+    wanted = {(e.name, ep) for e, ep in jobs}
+    records: dict[tuple[str, int], dict] = {k: v for k, v in kept.items() if k in wanted}
     todo = [(e, ep) for e, ep in jobs if (e.name, ep) not in records]
     t0 = time.perf_counter()
 
@@ -339,10 +340,6 @@ def run_scenario(
         "resumed_episode_runs": len(jobs) - len(todo),
         "episodes": [records[(e.name, ep)] for e, ep in jobs],
     }
-
-
-def _keys(jobs: list[tuple[CalibratorEntry, int]]) -> set[tuple[str, int]]:
-    return {(e.name, ep) for e, ep in jobs}
 
 
 def unmeasured(doc: dict) -> list[str]:

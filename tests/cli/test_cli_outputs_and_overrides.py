@@ -131,24 +131,28 @@ def test_scenario_values_that_lax_parsing_would_bend(tmp_path, line, field):
     assert e.value.field == field
 
 
-def test_numbers_written_the_common_way_are_numbers(tmp_path):
+def _scenario(tmp_path: Path, text: str):
     path = tmp_path / "s.yaml"
-    path.write_text(
+    path.write_text(text)
+    return load_scenario(path).scenario
+
+
+def test_numbers_written_the_common_way_are_numbers(tmp_path):
+    sc = _scenario(
+        tmp_path,
         "name: s\niteration_period_s: 6e1\ncell:\n  robots: [{id: r0, model: ur5}]\n"
-        "  tracker: {radial_um: 5e0, transverse_um: 1.0e+1}\n"
+        "  tracker: {radial_um: 5e0, transverse_um: 1.0e+1}\n",
     )
-    sc = load_scenario(path).scenario
     assert sc.iteration_period_s == 60.0 and sc.cell.tracker.radial_um == 5.0
     assert sc.cell.tracker.transverse_um == 10.0
 
 
 def test_exponent_notation_is_a_number_in_number_fields_only(tmp_path):
-    path = tmp_path / "s.yaml"
-    path.write_text(
+    sc = _scenario(
+        tmp_path,
         "name: s\ncell:\n  robots: [{id: 1e3, model: ur5}]\n  tracker: {radial_um: .5e1}\n"
-        "calibrators: [{name: 1e2, kind: lm}]\n"
+        "calibrators: [{name: 1e2, kind: lm}]\n",
     )
-    sc = load_scenario(path).scenario
     assert sc.cell.robots[0].id == "1e3" and sc.calibrators[0].name == "1e2"  # names stay text
     assert sc.cell.tracker.radial_um == 5.0
 
