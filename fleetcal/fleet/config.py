@@ -57,6 +57,17 @@ def readable_file(path: str | None) -> str | None:
     return path
 
 
+def open_to_others(path: str | None) -> int | None:
+    """The permission bits of a file group or others may read (None: private, or no file)."""
+    if path is None:
+        return None
+    try:
+        mode = os.stat(path).st_mode & 0o777
+    except OSError:
+        return None
+    return mode if mode & 0o077 else None
+
+
 class TriggerSettings(_Strict):
     limit_mm: float = Field(0.5, gt=0, description="hard error limit: always recalibrate above")
     use_limit: bool = True

@@ -28,7 +28,7 @@ from fleetcal.fleet.codec import (
     decode_telemetry,
     encode_command,
 )
-from fleetcal.fleet.config import CoordinatorConfig
+from fleetcal.fleet.config import CoordinatorConfig, open_to_others
 from fleetcal.fleet.core import FleetCore
 from fleetcal.fleet.http_status import StatusServer
 from fleetcal.fleet.metrics import CoordinatorMetrics
@@ -492,17 +492,6 @@ class Coordinator:
                 self.transport.close()
             self.journal.close()
         self._emit("coordinator stopped", counters=dict(self.core.counters))
-
-
-def open_to_others(path: str | None) -> int | None:
-    """The permission bits of a file group or others may read (None: private, or no file)."""
-    if path is None:
-        return None
-    try:
-        mode = os.stat(path).st_mode & 0o777
-    except OSError:
-        return None
-    return mode if mode & 0o077 else None
 
 
 def serve(cfg: CoordinatorConfig) -> int:
