@@ -97,8 +97,10 @@ def residual_features(
     step, sq, n, val_pred = stack.gauss_newton(
         x, q, points, weight, models.mask, models.gn_diag, val_q
     )
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rms = np.sqrt(sq / n) * 1e3  # NaN where nothing was measured (0 / 0)
+    # NaN where nothing was measured; a divide under np.errstate costs more than the rest.
+    rms = np.full(sq.shape, np.nan)
+    np.divide(sq, n, out=rms, where=n > 0)
+    rms = np.sqrt(rms) * 1e3
     return step, rms, (val_pred if validation_q is not None else None)
 
 

@@ -12,7 +12,7 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from fleetcal.cells.bending import bending_ids, bending_shift
+from fleetcal.cells.bending import bending_ids
 from fleetcal.cells.disturbances import Conditions, DisturbanceSchedule
 from fleetcal.cells.effects import FirstOrderTemperature
 from fleetcal.cells.errors import ConfigError, UnbuildableWorldError
@@ -196,6 +196,9 @@ class CellSimulation:
         self._pose_table: tuple[np.ndarray, np.ndarray] | None = None
         self._pose_lists: list[np.ndarray] = []  # the pose lists the table was built from
         self._compliance: tuple[np.ndarray, np.ndarray] | None = None
+        # The twin's pass as one compiled call (TwinModel.deflected_tool_positions); False
+        # takes its Python steps, the reference the compiled pass is tested against.
+        self.compiled_twin = True
         self.iteration = 0
 
     @property
@@ -284,7 +287,9 @@ class CellSimulation:
         transmission error, hardening stiffness, backlash and the bending of the long links."""
         payload = np.asarray(payload, float)
         factor = self._mass_factor.reshape((-1,) + (1,) * (payload.ndim - 1))
-        self.twin.set_payloads(payload * factor)
+        masses = payload * factor
+        if masses.ndim == 1:
+            masses = np.repeat(masses[:, None], self.twin.slots, axis=1)
         q_enc = q_cmd + fault[:, None, :]
         if self._te[3].any():
             q_enc = q_enc + self._transmission(q_enc)
@@ -297,15 +302,11 @@ class CellSimulation:
         c_on, b_on = self._compliance
         self._fresh_stack()
         band = self._stack.band  # wear grows the bands: the stepped state, every call
-        tw = self.twin
-        pos = tw.compliant_tool_positions(
-            q_enc, qvel, qacc, self._stiffness, self._breaks, band, c_on, b_on
+        bending = (self._bend_ids, self._ei, self._bend_scale) if self._bends else None
+        compliance = (self._stiffness, self._breaks, band, c_on, b_on)
+        return self.twin.deflected_tool_positions(
+            masses, q_enc, qvel, qacc, compliance, bending, self.compiled_twin
         )
-        if self._bends:
-            pos = pos + bending_shift(
-                tw.model, tw.data, self._bend_ids, tw.site_ids, self._ei, self._bend_scale
-            )
-        return pos
 
     def _transmission(self, q_enc: np.ndarray) -> np.ndarray:
         """Reducer transmission error (A, S, 6) at encoder angles q_enc (A, S, 6). Slots past

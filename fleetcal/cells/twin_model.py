@@ -17,10 +17,13 @@ import mujoco
 import numpy as np
 
 from fleetcal.cells import twin_kernels
+from fleetcal.cells.bending import bending_shift
 from fleetcal.cells.body_chain import body_transforms, mat_to_quat
 from fleetcal.cells.geometry import link_capsules
 from fleetcal.cells.kinematics import ArmGeometry
+from fleetcal.cells.mujoco_calls import FUNCTIONS
 from fleetcal.cells.robot import N_JOINTS
+from fleetcal.cells.twin_pass import compliant_pass
 
 PAYLOAD_COM_M = 0.05  # payload centre of mass along the flange z axis
 PAYLOAD_RADIUS_M = 0.04
@@ -172,6 +175,9 @@ class TwinModel:
         A = len(arms)
         self.body_ids, self.qadr, self.site_ids, self.payload_ids = (v.copy() for v in ids)
         self._torque = np.zeros(m.nv)
+        self._views: tuple[np.ndarray, ...] | None = None  # the arrays compliant_pass writes
+        self._no_motion = np.zeros((0, 0, N_JOINTS))
+        self._no_bending = (np.zeros((0, 0, 8), dtype=int), np.zeros((0, 6)), np.zeros(0))
         self.set_payloads(np.zeros(A))
         stack = lambda attr: np.stack([getattr(g.robot, attr) for g in arms])  # noqa: E731
         self._nominal = tuple(
@@ -189,6 +195,11 @@ class TwinModel:
         if any_base and _compiled_placement.get(self._key) != _placement_key(arms):
             self.set_geometry_all(np.zeros((A, 39)), np.ones(A))
 
+    def __getstate__(self) -> dict:
+        """Pickled and deep-copied without the cached views: they would alias the old
+        model's arrays, not the copy's."""
+        return {**self.__dict__, "_views": None}
+
     def release(self) -> None:
         """Hand the model and data to the next twin of this layout (an episode that is over
         calls this); this twin cannot be used afterwards."""
@@ -205,7 +216,17 @@ class TwinModel:
     def set_geometry_all(self, x_true: np.ndarray, length_scale: np.ndarray) -> None:
         """Write every arm's true parameters x_true (A, 39) and thermal length scale (A,)
         into all its replicas (twin_kernels.write_bodies)."""
-        self._write_bodies(slice(None), x_true, length_scale)
+        m = self.model
+        twin_kernels.write_bodies(
+            *self._nominal,
+            np.ascontiguousarray(x_true, dtype=float),
+            np.ascontiguousarray(length_scale, dtype=float),
+            self.body_ids,
+            self.site_ids,
+            m.body_pos,
+            m.body_quat,
+            m.site_pos,
+        )
 
     def set_geometry(self, arm: int, x_true: np.ndarray, length_scale: float = 1.0) -> None:
         """Write arm's true geometric parameters (and thermal length scale) into the model."""
@@ -289,6 +310,49 @@ class TwinModel:
         )
         mujoco.mj_kinematics(self.model, self.data)
         return self.data.site_xpos[self.site_ids]
+
+    def deflected_tool_positions(
+        self,
+        masses: np.ndarray,
+        q_enc: np.ndarray,
+        qvel: np.ndarray | None,
+        qacc: np.ndarray | None,
+        compliance: tuple[np.ndarray, ...],
+        bending: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
+        compiled: bool = True,
+    ) -> np.ndarray:
+        """Tool points (A, S, 3) with payload masses (A, S) (set_payloads), the links
+        deflected at encoder angles q_enc (compliant_tool_positions: compliance is its
+        stiffness, breaks, band, compliance_on, backlash_on) and bent (bending: the ids,
+        ei and scale of bending.bending_shift, None for none). One compiled call
+        (twin_pass.compliant_pass) where mujoco_calls found MuJoCo's library, else the
+        Python steps; compiled=False asks for those (the reference the tests compare)."""
+        if FUNCTIONS is None or not compiled:
+            self.set_payloads(masses)
+            pos = self.compliant_tool_positions(q_enc, qvel, qacc, *compliance)
+            if bending is not None:
+                m, d = self.model, self.data
+                pos = pos + bending_shift(m, d, bending[0], self.site_ids, *bending[1:])
+            return pos
+        v = self._views
+        if v is None:
+            m, d = self.model, self.data
+            gravity = np.asarray(m.opt.gravity, float)
+            v = (m.body_mass, m.body_inertia, d.qpos, d.qvel, d.qacc, d.site_xpos, d.xipos)
+            v = self._views = (*v, d.xpos, gravity)
+        body_mass, body_inertia, qpos, dof_vel, dof_acc, site_xpos, xipos, xpos, gravity = v
+        stiffness, breaks, band, c_on, b_on = compliance
+        bends = bending is not None
+        ids, ei, scale = bending if bends else self._no_bending
+        none = self._no_motion
+        return compliant_pass(
+            FUNCTIONS, self.model._address, self.data._address, masses, self.payload_ids,
+            MIN_MASS, PAYLOAD_RADIUS_M, body_mass, body_inertia, q_enc,
+            none if qvel is None else qvel, none if qacc is None else qacc,
+            qvel is not None, qacc is not None, self.qadr, qpos, dof_vel, dof_acc,
+            self._torque, stiffness, breaks, band, c_on, b_on, site_xpos, self.site_ids,
+            bends, ids, ei, scale, xipos, xpos, gravity,
+        )  # fmt: skip
 
     def tool_positions(self, q: np.ndarray) -> np.ndarray:
         """True tool-site positions (A, S, 3) with the links at joint angles q (A, S, 6)."""
