@@ -93,6 +93,25 @@ def _status(endpoint: str, site: str) -> dict:
     raise RuntimeError("coordinator status query got no reply")
 
 
+def warm_up_s(n: int) -> float:
+    """Seconds every robot publishes before the first crossing (the fleet's start)."""
+    return 2.0 + n / 2000.0
+
+
+def crossings(cells: list[list[str]], cell_size: int, duration_s: float) -> dict[str, float]:
+    """When each crossing robot steps past its limit (s from the start): about 20 a second
+    fleet-wide, at most one per robot, round-robin over cells, and at most one a second per
+    cell, so that k_per_cell 2 and 0.5 s calibrations never queue them: the latency measured
+    is the coordinator's, not a wait for a free slot in a cell."""
+    n = sum(len(ids) for ids in cells)
+    order = [ids[i] for i in range(cell_size) for ids in cells if i < len(ids)]
+    n_cross = min(n, int(20 * (duration_s - 1.0)), len(cells) * max(1, int(duration_s - 1.5)))
+    return {
+        r: 1.0 + warm_up_s(n) + i * (duration_s - 1.5) / max(n_cross, 1)
+        for i, r in enumerate(order[:n_cross])
+    }
+
+
 def run_size(
     n: int,
     *,
@@ -111,16 +130,8 @@ def run_size(
         f"c{c:04d}": [f"c{c:04d}r{i:02d}" for i in range(cell_size) if c * cell_size + i < n]
         for c in range(n_cells)
     }
-    # crossings: ~20 per second fleet-wide, at most one per robot, round-robin over cells
-    warm = 2.0 + n / 2000.0
-    order = [ids[i] for i in range(cell_size) for ids in cells.values() if i < len(ids)]
-    # ... and at most one a second per cell: k_per_cell 2 and 0.5 s calibrations never queue
-    # them, so the latency measured is the coordinator's, not a wait for a free slot.
-    n_cross = min(n, int(20 * (duration_s - 1.0)), n_cells * max(1, int(duration_s - 1.5)))
-    cross = {
-        r: 1.0 + warm + i * (duration_s - 1.5) / max(n_cross, 1)
-        for i, r in enumerate(order[:n_cross])
-    }
+    warm = warm_up_s(n)
+    cross = crossings(list(cells.values()), cell_size, duration_s)
     cfg = workdir / f"coord{n}.json"
     cfg.write_text(
         json.dumps(

@@ -3,8 +3,8 @@ decision latency and the CPU of every process against robot count and shard coun
 router, coordinator and robot simulator a separate process on this machine.
 
 Same workload as the single-coordinator benchmark (fleetcal.bench.fleet): 10-robot cells
-batching at ``rate_hz``, about 20 robots a second stepping past their limit, spread over cells;
-latency is first record over the limit -> command at the robot's agent, through the routers.
+batching at ``rate_hz``, about 20 robots a second stepping past their limit, at most one a
+second per cell (bench.fleet.crossings: no wait for a free slot in a cell); latency is first record over the limit -> command at the robot's agent, through the routers.
 A row "holds" when nothing is lost, p99 is under 100 ms and the robots kept their rate. CPU is
 the share of one core each process used over the measured window, so the per-core cost of a
 record is measured, not assumed.
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fleetcal.bench.fleet import P99_TARGET_S, _stamp, publishing_span
+from fleetcal.bench.fleet import P99_TARGET_S, _stamp, crossings, publishing_span, warm_up_s
 from fleetcal.bench.fleet_mesh import SITE, Mesh
 
 #: a row losing more than this is past the machine: larger fleets of that shard count are skipped
@@ -39,14 +39,7 @@ def _plan(n: int, shards: int, cell_size: int, duration_s: float) -> tuple[list[
     per_shard: list[dict] = [{} for _ in range(shards)]
     for i, (c, ids) in enumerate(cells):
         per_shard[i % shards][c] = ids
-    warm = 2.0 + n / 2000.0
-    order = [ids[i] for i in range(cell_size) for _, ids in cells if i < len(ids)]
-    n_cross = min(n, int(20 * (duration_s - 1.0)))
-    cross = {
-        r: 1.0 + warm + i * (duration_s - 1.5) / max(n_cross, 1)
-        for i, r in enumerate(order[:n_cross])
-    }
-    return per_shard, cross
+    return per_shard, crossings([ids for _, ids in cells], cell_size, duration_s)
 
 
 def _statuses(t, shards: int) -> list[dict]:
@@ -82,7 +75,7 @@ def run_row(
     row_dir = workdir / f"n{n}_s{shards}_r{routers}"
     row_dir.mkdir()
     per_shard, cross = _plan(n, shards, cell_size, duration_s)
-    warm = 2.0 + n / 2000.0
+    warm = warm_up_s(n)
     n_sims = max(procs, shards)
     with Mesh(row_dir, routers, shards, n) as mesh:
         mesh.start_infrastructure()
