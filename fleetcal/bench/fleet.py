@@ -102,13 +102,17 @@ def crossings(cells: list[list[str]], cell_size: int, duration_s: float) -> dict
     """When each crossing robot steps past its limit (s from the start): about 20 a second
     fleet-wide, at most one per robot, round-robin over cells, and at most one a second per
     cell, so that k_per_cell 2 and 0.5 s calibrations never queue them: the latency measured
-    is the coordinator's, not a wait for a free slot in a cell."""
+    is the coordinator's, not a wait for a free slot in a cell. A short cell keeps its turns
+    in the round-robin, empty, so that every round takes as long as a full one."""
     n = sum(len(ids) for ids in cells)
-    order = [ids[i] for i in range(cell_size) for ids in cells if i < len(ids)]
-    n_cross = min(n, int(20 * (duration_s - 1.0)), len(cells) * max(1, int(duration_s - 1.5)))
+    turns = [ids[i] if i < len(ids) else None for i in range(cell_size) for ids in cells]
+    n_turns = min(len(turns), int(20 * (duration_s - 1.0)))
+    n_turns = min(n_turns, len(cells) * max(1, int(duration_s - 1.5)))
+    span_s, start = duration_s - 1.5, 1.0 + warm_up_s(n)
     return {
-        r: 1.0 + warm_up_s(n) + i * (duration_s - 1.5) / max(n_cross, 1)
-        for i, r in enumerate(order[:n_cross])
+        r: start + i * span_s / max(n_turns, 1)
+        for i, r in enumerate(turns[:n_turns])
+        if r is not None
     }
 
 

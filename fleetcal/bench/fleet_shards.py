@@ -4,7 +4,8 @@ router, coordinator and robot simulator a separate process on this machine.
 
 Same workload as the single-coordinator benchmark (fleetcal.bench.fleet): 10-robot cells
 batching at ``rate_hz``, about 20 robots a second stepping past their limit, at most one a
-second per cell (bench.fleet.crossings: no wait for a free slot in a cell); latency is first record over the limit -> command at the robot's agent, through the routers.
+second per cell (bench.fleet.crossings: no wait for a free slot in a cell); latency is first
+record over the limit -> command at the robot's agent, through the routers.
 A row "holds" when nothing is lost, p99 is under 100 ms and the robots kept their rate. CPU is
 the share of one core each process used over the measured window, so the per-core cost of a
 record is measured, not assumed.

@@ -15,9 +15,10 @@ def _cells(n: int, size: int = 10) -> list[list[str]]:
     return [[f"c{c}r{i}" for i in range(size) if c * size + i < n] for c in range(-(-n // size))]
 
 
-@pytest.mark.parametrize("n", [1, 20, 55, 200, 2000])
-def test_no_cell_sees_two_crossings_within_a_second(n: int) -> None:
-    cross = crossings(_cells(n), 10, 4.0)
+@pytest.mark.parametrize("duration_s", [4.0, 10.0])
+@pytest.mark.parametrize("n", [1, 11, 12, 20, 21, 31, 55, 157, 200, 2000])
+def test_no_cell_sees_two_crossings_within_a_second(n: int, duration_s: float) -> None:
+    cross = crossings(_cells(n), 10, duration_s)
     assert cross and len(cross) <= n
     per_cell = defaultdict(list)
     for robot, t in cross.items():
@@ -27,7 +28,7 @@ def test_no_cell_sees_two_crossings_within_a_second(n: int) -> None:
         assert all(b - a >= 1.0 - 1e-9 for a, b in pairwise(times))
     times = sorted(cross.values())
     assert times[0] >= 1.0 + warm_up_s(n)
-    assert len(times) <= 20 * 3.0  # about 20 a second over the 2.5 s window
+    assert len(times) <= 20 * (duration_s - 1.0)  # about 20 a second
 
 
 def test_the_sharded_plan_uses_the_same_crossings() -> None:
@@ -37,3 +38,4 @@ def test_the_sharded_plan_uses_the_same_crossings() -> None:
         f"c{c:05d}r{i:02d}" for c in range(2) for i in range(10)
     )
     assert len(cross) == 4  # two cells, one crossing a second each over 2.5 s
+    assert cross == crossings([ids for shard in per_shard for ids in shard.values()], 10, 4.0)
