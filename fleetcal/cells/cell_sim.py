@@ -288,8 +288,6 @@ class CellSimulation:
         payload = np.asarray(payload, float)
         factor = self._mass_factor.reshape((-1,) + (1,) * (payload.ndim - 1))
         masses = payload * factor
-        if masses.ndim == 1:
-            masses = np.repeat(masses[:, None], self.twin.slots, axis=1)
         q_enc = q_cmd + fault[:, None, :]
         if self._te[3].any():
             q_enc = q_enc + self._transmission(q_enc)

@@ -3,19 +3,25 @@
 Why: a twin pass is four MuJoCo calls with a dozen small steps around them (payload masses,
 joint angles, compliance, bending); from Python each step is a call of its own, which cost a
 small cell more than MuJoCo's work. The Python bindings expose the address of every MjModel
-and MjData (`_address`), and libmujoco exports the functions: a kernel given both calls the
-same code on the same structs as the bindings do, so the bits are the same
+and MjData (`_address`), and the libmujoco they loaded exports the functions: a kernel given
+both calls the same code on the same structs as the bindings do, so the bits are the same
 (tests/cells/test_twin_pass.py checks it).
 
 The function addresses are arguments, not constants baked into the kernel, so the kernels
-stay in numba's on-disk cache. Where the library cannot be found (a MuJoCo build without the
-shared library beside the bindings), FUNCTIONS is None and the twin takes its Python path.
+stay in numba's on-disk cache. Only the copy of the library the bindings loaded is used, and
+only if it reports the bindings' version; otherwise FUNCTIONS is None and the twin takes its
+Python path.
+
+Errors: the bindings turn a MuJoCo error into a Python exception only around their own calls;
+from compiled code, MuJoCo's default handler would print it and end the process. These three
+functions fail only on a broken model or an arena too small for it, which depend on the
+model, not on the angles, so each twin makes its first pass through the bindings (an error
+there is an exception) and hands later passes of that model to the kernel.
 """
 
 from __future__ import annotations
 
 import ctypes
-import glob
 import os
 
 import mujoco
@@ -62,14 +68,18 @@ def call_rne(typingctx, fn, model, data, flg_acc, result):
 
 
 def _library() -> ctypes.CDLL | None:
-    """The libmujoco the bindings loaded (dlopen of a loaded path returns that copy)."""
-    here = os.path.dirname(mujoco.__file__)
-    for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll"):
-        for path in sorted(glob.glob(os.path.join(here, pattern))):
-            try:
-                return ctypes.CDLL(path)
-            except OSError:
-                continue
+    """The libmujoco the bindings loaded, never a second copy (RTLD_NOLOAD), if it reports
+    their version."""
+    names = (f"libmujoco.so.{mujoco.__version__}", f"libmujoco.{mujoco.__version__}.dylib")
+    for name in names:
+        try:
+            lib = ctypes.CDLL(name, mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
+            version = lib.mj_versionString
+        except (OSError, AttributeError):
+            continue
+        version.restype = ctypes.c_char_p
+        if version().decode() == mujoco.mj_versionString():
+            return lib
     return None
 
 

@@ -23,7 +23,7 @@ from fleetcal.cells.geometry import link_capsules
 from fleetcal.cells.kinematics import ArmGeometry
 from fleetcal.cells.mujoco_calls import FUNCTIONS
 from fleetcal.cells.robot import N_JOINTS
-from fleetcal.cells.twin_pass import compliant_pass
+from fleetcal.cells.twin_pass import compliant_pass, pass_views
 
 PAYLOAD_COM_M = 0.05  # payload centre of mass along the flange z axis
 PAYLOAD_RADIUS_M = 0.04
@@ -175,7 +175,8 @@ class TwinModel:
         A = len(arms)
         self.body_ids, self.qadr, self.site_ids, self.payload_ids = (v.copy() for v in ids)
         self._torque = np.zeros(m.nv)
-        self._views: tuple[np.ndarray, ...] | None = None  # the arrays compliant_pass writes
+        self._views: tuple[np.ndarray, ...] | None = None  # twin_pass.pass_views, cached
+        self._vetted = False  # a pass went through the bindings: the kernel may take over
         self._no_motion = np.zeros((0, 0, N_JOINTS))
         self._no_bending = (np.zeros((0, 0, 8), dtype=int), np.zeros((0, 6)), np.zeros(0))
         self.set_payloads(np.zeros(A))
@@ -216,30 +217,25 @@ class TwinModel:
     def set_geometry_all(self, x_true: np.ndarray, length_scale: np.ndarray) -> None:
         """Write every arm's true parameters x_true (A, 39) and thermal length scale (A,)
         into all its replicas (twin_kernels.write_bodies)."""
-        m = self.model
-        twin_kernels.write_bodies(
-            *self._nominal,
-            np.ascontiguousarray(x_true, dtype=float),
-            np.ascontiguousarray(length_scale, dtype=float),
-            self.body_ids,
-            self.site_ids,
-            m.body_pos,
-            m.body_quat,
-            m.site_pos,
-        )
+        self._write_bodies(None, x_true, length_scale)
 
     def set_geometry(self, arm: int, x_true: np.ndarray, length_scale: float = 1.0) -> None:
         """Write arm's true geometric parameters (and thermal length scale) into the model."""
         self._write_bodies(slice(arm, arm + 1), np.asarray(x_true)[None], np.array([length_scale]))
 
-    def _write_bodies(self, arms: slice, x: np.ndarray, scale: np.ndarray) -> None:
+    def _write_bodies(self, arms: slice | None, x: np.ndarray, scale: np.ndarray) -> None:
+        """arms None: every arm, without slicing nine arrays every iteration."""
         m = self.model
+        nominal, body_ids, site_ids = self._nominal, self.body_ids, self.site_ids
+        if arms is not None:
+            nominal = tuple(v[arms] for v in nominal)
+            body_ids, site_ids = body_ids[arms], site_ids[arms]
         twin_kernels.write_bodies(
-            *(v[arms] for v in self._nominal),
+            *nominal,
             np.ascontiguousarray(x, dtype=float),
             np.ascontiguousarray(scale, dtype=float),
-            self.body_ids[arms],
-            self.site_ids[arms],
+            body_ids,
+            site_ids,
             m.body_pos,
             m.body_quat,
             m.site_pos,
@@ -321,37 +317,50 @@ class TwinModel:
         bending: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
         compiled: bool = True,
     ) -> np.ndarray:
-        """Tool points (A, S, 3) with payload masses (A, S) (set_payloads), the links
-        deflected at encoder angles q_enc (compliant_tool_positions: compliance is its
-        stiffness, breaks, band, compliance_on, backlash_on) and bent (bending: the ids,
-        ei and scale of bending.bending_shift, None for none). One compiled call
-        (twin_pass.compliant_pass) where mujoco_calls found MuJoCo's library, else the
-        Python steps; compiled=False asks for those (the reference the tests compare)."""
-        if FUNCTIONS is None or not compiled:
+        """Tool points (A, S, 3) with payload masses (A,) or (A, S) (set_payloads), the
+        links deflected at encoder angles q_enc (compliant_tool_positions: compliance is its
+        stiffness, breaks, band, compliance_on, backlash_on) and bent (bending: the ids, ei
+        and scale of bending.bending_shift, None for none).
+
+        One compiled call (twin_pass.compliant_pass) where mujoco_calls found MuJoCo's
+        library, after this twin's first pass went through the bindings (mujoco_calls says
+        why); else, or with compiled=False (the reference the tests compare), the Python
+        steps. The kernel trusts its shapes, so they are checked here."""
+        masses = np.asarray(masses, float)
+        if masses.ndim == 1:
+            masses = np.repeat(masses[:, None], self.slots, axis=1)
+        q_enc = np.ascontiguousarray(q_enc, dtype=float)
+        shape = self.qadr.shape
+        moving = [v for v in (qvel, qacc) if v is not None]
+        if (
+            q_enc.shape != shape
+            or masses.shape != shape[:2]
+            or any(np.shape(v) != shape for v in moving)
+        ):
+            got = [q_enc.shape, masses.shape, *(np.shape(v) for v in moving)]
+            raise ValueError(f"twin pass: angles, masses (and motion) {got}, expected {shape}")
+        if FUNCTIONS is None or not compiled or not self._vetted:
             self.set_payloads(masses)
             pos = self.compliant_tool_positions(q_enc, qvel, qacc, *compliance)
             if bending is not None:
                 m, d = self.model, self.data
                 pos = pos + bending_shift(m, d, bending[0], self.site_ids, *bending[1:])
+            self._vetted = True  # MuJoCo ran these calls on this model without an error
             return pos
-        v = self._views
-        if v is None:
-            m, d = self.model, self.data
-            gravity = np.asarray(m.opt.gravity, float)
-            v = (m.body_mass, m.body_inertia, d.qpos, d.qvel, d.qacc, d.site_xpos, d.xipos)
-            v = self._views = (*v, d.xpos, gravity)
-        body_mass, body_inertia, qpos, dof_vel, dof_acc, site_xpos, xipos, xpos, gravity = v
+        if self._views is None:
+            self._views = pass_views(self.model, self.data)
+        body_mass, body_inertia, qpos, dof_vel, dof_acc, site_xpos, xipos, xpos, g = self._views
         stiffness, breaks, band, c_on, b_on = compliance
-        bends = bending is not None
-        ids, ei, scale = bending if bends else self._no_bending
+        ids, ei, scale = self._no_bending if bending is None else bending
         none = self._no_motion
         return compliant_pass(
             FUNCTIONS, self.model._address, self.data._address, masses, self.payload_ids,
             MIN_MASS, PAYLOAD_RADIUS_M, body_mass, body_inertia, q_enc,
-            none if qvel is None else qvel, none if qacc is None else qacc,
+            none if qvel is None else np.ascontiguousarray(qvel, dtype=float),
+            none if qacc is None else np.ascontiguousarray(qacc, dtype=float),
             qvel is not None, qacc is not None, self.qadr, qpos, dof_vel, dof_acc,
             self._torque, stiffness, breaks, band, c_on, b_on, site_xpos, self.site_ids,
-            bends, ids, ei, scale, xipos, xpos, gravity,
+            bending is not None, ids, ei, scale, xipos, xpos, g,
         )  # fmt: skip
 
     def tool_positions(self, q: np.ndarray) -> np.ndarray:

@@ -8,6 +8,7 @@ Python path's (tests/cells/test_twin_pass.py).
 
 from __future__ import annotations
 
+import mujoco
 import numba as nb
 import numpy as np
 
@@ -17,6 +18,16 @@ from fleetcal.cells.unmodelled_kernels import bending_shift
 
 JIT = {"cache": True, "nogil": True, "fastmath": False}
 NJ = 6
+
+
+def pass_views(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, ...]:
+    """The model's and data's arrays compliant_pass reads and writes, after the model and
+    data: body_mass, body_inertia, qpos, qvel, qacc, site_xpos, xipos, xpos, gravity. Views
+    into MuJoCo's buffers, valid while model and data live (a copy must take its own)."""
+    m, d = model, data
+    gravity = np.asarray(m.opt.gravity, float)
+    return (m.body_mass, m.body_inertia, d.qpos, d.qvel, d.qacc, d.site_xpos, d.xipos, d.xpos,
+            gravity)  # fmt: skip
 
 
 @nb.njit(**JIT)
@@ -37,7 +48,7 @@ def compliant_pass(
     for r in range(A):
         for s in range(S):
             for j in range(NJ):
-                k = qadr[r, s, j]
+                k = qadr[r, s, j]  # hinges only: a joint's qpos and dof addresses agree
                 qpos[k] = q_enc[r, s, j]
                 if moving:
                     dof_vel[k] = qvel[r, s, j]

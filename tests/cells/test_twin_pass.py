@@ -73,3 +73,44 @@ def test_compiled_pass_is_the_python_steps(moving: bool, bends: bool, compliant:
     if bends:  # the bending is there to compare: the pass without it lands elsewhere
         rigid = tw.deflected_tool_positions(*args[:-1], None)
         assert np.abs(rigid - got).max() > 1e-9
+
+
+def _twin_and_args():
+    """A twin that has made no pass yet, angles for it and its arms' compliance."""
+    sim = CellSimulation(grid_cell(2, iterations=4), 0, workspace=None)
+    tw = sim.twin
+    q = np.random.default_rng(3).uniform(-2.0, 2.0, (2, tw.slots, 6))
+    on = np.ones(2, dtype=bool)
+    return tw, q, (sim._stiffness, sim._breaks, sim._stack.band, on, on)
+
+
+def test_one_mass_per_arm_is_every_slot_s_mass_on_both_paths() -> None:
+    tw, q, compliance = _twin_and_args()
+    per_arm = np.array([1.5, 0.25])
+    want = tw.deflected_tool_positions(per_arm, q, None, None, compliance, None, compiled=False)
+    got = tw.deflected_tool_positions(per_arm, q, None, None, compliance, None)
+    assert got.tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("which", ["q_enc", "masses", "qvel", "qacc"])
+def test_a_wrong_shape_is_refused_before_the_kernel(which: str) -> None:
+    tw, q, compliance = _twin_and_args()
+    masses, qvel, qacc = np.ones(q.shape[:2]), np.zeros(q.shape), np.zeros(q.shape)
+    short = {"q_enc": q[:, :3], "masses": masses[:, :3], "qvel": qvel[:, :3], "qacc": qacc[:1]}
+    args = {"masses": masses, "q_enc": q, "qvel": qvel, "qacc": qacc, which: short[which]}
+    tw.deflected_tool_positions(np.ones(2), q, None, None, compliance, None)  # vetted
+    with pytest.raises(ValueError, match="twin pass: angles, masses"):
+        tw.deflected_tool_positions(**args, compliance=compliance, bending=None)
+
+
+def test_a_broken_model_is_an_exception_on_the_first_pass() -> None:
+    """MuJoCo's errors reach Python only through the bindings: a twin's first pass goes
+    through them, so a model MuJoCo refuses raises instead of ending the process."""
+    import mujoco
+
+    tw, q, compliance = _twin_and_args()
+    assert not tw._vetted
+    tw.model.jnt_type[0] = 77
+    with pytest.raises(mujoco.FatalError):
+        tw.deflected_tool_positions(np.ones(2), q, None, None, compliance, None)
+    assert not tw._vetted
