@@ -220,6 +220,30 @@ def _from_file(spec: _RobotFile) -> Robot:
     )
 
 
+NEAR_AXIS_M = 0.010  # a tool point closer to the flange axis than this is warned about
+
+
+def tool_point_warning(robot: Robot) -> str | None:
+    """Why this arm's tool point limits its calibration, or None: a tracker only sees the
+    point, and turning the last joint moves it by its distance from the flange axis, so the
+    last joint's offset is identified from that lever alone (the shipped arms' points sit
+    29-36 mm off the axis)."""
+    r = float(np.hypot(robot.tool_point[0], robot.tool_point[1]))
+    if r < 1e-6:
+        return (
+            "tool_point_m lies on the flange axis: turning joint 6 does not move it, so joint 6's "
+            "offset cannot be calibrated (one parameter fewer is identifiable); mount the point "
+            "off the axis, as the shipped arms do (29-36 mm)"
+        )
+    if r < NEAR_AXIS_M:
+        return (
+            f"tool_point_m is {r * 1e3:.1f} mm from the flange axis: turning joint 6 barely moves "
+            "it, so joint 6's offset is identified poorly; the shipped arms' points sit 29-36 mm "
+            "off the axis"
+        )
+    return None
+
+
 def load_robot_file(path: str | Path) -> Robot:
     """Load a robot file; errors name the file, line and field."""
     doc = load_yaml(path)

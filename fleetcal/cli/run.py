@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from rich.console import Console
+from rich.markup import escape
 
 from fleetcal.cells import option_values as checks
 from fleetcal.cells.errors import ConfigError
@@ -163,15 +164,15 @@ def run_command(args: argparse.Namespace) -> int:
     from fleetcal.experiments.run_journal import RunJournal, row_key, world_identity
 
     for line in prep.warnings:
-        errors.print(f"[bold yellow]warning:[/] {line}", highlight=False)
+        errors.print(f"[bold yellow]warning:[/] {escape(line)}", highlight=False, soft_wrap=True)
     rows = {e.name: row_key(e) for e in prep.entries}
     world = world_identity(prep.loaded, telemetry=args.telemetry is not None)
     journal = RunJournal(out, world, rows, args.resume, sc.episodes)
     for line in _journal_notes(journal, args.resume):
-        errors.print(f"[bold yellow]warning:[/] {line}", highlight=False)
+        errors.print(f"[bold yellow]warning:[/] {escape(line)}", highlight=False, soft_wrap=True)
     earlier = _earlier_run(out)
     if earlier:
-        errors.print(f"[bold yellow]warning:[/] {earlier}", highlight=False)
+        errors.print(f"[bold yellow]warning:[/] {escape(earlier)}", highlight=False, soft_wrap=True)
     journal.open()
     with Progress(
         TextColumn("[bold]{task.description}"),
@@ -187,7 +188,9 @@ def run_command(args: argparse.Namespace) -> int:
             bar.update(task, completed=done, total=total)
 
         def warn(message: str) -> None:  # stderr: stdout keeps the results alone
-            errors.print(f"[bold yellow]warning:[/] {message}", highlight=False)
+            errors.print(
+                f"[bold yellow]warning:[/] {escape(message)}", highlight=False, soft_wrap=True
+            )
 
         try:
             doc = run_scenario(
@@ -220,7 +223,7 @@ def run_command(args: argparse.Namespace) -> int:
     journal.remove()
     print_report(doc, console)
     for line in unmeasured(doc):
-        errors.print(f"[bold yellow]warning:[/] {line}", highlight=False)
+        errors.print(f"[bold yellow]warning:[/] {escape(line)}", highlight=False, soft_wrap=True)
     if sc.output.plots and not args.no_plots:
         from fleetcal.experiments.plots import write_all  # matplotlib: only when plotting
 

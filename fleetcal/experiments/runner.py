@@ -22,6 +22,7 @@ import numpy as np
 
 from fleetcal.cells.cell_sim import CellSimulation
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.robot import tool_point_warning
 from fleetcal.cells.scenario_catalog import resolve
 from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry, Scenario
@@ -232,7 +233,8 @@ def prepare(req: RunRequest) -> PreparedRun:
         loaded = with_overrides(loaded, **overrides)
     entries = check_calibrators(loaded, req.calibrators)
     CellSimulation(loaded, 0)  # fail fast on unreachable regions before any worker starts
-    return PreparedRun(source, loaded, overrides, entries, cut_disturbances(loaded))
+    said = cut_disturbances(loaded) + tool_point_warnings(loaded)
+    return PreparedRun(source, loaded, overrides, entries, said)
 
 
 def cut_disturbances(loaded: LoadedScenario) -> list[str]:
@@ -246,6 +248,20 @@ def cut_disturbances(loaded: LoadedScenario) -> list[str]:
         f"iteration {d.start}: this run does not include it (give at least {d.start + 1})"
         for i, d in cut
     ]
+
+
+def tool_point_warnings(loaded: LoadedScenario) -> list[str]:
+    """One line per robot model whose tool point limits its calibration (robot.
+    tool_point_warning), naming the robots that use it."""
+    users: dict[str, list[str]] = {}
+    for entry in loaded.scenario.cell.robots:
+        users.setdefault(entry.model, []).append(entry.id)
+    out = []
+    for model, ids in users.items():
+        why = tool_point_warning(loaded.robots[loaded.robot_ids.index(ids[0])])
+        if why is not None:
+            out.append(f"robot {', '.join(repr(i) for i in ids)} ({model}): {why}")
+    return out
 
 
 def _within_bounds(loaded: LoadedScenario, key: str, value: object) -> int:

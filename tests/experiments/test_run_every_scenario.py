@@ -62,3 +62,26 @@ def test_an_iterations_override_that_ends_before_a_disturbance_says_so(tmp_path)
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert proc.returncode == 0 and "warning: --iterations 2 ends before" in proc.stderr
+
+
+@pytest.mark.parametrize(
+    ("tool", "says"),
+    [("[0.0, 0.0, 0.05]", "lies on the flange axis"), ("[0.004, 0.0, 0.05]", "4.0 mm")],
+)
+def test_a_tool_point_near_the_flange_axis_is_warned_about(tmp_path, tool, says):
+    """Turning joint 6 moves the measured point by its distance from the axis: on the axis
+    that joint's offset cannot be calibrated; the shipped arms raise no warning."""
+    root = Path(__file__).resolve().parents[2] / "scenarios"
+    arm = (root / "robots" / "example_arm.yaml").read_text()
+    lines = [
+        f"tool_point_m: {tool}" if ln.startswith("tool_point_m:") else ln for ln in arm.splitlines()
+    ]
+    (tmp_path / "arm.yaml").write_text("\n".join(lines) + "\n")
+    text = (root / "custom_robot.yaml").read_text().replace("robots/example_arm.yaml", "arm.yaml")
+    (tmp_path / "cell.yaml").write_text(text)
+    (line,) = prepare(RunRequest(tmp_path / "cell.yaml", episodes=1, iterations=2)).warnings
+    assert line.startswith("robot 'r0' (arm.yaml): tool_point_m") and says in line
+    shipped = [
+        p for p in SCENARIOS if p.stem in ("quickstart", "custom_robot", "static_point_irb120")
+    ]
+    assert all(prepare(RunRequest(p, episodes=1, iterations=60)).warnings == [] for p in shipped)
