@@ -14,7 +14,7 @@ import socket
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -63,6 +63,48 @@ def die_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
+def pool_threads() -> int:
+    """Threads per BLAS and OpenMP pool in a local pool's processes, driver included: the
+    first of BLAS_THREAD_VARS that is set, one where none is (blas_caps: what a run's
+    identity records). The workers fill the cores already: on a 2-core machine two workers
+    and a driver with the default pools of two spinning threads made `fleetcal run quickstart
+    --workers 2` 8.2 s of episodes against 2.4 s, with the same bits."""
+    for name in BLAS_THREAD_VARS:
+        try:
+            n = int(os.environ[name])
+        except (KeyError, ValueError):
+            continue
+        if n >= 1:
+            return n
+    return 1
+
+
+def size_worker_pools() -> None:
+    """A pool worker's BLAS and OpenMP pools at pool_threads(): the libraries loaded already
+    are told (threadpoolctl), those a job loads later read the variables (blas_caps)."""
+    from threadpoolctl import threadpool_limits
+
+    n = pool_threads()
+    os.environ.update(blas_caps())
+    threadpool_limits(n)
+
+
+def sized_while_pooling() -> AbstractContextManager:
+    """The driver's own pools at pool_threads() while its workers run: an idle OpenBLAS or
+    OpenMP thread spins after each small call the driver makes between results, on the
+    cores the workers need (the CLI's modules set OPENBLAS_NUM_THREADS after NumPy started
+    its pool, so the variable alone does not size it)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(pool_threads())
+
+
+def start_worker(parent_pid: int) -> None:
+    """The local pool's initializer: die_with_parent, then size_worker_pools."""
+    die_with_parent(parent_pid)
+    size_worker_pools()
+
+
 class LocalEngine:
     """This process when workers <= 1 (no pickling, easiest to debug), else a process pool."""
 
@@ -78,9 +120,10 @@ class LocalEngine:
             return
         # Never more processes than jobs: each one costs a fork and a model compile.
         workers = max(1, min(self.workers, len(jobs)))
-        with ProcessPoolExecutor(
-            workers, initializer=die_with_parent, initargs=(os.getpid(),)
-        ) as pool:
+        with (
+            sized_while_pooling(),
+            ProcessPoolExecutor(workers, initializer=start_worker, initargs=(os.getpid(),)) as pool,
+        ):
             futs = [pool.submit(fn, *job) for job in jobs]
             try:
                 if ordered:
