@@ -28,7 +28,7 @@ def _run_coordinator(args: argparse.Namespace) -> int:
     from fleetcal.cells.option_values import endpoint
     from fleetcal.cells.validation import field_and_message, first_error
     from fleetcal.cells.yaml_source import load_yaml
-    from fleetcal.fleet.config import ConfigShapeError, CoordinatorConfig
+    from fleetcal.fleet.config import ConfigShapeError, CoordinatorConfig, FileValueError
     from fleetcal.fleet.daemon import serve
     from fleetcal.fleet.store import JournalError
 
@@ -53,6 +53,9 @@ def _run_coordinator(args: argparse.Namespace) -> int:
         flag = _FLAGS.get(field.split(".")[0])
         if flag is not None and getattr(args, flag[2:].replace("-", "_"), None) is not None:
             raise ConfigError(None, flag, why) from None  # the value came from the command line
+        raise ConfigError(args.config, field, why) from None
+    except FileValueError as exc:  # the file's own value, though a flag replaced it
+        field, why = field_and_message(first_error(exc.errors), schema_doc="docs/fleet.md")
         raise ConfigError(args.config, field, why) from None
     except ConfigShapeError as exc:
         raise ConfigError(args.config, "", str(exc)) from None

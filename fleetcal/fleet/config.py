@@ -13,6 +13,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    ValidationError,
     field_validator,
     model_validator,
 )
@@ -28,6 +29,15 @@ from fleetcal.fleet.zenoh_overrides import override_conflict
 
 class ConfigShapeError(ValueError):
     """The file parsed, but its top level is not a mapping of fields."""
+
+
+class FileValueError(ValueError):
+    """The config file's own values are refused, where a command-line flag replaces one of
+    them: the next start without the flag would fail, so this one does too, naming the file."""
+
+    def __init__(self, errors: list[Any]) -> None:
+        super().__init__("the config file's values are refused")
+        self.errors = errors
 
 
 class _Strict(BaseModel):
@@ -267,7 +277,9 @@ class CoordinatorConfig(_Strict):
     @classmethod
     def _db_path(cls, v: str) -> str:
         if not v.strip():
-            raise ValueError("empty: expected the journal's file path (fleetcal-coordinator.db)")
+            raise ValueError(
+                "expected the journal's file path (e.g. fleetcal-coordinator.db), not an empty name"
+            )
         return v
 
     @field_validator("listen", "connect")
@@ -343,7 +355,13 @@ class CoordinatorConfig(_Strict):
                     "expected a mapping of keys at the top level (site: ..., listen: [...]), "
                     f"not a {type(data).__name__}"
                 )
-        data.update({k: v for k, v in overrides.items() if v is not None})
+        given = {k: v for k, v in overrides.items() if v is not None}
+        if any(k in data for k in given):  # a flag replaces a value: the file must still hold
+            try:
+                cls.model_validate(data)
+            except ValidationError as exc:
+                raise FileValueError(exc.errors()) from None
+        data.update(given)
         return cls.model_validate(data)
 
     def trigger_config(self) -> TriggerConfig:

@@ -17,7 +17,7 @@ from fleet_procs import free_port
 from pydantic import ValidationError
 
 from fleetcal.fleet.agent import agent_config
-from fleetcal.fleet.config import ConfigShapeError, CoordinatorConfig
+from fleetcal.fleet.config import ConfigShapeError, CoordinatorConfig, FileValueError
 
 
 def _coordinator_fails(tmp_path: Path, config: str, name: str = "c.yaml") -> str:
@@ -238,3 +238,20 @@ def test_locators_with_metadata_config_or_a_zone_are_zenohs(locator, local):
     else:
         with pytest.raises(ValidationError, match="not loopback"):
             CoordinatorConfig(listen=[locator])
+
+
+@pytest.mark.parametrize(
+    "config",
+    ['http_port: "9464"\n', "listen: [tcpp/127.0.0.1:7447]\n", 'db: ""\n'],
+    ids=["http_port", "listen", "db"],
+)
+def test_a_flag_replacing_a_bad_file_value_still_refuses_the_file(tmp_path, config):
+    """The next start without the flag would fail: this one fails now, naming the file."""
+    (tmp_path / "c.yaml").write_text(config)
+    with pytest.raises(FileValueError):
+        CoordinatorConfig.load(
+            tmp_path / "c.yaml", http_port=0, listen=["tcp/127.0.0.1:7999"], db="c.db"
+        )
+    field = config.split(":")[0]
+    line = _coordinator_fails(tmp_path, config)  # --db and --http-port on the command line
+    assert line.startswith(f"error: c.yaml: field '{field}'"), line
