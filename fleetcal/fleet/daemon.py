@@ -34,6 +34,7 @@ from fleetcal.fleet.http_status import StatusServer
 from fleetcal.fleet.metrics import CoordinatorMetrics
 from fleetcal.fleet.rejections import ReportLimiter, clip
 from fleetcal.fleet.shard_status import gather, shard_summary
+from fleetcal.fleet.status_page import parse_page
 from fleetcal.fleet.store import Journal, lock_path
 from fleetcal.fleet.transport import Transport, make_config
 from fleetcal.fleet.trends import Trends
@@ -250,18 +251,15 @@ class Coordinator:
         self._q.put((tag, key, payload))
 
     def _status_query(self, params: str) -> bytes:
-        """The snapshot; ``offset=N;limit=M`` pages through the robots (sorted by id);
-        ``robots=0`` gives the shard's summary only (what a fleet-wide query gathers)."""
-        kv = dict(p.split("=", 1) for p in params.split(";") if "=" in p)
-        if kv.get("robots") == "0":
+        """The snapshot, a page of it or the shard's summary (status_page.parse_page)."""
+        asked = parse_page(params, STATUS_PAGE)
+        if isinstance(asked, str):
+            return json.dumps({"ok": False, "error": clip(asked)}).encode()
+        if asked == "summary":
             return self._summary_json
-        if "offset" not in kv and "limit" not in kv:
+        if asked is None:
             return self._status_json
-        try:
-            off = max(0, int(kv.get("offset", "0")[:9]))
-            lim = min(STATUS_PAGE, max(1, int(kv.get("limit", str(STATUS_PAGE))[:9])))
-        except ValueError:
-            return json.dumps({"ok": False, "error": "offset and limit are integers"}).encode()
+        off, lim = asked
         st, rows = self._status, self._rows
         page = {**st, "robots": dict(rows[off : off + lim]), "page": {"offset": off, "limit": lim}}
         return json.dumps(page).encode()

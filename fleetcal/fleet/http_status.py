@@ -174,6 +174,7 @@ class StatusServer:
                 elif path == "/status.json" and url.query and get_status_page is not None:
                     # ?offset=N&limit=M: the zenoh status query's pages (';' there)
                     body, ctype = get_status_page(url.query.replace("&", ";")), "application/json"
+                    status = 400 if body.startswith(b'{"ok": false') else 200  # a refused page
                 elif path == "/status.json":
                     body, ctype = json.dumps(outer.get_status()).encode(), "application/json"
                 elif path == "/trends.json":

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import time
+import urllib.error
 import urllib.request
 
 import pytest
@@ -100,6 +101,10 @@ def test_status_page_is_bounded(tmp_path):
         assert page["page"] == {"offset": 1400, "limit": 500}
         with urllib.request.urlopen(url, timeout=5) as r:
             assert len(json.loads(r.read())["robots"]) == STATUS_PAGE
+        with pytest.raises(urllib.error.HTTPError) as refused:  # a page it cannot serve
+            urllib.request.urlopen(url + "?offset=abc", timeout=5)
+        assert refused.value.code == 400
+        assert "whole numbers" in json.loads(refused.value.read())["error"]
     finally:
         server.stop()
     c.journal.close()
