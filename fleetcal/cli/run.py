@@ -168,6 +168,15 @@ def run_command(args: argparse.Namespace) -> int:
     rows = {e.name: row_key(e) for e in prep.entries}
     world = world_identity(prep.loaded, telemetry=args.telemetry is not None)
     journal = RunJournal(out, world, rows, args.resume, sc.episodes)
+    if args.resume and not journal.path.exists() and (out / "results.json").exists():
+        # The journal goes once results.json is written: this folder's run finished.
+        errors.print(
+            f"nothing to resume: {escape(str(out / 'results.json'))} is a finished run and no "
+            "interrupted one is in its folder; run without --resume to run it again",
+            highlight=False,
+            soft_wrap=True,
+        )
+        return 0
     for line in _journal_notes(journal, args.resume):
         errors.print(f"[bold yellow]warning:[/] {escape(line)}", highlight=False, soft_wrap=True)
     earlier = _earlier_run(out)

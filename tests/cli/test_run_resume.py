@@ -197,3 +197,16 @@ def test_a_killed_run_takes_its_worker_processes_with_it(tmp_path, sig):
         with contextlib.suppress(ProcessLookupError):
             os.kill(w, signal.SIGKILL)
     assert not alive, f"workers {alive} outlived their run"
+
+
+def test_resume_of_a_finished_run_runs_nothing_and_keeps_its_results(tmp_path):
+    """Its journal went when results.json was written: --resume says there is nothing to
+    resume (exit 0) instead of running everything again over the finished results."""
+    small = ("run", "quickstart", "--episodes", "1", "--calibrators", "lm", "--no-plots")
+    assert _run(*small, "--out", "o", cwd=tmp_path).returncode == 0
+    before = (tmp_path / "o" / "results.json").read_bytes()
+    again = _run(*small, "--out", "o", "--resume", cwd=tmp_path)
+    assert again.returncode == 0 and "nothing to resume" in again.stderr, again.stderr
+    assert "episode runs in" not in again.stdout + again.stderr
+    assert (tmp_path / "o" / "results.json").read_bytes() == before
+    assert not (tmp_path / "o" / JOURNAL_FILE).exists()
