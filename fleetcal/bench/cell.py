@@ -253,8 +253,9 @@ def main(args: argparse.Namespace) -> int:
     for n in counts:
         rows.append(_child(n, args))
         r = rows[-1]
+        arms = "1 robot" if n == 1 else f"{n} robots"
         print(
-            f"  {n} robots: step-only {r['step']['warm']['agent_steps_per_cpu_s']:,.0f} warm / "
+            f"  {arms}: step-only {r['step']['warm']['agent_steps_per_cpu_s']:,.0f} warm / "
             f"{r['step']['cold']['agent_steps_per_cpu_s']:,.0f} cold, episodes "
             f"{r['episodes']['cold']['agent_steps_per_cpu_s']:,.0f} cold agent-steps per CPU-s",
             flush=True,

@@ -179,8 +179,9 @@ def main_from_args(args: argparse.Namespace) -> int:
     for case, v in report["decision"].items():
         print(f"decision {case:<20} p50 {v['p50_us']:8.2f} us/robot  p99 {v['p99_us']:8.2f} us")
     u = report["update_batch1"]
+    estimator = str(load_actor(ckpt)[1].get("estimator", "ekf"))
     print(
-        f"full update (EKF + policy), batch 1: p50 {u['p50_us'] / 1e3:.3f} ms, "
+        f"full update ({estimator} + policy), batch 1: p50 {u['p50_us'] / 1e3:.3f} ms, "
         f"p99 {u['p99_us'] / 1e3:.3f} ms"
     )
     for case, v in report["selector_decision"].items():
