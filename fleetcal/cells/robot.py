@@ -225,10 +225,13 @@ NEAR_AXIS_M = 0.010  # a tool point closer to the flange axis than this is warne
 
 def tool_point_warning(robot: Robot) -> str | None:
     """Why this arm's tool point limits its calibration, or None: a tracker only sees the
-    point, and turning the last joint moves it by its distance from the flange axis, so the
-    last joint's offset is identified from that lever alone (the shipped arms' points sit
-    29-36 mm off the axis)."""
-    r = float(np.hypot(robot.tool_point[0], robot.tool_point[1]))
+    point, and turning the last joint moves it by its distance from that joint's axis (the
+    flange axis where link 6 has no a or alpha), so the last joint's offset is identified
+    from that lever alone (the shipped arms' points sit 29-36 mm off the axis)."""
+    px, py, pz = (float(v) for v in robot.tool_point)
+    a6, alpha6 = float(robot.a[5]), float(robot.alpha[5])
+    # The point seen from joint 6's axis (the DH link 6: Tx(a6) Rx(alpha6) after Rz, Tz).
+    r = float(np.hypot(a6 + px, np.cos(alpha6) * py - np.sin(alpha6) * pz))
     if r < 1e-6:
         return (
             "tool_point_m lies on the flange axis: turning joint 6 does not move it, so joint 6's "

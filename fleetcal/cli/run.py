@@ -17,6 +17,7 @@ from fleetcal.cli.engine_options import add_engine_options, engine_spec
 
 if TYPE_CHECKING:
     from fleetcal.experiments.run_journal import RunJournal
+    from fleetcal.experiments.runner import PreparedRun
 
 # The runner, plots and tables load in run_command: `fleetcal --help` and option errors stay fast.
 
@@ -87,6 +88,21 @@ def _earlier_run(out: Path) -> str | None:
     except (OSError, ValueError, KeyError, TypeError):
         what = "a file this version cannot read"
     return f"{path} holds an earlier run ({what}); this run replaces it"
+
+
+def _finished_here(out: Path, prep: PreparedRun) -> bool:
+    """Whether out/results.json is this run's, finished: the same resolved scenario (its
+    episodes and iterations included) and the same calibrator rows. Anything else there is
+    an earlier run that this one replaces, as without --resume."""
+    try:
+        doc = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    if not isinstance(doc, dict):
+        return False
+    scenario = prep.loaded.scenario.model_dump(mode="json")
+    rows = [e.model_dump(mode="json") for e in prep.entries]
+    return doc.get("scenario") == scenario and doc.get("calibrators") == rows
 
 
 def _journal_notes(journal: RunJournal, resume: bool) -> list[str]:
@@ -168,11 +184,11 @@ def run_command(args: argparse.Namespace) -> int:
     rows = {e.name: row_key(e) for e in prep.entries}
     world = world_identity(prep.loaded, telemetry=args.telemetry is not None)
     journal = RunJournal(out, world, rows, args.resume, sc.episodes)
-    if args.resume and not journal.path.exists() and (out / "results.json").exists():
-        # The journal goes once results.json is written: this folder's run finished.
+    if args.resume and not journal.path.exists() and _finished_here(out, prep):
+        # The journal goes once results.json is written: this very run finished.
         errors.print(
-            f"nothing to resume: {escape(str(out / 'results.json'))} is a finished run and no "
-            "interrupted one is in its folder; run without --resume to run it again",
+            f"nothing to resume: {escape(str(out / 'results.json'))} holds this run, finished "
+            "(the same scenario, episodes and calibrators); run without --resume to run it again",
             highlight=False,
             soft_wrap=True,
         )

@@ -63,40 +63,48 @@ def die_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
-def pool_threads() -> int:
-    """Threads per BLAS and OpenMP pool in a local pool's processes, driver included: the
-    first of BLAS_THREAD_VARS that is set, one where none is (blas_caps: what a run's
-    identity records). The workers fill the cores already: on a 2-core machine two workers
-    and a driver with the default pools of two spinning threads made `fleetcal run quickstart
-    --workers 2` 8.2 s of episodes against 2.4 s, with the same bits."""
-    for name in BLAS_THREAD_VARS:
-        try:
-            n = int(os.environ[name])
-        except (KeyError, ValueError):
-            continue
-        if n >= 1:
-            return n
-    return 1
+_POOL_VARIABLE = {"openblas": "OPENBLAS_NUM_THREADS", "mkl": "MKL_NUM_THREADS",
+                  "openmp": "OMP_NUM_THREADS"}  # fmt: skip
+
+
+def pool_limits() -> dict[str, int]:
+    """Threads for each BLAS and OpenMP pool loaded in this process, by file: what its
+    variable says, one where it is unset (blas_caps: what a run's identity records and what a
+    Ray task starts with). Why: the numbers depend on the thread count in their last bits,
+    so every process of a run uses the counts its identity names, and the workers fill the
+    cores already: on a 2-core machine two workers and a driver with the default pools of
+    two spinning threads made `fleetcal run quickstart --workers 2` 8.2 s of episodes
+    against 2.0 s."""
+    from threadpoolctl import threadpool_info
+
+    caps = blas_caps()
+    out = {}
+    for lib in threadpool_info():
+        name = _POOL_VARIABLE.get(lib.get("internal_api", ""))
+        count = caps.get(name, "") if name else ""
+        if count.isdigit() and int(count) >= 1:
+            out[lib["filepath"]] = int(count)
+    return out
 
 
 def size_worker_pools() -> None:
-    """A pool worker's BLAS and OpenMP pools at pool_threads(): the libraries loaded already
+    """A pool worker's BLAS and OpenMP pools at pool_limits(): the libraries loaded already
     are told (threadpoolctl), those a job loads later read the variables (blas_caps)."""
     from threadpoolctl import threadpool_limits
 
-    n = pool_threads()
+    limits = pool_limits()
     os.environ.update(blas_caps())
-    threadpool_limits(n)
+    threadpool_limits(limits)
 
 
-def sized_while_pooling() -> AbstractContextManager:
-    """The driver's own pools at pool_threads() while its workers run: an idle OpenBLAS or
-    OpenMP thread spins after each small call the driver makes between results, on the
-    cores the workers need (the CLI's modules set OPENBLAS_NUM_THREADS after NumPy started
-    its pool, so the variable alone does not size it)."""
+def sized_pools() -> AbstractContextManager:
+    """This process's pools at pool_limits() while a run's jobs go: in-process jobs compute
+    with the counts the workers use (the CLI's modules set OPENBLAS_NUM_THREADS after NumPy
+    started its pool, so the variable alone does not size it), and a driver's idle thread
+    does not spin on the cores its workers need."""
     from threadpoolctl import threadpool_limits
 
-    return threadpool_limits(pool_threads())
+    return threadpool_limits(pool_limits())
 
 
 def start_worker(parent_pid: int) -> None:
@@ -115,13 +123,14 @@ class LocalEngine:
         self, fn: Callable[..., Any], jobs: Sequence[tuple], ordered: bool = False
     ) -> Iterator[tuple[int, Any]]:
         if self.workers <= 1:
-            for i, job in enumerate(jobs):
-                yield i, fn(*job)
+            with sized_pools():
+                for i, job in enumerate(jobs):
+                    yield i, fn(*job)
             return
         # Never more processes than jobs: each one costs a fork and a model compile.
         workers = max(1, min(self.workers, len(jobs)))
         with (
-            sized_while_pooling(),
+            sized_pools(),
             ProcessPoolExecutor(workers, initializer=start_worker, initargs=(os.getpid(),)) as pool,
         ):
             futs = [pool.submit(fn, *job) for job in jobs]

@@ -26,7 +26,7 @@ from fleetcal.cells.robot import tool_point_warning
 from fleetcal.cells.scenario_catalog import resolve
 from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry, Scenario
-from fleetcal.experiments.engine import EngineSpec, open_engine
+from fleetcal.experiments.engine import EngineSpec, open_engine, sized_pools
 from fleetcal.experiments.episode import EpisodeResult, run_episode
 from fleetcal.experiments.provenance import stamp
 from fleetcal.experiments.recorded_world import RecordedWorld
@@ -319,12 +319,14 @@ def run_scenario(
     if not todo:
         pass  # a resumed run whose episodes were all kept
     elif telemetry:
-        _run_with_telemetry(loaded, todo, telemetry, site, warn, finished)
+        with sized_pools():
+            _run_with_telemetry(loaded, todo, telemetry, site, warn, finished)
     elif req.engine == "local" and req.workers <= 1:
-        for ep in sorted({ep for _, ep in todo}):  # one simulation of each world for its rows
-            world = RecordedWorld(loaded, ep)
-            for e in [e for e, j in todo if j == ep]:
-                finished(run_episode(loaded, e, ep, world=world))
+        with sized_pools():
+            for ep in sorted({ep for _, ep in todo}):  # one simulation of each world
+                world = RecordedWorld(loaded, ep)
+                for e in [e for e, j in todo if j == ep]:
+                    finished(run_episode(loaded, e, ep, world=world))
     elif task_per_world(sc.episodes, req.workers, req.address):
         worlds: dict[int, list[CalibratorEntry]] = {}
         for e, ep in todo:

@@ -24,14 +24,15 @@ def parse_page(params: str, page_max: int) -> tuple[int, int] | str | None:
         names = ", ".join(unknown)
         return f"unknown parameter(s) {names}: the status takes offset, limit and robots=0"
     if "robots" in kv:
-        return "summary" if kv["robots"] == "0" and len(kv) == 1 else "robots=0 comes alone"
+        if kv["robots"] != "0":
+            return "robots takes 0 (the shard's summary)"
+        return "summary" if len(kv) == 1 else "robots=0 comes alone"
     if not kv:
         return None
-    try:
-        offset = int(kv.get("offset", "0")[:12])
-        limit = int(kv.get("limit", str(page_max))[:12])
-    except ValueError:
-        return "offset and limit are whole numbers"
-    if offset < 0 or limit < 1:
-        return f"offset is 0 or more and limit 1 or more (a page holds at most {page_max})"
+    raw = (kv.get("offset", "0"), kv.get("limit", str(page_max)))
+    if not all(v.isascii() and v.isdigit() and len(v) <= 12 for v in raw):
+        return "offset and limit are whole numbers (0, 1, 2, ...) of at most 12 digits"
+    offset, limit = int(raw[0]), int(raw[1])
+    if limit < 1:
+        return f"limit is 1 or more (a page holds at most {page_max})"
     return offset, min(limit, page_max)

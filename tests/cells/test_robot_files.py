@@ -136,3 +136,31 @@ def test_a_relative_robot_path_is_the_scenario_folders_first(tmp_path, monkeypat
     monkeypatch.chdir(tmp_path / "cwd")
     assert load_robot("arm.yaml", tmp_path / "cell").name == "example_arm"
     assert load_robot("arm.yaml", tmp_path / "elsewhere").name == "wrong_arm_from_cwd"
+
+
+@pytest.mark.parametrize(
+    ("a6", "alpha6_deg", "tool", "says"),
+    [
+        (0.0, 0.0, (0.03, 0.02, 0.05), None),
+        (0.0, 0.0, (0.0, 0.0, 0.05), "lies on the flange axis"),
+        (0.04, 0.0, (0.0, 0.0, 0.05), None),  # a6 carries the point off joint 6's axis
+        (0.04, 0.0, (-0.04, 0.0, 0.05), "lies on the flange axis"),
+        (0.0, 90.0, (0.0, 0.0, 0.05), None),  # alpha6 turns the flange's z off the axis
+        (0.0, 90.0, (0.0, 0.05, 0.0), "lies on the flange axis"),
+        (0.0, 0.0, (0.004, 0.0, 0.05), "4.0 mm from the flange axis"),
+    ],
+)
+def test_the_tool_point_warning_measures_the_lever_about_joint_6(a6, alpha6_deg, tool, says):
+    import dataclasses
+
+    from fleetcal.cells.robot import tool_point_warning
+
+    ur5 = load_robot("ur5")
+    robot = dataclasses.replace(
+        ur5,
+        a=np.r_[ur5.a[:5], a6],
+        alpha=np.r_[ur5.alpha[:5], np.deg2rad(alpha6_deg)],
+        tool_point=np.array(tool),
+    )
+    why = tool_point_warning(robot)
+    assert (why is None) if says is None else (why is not None and says in why), why

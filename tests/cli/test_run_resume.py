@@ -200,8 +200,9 @@ def test_a_killed_run_takes_its_worker_processes_with_it(tmp_path, sig):
 
 
 def test_resume_of_a_finished_run_runs_nothing_and_keeps_its_results(tmp_path):
-    """Its journal went when results.json was written: --resume says there is nothing to
-    resume (exit 0) instead of running everything again over the finished results."""
+    """Its journal went when results.json was written: --resume of that very run says there
+    is nothing to resume (exit 0) instead of running it again; a run of another shape (more
+    episodes) runs, replacing it, as without --resume."""
     small = ("run", "quickstart", "--episodes", "1", "--calibrators", "lm", "--no-plots")
     assert _run(*small, "--out", "o", cwd=tmp_path).returncode == 0
     before = (tmp_path / "o" / "results.json").read_bytes()
@@ -210,3 +211,6 @@ def test_resume_of_a_finished_run_runs_nothing_and_keeps_its_results(tmp_path):
     assert "episode runs in" not in again.stdout + again.stderr
     assert (tmp_path / "o" / "results.json").read_bytes() == before
     assert not (tmp_path / "o" / JOURNAL_FILE).exists()
+    more = _run(*small[:2], "--episodes", "2", *small[4:], "--out", "o", "--resume", cwd=tmp_path)
+    assert more.returncode == 0 and "nothing to resume" not in more.stderr, more.stderr
+    assert len(json.loads((tmp_path / "o" / "results.json").read_text())["episodes"]) == 2

@@ -4,6 +4,7 @@ threads each on a 2-core machine ran a quickstart 3-4x slower than one worker.""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -37,8 +38,6 @@ def _worker_pools(tmp_path, *args: str, **env: str) -> list:
         [sys.executable, str(script), *args], env={**clean, **env}, capture_output=True, text=True,
         timeout=120, check=True,
     )  # fmt: skip
-    import json
-
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -54,3 +53,17 @@ def test_the_users_own_thread_setting_is_kept(tmp_path) -> None:
     for blas, variable in _worker_pools(tmp_path, OPENBLAS_NUM_THREADS="2"):
         assert variable == "2"
         assert blas and set(blas) == {min(2, os.cpu_count() or 2)}
+
+
+def test_one_worker_and_two_compute_the_same_bits() -> None:
+    """The driver computing in-process sizes its pools as the workers do: the numbers
+    depend on the BLAS thread count in their last bits (4.5e-14 mm on a quickstart trace)."""
+    from fleetcal.experiments.runner import RunRequest, run_scenario
+
+    def episodes(workers: int) -> list:
+        req = RunRequest("quickstart", 2, 40, calibrators=["lm", "ekf"], workers=workers)
+        doc = run_scenario(req)
+        return [(e["calibrator"], [(r["trace_mm"], r["final_x"]) for r in e["robots"]])
+                for e in doc["episodes"]]  # fmt: skip
+
+    assert episodes(1) == episodes(2)
