@@ -34,7 +34,7 @@ from fleetcal.fleet.http_status import StatusServer
 from fleetcal.fleet.metrics import CoordinatorMetrics
 from fleetcal.fleet.rejections import ReportLimiter, clip
 from fleetcal.fleet.shard_status import gather, shard_summary
-from fleetcal.fleet.status_page import parse_page
+from fleetcal.fleet.status_page import RefusedPageError, parse_page
 from fleetcal.fleet.store import Journal, lock_path
 from fleetcal.fleet.transport import Transport, make_config
 from fleetcal.fleet.trends import Trends
@@ -252,9 +252,10 @@ class Coordinator:
 
     def _status_query(self, params: str) -> bytes:
         """The snapshot, a page of it or the shard's summary (status_page.parse_page)."""
-        asked = parse_page(params, STATUS_PAGE)
-        if isinstance(asked, str):
-            return json.dumps({"ok": False, "error": clip(asked)}).encode()
+        try:
+            asked = parse_page(params, STATUS_PAGE)
+        except RefusedPageError as why:
+            return json.dumps({"ok": False, "error": clip(str(why))}).encode()
         if asked == "summary":
             return self._summary_json
         if asked is None:

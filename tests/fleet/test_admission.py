@@ -88,6 +88,8 @@ def test_status_page_is_bounded(tmp_path):
     page = json.loads(c._status_query("offset=1400;limit=500"))
     assert next(iter(page["robots"])) == "r01400" and len(page["robots"]) == 100
     assert len(json.loads(c._status_query("limit=99999"))["robots"]) == STATUS_PAGE
+    assert c._status_query("robots=0") == c._summary_json  # what fleetcal status gathers
+    assert json.loads(c._status_query("limit=0"))["ok"] is False
     # the HTTP status pages the same way (?offset=N&limit=M)
     server = StatusServer(
         0, lambda: c._status, lambda: "", get_status_page=c._status_query

@@ -1,9 +1,11 @@
 """A status request means one thing or is refused with why: the zenoh queryable and the
 HTTP page read the same parameters (plain data, no coordinator)."""
 
+import re
+
 import pytest
 
-from fleetcal.fleet.status_page import parse_page
+from fleetcal.fleet.status_page import RefusedPageError, parse_page
 
 
 @pytest.mark.parametrize(
@@ -38,5 +40,5 @@ def test_pages_the_snapshot_and_the_summary(params, want):
     ],
 )
 def test_a_request_that_cannot_mean_one_thing_is_refused(params, why):
-    answer = parse_page(params, 500)
-    assert isinstance(answer, str) and answer != "summary" and why in answer
+    with pytest.raises(RefusedPageError, match=re.escape(why)):
+        parse_page(params, 500)
