@@ -90,6 +90,11 @@ def _earlier_run(out: Path) -> str | None:
     return f"{path} holds an earlier run ({what}); this run replaces it"
 
 
+def _warn(errors: Console, line: str) -> None:
+    """A warning on stderr, on one line (markup in it is text)."""
+    errors.print(f"[bold yellow]warning:[/] {escape(line)}", highlight=False, soft_wrap=True)
+
+
 def _finished_here(out: Path, prep: PreparedRun) -> bool:
     """Whether out/results.json is this run's, finished: the same resolved scenario (its
     episodes and iterations included) and the same calibrator rows. Anything else there is
@@ -180,7 +185,7 @@ def run_command(args: argparse.Namespace) -> int:
     from fleetcal.experiments.run_journal import RunJournal, row_key, world_identity
 
     for line in prep.warnings:
-        errors.print(f"[bold yellow]warning:[/] {escape(line)}", highlight=False, soft_wrap=True)
+        _warn(errors, line)
     rows = {e.name: row_key(e) for e in prep.entries}
     world = world_identity(prep.loaded, telemetry=args.telemetry is not None)
     journal = RunJournal(out, world, rows, args.resume, sc.episodes)
@@ -194,10 +199,10 @@ def run_command(args: argparse.Namespace) -> int:
         )
         return 0
     for line in _journal_notes(journal, args.resume):
-        errors.print(f"[bold yellow]warning:[/] {escape(line)}", highlight=False, soft_wrap=True)
+        _warn(errors, line)
     earlier = _earlier_run(out)
     if earlier:
-        errors.print(f"[bold yellow]warning:[/] {escape(earlier)}", highlight=False, soft_wrap=True)
+        _warn(errors, earlier)
     journal.open()
     with Progress(
         TextColumn("[bold]{task.description}"),
@@ -213,9 +218,7 @@ def run_command(args: argparse.Namespace) -> int:
             bar.update(task, completed=done, total=total)
 
         def warn(message: str) -> None:  # stderr: stdout keeps the results alone
-            errors.print(
-                f"[bold yellow]warning:[/] {escape(message)}", highlight=False, soft_wrap=True
-            )
+            _warn(errors, message)
 
         try:
             doc = run_scenario(
@@ -248,7 +251,7 @@ def run_command(args: argparse.Namespace) -> int:
     journal.remove()
     print_report(doc, console)
     for line in unmeasured(doc):
-        errors.print(f"[bold yellow]warning:[/] {escape(line)}", highlight=False, soft_wrap=True)
+        _warn(errors, line)
     if sc.output.plots and not args.no_plots:
         from fleetcal.experiments.plots import write_all  # matplotlib: only when plotting
 
