@@ -156,9 +156,9 @@ class CellSimulation:
                         sc.validation.region_scale,
                     )
                 )
-                self.iso_q.append(
-                    reach_targets(geom, iso_cube_targets(geom, region), region, rngs["validation"])
-                )
+                cube = iso_cube_targets(geom, region)
+                what = "ISO 9283 cube points (P1-P5, scored after the episode)"
+                self.iso_q.append(reach_targets(geom, cube, region, rngs["validation"], None, what))
             except UnreachableRegionError as exc:
                 why = f"robot '{loaded.robot_ids[i]}': poses region unreachable from its base"
                 why += f" pose and model: {exc}"

@@ -7,10 +7,17 @@ from pathlib import Path
 #: Longest field name or message echoed: the values in them come from user files.
 MAX_FIELD = 120
 MAX_MESSAGE = 400
+#: Longest value of the user's echoed inside a message (`got ...`)
+MAX_ECHO = 80
 
 
 def _cut(text: str, limit: int) -> str:
     return text if len(text) <= limit else f"{text[:limit]}...(+{len(text) - limit} chars)"
+
+
+def echo(value: object) -> str:
+    """A user's value as an error quotes it: its repr, cut to MAX_ECHO characters."""
+    return _cut(repr(value), MAX_ECHO)
 
 
 class ConfigError(ValueError):

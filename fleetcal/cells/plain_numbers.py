@@ -18,6 +18,8 @@ from typing import Any
 
 from pydantic import BaseModel
 
+from fleetcal.cells.errors import echo
+
 
 def _members(annotation: Any) -> list[Any]:
     """The annotations a union admits, each with its Annotated metadata taken off."""
@@ -96,7 +98,7 @@ def refuse_lax_numbers(model: type[BaseModel], data: Any) -> Any:
             out[key] = type(value)(items)
             want = next((w for w in (_bent(v, item_kinds) for v in items) if w), None)
             if want is not None:
-                raise ValueError(f"{key}: expected {want} in every item, got {list(value)!r}")
+                raise ValueError(f"{key}: expected {want} in every item, got {echo(list(value))}")
         if want is not None:
-            raise ValueError(f"{key}: expected {want}, got {value!r}")
+            raise ValueError(f"{key}: expected {want}, got {echo(value)}")
     return out

@@ -117,16 +117,18 @@ def reach_targets(
     region: Region,
     rng: np.random.Generator,
     min_reached: int | None = None,
+    what: str = "targets",
 ) -> np.ndarray:
     """A joint configuration for each target (K, 3) in the base frame: one of the library's
     IK solutions for it (pose_library.target_solutions), picked by rng. Unreached targets
-    are dropped while at least `min_reached` remain (all by default)."""
+    are dropped while at least `min_reached` remain (all by default); `what` names the
+    targets in the error."""
     sol, counts = pose_library.target_solutions(geom.robot, region, targets)
     ok = np.flatnonzero(counts > 0)
     need = len(targets) if min_reached is None else min_reached
     if len(ok) < need:
         raise UnreachableRegionError(
-            f"{len(targets) - len(ok)} of {len(targets)} targets are out of reach ({need} needed)"
+            f"{len(targets) - len(ok)} of {len(targets)} {what} are out of reach ({need} needed)"
         )
     return sol[ok, rng.integers(0, counts[ok])]
 
@@ -147,9 +149,8 @@ class PoseProgram:
             self.poses = sample_in_region(geom, region, spec.count, rng)
         elif spec.program == "grid":
             targets = _lattice(np.asarray(region.center_m), np.asarray(region.size_m), spec.count)
-            q = reach_targets(
-                geom, targets, region, rng, min_reached=max(spec.per_iteration, len(targets) // 2)
-            )
+            need = max(spec.per_iteration, len(targets) // 2)
+            q = reach_targets(geom, targets, region, rng, need, "grid lattice points")
             self.poses = q[rng.permutation(len(q))]
         else:
             waypoints = sample_in_region(geom, region, max(4, min(spec.count, 12)), rng)

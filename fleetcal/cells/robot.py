@@ -275,7 +275,11 @@ def load_robot(model: str, relative_to: Path | None = None) -> Robot:
     except OSError as exc:  # e.g. a 1000-character name: "File name too long"
         raise ConfigError(None, "model", f"unusable robot file path: {exc.strerror}") from None
     if not found:
+        near = [b for b in BUILTIN_ROBOTS if b == model.lower().replace("-", "")]
+        hint = f"; did you mean '{near[0]}'?" if near else ""
         raise ConfigError(
-            p, "model", f"robot file not found (built-in robots: {', '.join(BUILTIN_ROBOTS)})"
+            p,
+            "model",
+            f"robot file not found (built-in robots: {', '.join(BUILTIN_ROBOTS)}{hint})",
         )
     return load_robot_file(p)

@@ -11,6 +11,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from fleetcal.cells.errors import echo
 from fleetcal.cells.plain_numbers import refuse_lax_numbers
 
 # Every float is finite (allow_inf_nan=False below) and bounded: a user file may hold 1e308.
@@ -267,6 +268,18 @@ class Disturbance(_Strict):
     noise_factor: Annotated[float, Field(ge=1, le=1e3)] = 5.0
     outlier_rate: Annotated[float, Field(ge=0, le=1)] = 0.05
 
+    @field_validator("robots", mode="before")
+    @classmethod
+    def _all_or_a_list(cls, v: object) -> object:
+        """A bare id would read as a one-robot list to some and as an error to others; an
+        empty list would silently hit no robot: both are refused with the form expected."""
+        if isinstance(v, str) and v != "all":
+            example = f"[{v}]" if len(v) <= 20 else "[id]"
+            raise ValueError(f"expected 'all' or a list of robot ids such as {example}")
+        if isinstance(v, list) and not v:
+            raise ValueError("an empty list hits no robot: name the robots, or leave it out (all)")
+        return v
+
     @model_validator(mode="after")
     def _fields_of_its_type(self) -> Disturbance:
         """A field another type reads (delta_K on a joint_fault) would be silently ignored:
@@ -366,7 +379,12 @@ class Scenario(_Strict):
                         f"disturbances.{i}.robots: unknown robot(s) {unknown}; "
                         f"the cell has {sorted(ids)}"
                     )
-        names = [c.name for c in self.calibrators]
-        if len(set(names)) != len(names):
-            raise ValueError(f"calibrator names must be unique, got {names}")
+        first: dict[str, int] = {}
+        for j, c in enumerate(self.calibrators):
+            i = first.setdefault(c.name, j)
+            if i != j:  # the later one named: its line is the one to change
+                raise ValueError(
+                    f"calibrators.{j}.name: {echo(c.name)} already names calibrators.{i}; "
+                    "calibrator names must be unique"
+                )
         return self

@@ -8,11 +8,10 @@ from typing import TypeVar
 
 from pydantic import BaseModel, ValidationError
 
-from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.errors import ConfigError, echo
 from fleetcal.cells.yaml_source import YamlDocument
 
 M = TypeVar("M", bound=BaseModel)
-MAX_ECHO = 80
 
 
 SCENARIO_SCHEMA_DOC = "docs/scenarios.md"
@@ -29,10 +28,7 @@ def _explain(err: dict, schema_doc: str = SCENARIO_SCHEMA_DOC) -> str:
     msg = str(err.get("msg", "invalid value"))
     got = err.get("input")
     if got is not None and not isinstance(got, dict | list):
-        text = repr(got)  # user input: a 1 MB string must not become a 1 MB error line
-        if len(text) > MAX_ECHO:
-            text = f"{text[:MAX_ECHO]}...(+{len(text) - MAX_ECHO} chars)"
-        msg += f" (got {text})"
+        msg += f" (got {echo(got)})"  # user input: a 1 MB string must not become 1 MB of error
     return msg
 
 
@@ -55,7 +51,10 @@ def field_and_message(
     """A pydantic error's field and message. A model-level check names its field by starting
     its message with `field: ` (`disturbances.0.robots: unknown robot(s) ...`): that path
     becomes the error's field, so its line is found too; pydantic's "Value error, " goes."""
-    field = ".".join([prefix, *(str(p) for p in err["loc"])]).strip(".")
+    loc = err["loc"]
+    if err.get("type") != "extra_forbidden":  # an unknown key is the user's, whatever it reads
+        loc = [p for p in loc if not (isinstance(p, str) and _UNION_TAG.match(p))]
+    field = ".".join([prefix, *(str(p) for p in loc)]).strip(".")
     message = _explain(err, schema_doc).removeprefix("Value error, ")
     named = _LEADING_FIELD.match(message)
     if named is not None:
@@ -65,6 +64,9 @@ def field_and_message(
 
 
 _LEADING_FIELD = re.compile(r"^([A-Za-z_][\w.]*): ")
+#: pydantic's name of a union member in an error's location (`list[str]`, `literal['all']`):
+#: the schema's, not a key of the file
+_UNION_TAG = re.compile(r"^[a-z_-]+\[.*\]$")
 
 
 def config_error_from(

@@ -11,13 +11,10 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.errors import ConfigError, echo
 from fleetcal.cells.steered_ekf import FADING_FORGET
-
-#: Longest echoed option value in an error message (user input may be megabytes long).
-MAX_ECHO = 80
 
 
 class _Options(BaseModel):
@@ -80,6 +77,16 @@ class ElasticEKFOptions(EKFOptions):
     forget: Annotated[float, Field(ge=0, lt=1)] = 0.0
     thermal: bool = False  # policies/thermal_compensation.py
     robust_prior: bool = False  # the window re-solve's prior under the soft-L1 loss (mhe only)
+
+    @model_validator(mode="after")
+    def _prior_of_a_window(self) -> ElasticEKFOptions:
+        """robust_prior changes the window re-solve; without a window it would do nothing."""
+        if self.robust_prior and self.window == 0:
+            raise ValueError(
+                "robust_prior: weighs the window re-solve's prior, and this filter has no "
+                "window: add one (window: 40) or leave robust_prior out"
+            )
+        return self
 
 
 class MovingHorizonElasticOptions(ElasticEKFOptions):
@@ -145,11 +152,6 @@ MODELS: dict[str, type[_Options]] = {
 }
 
 
-def _echo(value: object) -> str:
-    s = repr(value)
-    return s if len(s) <= MAX_ECHO else f"{s[:MAX_ECHO]}...(+{len(s) - MAX_ECHO} chars)"
-
-
 def check_options(kind: str, options: dict[str, Any]) -> BaseModel:
     """Validate ``options`` of calibrator ``kind``; raise ConfigError on the first bad one."""
     model = MODELS[kind]
@@ -160,6 +162,10 @@ def check_options(kind: str, options: dict[str, Any]) -> BaseModel:
         field = ".".join(str(p) for p in err["loc"])
         if err.get("type") == "extra_forbidden":
             msg = f"unknown option for kind '{kind}'; valid: {list(model.model_fields)}"
+        elif not field:  # a check across options names its option first: "name: why"
+            text = str(err.get("msg", "invalid options")).removeprefix("Value error, ")
+            name, sep, why = text.partition(": ")
+            field, msg = (name, why) if sep and name.isidentifier() else ("", text)
         else:
-            msg = f"{err.get('msg', 'invalid value')} (got {_echo(err.get('input'))})"
-        raise ConfigError(None, f"options.{field}", msg) from None
+            msg = f"{err.get('msg', 'invalid value')} (got {echo(err.get('input'))})"
+        raise ConfigError(None, f"options.{field}".rstrip("."), msg) from None

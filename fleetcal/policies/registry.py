@@ -33,8 +33,12 @@ KINDS: dict[str, type[Calibrator]] = {
 
 
 def option_names(kind: str) -> list[str]:
+    """The options a kind takes: its constructor's named parameters (a catch-all *args or
+    **kwargs, as `none` inherits, names no option)."""
     cls = _class_for(kind)
-    return [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
+    params = inspect.signature(cls.__init__).parameters.values()
+    named = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    return [p.name for p in params if p.name != "self" and p.kind in named]
 
 
 def _class_for(kind: str) -> type[Calibrator]:

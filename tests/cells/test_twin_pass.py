@@ -103,10 +103,12 @@ def test_a_wrong_shape_is_refused_before_the_kernel(which: str) -> None:
         tw.deflected_tool_positions(**args, compliance=compliance, bending=None)
 
 
-def test_a_broken_model_is_an_exception_on_the_first_pass() -> None:
+def test_a_broken_model_is_an_exception_on_the_first_pass(tmp_path, monkeypatch) -> None:
     """MuJoCo's errors reach Python only through the bindings: a twin's first pass goes
     through them, so a model MuJoCo refuses raises instead of ending the process."""
     import mujoco
+
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs the error to MUJOCO_LOG.TXT in the cwd
 
     tw, q, compliance = _twin_and_args()
     assert not tw._vetted
