@@ -212,7 +212,7 @@ def run_command(args: argparse.Namespace) -> int:
         console=console,
         transient=False,
     ) as bar:
-        task = bar.add_task(f"{sc.name} episodes", total=None)
+        task = bar.add_task(f"{sc.name} episodes", total=None, start=False)  # after warm-up
 
         def progress(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
@@ -229,6 +229,7 @@ def run_command(args: argparse.Namespace) -> int:
                 warn=warn,
                 prepared=prep,
                 journal=journal,
+                started=lambda: bar.start_task(task),
             )
         except KeyboardInterrupt:
             journal.close()
@@ -252,7 +253,8 @@ def run_command(args: argparse.Namespace) -> int:
     print_report(doc, console)
     for line in unmeasured(doc):
         _warn(errors, line)
-    if sc.output.plots and not args.no_plots:
+    plotted = sc.output.plots and not args.no_plots
+    if plotted:
         from fleetcal.experiments.plots import write_all  # matplotlib: only when plotting
 
         for p in write_all(doc, out):
@@ -266,6 +268,6 @@ def run_command(args: argparse.Namespace) -> int:
         f"results: {path}  ({ran} episode runs in {doc['wall_time_s']:.1f} s, "
         + (f"{kept} kept from the interrupted run, " if kept else "")
         + f"as the bar shows; {time.perf_counter() - t_start:.1f} s in all with loading, "
-        "kernel compilation, tables and plots)"
+        + ("kernel compilation, tables and plots)" if plotted else "kernel compilation and tables)")
     )
     return 0

@@ -32,6 +32,7 @@ def calibrator_entries(
 def _paired_episode(scenario: str, entries: list[dict], episode: int) -> list | None:
     """Every calibrator on one world; None when the world cannot be built."""
     from fleetcal.experiments.episode import run_episode
+    from fleetcal.experiments.kernel_warmup import warm_up
     from fleetcal.experiments.recorded_world import RecordedWorld
 
     loaded = load_scenario(scenario)
@@ -39,7 +40,9 @@ def _paired_episode(scenario: str, entries: list[dict], episode: int) -> list | 
         world = RecordedWorld(loaded, episode)
     except UnbuildableWorldError:  # skipped for all; a bad input stops the run
         return None
-    return [run_episode(loaded, CalibratorEntry(**c), episode, world=world) for c in entries]
+    rows = [CalibratorEntry(**c) for c in entries]
+    warm_up(loaded, rows, episode)  # once per process: no update time counts compilation
+    return [run_episode(loaded, row, episode, world=world) for row in rows]
 
 
 def evaluate(

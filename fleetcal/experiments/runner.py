@@ -28,6 +28,7 @@ from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry, Scenario
 from fleetcal.experiments.engine import EngineSpec, open_engine, sized_pools
 from fleetcal.experiments.episode import EpisodeResult, run_episode
+from fleetcal.experiments.kernel_warmup import warm_up
 from fleetcal.experiments.provenance import stamp
 from fleetcal.experiments.recorded_world import RecordedWorld
 from fleetcal.experiments.results_check import RESULTS_SCHEMA
@@ -108,16 +109,19 @@ def _loaded(source: str | Mapping[str, Any], overrides: dict) -> LoadedScenario:
 def _episode_job(
     source: str | Mapping[str, Any], overrides: dict, entry: dict, episode: int
 ) -> EpisodeResult:
-    return run_episode(_loaded(source, overrides), CalibratorEntry(**entry), episode)
+    loaded, row = _loaded(source, overrides), CalibratorEntry(**entry)
+    warm_up(loaded, [row], episode)  # once per worker process, world and row
+    return run_episode(loaded, row, episode)
 
 
 def _world_job(
     source: str | Mapping[str, Any], overrides: dict, entries: list[dict], episode: int
 ) -> list[EpisodeResult]:
     """Every calibrator on one world, simulated once (RecordedWorld)."""
-    loaded = _loaded(source, overrides)
+    loaded, rows = _loaded(source, overrides), [CalibratorEntry(**e) for e in entries]
+    warm_up(loaded, rows, episode)  # once per worker process, world and row
     world = RecordedWorld(loaded, episode)
-    return [run_episode(loaded, CalibratorEntry(**e), episode, world=world) for e in entries]
+    return [run_episode(loaded, row, episode, world=world) for row in rows]
 
 
 def _num(values: np.ndarray, a: int) -> float | None:
@@ -287,14 +291,18 @@ def run_scenario(
     warn: Callable[[str], None] | None = None,
     prepared: PreparedRun | None = None,
     journal: RunJournal | None = None,
+    started: Callable[[], None] | None = None,
 ) -> dict:
     """Run everything, return the results document (not yet written).
 
     With telemetry (a zenoh endpoint) episodes run in this process and stream to the
     coordinator of ``site``, obeying its commands; --workers is then ignored. ``warn`` gets a
-    one-line message when no coordinator answers. ``wall_time_s`` covers the episodes only
-    (not :func:`prepare`). A ``journal`` (opened) gets each episode's record as it finishes;
-    the episodes it already keeps are not run again."""
+    one-line message when no coordinator answers. ``wall_time_s`` covers the episodes only:
+    from their start (an engine's start included) to the last one's end, as the progress bar
+    counts it; not :func:`prepare`, not the engine's shutdown. A ``journal`` (opened) gets
+    each episode's record as it finishes; the episodes it already keeps are not run again.
+    In one process every row first warms its kernels (kernel_warmup), before the clock;
+    ``started`` is called as the clock starts (a progress bar's timer starts there too)."""
     prep = prepared or prepare(req)
     source, loaded, overrides, entries = prep.source, prep.loaded, prep.overrides, prep.entries
     sc = loaded.scenario
@@ -304,9 +312,16 @@ def run_scenario(
     wanted = {(e.name, ep) for e, ep in jobs}
     records: dict[tuple[str, int], dict] = {k: v for k, v in kept.items() if k in wanted}
     todo = [(e, ep) for e, ep in jobs if (e.name, ep) not in records]
-    t0 = time.perf_counter()
+    if todo and (telemetry or (req.engine == "local" and req.workers <= 1)):
+        with sized_pools():  # in this process: compiled before the clock (workers warm up there)
+            warm_up(loaded, list({e.name: e for e, _ in todo}.values()), todo[0][1])
+    if started:
+        started()
+    t0 = last = time.perf_counter()
 
     def finished(res: EpisodeResult) -> None:
+        nonlocal last
+        last = time.perf_counter()  # an engine's shutdown after the last episode is not theirs
         rec = episode_record(res, models)
         records[(res.calibrator, res.episode)] = rec
         if journal is not None:
@@ -344,7 +359,7 @@ def run_scenario(
         with open_engine(EngineSpec(req.engine, req.workers, req.address)) as engine:
             for _, res in engine.imap(_episode_job, args):
                 finished(res)
-    wall = time.perf_counter() - t0
+    wall = last - t0
     return {
         "schema": RESULTS_SCHEMA,
         "scenario_file": None if isinstance(source, Mapping) else str(source),

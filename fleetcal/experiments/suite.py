@@ -43,6 +43,7 @@ from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.engine import EngineSpec, open_engine
 from fleetcal.experiments.episode import run_episode
+from fleetcal.experiments.kernel_warmup import warm_up
 from fleetcal.experiments.provenance import git_commit
 from fleetcal.experiments.recorded_world import RecordedWorld
 from fleetcal.experiments.world_cache import WorldCache
@@ -196,6 +197,7 @@ def run_seed(
         rec["skipped"] = world
         return rec
     rec["world_s"] = world_s
+    warm_up(loaded, list(entries), episode)  # once per process, world and row: none timed
     for entry, ident in zip(entries, identities, strict=True):
         t0 = time.perf_counter()
         res = run_episode(loaded, entry, episode, closing_scores=False, world=world)
