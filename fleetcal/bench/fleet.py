@@ -6,7 +6,8 @@ For each size a fresh coordinator process runs against ``procs`` scripted-robot 
 second step past their error limit, spread so that no cell queues two of them; decision latency
 is the time from the first published record over the limit to the command's arrival at the
 robot's agent (both wall clock on this machine). A size "holds" when nothing is lost, p99
-latency is under 100 ms and the robots kept their rate.
+latency is under 100 ms over at least MIN_DECISIONS decisions and the robots kept their rate;
+with fewer decisions and nothing failed yet it is not judged (None).
 """
 
 from __future__ import annotations
@@ -28,6 +29,9 @@ import numpy as np
 import psutil
 
 P99_TARGET_S = 0.100
+#: a p99 of fewer decisions than this is little more than its largest one: the row is not judged
+MIN_DECISIONS = 5
+LATE_LIMIT = 0.05
 
 
 def publishing_span(total_s: float, rate_hz: float) -> tuple[float, float]:
@@ -230,6 +234,7 @@ def run_size(
     row = {
         "robots": n,
         "cells": n_cells,
+        "crossings": len(cross),
         "offered_per_s": n * rate_hz,
         "ingested_per_s": ingested / span_s,
         "window_per_s": (s1 - s0) / window_s if window_s > 0 else None,
@@ -249,13 +254,42 @@ def run_size(
         "late_tick_fraction": late,
         "load_avg_1m": os.getloadavg()[0],
     }
-    row["holds"] = bool(
-        row["lost"] == 0
-        and row["p99_ms"] is not None
-        and row["p99_ms"] < P99_TARGET_S * 1e3
-        and late < 0.05
-    )
+    row["holds"] = holds(row)
     return row
+
+
+def holds(row: dict) -> bool | None:
+    """True when nothing was lost, the robots kept their rate and p99 is under the target;
+    False as soon as one of them fails, or when the coordinator decided fewer crossings
+    than MIN_DECISIONS of the at least as many scripted (or none at all); None where the
+    size scripts too few crossings (at most one per robot) for a p99 to judge."""
+    p99, decided = row["p99_ms"], row["decisions"]
+    scripted = row.get("crossings")
+    if row["lost"] or row["late_tick_fraction"] >= LATE_LIMIT:
+        return False
+    if p99 is not None and p99 >= P99_TARGET_S * 1e3:
+        return False
+    if scripted and decided == 0:
+        return False
+    if decided < MIN_DECISIONS:
+        return False if scripted is not None and scripted >= MIN_DECISIONS else None
+    return True
+
+
+def holds_text(verdict: bool | None, decisions: int) -> str:
+    """The verdict as the benchmark lines print it."""
+    if verdict is None:
+        return f"not judged ({decisions} decisions < {MIN_DECISIONS})"
+    return str(verdict)
+
+
+def largest_text(rows: list[dict], largest: int | None) -> str:
+    """The summary's answer: a size, or whether the sizes failed or were too small to judge."""
+    if largest is not None:
+        return str(largest)
+    if all(r.get("holds", False) is None for r in rows):
+        return f"none judged (each size scripts fewer than {MIN_DECISIONS} crossings)"
+    return "none of these sizes"
 
 
 def plot(rows: list[dict], stamp: dict, path: Path) -> None:
@@ -344,7 +378,7 @@ def _fmt(r: dict) -> str:
         f"(offered {r['offered_per_s']:.0f}) lost={r['lost']} ({100 * r['loss']:.3f}%) "
         f"p50={p50} ms p99={p99} ms (n={r['decisions']}) "
         f"cpu={r['coordinator_cpu_pct']:.0f}% late={100 * r['late_tick_fraction']:.1f}% "
-        f"holds={r['holds']}"
+        f"holds={holds_text(r['holds'], r['decisions'])}"
     )
 
 
@@ -362,6 +396,7 @@ def main_from_args(args: argparse.Namespace) -> int:
         batch=not args.no_batch,
         procs=args.procs,
     )
-    print(f"largest fleet holding zero loss and p99 < 100 ms: {res['largest_holding']}")
+    shown = largest_text(res["rows"], res["largest_holding"])
+    print(f"largest fleet holding zero loss and p99 < 100 ms: {shown}")
     print(f"wrote {Path(args.out) / 'bench_fleet.json'} and bench_fleet.png")
     return 0

@@ -6,7 +6,8 @@ Same workload as the single-coordinator benchmark (fleetcal.bench.fleet): 10-rob
 batching at ``rate_hz``, about 20 robots a second stepping past their limit, at most one a
 second per cell (bench.fleet.crossings: no wait for a free slot in a cell); latency is first
 record over the limit -> command at the robot's agent, through the routers.
-A row "holds" when nothing is lost, p99 is under 100 ms and the robots kept their rate. CPU is
+A row "holds" as bench.fleet.holds judges it: nothing lost, p99 under 100 ms over at least five
+decisions, the robots at their rate. CPU is
 the share of one core each process used over the measured window, so the per-core cost of a
 record is measured, not assumed.
 """
@@ -23,7 +24,16 @@ from pathlib import Path
 
 import numpy as np
 
-from fleetcal.bench.fleet import P99_TARGET_S, _stamp, crossings, publishing_span, warm_up_s
+from fleetcal.bench.fleet import (
+    P99_TARGET_S,
+    _stamp,
+    crossings,
+    holds,
+    holds_text,
+    largest_text,
+    publishing_span,
+    warm_up_s,
+)
 from fleetcal.bench.fleet_mesh import SITE, Mesh
 
 #: a row losing more than this is past the machine: larger fleets of that shard count are skipped
@@ -124,12 +134,11 @@ def run_row(
         mesh.stop()
     res = [json.loads(Path(sp["out"]).read_text()) for sp in specs.values()]
     cpu = {k: 100.0 * (c1[k] - c0[k]) / (t1 - t0) for k in c1 if k in c0}
-    return _row(
-        n, shards, routers, rate_hz, warm + duration_s, res, final, cpu, (s1 - s0) / (t1 - t0)
-    )
+    window = (s1 - s0) / (t1 - t0)
+    return _row(n, shards, routers, rate_hz, warm + duration_s, res, final, cpu, window, len(cross))
 
 
-def _row(n, shards, routers, rate_hz, total_s, res, final, cpu, window) -> dict:
+def _row(n, shards, routers, rate_hz, total_s, res, final, cpu, window, crossings=None) -> dict:
     published = sum(r["published"] for r in res)
     ingested = sum(st["counters"].get("records_ingested", 0) for st in final)
     lat = np.array([x for r in res for x in r["latencies_s"]])
@@ -168,12 +177,8 @@ def _row(n, shards, routers, rate_hz, total_s, res, final, cpu, window) -> dict:
         "load_avg_1m": os.getloadavg()[0],
     }
     row["total_cpu_pct"] = row["router_cpu_pct"] + row["coordinator_cpu_pct"] + row["sim_cpu_pct"]
-    row["holds"] = bool(
-        row["lost"] == 0
-        and row["p99_ms"] is not None
-        and row["p99_ms"] < P99_TARGET_S * 1e3
-        and late < 0.05
-    )
+    row["crossings"] = crossings  # scripted: what holds() judges the decisions against
+    row["holds"] = holds(row)
     return row
 
 
@@ -189,7 +194,7 @@ def fmt(r: dict) -> str:
         f"(n={r['decisions']}) cpu% routers={r['router_cpu_pct']:.0f} "
         f"coordinators={r['coordinator_cpu_pct']:.0f} (max {r['coordinator_max_cpu_pct']:.0f}) "
         f"sims={r['sim_cpu_pct']:.0f} late={100 * r['late_tick_fraction']:.1f}% "
-        f"load={r['load_avg_1m']:.1f} holds={r['holds']}"
+        f"load={r['load_avg_1m']:.1f} holds={holds_text(r['holds'], r['decisions'])}"
     )
 
 
@@ -274,6 +279,7 @@ def main_from_args(args) -> int:
         procs=args.procs,
     )
     for s, n in res["largest_holding"].items():
-        print(f"{s} shard(s): largest fleet holding zero loss and p99 < 100 ms: {n}")
+        shown = largest_text([r for r in res["rows"] if r["shards"] == s], n)
+        print(f"{s} shard(s): largest fleet holding zero loss and p99 < 100 ms: {shown}")
     print(f"wrote {Path(args.out) / 'bench_fleet_shards.json'}")
     return 0

@@ -140,7 +140,7 @@ def test_two_shards_two_routers_survive_one_shard(tmp_path):
         assert len(out.stderr.strip().splitlines()) == 1
         for name in ("router-a", "router-b"):
             assert procs.kill(name, 15) == 0, procs.log(name)[-2000:]
-            assert re.search(r'"msg": "router stopped"', procs.log(name))
+            assert re.search(r'"level": "info", "msg": "router stopped"', procs.log(name))
     finally:
         if query is not None:
             query.close()
