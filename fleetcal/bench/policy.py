@@ -42,16 +42,19 @@ from fleetcal.policies.regimes import FixedWorld
 from fleetcal.policies.rl_calibrator import RLCalibrator
 from fleetcal.policies.selector_onnx import export_selector_onnx
 
+UPDATE_WARMUP = 5  # first updates not timed (caches, first calls)
+UPDATE_ITERATIONS = 200  # the update scenario's iterations: --updates' most
+
 UPDATE_SCENARIO = """
 name: bench_policy
 seed: 3
-iterations: 200
+iterations: ITERATIONS
 cell:
   robots:
     - {id: r0, model: ur5}
 poses: {program: grid, per_iteration: 8, count: 64}
 validation: {count: 5, iso_cycles: 2}
-"""
+""".replace("ITERATIONS", str(UPDATE_ITERATIONS))
 
 
 def decision_latency(checkpoint: Path, onnx_path: Path, reps: int) -> dict[str, dict]:
@@ -88,7 +91,7 @@ def update_latency(checkpoint: Path, iterations: int) -> dict[str, float]:
         t0 = time.perf_counter()
         cal.update(out.batches[0], ctx)
         ts.append(time.perf_counter() - t0)
-    return percentiles_us(ts[5:], 1)
+    return percentiles_us(ts[UPDATE_WARMUP:], 1)
 
 
 STEADY = """
@@ -155,10 +158,27 @@ def _check_files(args: argparse.Namespace) -> None:
             raise ConfigError(path, flag, why)
 
 
+def _check_counts(args: argparse.Namespace) -> list[int]:
+    """Every count checked before any file is written; the cell counts, parsed."""
+    from fleetcal.cells.errors import ConfigError
+    from fleetcal.cells.option_values import at_least, int_list
+
+    at_least(args.reps, "--reps", 1)
+    at_least(args.env_steps, "--env-steps", 1)
+    if not UPDATE_WARMUP < args.updates <= UPDATE_ITERATIONS:
+        why = f"expected {UPDATE_WARMUP + 1}-{UPDATE_ITERATIONS}: the first {UPDATE_WARMUP}"
+        why += f" are not timed, and the update scenario has {UPDATE_ITERATIONS} iterations"
+        raise ConfigError(None, "--updates", f"{why} (got {args.updates})")
+    return int_list(args.cells, "--cells")
+
+
 def main_from_args(args: argparse.Namespace) -> int:
+    from fleetcal.cells.option_values import output_dir
+
     _check_files(args)
+    cells = _check_counts(args)
     ckpt = args.checkpoint or shipped_checkpoint()
-    args.out.mkdir(parents=True, exist_ok=True)
+    output_dir(args.out, "--out")
     selector = args.selector or shipped_selector()
     onnx_path = export_onnx(ckpt, args.out / "policy.onnx")
     report = {
@@ -169,9 +189,11 @@ def main_from_args(args: argparse.Namespace) -> int:
         "selector_decision": selector_decision_latency(
             selector, export_selector_onnx(selector, args.out / "bank_selector.onnx"), args.reps
         ),
-        "bank_update_batch1": bank_update_latency(UPDATE_SCENARIO, selector, args.updates),
+        "bank_update_batch1": bank_update_latency(
+            UPDATE_SCENARIO, selector, args.updates, UPDATE_WARMUP
+        ),
         "env": env_throughput(
-            [int(k) for k in args.cells.split(",")],
+            cells,
             args.env_steps,
             str(load_actor(ckpt)[1].get("estimator", "ekf")),
         ),

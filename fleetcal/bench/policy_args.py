@@ -18,7 +18,9 @@ def add_bench_policy(bench_subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--checkpoint", type=Path, help="policy file (default: the shipped one)")
     p.add_argument("--selector", type=Path, help="bank selector file (default: the shipped one)")
     p.add_argument("--reps", type=int, default=2000, help="timed decisions per case (default 2000)")
-    p.add_argument("--updates", type=int, default=200, help="timed full updates (default 200)")
+    p.add_argument(
+        "--updates", type=int, default=200, help="full updates, the first 5 untimed (default 200)"
+    )
     p.add_argument(
         "--cells", default="1,4,16", help="env throughput: comma-separated K (default 1,4,16)"
     )

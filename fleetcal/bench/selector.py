@@ -91,7 +91,9 @@ def _onnx_decision(sess, x: np.ndarray, net):
     return step
 
 
-def bank_update_latency(scenario_text: str, checkpoint: Path, iterations: int) -> dict[str, dict]:
+def bank_update_latency(
+    scenario_text: str, checkpoint: Path, iterations: int, warmup: int = 5
+) -> dict[str, dict]:
     """p50/p99 of one arm's update for rl_bank and mhe_bank on the same batches."""
     loaded = scenario_from_text(scenario_text)
     sim = CellSimulation(loaded, 0, None)
@@ -106,4 +108,4 @@ def bank_update_latency(scenario_text: str, checkpoint: Path, iterations: int) -
             t0 = time.perf_counter()
             c.update(out.batches[0], ctx)
             ts[name].append(time.perf_counter() - t0)
-    return {name: percentiles_us(t[5:], 1) for name, t in ts.items()}
+    return {name: percentiles_us(t[warmup:], 1) for name, t in ts.items()}

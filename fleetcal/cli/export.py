@@ -27,20 +27,14 @@ def _export(args: argparse.Namespace) -> int:
 
     if args.bank_selector:
         from fleetcal.policies.bank_selector import shipped_selector
-        from fleetcal.policies.selector_onnx import INPUT, export_selector_onnx
+        from fleetcal.policies.selector_onnx import export_selector_onnx
 
-        ckpt, export, name = args.checkpoint or shipped_selector(), export_selector_onnx, INPUT
-        shape = "[batch, features]"
+        ckpt, export = args.checkpoint or shipped_selector(), export_selector_onnx
     else:
-        from fleetcal.policies.onnx_export import INPUT, export_onnx
+        from fleetcal.policies.onnx_export import export_onnx
         from fleetcal.policies.policy_checkpoint import shipped_checkpoint
 
-        ckpt, export, name, shape = (
-            args.checkpoint or shipped_checkpoint(),
-            export_onnx,
-            INPUT,
-            "[batch, obs_dim]",
-        )
+        ckpt, export = args.checkpoint or shipped_checkpoint(), export_onnx
     if Path(ckpt).is_dir():
         raise ConfigError(ckpt, "--checkpoint", "is a folder; expected a checkpoint file")
     why = unusable_reason("rl_bank" if args.bank_selector else "rl", ckpt)
@@ -61,5 +55,24 @@ def _export(args: argparse.Namespace) -> int:
         out = export(ckpt, args.onnx)
     except OSError as exc:
         raise ConfigError(args.onnx, "--onnx", f"cannot write: {exc.strerror or exc}") from None
-    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB), input '{name}' {shape}")
+    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB): {interface(out)}")
     return 0
+
+
+def interface(path: Path) -> str:
+    """The file's inputs and outputs with their shapes, read back from it: a recurrent
+    selector also takes and returns its state, which a deployment must carry."""
+    import onnx
+
+    graph = onnx.load(str(path), load_external_data=False).graph
+
+    def shape(v) -> str:
+        dims = v.type.tensor_type.shape.dim
+        sizes = [
+            d.dim_param or (str(d.dim_value) if d.HasField("dim_value") else "?") for d in dims
+        ]
+        return "[" + ", ".join(sizes) + "]"
+
+    inputs = ", ".join(f"'{v.name}' {shape(v)}" for v in graph.input)
+    outputs = ", ".join(f"'{v.name}' {shape(v)}" for v in graph.output)
+    return f"inputs {inputs}; outputs {outputs}"

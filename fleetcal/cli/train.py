@@ -29,13 +29,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         choices=["multi_objective", "sparse", "time_weighted"],
         help="reward variant (default: the config's)",
     )
+    t.add_argument(
+        "--no-warm-start",
+        action="store_true",
+        help="PPO from the baseline: skip the config's imitation and branching fits (minutes "
+        "of paired rollouts); a quick first run, and what --actor gru needs",
+    )
     t.add_argument("--no-neighbours", action="store_true", help="ablation: no neighbour stats")
     t.add_argument("--per-arm-critic", action="store_true", help="ablation: no cell critic")
     t.add_argument(
         "--actor",
         choices=["mlp", "gru"],
         default="mlp",
-        help="actor network: feed-forward (mlp, the config's) or recurrent (gru)",
+        help="actor network: feed-forward (mlp, the config's) or recurrent (gru: the warm "
+        "start fits an mlp only, so with --no-warm-start or --resume)",
     )
     t.add_argument(
         "--estimator",
@@ -48,8 +55,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _train(args: argparse.Namespace) -> int:
     from fleetcal.cells.errors import ConfigError
     from fleetcal.cells.option_values import at_least, output_dir, torch_file
-    from fleetcal.policies.training import (
+    from fleetcal.policies.train_resume import (
         check_resume_file,
+        check_resume_settings,
+        unmake_run_folder,
+    )
+    from fleetcal.policies.training import (
         check_train_config,
         load_train_config,
         recurrent_actor,
@@ -76,23 +87,32 @@ def _train(args: argparse.Namespace) -> int:
     tr["cell_critic"] = tr.get("cell_critic", True) and not args.per_arm_critic
     if args.estimator:
         tr["estimator"] = args.estimator
+    if args.no_warm_start:
+        tr.pop("imitation", None)
+        tr.pop("branching", None)
     if args.actor == "gru":
         cfg["runner"]["actor"] = recurrent_actor(cfg["runner"]["actor"])
     seed = int(tr.get("seed", 0)) if args.seed is None else args.seed
     try:
-        check_train_config(cfg)
+        check_train_config(cfg, resuming=args.resume is not None)
     except ValueError as exc:
         raise ConfigError(args.config or "the shipped train_config.yaml", "", str(exc)) from None
-    if args.resume is not None:
-        check_resume_file(args.resume)  # before any folder is made or network printed
+    if args.resume is not None:  # before any folder is made or network printed
+        check_resume_file(args.resume)
+        check_resume_settings(args.resume, cfg)
     # where the results go, made and checked now: not found out after the training
+    made = args.log_dir is not None and not args.log_dir.exists()
     if args.log_dir is not None:
         output_dir(args.log_dir, "--log-dir")
     if args.out is not None:
         if args.out.is_dir():
             raise ConfigError(args.out, "--out", "is a folder; expected a file name")
         output_dir(args.out.parent, "--out")
-    res = train(cfg, args.iterations, args.out, args.log_dir, seed, args.resume)
+    try:
+        res = train(cfg, args.iterations, args.out, args.log_dir, seed, args.resume)
+    except ConfigError:  # refused before training (another network): not a folder of ours
+        unmake_run_folder(args.log_dir, made)
+        raise
     print(f"trained in {res.wall_s:.0f} s; final mean episode return {res.final_reward:.3f}")
     print(f"checkpoint: {res.checkpoint}")
     return 0

@@ -236,10 +236,17 @@ def train_selector(out: Path, cfg: SelectorConfig, log: Callable[[str], None] = 
     }
     save_selector(net, standardiser, out, meta)
     log(
-        f"bank selector: expected relative cost {min(costs):.4f} on the training set "
+        f"bank selector: {_objective_name(cfg)} {min(costs):.4f} on the training set "
         f"(restarts: {', '.join(f'{c:.4f}' for c in costs)}); wrote {out}"
     )
     return meta
+
+
+def _objective_name(cfg: SelectorConfig) -> str:
+    """What the fit's cost measures, as its log line says it."""
+    if cfg.objective == "blend":
+        return "blend's relative error"
+    return "expected relative cost"
 
 
 def softmax(z: np.ndarray) -> np.ndarray:

@@ -9,6 +9,7 @@ recurrent actor's graph also takes and returns the GRU state (`h_in`, `h_out`, s
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import torch
@@ -34,14 +35,18 @@ def export_onnx(checkpoint: str | Path, out: str | Path) -> Path:
     else:
         args, names_in, names_out = (dummy,), [INPUT], [OUTPUT]
         axes = {INPUT: {0: "batch"}, OUTPUT: {0: "batch"}}
-    torch.onnx.export(
-        policy,
-        args,
-        str(out),
-        input_names=names_in,
-        output_names=names_out,
-        dynamic_axes=axes,
-        opset_version=18,
-        dynamo=False,
-    )
+    with warnings.catch_warnings():
+        # the tracer's note on a GRU's fixed-batch h0: here the state is an input of dynamic
+        # batch, as the selector's export has it (tests run both files at batch 1 and 64)
+        warnings.filterwarnings("ignore", "Exporting a model to ONNX with a batch_size")
+        torch.onnx.export(
+            policy,
+            args,
+            str(out),
+            input_names=names_in,
+            output_names=names_out,
+            dynamic_axes=axes,
+            opset_version=18,
+            dynamo=False,
+        )
     return out

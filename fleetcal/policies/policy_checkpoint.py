@@ -202,8 +202,24 @@ def read_checkpoint(path: Path, fmt: str, what: str, command: str) -> dict[str, 
         raise FileNotFoundError(f"{what} not found: {path} (train one with `{command}`)")
     data = torch.load(path, map_location="cpu", weights_only=True)
     if not isinstance(data, dict) or data.get("format") != fmt:
-        raise ValueError(f"{path}: not a fleetcal {what} (expected {fmt})")
+        raise ValueError(f"{path}: not a fleetcal {what} (expected {fmt}){_hint(data, fmt)}")
     return data
+
+
+def _hint(data: object, fmt: str) -> str:
+    """What a foreign file most likely is, and the file to use instead."""
+    if not isinstance(data, dict):
+        return ""
+    found = str(data.get("format", ""))
+    if found.split("/")[0] == fmt.split("/")[0]:  # the same kind of file, another version
+        return f"; this file is {found}, another version of the format: train it again"
+    if "actor_state_dict" in data:
+        return "; this is an rsl-rl model_*.pt: use the run's calibration_policy.pt"
+    if found.startswith("fleetcal-rl-policy"):
+        return "; this is an RL policy checkpoint (kind rl, not rl_bank)"
+    if found.startswith("fleetcal-bank-selector"):
+        return "; this is a bank selector (kind rl_bank; export --bank-selector)"
+    return ""
 
 
 def load_actor(path: str | Path) -> tuple[ActorPolicy, dict[str, Any]]:

@@ -52,9 +52,10 @@ RUNNER_KEYS = {
 SECTIONS = {"runner", "training", "reward", "regimes"}
 
 
-def check_train_config(cfg: dict[str, Any]) -> None:
+def check_train_config(cfg: dict[str, Any], resuming: bool = False) -> None:
     """Raise ValueError naming the field (e.g. `training.guard_every: expected an integer
-    >= 1, got 0`) for anything `fleetcal train` would misread."""
+    >= 1, got 0`) for anything `fleetcal train` would misread; `resuming`: the warm start is
+    skipped, so a recurrent actor may keep a config that has one."""
     unknown = sorted(set(cfg) - SECTIONS)
     if unknown:
         raise ValueError(f"unknown section(s) {unknown}{_near(unknown[0], SECTIONS)}")
@@ -76,6 +77,13 @@ def check_train_config(cfg: dict[str, Any]) -> None:
     estimator = str(tr.get("estimator", "ekf"))
     if estimator not in ESTIMATORS:
         raise ValueError(f"training.estimator: {estimator!r}, expected one of {tuple(ESTIMATORS)}")
+    warm_start = [k for k in ("imitation", "branching") if tr.get(k) is not None]
+    if warm_start and not resuming and cfg.get("runner", {}).get("actor", {}).get("rnn_type"):
+        raise ValueError(
+            "runner.actor: a recurrent actor (--actor gru) cannot take the warm start, which "
+            "fits a feed-forward actor to single observations: add --no-warm-start (or remove "
+            f"training.{warm_start[0]} from a copy of the config), for PPO from the start"
+        )
     if tr.get("imitation") is not None:
         forget_imitation.ImitationConfig.from_dict(tr["imitation"])
     if tr.get("branching") is not None:

@@ -49,6 +49,15 @@ from fleetcal.policies.regimes import RegimeRanges, RegimeWorld
 from fleetcal.policies.rsl_rl_adapter import CalibrationVecEnv
 from fleetcal.policies.steering_actor import linear_layers
 from fleetcal.policies.train_config_check import check_train_config
+from fleetcal.policies.train_resume import (
+    RUN_SETTINGS,
+    check_resume_file,
+    check_resume_settings,
+    resume_from,
+    run_settings,
+    save_settings_inside,
+    unmake_run_folder,
+)
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_CONFIG = HERE / "train_config.yaml"
@@ -128,66 +137,14 @@ def freeze_normaliser(model: Any, mean: torch.Tensor, std: torch.Tensor) -> None
     norm.until = 0  # EmpiricalNormalization.update returns once count >= until
 
 
-RUN_SETTINGS = "fleetcal_run.json"  # beside a run's model_*.pt: what a resume must match
-
-
-def run_settings(cfg: dict[str, Any]) -> dict[str, Any]:
-    """The settings that shape the networks' inputs and outputs: a resume under other ones
-    would load without an error and train on inputs the weights never saw."""
-    tr = cfg["training"]
-    return {
-        "estimator": str(tr.get("estimator", "ekf")),
-        "neighbours": bool(tr.get("neighbours", True)),
-        "cell_critic": bool(tr.get("cell_critic", True)),
-        "actor": str(cfg["runner"]["actor"].get("class_name", "")),
-    }
-
-
-def check_resume_settings(path: Path, cfg: dict[str, Any]) -> None:
-    """Refuse a resume whose run (the RUN_SETTINGS beside its checkpoint) had other settings;
-    runs written before the file existed are not checked."""
-    saved_file = path.parent / RUN_SETTINGS
-    if not saved_file.is_file():
-        return
-    saved, now = json.loads(saved_file.read_text()), run_settings(cfg)
-    differ = [f"{k} {saved.get(k)!r} -> {v!r}" for k, v in now.items() if saved.get(k) != v]
-    if differ:
-        why = f"its run was trained with other settings ({', '.join(differ)}); resume with theirs"
-        raise ConfigError(path, "--resume", why)
-
-
-def check_resume_file(path: Path) -> None:
-    """Refuse a --resume file that is no rsl-rl model_*.pt (text, truncated, an exported
-    policy) before any folder is made or network built: a ConfigError naming it."""
-    if Path(path).is_dir():
-        raise ConfigError(path, "--resume", "is a folder; expected a model_*.pt file")
+def save_kept(runner: OnPolicyRunner, path: Path) -> None:
+    """model_good.pt, numbered as rsl-rl numbers its model_k.pt (by the last iteration done,
+    one below the count), so that --resume from either goes on at the same iteration."""
+    runner.current_learning_iteration -= 1
     try:
-        saved = torch.load(path, map_location="cpu", weights_only=False)
-    except FileNotFoundError:
-        raise ConfigError(path, "--resume", "file not found") from None
-    except Exception as exc:  # any unreadable file is the same user error
-        why = " ".join(str(exc).split()).split(". ")[0][:160]
-        raise ConfigError(path, "--resume", f"not a torch checkpoint ({why})") from None
-    if not isinstance(saved, dict) or "actor_state_dict" not in saved:
-        why = "not an rsl-rl model_*.pt (an exported policy cannot resume; use a model_*.pt"
-        raise ConfigError(path, "--resume", why + " from the run's log dir)")
-
-
-def resume_from(runner: OnPolicyRunner, path: Path) -> None:
-    """Load an rsl-rl model_*.pt into the runner and keep the actor's normaliser frozen, as
-    the run that wrote it had it (the freeze is not part of the saved state); a file that
-    is no such checkpoint, or one of another network, is a ConfigError naming it."""
-    check_resume_file(path)
-    try:
-        runner.load(str(path))
-    except (RuntimeError, KeyError, ValueError) as exc:  # networks, missing parts, optimizer
-        first = str(exc).splitlines()[0][:160].rstrip(":")
-        why = f"does not match this config's networks (--actor, --estimator?): {first}"
-        raise ConfigError(path, "--resume", why) from None
-    runner.current_learning_iteration += 1
-    norm = getattr(runner.alg.actor, "obs_normalizer", None)
-    if norm is not None and hasattr(norm, "until"):
-        norm.until = 0  # EmpiricalNormalization.update returns once count >= until
+        runner.save(str(path))
+    finally:
+        runner.current_learning_iteration += 1
 
 
 def baseline_rollout(env: CalibrationVecEnv, steps: int) -> tuple[torch.Tensor, float]:
@@ -342,13 +299,13 @@ def train(
     cfg = copy.deepcopy(config if isinstance(config, dict) else load_train_config(config))
     tr = cfg["training"]
     iterations = int(tr["iterations"] if iterations is None else iterations)
-    check_train_config(cfg)
+    check_train_config(cfg, resuming=bool(resume))
     log_path, out_path = run_paths(log_dir, out, time.strftime("%Y%m%d-%H%M%S"))
     if resume:
         check_resume_file(Path(resume))
         check_resume_settings(Path(resume), cfg)
+    made = not log_path.exists()
     log_path.mkdir(parents=True, exist_ok=True)
-    (log_path / RUN_SETTINGS).write_text(json.dumps(run_settings(cfg), indent=1))
     torch.manual_seed(seed)
     np.random.seed(seed)
     # One intra-op thread: the nets are tiny, and on a shared 2-core machine two threads made
@@ -356,6 +313,7 @@ def train(
     torch.set_num_threads(threads)
     env = make_env(cfg, seed)
     runner = OnPolicyRunner(env, copy.deepcopy(cfg["runner"]), log_dir=str(log_path), device="cpu")
+    save_settings_inside(runner, run_settings(cfg))
     update_s = [0.0]
     raw_update = runner.alg.update
 
@@ -377,9 +335,15 @@ def train(
         return True
 
     if resume:
-        resume_from(runner, Path(resume))
+        try:
+            resume_from(runner, Path(resume))
+        except ConfigError:  # another network: the folder this run made goes with it
+            unmake_run_folder(log_path, made)
+            raise
         log(f"resumed from {resume} at iteration {runner.current_learning_iteration}")
-    else:
+    # written once the run can go on: a refused resume keeps the folder's own file
+    (log_path / RUN_SETTINGS).write_text(json.dumps(run_settings(cfg), indent=1))
+    if not resume:
         obs, result.baseline_return = baseline_rollout(env, int(tr.get("baseline_steps", 40)))
         freeze_normaliser(runner.alg.actor, *fixed_normaliser(obs))
         log(
@@ -396,7 +360,7 @@ def train(
     every = int(tr.get("guard_every", 10))
     drop = float(tr.get("collapse_drop", 0.5))
     good = log_path / "model_good.pt"
-    runner.save(str(good))
+    save_kept(runner, good)
     good_returns: list[float] = []
     samples_per_it = int(cfg["runner"]["num_steps_per_env"]) * env.num_envs
     t_collect0, steps0 = time.perf_counter(), env.agent_steps
@@ -447,11 +411,12 @@ def train(
         else:
             if np.isfinite(ret):
                 good_returns.append(ret)
-            runner.save(str(good))
+            save_kept(runner, good)
         row["learning_rate"] = float(runner.alg.learning_rate)
         result.history.append(row)
         log(
-            f"ppo {done_its}/{iterations} (iteration {runner.current_learning_iteration}): "
+            f"ppo {done_its}/{iterations} ({runner.current_learning_iteration} in all; kept: "
+            f"{good.name}): "
             + (
                 f"return {ret:.3f}, final E_rms {e_fin:.3f} mm, {len(fin)} episodes, "
                 if fin
@@ -467,6 +432,9 @@ def train(
     result.wall_s = time.perf_counter() - t_start
     result.iterations = done_its
     meta = _metadata(cfg, seed, env, result, commit)
+    # a resumed run's own iterations above; where it started, and the total, here
+    meta["resumed_from"] = str(resume) if resume else None
+    meta["ppo_iterations_total"] = int(runner.current_learning_iteration)
     try:
         save_actor(runner.alg.get_policy(), out_path, meta)
     except OSError as exc:  # the folder went away or became read-only while training

@@ -70,10 +70,10 @@ def test_non_numeric_robot_list():
 
 
 def test_unknown_bench_core_robot():
-    err = _fail("bench", "core", "--robots", "ur5,ur6")
-    assert "--robots" in err and "ur6" in err and "irb120" in err
-    err = _fail("bench", "core", "--robots", "ur5,ur5")
-    assert "--robots" in err and "more than once" in err
+    err = _fail("bench", "core", "--models", "ur5,ur6")
+    assert "--models" in err and "ur6" in err and "irb120" in err
+    err = _fail("bench", "core", "--robots", "ur5,ur5")  # the earlier name still works
+    assert "--models" in err and "more than once" in err
 
 
 def test_missing_checkpoint():
@@ -226,6 +226,21 @@ def test_bench_policy_missing_checkpoint():
 @pytest.mark.parametrize(
     ("argv", "expected"),
     [
+        (["--updates", "5"], "--updates: expected 6-200"),
+        (["--reps", "0"], "--reps: must be >= 1"),
+        (["--cells", "a"], "--cells: 'a' is not an integer"),
+        (["--env-steps", "-3"], "--env-steps: must be >= 1"),
+    ],
+)
+def test_bench_policy_counts_are_checked_before_any_file(tmp_path, argv, expected):
+    out = tmp_path / "bench"
+    err = _fail("bench", "policy", *argv, "--out", str(out))
+    assert expected in err and not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
         (["--scenario", "quickstart", "--resume"], "--resume: applies to `evaluate --suite` only"),
         (["--scenario", "quickstart", "--seeds", "1"], "--seeds: applies to `evaluate --suite`"),
         (["--suite", "--episodes", "2"], "--episodes: applies to `evaluate --scenario` only"),
@@ -286,3 +301,12 @@ def test_render_refuses_a_negative_episode_and_an_unknown_gl_backend(tmp_path, m
     monkeypatch.setenv("MUJOCO_GL", "vulkan")
     err = _fail("render", "quickstart", "--out", str(tmp_path / "x.png"))
     assert "'vulkan' is not a GL backend; set MUJOCO_GL to egl, osmesa or glfw" in err
+
+
+def test_train_bank_out_is_checked_before_the_worlds(tmp_path):
+    (tmp_path / "a_file").write_text("x")
+    small = ["--episodes", "1", "--workers", "1", "--restarts", "1", "--epochs", "1"]
+    err = _fail("train-bank", *small, "--out", str(tmp_path))
+    assert "--out" in err and "is a folder" in err
+    err = _fail("train-bank", *small, "--out", str(tmp_path / "a_file" / "sel.pt"))
+    assert "--out" in err and "is a file, not a folder" in err

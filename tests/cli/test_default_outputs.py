@@ -42,7 +42,7 @@ def test_train_writes_into_its_own_run_folder():
 
 def test_bench_core_writes_json_and_png(tmp_path):
     proc = subprocess.run(
-        [FLEETCAL, "bench", "core", "--robots", "ur5", "--out", str(tmp_path)],
+        [FLEETCAL, "bench", "core", "--models", "ur5", "--out", str(tmp_path)],
         capture_output=True,
         text=True,
         timeout=300,

@@ -70,6 +70,51 @@ def test_a_resume_file_that_is_no_model_checkpoint(tmp_path, make, expected):
     assert not logs.exists()
 
 
+def test_a_resume_under_other_settings_makes_no_folder(tmp_path):
+    import json
+
+    run = tmp_path / "run"
+    run.mkdir()
+    torch.save({"actor_state_dict": {"w": torch.zeros(4)}}, run / "model_3.pt")
+    settings = {"estimator": "ekf", "neighbours": True, "cell_critic": True, "actor": ""}
+    (run / "fleetcal_run.json").write_text(json.dumps(settings))
+    logs = tmp_path / "logs"
+    line = _train_fails(tmp_path, "--resume", "run/model_3.pt", "--log-dir", str(logs))
+    assert "field '--resume' its run was trained with other settings (estimator" in line
+    assert not logs.exists()
+
+
+def test_a_resume_of_another_network_takes_back_its_log_dir(tmp_path):
+    """Found only once the networks are built (no settings to compare): refused in one line,
+    and the --log-dir the command made goes with it."""
+    torch.save({"actor_state_dict": {"w": torch.zeros(4)}, "iter": 3}, tmp_path / "model_3.pt")
+    logs = tmp_path / "logs"
+    proc = subprocess.run(
+        [FLEETCAL, "train", "--iterations", "0", "--resume", "model_3.pt", "--log-dir", "logs"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "does not match this config's networks" in proc.stderr.strip().splitlines()[-1]
+    assert not logs.exists()
+
+
+def test_no_warm_start_is_a_quick_first_run_and_lets_a_gru_train(tmp_path):
+    proc = subprocess.run(
+        [FLEETCAL, "train", "--no-warm-start", "--iterations", "1", "--actor", "gru",
+         "--log-dir", "logs"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "imitation:" not in proc.stdout  # no paired rollouts
+    assert (tmp_path / "logs" / "calibration_policy.pt").is_file()
+
+
 def _export_fails(cwd: Path, *argv: str) -> str:
     proc = subprocess.run(
         [FLEETCAL, "export", *argv], capture_output=True, text=True, timeout=120, cwd=cwd

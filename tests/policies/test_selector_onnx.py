@@ -62,7 +62,9 @@ def test_selector_onnx_matches_the_deployed_numpy_net(tmp_path, batch):
 
 def test_export_bank_selector_command(tmp_path, capsys):
     assert main(["export", "--bank-selector", "--onnx", str(tmp_path / "s.onnx")]) == 0
-    assert "input 'features'" in capsys.readouterr().out
+    said = capsys.readouterr().out  # the interface read back, the GRU's state included
+    assert "inputs 'features' [batch, " in said and "'state' [batch, " in said
+    assert "outputs 'scores' [batch, " in said and "'next_state' [batch, " in said
     assert (tmp_path / "s.onnx").stat().st_size > 1000
     policy = tmp_path / "policy.onnx"
     from fleetcal.policies.policy_checkpoint import shipped_checkpoint

@@ -102,5 +102,9 @@ def test_the_recurrent_actor_and_rsl_rl_short_names_pass() -> None:
 
     cfg = _with("runner.critic", class_name="MLPModel")  # resolved inside rsl_rl, as it does
     cfg["runner"]["actor"] = recurrent_actor(cfg["runner"]["actor"])
+    with pytest.raises(ValueError, match=r"runner\.actor: a recurrent actor \(--actor gru\)"):
+        check_train_config(cfg)  # the shipped warm start fits a feed-forward actor only
+    for key in ("imitation", "branching"):
+        cfg["training"].pop(key, None)
     check_train_config(cfg)
     check_train_config(_with("runner.algorithm", gamma=1.0, lam=1))

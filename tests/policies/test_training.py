@@ -46,9 +46,17 @@ def test_logs_checkpoints_and_resume(tmp_path: Path) -> None:
     assert res.collect_samples_per_s > 0 and res.update_samples_per_s > 0
     last = max((tmp_path / "run").glob("model_[0-9]*.pt"), key=lambda p: int(p.stem[6:]))
     res2 = train(tiny(), log_dir=tmp_path / "resumed", resume=last, log=lambda s: None)
+    _policy, meta2 = load_actor(res2.checkpoint)
+    assert meta2["resumed_from"] == str(last) and meta["resumed_from"] is None
+    assert meta2["ppo_iterations"] == 2 and meta2["ppo_iterations_total"] == 4
     saved = torch.load(res2.log_dir / "model_good.pt", weights_only=False)
     before = torch.load(last, weights_only=False)
     assert saved["iter"] > before["iter"]
+    # model_good.pt is numbered as model_k.pt: a resume from either goes on alike
+    assert torch.load(tmp_path / "run" / "model_good.pt", weights_only=False)["iter"] == 1
+    res3 = train(tiny(), log_dir=tmp_path / "from_good", resume=tmp_path / "run" / "model_good.pt",
+                 log=lambda s: None)  # fmt: skip
+    assert load_actor(res3.checkpoint)[1]["ppo_iterations_total"] == 4
     # The actor's normaliser stays frozen through a resumed run, as in the run it came from.
     for key in ("obs_normalizer._mean", "obs_normalizer._std", "obs_normalizer.count"):
         assert torch.equal(saved["actor_state_dict"][key], before["actor_state_dict"][key]), key
@@ -57,6 +65,20 @@ def test_logs_checkpoints_and_resume(tmp_path: Path) -> None:
     # Settings that change the networks' inputs must be the run's own.
     with pytest.raises(ConfigError, match="neighbours True -> False"):
         train(tiny(neighbours=False), log_dir=tmp_path / "other", resume=last, log=lambda s: None)
+    # Another network, from a checkpoint away from its run's folder: refused, and the failed
+    # run takes back the folder it made.
+    loose = tmp_path / "loose" / last.name
+    loose.parent.mkdir()
+    loose.write_bytes(last.read_bytes())
+    # The checkpoint carries its run's settings: moved away from its folder, still checked.
+    with pytest.raises(ConfigError, match="neighbours True -> False"):
+        train(tiny(neighbours=False), log_dir=tmp_path / "o2", resume=loose, log=lambda s: None)
+    assert not (tmp_path / "o2").exists()
+    small = tiny()
+    small["runner"]["actor"]["hidden_dims"] = [8, 8]
+    with pytest.raises(ConfigError, match="does not match this config's networks"):
+        train(small, log_dir=tmp_path / "mismatch", resume=loose, log=lambda s: None)
+    assert not (tmp_path / "mismatch").exists()
 
 
 def test_divergence_guard_rolls_back_an_absurd_learning_rate(tmp_path: Path) -> None:
