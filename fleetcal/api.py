@@ -58,7 +58,8 @@ class Results:
 
     def table(self) -> list[dict[str, Any]]:
         """The summary table as plain dicts (no pandas needed): one row per calibrator and
-        robot, each statistic as ``{"mean", "std", "ci95", "n"}``."""
+        robot, each statistic as ``{"mean", "std", "ci95", "n"}``; ``ci95`` is
+        ``[None, None]`` below five samples, where the printed table says too few."""
         return summary_document(self.doc)
 
     def final_mm(self) -> dict[str, float]:

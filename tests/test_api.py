@@ -24,6 +24,7 @@ def test_run_returns_results_and_writes_nothing(tmp_path, monkeypatch):
     assert [r["calibrator"] for r in rows] == ["lm", "ekf"]
     assert all(r["final_mm"]["n"] == 2 and r["final_mm"]["mean"] < r["initial_mm"]["mean"]
                for r in rows)  # fmt: skip
+    assert rows[0]["final_mm"]["ci95"] == [None, None]  # two samples: no interval, as printed
     doc = json.loads(res.to_json())
     assert doc["schema"] == "fleetcal.results/1" and len(doc["episodes"]) == 4
     assert "lm/ur5" in repr(res)

@@ -141,11 +141,11 @@ def _check_robots(robots: list[str]) -> list[str]:
     bad = [r for r in robots if r not in BUILTIN_ROBOTS]
     if bad or not robots:
         raise ConfigError(
-            None, "--robots", f"unknown robot(s) {bad}; built-in robots: {list(BUILTIN_ROBOTS)}"
+            None, "--models", f"unknown robot(s) {bad}; built-in robots: {list(BUILTIN_ROBOTS)}"
         )
     twice = sorted({r for r in robots if robots.count(r) > 1})
     if twice:
-        raise ConfigError(None, "--robots", f"names {twice} more than once: list each once")
+        raise ConfigError(None, "--models", f"names {twice} more than once: list each once")
     return robots
 
 
@@ -182,8 +182,12 @@ def main(robots: list[str], out: Path | None) -> int:
 
 def add_bench_core(bench_subparsers: argparse._SubParsersAction) -> None:
     p = bench_subparsers.add_parser("core", help="costs of FK, twin, LM, EKF")
-    p.add_argument(
-        "--robots", default="ur5,irb120", help="comma list of built-in robots (default ur5,irb120)"
+    p.add_argument(  # --robots: its first name; the other benchmarks' --robots are counts
+        "--models",
+        "--robots",
+        dest="models",
+        default="ur5,irb120",
+        help="comma list of built-in robot models (default ur5,irb120)",
     )
     p.add_argument(
         "--out",
@@ -191,4 +195,4 @@ def add_bench_core(bench_subparsers: argparse._SubParsersAction) -> None:
         default=Path("runs/bench"),
         help="folder for bench_core.json and .png (default runs/bench)",
     )
-    p.set_defaults(func=lambda a: main([s for s in a.robots.split(",") if s], a.out))
+    p.set_defaults(func=lambda a: main([s for s in a.models.split(",") if s], a.out))

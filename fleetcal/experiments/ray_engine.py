@@ -19,6 +19,18 @@ from fleetcal.cells.errors import ConfigError
 from fleetcal.experiments.engine import blas_caps, check_address
 
 
+class _TokenNoticeFilter(logging.Filter):
+    """Drops Ray's notice that a new local cluster uses token authentication, its default: one
+    line of stderr on every run that says nothing to do. Its warning that authentication is
+    off (a security risk) still prints."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith("Token authentication is enabled")
+
+
+_TOKEN_LOGGER = "ray._private.authentication.authentication_token_setup"
+
+
 class RayEngine:
     def __init__(self, owned: bool) -> None:
         self.owned = owned  # this engine started the cluster connection, so it closes it
@@ -32,6 +44,9 @@ class RayEngine:
             return cls(owned=False)
         if address:
             check_address(address)
+        notice = logging.getLogger(_TOKEN_LOGGER)
+        if not any(isinstance(f, _TokenNoticeFilter) for f in notice.filters):
+            notice.addFilter(_TokenNoticeFilter())
         try:
             ray.init(
                 # "local": a new cluster even where `ray start` left one (or a stale record
@@ -45,6 +60,8 @@ class RayEngine:
             )
         except (ConnectionError, RuntimeError, ValueError) as exc:
             first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
+            if not address:
+                raise ConfigError(None, "--engine", f"cannot start a local Ray: {first}") from None
             raise ConfigError(None, "--address", f"cannot join Ray at {address}: {first}") from None
         return cls(owned=True)
 

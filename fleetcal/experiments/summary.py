@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fleetcal.cells.metrics import (
+    MIN_CI_SAMPLES,
     SUB_MM,
     bootstrap_ci,
     contraction_ratio,
@@ -39,7 +40,11 @@ class Stat:
         return Stat(float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0, lo, hi, len(v))
 
     def as_dict(self) -> dict:
-        return {"mean": self.mean, "std": self.std, "ci95": [self.lo, self.hi], "n": self.n}
+        """No interval from fewer than MIN_CI_SAMPLES samples, as the printed tables show none:
+        a bootstrap of two samples is about their range, far narrower than 95 %."""
+        few = self.n < MIN_CI_SAMPLES
+        ci = [None, None] if few else [self.lo, self.hi]
+        return {"mean": self.mean, "std": self.std, "ci95": ci, "n": self.n}
 
 
 @dataclass

@@ -44,8 +44,10 @@ def router_config(listen: Sequence[str], connect: Sequence[str], max_sessions: i
     )
 
 
-def _log(msg: str, **fields: object) -> None:
-    print(json.dumps({"t": round(time.time(), 3), "msg": msg, **fields}), file=sys.stderr)
+def _log(msg: str, level: str = "info", **fields: object) -> None:
+    """One JSON line, keyed as the coordinator's (t, level, msg), so one parser reads both."""
+    line = {"t": round(time.time(), 3), "level": level, "msg": msg, **fields}
+    print(json.dumps(line), file=sys.stderr)
 
 
 def serve_router(

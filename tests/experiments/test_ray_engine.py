@@ -90,3 +90,23 @@ def test_evaluate_scenario_ray_equals_local(tmp_path):
                 r.pop("ms")
     assert set(reports[1]["results"]) == {"lm", "ekf", "rl"}
     assert reports[1] == reports[0]
+
+
+def test_only_the_default_token_notice_is_dropped():
+    """A local cluster's token-auth notice (Ray's default, nothing to do) is filtered; the
+    warning that authentication is off still reaches the user."""
+    import logging
+
+    from fleetcal.experiments.ray_engine import _TokenNoticeFilter
+
+    def record(msg: str) -> logging.LogRecord:
+        return logging.LogRecord("ray", logging.WARNING, __file__, 1, msg, None, None)
+
+    from ray._private.authentication import authentication_token_setup
+
+    from fleetcal.experiments.ray_engine import _TOKEN_LOGGER
+
+    assert authentication_token_setup.logger.name == _TOKEN_LOGGER  # the filter's logger
+    keep = _TokenNoticeFilter().filter
+    assert not keep(record("Token authentication is enabled for this Ray cluster. Set ..."))
+    assert keep(record("Token authentication is disabled for this Ray cluster. Anyone ..."))
