@@ -35,7 +35,7 @@ from fleetcal.cells.cell_batch_mdp import (
     e_rms_mm,
     observations,
     padded_readings,
-    rewards,
+    step_scores,
 )
 from fleetcal.cells.cell_sim import CellSimulation, IterationOutcome, WorkspaceChecker
 from fleetcal.cells.collision_world import workspace_for
@@ -186,17 +186,21 @@ class CalibrationCell:
             self._advance()
             contexts = self.columns
         self.obs, pred = self._observe(contexts)
-        e_new = e_rms_mm(pred, out.validation_truth)
-        n_meas = max(self.sim.n_meas, 1)
-        r = rewards(
+        # The next action starts from this estimate against the new truth (the last step's
+        # own truth when there is none).
+        next_truth = out.validation_truth if self.done else self.outcome.validation_truth
+        e_new, e_next, r = step_scores(
             self.reward_config,
+            pred,
+            out.validation_truth,
+            next_truth,
             self.e_prev_mm,
-            e_new,
             self.e_initial_mm,
             actions,
             self.stacked.mask,
             excess,
-            out.skipped_collision / n_meas,
+            out.skipped_collision,
+            max(self.sim.n_meas, 1),
             k,
             self.horizon,
         )
@@ -228,8 +232,7 @@ class CalibrationCell:
         infos = [{"iteration": k, **dict(zip(keys, row, strict=True))} for row in cols]
         self.e_rms_mm = e_new
         self._trace.append(e_new.copy())
-        # The error the next action starts from: this estimate against the new truth.
-        self.e_prev_mm = e_new if self.done else e_rms_mm(pred, self.outcome.validation_truth)
+        self.e_prev_mm = e_next
         truncated = np.full(self.n_agents, self.done)
         return self.obs, r, np.zeros(self.n_agents, dtype=bool), truncated, infos
 

@@ -118,22 +118,30 @@ def observations(
     RMS (A,), the updated EWMA (A,), and validation predictions (see residual_features).
     padded: pad_batches(batches) if the caller has it already (padded_readings)."""
     q, p, w = pad_batches(batches) if padded is None else padded
+    if isinstance(contexts, ContextColumns):  # one kernel past the Gauss-Newton pass
+        val_q = np.zeros((x.shape[0], 0, 6)) if validation_q is None else validation_q
+        step, sq, n, val_pred = stack.gauss_newton(x, q, p, w, models.mask, models.gn_diag, val_q)
+        c = contexts
+        obs, new_ewma, rms = mdp_kernels.observation_rows_of_columns(
+            step, sq, n, x, models.mask, models.trust, models.prior_sigma,
+            np.asarray(ewma_mm, float), c.lost_fraction, c.temperature_change_K,
+            c.payload_fraction, c.clearance_m, c.iteration / max(c.horizon, 1), STEP_CLIP,
+            DEV_CLIP, RESIDUAL_FLOOR_MM,
+        )  # fmt: skip
+        return obs, rms, new_ewma, (val_pred if validation_q is not None else None)
     step, rms, val_pred = residual_features(stack, models, x, q, p, w, validation_q)
-    if isinstance(contexts, ContextColumns):
-        ctx = contexts.matrix()
-    else:
-        ctx = np.array(
-            [
-                (
-                    c.lost_fraction,
-                    c.temperature_change_K / 10.0,
-                    c.payload_fraction,
-                    c.iteration / max(c.horizon, 1),
-                    min(c.clearance_m, 2.0),
-                )
-                for c in contexts
-            ]
-        )
+    ctx = np.array(
+        [
+            (
+                c.lost_fraction,
+                c.temperature_change_K / 10.0,
+                c.payload_fraction,
+                c.iteration / max(c.horizon, 1),
+                min(c.clearance_m, 2.0),
+            )
+            for c in contexts
+        ]
+    )
     obs, new_ewma = mdp_kernels.observation_rows(
         step,
         x,
@@ -193,3 +201,37 @@ def e_rms_mm(predicted: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """metrics.e_rms_mm per agent: RMS over the validation poses of (A, V, 3) points, mm."""
     d = truth - predicted
     return np.sqrt((d * d).sum(axis=-1).sum(axis=1) / d.shape[1]) * 1e3
+
+
+SCORE_KINDS = {"multi_objective": 0, "sparse": 1, "time_weighted": 2}  # mdp_kernels.step_scores
+
+
+def step_scores(
+    cfg: RewardConfig,
+    predicted: np.ndarray,
+    truth: np.ndarray,
+    next_truth: np.ndarray,
+    e_prev_mm: np.ndarray,
+    e_initial_mm: np.ndarray,
+    actions: np.ndarray,
+    mask: np.ndarray,
+    excess: np.ndarray,
+    skipped: np.ndarray,
+    n_meas: int,
+    iteration: int,
+    horizon: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What a cell step scores, in one compiled pass: e_rms_mm(predicted, truth),
+    e_rms_mm(predicted, next_truth) and rewards(...) with collision_fraction skipped / n_meas,
+    bit for bit those functions' results (tests/cells/test_step_scores.py)."""
+    kind = SCORE_KINDS[cfg.kind]
+    last = iteration == horizon - 1
+    e_new, e_next, gain, cost = mdp_kernels.step_scores(
+        predicted, truth, next_truth, e_prev_mm, e_initial_mm,
+        np.ascontiguousarray(np.asarray(actions, float)[:, :P_MAX]), mask, excess, skipped, n_meas,
+        kind, cfg.action_cost, cfg.trust_penalty, cfg.collision_penalty, last, horizon,
+        RESIDUAL_FLOOR_MM,
+    )  # fmt: skip
+    if kind == 0 or (kind == 1 and last):
+        gain = np.log(gain)
+    return e_new, e_next, gain - cost

@@ -17,6 +17,7 @@ from fleetcal.cells.disturbances import Conditions, DisturbanceSchedule
 from fleetcal.cells.effects import FirstOrderTemperature
 from fleetcal.cells.errors import ConfigError, UnbuildableWorldError
 from fleetcal.cells.extrapolation_poses import extrapolation_poses
+from fleetcal.cells.pose_kernels import gather_cyclic
 from fleetcal.cells.poses import (
     PoseProgram,
     UnreachableRegionError,
@@ -398,9 +399,7 @@ class CellSimulation:
         ):  # first iteration, or a program's poses were replaced
             self._pose_table, self._pose_lists = cyclic_table(self.programs), lists
         if self._pose_table is not None:  # cyclic programs: one gather for every arm
-            table, lengths = self._pose_table
-            idx = (k * N + np.arange(N)) % lengths[:, None]
-            q[:, :N] = table[np.arange(len(lengths))[:, None], idx]
+            gather_cyclic(*self._pose_table, k, N, q)
             return None, None
         qvel = qacc = None
         for a, prog in enumerate(self.programs):

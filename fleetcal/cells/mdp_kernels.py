@@ -1,4 +1,5 @@
-"""Compiled per-agent MDP bookkeeping of the cell (cell_batch_mdp): observation layout.
+"""Compiled per-agent MDP bookkeeping of the cell (cell_batch_mdp): observation layout, actions,
+delivery and a step's scores.
 
 A dozen numpy calls on (A, 39) arrays per step cost more than the arithmetic; one kernel
 lays out every agent's observation row in the calibration_mdp order. IEEE arithmetic.
@@ -44,6 +45,31 @@ def observation_rows(
         for c in range(C):
             obs[r, 3 * P + 2 + c] = ctx[r, c]
     return obs, new_ewma
+
+
+@nb.njit(**JIT)
+def observation_rows_of_columns(
+    step, sq, n, x, mask, trust, prior_sigma, ewma, lost, temperature_change, payload,
+    clearance, time_fraction, step_clip, dev_clip, floor,
+):  # fmt: skip
+    """observation_rows from the Gauss-Newton kernel's sums and a ContextColumns' columns, as
+    cell_batch_mdp.residual_features and ContextColumns.matrix compute them: obs, the new
+    EWMA and the residual RMS (A,) in mm (NaN where nothing was measured)."""
+    A = x.shape[0]
+    rms = np.empty(A)
+    ctx = np.empty((A, 5))
+    for r in range(A):
+        rms[r] = np.sqrt(sq[r] / n[r]) * 1e3 if n[r] > 0 else np.nan
+        c = clearance[r]
+        ctx[r, 0] = lost[r]
+        ctx[r, 1] = temperature_change[r] / 10.0
+        ctx[r, 2] = payload[r]
+        ctx[r, 3] = time_fraction
+        ctx[r, 4] = c if (c < 2.0 or c != c) else 2.0  # np.minimum(c, 2.0)
+    obs, new_ewma = observation_rows(
+        step, x, mask, trust, prior_sigma, rms, ewma, ctx, step_clip, dev_clip, floor
+    )
+    return obs, new_ewma, rms
 
 
 @nb.njit(**JIT)
@@ -111,3 +137,120 @@ def compact_readings(q, points, delivered):
                 w[r, i] = 1.0
                 i += 1
     return qo, po, w, counts
+
+
+@nb.njit(**JIT)
+def _block_sum(v, start, n):
+    """numpy's pairwise summation below its block size (n <= 128): eight partial sums."""
+    if n < 8:
+        res = -0.0
+        for i in range(n):
+            res += v[start + i]
+        return res
+    r0, r1, r2, r3 = v[start], v[start + 1], v[start + 2], v[start + 3]
+    r4, r5, r6, r7 = v[start + 4], v[start + 5], v[start + 6], v[start + 7]
+    end = n - n % 8
+    i = 8
+    while i < end:
+        j = start + i
+        r0, r1, r2, r3 = r0 + v[j], r1 + v[j + 1], r2 + v[j + 2], r3 + v[j + 3]
+        r4, r5, r6, r7 = r4 + v[j + 4], r5 + v[j + 5], r6 + v[j + 6], r7 + v[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += v[start + i]
+        i += 1
+    return res
+
+
+@nb.njit(**JIT)
+def pairwise_sum(v, start, n):
+    """Sum of v[start:start + n] in numpy's own order (blocks of up to 128, halves above, the
+    halves rounded down to a multiple of 8), so a kernel's sums equal numpy's bit for bit
+    (tests/cells/test_step_scores.py). The halving runs on an explicit stack: numba's cache
+    does not keep a recursive function (one loaded from it crashes)."""
+    if n <= 128:
+        return _block_sum(v, start, n)
+    f_start = np.empty(64, dtype=np.int64)
+    f_n = np.empty(64, dtype=np.int64)
+    f_phase = np.zeros(64, dtype=np.int64)
+    f_left = np.empty(64)
+    top, ret = 0, 0.0
+    f_start[0], f_n[0] = start, n
+    while top >= 0:
+        s, m = f_start[top], f_n[top]
+        if m <= 128:
+            ret = _block_sum(v, s, m)
+            top -= 1
+            continue
+        half = m // 2
+        half -= half % 8
+        if f_phase[top] == 0:  # the left half first
+            f_phase[top] = 1
+            top += 1
+            f_start[top], f_n[top], f_phase[top] = s, half, 0
+        elif f_phase[top] == 1:  # the left half's sum is in ret: the right half next
+            f_left[top], f_phase[top] = ret, 2
+            top += 1
+            f_start[top], f_n[top], f_phase[top] = s + half, m - half, 0
+        else:
+            ret = f_left[top] + ret
+            top -= 1
+    return ret
+
+
+@nb.njit(**JIT)
+def e_rms_rows(predicted, truth):
+    """cell_batch_mdp.e_rms_mm in numpy's order: RMS over V of |truth - predicted|, mm (A,)."""
+    A, V = predicted.shape[0], predicted.shape[1]
+    out = np.empty(A)
+    sq = np.empty(V)
+    for a in range(A):
+        for v in range(V):
+            s = -0.0
+            for c in range(3):
+                d = truth[a, v, c] - predicted[a, v, c]
+                s += d * d
+            sq[v] = s
+        out[a] = np.sqrt(pairwise_sum(sq, 0, V) / V) * 1e3
+    return out
+
+
+@nb.njit(**JIT)
+def _at_least(e, floor):
+    """np.maximum(e, floor) for a finite floor: NaN stays NaN."""
+    return e if (e > floor or e != e) else floor
+
+
+@nb.njit(**JIT)
+def step_scores(
+    predicted, truth, next_truth, e_prev, e_initial, actions, mask, excess, skipped, n_meas,
+    kind, action_cost, trust_penalty, collision_penalty, last, horizon, floor,
+):  # fmt: skip
+    """One env step's scores per agent, as cell_batch_mdp.e_rms_mm and rewards compute them:
+    e_new (A,) against truth, e_next (A,) against next_truth, the gain's argument (A,) and
+    the cost (A,). kind 0 (multi_objective) and 1 (sparse, on the last step) give the ratio
+    whose log is the gain, kind 1 before the last step 0, kind 2 (time_weighted) the gain;
+    the log stays numpy's (its own vectorised log, whose last bits a kernel's need not share)."""
+    A, P = actions.shape
+    e_new = e_rms_rows(predicted, truth)
+    e_next = e_rms_rows(predicted, next_truth)
+    gain = np.empty(A)
+    cost = np.empty(A)
+    sq = np.empty(P)
+    for r in range(A):
+        for c in range(P):
+            a = actions[r, c] if mask[r, c] else 0.0
+            sq[c] = a * a
+        cost[r] = (
+            action_cost * (pairwise_sum(sq, 0, P) / P)
+            + trust_penalty * excess[r]
+            + collision_penalty * (skipped[r] / n_meas)
+        )
+        if kind == 0:
+            gain[r] = _at_least(e_prev[r], floor) / _at_least(e_new[r], floor)
+        elif kind == 1:
+            gain[r] = _at_least(e_initial[r], floor) / _at_least(e_new[r], floor) if last else 0.0
+        else:
+            gain[r] = -(e_new[r] / _at_least(e_initial[r], floor)) / horizon
+    return e_new, e_next, gain, cost

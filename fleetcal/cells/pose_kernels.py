@@ -231,3 +231,15 @@ def arm_table(geom) -> tuple[np.ndarray, ...]:
             geom.base_position, geom.base_rotation,
         )
     )  # fmt: skip
+
+
+@nb.njit(**JIT)
+def gather_cyclic(table, lengths, k, n, q):
+    """Iteration k's n poses of every arm's cyclic list (cell_sim: the (A, L, 6) table and
+    its lengths (A,)) written into q[:, :n]: pose (k n + i) mod length, in one call instead
+    of numpy's index arithmetic and fancy gather."""
+    for a in range(table.shape[0]):
+        for i in range(n):
+            row = (k * n + i) % lengths[a]
+            for j in range(table.shape[2]):
+                q[a, i, j] = table[a, row, j]

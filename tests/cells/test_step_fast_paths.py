@@ -51,3 +51,31 @@ def test_reused_validation_transmission_error_is_bitwise_the_full_one() -> None:
         q_enc = q + fault[:, None, :]
         want = transmission_offsets(np.ascontiguousarray(q_enc), *te)
         assert sim._transmission(q_enc).tobytes() == want.tobytes()
+
+
+def test_cyclic_gather_gives_each_programs_poses() -> None:
+    sim = CellSimulation(grid_cell(3, iterations=10), 0, workspace=None)
+    A, N, S = sim.n_arms, sim.n_meas, sim.twin.slots
+    for k in (0, 1, 2, 3, 7, 26, 27, 1000):  # the grid's 27 poses wrap
+        q, payload = np.zeros((A, S, 6)), np.zeros((A, S))
+        assert sim._measured_poses(k, q, payload) == (None, None)
+        want = np.stack([p.poses_for(k).q for p in sim.programs])
+        assert q[:, :N].tobytes() == want.tobytes()
+        assert not q[:, N:].any()  # the validation slots are not touched
+
+
+def test_columns_with_nothing_measured_and_far_clearance_observe_as_the_objects() -> None:
+    cell = CalibrationCell(grid_cell(3, iterations=8))
+    cell.reset(0)
+    q, p, w = padded_readings(cell.outcome)
+    w = w.copy()
+    w[1] = 0.0  # arm 1 delivered nothing: its RMS is NaN, its EWMA carries on
+    cols = cell.columns
+    clearance = np.array([np.inf, 5.0, np.nan])
+    cols = type(cols)(**{**cols.__dict__, "clearance_m": clearance})
+    args = (cell.stack, cell.stacked, cell.x, cell.outcome.batches, cell.ewma_mm)
+    by_columns = observations(*args, cols, cell.validation_q, (q, p, w))
+    by_objects = observations(*args, cols.contexts(), cell.validation_q, (q, p, w))
+    assert np.isnan(by_columns[1][1])
+    for g, want in zip(by_columns, by_objects, strict=True):
+        assert g.tobytes() == want.tobytes()
