@@ -37,7 +37,7 @@ from fleetcal.cells.truth import ArmTruth
 from fleetcal.cells.truth_stack import TruthStack
 from fleetcal.cells.twin_model import PAYLOAD_COM_M, TwinModel
 from fleetcal.cells.unmodelled import TrackerRegistration
-from fleetcal.cells.unmodelled_kernels import transmission_offsets
+from fleetcal.cells.unmodelled_kernels import encoder_angles
 
 AMBIENT_TAU_S = 1800.0
 SLOT_STEP = 4  # twin replicas per arm come in multiples of this (twin_slots)
@@ -260,7 +260,11 @@ class CellSimulation:
             np.ascontiguousarray(np.stack([t.phase for t in tr]), dtype=float),
             np.array([t.enabled for t in tr]),
         )
-        self._te_tail: tuple[np.ndarray, np.ndarray] | None = None  # (slots >= N in, out)
+        self._te_on = bool(self._te[3].any())
+        # encoder_angles' cache of the validation slots: (angles in, angles out), and whether
+        # they hold a tail yet
+        self._te_tail: tuple[np.ndarray, np.ndarray] | None = None
+        self._te_known = False
 
     def _advance_truth(self, cond: Conditions) -> None:
         self.ambient.target_K = cond.ambient_target_K
@@ -289,9 +293,7 @@ class CellSimulation:
         payload = np.asarray(payload, float)
         factor = self._mass_factor.reshape((-1,) + (1,) * (payload.ndim - 1))
         masses = payload * factor
-        q_enc = q_cmd + fault[:, None, :]
-        if self._te[3].any():
-            q_enc = q_enc + self._transmission(q_enc)
+        q_enc = self._encoder_angles(q_cmd, fault)
         if self._compliance is None:
             ts = self._truths
             self._compliance = (
@@ -307,17 +309,24 @@ class CellSimulation:
             masses, q_enc, qvel, qacc, compliance, bending, self.compiled_twin
         )
 
-    def _transmission(self, q_enc: np.ndarray) -> np.ndarray:
-        """Reducer transmission error (A, S, 6) at encoder angles q_enc (A, S, 6). Slots past
-        the measured ones hold the validation poses, the same every iteration until a joint
-        fault moves them: their offsets are reused while their angles are bitwise the same."""
-        N = self.n_meas
-        tail = q_enc[:, N:]
-        hit = self._te_tail
-        if hit is None or hit[0].shape != tail.shape or hit[0].tobytes() != tail.tobytes():
-            hit = self._te_tail = (tail.copy(), transmission_offsets(tail.copy(), *self._te))
-        head = transmission_offsets(np.ascontiguousarray(q_enc[:, :N]), *self._te)
-        return np.concatenate([head, hit[1]], axis=1)
+    def _encoder_angles(self, q_cmd: np.ndarray, fault: np.ndarray) -> np.ndarray:
+        """What the encoders read (A, S, 6): commanded angles + joint faults + the reducers'
+        transmission error (unmodelled_kernels.encoder_angles, one call). Slots past the
+        measured ones hold the validation poses, the same every iteration until a joint fault
+        moves them: their error is reused while their angles are bitwise the same."""
+        if not self._te_on:
+            return q_cmd + fault[:, None, :]
+        q_cmd = np.ascontiguousarray(q_cmd, dtype=float)
+        tail_shape = (q_cmd.shape[0], q_cmd.shape[1] - self.n_meas, q_cmd.shape[2])
+        if self._te_tail is None or self._te_tail[0].shape != tail_shape:
+            self._te_tail = (np.empty(tail_shape), np.empty(tail_shape))
+            self._te_known = False
+        q_enc, _ = encoder_angles(
+            q_cmd, np.ascontiguousarray(fault, dtype=float), self.n_meas, *self._te_tail,
+            self._te_known, *self._te,
+        )  # fmt: skip
+        self._te_known = True
+        return q_enc
 
     def step(self) -> IterationOutcome:
         k = self.iteration

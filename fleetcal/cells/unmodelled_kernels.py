@@ -32,6 +32,51 @@ def transmission_offsets(q, orders, amplitude, phase, enabled):
 
 
 @nb.njit(**JIT)
+def _add_transmission(q, out, r, s, orders, amplitude, phase):
+    """out[r, s] = q[r, s] + transmission_offsets' sum there, in its order."""
+    for j in range(NJ):
+        acc = 0.0
+        for h in range(orders.shape[0]):
+            acc += amplitude[r, j, h] * np.sin(orders[h] * q[r, s, j] + phase[r, j, h])
+        out[r, s, j] = q[r, s, j] + acc
+
+
+@nb.njit(**JIT)
+def encoder_angles(
+    q_cmd, fault, n_fresh, tail_q, tail_out, known, orders, amplitude, phase, enabled
+):  # fmt: skip
+    """What the twin's encoders read, (A, S, 6): q_cmd (A, S, 6) + fault (A, 6) + the
+    reducers' transmission error there (transmission_offsets; + 0.0 on a disabled arm), as
+    numpy's q_enc + transmission_offsets(q_enc) gives it. The slots from n_fresh on hold the
+    validation poses, the same every iteration until a fault moves them: where their angles
+    equal tail_q (A, S - n_fresh, 6) bit for bit (and known: the buffers hold a tail) they
+    take tail_out, else both are refilled. Returns the angles and whether the tail was reused."""
+    A, S = q_cmd.shape[0], q_cmd.shape[1]
+    q = np.empty((A, S, NJ))
+    for r in range(A):
+        for s in range(S):
+            for j in range(NJ):
+                q[r, s, j] = q_cmd[r, s, j] + fault[r, j]
+    out = np.empty((A, S, NJ))
+    tail = q[:, n_fresh:].copy()
+    reused = known and (tail.view(np.int64) == tail_q.view(np.int64)).all()
+    for r in range(A):
+        for s in range(S):
+            if s >= n_fresh and reused:
+                for j in range(NJ):
+                    out[r, s, j] = tail_out[r, s - n_fresh, j]
+            elif enabled[r]:
+                _add_transmission(q, out, r, s, orders, amplitude, phase)
+            else:
+                for j in range(NJ):
+                    out[r, s, j] = q[r, s, j] + 0.0
+    if not reused:
+        tail_q[:] = tail
+        tail_out[:] = out[:, n_fresh:]
+    return out, reused
+
+
+@nb.njit(**JIT)
 def _cross(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]

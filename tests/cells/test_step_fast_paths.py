@@ -9,7 +9,7 @@ from fleetcal.cells.calibration_cell import CalibrationCell
 from fleetcal.cells.cell_batch_mdp import observations, pad_batches, padded_readings
 from fleetcal.cells.cell_layouts import grid_cell
 from fleetcal.cells.cell_sim import CellSimulation
-from fleetcal.cells.unmodelled_kernels import transmission_offsets
+from fleetcal.cells.unmodelled_kernels import encoder_angles, transmission_offsets
 
 FAULT = (
     "disturbances:\n  - {type: joint_fault, start: 4, joint: 2, offset_deg: 0.05, robots: [r1]}\n"
@@ -43,14 +43,34 @@ def test_context_columns_observe_as_the_context_objects() -> None:
 def test_reused_validation_transmission_error_is_bitwise_the_full_one() -> None:
     sim = CellSimulation(grid_cell(2, iterations=10, extra=FAULT), 0, workspace=None)
     te = sim._te
+    assert sim._te_on
+    reuses = []
     for k in range(8):
+        before = None if sim._te_tail is None else sim._te_tail[0].copy()
         sim.step()
+        reuses.append(before is not None and before.tobytes() == sim._te_tail[0].tobytes())
         fault = sim.schedule.at(k).fault_rad
         q = sim._q_template.copy()
         q[:, : sim.n_meas] = np.stack([p.poses_for(k).q for p in sim.programs])
         q_enc = q + fault[:, None, :]
-        want = transmission_offsets(np.ascontiguousarray(q_enc), *te)
-        assert sim._transmission(q_enc).tobytes() == want.tobytes()
+        want = q_enc + transmission_offsets(np.ascontiguousarray(q_enc), *te)
+        assert sim._encoder_angles(q, fault).tobytes() == want.tobytes()
+    assert any(reuses) and not all(reuses)  # reused, and refilled when the fault moved it
+
+
+def test_encoder_angles_without_transmission_and_on_one_disabled_arm() -> None:
+    rng = np.random.default_rng(3)
+    A, S, N, H = 3, 8, 5, 2
+    q, fault = rng.normal(size=(A, S, 6)), rng.normal(size=(A, 6)) * 1e-3
+    q[0, 6, 2] = -0.0 - fault[0, 2]  # a -0.0 sum: + 0.0 makes it +0.0, as numpy's add does
+    te = (np.array([1.0, 2.0]), rng.normal(size=(A, 6, H)) * 1e-4, rng.normal(size=(A, 6, H)))
+    enabled = np.array([True, False, True])
+    tail = (np.empty((A, S - N, 6)), np.empty((A, S - N, 6)))
+    q_enc = q + fault[:, None, :]
+    want = q_enc + transmission_offsets(q_enc, *te, enabled)
+    for known in (False, True):
+        got, reused = encoder_angles(q, fault, N, *tail, known, *te, enabled)
+        assert reused == known and got.tobytes() == want.tobytes()
 
 
 def test_cyclic_gather_gives_each_programs_poses() -> None:
