@@ -125,6 +125,12 @@ class ThermalSection(_Strict):
     tau_min_s: Pos = 1200.0
     tau_max_s: Pos = 3600.0
 
+    @model_validator(mode="after")
+    def _order(self) -> ThermalSection:
+        if self.tau_max_s < self.tau_min_s:
+            raise ValueError("tau_max_s must be >= tau_min_s")
+        return self
+
 
 class WearSection(_Strict):
     enabled: bool = True
@@ -309,6 +315,17 @@ class CalibratorEntry(_Strict):
         "none",
     ]
     options: dict[str, Any] = {}
+
+    @field_validator("name")
+    @classmethod
+    def _pickable(cls, name: str) -> str:
+        """A row is picked by name with --calibrators (a comma list) and names output files."""
+        if not name.strip() or name != name.strip():
+            raise ValueError("a calibrator name is not empty, without leading or trailing space")
+        bad = sorted({c for c in name if c in ",/\\" or not c.isprintable()})
+        if bad:
+            raise ValueError(f"a calibrator name has no {' '.join(map(repr, bad))}")
+        return name
 
 
 class RewardSection(_Strict):

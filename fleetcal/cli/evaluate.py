@@ -11,6 +11,7 @@ from pathlib import Path
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.option_values import at_least, output_file
 from fleetcal.cli.engine_options import add_engine_options, engine_spec
+from fleetcal.cli.path_args import path_arg
 
 SUITE_SEEDS = 50
 SUITE_OUT = Path("runs/suite")
@@ -31,9 +32,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="the regime suite: every scenario in DIR (default: the shipped scenarios/suite)",
     )
-    e.add_argument("--checkpoint", type=Path, help="policy file (default: the shipped one)")
+    e.add_argument("--checkpoint", type=path_arg, help="policy file (default: the shipped one)")
     e.add_argument("--episodes", type=int, help="seeds (default: the scenario's episodes)")
-    e.add_argument("--json", type=Path, help="also write the per-episode results here")
+    e.add_argument("--json", type=path_arg, help="also write the per-episode results here")
     e.add_argument(
         "--seeds", type=int, help=f"suite: paired seeds per scenario (default {SUITE_SEEDS})"
     )
@@ -41,7 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_engine_options(
         e, "worker processes, or the CPUs of a local Ray cluster (default: 1; Ray: all CPUs)"
     )
-    e.add_argument("--out", type=Path, help=f"suite: output folder (default {SUITE_OUT})")
+    e.add_argument("--out", type=path_arg, help=f"suite: output folder (default {SUITE_OUT})")
     e.add_argument("--resume", action="store_true", help="suite: keep rows already run in --out")
     e.add_argument("--no-rl", dest="rl", action="store_false", help="suite: classics only")
     e.set_defaults(func=_evaluate)

@@ -6,18 +6,20 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fleetcal.cli.path_args import path_arg
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     e = subparsers.add_parser(
         "export", help="export the RL policy or the bank selector to ONNX (dynamic batch axis)"
     )
-    e.add_argument("--checkpoint", type=Path, help="file to export (default: the shipped one)")
+    e.add_argument("--checkpoint", type=path_arg, help="file to export (default: the shipped one)")
     e.add_argument(
         "--bank-selector",
         action="store_true",
         help="export rl_bank's selector (fleetcal train-bank) instead of the RL policy",
     )
-    e.add_argument("--onnx", type=Path, required=True, help="output .onnx path")
+    e.add_argument("--onnx", type=path_arg, required=True, help="output .onnx path")
     e.set_defaults(func=_export)
 
 

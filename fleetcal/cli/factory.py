@@ -11,16 +11,37 @@ import argparse
 import sys
 from pathlib import Path
 
+from fleetcal.cli.path_args import path_arg
+
 
 def _csv(text: str) -> list[str]:
     return [s.strip() for s in text.split(",") if s.strip()]
 
 
+def _schedulers(given: list[str] | None, settings) -> list[str]:
+    """--schedulers checked against the settings: known names, each once, at least one."""
+    from fleetcal.cells.errors import ConfigError
+
+    if given is None:
+        return list(settings.default_schedulers)
+    if not given:
+        raise ConfigError(None, "--schedulers", "empty: name at least one scheduler")
+    unknown = [s for s in given if s not in settings.schedulers]
+    if unknown:
+        known = sorted(settings.schedulers)
+        raise ConfigError(None, "--schedulers", f"unknown {unknown}; known: {known}")
+    twice = sorted({s for s in given if given.count(s) > 1})
+    if twice:
+        raise ConfigError(None, "--schedulers", f"names {twice} more than once: list each once")
+    return given
+
+
 def _run(args: argparse.Namespace) -> int:
+    from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     from fleetcal.cells.errors import ConfigError
-    from fleetcal.cells.option_values import at_least
+    from fleetcal.cells.option_values import at_least, output_dir
     from fleetcal.cells.scenario_catalog import resolve
     from fleetcal.cli.run import make_console
     from fleetcal.experiments.factory import compare, table
@@ -39,11 +60,15 @@ def _run(args: argparse.Namespace) -> int:
             "--settings FILE or copy one with `fleetcal scenarios --copy fleet_factory`",
             highlight=False,
         )
-    schedulers = args.schedulers or settings.default_schedulers
-    unknown = [s for s in schedulers if s not in settings.schedulers]
-    if unknown:
-        raise ConfigError(
-            None, "--schedulers", f"unknown {unknown}; known: {sorted(settings.schedulers)}"
+    schedulers = _schedulers(args.schedulers, settings)
+    out = output_dir(args.out, "--out")
+    earlier = out / "factory.json"
+    if earlier.exists():
+        console.print(
+            f"[bold yellow]warning:[/] {escape(str(earlier))} holds an earlier comparison; "
+            "this run replaces it",
+            highlight=False,
+            soft_wrap=True,
         )
     with Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), console=console
@@ -79,7 +104,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--schedulers", type=_csv, help="comma list (default: the settings' default)")
     p.add_argument(
         "--out",
-        type=Path,
+        type=path_arg,
         default=Path("runs/fleet_factory"),
         metavar="DIR",
         help="folder for factory.json and traces.json (default runs/fleet_factory)",
@@ -87,7 +112,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--iterations", type=int, help="scored iterations (default: the scenario's)")
     p.add_argument(
         "--settings",
-        type=Path,
+        type=path_arg,
         metavar="FILE",
         help="factory settings (default: <scenario stem>.factory.yml next to it)",
     )

@@ -19,21 +19,22 @@ import numpy as np
 from fleetcal.cells.calibration_mdp import P_MAX
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.option_values import at_least, output_file
+from fleetcal.cli.path_args import path_arg
 
 GIF_WIDTH, FPS = 480, 4.0  # the animation's defaults
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("render", help="render a picture (and an animation) of a cell")
-    p.add_argument("scenario", type=Path, help="scenario YAML file or shipped scenario name")
+    p.add_argument("scenario", type=path_arg, help="scenario YAML file or shipped scenario name")
     p.add_argument(
-        "--out", type=Path, default=Path("runs/render/cell.png"), help="PNG still (%(default)s)"
+        "--out", type=path_arg, default=Path("runs/render/cell.png"), help="PNG still (%(default)s)"
     )
     p.add_argument("--iteration", type=int, default=0, help="iterations to run before the still")
     p.add_argument("--episode", type=int, default=0, help="episode (seed) to show (0)")
     p.add_argument("--width", type=int, default=960, help="still width in pixels (960)")
     p.add_argument("--height", type=int, default=640, help="still height in pixels (640)")
-    p.add_argument("--gif", type=Path, default=None, help="also write the episode as a GIF")
+    p.add_argument("--gif", type=path_arg, default=None, help="also write the episode as a GIF")
     p.add_argument(
         "--gif-width", type=int, help=f"animation width in pixels, with --gif ({GIF_WIDTH})"
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fleetcal.cli.path_args import path_arg
 from fleetcal.cli.run import make_console
 
 
@@ -13,7 +14,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "report", help="rebuild tables and plots from saved results; compare runs"
     )
     rep.add_argument(
-        "dirs", type=Path, nargs="+", help="run folders (or results.json files); several: compared"
+        "dirs",
+        type=path_arg,
+        nargs="+",
+        help="run folders (or results.json files); several: compared",
     )
     rep.add_argument("--no-plots", action="store_true", help="tables only; rewrite no PNG")
     rep.set_defaults(func=report_command)

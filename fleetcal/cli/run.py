@@ -14,6 +14,7 @@ from rich.markup import escape
 from fleetcal.cells import option_values as checks
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cli.engine_options import add_engine_options, engine_spec
+from fleetcal.cli.path_args import path_arg
 
 if TYPE_CHECKING:
     from fleetcal.experiments.run_journal import RunJournal
@@ -34,7 +35,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     r.add_argument("--episodes", type=int, help="seeds per calibrator (overrides the file)")
     r.add_argument("--iterations", type=int, help="iterations per episode (overrides the file)")
-    r.add_argument("--out", type=Path, help="output directory (default: the scenario's output.dir)")
+    r.add_argument(
+        "--out", type=path_arg, help="output directory (default: the scenario's output.dir)"
+    )
     r.add_argument("--calibrators", type=_csv, help="comma list of calibrator names to run")
     add_engine_options(
         r, "worker processes, or the CPUs of a local Ray cluster (default: 1; Ray: all CPUs)"

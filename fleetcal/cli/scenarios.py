@@ -7,6 +7,7 @@ from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_catalog import copy_out, shipped
+from fleetcal.cli.path_args import path_arg
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -23,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     s.add_argument(
         "--to",
-        type=Path,
+        type=path_arg,
         default=None,
         metavar="DIR",
         help="folder to copy into (default: the current directory)",

@@ -3,20 +3,25 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+
+from fleetcal.cli.path_args import path_arg
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     t = subparsers.add_parser("train", help="train the RL calibration policy (rsl-rl PPO)")
-    t.add_argument("--config", type=Path, help="training config YAML (default: the shipped one)")
+    t.add_argument(
+        "--config", type=path_arg, help="training config YAML (default: the shipped one)"
+    )
     t.add_argument("--iterations", type=int, help="PPO iterations (default: from the config)")
     t.add_argument(
-        "--log-dir", type=Path, help="TensorBoard logs and model_*.pt (default: runs/train/<time>)"
+        "--log-dir",
+        type=path_arg,
+        help="TensorBoard logs and model_*.pt (default: runs/train/<time>)",
     )
     t.add_argument(
-        "--out", type=Path, help="exported policy (default: <log dir>/calibration_policy.pt)"
+        "--out", type=path_arg, help="exported policy (default: <log dir>/calibration_policy.pt)"
     )
-    t.add_argument("--resume", type=Path, help="an rsl-rl model_*.pt to continue from")
+    t.add_argument("--resume", type=path_arg, help="an rsl-rl model_*.pt to continue from")
     t.add_argument("--seed", type=int, help="training seed (default: the config's, else 0)")
     t.add_argument(
         "--max-wall-s",

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.option_values import output_file, torch_file
+from fleetcal.cli.path_args import path_arg
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -16,7 +17,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     t.add_argument(
         "--out",
-        type=Path,
+        type=path_arg,
         default=Path("runs/train/bank_selector.pt"),
         help="selector file (%(default)s)",
     )
@@ -57,7 +58,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     t.add_argument(
         "--regimes",
-        type=Path,
+        type=path_arg,
         metavar="YAML",
         help="regime-range overrides for the training worlds (keys of policies.regimes."
         "RegimeRanges, e.g. p_production_path: 0.5)",

@@ -10,6 +10,7 @@ from pathlib import Path
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.option_values import at_least
 from fleetcal.cli.engine_options import engine_spec
+from fleetcal.cli.path_args import path_arg
 
 
 def _csv(text: str) -> list[str]:
@@ -36,7 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="comma list of calibrator kinds to tune (default: every kind of the grid)",
     )
     t.add_argument(
-        "--out", type=Path, default=Path("runs/tune"), help="output folder (default: runs/tune)"
+        "--out", type=path_arg, default=Path("runs/tune"), help="output folder (default: runs/tune)"
     )
     t.add_argument("--address", help="an existing Ray cluster (default: start a local one)")
     t.add_argument("--workers", type=int, help="CPUs of the local Ray cluster (default: all)")

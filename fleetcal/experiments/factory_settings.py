@@ -11,10 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from fleetcal.cells.validation import validate_document
-from fleetcal.cells.yaml_source import load_yaml
+from fleetcal.cells.validation import field_and_message, first_error, validate_document
+from fleetcal.cells.yaml_source import YamlDocument, load_yaml
 
 
 class _Strict(BaseModel):
@@ -107,7 +107,41 @@ def load_settings(scenario: str | Path, path: str | Path | None = None) -> Facto
     if doc.data is None:
         return FactorySettings()
     keys = "scenarios/fleet_factory.factory.yml (every key, commented)"
-    return validate_document(doc, FactorySettings, schema_doc=keys)
+    settings = validate_document(doc, FactorySettings, schema_doc=keys)
+    check_coordinator_configs(settings, doc)
+    return settings
+
+
+def check_coordinator_configs(settings: FactorySettings, doc: YamlDocument) -> None:
+    """Every scheduler's coordinator config (`coordinator` merged with its own entry, and the
+    site) checked at load: a bad key would otherwise fail only when that scheduler's daemon
+    starts, minutes in, after the schedulers before it. The error names the key where the
+    file has it: the scheduler's own entry, else `coordinator`, else `site`."""
+    from fleetcal.fleet.config import CoordinatorConfig
+
+    keys = "docs/fleet.md (section coordinator.yaml)"
+    for name, extra in settings.schedulers.items():
+        cfg = {**deep_merge(settings.coordinator, extra), "site": settings.site}
+        try:
+            CoordinatorConfig.model_validate(cfg)
+        except ValidationError as exc:
+            field, message = field_and_message(first_error(exc.errors()), schema_doc=keys)
+            if field == "site":
+                raise doc.error("site", message) from None
+            if _holds(extra, field):
+                raise doc.error(f"schedulers.{name}.{field}", message) from None
+            raise doc.error(f"coordinator.{field}", message) from None
+
+
+def _holds(tree: dict[str, Any], field: str) -> bool:
+    """Whether the nested dict has the dotted key path `field` (or its first part, for a
+    key whose list index the path goes on into)."""
+    node: Any = tree
+    for part in field.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return node is not tree and not isinstance(node, dict)
+        node = node[part]
+    return True
 
 
 def deep_merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:

@@ -1,0 +1,52 @@
+"""Values a scenario must hold together or a command line must be able to pick: the thermal
+time constants in order, calibrator names without commas, slashes or padding."""
+
+import pytest
+
+from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.scenario_loader import load_scenario
+
+SCENARIO = """name: vtest
+episodes: 1
+iterations: 3
+cell:
+  robots:
+    - {{id: r0, model: ur5}}
+calibrators:
+  - {{name: {name}, kind: lm}}
+{extra}"""
+
+
+def _load(tmp_path, name="lm", extra=""):
+    path = tmp_path / "s.yaml"
+    path.write_text(SCENARIO.format(name=name, extra=extra))
+    return load_scenario(path)
+
+
+def test_thermal_time_constants_out_of_order_are_one_line(tmp_path):
+    with pytest.raises(ConfigError) as exc:
+        _load(tmp_path, extra="effects:\n  thermal: {tau_min_s: 3600, tau_max_s: 100}\n")
+    assert "field 'effects.thermal' tau_max_s must be >= tau_min_s" in str(exc.value)
+    equal = "effects:\n  thermal: {tau_min_s: 600, tau_max_s: 600}\n"
+    assert _load(tmp_path, extra=equal).scenario.effects.thermal.tau_max_s == 600
+
+
+@pytest.mark.parametrize(
+    ("name", "says"),
+    [
+        ('""', "not empty"),
+        ('" lm"', "without leading or trailing space"),
+        ('"a,b"', "has no ','"),
+        ('"../../x"', "has no '/'"),
+    ],
+)
+def test_calibrator_names_that_cannot_be_picked_are_refused(tmp_path, name, says):
+    with pytest.raises(ConfigError) as exc:
+        _load(tmp_path, name=name)
+    text = str(exc.value)
+    assert "s.yaml:8: field 'calibrators.0.name'" in text and says in text, text
+
+
+def test_grid_style_names_stay_allowed(tmp_path):
+    loaded = _load(tmp_path, name='"lm[window 5]"')
+    assert loaded.scenario.calibrators[0].name == "lm[window 5]"

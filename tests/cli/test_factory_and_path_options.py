@@ -1,0 +1,61 @@
+"""`fleetcal factory` options checked before any scheduler runs, and empty path options
+refused by every command (Path("") would be the current folder)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
+
+
+def _run(*argv: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([FLEETCAL, *argv], capture_output=True, text=True, timeout=120, cwd=cwd)
+
+
+def _one_line_error(proc: subprocess.CompletedProcess) -> str:
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 2 and "Traceback" not in out, out
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize(
+    ("schedulers", "says"),
+    [
+        ("", "empty: name at least one scheduler"),
+        (",", "empty: name at least one scheduler"),
+        ("periodic,periodic", "names ['periodic'] more than once"),
+        ("periodic,nope", "unknown ['nope']"),
+    ],
+)
+def test_factory_schedulers_are_checked_first(tmp_path, schedulers, says):
+    proc = _run("factory", "fleet_factory", "--schedulers", schedulers, "--out", "o", cwd=tmp_path)
+    line = _one_line_error(proc)
+    assert "--schedulers" in line and says in line, line
+    assert not (tmp_path / "o").exists()  # refused before the output folder is made
+
+
+def test_factory_out_that_is_a_file_is_one_line(tmp_path):
+    (tmp_path / "afile").write_text("")
+    proc = _run("factory", "fleet_factory", "--iterations", "1", "--out", "afile", cwd=tmp_path)
+    line = _one_line_error(proc)
+    assert "afile" in line and "--out" in line and "is a file, not a folder" in line, line
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ("run", "quickstart", "--out", ""),
+        ("factory", "fleet_factory", "--out", " "),
+        ("train", "--log-dir", ""),
+        ("report", ""),
+    ],
+)
+def test_an_empty_path_option_is_refused(tmp_path, argv):
+    proc = _run(*argv, cwd=tmp_path)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "an empty path" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+    assert not any(tmp_path.iterdir())  # nothing written into the current folder
