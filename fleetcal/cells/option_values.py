@@ -77,6 +77,15 @@ def output_dir(path: Path, option: str) -> Path:
     return path
 
 
+def files_in(folder: Path, names: tuple[str, ...] | list[str], option: str) -> None:
+    """The files a command will write in folder: any that exists must be a regular file, so
+    a folder of that name is found now, not after the work when the write fails."""
+    for name in names:
+        path = Path(folder) / name
+        if path.exists() and not path.is_file():
+            raise ConfigError(path, option, f"is a folder where this writes its {name}; move it")
+
+
 def output_file(path: Path, option: str) -> Path:
     """A file a command will write: its folder is created now and checked writable, and the
     path itself must not be a folder."""

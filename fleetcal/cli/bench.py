@@ -7,8 +7,10 @@ this module only gathers them under one `bench` command.
 from __future__ import annotations
 
 import argparse
+import math
 
 MIN_DURATION_S = 2.0
+MAX_DURATION_S = 86_400.0  # a day per fleet size: longer is a soak test, not a benchmark
 
 
 def _check_fleet_numbers(args: argparse.Namespace) -> None:
@@ -16,10 +18,13 @@ def _check_fleet_numbers(args: argparse.Namespace) -> None:
     from fleetcal.cells.errors import ConfigError
     from fleetcal.cells.option_values import at_least
 
-    if not args.rate_hz > 0:
-        raise ConfigError(None, "--rate-hz", f"must be > 0 (got {args.rate_hz:g})")
-    if not args.duration_s >= MIN_DURATION_S:
-        why = f"must be >= {MIN_DURATION_S:g} (the first second warms up; got {args.duration_s:g})"
+    if not 0 < args.rate_hz < math.inf:
+        raise ConfigError(None, "--rate-hz", f"must be > 0 and finite (got {args.rate_hz:g})")
+    if not MIN_DURATION_S <= args.duration_s <= MAX_DURATION_S:
+        why = (
+            f"must be {MIN_DURATION_S:g} to {MAX_DURATION_S:g} seconds (the first second warms"
+            f" up; got {args.duration_s:g})"
+        )
         raise ConfigError(None, "--duration-s", why)
     at_least(args.cell_size, "--cell-size")
     at_least(args.procs, "--procs")

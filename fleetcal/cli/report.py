@@ -24,6 +24,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def report_command(args: argparse.Namespace) -> int:
+    from fleetcal.cells.option_values import files_in
+    from fleetcal.experiments.plot_names import PLOT_FILES
     from fleetcal.experiments.plots import write_all
     from fleetcal.experiments.report import (
         comparison_table,
@@ -34,6 +36,10 @@ def report_command(args: argparse.Namespace) -> int:
 
     console = make_console()
     docs = [(str(d), load_results(d)) for d in args.dirs]
+    if not args.no_plots:  # before any table: a folder named like a plot fails here, not midway
+        for label, _ in docs:
+            base = Path(label)
+            files_in(base if base.is_dir() else base.parent, PLOT_FILES, "dirs")
     for label, doc in docs:
         console.rule(label)
         print_report(doc, console)

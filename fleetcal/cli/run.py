@@ -185,6 +185,11 @@ def run_command(args: argparse.Namespace) -> int:
         check_telemetry_names(prep.loaded)
     sc = prep.loaded.scenario
     out = checks.output_dir(args.out or Path(sc.output.dir.format(name=sc.name)), "--out")
+    from fleetcal.experiments.plot_names import PLOT_FILES
+    from fleetcal.experiments.run_journal import JOURNAL_FILE
+
+    plotted = sc.output.plots and not args.no_plots
+    checks.files_in(out, ["results.json", JOURNAL_FILE, *(PLOT_FILES if plotted else ())], "--out")
     from fleetcal.experiments.run_journal import RunJournal, row_key, world_identity
 
     for line in prep.warnings:
@@ -256,7 +261,6 @@ def run_command(args: argparse.Namespace) -> int:
     print_report(doc, console)
     for line in unmeasured(doc):
         _warn(errors, line)
-    plotted = sc.output.plots and not args.no_plots
     if plotted:
         from fleetcal.experiments.plots import write_all  # matplotlib: only when plotting
 

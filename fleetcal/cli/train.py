@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 
 from fleetcal.cli.path_args import path_arg
 
@@ -60,6 +62,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _train(args: argparse.Namespace) -> int:
     from fleetcal.cells.errors import ConfigError
     from fleetcal.cells.option_values import at_least, output_dir, torch_file
+    from fleetcal.cli.shipped_outputs import not_shipped, warn_replaced
     from fleetcal.policies.train_resume import (
         check_resume_file,
         check_resume_settings,
@@ -106,6 +109,8 @@ def _train(args: argparse.Namespace) -> int:
         check_resume_file(args.resume)
         check_resume_settings(args.resume, cfg)
     # where the results go, made and checked now: not found out after the training
+    not_shipped(args.log_dir, "--log-dir")
+    not_shipped(args.out, "--out")
     made = args.log_dir is not None and not args.log_dir.exists()
     if args.log_dir is not None:
         output_dir(args.log_dir, "--log-dir")
@@ -113,11 +118,36 @@ def _train(args: argparse.Namespace) -> int:
         if args.out.is_dir():
             raise ConfigError(args.out, "--out", "is a folder; expected a file name")
         output_dir(args.out.parent, "--out")
+    warn_replaced(args.out)
+    if args.log_dir is not None and args.resume is None:
+        _warn_earlier_training(args.log_dir, args.out)
     try:
         res = train(cfg, args.iterations, args.out, args.log_dir, seed, args.resume)
     except ConfigError:  # refused before training (another network): not a folder of ours
         unmake_run_folder(args.log_dir, made)
         raise
-    print(f"trained in {res.wall_s:.0f} s; final mean episode return {res.final_reward:.3f}")
+    print(f"trained in {res.wall_s:.0f} s; {_final_return(res.final_reward)}")
     print(f"checkpoint: {res.checkpoint}")
     return 0
+
+
+def _warn_earlier_training(log_dir: Path, out: Path | None) -> None:
+    """A log dir that holds another run's checkpoints: this run writes over them."""
+    earlier = sorted(p.name for p in log_dir.glob("model_*.pt"))
+    policy = log_dir / "calibration_policy.pt"
+    if policy.is_file() and out is None:
+        earlier.append(policy.name)
+    if earlier:
+        shown = ", ".join(earlier[:4]) + (", ..." if len(earlier) > 4 else "")
+        print(
+            f"warning: {log_dir} holds an earlier training run ({shown}); this run writes over"
+            " its files (--log-dir elsewhere keeps them)",
+            file=sys.stderr,
+        )
+
+
+def _final_return(value: float) -> str:
+    """The closing line's return: NaN means no episode ended in the iterations run."""
+    if value != value:
+        return "no episode finished, so no mean episode return (run more --iterations)"
+    return f"final mean episode return {value:.3f}"

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.option_values import output_file, torch_file
 from fleetcal.cli.path_args import path_arg
+from fleetcal.cli.shipped_outputs import not_shipped, warn_replaced
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -111,9 +111,10 @@ def _train_bank(args: argparse.Namespace) -> int:
         neighbours=args.neighbours,
         robust_prior=args.robust_prior,
     )
+    not_shipped(args.out, "--out")
     replaces = args.out.is_file()
     output_file(args.out, "--out")  # checked now, after the rest: the collection takes minutes
     if replaces:  # said before the work, as `fleetcal run` says it of results.json
-        print(f"warning: {args.out} exists; this run replaces it when it ends", file=sys.stderr)
+        warn_replaced(args.out)
     train_selector(args.out, cfg)
     return 0

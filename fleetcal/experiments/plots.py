@@ -13,6 +13,8 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
+from fleetcal.experiments.plot_names import PLOT_FILES
+
 #: Errors span 0.05 to 10 mm: ticks at 1, 2, 3 and 5 per decade, written as plain millimetres.
 _MM = FuncFormatter(lambda v, _pos: f"{v:g}")
 
@@ -115,9 +117,6 @@ def final_distribution(doc: dict, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
-
-
-PLOT_FILES = ("convergence.png", "disturbances.png", "final_error.png")
 
 
 def remove_plots(out_dir: Path) -> list[Path]:

@@ -209,8 +209,11 @@ def test_factory_iterations_zero():
 @pytest.mark.parametrize(
     ("argv", "expected"),
     [
-        (["--rate-hz", "0"], "--rate-hz: must be > 0"),
-        (["--duration-s", "0"], "--duration-s: must be >= 2"),
+        (["--rate-hz", "0"], "--rate-hz: must be > 0 and finite"),
+        (["--rate-hz", "inf"], "--rate-hz: must be > 0 and finite (got inf)"),
+        (["--duration-s", "0"], "--duration-s: must be 2 to 86400 seconds"),
+        (["--duration-s", "inf"], "--duration-s: must be 2 to 86400 seconds"),
+        (["--duration-s", "nan"], "--duration-s: must be 2 to 86400 seconds"),
         (["--routers", "2"], "--routers: needs --shards"),
     ],
 )

@@ -59,3 +59,29 @@ def test_an_empty_path_option_is_refused(tmp_path, argv):
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "an empty path" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
     assert not any(tmp_path.iterdir())  # nothing written into the current folder
+
+
+TINY = """name: tiny
+episodes: 1
+iterations: 3
+cell:
+  robots:
+    - {id: r0, model: ur5}
+calibrators:
+  - {name: lm, kind: lm}
+"""
+
+
+def test_a_folder_named_like_an_output_file_is_found_before_the_work(tmp_path):
+    (tmp_path / "s.yaml").write_text(TINY)
+    assert _run("run", "s.yaml", "--out", "out", cwd=tmp_path).returncode == 0
+    (tmp_path / "out" / "convergence.png").unlink()
+    (tmp_path / "out" / "convergence.png").mkdir()
+    line = _one_line_error(_run("report", "out", cwd=tmp_path))
+    assert "out/convergence.png: field 'dirs' is a folder where this writes" in line, line
+    line = _one_line_error(_run("run", "s.yaml", "--out", "out", cwd=tmp_path))
+    assert "out/convergence.png: field '--out' is a folder" in line, line
+    (tmp_path / "fresh" / "results.json").mkdir(parents=True)
+    proc = _run("run", "s.yaml", "--out", "fresh", "--no-plots", cwd=tmp_path)
+    assert "fresh/results.json: field '--out' is a folder" in _one_line_error(proc)
+    assert not (tmp_path / "fresh" / "episodes.partial.jsonl").exists()  # no episode ran

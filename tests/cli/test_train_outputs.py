@@ -137,3 +137,32 @@ def test_export_names_the_folder_it_cannot_make_and_a_folder_checkpoint(tmp_path
     line = _export_fails(tmp_path, "--checkpoint", "dir.pt", "--onnx", "p.onnx")
     assert line == "error: dir.pt: field '--checkpoint' is a folder; expected a checkpoint file"
     assert not (tmp_path / "p.onnx").exists()
+
+
+def test_the_shipped_checkpoints_folder_is_refused_as_an_output(tmp_path):
+    shipped = shipped_checkpoint()
+    line = _train_fails(tmp_path, "--out", str(shipped))
+    assert "--out" in line and "is in the package's shipped checkpoints" in line, line
+    line = _train_fails(tmp_path, "--log-dir", str(shipped.parent / "mine"))
+    assert "--log-dir" in line and "shipped checkpoints" in line, line
+    assert not (shipped.parent / "mine").exists()
+
+
+def test_replaced_outputs_are_named_before_the_training(tmp_path):
+    (tmp_path / "mine.pt").write_bytes(b"an earlier policy")
+    (tmp_path / "logs").mkdir()
+    (tmp_path / "logs" / "model_0.pt").write_bytes(b"an earlier run")
+    proc = subprocess.run(
+        [FLEETCAL, "train", "--no-warm-start", "--iterations", "1", "--log-dir", "logs",
+         "--out", "mine.pt"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "warning: mine.pt exists; this run replaces it when it ends" in proc.stderr
+    assert "warning: logs holds an earlier training run (model_0.pt)" in proc.stderr
+    assert (tmp_path / "mine.pt").read_bytes() != b"an earlier policy"
+    closing = [ln for ln in proc.stdout.splitlines() if ln.startswith("trained in")]
+    assert closing and "nan" not in closing[0], proc.stdout[-1000:]

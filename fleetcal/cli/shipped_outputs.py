@@ -1,0 +1,34 @@
+"""Where a training command may write: never over the package's shipped files."""
+
+from __future__ import annotations
+
+import importlib.resources
+import sys
+from pathlib import Path
+
+from fleetcal.cells.errors import ConfigError
+
+
+def shipped_folder() -> Path:
+    """The package's checkpoints folder (the shipped policy, selector and model cards)."""
+    return Path(str(importlib.resources.files("fleetcal.policies.checkpoints")))
+
+
+def not_shipped(path: Path | None, option: str) -> Path | None:
+    """path, unless it lies in the shipped checkpoints folder: every later `rl` or `rl_bank`
+    row would silently run the new file in place of the released one."""
+    if path is None:
+        return None
+    folder = shipped_folder().resolve()
+    where = Path(path).resolve()
+    if where == folder or folder in where.parents:
+        raise ConfigError(
+            path, option, "is in the package's shipped checkpoints; write your own file elsewhere"
+        )
+    return path
+
+
+def warn_replaced(path: Path | None, what: str = "this run replaces it when it ends") -> None:
+    """Say before the work that an existing file will be replaced (as `fleetcal run` does)."""
+    if path is not None and Path(path).is_file():
+        print(f"warning: {path} exists; {what}", file=sys.stderr)
