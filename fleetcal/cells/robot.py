@@ -282,4 +282,6 @@ def load_robot(model: str, relative_to: Path | None = None) -> Robot:
             "model",
             f"robot file not found (built-in robots: {', '.join(BUILTIN_ROBOTS)}{hint})",
         )
+    if p.is_dir():
+        raise ConfigError(p, "model", "robot file expected, this is a folder")
     return load_robot_file(p)

@@ -57,7 +57,7 @@ def _resolve(doc: YamlDocument, scenario: Scenario) -> LoadedScenario:
         try:
             robots.append(load_robot(entry.model, base_dir))
         except ConfigError as exc:
-            if exc.file and doc.path and exc.message.startswith("robot file not found"):
+            if exc.file and doc.path and exc.message.startswith("robot file "):
                 raise doc.error(field, f"{exc.message}: {exc.file}") from None
             if exc.file is None:  # a path that cannot even be looked up: point at the field
                 raise doc.error(field, exc.message) from None

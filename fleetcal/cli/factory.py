@@ -50,6 +50,8 @@ def _run(args: argparse.Namespace) -> int:
     console = make_console()
     args.scenario = resolve(args.scenario)
     at_least(args.iterations, "--iterations")
+    if args.settings is not None and args.settings.is_dir():
+        raise ConfigError(args.settings, "--settings", "is a folder; expected a settings file")
     if args.settings is not None and not args.settings.is_file():
         raise ConfigError(args.settings, "--settings", "file not found")
     settings = load_settings(args.scenario, args.settings)

@@ -72,6 +72,8 @@ def _read_regimes(path: Path) -> dict:
 
     from fleetcal.policies.regimes import RegimeRanges
 
+    if path.is_dir():
+        raise ConfigError(path, "--regimes", "is a folder; expected a regimes file")
     if not path.is_file():
         raise ConfigError(path, "--regimes", "file not found")
     try:

@@ -237,7 +237,7 @@ def prepare(req: RunRequest) -> PreparedRun:
         loaded = with_overrides(loaded, **overrides)
     entries = check_calibrators(loaded, req.calibrators)
     CellSimulation(loaded, 0)  # fail fast on unreachable regions before any worker starts
-    said = cut_disturbances(loaded) + tool_point_warnings(loaded)
+    said = cut_disturbances(loaded) + tool_point_warnings(loaded) + payload_warnings(loaded)
     return PreparedRun(source, loaded, overrides, entries, said)
 
 
@@ -265,6 +265,27 @@ def tool_point_warnings(loaded: LoadedScenario) -> list[str]:
         why = tool_point_warning(loaded.robots[loaded.robot_ids.index(ids[0])])
         if why is not None:
             out.append(f"robot {', '.join(repr(i) for i in ids)} ({model}): {why}")
+    return out
+
+
+def payload_warnings(loaded: LoadedScenario) -> list[str]:
+    """One line per robot that carries more than its file's rated payload at some point (its
+    payload, a payload_change to it, plus the program's cycle payload): the twin bends under
+    any mass, so such a run is valid physics but not a robot anyone would run."""
+    sc = loaded.scenario
+    out = []
+    for entry, robot in zip(sc.cell.robots, loaded.robots, strict=True):
+        changes = [
+            d.payload_kg
+            for d in sc.disturbances
+            if d.type == "payload_change" and (d.robots == "all" or entry.id in d.robots)
+        ]
+        heaviest = max([entry.payload_kg, *changes]) + sc.poses.cycle_payload_kg
+        if robot.rated_payload > 0 and heaviest > robot.rated_payload:
+            out.append(
+                f"robot {entry.id!r} ({entry.model}) carries up to {heaviest:g} kg, above its "
+                f"rated payload of {robot.rated_payload:g} kg"
+            )
     return out
 
 

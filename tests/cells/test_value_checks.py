@@ -50,3 +50,14 @@ def test_calibrator_names_that_cannot_be_picked_are_refused(tmp_path, name, says
 def test_grid_style_names_stay_allowed(tmp_path):
     loaded = _load(tmp_path, name='"lm[window 5]"')
     assert loaded.scenario.calibrators[0].name == "lm[window 5]"
+
+
+def test_a_folder_as_robot_model_names_the_scenario_field(tmp_path):
+    (tmp_path / "arms").mkdir()
+    path = tmp_path / "s.yaml"
+    path.write_text(SCENARIO.format(name="lm", extra="").replace("model: ur5", "model: arms"))
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(path)
+    said = str(exc.value)
+    assert said.startswith(f"{path}:6: field 'cell.robots.0.model' robot file expected"), said
+    assert "this is a folder" in said

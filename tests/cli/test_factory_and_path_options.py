@@ -85,3 +85,15 @@ def test_a_folder_named_like_an_output_file_is_found_before_the_work(tmp_path):
     proc = _run("run", "s.yaml", "--out", "fresh", "--no-plots", cwd=tmp_path)
     assert "fresh/results.json: field '--out' is a folder" in _one_line_error(proc)
     assert not (tmp_path / "fresh" / "episodes.partial.jsonl").exists()  # no episode ran
+
+
+@pytest.mark.parametrize(
+    ("argv", "says"),
+    [
+        (("factory", "fleet_factory", "--settings", "."), "'--settings' is a folder"),
+        (("train-bank", "--regimes", ".", "--out", "b.pt"), "'--regimes' is a folder"),
+    ],
+)
+def test_a_folder_given_as_an_input_file_says_so(tmp_path, argv, says):
+    line = _one_line_error(_run(*argv, cwd=tmp_path))
+    assert says in line, line
