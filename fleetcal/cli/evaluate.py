@@ -12,6 +12,7 @@ from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.option_values import at_least, output_file
 from fleetcal.cli.engine_options import add_engine_options, engine_spec
 from fleetcal.cli.path_args import path_arg
+from fleetcal.cli.shipped_outputs import warn_replaced
 
 SUITE_SEEDS = 50
 SUITE_OUT = Path("runs/suite")
@@ -73,7 +74,10 @@ def _check(args: argparse.Namespace) -> Path:
     if args.json is not None and args.json.suffix.lower() != ".json":
         raise ConfigError(args.json, "--json", "writes JSON: give a file name ending in .json")
     if args.json is not None:
+        replaces = args.json.is_file()
         output_file(args.json, "--json")
+        if replaces:
+            warn_replaced(args.json, "this evaluation replaces it")
     return scenario
 
 
