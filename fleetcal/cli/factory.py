@@ -18,6 +18,12 @@ def _csv(text: str) -> list[str]:
     return [s.strip() for s in text.split(",") if s.strip()]
 
 
+def default_out(scenario: str | Path) -> Path:
+    """Each scenario's comparison in a folder of its own, so one never replaces another's."""
+    stem = Path(scenario).stem
+    return Path("runs") / (stem if stem.endswith("factory") else f"{stem}_factory")
+
+
 def _schedulers(given: list[str] | None, settings) -> list[str]:
     """--schedulers checked against the settings: known names, each once, at least one."""
     from fleetcal.cells.errors import ConfigError
@@ -63,7 +69,7 @@ def _run(args: argparse.Namespace) -> int:
             highlight=False,
         )
     schedulers = _schedulers(args.schedulers, settings)
-    out = output_dir(args.out, "--out")
+    out = output_dir(args.out or default_out(args.scenario), "--out")
     earlier = out / "factory.json"
     if earlier.exists():
         console.print(
@@ -80,12 +86,12 @@ def _run(args: argparse.Namespace) -> int:
             args.scenario,
             settings,
             schedulers,
-            args.out,
+            out,
             args.iterations,
             lambda s, d, t: bar.update(tasks[s], completed=d, total=t),
         )
     console.print(table(doc))
-    console.print(f"results: {args.out / 'factory.json'}  (wall {doc['wall_time_s']:.1f} s)")
+    console.print(f"results: {out / 'factory.json'}  (wall {doc['wall_time_s']:.1f} s)")
     bad = sum(r["constraint_violations"]["total"] for r in doc["schedulers"].values())
     return 1 if bad else 0
 
@@ -107,9 +113,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out",
         type=path_arg,
-        default=Path("runs/fleet_factory"),
         metavar="DIR",
-        help="folder for factory.json and traces.json (default runs/fleet_factory)",
+        help="folder for factory.json and traces.json (default runs/<scenario stem>_factory; "
+        "runs/fleet_factory for fleet_factory)",
     )
     p.add_argument("--iterations", type=int, help="scored iterations (default: the scenario's)")
     p.add_argument(

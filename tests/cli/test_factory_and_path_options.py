@@ -97,3 +97,10 @@ def test_a_folder_named_like_an_output_file_is_found_before_the_work(tmp_path):
 def test_a_folder_given_as_an_input_file_says_so(tmp_path, argv, says):
     line = _one_line_error(_run(*argv, cwd=tmp_path))
     assert says in line, line
+
+
+def test_each_scenario_compares_into_a_folder_of_its_own():
+    from fleetcal.cli.factory import default_out
+
+    assert default_out("scenarios/fleet_factory.yaml") == Path("runs/fleet_factory")
+    assert default_out("/x/quickstart.yaml") == Path("runs/quickstart_factory")
