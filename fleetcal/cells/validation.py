@@ -29,6 +29,9 @@ def _explain(err: dict, schema_doc: str = SCENARIO_SCHEMA_DOC) -> str:
     got = err.get("input")
     if got is not None and not isinstance(got, dict | list):
         msg += f" (got {echo(got)})"  # user input: a 1 MB string must not become 1 MB of error
+    if kind == "string_type" and isinstance(got, bool | int | float):
+        # YAML read it as a number or a switch (5, 1e3, yes, off): quotes keep it text
+        msg += "; YAML reads this unquoted value as a number or yes/no: quote it to make it text"
     return msg
 
 

@@ -61,3 +61,12 @@ def test_a_folder_as_robot_model_names_the_scenario_field(tmp_path):
     said = str(exc.value)
     assert said.startswith(f"{path}:6: field 'cell.robots.0.model' robot file expected"), said
     assert "this is a folder" in said
+
+
+@pytest.mark.parametrize(("old", "new"), [("id: r0", "id: 5"), ("name: vtest", "name: yes")])
+def test_an_unquoted_number_or_switch_where_text_belongs_says_to_quote_it(tmp_path, old, new):
+    path = tmp_path / "s.yaml"
+    path.write_text(SCENARIO.format(name="lm", extra="").replace(old, new))
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(path)
+    assert "valid string" in str(exc.value) and "quote it to make it text" in str(exc.value)
