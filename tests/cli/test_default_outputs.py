@@ -28,6 +28,13 @@ def test_default_out_is_under_runs(argv):
     assert Path(out).parts[0] == "runs", out
 
 
+def test_factory_default_out_is_under_runs():
+    from fleetcal.cli.factory import default_out  # the default depends on the scenario
+
+    assert build_parser().parse_args(["factory", "fleet_factory"]).out is None
+    assert default_out("scenarios/fleet_factory.yaml").parts[0] == "runs"
+
+
 def test_train_writes_into_its_own_run_folder():
     """No --out, no --log-dir: the trainer picks runs/train/<time>/ for both (a second run
     never overwrites the first one's policy)."""
