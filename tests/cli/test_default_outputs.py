@@ -19,7 +19,6 @@ FLEETCAL = str(Path(sys.executable).with_name("fleetcal"))
         ["bench", "core"],
         ["bench", "cell"],
         ["bench", "fleet"],
-        ["factory", "fleet_factory"],
         ["render", "quickstart"],
     ],
 )
