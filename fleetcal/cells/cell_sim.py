@@ -272,12 +272,10 @@ class CellSimulation:
         # Every arm's wear normals in one draw: the same stream as one draw per arm in turn.
         wear = self.rng["wear"].standard_normal((self.n_arms, N_JOINTS))
         self._fresh_stack()
-        st = self._stack
-        st.step(wear)
+        x_twin, scale = self._stack.step_geometry(wear, self.ambient.value_K)
         self._stack_ahead = True
         self.registration.step(self.dt, self.rng["registration"].standard_normal(6))
-        ambient = self.ambient.value_K
-        self.twin.set_geometry_all(st.parameters_with_gradient(), st.length_scale(ambient))
+        self.twin.set_geometry_all(x_twin, scale)
 
     def true_positions(
         self,

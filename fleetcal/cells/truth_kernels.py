@@ -47,3 +47,21 @@ def twin_parameters(x_geometric, drift, gradient_on, link, motor, alpha, a, d, t
         for j in range(NJ):
             out[r, 5 * j] += drift[r, j]
     return out
+
+
+@nb.njit(**JIT)
+def step_twin_geometry(
+    motor, motor_target, motor_decay, link, link_target, link_decay, wear_on, drift, normals,
+    wear_sigma, root, band, growth_step, x_geometric, gradient_on, alpha, a, d, tool,
+    thermal_on, ambient,
+):  # fmt: skip
+    """One iteration of the truth and what the twin is built from, in one call: step_state,
+    then twin_parameters (A, 39) and ThermalExpansion.length_scale (A,) at ambient, as
+    TruthStack.step, parameters_with_gradient and length_scale compute them."""
+    step_state(motor, motor_target, motor_decay, link, link_target, link_decay, wear_on,
+               drift, normals, wear_sigma, root, band, growth_step)  # fmt: skip
+    x = twin_parameters(x_geometric, drift, gradient_on, link, motor, alpha, a, d, tool)
+    scale = np.empty(motor.shape[0])
+    for r in range(motor.shape[0]):
+        scale[r] = 1.0 + alpha[r] * (ambient + motor[r]) if thermal_on[r] else 1.0
+    return x, scale

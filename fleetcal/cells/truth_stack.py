@@ -87,6 +87,20 @@ class TruthStack:
             self.wear_sigma, math.sqrt(hours), self.band, self.wear_growth * hours,
         )  # fmt: skip
 
+    def step_geometry(
+        self, wear_normals: np.ndarray, ambient_K: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """step(wear_normals), then (parameters_with_gradient(), length_scale(ambient_K)) in
+        one compiled call: what the twin is built from each iteration."""
+        hours = self.dt / 3600.0
+        return truth_kernels.step_twin_geometry(
+            self.motor_K, self.motor_target, self.motor_decay, self.link_K, self.link_target,
+            self.link_decay, self.wear_on, self.drift, np.ascontiguousarray(wear_normals),
+            self.wear_sigma, math.sqrt(hours), self.band, self.wear_growth * hours,
+            self.x_geometric, self.gradient_on, self.alpha, self.a, self.d, self.tool,
+            self.thermal_on, float(ambient_K),
+        )  # fmt: skip
+
     def true_parameters(self) -> np.ndarray:
         """Geometric truth right now (A, 39): ArmTruth.effective_parameters of every arm."""
         x = self.x_geometric.copy()

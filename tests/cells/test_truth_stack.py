@@ -39,6 +39,7 @@ def test_stack_steps_every_arm_bitwise_as_its_objects() -> None:
     truths[3].thermal.enabled = False
     mine = copy.deepcopy(truths)
     stack = TruthStack(mine, loaded.robots, DT)
+    fused = TruthStack(copy.deepcopy(truths), loaded.robots, DT)  # step_geometry's one call
     rng = np.random.default_rng(5)
     for k in range(30):
         normals = rng.standard_normal((4, 6))
@@ -47,6 +48,9 @@ def test_stack_steps_every_arm_bitwise_as_its_objects() -> None:
         stack.step(normals)
         assert stack.parameters_with_gradient().tobytes() == want_x.tobytes()
         assert stack.length_scale(ambient).tobytes() == want_scale.tobytes()
+        x, scale = fused.step_geometry(normals, ambient)
+        assert x.tobytes() == want_x.tobytes() and scale.tobytes() == want_scale.tobytes()
+        assert fused.band.tobytes() == stack.band.tobytes()
         want_p = np.stack([t.effective_parameters() for t in truths])
         assert stack.true_parameters().tobytes() == want_p.tobytes()
     stack.scatter(mine)
