@@ -17,6 +17,9 @@ Env card
 | truncation        | after the scenario's `iterations` steps; never terminates          |
 | seeding           | `reset(seed=s)` is episode s of the scenario, the world that       |
 |                   | `fleetcal run` episode s sees (SeedSequence(seed, spawn_key=(s,))) |
+|                   | and resets after it without a seed run s + k 2^32 (k = 1, 2, ...): |
+|                   | each seed a stream of its own, so vector envs seeded s, s + 1, ... |
+|                   | never share a world; seeds are whole numbers 0 to 2^32 - 1         |
 | determinism       | same scenario + seed + actions -> same everything                  |
 | render modes      | rgb_array (960x640 through dm_control), human (matplotlib window)  |
 | pickling          | pickle, cloudpickle and deepcopy (the FCL world is rebuilt)        |
@@ -74,6 +77,7 @@ Version history:
 
 from __future__ import annotations
 
+import numbers
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -117,6 +121,19 @@ def state_bounds(n_agents: int) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
+EPISODE_STRIDE = 2**32  # the episodes a seed's stream steps by (reset docstring)
+
+
+def episode_seed_value(seed: object) -> int:
+    """A reset seed as the episode number it names: a whole number 0 to 2^32 - 1 (a float or
+    a bool would silently name another episode; numpy integers are fine)."""
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+        raise ValueError(f"seed must be a whole number 0 to 2**32 - 1, got {seed!r}")
+    if not 0 <= int(seed) < EPISODE_STRIDE:
+        raise ValueError(f"seed must be 0 to 2**32 - 1, got {seed}")
+    return int(seed)
+
+
 class WorkCellEnv(ParallelEnv):
     """Parallel env over one CalibrationCell (see the module docstring)."""
 
@@ -157,6 +174,7 @@ class WorkCellEnv(ParallelEnv):
         self.state_space = spaces.Box(lo.astype(np.float32), hi.astype(np.float32))
         self._obs_lo, self._obs_hi = (b.astype(np.float32) for b in observation_bounds())
         self._steps = 0
+        self._stream: tuple[int, int] | None = None  # (seed, resets since) after reset(seed)
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self._obs_space[agent]
@@ -171,8 +189,16 @@ class WorkCellEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
-        """seed = the scenario's episode number (None: the next episode)."""
-        episode = seed
+        """seed = the scenario's episode number; None: the next one of the last seed's stream
+        (seed + k * EPISODE_STRIDE), or of the constructor's episodes if never seeded."""
+        episode = None
+        if seed is not None:
+            self._stream = (episode_seed_value(seed), 0)
+            episode = self._stream[0]
+        elif self._stream is not None:
+            base, k = self._stream[0], self._stream[1] + 1
+            self._stream = (base, k)
+            episode = base + k * EPISODE_STRIDE
         if options and "episode" in options:
             episode = int(options["episode"])
         obs = self.cell.reset(episode)

@@ -82,3 +82,29 @@ def test_bad_actions_are_refused_and_leave_the_episode_as_it_was() -> None:
         env.step({"r0": np.zeros(P_MAX)})
     _, rew, *_ = env.step({agent: np.zeros(P_MAX)})
     assert np.isfinite(rew[agent])
+
+
+def test_each_seed_runs_a_stream_of_its_own() -> None:
+    """Vector envs seed sub-env i with seed + i and auto-reset without a seed: the streams
+    must not run into each other (episode s + 1 of seed s would be seed s + 1's first)."""
+    envs = [work_cell_v0.parallel_env(_loaded("quickstart_1"), max_cycles=1) for _ in range(3)]
+    seen = []
+    for i, env in enumerate(envs):
+        _, infos = env.reset(seed=i)
+        episodes = [infos["arm_0"]["episode"]]
+        for _ in range(3):
+            episodes.append(env.reset()[1]["arm_0"]["episode"])
+        seen.append(episodes)
+    assert seen[0] == [0, 2**32, 2 * 2**32, 3 * 2**32]
+    assert seen[1][0] == 1 and seen[2][0] == 2  # reset(seed=s) is still episode s
+    flat = [e for row in seen for e in row]
+    assert len(set(flat)) == len(flat)
+    assert envs[0].reset(seed=0)[1]["arm_0"]["episode"] == 0  # a new seed restarts its stream
+
+
+@pytest.mark.parametrize("seed", [1.5, True, -1, 2**32, "3"])
+def test_a_seed_that_names_no_episode_is_refused(seed) -> None:
+    env = work_cell_v0.parallel_env(_loaded("quickstart_1"))
+    with pytest.raises(ValueError, match="seed must be"):
+        env.reset(seed=seed)
+    assert env.reset(seed=np.int64(3))[1]["arm_0"]["episode"] == 3
