@@ -63,8 +63,9 @@ class Results:
         return summary_document(self.doc)
 
     def final_mm(self) -> dict[str, float]:
-        """Mean final E_rms per ``calibrator/robot``: the headline numbers at a glance."""
-        return {f"{r['calibrator']}/{r['model']}": r["final_mm"]["mean"] for r in self.table()}
+        """Mean final E_rms per ``calibrator/robot`` (the table's robot label: its id and model
+        in a cell of several, so a cell's two UR5s are two entries)."""
+        return {f"{r['calibrator']}/{r['robot']}": r["final_mm"]["mean"] for r in self.table()}
 
     def to_json(self, path: str | Path | None = None) -> str:
         """The results document as JSON text; also written to ``path`` when given."""

@@ -27,7 +27,7 @@ def test_run_returns_results_and_writes_nothing(tmp_path, monkeypatch):
     assert rows[0]["final_mm"]["ci95"] == [None, None]  # two samples: no interval, as printed
     doc = json.loads(res.to_json())
     assert doc["schema"] == "fleetcal.results/1" and len(doc["episodes"]) == 4
-    assert "lm/ur5" in repr(res)
+    assert "lm/ur5" in repr(res) and res.final_mm()["ekf/ur5"] == rows[1]["final_mm"]["mean"]
     path = res.write(tmp_path / "out", plots=False)
     assert json.loads(path.read_text())["episodes"] == doc["episodes"]
 
@@ -90,3 +90,13 @@ def test_import_is_lazy():
     loaded = out.splitlines()[1]
     for upper in ("fleetcal.experiments", "fleetcal.bench", "fleetcal.cli", "fleetcal.api"):
         assert upper not in loaded, loaded
+
+
+def test_final_mm_keeps_every_robot_of_a_cell():
+    """Two arms of one model are two rows (keyed by id; by model the second hid the first)."""
+    import fleetcal
+
+    res = fleetcal.run("multi_robot_cell", episodes=1, iterations=2, calibrators=["lm"])
+    rows = res.table()
+    assert len({r["model"] for r in rows}) < len(rows)  # the cell repeats a model
+    assert res.final_mm() == {f"lm/{r['robot']}": r["final_mm"]["mean"] for r in rows}
