@@ -100,3 +100,11 @@ def test_final_mm_keeps_every_robot_of_a_cell():
     rows = res.table()
     assert len({r["model"] for r in rows}) < len(rows)  # the cell repeats a model
     assert res.final_mm() == {f"lm/{r['robot']}": r["final_mm"]["mean"] for r in rows}
+
+
+@pytest.mark.parametrize("bad", [3, None, ["quickstart"]])
+def test_a_scenario_of_another_type_names_the_argument(bad):
+    import fleetcal
+
+    with pytest.raises(TypeError, match=r"^scenario: expected a shipped scenario's name"):
+        fleetcal.run(bad)

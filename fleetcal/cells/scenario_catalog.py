@@ -53,6 +53,11 @@ def looks_like_name(arg: str | Path) -> bool:
 def resolve(arg: str | Path, field: str = "scenario") -> Path:
     """A path as given when it exists or looks like a path, else the shipped scenario ``arg``;
     an unknown name says which shipped names are closest (`fleetcal scenarios` lists all)."""
+    if not isinstance(arg, str | Path):  # pathlib's own error names no argument
+        raise TypeError(
+            f"{field}: expected a shipped scenario's name, a file path or a dict of the file's "
+            f"keys, got {type(arg).__name__}"
+        )
     p = Path(arg)
     if p.is_file() or not looks_like_name(arg):
         return p

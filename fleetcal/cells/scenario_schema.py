@@ -224,6 +224,16 @@ class PosesSection(_Strict):
     speed_scale: Annotated[float, Field(ge=0, le=2)] = 1.0
     cycle_payload_kg: Kg = 0.0
 
+    @model_validator(mode="after")
+    def _distinct_per_iteration(self) -> PosesSection:
+        """A static or grid iteration measures per_iteration distinct poses of the count."""
+        if self.program != "trajectory" and self.per_iteration > self.count:
+            raise ValueError(
+                f"per_iteration: {self.per_iteration} is more than the program's {self.count} "
+                f"poses (count); an iteration measures distinct poses of a {self.program} program"
+            )
+        return self
+
 
 class ValidationSection(_Strict):
     count: Annotated[int, Field(ge=3, le=1000)] = 30

@@ -10,7 +10,10 @@ Env card
 | API               | Parallel (`parallel_env`); AEC via `env` (parallel_to_aec)         |
 | agents            | one per arm, `arm_0`, `arm_1`, ... in scenario order; the robot id  |
 |                   | is `env.robot_ids[agent]` and every info's `robot_id`              |
-| action space      | Box(-1, 1, (39,), float32): parameter correction / trust region    |
+| action space      | Box(-1, 1, (39,), float32): parameter correction / trust region;   |
+|                   | outside [-1, 1] it is clipped and penalised: reward.trust_penalty  |
+|                   | on the excess and reward.action_cost on the square of the raw      |
+|                   | value (squash or clip a Gaussian policy's output)                  |
 | observation space | Box((124,), float32), finite bounds, layout below                  |
 | state space       | Box((A * (124 + 40),), float32), finite: observations, privileged  |
 | reward            | scenario `reward.kind`: multi_objective, sparse or time_weighted   |
@@ -177,10 +180,18 @@ class WorkCellEnv(ParallelEnv):
         self._stream: tuple[int, int] | None = None  # (seed, resets since) after reset(seed)
 
     def observation_space(self, agent: str) -> spaces.Box:
-        return self._obs_space[agent]
+        return self._obs_space[self._known(agent)]
 
     def action_space(self, agent: str) -> spaces.Box:
-        return self._act_space[agent]
+        return self._act_space[self._known(agent)]
+
+    def _known(self, agent: str) -> str:
+        if agent not in self._obs_space:
+            raise KeyError(
+                f"unknown agent {agent!r}; this cell's agents are {self.possible_agents} "
+                "(robot ids are in infos[agent]['robot_id'])"
+            )
+        return agent
 
     def _horizon(self) -> int:
         h = self.cell.horizon
@@ -221,7 +232,13 @@ class WorkCellEnv(ParallelEnv):
         act = np.zeros((self.cell.n_agents, P_MAX))
         for i, a in enumerate(self.possible_agents):
             if a in actions and actions[a] is not None:
-                act[i] = np.asarray(actions[a], float).reshape(P_MAX)
+                given = np.asarray(actions[a], float)
+                if given.size != P_MAX:
+                    raise ValueError(
+                        f"actions[{a!r}] has shape {given.shape}; expected ({P_MAX},), "
+                        f"action_space({a!r})"
+                    )
+                act[i] = given.reshape(P_MAX)
                 if not np.isfinite(act[i]).all():
                     raise ValueError(f"actions[{a!r}] is not finite (NaN or inf)")
         obs, rew, term, trunc, infos = self.cell.step(act)

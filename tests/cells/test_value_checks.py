@@ -70,3 +70,13 @@ def test_an_unquoted_number_or_switch_where_text_belongs_says_to_quote_it(tmp_pa
     with pytest.raises(ConfigError) as exc:
         load_scenario(path)
     assert "valid string" in str(exc.value) and "quote it to make it text" in str(exc.value)
+
+
+def test_more_poses_an_iteration_than_the_program_has_is_refused(tmp_path):
+    extra = "poses: {program: grid, count: 27, per_iteration: 40}\n"
+    with pytest.raises(ConfigError) as exc:
+        _load(tmp_path, extra=extra)
+    said = str(exc.value)
+    assert "s.yaml:9: field 'poses.per_iteration' 40 is more than the program's 27" in said, said
+    trajectory = "poses: {program: trajectory, count: 6, per_iteration: 8}\n"
+    assert _load(tmp_path, extra=trajectory).scenario.poses.per_iteration == 8

@@ -80,6 +80,12 @@ def test_bad_actions_are_refused_and_leave_the_episode_as_it_was() -> None:
         env.step({agent: np.full(P_MAX, np.nan)})
     with pytest.raises(ValueError, match=r"unknown agent\(s\) \['r0'\]"):
         env.step({"r0": np.zeros(P_MAX)})
+    for wrong, shape in ((np.zeros(3), r"\(3,\)"), (0.5, r"\(\)")):
+        with pytest.raises(ValueError, match=rf"actions\['{agent}'\] has shape {shape}; expected"):
+            env.step({agent: wrong})
+    for space in (env.observation_space, env.action_space):
+        with pytest.raises(KeyError, match=r"unknown agent 'r0'; this cell's agents are"):
+            space("r0")
     _, rew, *_ = env.step({agent: np.zeros(P_MAX)})
     assert np.isfinite(rew[agent])
 
