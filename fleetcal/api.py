@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import numbers
+import re
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -20,6 +21,7 @@ from typing import Any
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_loader import LoadedScenario
 from fleetcal.cells.scenario_loader import load_scenario as _load
+from fleetcal.experiments.engine import ENGINES
 from fleetcal.experiments.runner import (
     RunRequest,
     check_calibrators,
@@ -124,6 +126,16 @@ def run(
         )
     if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
         raise ConfigError(None, "workers", f"an integer >= 1 (got {workers!r})")
+    if progress is not None and not callable(progress):  # found now, not after an episode
+        raise ConfigError(
+            None, "progress", f"a callable progress(done, total), or None (got {progress!r})"
+        )
+    if engine not in ENGINES:
+        raise ConfigError(None, "engine", f"one of {list(ENGINES)} (got {engine!r})")
+    if address is not None and engine != "ray":
+        raise ConfigError(
+            None, "address", f"a Ray cluster's address needs engine='ray' (got {engine!r})"
+        )
     req = RunRequest(
         source,
         episodes,
@@ -134,10 +146,28 @@ def run(
         engine,
         address,
     )
-    prep = prepare(req)
+    try:
+        prep = prepare(req)
+    except ConfigError as exc:
+        raise _as_argument(exc) from None
     for line in prep.warnings:
-        warnings.warn(line, stacklevel=2)
-    res = Results(run_scenario(req, progress, prepared=prep))
-    if out is not None:
-        res.write(out)
+        warnings.warn(_OPTION.sub(lambda m: f"{m.group(1)}=", line), stacklevel=2)
+    try:
+        res = Results(run_scenario(req, progress, prepared=prep))
+        if out is not None:
+            res.write(out)
+    except ConfigError as exc:
+        raise _as_argument(exc) from None
     return res
+
+
+# The runner speaks of command-line options; from Python they are run()'s arguments.
+_OPTION = re.compile(r"--(episodes|iterations|calibrators|engine|workers|address|out) ?")
+
+
+def _as_argument(exc: ConfigError) -> ConfigError:
+    """exc naming run()'s argument where it names the command-line option."""
+    m = _OPTION.fullmatch(exc.field + " ") if exc.field.startswith("--") else None
+    if m is None:
+        return exc
+    return ConfigError(exc.file, m.group(1), exc.message, exc.line)

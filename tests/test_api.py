@@ -108,3 +108,46 @@ def test_a_scenario_of_another_type_names_the_argument(bad):
 
     with pytest.raises(TypeError, match=r"^scenario: expected a shipped scenario's name"):
         fleetcal.run(bad)
+
+
+def test_a_table_without_samples_says_none_not_nan():
+    import fleetcal
+
+    res = fleetcal.run("quickstart", episodes=1, iterations=2, calibrators=["none"])
+    (row,) = res.table()
+    assert row["iterations_to_sub_mm"] == {"mean": None, "std": None, "ci95": [None, None], "n": 0}
+    json.dumps(res.table(), allow_nan=False)  # every figure is a number or null
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"progress": 3}, "'progress' a callable progress(done, total)"),
+        ({"address": "ray://x:1"}, "'address' a Ray cluster's address needs engine='ray'"),
+    ],
+)
+def test_run_arguments_are_checked_before_any_episode(kwargs, field):
+    import fleetcal
+    from fleetcal.cells.errors import ConfigError
+
+    with pytest.raises(ConfigError) as exc:
+        fleetcal.run("quickstart", episodes=1, iterations=2, calibrators=["lm"], **kwargs)
+    assert field in str(exc.value)
+
+
+def test_errors_and_warnings_name_run_arguments_not_command_line_options():
+    import warnings
+
+    import fleetcal
+    from fleetcal.cells.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"field 'calibrators' unknown calibrator 'lmx'"):
+        fleetcal.run("quickstart", episodes=1, iterations=2, calibrators=["lmx"])
+    with pytest.raises(ConfigError, match=r"field 'engine' one of \['local', 'ray'\]"):
+        fleetcal.run("quickstart", episodes=1, iterations=2, engine="dask")
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        fleetcal.run("multi_robot_cell", episodes=1, iterations=2, calibrators=["lm"])
+    lines = [str(w.message) for w in said]
+    assert any(line.startswith("iterations=2 ends before") for line in lines), lines
+    assert not any("--" in line for line in lines), lines

@@ -168,6 +168,11 @@ class WorkCellEnv(ParallelEnv):
         self.possible_agents = [f"{AGENT_PREFIX}_{i}" for i in range(self.cell.n_agents)]
         self.robot_ids = dict(zip(self.possible_agents, self.cell.agent_ids, strict=True))
         self.agents: list[str] = []
+        if max_cycles is not None and (
+            isinstance(max_cycles, bool) or not isinstance(max_cycles, numbers.Integral)
+            or max_cycles < 1
+        ):  # fmt: skip
+            raise ValueError(f"max_cycles must be a whole number >= 1 or None, got {max_cycles!r}")
         self.max_cycles = max_cycles
         self._obs_space = {a: observation_space() for a in self.possible_agents}
         self._act_space = {

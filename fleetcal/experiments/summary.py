@@ -41,9 +41,12 @@ class Stat:
 
     def as_dict(self) -> dict:
         """No interval from fewer than MIN_CI_SAMPLES samples, as the printed tables show none:
-        a bootstrap of two samples is about their range, far narrower than 95 %."""
+        a bootstrap of two samples is about their range, far narrower than 95 %. Without
+        samples mean and std are None (not NaN)."""
         few = self.n < MIN_CI_SAMPLES
         ci = [None, None] if few else [self.lo, self.hi]
+        if self.n == 0:  # no sample, no figure: None, which JSON can say (NaN it cannot)
+            return {"mean": None, "std": None, "ci95": ci, "n": 0}
         return {"mean": self.mean, "std": self.std, "ci95": ci, "n": self.n}
 
 

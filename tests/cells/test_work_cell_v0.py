@@ -114,3 +114,9 @@ def test_a_seed_that_names_no_episode_is_refused(seed) -> None:
     with pytest.raises(ValueError, match="seed must be"):
         env.reset(seed=seed)
     assert env.reset(seed=np.int64(3))[1]["arm_0"]["episode"] == 3
+
+
+@pytest.mark.parametrize("cycles", [0, -1, "5", 2.5, True])
+def test_max_cycles_that_cut_no_episode_are_refused(cycles) -> None:
+    with pytest.raises(ValueError, match="max_cycles must be a whole number >= 1 or None"):
+        work_cell_v0.parallel_env(_loaded("quickstart_1"), max_cycles=cycles)
