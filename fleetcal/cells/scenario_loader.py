@@ -59,6 +59,9 @@ def _resolve(doc: YamlDocument, scenario: Scenario) -> LoadedScenario:
         except ConfigError as exc:
             if exc.file and doc.path and exc.message.startswith("robot file "):
                 raise doc.error(field, f"{exc.message}: {exc.file}") from None
+            if exc.file and doc.path is None and exc.message.startswith("robot file not found"):
+                cwd = "a scenario given as a dict has no folder: relative paths are the working"
+                raise doc.error(field, f"{exc.message}: {exc.file} ({cwd} directory's)") from None
             if exc.file is None:  # a path that cannot even be looked up: point at the field
                 raise doc.error(field, exc.message) from None
             raise

@@ -80,3 +80,15 @@ def test_more_poses_an_iteration_than_the_program_has_is_refused(tmp_path):
     assert "s.yaml:9: field 'poses.per_iteration' 40 is more than the program's 27" in said, said
     trajectory = "poses: {program: trajectory, count: 6, per_iteration: 8}\n"
     assert _load(tmp_path, extra=trajectory).scenario.poses.per_iteration == 8
+
+
+def test_a_dict_scenario_says_where_a_relative_robot_file_was_looked_for(tmp_path, monkeypatch):
+    import yaml
+
+    monkeypatch.chdir(tmp_path)
+    data = yaml.safe_load(SCENARIO.format(name="lm", extra="").replace("ur5", "arms/arm.yaml"))
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(data)
+    said = str(exc.value)
+    assert "field 'cell.robots.0.model' robot file not found" in said
+    assert "relative paths are the working directory's" in said, said
