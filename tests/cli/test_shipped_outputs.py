@@ -23,3 +23,10 @@ def test_a_replaced_file_is_named_and_a_new_one_is_not(tmp_path, capsys):
         capsys.readouterr().err
         == f"warning: {tmp_path / 'old.json'} exists; this evaluation replaces it\n"
     )
+
+
+def test_the_closing_line_says_when_no_episode_finished():
+    from fleetcal.cli.train import _final_return
+
+    assert _final_return(float("nan")).startswith("no episode finished")
+    assert _final_return(-1.23456) == "final mean episode return -1.235"
