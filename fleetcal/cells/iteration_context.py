@@ -43,18 +43,6 @@ class ContextColumns:
     def at_iteration(self, iteration: int) -> ContextColumns:
         return replace(self, iteration=iteration)
 
-    def matrix(self) -> np.ndarray:
-        """(A, 5) context features of the observation, as cell_batch_mdp.observations lays
-        them out from the objects."""
-        A = len(self.lost_fraction)
-        out = np.empty((A, 5))
-        out[:, 0] = self.lost_fraction
-        out[:, 1] = self.temperature_change_K / 10.0
-        out[:, 2] = self.payload_fraction
-        out[:, 3] = self.iteration / max(self.horizon, 1)
-        out[:, 4] = np.minimum(self.clearance_m, 2.0)
-        return out
-
 
 def _rated_payloads(sim: CellSimulation) -> np.ndarray:
     rated = getattr(sim, "_rated_payloads", None)

@@ -53,8 +53,8 @@ def observation_rows_of_columns(
     clearance, time_fraction, step_clip, dev_clip, floor,
 ):  # fmt: skip
     """observation_rows from the Gauss-Newton kernel's sums and a ContextColumns' columns, as
-    cell_batch_mdp.residual_features and ContextColumns.matrix compute them: obs, the new
-    EWMA and the residual RMS (A,) in mm (NaN where nothing was measured)."""
+    cell_batch_mdp.residual_features and observations (from context objects) compute them:
+    obs, the new EWMA and the residual RMS (A,) in mm (NaN where nothing was measured)."""
     A = x.shape[0]
     rms = np.empty(A)
     ctx = np.empty((A, 5))

@@ -101,16 +101,21 @@ def test_a_resume_of_another_network_takes_back_its_log_dir(tmp_path):
     assert not logs.exists()
 
 
-def test_no_warm_start_is_a_quick_first_run_and_lets_a_gru_train(tmp_path):
+def _quick_train(cwd: Path, *argv: str) -> subprocess.CompletedProcess:
+    """One PPO iteration without the warm start (about 15 s), which must succeed."""
     proc = subprocess.run(
-        [FLEETCAL, "train", "--no-warm-start", "--iterations", "1", "--actor", "gru",
-         "--log-dir", "logs"],
+        [FLEETCAL, "train", "--no-warm-start", "--iterations", "1", *argv],
         capture_output=True,
         text=True,
         timeout=300,
-        cwd=tmp_path,
-    )  # fmt: skip
+        cwd=cwd,
+    )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    return proc
+
+
+def test_no_warm_start_is_a_quick_first_run_and_lets_a_gru_train(tmp_path):
+    proc = _quick_train(tmp_path, "--actor", "gru", "--log-dir", "logs")
     assert "imitation:" not in proc.stdout  # no paired rollouts
     assert (tmp_path / "logs" / "calibration_policy.pt").is_file()
 
@@ -152,15 +157,7 @@ def test_replaced_outputs_are_named_before_the_training(tmp_path):
     (tmp_path / "mine.pt").write_bytes(b"an earlier policy")
     (tmp_path / "logs").mkdir()
     (tmp_path / "logs" / "model_0.pt").write_bytes(b"an earlier run")
-    proc = subprocess.run(
-        [FLEETCAL, "train", "--no-warm-start", "--iterations", "1", "--log-dir", "logs",
-         "--out", "mine.pt"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=tmp_path,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    proc = _quick_train(tmp_path, "--log-dir", "logs", "--out", "mine.pt")
     assert "warning: mine.pt exists; this run replaces it when it ends" in proc.stderr
     assert "warning: logs holds an earlier training run (model_0.pt)" in proc.stderr
     assert (tmp_path / "mine.pt").read_bytes() != b"an earlier policy"
