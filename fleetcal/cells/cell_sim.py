@@ -17,6 +17,7 @@ from fleetcal.cells.disturbances import Conditions, DisturbanceSchedule
 from fleetcal.cells.effects import FirstOrderTemperature
 from fleetcal.cells.errors import ConfigError, UnbuildableWorldError
 from fleetcal.cells.extrapolation_poses import extrapolation_poses
+from fleetcal.cells.normal_pool import NormalPool
 from fleetcal.cells.pose_kernels import gather_cyclic
 from fleetcal.cells.poses import (
     PoseProgram,
@@ -184,6 +185,14 @@ class CellSimulation:
             self.seed.entropy, spawn_key=(*self.seed.spawn_key, AIR_KEY)
         )
         self._air_rng = np.random.default_rng(air_seed)
+        # The streams that draw only normals of one size each iteration, a chunk of
+        # iterations per generator call (normal_pool: the same streams, bitwise).
+        A, N = len(self.arms), self.n_meas
+        self._wear_normals = NormalPool(rngs["wear"], (A, N_JOINTS))
+        self._registration_normals = NormalPool(rngs["registration"], (6 + A * N * 3,))
+        self._repeatability_normals = NormalPool(rngs["repeatability"], (2, A, N, 3))
+        self._reading_normals = NormalPool(rngs["readings"], (A,))
+        self._air_normals = NormalPool(self._air_rng, (1,))
         self._write_payload_truth()
         self._stack = TruthStack(self._truths, loaded.robots, self.dt)
         self._objects_seen = False
@@ -270,11 +279,13 @@ class CellSimulation:
         self.ambient.target_K = cond.ambient_target_K
         self.ambient.step(self.dt)
         # Every arm's wear normals in one draw: the same stream as one draw per arm in turn.
-        wear = self.rng["wear"].standard_normal((self.n_arms, N_JOINTS))
+        wear = self._wear_normals.take()
         self._fresh_stack()
         x_twin, scale = self._stack.step_geometry(wear, self.ambient.value_K)
         self._stack_ahead = True
-        self.registration.step(self.dt, self.rng["registration"].standard_normal(6))
+        # The registration stream: the drift's 6 normals, then the step's seating normals.
+        self._registration_block = self._registration_normals.take()
+        self.registration.step(self.dt, self._registration_block[:6])
         self.twin.set_geometry_all(x_twin, scale)
 
     def true_positions(
@@ -342,8 +353,8 @@ class CellSimulation:
         qvel, qacc = self._measured_poses(k, q, payload)
         truth = self.true_positions(q, payload, cond.fault_rad, qvel, qacc)
         # One draw for every arm: the generator's stream is the arms' draws back to back.
-        normals = self.rng["repeatability"].standard_normal((2, A, N, 3))  # scatter, vibration
-        seat = self.rng["registration"].standard_normal((A, N, 3))
+        normals = self._repeatability_normals.take()  # (2, A, N, 3): scatter, vibration
+        seat = self._registration_block[6:].reshape(A, N, 3)
         origin = self.tracker.origin
         pts, rel = seen_points(truth, N, normals, self._stack.sigma_m, cond.vibration_m, origin)
         reg = self.registration
@@ -374,9 +385,9 @@ class CellSimulation:
         else:
             batches, fresh = self._delayed(k, q[:, :N], points, delivered, cond.delay), None
         temps = self._stack.temperatures(self.ambient.value_K)
-        sensed = self.sensors.read(temps, self.rng["readings"].standard_normal(A))
+        sensed = self.sensors.read(temps, self._reading_normals.take())
         ambient = np.array([self.ambient.value_K])
-        air = float(self.air_sensor.read(ambient, self._air_rng.standard_normal(1))[0])
+        air = float(self.air_sensor.read(ambient, self._air_normals.take())[0])
         self.iteration += 1
         return IterationOutcome(
             iteration=k,
