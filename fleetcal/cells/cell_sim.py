@@ -146,9 +146,12 @@ class CellSimulation:
         self._extrapolation_q: list[np.ndarray] | None = None  # drawn on first use
         self.regions = [arm_region(loaded, i) for i in range(len(self.arms))]
         for i, geom in enumerate(self.arms):
-            region = self.regions[i]
+            region, robot_field = self.regions[i], f"cell.robots.{i}"
             try:
                 self.programs.append(PoseProgram(geom, sc.poses, region, rngs["poses"]))
+            except UnreachableRegionError as exc:
+                raise _unreachable(loaded, i, robot_field, "poses region", exc) from None
+            try:  # the poses region is reached: a miss here is the validation box's own
                 self.validation_q.append(
                     sample_in_region(
                         geom,
@@ -158,13 +161,15 @@ class CellSimulation:
                         sc.validation.region_scale,
                     )
                 )
+            except UnreachableRegionError as exc:
+                scaled = f"validation poses (the poses region x {sc.validation.region_scale:g})"
+                raise _unreachable(loaded, i, "validation.region_scale", scaled, exc) from None
+            try:
                 cube = iso_cube_targets(geom, region)
                 what = "ISO 9283 cube points (P1-P5, scored after the episode)"
                 self.iso_q.append(reach_targets(geom, cube, region, rngs["validation"], None, what))
             except UnreachableRegionError as exc:
-                why = f"robot '{loaded.robot_ids[i]}': poses region unreachable from its base"
-                why += f" pose and model: {exc}"
-                raise UnbuildableWorldError.of(loaded.doc.error(f"cell.robots.{i}", why)) from None
+                raise _unreachable(loaded, i, robot_field, "poses region", exc) from None
         self.n_meas = sc.poses.per_iteration
         self.n_val = sc.validation.count
         # The twin's geometry, bases included, is written before every use (_advance_truth),
@@ -487,6 +492,14 @@ def twin_slots(n_meas: int, n_val: int) -> int:
     more or fewer measured poses (training draws 2-8) share a compiled model."""
     need = max(n_meas + n_val, 5)
     return -(-need // SLOT_STEP) * SLOT_STEP
+
+
+def _unreachable(
+    loaded: LoadedScenario, i: int, field: str, what: str, exc: UnreachableRegionError
+) -> UnbuildableWorldError:
+    """The one-line error of an arm that cannot reach `what`, naming the field to change."""
+    why = f"robot '{loaded.robot_ids[i]}': {what} unreachable from its base pose and model: {exc}"
+    return UnbuildableWorldError.of(loaded.doc.error(field, why))
 
 
 def arm_region(loaded: LoadedScenario, i: int) -> Region:

@@ -198,6 +198,19 @@ class EffectsSection(_Strict):
     registration: RegistrationSection = RegistrationSection()
     gradient: GradientSection = GradientSection()
 
+    @model_validator(mode="after")
+    def _needs(self) -> EffectsSection:
+        """Hardening shapes the compliance's stiffness and the gradient spreads the thermal
+        motor rise: written out with the effect it needs switched off, it would do nothing."""
+        for name, needs in (("hardening", "compliance"), ("gradient", "thermal")):
+            mine, base = getattr(self, name), getattr(self, needs)
+            if name in self.model_fields_set and mine.enabled and not base.enabled:
+                raise ValueError(
+                    f"{name}: needs {needs}.enabled, which is false, so it would change "
+                    f"nothing; set {name}.enabled: false or switch {needs} on"
+                )
+        return self
+
 
 UNMODELLED = ("transmission", "hardening", "bending", "registration", "gradient")
 
@@ -216,6 +229,9 @@ class ReadingsSection(_Strict):
     payload_com_offset_mm: NonNeg = 10.0
 
 
+TRAJECTORY_ONLY = {"speed_scale", "cycle_payload_kg"}  # what the other programs never read
+
+
 class PosesSection(_Strict):
     program: Literal["static", "grid", "trajectory"] = "grid"
     per_iteration: Annotated[int, Field(ge=1, le=256)] = 8
@@ -226,7 +242,14 @@ class PosesSection(_Strict):
 
     @model_validator(mode="after")
     def _distinct_per_iteration(self) -> PosesSection:
-        """A static or grid iteration measures per_iteration distinct poses of the count."""
+        """A static or grid iteration measures per_iteration distinct poses of the count; the
+        trajectory's keys would be silently ignored on a program that stands still."""
+        for name in sorted(self.model_fields_set & TRAJECTORY_ONLY):
+            if self.program != "trajectory":
+                raise ValueError(
+                    f"{name}: applies to the trajectory program only; a {self.program} program "
+                    "stands still at each pose and carries no cycle payload"
+                )
         if self.program != "trajectory" and self.per_iteration > self.count:
             raise ValueError(
                 f"per_iteration: {self.per_iteration} is more than the program's {self.count} "
@@ -299,7 +322,13 @@ class Disturbance(_Strict):
     @model_validator(mode="after")
     def _fields_of_its_type(self) -> Disturbance:
         """A field another type reads (delta_K on a joint_fault) would be silently ignored:
-        a typo of the type, or of which disturbance it belongs to."""
+        a typo of the type, or of which disturbance it belongs to. A thermal ramp moves the
+        cell's air, which every arm shares: a list of robots would be ignored too."""
+        if self.type == "thermal_ramp" and self.robots != "all":
+            raise ValueError(
+                "robots: a thermal_ramp changes the cell's air temperature, which every arm "
+                "shares; leave robots out (or write all)"
+            )
         mine = DISTURBANCE_FIELDS[self.type]
         for name in sorted(self.model_fields_set - _COMMON_DISTURBANCE_FIELDS - mine):
             raise ValueError(

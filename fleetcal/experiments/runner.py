@@ -22,6 +22,7 @@ import numpy as np
 
 from fleetcal.cells.cell_sim import CellSimulation
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.plausibility import plausibility_warnings
 from fleetcal.cells.robot import tool_point_warning
 from fleetcal.cells.scenario_catalog import resolve
 from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
@@ -238,6 +239,7 @@ def prepare(req: RunRequest) -> PreparedRun:
     entries = check_calibrators(loaded, req.calibrators)
     CellSimulation(loaded, 0)  # fail fast on unreachable regions before any worker starts
     said = cut_disturbances(loaded) + tool_point_warnings(loaded) + payload_warnings(loaded)
+    said += plausibility_warnings(loaded)
     return PreparedRun(source, loaded, overrides, entries, said)
 
 

@@ -92,3 +92,62 @@ def test_a_dict_scenario_says_where_a_relative_robot_file_was_looked_for(tmp_pat
     said = str(exc.value)
     assert "field 'cell.robots.0.model' robot file not found" in said
     assert "relative paths are the working directory's" in said, said
+
+
+@pytest.mark.parametrize(
+    ("extra", "field", "says"),
+    [
+        (
+            "disturbances:\n  - {type: thermal_ramp, start: 1, delta_K: 5, robots: [r0]}\n",
+            "disturbances.0.robots",
+            "a thermal_ramp changes the cell's air temperature, which every arm shares",
+        ),
+        (
+            "poses: {program: grid, count: 27, per_iteration: 4, cycle_payload_kg: 2}\n",
+            "poses.cycle_payload_kg",
+            "applies to the trajectory program only",
+        ),
+        (
+            "poses: {program: static, count: 4, per_iteration: 4, speed_scale: 0.5}\n",
+            "poses.speed_scale",
+            "applies to the trajectory program only",
+        ),
+        (
+            "effects:\n  compliance: {enabled: false}\n  hardening: {scale: 0.5}\n",
+            "effects.hardening",
+            "needs compliance.enabled",
+        ),
+        (
+            "effects:\n  thermal: {enabled: false}\n  gradient: {spread: 0.2}\n",
+            "effects.gradient",
+            "needs thermal.enabled",
+        ),
+    ],
+)
+def test_keys_that_would_be_silently_ignored_are_refused(tmp_path, extra, field, says):
+    with pytest.raises(ConfigError) as exc:
+        _load(tmp_path, extra=extra)
+    text = str(exc.value)
+    assert f"field '{field}'" in text and says in text, text
+
+
+def test_what_the_ignored_keys_mean_stays_allowed(tmp_path):
+    ok = [
+        "disturbances:\n  - {type: thermal_ramp, start: 1, delta_K: 5, robots: all}\n",
+        "poses: {program: trajectory, count: 10, per_iteration: 4, cycle_payload_kg: 2}\n",
+        "effects:\n  compliance: {enabled: false}\n  hardening: {enabled: false}\n",
+        "effects:\n  compliance: {enabled: false}\n",  # hardening left at its default
+    ]
+    for extra in ok:
+        _load(tmp_path, extra=extra)
+
+
+def test_an_unreachable_validation_box_names_its_own_field(tmp_path):
+    from fleetcal.cells.cell_sim import CellSimulation
+    from fleetcal.cells.errors import UnbuildableWorldError
+
+    loaded = _load(tmp_path, extra="validation: {count: 20, region_scale: 0.01}\n")
+    with pytest.raises(UnbuildableWorldError) as exc:
+        CellSimulation(loaded, 0)
+    text = str(exc.value)
+    assert "s.yaml:9: field 'validation.region_scale' robot 'r0': validation poses" in text, text

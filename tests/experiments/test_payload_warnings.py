@@ -10,7 +10,7 @@ cell:
   robots:
     - {{id: r0, model: ur5, payload_kg: {p0}}}
     - {{id: r1, model: irb120, base: {{position_m: [1.5, 0, 0]}}}}
-poses: {{program: grid, count: 27, per_iteration: 4, cycle_payload_kg: {cycle}}}
+poses: {{program: trajectory, count: 10, per_iteration: 4, cycle_payload_kg: {cycle}}}
 disturbances:
   - {{type: payload_change, start: 10, payload_kg: {change}, robots: [r1]}}
 """
