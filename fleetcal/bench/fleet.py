@@ -23,6 +23,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -320,8 +321,10 @@ def plot(rows: list[dict], stamp: dict, path: Path) -> None:
         f"fleetcal bench fleet - {stamp['git_commit']} - {stamp['cpu']} x{stamp['cpus']}",
         fontsize=9,
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with warnings.catch_warnings():  # one size: log axes of one point, limits of one value
+        warnings.filterwarnings("ignore", "Attempting to set identical", UserWarning)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
@@ -383,10 +386,13 @@ def _fmt(r: dict) -> str:
 
 
 def main_from_args(args: argparse.Namespace) -> int:
-    from fleetcal.cells.option_values import int_list, output_dir
+    from fleetcal.cells.option_values import int_list, output_dir, warn_replaced
 
     sizes = int_list(args.robots, "--robots")
     output_dir(Path(args.out), "--out")
+    warn_replaced(
+        Path(args.out) / "bench_fleet.json", "this benchmark replaces it and its plot when it ends"
+    )
     res = run(
         sizes,
         Path(args.out),

@@ -257,7 +257,7 @@ def run(
 
 def main_from_args(args) -> int:
     from fleetcal.cells.errors import ConfigError
-    from fleetcal.cells.option_values import int_list, output_dir
+    from fleetcal.cells.option_values import int_list, output_dir, warn_replaced
 
     # SIGTERM unwinds like an exception, so the mesh's processes are killed on the way out
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
@@ -268,6 +268,9 @@ def main_from_args(args) -> int:
         raise ConfigError(None, "--routers", f"must be at least 1, not {args.routers}")
     if args.no_batch:
         raise ConfigError(None, "--no-batch", "the sharded benchmark always batches per cell")
+    warn_replaced(
+        Path(args.out) / "bench_fleet_shards.json", "this benchmark replaces it when it ends"
+    )
     res = run(
         sizes,
         shard_counts,

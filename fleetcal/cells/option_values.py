@@ -5,6 +5,7 @@ Here, at the bottom of the layering, so the benchmarks and the CLI share one spe
 from __future__ import annotations
 
 import re
+import sys
 import tempfile
 from pathlib import Path
 
@@ -118,3 +119,9 @@ def torch_file(path: Path | None, option: str) -> Path | None:
             f"writes a torch checkpoint (.pt), not ONNX ({path}); then fleetcal export",
         )
     return path
+
+
+def warn_replaced(path: Path | None, what: str = "this run replaces it when it ends") -> None:
+    """Say before the work that an existing file will be replaced (as `fleetcal run` does)."""
+    if path is not None and Path(path).is_file():
+        print(f"warning: {path} exists; {what}", file=sys.stderr)

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import importlib.resources
-import sys
 from pathlib import Path
 
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.option_values import warn_replaced
+
+__all__ = ["not_shipped", "shipped_folder", "warn_replaced"]
 
 
 def shipped_folder() -> Path:
@@ -26,9 +28,3 @@ def not_shipped(path: Path | None, option: str) -> Path | None:
             path, option, "is in the package's shipped checkpoints; write your own file elsewhere"
         )
     return path
-
-
-def warn_replaced(path: Path | None, what: str = "this run replaces it when it ends") -> None:
-    """Say before the work that an existing file will be replaced (as `fleetcal run` does)."""
-    if path is not None and Path(path).is_file():
-        print(f"warning: {path} exists; {what}", file=sys.stderr)

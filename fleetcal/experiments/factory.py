@@ -40,6 +40,7 @@ from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.experiments.factory_floor import CALIBRATING, PRODUCING, FloorResult, run_floor
 from fleetcal.experiments.factory_settings import FactorySettings, deep_merge
 from fleetcal.fleet.overlap import overlapping_pairs
+from fleetcal.fleet.store import lock_path
 
 
 def free_port() -> int:
@@ -183,6 +184,13 @@ def score(
     }
 
 
+def _fresh_journal(db: Path) -> None:
+    """Remove an earlier comparison's journal: each scheduler starts from an empty fleet,
+    not from the robots, charts and commands of the last run in this folder."""
+    for path in (db, Path(f"{db}-wal"), Path(f"{db}-shm"), Path(lock_path(str(db)))):
+        path.unlink(missing_ok=True)
+
+
 def run_scheduler(
     scenario: str | Path,
     settings: FactorySettings,
@@ -197,6 +205,7 @@ def run_scheduler(
     pairs = overlapping_pairs({r: (w["base_m"], w["reach_m"]) for r, w in ws.items()})
     cfg = coordinator_config(settings, scheduler, ws, dt, len(ws))
     workdir.mkdir(parents=True, exist_ok=True)
+    _fresh_journal(workdir / "coordinator.db")
     coord = CoordinatorProcess(workdir, cfg).start()
     t0 = time.perf_counter()
     try:

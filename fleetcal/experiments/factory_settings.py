@@ -119,7 +119,7 @@ def check_coordinator_configs(settings: FactorySettings, doc: YamlDocument) -> N
     file has it: the scheduler's own entry, else `coordinator`, else `site`."""
     from fleetcal.fleet.config import CoordinatorConfig
 
-    keys = "docs/fleet.md (section coordinator.yaml)"
+    keys = "docs/fleet.md (section Running the daemon)"
     for name, extra in settings.schedulers.items():
         cfg = {**deep_merge(settings.coordinator, extra), "site": settings.site}
         try:

@@ -25,7 +25,8 @@ class Admission:
         if self._declared is not None:
             cell = self._declared.get(rec.robot_id)
             if cell is None:
-                self.reject("admission_unknown", key=key, now=now)
+                why = f"robot {rec.robot_id!r} is not in the declared fleet (config key fleet)"
+                self.reject("admission_unknown", key=key, detail=why, now=now)
                 return False
             if cell != rec.cell:
                 self.reject("identity", key=key, detail=f"declared in {cell}", now=now)

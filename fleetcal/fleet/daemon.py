@@ -21,6 +21,7 @@ import time
 from collections.abc import Callable
 
 from fleetcal.fleet import keys
+from fleetcal.fleet.agent import NO_ROUTE_WARN_S
 from fleetcal.fleet.codec import (
     CodecError,
     decode_ack,
@@ -35,7 +36,7 @@ from fleetcal.fleet.metrics import CoordinatorMetrics
 from fleetcal.fleet.rejections import ReportLimiter, clip
 from fleetcal.fleet.shard_status import gather, shard_summary
 from fleetcal.fleet.status_page import RefusedPageError, parse_page
-from fleetcal.fleet.store import Journal, lock_path
+from fleetcal.fleet.store import Journal, JournalError, lock_path
 from fleetcal.fleet.transport import Transport, make_config
 from fleetcal.fleet.trends import Trends
 from fleetcal.fleet.waits import waiting
@@ -104,6 +105,11 @@ class Coordinator:
         self.stop_event = threading.Event()
         self._q: queue.SimpleQueue[tuple[str, str, bytes]] = queue.SimpleQueue()
         self.journal = Journal(cfg.db, fsync=cfg.fsync)
+        try:
+            self.journal.claim(cfg.prefix)
+        except JournalError:  # another site's journal: left as it was, and its lock let go
+            self.journal.close()
+            raise
         self.core = FleetCore(cfg, self.journal)
         self.transport: Transport | None = None
         self.http: StatusServer | None = None
@@ -477,9 +483,25 @@ class Coordinator:
         self._metrics = self.metrics.text()
 
     def run(self) -> None:
+        check_at = time.monotonic() + NO_ROUTE_WARN_S if self.cfg.connect else None
         while not self.stop_event.is_set():
             if self._side("loop", self.step) is False:
                 time.sleep(0.01)  # a failing step must not spin the CPU
+            if check_at is not None and time.monotonic() >= check_at:
+                check_at = None
+                self._warn_if_unconnected()
+
+    def _warn_if_unconnected(self) -> None:
+        """One warning when --connect reached no router or peer: a shard behind a mistyped
+        router port would run dark, reachable by nothing, with no other sign."""
+        if self.transport is None or self.transport.peers():
+            return
+        self._emit(
+            f"no session reached at {', '.join(self.cfg.connect)} after {NO_ROUTE_WARN_S:.0f} s "
+            "(nothing listening, or its handshake refused); still trying",
+            logging.WARNING,
+            connect=self.cfg.connect,
+        )
 
     def close(self) -> None:
         try:

@@ -15,7 +15,7 @@ import threading
 import time
 from collections.abc import Sequence
 
-from fleetcal.fleet.agent import DATA_QUEUE_BATCHES, WAIT_BEFORE_DROP_US
+from fleetcal.fleet.agent import DATA_QUEUE_BATCHES, NO_ROUTE_WARN_S, WAIT_BEFORE_DROP_US
 from fleetcal.fleet.transport import Transport, make_config
 
 #: ``transport/unicast/max_sessions``: zenoh's default is 1,000
@@ -70,7 +70,17 @@ def serve_router(
             connect=list(connect),
             max_sessions=max_sessions,
         )
+        check_at = time.monotonic() + NO_ROUTE_WARN_S if connect else None
         while not stop.wait(0.2):  # a short wait keeps signals prompt
-            pass
+            if check_at is not None and time.monotonic() >= check_at:
+                check_at = None
+                if not t.peers():  # a mistyped --connect: the rest of the mesh never hears it
+                    _log(
+                        f"no session reached at {', '.join(connect)} after "
+                        f"{NO_ROUTE_WARN_S:.0f} s (nothing listening, or its handshake "
+                        "refused); still trying",
+                        level="warning",
+                        connect=list(connect),
+                    )
     _log("router stopped")
     return 0

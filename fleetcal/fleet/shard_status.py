@@ -100,6 +100,9 @@ def fleet_table(rows: list[dict[str, Any]], now: float | None = None) -> str:
     return "\n".join(text)
 
 
+RETRY_S = 0.25  # between asks while nothing answers
+
+
 class FleetUnreachableError(RuntimeError):
     """No session could be opened to the given endpoints, or nothing answered."""
 
@@ -116,8 +119,12 @@ def query_fleet(connect: list[str], timeout_s: float = 3.0) -> list[dict[str, An
     except Exception as exc:  # zenoh's ZError: nothing listens there
         why = " ".join(str(exc).split(" at /", 1)[0].split())[:160]  # not zenoh's source path
         raise FleetUnreachableError(f"cannot reach {', '.join(connect)}: {why}") from None
-    with transport:
+    end = time.monotonic() + timeout_s
+    with transport:  # a query no queryable matches returns at once: ask again until the end
         rows = gather(transport, timeout_s)
+        while not rows and time.monotonic() < end - RETRY_S:
+            time.sleep(RETRY_S)  # a coordinator still starting answers a later ask
+            rows = gather(transport, max(end - time.monotonic(), RETRY_S))
     if not rows:
         raise FleetUnreachableError(
             f"no coordinator answered {FLEET_QUERY} within {timeout_s:g} s via {', '.join(connect)}"

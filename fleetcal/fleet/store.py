@@ -37,6 +37,10 @@ CREATE TABLE IF NOT EXISTS snapshot (
     upto INTEGER NOT NULL,
     body TEXT NOT NULL
 );
+CREATE TABLE IF NOT EXISTS owner (
+    id INTEGER PRIMARY KEY CHECK (id = 1),
+    shard TEXT NOT NULL          -- the coordinator's site, or site/group
+);
 CREATE TABLE IF NOT EXISTS commands (
     cmd_id TEXT PRIMARY KEY,
     robot TEXT NOT NULL,
@@ -53,6 +57,7 @@ CREATE TABLE IF NOT EXISTS commands (
 _COLUMNS = {
     "journal": {"seq", "t", "kind", "body"},
     "snapshot": {"id", "upto", "body"},
+    "owner": {"id", "shard"},
     "commands": {
         *("cmd_id", "robot", "cell", "action", "reason", "issued_at", "sends", "status"),
         "updated_at",
@@ -190,6 +195,22 @@ class Journal:
         with self._lock:
             self._db.close()
         self._unlock()
+
+    def claim(self, shard: str) -> None:
+        """Tie the journal to one coordinator's shard (its site, or site/group) on first use,
+        and refuse another's: its robots, charts and pending commands would be restored into
+        the wrong site. A journal from before this record is claimed by its next coordinator."""
+        with self._lock:
+            row = self._db.execute("SELECT shard FROM owner WHERE id = 1").fetchone()
+            if row is None:
+                self._db.execute("INSERT INTO owner (id, shard) VALUES (1, ?)", (shard,))
+            elif row[0] != shard:
+                raise JournalError(
+                    self.path,
+                    f"is the journal of {row[0]!r}, not of this coordinator's {shard!r} (its "
+                    "--site and --group): its robots and commands belong there; give this "
+                    "coordinator a --db of its own",
+                )
 
     def append(self, kind: str, t: float, body: dict) -> int:
         """Durably append one entry (committed before returning)."""

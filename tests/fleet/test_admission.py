@@ -49,6 +49,8 @@ def test_declared_fleet_admits_only_its_robots_in_their_cells(tmp_path):
     assert core.counters["rejected_admission_unknown"] == 1
     assert core.counters["rejected_identity"] == 1
     assert set(core.scheduler.robots) == {"r1", "r9"}  # nothing journaled for strangers
+    unknown = [r for r in core.reports if r[0] == "admission_unknown"]
+    assert unknown and "is not in the declared fleet" in unknown[0][2]  # the log says why
 
 
 def test_enrolment_is_capped_and_rate_limited_and_journaled_in_batches(tmp_path):

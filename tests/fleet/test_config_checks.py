@@ -155,9 +155,40 @@ def test_a_config_that_is_not_a_mapping(tmp_path, name, text, kind):
         CoordinatorConfig.load(tmp_path / name)
 
 
-def test_an_empty_json_config_is_the_defaults(tmp_path):
-    (tmp_path / "n.json").write_text("null")
-    assert CoordinatorConfig.load(tmp_path / "n.json").site == "site"
+@pytest.mark.parametrize(
+    ("name", "text"),
+    [("e.yaml", ""), ("c.yaml", "# site: plant\n"), ("d.yaml", "---\n"), ("n.json", "null")],
+)
+def test_an_empty_config_is_refused_not_read_as_the_defaults(tmp_path, name, text):
+    line = _coordinator_fails(tmp_path, text, name)  # a truncated deploy file, most likely
+    assert line.startswith(f"error: {name}: is empty: expected a mapping of keys"), line
+    assert "leave out --config" in line
+
+
+def _refused(**cfg) -> str:
+    with pytest.raises(ValidationError) as exc:
+        CoordinatorConfig(**cfg)
+    return str(exc.value)
+
+
+def test_an_exclusion_of_robots_outside_the_declared_fleet_is_refused(tmp_path):
+    fleet = {"c1": ["r1", "r2"]}
+    assert "overlaps.0: 'r2x' is not in the declared fleet (r1, r2)" in _refused(
+        fleet=fleet, overlaps=[["r1", "r2x"]]
+    )
+    assert "overlap_groups.0: 'r9' is not in the declared fleet" in _refused(
+        fleet=fleet, overlap_groups=[["r1", "r2", "r9"]]
+    )
+    ws = {"r9": {"base_m": [0, 0, 0], "reach_m": 1.0}}
+    assert "workspaces.r9: 'r9' is not in the declared fleet" in _refused(
+        fleet=fleet, workspaces=ws
+    )
+    assert "names 'r1' twice" in _refused(overlaps=[["r1", "r1"]])  # with a fleet or without
+    line = _coordinator_fails(tmp_path, "fleet: {c1: [r1, r2]}\noverlaps: [[r1, r2x]]\n")
+    assert line == "error: c.yaml: field 'overlaps.0' 'r2x' is not in the declared fleet (r1, r2)"
+    ok = CoordinatorConfig(fleet=fleet, overlaps=[["r1", "r2"]], overlap_groups=[["r1", "r2"]])
+    assert len(ok.overlap_pairs()) == 1
+    CoordinatorConfig(overlaps=[["r1", "r2x"]])  # robots that enrol: any id may come
 
 
 def test_credential_files_are_checked_in_the_config(tmp_path):
@@ -255,3 +286,11 @@ def test_a_flag_replacing_a_bad_file_value_still_refuses_the_file(tmp_path, conf
     field = config.split(":")[0]
     line = _coordinator_fails(tmp_path, config)  # --db and --http-port on the command line
     assert line.startswith(f"error: c.yaml: field '{field}'"), line
+
+
+def test_the_documented_config_file_loads(tmp_path):
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "fleet.md").read_text()
+    block = doc.split("A config file (every key optional", 1)[1].split("```yaml\n", 1)[1]
+    data = yaml.safe_load(block.split("```", 1)[0])
+    cfg = CoordinatorConfig.model_validate(data)
+    assert cfg.site == "site1" and len(cfg.overlap_pairs()) == 1 + 3 + 1  # pair, group, spheres

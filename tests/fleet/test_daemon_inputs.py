@@ -156,7 +156,7 @@ def test_a_credentials_file_others_may_read_is_named_in_a_warning(tmp_path, coor
     creds.write_text("r1:secret\n")
     for mode, warned in ((0o644, True), (0o600, False)):
         creds.chmod(mode)
-        c = coordinator({"site": f"m{mode:o}", "auth": {"dictionary_file": str(creds)}})
+        c = coordinator({"site": "creds", "auth": {"dictionary_file": str(creds)}})
         lines = [e.get("msg", "") for e in c.logs()]
         assert any("is readable by other users (mode 644)" in m for m in lines) is warned, lines
         c.stop()

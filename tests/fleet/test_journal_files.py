@@ -139,3 +139,33 @@ def test_restart_on_the_same_http_port_after_serving_requests(coordinator):
     assert coord.stop() == 0
     coord.start()  # same --http-port, at once
     assert coord.proc.poll() is None
+
+
+def test_a_journal_belongs_to_one_site_and_group(tmp_path):
+    db = str(tmp_path / "j.db")
+    j = Journal(db)
+    j.claim("plant")
+    j.claim("plant")  # its own coordinator again
+    with pytest.raises(JournalError, match="is the journal of 'plant', not of this coordinator's"):
+        j.claim("plant/g1")
+    j.close()
+    line = _fail(db, "--site", "other")  # another site's robots and commands stay out of it
+    assert "is the journal of 'plant', not of this coordinator's 'other'" in line, line
+    again = Journal(db)  # refused without a trace: the lock was let go, the claim unchanged
+    with pytest.raises(JournalError, match="'plant'"):
+        again.claim("other")
+    again.close()
+
+
+def test_a_journal_from_before_the_claim_is_claimed_by_its_next_coordinator(tmp_path):
+    db = str(tmp_path / "old.db")
+    Journal(db).close()
+    with sqlite3.connect(db) as con:  # the file as an earlier version left it
+        con.execute("DROP TABLE owner")
+    j = Journal(db)
+    j.claim("site")
+    j.close()
+    later = Journal(db)
+    with pytest.raises(JournalError):
+        later.claim("elsewhere")
+    later.close()
