@@ -39,6 +39,7 @@ from fleetcal.cells.scenario_schema import Obstacle
 
 CLEARANCE_CAP_M = 2.0  # beyond this the clearance is reported as the cap (the obs caps it too)
 BEAM_RADIUS_M = 0.002  # laser beam + reflector aperture, a thin capsule
+SUPPORT_TOL_M = 1e-3  # an obstacle's top this far above the mounting plane still carries the arm
 CACHE_ENTRIES = 4096  # memoised slots (keyed by every arm's commanded joints at the instant)
 
 
@@ -122,6 +123,11 @@ class CollisionWorld:
         if self.obstacle_objects:
             self.obstacle_manager.registerObjects(self.obstacle_objects)
             self.obstacle_manager.setup()
+        # arm -> the obstacles it stands on (wholly behind its mounting plane): a table or
+        # floor under the base, which the base column's end cap reaches into at every pose
+        self.supports = [
+            supporting_obstacles(g, self.obstacle_lo, self.obstacle_hi) for g in self.arms
+        ]
 
     def __getstate__(self) -> dict:
         """FCL objects do not pickle: keep the constructor inputs, rebuild on unpickle (the
@@ -165,6 +171,22 @@ class CollisionWorld:
         self.managers[a].distance(other, data, fcl.defaultDistanceCallback)
         self.stats.distance_queries += 1
         return float(data.result.min_distance)
+
+    def _obstacle_distance(self, a: int) -> float:
+        """Arm a's distance to the obstacles, its base column (link 1) left out against the
+        obstacles it stands on: that contact is how it is mounted, not what a pose does."""
+        support = self.supports[a]
+        if not support:
+            return self._distance(a, None)
+        best = np.inf
+        for j, link in enumerate(self.links[a]):
+            for k, obstacle in enumerate(self.obstacle_objects):
+                if j == 0 and k in support:
+                    continue
+                result = fcl.DistanceResult()
+                best = min(best, fcl.distance(link, obstacle, fcl.DistanceRequest(), result))
+        self.stats.distance_queries += 1
+        return float(best)
 
     def _beam_blocked(self, start: np.ndarray, end: np.ndarray, blockers: list[int]) -> bool:
         v = end - start
@@ -246,12 +268,31 @@ class CollisionWorld:
             for n in np.flatnonzero(need.any(axis=0)).tolist():
                 for a in np.flatnonzero(need[:, n]).tolist():
                     self._move(a, centres[a, n], quats[a, n].tolist())
-                    d = max(self._distance(a, None), 0.0)
+                    d = max(self._obstacle_distance(a), 0.0)
                     clearance[a, n] = min(clearance[a, n], d)
         for a, n in np.argwhere(beam_obs & ~occluded).tolist():
             occluded[a, n] = self._beam_blocked(self.tracker, f.point[a, n], [-1])
         collides = clearance < self.min_clearance
         return collides, clearance, occluded
+
+
+def supporting_obstacles(arm: ArmGeometry, lo: np.ndarray, hi: np.ndarray) -> frozenset[int]:
+    """The obstacles (boxes lo, hi (K, 3)) wholly on the far side of the arm's mounting
+    plane (base frame z <= SUPPORT_TOL_M at every corner): what the arm stands on."""
+    out = set()
+    for k in range(len(lo)):
+        corners = np.array(
+            [
+                [x, y, z]
+                for x in (lo[k, 0], hi[k, 0])
+                for y in (lo[k, 1], hi[k, 1])
+                for z in (lo[k, 2], hi[k, 2])
+            ]
+        )
+        in_base = (corners - arm.base_position) @ arm.base_rotation  # rows: R^T (c - p)
+        if (in_base[:, 2] <= SUPPORT_TOL_M).all():
+            out.add(k)
+    return frozenset(out)
 
 
 def _z_to(u: np.ndarray) -> np.ndarray:

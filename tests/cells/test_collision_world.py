@@ -272,3 +272,41 @@ def test_sight_lines_blocked_exactly_where_fcl_says() -> None:
             want[a, n] = world._beam_blocked(world.tracker, tool[a, n], others)
     assert want.any() and not want.all()
     np.testing.assert_array_equal(occluded, want)
+
+
+def test_an_arm_stands_on_a_table_and_can_still_hit_it() -> None:
+    """A box wholly below an arm's mounting plane carries it: the base column's end cap,
+    which reaches below the flange, is not a collision at every pose; the other links hit
+    the table as they hit any obstacle, and an arm hung from a ceiling stands on no table."""
+    from fleetcal.cells.collision_world import supporting_obstacles
+    from fleetcal.cells.scenario_schema import Obstacle
+
+    table = Obstacle(center_m=(0.0, 0.0, -0.05), size_m=(3.0, 3.0, 0.1))  # top at the base
+    wall = Obstacle(center_m=(-1.2, 0.0, 0.5), size_m=(0.1, 3.0, 2.0))
+    upright = ArmGeometry.mounted(UR5, (0, 0, 0))
+    hung = ArmGeometry.mounted(UR5, (0, 0, 1.5), (180, 0, 0))
+    world = CollisionWorld([upright], [table, wall])
+    lo, hi = world.obstacle_lo, world.obstacle_hi
+    assert supporting_obstacles(upright, lo, hi) == {0}
+    assert supporting_obstacles(hung, lo, hi) == frozenset()
+    reaching_up = np.array([np.pi, -1.2, 0.4, 0, 0, 0])
+    into_table = np.array([np.pi, 0.6, 0.3, 0, 0, 0])  # shoulder down: the forearm in the top
+    collides, clearance, _ = world.check(np.array([[reaching_up, into_table]]))
+    assert collides.tolist() == [[False, True]], clearance
+    assert world.min_clearance < clearance[0, 0] < 2.0  # measured, the column's contact left out
+    assert fcl.distance(world.links[0][0], world.obstacle_objects[0]) <= 0  # which it touches
+    # Against FCL's manager on the other links: the same distance, the column left out.
+    world._move(0, *_centres_and_quats(world, reaching_up))
+    others = fcl.DynamicAABBTreeCollisionManager()
+    others.registerObjects(world.links[0][1:])
+    others.setup()
+    data = fcl.DistanceData()
+    others.distance(world.obstacle_manager, data, fcl.defaultDistanceCallback)
+    column_to_wall = fcl.distance(world.links[0][0], world.obstacle_objects[1])
+    want = min(data.result.min_distance, column_to_wall)
+    assert world._obstacle_distance(0) == pytest.approx(want, abs=1e-12)
+
+
+def _centres_and_quats(world: CollisionWorld, q: np.ndarray) -> tuple[np.ndarray, list]:
+    p0, p1, _, quats = world.link_poses(q[None, None])
+    return (p0 + p1)[0, 0] / 2, quats[0, 0].tolist()
