@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fleetcal.cells.cell_sim import arm_region
 from fleetcal.cells.robot import Robot
 from fleetcal.cells.scenario_loader import LoadedScenario
 
@@ -20,6 +21,7 @@ DRIFT_UM_PER_SQRT_H = 1000.0  # a tracker registration that walks 1 mm an hour
 # The crude sag estimate below gives 0.5-1.4 mm for the shipped arms.
 SAG_MM = 20.0
 SAG_LIMIT_MM = 1000.0  # past a metre the estimate itself says nothing
+BASE_CLEARANCE_M = 0.25  # a tracker head nearer a base than this stands in the arm's column
 
 
 def joint2_sag_mm(robot: Robot) -> float:
@@ -80,9 +82,33 @@ def effect_warnings(loaded: LoadedScenario) -> list[str]:
     return out
 
 
+def tracker_warnings(loaded: LoadedScenario) -> list[str]:
+    """A tracker head inside an arm's measurement box or at its base: the cell's collision
+    check never tests the tracker, so the arm would run through it without a word."""
+    where = np.asarray(loaded.scenario.cell.tracker.position_m, float)
+    shown = "[" + ", ".join(f"{v:g}" for v in where) + "]"
+    out = []
+    for i, geom in enumerate(loaded.arms):
+        rid = loaded.robot_ids[i]
+        local = geom.base_rotation.T @ (where - geom.base_position)
+        region = arm_region(loaded, i)
+        centre, half = np.asarray(region.center_m), np.asarray(region.size_m) / 2
+        if (np.abs(local - centre) <= half).all():
+            why = f"lies inside the measurement box of robot {rid!r}: the arm would strike it"
+        elif float(np.linalg.norm(local)) < BASE_CLEARANCE_M:
+            why = f"lies {np.linalg.norm(local):.2f} m from the base of robot {rid!r}, in the arm"
+        else:
+            continue
+        out.append(
+            f"cell.tracker.position_m {shown} {why}; a tracker stands a metre or more outside "
+            "the arms' reach"
+        )
+    return out
+
+
 def plausibility_warnings(loaded: LoadedScenario) -> list[str]:
     """Every warning of this module for a loaded scenario, one line each."""
-    out = effect_warnings(loaded)
+    out = effect_warnings(loaded) + tracker_warnings(loaded)
     users: dict[str, list[str]] = {}
     for entry in loaded.scenario.cell.robots:
         users.setdefault(entry.model, []).append(entry.id)

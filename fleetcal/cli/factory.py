@@ -49,12 +49,14 @@ def _run(args: argparse.Namespace) -> int:
     from fleetcal.cells.errors import ConfigError
     from fleetcal.cells.option_values import at_least, output_dir
     from fleetcal.cells.scenario_catalog import resolve
+    from fleetcal.cells.scenario_loader import load_scenario
     from fleetcal.cli.run import make_console
     from fleetcal.experiments.factory import compare, table
     from fleetcal.experiments.factory_settings import load_settings, settings_path
 
     console = make_console()
     args.scenario = resolve(args.scenario)
+    load_scenario(args.scenario)  # a missing or bad file is the first and only line
     at_least(args.iterations, "--iterations")
     if args.settings is not None and args.settings.is_dir():
         raise ConfigError(args.settings, "--settings", "is a folder; expected a settings file")

@@ -227,12 +227,28 @@ def _shape(doc: dict) -> tuple[int, int]:
     return int(doc["scenario"]["iterations"]), len(episodes)
 
 
+def _what_is_here(folder: Path) -> str:
+    """What a folder without results.json holds instead, and what to run on it."""
+    from fleetcal.experiments.run_journal import JOURNAL_FILE
+    from fleetcal.experiments.suite import RESULTS_FILE as SUITE_FILE
+    from fleetcal.experiments.suite import TABLE_FILE
+
+    if (folder / SUITE_FILE).is_file():
+        return f"it holds a suite's {SUITE_FILE}: its table is {TABLE_FILE} beside it"
+    if (folder / JOURNAL_FILE).is_file():
+        return (
+            f"a run stopped before its end left {JOURNAL_FILE}: finish it with `fleetcal run "
+            "... --resume` and the same --out"
+        )
+    return "run `fleetcal run` first"
+
+
 def load_results(run_dir: Path) -> dict:
     path = run_dir / "results.json" if run_dir.is_dir() else run_dir
     if path.is_dir():
         raise ConfigError(path, "", "is a folder, not a results file")
     if not path.is_file():
-        raise ConfigError(path, "", "no results.json here (run `fleetcal run` first)")
+        raise ConfigError(path, "", f"no results.json here ({_what_is_here(path.parent)})")
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:

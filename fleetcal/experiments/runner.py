@@ -335,6 +335,11 @@ def run_scenario(
     wanted = {(e.name, ep) for e, ep in jobs}
     records: dict[tuple[str, int], dict] = {k: v for k, v in kept.items() if k in wanted}
     todo = [(e, ep) for e, ep in jobs if (e.name, ep) not in records]
+    if telemetry and req.workers > 1 and warn is not None:
+        warn(
+            f"--telemetry runs the episodes in this process, one after another, as a robot "
+            f"would: --workers {req.workers} is not used"
+        )
     if todo and (telemetry or (req.engine == "local" and req.workers <= 1)):
         with sized_pools():  # in this process: compiled before the clock (workers warm up there)
             warm_up(loaded, list({e.name: e for e, _ in todo}.values()), todo[0][1])
@@ -390,7 +395,7 @@ def run_scenario(
         "calibrators": [e.model_dump(mode="json") for e in entries],
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "wall_time_s": wall,
-        "workers": req.workers,
+        "workers": 1 if telemetry else req.workers,  # what ran, not what was asked
         "engine": req.engine,
         **stamp(),
         "resumed_episode_runs": len(jobs) - len(todo),
@@ -408,10 +413,19 @@ def unmeasured(doc: dict) -> list[str]:
             t[0] += sum(r["delivered"])
             t[1] += sum(r["skipped_collision"])
             t[2] += sum(r["lost_occlusion"])
+    sc = doc["scenario"]
+    delay, iterations = int(sc["cell"]["tracker"]["delay_iterations"]), int(sc["iterations"])
+    if delay >= iterations:  # every reading arrives after the episode: nothing is wrong with
+        check = (  # the layout
+            f"cell.tracker.delay_iterations ({delay}) holds every reading past the last of the "
+            f"{iterations} iterations"
+        )
+    else:
+        check = "check cell.obstacles, the robots' bases and the poses region"
     return [
         f"robot '{rid}' delivered no reading in any episode ({skipped} poses skipped as "
         f"collisions, {hidden} hidden from the tracker): its rows show the uncalibrated model; "
-        "check cell.obstacles, the robots' bases and the poses region"
+        f"{check}"
         for rid, (got, skipped, hidden) in totals.items()
         if got == 0
     ]

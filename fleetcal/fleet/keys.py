@@ -25,7 +25,8 @@ def valid_name(name: object) -> bool:
         return False
     if name in _seen_valid:
         return True
-    ok = bool(_NAME.match(name)) and name not in RESERVED
+    # only dots ('.', '..'): path steps wherever an id names a folder or a URL part
+    ok = bool(_NAME.match(name)) and name not in RESERVED and name.strip(".") != ""
     if ok and len(_seen_valid) < 1_000_000:
         _seen_valid.add(name)
     return ok
@@ -33,7 +34,9 @@ def valid_name(name: object) -> bool:
 
 def check_name(name: str, what: str) -> str:
     if not valid_name(name):
-        raise ValueError(f"invalid {what} name {name!r}: use 1-64 of [A-Za-z0-9_-.], not reserved")
+        raise ValueError(
+            f"invalid {what} name {name!r}: use 1-64 of [A-Za-z0-9_-.], not only dots, not reserved"
+        )
     return name
 
 

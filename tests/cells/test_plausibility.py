@@ -61,3 +61,18 @@ def test_an_arm_that_sags_by_centimetres_is_named(tmp_path):
     assert 700 < joint2_sag_mm(load_robot_file(arm)) < 800
     (line,) = _warnings(tmp_path, model="soft_arm.yaml")
     assert "robot 'r0' (soft_arm.yaml)" in line and "sag by about 770 mm" in line, line
+
+
+@pytest.mark.parametrize(
+    ("position", "says"),
+    [
+        ("[0, 0, 0]", "lies 0.00 m from the base of robot 'r0', in the arm"),
+        (
+            "[0.45, 0, 0.3]",
+            "lies inside the measurement box of robot 'r0': the arm would strike it",
+        ),
+    ],
+)
+def test_a_tracker_inside_an_arm_is_named(tmp_path, position, says):
+    (line,) = _warnings(tmp_path, extra=f"  tracker: {{position_m: {position}}}\n")
+    assert line.startswith("cell.tracker.position_m [") and says in line, line

@@ -64,3 +64,12 @@ def test_table_lines_totals_and_duplicates():
     dup = fleet_table([*rows, _summary("plant/g1", "c", 6, 6)], now=100.0)
     assert dup.splitlines()[-1].startswith("warning: shard(s) plant/g1 answered by more than one")
     assert "total (2 shards, 3 coordinators)" in dup  # two shards, whatever answers them
+
+
+def test_names_of_only_dots_are_refused():
+    from fleetcal.fleet.keys import check_name, valid_name
+
+    assert not valid_name(".") and not valid_name("..") and not valid_name("...")
+    assert valid_name("r.1") and valid_name(".r1") and valid_name("a..b")
+    with pytest.raises(ValueError, match="not only dots"):
+        check_name("..", "robot")
