@@ -35,8 +35,13 @@ def _run_coordinator(args: argparse.Namespace) -> int:
     for option, values in (("--listen", args.listen), ("--connect", args.connect)):
         for value in values or ():
             endpoint(value, option)
+    doc = None  # the YAML's key lines, for the errors below
     if args.config is not None and Path(args.config).suffix.lower() != ".json":
-        load_yaml(args.config)  # a missing file or a YAML syntax error: one line with its line
+        doc = load_yaml(args.config)  # a missing file or a YAML syntax error: one line
+
+    def line(field: str) -> int | None:
+        return doc.line_of(field) if doc is not None and field else None
+
     try:
         cfg = CoordinatorConfig.load(
             args.config,
@@ -53,10 +58,10 @@ def _run_coordinator(args: argparse.Namespace) -> int:
         flag = _FLAGS.get(field.split(".")[0])
         if flag is not None and getattr(args, flag[2:].replace("-", "_"), None) is not None:
             raise ConfigError(None, flag, why) from None  # the value came from the command line
-        raise ConfigError(args.config, field, why) from None
+        raise ConfigError(args.config, field, why, line(field)) from None
     except FileValueError as exc:  # the file's own value, though a flag replaced it
         field, why = field_and_message(first_error(exc.errors), schema_doc="docs/fleet.md")
-        raise ConfigError(args.config, field, why) from None
+        raise ConfigError(args.config, field, why, line(field)) from None
     except ConfigShapeError as exc:
         raise ConfigError(args.config, "", str(exc)) from None
     except (OSError, ValueError, yaml.YAMLError) as exc:  # unreadable file, YAML/JSON syntax

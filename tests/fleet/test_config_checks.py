@@ -109,7 +109,7 @@ def test_an_override_of_the_listen_endpoints_binds_nothing(tmp_path):
     )
     line = _coordinator_fails(tmp_path, config)
     assert line == (
-        "error: c.yaml: field 'zenoh' key 'listen/endpoints' is set by the field 'listen': "
+        "error: c.yaml:3: field 'zenoh' key 'listen/endpoints' is set by the field 'listen': "
         "use that field"
     )
     with socket.socket() as s:
@@ -134,7 +134,7 @@ def test_robot_sessions_refuse_endpoint_and_scouting_overrides():
 def test_acl_without_authentication_is_refused(tmp_path):
     line = _coordinator_fails(tmp_path, "fleet: {c1: [r1]}\nacl: {per: robot}\n")
     assert line.startswith(
-        "error: c.yaml: field 'acl' needs auth.dictionary_file or tls.enable_mtls"
+        "error: c.yaml:2: field 'acl' needs auth.dictionary_file or tls.enable_mtls"
     )
     creds = tmp_path / "creds.txt"
     creds.write_text("r1:secret\n")
@@ -185,7 +185,7 @@ def test_an_exclusion_of_robots_outside_the_declared_fleet_is_refused(tmp_path):
     )
     assert "names 'r1' twice" in _refused(overlaps=[["r1", "r1"]])  # with a fleet or without
     line = _coordinator_fails(tmp_path, "fleet: {c1: [r1, r2]}\noverlaps: [[r1, r2x]]\n")
-    assert line == "error: c.yaml: field 'overlaps.0' 'r2x' is not in the declared fleet (r1, r2)"
+    assert line == "error: c.yaml:2: field 'overlaps.0' 'r2x' is not in the declared fleet (r1, r2)"
     ok = CoordinatorConfig(fleet=fleet, overlaps=[["r1", "r2"]], overlap_groups=[["r1", "r2"]])
     assert len(ok.overlap_pairs()) == 1
     CoordinatorConfig(overlaps=[["r1", "r2x"]])  # robots that enrol: any id may come
@@ -194,7 +194,8 @@ def test_an_exclusion_of_robots_outside_the_declared_fleet_is_refused(tmp_path):
 def test_credential_files_are_checked_in_the_config(tmp_path):
     missing = tmp_path / "nope.txt"
     line = _coordinator_fails(tmp_path, f"auth: {{dictionary_file: {missing}}}\n")
-    assert line == f"error: c.yaml: field 'auth.dictionary_file' file not found (got '{missing}')"
+    want = f"error: c.yaml:1: field 'auth.dictionary_file' file not found (got '{missing}')"
+    assert line == want
     line = _coordinator_fails(tmp_path, f"auth: {{dictionary_file: {tmp_path}}}\n")
     assert "field 'auth.dictionary_file' is a directory, not a file" in line
     line = _coordinator_fails(tmp_path, "auth: {dictionary_file: /dev/null}\n")
@@ -227,7 +228,7 @@ def test_whole_numbers_still_fill_float_fields():
 @pytest.mark.parametrize("bad", ["tpc/127.0.0.1:17521", "tcp/127.0.0.1", "tcp/127.0.0.1:0"])
 def test_an_endpoint_that_is_no_locator_is_named_in_the_config(tmp_path, bad):
     line = _coordinator_fails(tmp_path, yaml.safe_dump({"listen": [bad]}))
-    assert line.startswith("error: c.yaml: field 'listen'") and "is not a zenoh endpoint" in line
+    assert line.startswith("error: c.yaml:1: field 'listen'") and "is not a zenoh endpoint" in line
     with pytest.raises(ValidationError, match="is not a zenoh endpoint"):
         CoordinatorConfig(connect=[bad])
 
@@ -285,7 +286,7 @@ def test_a_flag_replacing_a_bad_file_value_still_refuses_the_file(tmp_path, conf
         )
     field = config.split(":")[0]
     line = _coordinator_fails(tmp_path, config)  # --db and --http-port on the command line
-    assert line.startswith(f"error: c.yaml: field '{field}'"), line
+    assert line.startswith(f"error: c.yaml:1: field '{field}'"), line  # with the file's line
 
 
 def test_the_documented_config_file_loads(tmp_path):
