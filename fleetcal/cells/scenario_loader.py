@@ -72,13 +72,17 @@ def _resolve(doc: YamlDocument, scenario: Scenario) -> LoadedScenario:
     return LoadedScenario(scenario, doc.path, tuple(robots), arms, doc)
 
 
-def load_scenario(source: str | Path | Mapping[str, Any]) -> LoadedScenario:
+def load_scenario(source: str | Path | Mapping[str, Any], **replaced: Any) -> LoadedScenario:
     """A scenario from a YAML file, a shipped scenario's name (``"quickstart"``) or a dict
-    with the file's keys (relative robot files then resolve against the working directory)."""
+    with the file's keys (relative robot files then resolve against the working directory).
+    `replaced` top-level keys (``iterations=60``) stand in the file's place before it is
+    checked, so the checks that depend on them (a disturbance's start) see the run's values."""
     if isinstance(source, Mapping):
         doc = YamlDocument(dict(source), {}, None)
     else:
         doc = load_yaml(resolve(source))
+    if replaced and isinstance(doc.data, dict):
+        doc = YamlDocument({**doc.data, **replaced}, doc.lines, doc.path)
     return _resolve(doc, validate_document(doc, Scenario))
 
 

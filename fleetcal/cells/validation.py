@@ -57,6 +57,9 @@ def field_and_message(
     loc = err["loc"]
     if err.get("type") != "extra_forbidden":  # an unknown key is the user's, whatever it reads
         loc = [p for p in loc if not (isinstance(p, str) and _UNION_TAG.match(p))]
+    if err.get("type") == "missing" and loc and isinstance(loc[-1], int):  # a short list
+        field = ".".join([prefix, *(str(p) for p in loc[:-1])]).strip(".")
+        return field, f"has too few values: item {loc[-1] + 1} is missing"
     field = ".".join([prefix, *(str(p) for p in loc)]).strip(".")
     message = _explain(err, schema_doc).removeprefix("Value error, ")
     named = _LEADING_FIELD.match(message)

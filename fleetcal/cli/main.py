@@ -14,6 +14,7 @@ from rich.console import Console
 from rich.markup import escape
 
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cli.interrupts import interrupted
 
 EXIT_BAD_INPUT = 2
 DESCRIPTION = (
@@ -74,7 +75,9 @@ def main(argv: list[str] | None = None) -> int:
             f"[bold red]error:[/] {escape(exc.describe())}", highlight=False, soft_wrap=True
         )
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as exc:
+        if not interrupted(exc):
+            raise
         console.print("interrupted")
         return 130
 

@@ -14,6 +14,7 @@ from rich.markup import escape
 from fleetcal.cells import option_values as checks
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cli.engine_options import add_engine_options, engine_spec
+from fleetcal.cli.interrupts import interrupted
 from fleetcal.cli.path_args import path_arg
 
 if TYPE_CHECKING:
@@ -239,7 +240,9 @@ def run_command(args: argparse.Namespace) -> int:
                 journal=journal,
                 started=lambda: bar.start_task(task),
             )
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, SystemError) as exc:
+            if not interrupted(exc):
+                raise
             journal.close()
             bar.stop()
             total = len(prep.entries) * sc.episodes

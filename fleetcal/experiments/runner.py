@@ -227,9 +227,16 @@ def prepare(req: RunRequest) -> PreparedRun:
     source = (
         req.scenario_path if isinstance(req.scenario_path, Mapping) else resolve(req.scenario_path)
     )
-    loaded = load_scenario(source)
+    try:
+        loaded = load_scenario(source)
+    except ConfigError as exc:
+        if req.iterations is None or "never happens" not in exc.message:
+            raise
+        # a disturbance past the file's own iterations, which --iterations reaches: the file
+        # is checked as this run will run it
+        loaded = load_scenario(source, iterations=_within_bounds("iterations", req.iterations))
     overrides = {
-        key: _within_bounds(loaded, key, value)
+        key: _within_bounds(key, value)
         for key, value in (("episodes", req.episodes), ("iterations", req.iterations))
         if value is not None
     }
@@ -292,7 +299,7 @@ def payload_warnings(loaded: LoadedScenario) -> list[str]:
     return out
 
 
-def _within_bounds(loaded: LoadedScenario, key: str, value: object) -> int:
+def _within_bounds(key: str, value: object) -> int:
     """An episodes or iterations override, held to the bounds the file's own field has."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ConfigError(None, key, f"must be a whole number (got {value!r})")

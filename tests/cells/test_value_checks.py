@@ -151,3 +151,16 @@ def test_an_unreachable_validation_box_names_its_own_field(tmp_path):
         CellSimulation(loaded, 0)
     text = str(exc.value)
     assert "s.yaml:9: field 'validation.region_scale' robot 'r0': validation poses" in text, text
+
+
+def test_a_short_list_says_so(tmp_path):
+    path = tmp_path / "s.yaml"
+    text = SCENARIO.format(name="lm", extra="").replace(
+        "{id: r0, model: ur5}", "{id: r0, model: ur5, base: {position_m: [0, 0]}}"
+    )
+    path.write_text(text)
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(path)
+    assert "field 'cell.robots.0.base.position_m' has too few values: item 3 is missing" in str(
+        exc.value
+    )
