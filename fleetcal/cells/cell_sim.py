@@ -147,10 +147,16 @@ class CellSimulation:
         self.regions = [arm_region(loaded, i) for i in range(len(self.arms))]
         for i, geom in enumerate(self.arms):
             region, robot_field = self.regions[i], f"cell.robots.{i}"
+            entry = sc.cell.robots[i]
+            box = (  # where the region came from: the file a user must change
+                "poses region"
+                if entry.region or sc.poses.region
+                else f"poses region (the workspace box of its robot file, {entry.model})"
+            )
             try:
                 self.programs.append(PoseProgram(geom, sc.poses, region, rngs["poses"]))
             except UnreachableRegionError as exc:
-                raise _unreachable(loaded, i, robot_field, "poses region", exc) from None
+                raise _unreachable(loaded, i, robot_field, box, exc) from None
             try:  # the poses region is reached: a miss here is the validation box's own
                 self.validation_q.append(
                     sample_in_region(
@@ -169,7 +175,7 @@ class CellSimulation:
                 what = "ISO 9283 cube points (P1-P5, scored after the episode)"
                 self.iso_q.append(reach_targets(geom, cube, region, rngs["validation"], None, what))
             except UnreachableRegionError as exc:
-                raise _unreachable(loaded, i, robot_field, "poses region", exc) from None
+                raise _unreachable(loaded, i, robot_field, box, exc) from None
         self.n_meas = sc.poses.per_iteration
         self.n_val = sc.validation.count
         # The twin's geometry, bases included, is written before every use (_advance_truth),

@@ -164,3 +164,22 @@ def test_a_short_list_says_so(tmp_path):
     assert "field 'cell.robots.0.base.position_m' has too few values: item 3 is missing" in str(
         exc.value
     )
+
+
+def test_an_unreachable_robot_file_workspace_names_the_robot_file(tmp_path):
+    from pathlib import Path
+
+    from fleetcal.cells.cell_sim import CellSimulation
+    from fleetcal.cells.errors import UnbuildableWorldError
+
+    arm = (Path(__file__).resolve().parents[2] / "scenarios/robots/example_arm.yaml").read_text()
+    far = arm.replace("center_m: [0.5, 0.0, 0.4]", "center_m: [3.0, 0.0, 0.0]")
+    assert far != arm
+    (tmp_path / "far_arm.yaml").write_text(far)
+    path = tmp_path / "s.yaml"
+    path.write_text(
+        SCENARIO.format(name="lm", extra="").replace("model: ur5", "model: far_arm.yaml")
+    )
+    with pytest.raises(UnbuildableWorldError) as exc:
+        CellSimulation(load_scenario(path), 0)
+    assert "the workspace box of its robot file, far_arm.yaml" in str(exc.value)
