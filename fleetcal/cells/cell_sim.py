@@ -167,9 +167,11 @@ class CellSimulation:
                         sc.validation.region_scale,
                     )
                 )
-            except UnreachableRegionError as exc:
-                scaled = f"validation poses (the poses region x {sc.validation.region_scale:g})"
-                raise _unreachable(loaded, i, "validation.region_scale", scaled, exc) from None
+            except UnreachableRegionError as exc:  # too few poses in the box, or a box too small
+                v = sc.validation
+                field = "validation.region_scale" if v.region_scale != 1.0 else "validation.count"
+                scaled = f"{v.count} validation poses (the poses region x {v.region_scale:g})"
+                raise _unreachable(loaded, i, field, scaled, exc) from None
             try:
                 cube = iso_cube_targets(geom, region)
                 what = "ISO 9283 cube points (P1-P5, scored after the episode)"

@@ -9,6 +9,7 @@ import numpy as np
 from fleetcal.cells.cell_sim import arm_region
 from fleetcal.cells.robot import Robot
 from fleetcal.cells.scenario_loader import LoadedScenario
+from fleetcal.cells.unmodelled import LinkBending
 
 G = 9.81
 # Links: aluminium 70 GPa, steel 200, carbon fibre 70-230, cast iron 100-170, tungsten
@@ -57,11 +58,15 @@ def effect_warnings(loaded: LoadedScenario) -> list[str]:
                 f"the {lo:g}-{hi:g} GPa of structural metals and composites (aluminium 70, "
                 "steel 200): the links bend like no robot's"
             )
-        thinnest = min(float(r.link_radii.min()) for r in loaded.robots) * 1e3
+        bending = [  # the links long enough to bend (LinkBending.MIN_LENGTH_M)
+            r.link_radii[np.hypot(r.a, r.d) >= LinkBending.MIN_LENGTH_M] for r in loaded.robots
+        ]
+        radii = np.concatenate(bending) if bending else np.zeros(0)
+        thinnest = float(radii.min()) * 1e3 if radii.size else np.inf
         if fx.bending.wall_mm >= thinnest:
             out.append(
                 f"effects.bending.wall_mm {fx.bending.wall_mm:g} is not less than the thinnest "
-                f"link's radius ({thinnest:g} mm): those links bend as solid bars"
+                f"bending link's radius ({thinnest:g} mm): those links bend as solid bars"
             )
     if fx.transmission.enabled and fx.transmission.accuracy_arcmin > TRANSMISSION_ARCMIN:
         out.append(

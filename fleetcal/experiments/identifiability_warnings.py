@@ -9,7 +9,7 @@ import numpy as np
 
 from fleetcal.cells.cell_sim import CellSimulation
 from fleetcal.cells.identifiability import identifiable_subset
-from fleetcal.cells.poses import sample_in_region
+from fleetcal.cells.poses import UnreachableRegionError, sample_in_region
 
 SPREAD_POSES = 64  # a spread of poses over the region: what a grid program would measure
 
@@ -22,7 +22,10 @@ def underdetermined_warnings(sim: CellSimulation) -> list[str]:
     sc = sim.loaded.scenario
     for a, (geom, prog) in enumerate(zip(sim.arms, sim.programs, strict=True)):
         got = len(identifiable_subset(geom, prog.identification_poses()))
-        spread = sample_in_region(geom, sim.regions[a], SPREAD_POSES, rng)
+        try:
+            spread = sample_in_region(geom, sim.regions[a], SPREAD_POSES, rng)
+        except UnreachableRegionError:  # a small region holds fewer: no spread to judge by
+            continue
         full = len(identifiable_subset(geom, spread))
         if got < full:
             rid = sim.loaded.robot_ids[a]

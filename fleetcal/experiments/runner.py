@@ -99,8 +99,19 @@ def check_calibrators(loaded: LoadedScenario, names: list[str] | None) -> list[C
     return entries
 
 
+def load_for_run(source: str | Path | Mapping[str, Any], iterations: int | None) -> LoadedScenario:
+    """The scenario as a run with this --iterations loads it: a disturbance past the file's
+    own iterations, which the override reaches, is checked against the run's iterations."""
+    try:
+        return load_scenario(source)
+    except ConfigError as exc:
+        if iterations is None or "never happens" not in exc.message:
+            raise
+        return load_scenario(source, iterations=_within_bounds("iterations", iterations))
+
+
 def _loaded(source: str | Mapping[str, Any], overrides: dict) -> LoadedScenario:
-    loaded = load_scenario(source)
+    loaded = load_for_run(source, overrides.get("iterations"))  # in a worker, as in prepare
     if overrides:
         from fleetcal.cells.scenario_loader import with_overrides
 
@@ -227,14 +238,7 @@ def prepare(req: RunRequest) -> PreparedRun:
     source = (
         req.scenario_path if isinstance(req.scenario_path, Mapping) else resolve(req.scenario_path)
     )
-    try:
-        loaded = load_scenario(source)
-    except ConfigError as exc:
-        if req.iterations is None or "never happens" not in exc.message:
-            raise
-        # a disturbance past the file's own iterations, which --iterations reaches: the file
-        # is checked as this run will run it
-        loaded = load_scenario(source, iterations=_within_bounds("iterations", req.iterations))
+    loaded = load_for_run(source, req.iterations)
     overrides = {
         key: _within_bounds(key, value)
         for key, value in (("episodes", req.episodes), ("iterations", req.iterations))

@@ -150,7 +150,7 @@ def test_an_unreachable_validation_box_names_its_own_field(tmp_path):
     with pytest.raises(UnbuildableWorldError) as exc:
         CellSimulation(loaded, 0)
     text = str(exc.value)
-    assert "s.yaml:9: field 'validation.region_scale' robot 'r0': validation poses" in text, text
+    assert "s.yaml:9: field 'validation.region_scale' robot 'r0': 20 validation poses" in text, text
 
 
 def test_a_short_list_says_so(tmp_path):
@@ -183,3 +183,15 @@ def test_an_unreachable_robot_file_workspace_names_the_robot_file(tmp_path):
     with pytest.raises(UnbuildableWorldError) as exc:
         CellSimulation(load_scenario(path), 0)
     assert "the workspace box of its robot file, far_arm.yaml" in str(exc.value)
+
+
+def test_more_validation_poses_than_the_box_holds_names_the_count(tmp_path):
+    from fleetcal.cells.cell_sim import CellSimulation
+    from fleetcal.cells.errors import UnbuildableWorldError
+
+    small = "region: {center_m: [0.4, 0, 0.3], size_m: [0.1, 0.1, 0.1]}"
+    extra = f"poses: {{program: static, count: 8, per_iteration: 4, {small}}}\n"
+    loaded = _load(tmp_path, extra=extra + "validation: {count: 30}\n")
+    with pytest.raises(UnbuildableWorldError) as exc:
+        CellSimulation(loaded, 0)
+    assert "field 'validation.count' robot 'r0': 30 validation poses" in str(exc.value)

@@ -26,3 +26,10 @@ def test_four_static_points_are_named():
 
 def test_a_grid_identifies_all_and_says_nothing():
     assert _warnings("{program: grid, count: 64, per_iteration: 8}") == []
+
+
+def test_a_region_too_small_for_a_spread_is_not_judged():
+    region = "region: {center_m: [0.4, 0, 0.3], size_m: [0.1, 0.1, 0.1]}"
+    poses = f"{{program: static, count: 8, per_iteration: 4, {region}}}"
+    text = TEXT.format(poses=poses) + "validation: {count: 10, extrapolation_count: 0}\n"
+    assert underdetermined_warnings(CellSimulation(scenario_from_text(text), 0)) == []

@@ -26,3 +26,13 @@ def test_a_longer_run_takes_a_disturbance_past_the_files_end(tmp_path):
     for short in (None, 12):
         with pytest.raises(ConfigError, match="12 never happens"):
             prepare(RunRequest(path, iterations=short))
+
+
+def test_a_worker_loads_the_file_as_prepare_did(tmp_path):
+    from fleetcal.experiments.runner import _loaded, _picklable
+
+    path = tmp_path / "late.yaml"
+    path.write_text(TEXT)
+    prep = prepare(RunRequest(path, iterations=20, workers=2))
+    loaded = _loaded(_picklable(prep.source), prep.overrides)  # what each worker runs
+    assert loaded.scenario.iterations == 20
