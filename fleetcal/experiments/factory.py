@@ -40,7 +40,7 @@ from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.experiments.factory_floor import CALIBRATING, PRODUCING, FloorResult, run_floor
 from fleetcal.experiments.factory_settings import FactorySettings, deep_merge
 from fleetcal.fleet.overlap import overlapping_pairs
-from fleetcal.fleet.store import lock_path
+from fleetcal.fleet.store import journal_files
 
 
 def free_port() -> int:
@@ -187,8 +187,8 @@ def score(
 def _fresh_journal(db: Path) -> None:
     """Remove an earlier comparison's journal: each scheduler starts from an empty fleet,
     not from the robots, charts and commands of the last run in this folder."""
-    for path in (db, Path(f"{db}-wal"), Path(f"{db}-shm"), Path(lock_path(str(db)))):
-        path.unlink(missing_ok=True)
+    for path in journal_files(str(db)):
+        Path(path).unlink(missing_ok=True)
 
 
 def run_scheduler(

@@ -36,7 +36,7 @@ from fleetcal.fleet.metrics import CoordinatorMetrics
 from fleetcal.fleet.rejections import ReportLimiter, clip
 from fleetcal.fleet.shard_status import gather, shard_summary
 from fleetcal.fleet.status_page import RefusedPageError, parse_page
-from fleetcal.fleet.store import Journal, JournalError, lock_path
+from fleetcal.fleet.store import Journal, JournalError, journal_files
 from fleetcal.fleet.transport import Transport, make_config
 from fleetcal.fleet.trends import Trends
 from fleetcal.fleet.waits import waiting
@@ -534,7 +534,7 @@ def serve(cfg: CoordinatorConfig) -> int:
             coord.transport.close()
         coord.journal.close()
         if fresh:
-            for path in (cfg.db, cfg.db + "-wal", cfg.db + "-shm", lock_path(cfg.db)):
+            for path in journal_files(cfg.db):
                 with contextlib.suppress(OSError):
                     os.unlink(path)
         raise

@@ -82,6 +82,12 @@ def lock_path(path: str) -> str:
     return os.path.realpath(path) + ".lock"
 
 
+def journal_files(path: str) -> tuple[str, ...]:
+    """Every file a journal at `path` may leave: the database, SQLite's WAL and shared-memory
+    files, and the coordinator's lock."""
+    return (path, f"{path}-wal", f"{path}-shm", lock_path(path))
+
+
 def _lock(path: str) -> tuple[int, bool]:
     """Take the exclusive lock on the journal's lock file and write our pid into it; return its
     fd and whether this call created the file."""
