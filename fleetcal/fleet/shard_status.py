@@ -107,6 +107,18 @@ class FleetUnreachableError(RuntimeError):
     """No session could be opened to the given endpoints, or nothing answered."""
 
 
+def _open_failure(exc: Exception, timeout_s: float) -> str:
+    """Why a client session did not open, in the user's terms: zenoh's "Unable to connect
+    to any of [Single(...)]. Timeout!" means nothing accepted the connection in time."""
+    text = " ".join(str(exc).split(" at /", 1)[0].split())  # not zenoh's source path
+    if text.startswith("Unable to connect to any of"):
+        return (
+            f"nothing accepted a connection within {timeout_s:g} s (is a router or "
+            "coordinator listening there, and is the port right?)"
+        )
+    return text[:160]
+
+
 def query_fleet(connect: list[str], timeout_s: float = 3.0) -> list[dict[str, Any]]:
     """Open a client session to ``connect`` (a router or a coordinator), gather, close."""
     from fleetcal.fleet.transport import Transport, make_config
@@ -117,8 +129,9 @@ def query_fleet(connect: list[str], timeout_s: float = 3.0) -> list[dict[str, An
     try:
         transport = Transport(cfg)
     except Exception as exc:  # zenoh's ZError: nothing listens there
-        why = " ".join(str(exc).split(" at /", 1)[0].split())[:160]  # not zenoh's source path
-        raise FleetUnreachableError(f"cannot reach {', '.join(connect)}: {why}") from None
+        raise FleetUnreachableError(
+            f"cannot reach {', '.join(connect)}: {_open_failure(exc, timeout_s)}"
+        ) from None
     end = time.monotonic() + timeout_s
     with transport:  # a query no queryable matches returns at once: ask again until the end
         rows = gather(transport, timeout_s)

@@ -29,6 +29,8 @@ def test_status_with_nothing_listening_is_one_line_exit_1():
     assert out.stdout == ""
     assert len(out.stderr.strip().splitlines()) == 1
     assert out.stderr.startswith("error: cannot reach tcp/127.0.0.1:")
+    assert "nothing accepted a connection within 1 s" in out.stderr
+    assert "Single(" not in out.stderr  # zenoh's own wording stays out
 
 
 @pytest.mark.parametrize(
