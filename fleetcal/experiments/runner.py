@@ -29,6 +29,7 @@ from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry, Scenario
 from fleetcal.experiments.engine import EngineSpec, open_engine, sized_pools
 from fleetcal.experiments.episode import EpisodeResult, run_episode
+from fleetcal.experiments.extrapolation_warnings import missing_extrapolation_warnings
 from fleetcal.experiments.identifiability_warnings import underdetermined_warnings
 from fleetcal.experiments.kernel_warmup import warm_up
 from fleetcal.experiments.provenance import stamp
@@ -252,6 +253,7 @@ def prepare(req: RunRequest) -> PreparedRun:
     sim = CellSimulation(loaded, 0)  # fail fast on unreachable regions before any worker
     said = cut_disturbances(loaded) + tool_point_warnings(loaded) + payload_warnings(loaded)
     said += plausibility_warnings(loaded) + underdetermined_warnings(sim)
+    said += missing_extrapolation_warnings(sim)
     return PreparedRun(source, loaded, overrides, entries, said)
 
 
