@@ -400,7 +400,7 @@ def _default_calibrators() -> list[CalibratorEntry]:
 
 
 class Scenario(_Strict):
-    name: str = Field(pattern=r"^[A-Za-z0-9_\-]+$")
+    name: str = Field(pattern=r"^[A-Za-z0-9_\-]+$", max_length=128)  # names a folder
     description: str = ""
     tags: list[Annotated[str, Field(pattern=r"^[a-z0-9_]+$")]] = []  # suite categories
     seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0

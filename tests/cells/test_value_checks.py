@@ -195,3 +195,13 @@ def test_more_validation_poses_than_the_box_holds_names_the_count(tmp_path):
     with pytest.raises(UnbuildableWorldError) as exc:
         CellSimulation(loaded, 0)
     assert "field 'validation.count' robot 'r0': 30 validation poses" in str(exc.value)
+
+
+def test_a_scenario_name_too_long_for_a_folder_is_refused_by_field(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(SCENARIO.format(name="lm", extra="").replace("vtest", "a" * 129))
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(path)
+    assert "s.yaml:1: field 'name' String should have at most 128 characters" in str(exc.value)
+    path.write_text(SCENARIO.format(name="lm", extra="").replace("vtest", "a" * 128))
+    assert load_scenario(path).scenario.name == "a" * 128
