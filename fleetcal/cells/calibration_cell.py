@@ -17,6 +17,8 @@ infos count both. Truncation at the scenario's iteration count; no termination.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from fleetcal.cells.arm_stack import ArmStack
@@ -173,7 +175,8 @@ class CalibrationCell:
         if self.done:
             raise RuntimeError("episode is over (truncated); call reset()")
         actions = np.asarray(actions, float).reshape(self.n_agents, P_MAX)
-        if not np.isfinite(actions).all():  # NaN would poison the estimate for the episode
+        # NaN would poison the estimate for the episode; a finite sum is the cheap common case
+        if not math.isfinite(actions.sum()) and not np.isfinite(actions).all():
             bad = [self.agent_ids[i] for i in np.flatnonzero(~np.isfinite(actions).all(axis=1))]
             raise ValueError(f"actions are not finite (NaN or inf) for agent(s) {bad}")
         k, out, ctx_k = self.iteration, self.outcome, self.columns
@@ -220,6 +223,7 @@ class CalibrationCell:
             strict=True,
         )
         keys = (
+            "iteration",
             "e_rms_mm",
             "e_before_mm",
             "trust_excess",
@@ -229,11 +233,11 @@ class CalibrationCell:
             "delivered",
             "clearance_m",
         )
-        infos = [{"iteration": k, **dict(zip(keys, row, strict=True))} for row in cols]
+        infos = [dict(zip(keys, (k, *row), strict=True)) for row in cols]
         self.e_rms_mm = e_new
         self._trace.append(e_new.copy())
         self.e_prev_mm = e_next
-        truncated = np.full(self.n_agents, self.done)
+        truncated = (np.ones if self.done else np.zeros)(self.n_agents, dtype=bool)
         return self.obs, r, np.zeros(self.n_agents, dtype=bool), truncated, infos
 
     # ---- centralised critic -------------------------------------------------------------

@@ -169,7 +169,7 @@ class TrackerRegistration:
     ) -> tuple[np.ndarray, np.ndarray]:
         """The drift's small rotation as a skew matrix (3, 3) and its translation (3,), the
         stand's growth included: apply adds rel @ skew.T + shift to each point."""
-        rx, ry, rz = self.rotation_rad
+        rx, ry, rz = self.rotation_rad.tolist()  # floats build the array faster than scalars
         skew = np.array([[0.0, -rz, ry], [rz, 0.0, -rx], [-ry, rx, 0.0]])
         shift = self.translation_m + np.array(
             [0.0, 0.0, self.stand_alpha_per_K * origin[2] * ambient_K]
