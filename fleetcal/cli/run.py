@@ -81,8 +81,9 @@ def _check_numbers(args: argparse.Namespace) -> None:
         raise ConfigError(None, "--calibrators", "empty: name at least one calibrator")
 
 
-def _earlier_run(out: Path) -> str | None:
-    """What this run will replace in out, said before it starts (Ctrl-C keeps it)."""
+def _earlier_run(out: Path, journaled: bool) -> str | None:
+    """What this run will replace in out, said before it starts (Ctrl-C keeps it); with a
+    journal there, that run's episode runs stay in it."""
     path = out / "results.json"
     if not path.is_file():
         return None
@@ -91,7 +92,13 @@ def _earlier_run(out: Path) -> str | None:
         what = f"'{doc['scenario']['name']}', {len(doc['episodes'])} episode runs, {doc['created']}"
     except (OSError, ValueError, KeyError, TypeError):
         what = "a file this version cannot read"
-    return f"{path} holds an earlier run ({what}); this run replaces it"
+    kept = (
+        " (its episode runs stay in the journal: that run's command with --resume writes it "
+        "again without running them)"
+        if journaled
+        else ""
+    )
+    return f"{path} holds an earlier run ({what}); this run replaces it{kept}"
 
 
 def _warn(errors: Console, line: str) -> None:
@@ -119,13 +126,14 @@ def _journal_notes(journal: RunJournal, resume: bool) -> list[str]:
     notes = []
     if not resume and journal.held:
         notes.append(
-            f"{journal.path} holds {journal.held} episode runs of an interrupted run: this run "
-            "does not use them (--resume would) and they go once it is written"
+            f"{journal.path} holds {journal.held} episode runs of an earlier run: this run "
+            "does not use them (--resume would); they stay in it"
         )
     if resume and journal.other:
         notes.append(
             f"{journal.other} episode runs in {journal.path} are of another scenario, robot "
-            "file, calibrator or code version, or past --episodes: this run does not use them"
+            "file, calibrator or code version, or past --episodes: this run does not use them; "
+            "they stay in it"
         )
     if resume and not journal.kept:
         notes.append(f"--resume: no finished episode of this run in {journal.path}: running all")
@@ -198,8 +206,7 @@ def run_command(args: argparse.Namespace) -> int:
     rows = {e.name: row_key(e) for e in prep.entries}
     world = world_identity(prep.loaded, telemetry=args.telemetry is not None)
     journal = RunJournal(out, world, rows, args.resume, sc.episodes)
-    if args.resume and not journal.path.exists() and _finished_here(out, prep):
-        # The journal goes once results.json is written: this very run finished.
+    if args.resume and _finished_here(out, prep):  # this very run finished: nothing to add
         errors.print(
             f"nothing to resume: {escape(str(out / 'results.json'))} holds this run, finished "
             "(the same scenario, episodes and calibrators); run without --resume to run it again",
@@ -209,7 +216,7 @@ def run_command(args: argparse.Namespace) -> int:
         return 0
     for line in _journal_notes(journal, args.resume):
         _warn(errors, line)
-    earlier = _earlier_run(out)
+    earlier = _earlier_run(out, journal.path.is_file())
     if earlier:
         _warn(errors, earlier)
     journal.open()
@@ -246,9 +253,10 @@ def run_command(args: argparse.Namespace) -> int:
             journal.close()
             bar.stop()
             total = len(prep.entries) * sc.episodes
+            also = f" (beside {journal.held} of an earlier run)" if journal.held else ""
             errors.print(
                 f"interrupted: {journal.saved} of {total} episode runs are kept in "
-                f"{journal.path}; the same command with --resume runs only the rest",
+                f"{journal.path}{also}; the same command with --resume runs only the rest",
                 highlight=False,
             )
             return 130
@@ -260,7 +268,7 @@ def run_command(args: argparse.Namespace) -> int:
 
         stale = remove_plots(out)
     path = write_results(doc, out)
-    journal.remove()
+    journal.compact()
     print_report(doc, console)
     for line in unmeasured(doc):
         _warn(errors, line)
@@ -276,7 +284,7 @@ def run_command(args: argparse.Namespace) -> int:
     ran = len(doc["episodes"]) - kept
     console.print(
         f"results: {path}  ({ran} episode runs in {doc['wall_time_s']:.1f} s, "
-        + (f"{kept} kept from the interrupted run, " if kept else "")
+        + (f"{kept} kept from the journal, " if kept else "")
         + f"as the bar shows; {time.perf_counter() - t_start:.1f} s in all with loading, "
         + ("kernel compilation, tables and plots)" if plotted else "kernel compilation and tables)")
     )

@@ -7,9 +7,11 @@ three things match: the world (the resolved scenario without its episode count, 
 list and output section; the robot tables as loaded; the code's sources and package versions;
 whether a coordinator took part; the BLAS threads and the processor type),
 the row (its name and identity, a checkpoint by its bytes) and an episode index this run has.
-Lines are only ever appended: a run that uses none of them loses none of them. Each record
-carries its own checksum, so an edited or damaged one is refused rather than tabled. The file
-sits beside results.json and goes once results.json is written.
+Lines are only ever appended while a run goes: a run that uses none of them loses none of
+them. Each record carries its own checksum, so an edited or damaged one is refused rather than
+tabled. The file stays beside results.json once that is written, compacted to one line per
+record (the last of each; torn lines dropped): a later `--resume` with more episodes, another
+calibrator subset, or the run that a smaller one replaced, reuses what it holds.
 """
 
 from __future__ import annotations
@@ -163,7 +165,10 @@ class RunJournal:
 
     def open(self) -> None:
         try:
+            torn = _ends_mid_line(self.path)
             self._fh = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 (closed in close)
+            if torn:  # a line cut by a kill: the next record starts a line of its own
+                self._fh.write("\n")
         except OSError as exc:
             raise ConfigError(self.path, "--out", f"cannot write the journal: {exc}") from None
 
@@ -189,10 +194,51 @@ class RunJournal:
             self._fh.close()
             self._fh = None
 
-    def remove(self) -> None:
-        """The run is written whole (results.json): its journal is no longer needed."""
+    def compact(self) -> int:
+        """The run is written whole (results.json): keep one line per record (the last one of
+        each world, row and episode) and drop lines torn by a kill; return the lines kept. A
+        line this code cannot use (another schema, a failed checksum) stays as it was, for
+        --resume to name. Written beside and renamed over: a kill leaves one file or the other."""
         self.close()
-        self.path.unlink(missing_ok=True)
+        try:
+            text = self.path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            return 0
+        except (OSError, UnicodeDecodeError):
+            return 0  # unreadable: left as it is
+        lines: dict[Any, str] = {}
+        for number, line in enumerate(text.splitlines()):
+            try:
+                doc = json.loads(line)
+            except json.JSONDecodeError:
+                continue  # torn, or blank
+            try:
+                rec = doc["record"]
+                key: Any = (doc["world"], doc["row"], rec["calibrator"], rec["episode"])
+                if doc["schema"] != JOURNAL_SCHEMA or doc["sha256"] != _record_sha(rec):
+                    key = number
+                hash(key)
+            except (TypeError, KeyError):
+                key = number
+            lines.pop(key, None)
+            lines[key] = line
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp.write_text("".join(v + "\n" for v in lines.values()), encoding="utf-8")
+        tmp.replace(self.path)
+        return len(lines)
+
+
+def _ends_mid_line(path: Path) -> bool:
+    """Whether the file's last byte is not a newline (an append was cut short)."""
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, 2)
+            if fh.tell() == 0:
+                return False
+            fh.seek(-1, 2)
+            return fh.read(1) != b"\n"
+    except FileNotFoundError:
+        return False
 
 
 def _lines(path: Path) -> int:

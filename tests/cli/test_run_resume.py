@@ -59,7 +59,8 @@ def _run(*argv: str, cwd: Path) -> subprocess.CompletedProcess:
 def test_an_interrupted_run_resumes_to_the_records_of_an_uninterrupted_one(tmp_path, workers):
     whole = _run(*RUN, "--out", "whole", "--workers", workers, cwd=tmp_path)
     assert whole.returncode == 0, whole.stderr
-    assert not (tmp_path / "whole" / JOURNAL_FILE).exists()  # gone once results.json is written
+    # kept beside results.json, one line per episode run
+    assert len((tmp_path / "whole" / JOURNAL_FILE).read_text().splitlines()) == 16
 
     part = tmp_path / "part"
     stopped = _interrupted(part, 3, "--workers", workers)
@@ -72,10 +73,10 @@ def test_an_interrupted_run_resumes_to_the_records_of_an_uninterrupted_one(tmp_p
     resumed = _run(*RUN, "--out", "part", "--workers", workers, "--resume", cwd=tmp_path)
     assert resumed.returncode == 0, resumed.stderr
     assert f"{16 - held} episode runs in" in resumed.stdout
-    assert f"{held} kept from the interrupted run" in resumed.stdout
+    assert f"{held} kept from the journal" in resumed.stdout
     assert _records(part / "results.json") == _records(tmp_path / "whole" / "results.json")
     assert json.loads((part / "results.json").read_text())["resumed_episode_runs"] == held
-    assert not (part / JOURNAL_FILE).exists()
+    assert len((part / JOURNAL_FILE).read_text().splitlines()) == 16  # compacted
 
 
 def test_a_run_without_resume_loses_no_journal_and_a_resume_keeps_what_still_fits(tmp_path):
@@ -200,9 +201,9 @@ def test_a_killed_run_takes_its_worker_processes_with_it(tmp_path, sig):
 
 
 def test_resume_of_a_finished_run_runs_nothing_and_keeps_its_results(tmp_path):
-    """Its journal went when results.json was written: --resume of that very run says there
-    is nothing to resume (exit 0) instead of running it again; a run of another shape (more
-    episodes) runs, replacing it, as without --resume."""
+    """--resume of that very run says there is nothing to resume (exit 0) instead of
+    running it again; a run of another shape (more episodes) runs, replacing it, as without
+    --resume, and reuses the episode its journal kept."""
     small = ("run", "quickstart", "--episodes", "1", "--calibrators", "lm", "--no-plots")
     assert _run(*small, "--out", "o", cwd=tmp_path).returncode == 0
     before = (tmp_path / "o" / "results.json").read_bytes()
@@ -210,7 +211,65 @@ def test_resume_of_a_finished_run_runs_nothing_and_keeps_its_results(tmp_path):
     assert again.returncode == 0 and "nothing to resume" in again.stderr, again.stderr
     assert "episode runs in" not in again.stdout + again.stderr
     assert (tmp_path / "o" / "results.json").read_bytes() == before
-    assert not (tmp_path / "o" / JOURNAL_FILE).exists()
     more = _run(*small[:2], "--episodes", "2", *small[4:], "--out", "o", "--resume", cwd=tmp_path)
     assert more.returncode == 0 and "nothing to resume" not in more.stderr, more.stderr
-    assert len(json.loads((tmp_path / "o" / "results.json").read_text())["episodes"]) == 2
+    doc = json.loads((tmp_path / "o" / "results.json").read_text())
+    assert len(doc["episodes"]) == 2 and doc["resumed_episode_runs"] == 1
+
+
+def test_a_smaller_run_that_replaces_a_finished_one_loses_none_of_its_records(tmp_path):
+    """A finished run's journal stays: a smaller run into its folder (another --episodes and
+    --calibrators, with --resume) replaces results.json, and the first command with --resume
+    writes the first results again without running an episode."""
+    first = ("run", "quickstart", "--episodes", "2", "--calibrators", "lm,ekf", "--no-plots")
+    assert _run(*first, "--out", "o", cwd=tmp_path).returncode == 0
+    records = _records(tmp_path / "o" / "results.json")
+    small = ("run", "quickstart", "--episodes", "1", "--calibrators", "lm", "--no-plots")
+    smaller = _run(*small, "--out", "o", "--resume", cwd=tmp_path)
+    assert smaller.returncode == 0, smaller.stderr
+    said = " ".join(smaller.stderr.split())
+    assert "this run replaces it (its episode runs stay in the journal" in said
+    assert "3 episode runs in" in said and "they stay in it" in said  # ekf 0-1 and lm 1
+    assert len(json.loads((tmp_path / "o" / "results.json").read_text())["episodes"]) == 1
+    again = _run(*first, "--out", "o", "--resume", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert "4 kept from" in again.stdout, again.stdout
+    assert _records(tmp_path / "o" / "results.json") == records
+    assert json.loads((tmp_path / "o" / "results.json").read_text())["resumed_episode_runs"] == 4
+
+
+def test_an_append_after_a_torn_line_starts_a_line_and_compaction_drops_the_tear(tmp_path):
+    j = _journal(tmp_path)
+    j.open()
+    for ep in range(2):
+        j.add({"calibrator": "lm", "episode": ep, "robots": []})
+    j.close()
+    path = tmp_path / JOURNAL_FILE
+    path.write_text(path.read_text()[:-15])  # killed mid-write: episode 1's line is torn
+    j = _journal(tmp_path)
+    assert sorted(j.kept) == [("lm", 0)]
+    j.open()
+    j.add({"calibrator": "lm", "episode": 1, "robots": []})
+    j.add({"calibrator": "lm", "episode": 2, "robots": []})
+    j.close()
+    assert sorted(_journal(tmp_path).kept) == [("lm", 0), ("lm", 1), ("lm", 2)]
+    j2 = _journal(tmp_path)
+    j2.open()
+    j2.add({"calibrator": "lm", "episode": 0, "robots": []})  # a record written twice
+    assert j2.compact() == 3
+    lines = path.read_text().splitlines()
+    assert len(lines) == 3 and all(json.loads(line) for line in lines)
+    assert sorted(_journal(tmp_path).kept) == [("lm", 0), ("lm", 1), ("lm", 2)]
+
+
+def test_compaction_keeps_a_line_it_cannot_use_for_resume_to_name(tmp_path):
+    j = _journal(tmp_path)
+    j.open()
+    j.add({"calibrator": "lm", "episode": 0, "robots": [{"trace_mm": [1.0, 0.4]}]})
+    j.close()
+    path = tmp_path / JOURNAL_FILE
+    path.write_text(path.read_text().replace("0.4", "0.04"))  # edited: its checksum fails
+    RunJournal(tmp_path, "w", {"lm": "row-lm"}, resume=False, episodes=3).compact()
+    with pytest.raises(ConfigError) as exc:
+        _journal(tmp_path)
+    assert "checksum" in exc.value.describe()
