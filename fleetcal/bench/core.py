@@ -141,11 +141,15 @@ def _check_robots(robots: list[str]) -> list[str]:
     bad = [r for r in robots if r not in BUILTIN_ROBOTS]
     if bad or not robots:
         raise ConfigError(
-            None, "--models", f"unknown robot(s) {bad}; built-in robots: {list(BUILTIN_ROBOTS)}"
+            None,
+            "--models (--robots)",
+            f"unknown robot(s) {bad}; built-in robots: {list(BUILTIN_ROBOTS)} (models, not counts)",
         )
     twice = sorted({r for r in robots if robots.count(r) > 1})
     if twice:
-        raise ConfigError(None, "--models", f"names {twice} more than once: list each once")
+        raise ConfigError(
+            None, "--models (--robots)", f"names {twice} more than once: list each once"
+        )
     return robots
 
 

@@ -50,6 +50,9 @@ def int_list(text: str, option: str, minimum: int = 1) -> list[int]:
         out.append(int(part))
     if not out:
         raise ConfigError(None, option, "empty list; expected comma-separated integers, e.g. 1,2,4")
+    twice = sorted({n for n in out if out.count(n) > 1})
+    if twice:  # each size is one row of a table: a second one only doubles the run
+        raise ConfigError(None, option, f"lists {twice} more than once; list each size once")
     return out
 
 

@@ -234,6 +234,12 @@ class WorkCellEnv(ParallelEnv):
                 f"actions for unknown agent(s) {unknown}; this cell's agents are "
                 f"{self.possible_agents} (robot ids are in infos[agent]['robot_id'])"
             )
+        missing = [a for a in self.agents if a not in actions]
+        if missing:  # a policy loop that drops an agent would otherwise go unnoticed
+            raise ValueError(
+                f"actions are missing for agent(s) {missing}; give every live agent one "
+                "(zeros, or None, leave its calibrator's own update)"
+            )
         act = np.zeros((self.cell.n_agents, P_MAX))
         for i, a in enumerate(self.possible_agents):
             if a in actions and actions[a] is not None:

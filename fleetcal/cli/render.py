@@ -86,8 +86,13 @@ def gauss_newton_actions(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {a: np.clip(o[:P_MAX], -1.0, 1.0).astype(np.float32) for a, o in obs.items()}
 
 
+MAX_SEED = 2**32 - 1
+
+
 def render_command(args: argparse.Namespace) -> int:
     at_least(args.episode, "--episode", 0)
+    if args.episode > MAX_SEED:  # the env's reset seed is the episode
+        raise ConfigError(None, "--episode", f"must be <= {MAX_SEED} (got {args.episode})")
     why = gl_problem(os.environ.get("MUJOCO_GL", "egl"))  # (render_scene's default)
     if why is not None:
         raise ConfigError(None, "MUJOCO_GL", why)

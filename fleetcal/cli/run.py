@@ -283,7 +283,8 @@ def run_command(args: argparse.Namespace) -> int:
     kept = doc["resumed_episode_runs"]
     ran = len(doc["episodes"]) - kept
     console.print(
-        f"results: {path}  ({ran} episode runs in {doc['wall_time_s']:.1f} s, "
+        f"results: {path}  ({ran} episode run{'' if ran == 1 else 's'} in "
+        f"{doc['wall_time_s']:.1f} s, "
         + (f"{kept} kept from the journal, " if kept else "")
         + f"as the bar shows; {time.perf_counter() - t_start:.1f} s in all with loading, "
         + ("kernel compilation, tables and plots)" if plotted else "kernel compilation and tables)")

@@ -65,7 +65,9 @@ def convergence(doc: dict, path: Path) -> Path:
 
 
 def disturbance_windows(doc: dict, path: Path, before: int = 5, after: int = 20) -> Path | None:
-    dists = doc["scenario"].get("disturbances", [])
+    iterations = doc["scenario"]["iterations"]
+    # a disturbance the run ended before (a shortened --iterations) has no window to show
+    dists = [d for d in doc["scenario"].get("disturbances", []) if d["start"] < iterations]
     if not dists:
         return None
     traces = _traces(doc)

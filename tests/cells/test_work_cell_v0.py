@@ -80,6 +80,8 @@ def test_bad_actions_are_refused_and_leave_the_episode_as_it_was() -> None:
         env.step({agent: np.full(P_MAX, np.nan)})
     with pytest.raises(ValueError, match=r"unknown agent\(s\) \['r0'\]"):
         env.step({"r0": np.zeros(P_MAX)})
+    with pytest.raises(ValueError, match=rf"actions are missing for agent\(s\) \['{agent}'\]"):
+        env.step({})  # a dropped agent is not a silent zero action
     for wrong, shape in ((np.zeros(3), r"\(3,\)"), (0.5, r"\(\)")):
         with pytest.raises(ValueError, match=rf"actions\['{agent}'\] has shape {shape}; expected"):
             env.step({agent: wrong})

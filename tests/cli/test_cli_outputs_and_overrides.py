@@ -107,6 +107,8 @@ def test_int_lists_refuse_empty_entries():
     assert int_list("1,2,4", "--x") == [1, 2, 4]
     with pytest.raises(ConfigError):
         int_list("1,,4", "--x")
+    with pytest.raises(ConfigError, match=r"lists \[1\] more than once"):
+        int_list("1,2,1", "--robots")  # one row per size
 
 
 @pytest.mark.parametrize(

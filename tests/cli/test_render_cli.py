@@ -56,6 +56,7 @@ def test_still_and_gif(tmp_path, capsys):
         (["--width", "3"], "--width"),
         (["--fps", "2"], "--fps"),
         (["--gif-width", "200"], "--gif-width"),
+        (["--episode", "4294967296"], "--episode"),  # past the env's seeds
     ],
 )
 def test_bad_options_exit_2(tmp_path, capsys, args, field):
