@@ -14,6 +14,7 @@ from rich.console import Console
 from rich.markup import escape
 
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cli.argv_errors import parse_command_line
 from fleetcal.cli.interrupts import interrupted
 
 EXIT_BAD_INPUT = 2
@@ -66,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
 
         return run_standalone(importlib.import_module(STANDALONE[argv[0]]).register, argv)
     console = Console(stderr=True)
-    args = build_parser().parse_args(argv)
+    args = parse_command_line(build_parser(), argv)
     try:
         return int(args.func(args) or 0)
     except ConfigError as exc:

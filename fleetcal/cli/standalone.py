@@ -10,13 +10,15 @@ import argparse
 import sys
 from collections.abc import Callable
 
+from fleetcal.cli.argv_errors import parse_command_line
+
 
 def run_standalone(
     register: Callable[[argparse._SubParsersAction], None], argv: list[str] | None = None
 ) -> int:
     parser = argparse.ArgumentParser(prog="fleetcal")
     register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
+    args = parse_command_line(parser, sys.argv[1:] if argv is None else argv)
     from fleetcal.cells.errors import ConfigError
 
     try:

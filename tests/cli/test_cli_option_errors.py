@@ -313,3 +313,19 @@ def test_train_bank_out_is_checked_before_the_worlds(tmp_path):
     assert "--out" in err and "is a folder" in err
     err = _fail("train-bank", *small, "--out", str(tmp_path / "a_file" / "sel.pt"))
     assert "--out" in err and "is a file, not a folder" in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "usage"),
+    [
+        (["run", "quickstart", "--seed", "3"], "usage: fleetcal run "),
+        (["bench", "cell", "--bogus"], "usage: fleetcal bench cell "),
+        (["status", "--connect", "tcp/127.0.0.1:1", "--nope"], "usage: fleetcal status "),
+    ],
+)
+def test_an_unknown_option_is_reported_by_its_own_command(argv, usage):
+    unknown = " ".join(argv[2:] if argv[0] == "run" else argv[-1:])
+    proc = subprocess.run([FLEETCAL, *argv], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith(usage), proc.stderr  # that command's options, not every command
+    assert f"error: unrecognized arguments: {unknown}" in proc.stderr
