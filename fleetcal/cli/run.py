@@ -275,8 +275,19 @@ def run_command(args: argparse.Namespace) -> int:
     if plotted:
         from fleetcal.experiments.plots import write_all  # matplotlib: only when plotting
 
-        for p in write_all(doc, out):
-            console.print(f"plot: {p}")
+        try:
+            for p in write_all(doc, out):
+                console.print(f"plot: {p}")
+        except (KeyboardInterrupt, SystemError) as exc:
+            if not interrupted(exc):
+                raise
+            errors.print(
+                f"interrupted while writing the plots: {escape(str(path))} is complete; "
+                f"`fleetcal report {escape(str(out))}` writes them",
+                highlight=False,
+                soft_wrap=True,
+            )
+            return 130
     else:
         for p in stale:
             console.print(f"removed {p} (an earlier run's plot)")

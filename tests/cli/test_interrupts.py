@@ -28,3 +28,23 @@ def test_other_errors_are_not():
         raise SystemError("x") from ValueError("y")
     except SystemError as exc:
         assert not interrupted(exc)
+
+
+def test_ctrl_c_while_plotting_says_the_results_are_complete(tmp_path, monkeypatch, capsys):
+    """The run's results.json is written before its plots: Ctrl-C there keeps it whole and
+    says which command writes the plots."""
+    import json
+
+    from fleetcal.cli.main import main
+    from fleetcal.experiments import plots
+
+    def stopped(doc, out):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plots, "write_all", stopped)
+    out = tmp_path / "o"
+    argv = ["run", "quickstart", "--episodes", "1", "--calibrators", "lm", "--out", str(out)]
+    assert main(argv) == 130
+    err = " ".join(capsys.readouterr().err.split())
+    assert "interrupted while writing the plots" in err and f"fleetcal report {out}" in err
+    assert len(json.loads((out / "results.json").read_text())["episodes"]) == 1
