@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -33,7 +34,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="the regime suite: every scenario in DIR (default: the shipped scenarios/suite)",
     )
-    e.add_argument("--checkpoint", type=path_arg, help="policy file (default: the shipped one)")
+    e.add_argument(
+        "--checkpoint",
+        type=path_arg,
+        help="policy file of one rl row, in place of the scenario's rl rows (default: the "
+        "scenario's rl rows as written, or the shipped policy where it has none)",
+    )
     e.add_argument("--episodes", type=int, help="seeds (default: the scenario's episodes)")
     e.add_argument("--json", type=path_arg, help="also write the per-episode results here")
     e.add_argument(
@@ -140,8 +146,16 @@ def _evaluate(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     scenario = _check(args)
     spec = engine_spec(args)
-    from fleetcal.experiments.evaluation import evaluate, format_table
+    from fleetcal.cells.scenario_loader import load_scenario
+    from fleetcal.experiments.evaluation import evaluate, format_table, replaced_rl_rows
 
+    replaced = replaced_rl_rows(list(load_scenario(scenario).scenario.calibrators), args.checkpoint)
+    if replaced:
+        print(
+            f"warning: --checkpoint replaces the scenario's rl row(s) {replaced} with one row "
+            "'rl' on it (without --checkpoint they run on their own checkpoints)",
+            file=sys.stderr,
+        )
     report = evaluate(scenario, args.checkpoint, args.episodes, spec)
     print(format_table(report))
     print(f"({time.perf_counter() - t0:.0f} s)")

@@ -23,10 +23,25 @@ from fleetcal.experiments.engine import EngineSpec, open_engine
 def calibrator_entries(
     scenario_entries: list[CalibratorEntry], checkpoint: Path | None
 ) -> list[CalibratorEntry]:
-    """The scenario's non-RL calibrators, then one `rl` entry on the chosen checkpoint."""
+    """The rows to evaluate. With a checkpoint: the scenario's non-RL calibrators, then one
+    `rl` row on it (it replaces the scenario's own rl rows: replaced_rl_rows says which).
+    Without: the scenario's rows as written, its rl rows on their own checkpoints, and an
+    `rl` row on the shipped policy only where the scenario has none."""
+    if checkpoint is None and any(c.kind == "rl" for c in scenario_entries):
+        return list(scenario_entries)
     entries = [c for c in scenario_entries if c.kind != "rl"]
     opts = {"checkpoint": str(checkpoint)} if checkpoint else {}
     return [*entries, CalibratorEntry(name="rl", kind="rl", options=opts)]
+
+
+def replaced_rl_rows(scenario_entries: list[CalibratorEntry], checkpoint: Path | None) -> list:
+    """The scenario's rl rows that --checkpoint replaces (said before the run)."""
+    return [c.name for c in scenario_entries if c.kind == "rl"] if checkpoint else []
+
+
+def reference_row(entries: list[CalibratorEntry]) -> str:
+    """The row the paired difference is against: the first learned one."""
+    return next(c.name for c in entries if c.kind == "rl")
 
 
 def _paired_episode(scenario: str, entries: list[dict], episode: int) -> list | None:
@@ -73,18 +88,27 @@ def evaluate(
                     r["final"].append(float(res.trace_mm[a, -1]))
                     r["sub_mm"].append(iterations_to(res.trace_mm[a], SUB_MM))
                     r["ms"].append(float(np.mean(res.update_ms[a])))
-    return {"scenario": loaded.scenario.name, "episodes": n, "skipped": skipped, "results": rows}
+    return {
+        "scenario": loaded.scenario.name,
+        "episodes": n,
+        "skipped": skipped,
+        "reference": reference_row(entries),
+        "results": rows,
+    }
 
 
 def format_table(report: dict) -> str:
-    """One line per calibrator and robot; the paired difference is against rl per episode."""
+    """One line per calibrator and robot; the paired difference is against the reference
+    (learned) row per episode."""
+    ref = report.get("reference", "rl")
+    vs = f"vs {ref} mm"
     lines = [
         f"scenario {report['scenario']}: {report['episodes']} episodes"
         + (f", skipped (world not buildable) {report['skipped']}" if report["skipped"] else ""),
         f"{'calibrator':<20}{'robot':<10}{'final E_rms mm':>22}{'95% CI':>18}"
-        f"{'it. to sub-mm':>15}{'vs rl mm':>11}{'update ms':>11}",
+        f"{'it. to sub-mm':>15}{vs:>{max(11, len(vs) + 1)}}{'update ms':>11}",
     ]
-    rl = report["results"].get("rl", {})
+    rl = report["results"].get(ref, {})
     for name, robots in report["results"].items():
         for rid, r in robots.items():
             f = np.array(r["final"])
@@ -92,11 +116,14 @@ def format_table(report: dict) -> str:
             reached = [s for s in r["sub_mm"] if s is not None]
             sub = f"{np.median(reached):.0f} ({len(reached)}/{len(f)})" if reached else "never"
             diff = ""
-            if name != "rl" and rid in rl:
+            if name != ref and rid in rl:
                 diff = f"{np.mean(f - np.array(rl[rid]['final'])):+.3f}"
             lines.append(
                 f"{name:<20}{rid:<10}{f.mean():>13.3f} ± {f.std(ddof=1) if len(f) > 1 else 0:.3f}"
-                f"{ci_text(lo, hi, len(f)):>18}{sub:>15}{diff:>11}{np.mean(r['ms']):>11.2f}"
+                f"{ci_text(lo, hi, len(f)):>18}{sub:>15}{diff:>{max(11, len(vs) + 1)}}"
+                f"{np.mean(r['ms']):>11.2f}"
             )
-    lines.append("vs rl: mean paired (calibrator - rl) final E_rms; > 0 means rl is better")
+    lines.append(
+        f"vs {ref}: mean paired (calibrator - {ref}) final E_rms; > 0 means {ref} is better"
+    )
     return "\n".join(lines)

@@ -47,3 +47,44 @@ def test_evaluate_is_paired_and_adds_rl(tmp_path):
     assert res["rl"]["r0"]["final"][0] < res["none"]["r0"]["final"][0]
     table = format_table(report)
     assert "rl" in table and "vs rl" in table
+
+
+def test_the_scenarios_own_rl_rows_are_kept_unless_a_checkpoint_replaces_them():
+    from pathlib import Path
+
+    from fleetcal.cells.scenario_schema import CalibratorEntry
+    from fleetcal.experiments.evaluation import (
+        calibrator_entries,
+        reference_row,
+        replaced_rl_rows,
+    )
+
+    mine = CalibratorEntry(name="mine", kind="rl", options={"checkpoint": "mypol.pt"})
+    mf = CalibratorEntry(name="mf", kind="mhe_fading")
+    kept = calibrator_entries([mine, mf], None)
+    assert kept == [mine, mf] and reference_row(kept) == "mine"
+    assert replaced_rl_rows([mine, mf], None) == []
+    other = calibrator_entries([mine, mf], Path("other.pt"))
+    assert [(c.name, c.options) for c in other] == [
+        ("mf", {}),
+        ("rl", {"checkpoint": "other.pt"}),
+    ]
+    assert replaced_rl_rows([mine, mf], Path("other.pt")) == ["mine"]
+    shipped = calibrator_entries([mf], None)  # no rl row: the shipped policy's is added
+    assert [(c.name, c.options) for c in shipped] == [("mf", {}), ("rl", {})]
+
+
+def test_the_table_compares_against_the_reference_row():
+    report = {
+        "scenario": "s",
+        "episodes": 2,
+        "skipped": [],
+        "reference": "mine",
+        "results": {
+            "mf": {"r0": {"final": [0.3, 0.5], "sub_mm": [3, 4], "ms": [1.0]}},
+            "mine": {"r0": {"final": [0.2, 0.2], "sub_mm": [2, 2], "ms": [2.0]}},
+        },
+    }
+    table = format_table(report)
+    assert "vs mine mm" in table and "+0.200" in table
+    assert "> 0 means mine is better" in table
