@@ -43,7 +43,7 @@ def engine_spec(args: argparse.Namespace, local_default: int = 1) -> EngineSpec:
         if args.address is not None:
             raise ConfigError(None, "--address", "only means something with --engine ray")
         return EngineSpec("local", args.workers or local_default)
-    check_ray_installed()
+    check_ray_installed(getattr(args, "ray_needed_by", "--engine"))
     if args.address is not None:
         check_address(args.address)
         if args.workers is not None:

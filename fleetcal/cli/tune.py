@@ -4,6 +4,7 @@ write the best settings, with every trial recorded (experiments/tuning.py)."""
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -41,7 +42,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     t.add_argument("--address", help="an existing Ray cluster (default: start a local one)")
     t.add_argument("--workers", type=int, help="CPUs of the local Ray cluster (default: all)")
-    t.set_defaults(func=_tune, engine="ray")
+    t.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the trials --out/trials.jsonl holds for this grid and seed count (a search "
+        "stopped by Ctrl-C) and run only the rest",
+    )
+    t.set_defaults(func=_tune, engine="ray", ray_needed_by="tune")
 
 
 def _scenario_files(args: argparse.Namespace) -> list[Path]:
@@ -62,18 +69,51 @@ def _scenario_files(args: argparse.Namespace) -> list[Path]:
 
 
 def _tune(args: argparse.Namespace) -> int:
-    from fleetcal.experiments.tuning import BEST_FILE, TuneRequest, grid, write_search
+    from fleetcal.cells.option_values import output_dir, warn_replaced
+    from fleetcal.experiments.tuning import (
+        BEST_FILE,
+        TRIALS_FILE,
+        TuneRequest,
+        all_jobs,
+        grid,
+        kept_trials,
+        write_search,
+        write_trials,
+    )
 
     at_least(args.seeds, "--seeds")
     rows = grid(args.kinds)
     spec = engine_spec(args)
     files = _scenario_files(args)
-    req = TuneRequest(files, args.out, args.seeds, args.kinds, spec.workers, spec.address)
+    out = output_dir(args.out, "--out")  # before Ray starts: a file there is one line
+    req = TuneRequest(files, out, args.seeds, args.kinds, spec.workers, spec.address)
+    jobs = all_jobs(req, rows)
+    kept, todo = kept_trials(req, jobs) if args.resume else ([], jobs)
+    names = [r.name for r in rows]
+    for t in kept:  # the grid's order, whatever grid wrote it
+        t["index"] = names.index(t["row"]["name"])
+    if not args.resume:
+        for name in (TRIALS_FILE, BEST_FILE):
+            warn_replaced(out / name, "this search replaces it (--resume keeps its trials)")
     t0 = time.perf_counter()
-    from fleetcal.experiments.tune_ray import search
-
     print(f"tune: {len(files)} scenarios x {len(rows)} grid points x {args.seeds} seeds")
-    doc = write_search(req, rows, search(req, rows))
+    if kept:
+        print(f"tune: {len(kept)} trials kept from {out / TRIALS_FILE}, {len(todo)} to run")
+    found: list = []
+    if todo:
+        from fleetcal.experiments.tune_ray import search
+
+        found = search(req, rows, todo)
+    trials = kept + found
+    if len(trials) < len(jobs):  # Ctrl-C: Tune stopped and returned what finished
+        write_trials(req, trials)
+        print(
+            f"interrupted: {len(trials)} of {len(jobs)} trials are in {out / TRIALS_FILE}; "
+            "the same command with --resume runs only the rest (best.json needs them all)",
+            file=sys.stderr,
+        )
+        return 130
+    doc = write_search(req, rows, trials)
     for stem, s in doc["scenarios"].items():
         best = s["best"]
         what = f"{best['name']}  E_T {best['e_t_mm']:.4f} mm" if best else "no buildable seed"

@@ -153,13 +153,14 @@ def blas_caps() -> dict[str, str]:
     return {k: os.environ.get(k, "1") for k in BLAS_THREAD_VARS}
 
 
-def check_ray_installed() -> None:
-    """One-line ConfigError (exit 2) naming the extra when Ray is missing."""
+def check_ray_installed(needed_by: str = "--engine") -> None:
+    """One-line ConfigError (exit 2) naming what needs Ray (an option, or a command that
+    always runs on it) and the extra, when Ray is missing."""
     try:
         import ray  # noqa: F401
     except ImportError:
         raise ConfigError(
-            None, "--engine", f"ray is not installed; install the extra: {RAY_EXTRA}"
+            None, needed_by, f"ray is not installed; install the extra: {RAY_EXTRA}"
         ) from None
 
 

@@ -23,19 +23,23 @@ METRIC = "e_t_mm"
 
 
 def _trainable(config: dict[str, Any]) -> None:
-    score = run_trial(config["scenario"], config["row"], config["seeds"], config["commit"])
+    job = config["job"]
+    score = run_trial(job["scenario"], job["row"], config["seeds"], config["commit"])
     tune.report({METRIC: score[METRIC], "detail": score})
 
 
-def search(req: TuneRequest, rows: list[CalibratorEntry]) -> list[dict[str, Any]]:
-    """Every trial: its config (scenario file, grid point and its index) and its score."""
+def search(
+    req: TuneRequest, rows: list[CalibratorEntry], jobs: list[dict[str, Any]]
+) -> list[dict[str, Any]]:
+    """Every finished trial of jobs ({scenario file, row}): its config (scenario, grid point
+    and its index) and its score. A Ctrl-C stops Tune, which then returns the trials that
+    finished: fewer than the jobs."""
     engine = RayEngine.connect(req.address, req.workers)
     try:
         tuner = tune.Tuner(
             _trainable,
             param_space={
-                "scenario": tune.grid_search([str(p.resolve()) for p in req.scenarios]),
-                "row": tune.grid_search([r.model_dump(mode="json") for r in rows]),
+                "job": tune.grid_search(jobs),
                 "seeds": req.seeds,
                 "commit": git_commit(),
             },
@@ -57,14 +61,16 @@ def search(req: TuneRequest, rows: list[CalibratorEntry]) -> list[dict[str, Any]
             if result.error is not None:
                 first = (str(result.error).strip().splitlines() or ["trial failed"])[-1][:200]
                 raise ConfigError(None, "tune", f"a trial failed: {first}")
-            cfg = result.config
+            cfg, metrics = result.config, result.metrics or {}
+            if cfg is None or "detail" not in metrics:  # stopped before it reported
+                continue
             trials.append(
                 {
-                    "scenario": cfg["scenario"],
-                    "index": names.index(cfg["row"]["name"]),
-                    "row": cfg["row"],
+                    "scenario": cfg["job"]["scenario"],
+                    "index": names.index(cfg["job"]["row"]["name"]),
+                    "row": cfg["job"]["row"],
                     "seeds": cfg["seeds"],
-                    **result.metrics["detail"],
+                    **metrics["detail"],
                 }
             )
         return trials

@@ -112,16 +112,61 @@ def choose(trials: list[dict[str, Any]], rows: list[CalibratorEntry]) -> dict[st
     return out
 
 
+def all_jobs(req: TuneRequest, rows: list[CalibratorEntry]) -> list[dict[str, Any]]:
+    """One job per (scenario file, grid point), in the search's order."""
+    return [
+        {"scenario": str(p.resolve()), "row": r.model_dump(mode="json")}
+        for p in req.scenarios
+        for r in rows
+    ]
+
+
+def kept_trials(
+    req: TuneRequest, jobs: list[dict[str, Any]]
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """(trials of out_dir/trials.jsonl this search can keep, jobs still to run): a trial is
+    kept for the same scenario file, grid point and seed count. A trial is a pure function
+    of those (and the code): `--resume` after Ctrl-C runs only the rest."""
+    path = req.out_dir / TRIALS_FILE
+    kept: dict[str, dict[str, Any]] = {}
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError:
+        lines = []
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(path, "--resume", f"cannot read the trials: {exc}") from None
+    wanted = {json.dumps(j, sort_keys=True): j for j in jobs}
+    for number, line in enumerate(lines, 1):
+        try:
+            t = json.loads(line)
+            key = json.dumps({"scenario": t["scenario"], "row": t["row"]}, sort_keys=True)
+            seeds = t["seeds"]
+        except (ValueError, TypeError, KeyError):
+            raise ConfigError(
+                path, "--resume", "is not a trials file of `fleetcal tune`", line=number
+            ) from None
+        if key in wanted and seeds == req.seeds:
+            kept[key] = t
+    return list(kept.values()), [j for k, j in wanted.items() if k not in kept]
+
+
+def write_trials(req: TuneRequest, trials: list[dict[str, Any]]) -> None:
+    """trials.jsonl: every finished trial, its config and score, in the grid's order."""
+    req.out_dir.mkdir(parents=True, exist_ok=True)
+    tmp = req.out_dir / (TRIALS_FILE + ".tmp")
+    with open(tmp, "w") as fh:
+        for t in sorted(trials, key=lambda t: (t["scenario"], t["index"])):
+            fh.write(json.dumps(t) + "\n")
+    tmp.replace(req.out_dir / TRIALS_FILE)
+
+
 def write_search(
     req: TuneRequest, rows: list[CalibratorEntry], trials: list[dict[str, Any]]
 ) -> dict[str, Any]:
     """trials.jsonl (every trial: its config and score) and best.json (the choice)."""
     from fleetcal.experiments.provenance import stamp
 
-    req.out_dir.mkdir(parents=True, exist_ok=True)
-    with open(req.out_dir / TRIALS_FILE, "w") as fh:
-        for t in sorted(trials, key=lambda t: (t["scenario"], t["index"])):
-            fh.write(json.dumps(t) + "\n")
+    write_trials(req, trials)
     doc = {
         "schema": SCHEMA,
         "objective": "lowest mean E_T (Eq. 13) over the paired suite seeds, as the suite oracle",

@@ -83,3 +83,21 @@ def test_tune_names_the_suite_oracle(tmp_path):
     summary = json.loads((suite_out / "suite.json").read_text())["scenarios"][0]
     assert best["name"] == summary["oracle"]
     assert best["e_t_mm"] == summary["grid_e_t_mm"][summary["oracle"]]["mean"]
+
+
+def test_tune_resume_runs_only_the_missing_trials_to_the_same_choice(tmp_path, capsys):
+    suite, out = _suite(tmp_path), tmp_path / "tune"
+    argv = ["tune", str(suite), "--seeds", "1", "--kinds", "iterative_jacobian", "--out", str(out)]
+    assert main(argv) == 0
+    whole = (out / "trials.jsonl").read_text().splitlines()
+    best = json.loads((out / "best.json").read_text())["scenarios"]
+    (out / "trials.jsonl").write_text("\n".join(whole[:5]) + "\n")  # as a Ctrl-C leaves it
+    (out / "best.json").unlink()
+    capsys.readouterr()
+    assert main([*argv, "--resume"]) == 0
+    assert "5 trials kept from" in capsys.readouterr().out
+    again = (out / "trials.jsonl").read_text().splitlines()
+    assert [json.loads(x)["e_t_mm_per_seed"] for x in again] == [
+        json.loads(x)["e_t_mm_per_seed"] for x in whole
+    ]
+    assert json.loads((out / "best.json").read_text())["scenarios"] == best

@@ -1,0 +1,44 @@
+"""`fleetcal tune --resume` keeps a trial for the same scenario file, grid point and seed
+count, and runs the rest (pure logic: no Ray)."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from fleetcal.cells.errors import ConfigError
+from fleetcal.experiments.tuning import TuneRequest, all_jobs, grid, kept_trials, write_trials
+
+
+def _req(tmp_path: Path, seeds: int = 2) -> TuneRequest:
+    files = [tmp_path / "a.yaml", tmp_path / "b.yaml"]
+    return TuneRequest(files, tmp_path / "out", seeds)
+
+
+def _trial(job: dict, seeds: int, index: int) -> dict:
+    return {**job, "index": index, "seeds": seeds, "e_t_mm": 0.1, "e_t_mm_per_seed": [0.1]}
+
+
+def test_kept_trials_are_those_of_this_grid_and_seed_count(tmp_path):
+    rows = grid(["iterative_jacobian"])
+    req = _req(tmp_path)
+    jobs = all_jobs(req, rows)
+    assert len(jobs) == 2 * len(rows)
+    assert kept_trials(req, jobs) == ([], jobs)  # nothing there yet
+    done = [_trial(j, 2, i) for i, j in enumerate(jobs[:3])]
+    stale = _trial(jobs[3], 3, 3)  # another seed count: run again
+    write_trials(req, [*done, stale])
+    kept, todo = kept_trials(req, jobs)
+    assert sorted(json.dumps(t, sort_keys=True) for t in kept) == sorted(
+        json.dumps(t, sort_keys=True) for t in done
+    )
+    assert todo == jobs[3:]
+
+
+def test_a_file_that_is_not_trials_is_named(tmp_path):
+    req = _req(tmp_path)
+    (req.out_dir).mkdir()
+    (req.out_dir / "trials.jsonl").write_text('{"file": "x"}\n')
+    with pytest.raises(ConfigError) as exc:
+        kept_trials(req, all_jobs(req, grid(["lm"])))
+    assert "trials.jsonl:1" in exc.value.describe() and "not a trials file" in exc.value.describe()
