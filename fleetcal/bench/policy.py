@@ -14,6 +14,7 @@ Timings share the CPU with whatever else runs; ratios within one run are the rob
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import time
 from pathlib import Path
@@ -35,7 +36,7 @@ from fleetcal.cells.steered_ekf import ESTIMATORS
 from fleetcal.cells.steered_mdp import ACTION_DIM, OBS_DIM, WINDOW_ACTION_DIM
 from fleetcal.experiments.provenance import stamp
 from fleetcal.policies.bank_selector import shipped_selector
-from fleetcal.policies.onnx_export import export_onnx
+from fleetcal.policies.onnx_export import INPUT, STATE_IN, export_onnx
 from fleetcal.policies.policy_checkpoint import load_actor, shipped_checkpoint
 from fleetcal.policies.problem import problem_for
 from fleetcal.policies.regimes import FixedWorld
@@ -70,9 +71,15 @@ def decision_latency(checkpoint: Path, onnx_path: Path, reps: int) -> dict[str, 
     for batch in (1, 64):
         x = rng.standard_normal((batch, OBS_DIM)).astype(np.float32)
         xt = torch.from_numpy(x)
+        if policy.recurrent:  # one decision from a fresh episode's zero state, per arm
+            h = policy.initial_state(batch)
+            feed = {INPUT: x, STATE_IN: h.numpy()}
+            torch_fn = functools.partial(policy, xt, h)
+        else:
+            feed, torch_fn = {INPUT: x}, functools.partial(policy, xt)
         for name, fn in (
-            ("torch", lambda xt=xt: policy(xt)),
-            ("onnxruntime", lambda x=x: sess.run(None, {"obs": x})),
+            ("torch", torch_fn),
+            ("onnxruntime", functools.partial(sess.run, None, feed)),
         ):
             with torch.inference_mode():
                 out[f"{name}_batch{batch}"] = percentiles_us(timed(fn, reps), batch)

@@ -114,3 +114,14 @@ def test_recurrent_onnx_runs_at_any_batch_and_matches_torch(tmp_path):
             np.testing.assert_allclose(a, ref.numpy(), rtol=1e-4, atol=1e-5)
             np.testing.assert_allclose(h_out, h_ref.numpy(), rtol=1e-4, atol=1e-5)
             h = h_ref
+
+
+def test_bench_policy_times_a_recurrent_policys_decisions(tmp_path):
+    """bench policy feeds a GRU's state to both runtimes (it had fed the ONNX graph `obs`
+    alone, which a recurrent graph refuses)."""
+    from fleetcal.bench.policy import decision_latency
+    from fleetcal.policies.onnx_export import export_onnx
+
+    path = saved(tmp_path)
+    out = decision_latency(path, export_onnx(path, tmp_path / "gru.onnx"), reps=3)
+    assert set(out) == {f"{rt}_batch{b}" for rt in ("torch", "onnxruntime") for b in (1, 64)}
