@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 from fleetcal.cli.path_args import path_arg
@@ -29,7 +30,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--max-wall-s",
         type=float,
         help="stop after this wall time, then export (checked between the warm-start phases "
-        "and PPO chunks: a phase begun runs to its end)",
+        "and PPO chunks: a phase begun runs to its end; default: the config's max_wall_s, "
+        "1140 s in the shipped one)",
     )
     t.add_argument(
         "--reward",
@@ -98,6 +100,11 @@ def _train(args: argparse.Namespace) -> int:
     if args.no_warm_start:
         tr.pop("imitation", None)
         tr.pop("branching", None)
+        if (tr.get("iterations", 0) if args.iterations is None else args.iterations) == 0:
+            raise ConfigError(
+                None, "--no-warm-start", "trains nothing without PPO iterations: give "
+                "--iterations N (the config has 0: its policy is the warm start alone)",
+            )  # fmt: skip
     if args.actor == "gru":
         cfg["runner"]["actor"] = recurrent_actor(cfg["runner"]["actor"])
     seed = int(tr.get("seed", 0)) if args.seed is None else args.seed
@@ -121,14 +128,41 @@ def _train(args: argparse.Namespace) -> int:
     warn_replaced(args.out)
     if args.log_dir is not None and args.resume is None:
         _warn_earlier_training(args.log_dir, args.out)
+    from fleetcal.cli.interrupts import interrupted
+    from fleetcal.policies.training import run_paths
+
+    log_dir, _ = run_paths(args.log_dir, args.out, time.strftime("%Y%m%d-%H%M%S"))
     try:
-        res = train(cfg, args.iterations, args.out, args.log_dir, seed, args.resume)
+        res = train(cfg, args.iterations, args.out, log_dir, seed, args.resume)
     except ConfigError:  # refused before training (another network): not a folder of ours
         unmake_run_folder(args.log_dir, made)
         raise
+    except (KeyboardInterrupt, SystemError) as exc:
+        if not interrupted(exc):
+            raise
+        print(f"interrupted: {_where_to_resume(log_dir)}", file=sys.stderr)
+        return 130
     print(f"trained in {res.wall_s:.0f} s; {_final_return(res.final_reward)}")
     print(f"checkpoint: {res.checkpoint}")
     return 0
+
+
+def _where_to_resume(log_dir: Path) -> str:
+    """What an interrupted training left, and the command that continues it."""
+
+    def number(p: Path) -> int:
+        tail = p.stem.removeprefix("model_")
+        return int(tail) if tail.isdigit() else -1
+
+    models = sorted(log_dir.glob("model_*.pt"), key=number)
+    if not models:
+        return f"no checkpoint in {log_dir} yet (stopped in the warm start or the first chunk)"
+    good = log_dir / "model_good.pt"
+    best = good if good.is_file() else models[-1]
+    return (
+        f"{log_dir} holds {', '.join(p.name for p in models)}; "
+        f"`fleetcal train --resume {best} --iterations N` continues from {best.name}"
+    )
 
 
 def _warn_earlier_training(log_dir: Path, out: Path | None) -> None:

@@ -70,8 +70,25 @@ def check_resume_settings(path: Path, cfg: dict[str, Any]) -> None:
     now = run_settings(cfg)
     differ = [f"{k} {saved.get(k)!r} -> {v!r}" for k, v in now.items() if saved.get(k) != v]
     if differ:
+        flags = [_flag(k, saved.get(k)) for k in now if saved.get(k) != now[k]]
         why = f"its run was trained with other settings ({', '.join(differ)}); resume with theirs"
+        if all(flags):
+            why += f": add {' '.join(flags)}"
         raise ConfigError(path, "--resume", why)
+
+
+def _flag(key: str, value: Any) -> str | None:
+    """The `fleetcal train` option that gives a saved setting back (None: the config's)."""
+    if key == "estimator":
+        return f"--estimator {value}"
+    if key == "actor":
+        kind = "gru" if "RNN" in str(value) else "mlp" if "MLP" in str(value) else None
+        return f"--actor {kind}" if kind else None
+    if key == "neighbours" and value is False:
+        return "--no-neighbours"
+    if key == "cell_critic" and value is False:
+        return "--per-arm-critic"
+    return None
 
 
 def unmake_run_folder(log_path: Path, made: bool) -> None:

@@ -326,6 +326,8 @@ def train(
     runner.alg.update = timed_update  # type: ignore[method-assign]
     result = TrainResult(out_path, log_path, 0.0, iterations)
     max_wall = float(tr.get("max_wall_s", float("inf")))
+    if max_wall < float("inf"):  # said up front: a long --iterations may not fit in it
+        log(f"budget: {max_wall:.0f} s of wall clock (max_wall_s; --max-wall-s), then export")
 
     def spent(phase: str) -> bool:
         """The wall budget is checked between phases (one begun runs to its end)."""

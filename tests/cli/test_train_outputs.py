@@ -82,6 +82,11 @@ def test_a_resume_under_other_settings_makes_no_folder(tmp_path):
     line = _train_fails(tmp_path, "--resume", "run/model_3.pt", "--log-dir", str(logs))
     assert "field '--resume' its run was trained with other settings (estimator" in line
     assert not logs.exists()
+    gru = "fleetcal.policies.steering_actor:SteeringRNNModel"
+    settings = {"estimator": "ekf", "neighbours": True, "cell_critic": True, "actor": gru}
+    (run / "fleetcal_run.json").write_text(json.dumps(settings))
+    line = _train_fails(tmp_path, "--resume", "run/model_3.pt", "--log-dir", str(logs))
+    assert line.endswith("resume with theirs: add --estimator ekf --actor gru"), line
 
 
 def test_a_resume_of_another_network_takes_back_its_log_dir(tmp_path):
@@ -163,3 +168,21 @@ def test_replaced_outputs_are_named_before_the_training(tmp_path):
     assert (tmp_path / "mine.pt").read_bytes() != b"an earlier policy"
     closing = [ln for ln in proc.stdout.splitlines() if ln.startswith("trained in")]
     assert closing and "nan" not in closing[0], proc.stdout[-1000:]
+
+
+def test_no_warm_start_without_ppo_iterations_is_refused(tmp_path):
+    line = _train_fails(tmp_path, "--no-warm-start")  # --iterations 0, as the config's
+    assert "field '--no-warm-start'" not in line and "--no-warm-start: trains nothing" in line
+
+
+def test_an_interrupted_training_names_the_checkpoint_to_resume(tmp_path):
+    from fleetcal.cli.train import _where_to_resume
+
+    assert "no checkpoint in" in _where_to_resume(tmp_path)
+    for name in ("model_0.pt", "model_10.pt", "model_9.pt"):
+        (tmp_path / name).write_bytes(b"")
+    said = _where_to_resume(tmp_path)
+    assert "model_0.pt, model_9.pt, model_10.pt" in said
+    assert f"--resume {tmp_path / 'model_10.pt'} --iterations N" in said
+    (tmp_path / "model_good.pt").write_bytes(b"")
+    assert f"--resume {tmp_path / 'model_good.pt'}" in _where_to_resume(tmp_path)
