@@ -53,6 +53,9 @@ def _export(args: argparse.Namespace) -> int:
         raise ConfigError(None, "--onnx", why) from None
     if args.onnx.is_dir():
         raise ConfigError(None, "--onnx", f"{args.onnx} is a folder; name the .onnx file to write")
+    from fleetcal.cells.option_values import warn_replaced
+
+    warn_replaced(args.onnx, "this export replaces it")
     try:
         out = export(ckpt, args.onnx)
     except OSError as exc:

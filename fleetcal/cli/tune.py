@@ -63,8 +63,10 @@ def _scenario_files(args: argparse.Namespace) -> list[Path]:
         if args.names:
             raise ConfigError(None, "--scenarios", "only means something with a folder")
         files = [Path(resolve(target))]
-    for f in files:
-        load_scenario(f)  # bad input fails before Ray starts
+    from fleetcal.experiments.runner import check_calibrators
+
+    for f in files:  # bad input fails before Ray starts, as run and evaluate refuse it
+        check_calibrators(load_scenario(f), None)
     return files
 
 

@@ -247,6 +247,8 @@ def load_results(run_dir: Path) -> dict:
     path = run_dir / "results.json" if run_dir.is_dir() else run_dir
     if path.is_dir():
         raise ConfigError(path, "", "is a folder, not a results file")
+    if not Path(run_dir).exists():
+        raise ConfigError(run_dir, "", "no such folder or file (give a run's --out folder)")
     if not path.is_file():
         raise ConfigError(path, "", f"no results.json here ({_what_is_here(path.parent)})")
     try:

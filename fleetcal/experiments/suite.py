@@ -93,7 +93,7 @@ def suite_files(suite_dir: Path, names: list[str] | None = None) -> list[Path]:
             raise ConfigError(
                 Path(suite_dir),
                 "--scenarios",
-                f"expected names from {sorted(stems)}, got {unknown}",
+                f"unknown {unknown}; expected names from {sorted(stems)}",
             )
         files = [stems[n] for n in names]
     return files

@@ -90,3 +90,10 @@ def test_rl_added_later_reuses_the_classics(tmp_path, capsys):
 def test_bad_suite_folder_exits_2(tmp_path, capsys):
     assert main(["evaluate", "--suite", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     assert "--suite" in capsys.readouterr().err
+
+
+def test_an_unknown_scenario_name_is_named_first(tmp_path, capsys):
+    argv = ["evaluate", "--suite", str(_suite(tmp_path)), "--scenarios", "nope"]
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert "field '--scenarios' unknown ['nope']; expected names from" in err  # named first

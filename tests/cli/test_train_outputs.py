@@ -186,3 +186,14 @@ def test_an_interrupted_training_names_the_checkpoint_to_resume(tmp_path):
     assert f"--resume {tmp_path / 'model_10.pt'} --iterations N" in said
     (tmp_path / "model_good.pt").write_bytes(b"")
     assert f"--resume {tmp_path / 'model_good.pt'}" in _where_to_resume(tmp_path)
+
+
+def test_export_names_the_file_it_replaces(tmp_path):
+    target = tmp_path / "p.onnx"
+    target.write_bytes(b"old")
+    proc = subprocess.run(
+        [FLEETCAL, "export", "--onnx", str(target)], capture_output=True, text=True, timeout=180
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert f"warning: {target} exists; this export replaces it" in proc.stderr
+    assert target.read_bytes() != b"old"

@@ -24,3 +24,9 @@ def test_a_stopped_run_points_to_resume(tmp_path):
 
 def test_an_empty_folder_points_to_run(tmp_path):
     assert _why(tmp_path).endswith("no results.json here (run `fleetcal run` first)")
+
+
+def test_a_folder_that_does_not_exist_is_said_so(tmp_path):
+    assert _why(tmp_path / "nothere").endswith(
+        "nothere: no such folder or file (give a run's --out folder)"
+    )
