@@ -52,6 +52,7 @@ from fleetcal.policies.tuning_grid import DEFAULT_CLASSICS, oracle_grid
 SUITE_EPISODE_OFFSET = 900_000
 MAX_SEEDS = 100_000  # keeps the suite below the training offset
 EPISODES_FILE = "episodes.jsonl"
+EARLIER_EPISODES_FILE = "episodes.earlier.jsonl"  # the run a start without --resume set aside
 RECORD_SCHEMA = "fleetcal.suite-episode/1"
 RECORD_KEYS = frozenset({"file", "seed_index", "file_sha256", "skipped", "rows"})
 TRACE_DECIMALS = 5  # 0.01 um: far below any difference the table shows
@@ -262,10 +263,14 @@ def run_suite(req: SuiteRequest, log: Log = print) -> Path:
     idents = [row_identity(e) for e in entries]
     output_dir(req.out_dir, "--out")  # after every input, before any episode
     out = req.out_dir / EPISODES_FILE
-    if not req.resume and out.exists():
+    if not req.resume and out.exists():  # set aside, not deleted: a suite run can take hours
         held = sum(1 for line in out.read_text().splitlines() if line.strip())
-        log(f"suite: {out} held {held} records of an earlier run: starting over (--resume keeps)")
-        out.unlink()
+        earlier = out.with_name(EARLIER_EPISODES_FILE)
+        out.replace(earlier)
+        log(
+            f"suite: {out} held {held} records of an earlier run: starting over; they are "
+            f"kept in {earlier} until the next such start (--resume would have used them)"
+        )
     have = read_records(out)
     jobs = []
     for i in range(req.seeds):

@@ -97,3 +97,15 @@ def test_an_unknown_scenario_name_is_named_first(tmp_path, capsys):
     assert main([*argv, "--out", str(tmp_path / "o")]) == 2
     err = " ".join(capsys.readouterr().err.split())
     assert "field '--scenarios' unknown ['nope']; expected names from" in err  # named first
+
+
+def test_a_start_without_resume_sets_the_earlier_records_aside(tmp_path, capsys):
+    out = tmp_path / "out"
+    base = ["evaluate", "--suite", str(_suite(tmp_path)), "--seeds", "1", "--no-rl"]
+    assert main([*base, "--scenarios", "c", "--out", str(out)]) == 0
+    first = (out / "episodes.jsonl").read_text()
+    capsys.readouterr()
+    assert main([*base, "--scenarios", "c", "--out", str(out)]) == 0
+    said = " ".join(capsys.readouterr().out.split())
+    assert "held 1 records of an earlier run: starting over; they are kept in" in said
+    assert (out / "episodes.earlier.jsonl").read_text() == first
