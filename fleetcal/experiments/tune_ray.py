@@ -64,11 +64,11 @@ def search(
             cfg, metrics = result.config, result.metrics or {}
             if cfg is None or "detail" not in metrics:  # stopped before it reported
                 continue
+            job = cfg["job"]
             trials.append(
                 {
-                    "scenario": cfg["job"]["scenario"],
-                    "index": names.index(cfg["job"]["row"]["name"]),
-                    "row": cfg["job"]["row"],
+                    **job,  # scenario, row, and the file and code digests --resume checks
+                    "index": names.index(job["row"]["name"]),
                     "seeds": cfg["seeds"],
                     **metrics["detail"],
                 }

@@ -113,20 +113,34 @@ def choose(trials: list[dict[str, Any]], rows: list[CalibratorEntry]) -> dict[st
 
 
 def all_jobs(req: TuneRequest, rows: list[CalibratorEntry]) -> list[dict[str, Any]]:
-    """One job per (scenario file, grid point), in the search's order."""
-    return [
-        {"scenario": str(p.resolve()), "row": r.model_dump(mode="json")}
-        for p in req.scenarios
-        for r in rows
-    ]
+    """One job per (scenario file, grid point), in the search's order, with what else its
+    score depends on: the file's bytes and the code's sources (a --resume keeps a trial
+    only while both are the same)."""
+    import hashlib
+
+    from fleetcal.experiments.run_journal import code_digest
+
+    code = code_digest()
+    out = []
+    for p in req.scenarios:
+        digest = hashlib.sha256(Path(p).read_bytes()).hexdigest()[:16]
+        for r in rows:
+            row = r.model_dump(mode="json")
+            out.append(
+                {"scenario": str(p.resolve()), "row": row, "file_sha256": digest, "code": code}
+            )
+    return out
+
+
+JOB_KEYS = ("scenario", "row", "file_sha256", "code")
 
 
 def kept_trials(
     req: TuneRequest, jobs: list[dict[str, Any]]
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """(trials of out_dir/trials.jsonl this search can keep, jobs still to run): a trial is
-    kept for the same scenario file, grid point and seed count. A trial is a pure function
-    of those (and the code): `--resume` after Ctrl-C runs only the rest."""
+    kept for the same scenario file (path and bytes), grid point, seed count and code. A
+    trial is a pure function of those: `--resume` after Ctrl-C runs only the rest."""
     path = req.out_dir / TRIALS_FILE
     kept: dict[str, dict[str, Any]] = {}
     try:
@@ -139,7 +153,7 @@ def kept_trials(
     for number, line in enumerate(lines, 1):
         try:
             t = json.loads(line)
-            key = json.dumps({"scenario": t["scenario"], "row": t["row"]}, sort_keys=True)
+            key = json.dumps({k: t.get(k) for k in JOB_KEYS}, sort_keys=True)
             seeds = t["seeds"]
         except (ValueError, TypeError, KeyError):
             raise ConfigError(

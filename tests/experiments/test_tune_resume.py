@@ -12,6 +12,9 @@ from fleetcal.experiments.tuning import TuneRequest, all_jobs, grid, kept_trials
 
 def _req(tmp_path: Path, seeds: int = 2) -> TuneRequest:
     files = [tmp_path / "a.yaml", tmp_path / "b.yaml"]
+    for f in files:
+        if not f.exists():
+            f.write_text(f"name: {f.stem}\n")
     return TuneRequest(files, tmp_path / "out", seeds)
 
 
@@ -33,6 +36,9 @@ def test_kept_trials_are_those_of_this_grid_and_seed_count(tmp_path):
         json.dumps(t, sort_keys=True) for t in done
     )
     assert todo == jobs[3:]
+    (tmp_path / "a.yaml").write_text("name: a\nseed: 3\n")  # an edited file: its trials rerun
+    jobs = all_jobs(req, rows)
+    assert kept_trials(req, jobs) == ([], jobs)  # the three kept ones were all of a.yaml
 
 
 def test_a_file_that_is_not_trials_is_named(tmp_path):
