@@ -213,12 +213,35 @@ def comparison_table(docs: list[tuple[str, dict]]) -> Table:
             cells.setdefault((g.calibrator, g.robot), {})[label] = _ms(g.final)
     for (cal, model), row in cells.items():
         t.add_row(cal, model, *[row.get(label, "-") for label, _ in docs])
+    notes = []
     shapes = {label: _shape(doc) for label, doc in docs}
     if len(set(shapes.values())) > 1:  # each column is its own run's last iteration
-        t.caption = "the runs differ: " + ", ".join(
-            f"{label} {it} iterations x {ep} episodes" for label, (it, ep) in shapes.items()
+        notes.append(
+            "the runs differ: "
+            + ", ".join(
+                f"{label} {it} iterations x {ep} episodes" for label, (it, ep) in shapes.items()
+            )
         )
+    unlike = _unlike_rows(docs)
+    if unlike:  # one name, two calibrators: the row lines up what is not the same thing
+        notes.append(
+            f"row(s) {unlike} are not the same calibrator in every run (kind or options, a "
+            "checkpoint, differ)"
+        )
+    if notes:
+        t.caption = "; ".join(notes)
     return t
+
+
+def _unlike_rows(docs: list[tuple[str, dict]]) -> list[str]:
+    """Calibrator names whose entry (kind, options) differs between the runs."""
+    seen: dict[str, set[str]] = {}
+    for _, doc in docs:
+        for entry in doc.get("calibrators", []):
+            if isinstance(entry, dict) and "name" in entry:
+                what = json.dumps({k: entry.get(k) for k in ("kind", "options")}, sort_keys=True)
+                seen.setdefault(entry["name"], set()).add(what)
+    return sorted(name for name, whats in seen.items() if len(whats) > 1)
 
 
 def _shape(doc: dict) -> tuple[int, int]:

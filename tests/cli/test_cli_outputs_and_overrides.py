@@ -281,3 +281,21 @@ def test_a_comparison_of_runs_of_other_lengths_says_so(tmp_path):
     console.print(comparison_table([("a", short), ("b", longer)]))
     text = " ".join(console.export_text().split())
     assert "the runs differ: a 2 iterations x 2 episodes, b 3 iterations x 1 episodes" in text
+
+
+def test_a_comparison_names_a_row_that_is_another_calibrator_in_one_run():
+    import copy
+
+    from rich.console import Console
+
+    from fleetcal.experiments.report import comparison_table
+
+    doc = api.run("quickstart", episodes=1, iterations=2, calibrators=["lm"]).doc
+    other = copy.deepcopy(doc)
+    other["calibrators"][0]["options"] = {"window": 5}
+    console = Console(width=200, record=True)
+    console.print(comparison_table([("a", doc), ("b", doc)]))
+    assert "not the same calibrator" not in console.export_text()
+    console.print(comparison_table([("a", doc), ("b", other)]))
+    text = " ".join(console.export_text().split())
+    assert "row(s) ['lm'] are not the same calibrator in every run" in text
