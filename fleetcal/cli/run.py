@@ -93,8 +93,8 @@ def _earlier_run(out: Path, journaled: bool) -> str | None:
     except (OSError, ValueError, KeyError, TypeError):
         what = "a file this version cannot read"
     kept = (
-        " (its episode runs stay in the journal: that run's command with --resume writes it "
-        "again without running them)"
+        " (its episode runs stay in the journal: while the code, robot files and settings "
+        "are the same, that run's command with --resume writes it again without running them)"
         if journaled
         else ""
     )
@@ -126,8 +126,8 @@ def _journal_notes(journal: RunJournal, resume: bool) -> list[str]:
     notes = []
     if not resume and journal.held:
         notes.append(
-            f"{journal.path} holds {journal.held} episode runs of an earlier run: this run "
-            "does not use them (--resume would); they stay in it"
+            f"{journal.path} holds {journal.held} episode runs of earlier runs: this run "
+            "does not use them (--resume would use those of this same world); they stay in it"
         )
     if resume and journal.other:
         notes.append(
@@ -206,7 +206,8 @@ def run_command(args: argparse.Namespace) -> int:
     rows = {e.name: row_key(e) for e in prep.entries}
     world = world_identity(prep.loaded, telemetry=args.telemetry is not None)
     journal = RunJournal(out, world, rows, args.resume, sc.episodes)
-    if args.resume and _finished_here(out, prep):  # this very run finished: nothing to add
+    whole = len(journal.kept) == len(prep.entries) * sc.episodes  # every record still usable
+    if args.resume and _finished_here(out, prep) and (whole or not journal.path.exists()):
         errors.print(
             f"nothing to resume: {escape(str(out / 'results.json'))} holds this run, finished "
             "(the same scenario, episodes and calibrators); run without --resume to run it again",
@@ -269,6 +270,8 @@ def run_command(args: argparse.Namespace) -> int:
         stale = remove_plots(out)
     path = write_results(doc, out)
     journal.compact()
+    if journal.compact_error:
+        _warn(errors, journal.compact_error)
     print_report(doc, console)
     for line in unmeasured(doc):
         _warn(errors, line)

@@ -63,10 +63,8 @@ def _scenario_files(args: argparse.Namespace) -> list[Path]:
         if args.names:
             raise ConfigError(None, "--scenarios", "only means something with a folder")
         files = [Path(resolve(target))]
-    from fleetcal.experiments.runner import check_calibrators
-
-    for f in files:  # bad input fails before Ray starts, as run and evaluate refuse it
-        check_calibrators(load_scenario(f), None)
+    for f in files:  # bad input fails before Ray starts (tune runs its grid, not their rows)
+        load_scenario(f)
     return files
 
 
@@ -90,7 +88,7 @@ def _tune(args: argparse.Namespace) -> int:
     out = output_dir(args.out, "--out")  # before Ray starts: a file there is one line
     req = TuneRequest(files, out, args.seeds, args.kinds, spec.workers, spec.address)
     jobs = all_jobs(req, rows)
-    kept, todo = kept_trials(req, jobs) if args.resume else ([], jobs)
+    kept, todo, other = kept_trials(req, jobs) if args.resume else ([], jobs, 0)
     names = [r.name for r in rows]
     for t in kept:  # the grid's order, whatever grid wrote it
         t["index"] = names.index(t["row"]["name"])
@@ -101,12 +99,27 @@ def _tune(args: argparse.Namespace) -> int:
     print(f"tune: {len(files)} scenarios x {len(rows)} grid points x {args.seeds} seeds")
     if kept:
         print(f"tune: {len(kept)} trials kept from {out / TRIALS_FILE}, {len(todo)} to run")
+    if other:
+        print(
+            f"warning: {other} trials in {out / TRIALS_FILE} are of another grid, seed count, "
+            "scenario file or code version; this search replaces them",
+            file=sys.stderr,
+        )
     found: list = []
+    failed = None
     if todo:
         from fleetcal.experiments.tune_ray import search
 
-        found = search(req, rows, todo)
+        found, failed = search(req, rows, todo)
     trials = kept + found
+    if failed:  # the finished trials are kept for --resume, then the failure is said
+        write_trials(req, trials)
+        raise ConfigError(
+            None,
+            "tune",
+            f"{failed} ({len(trials)} finished trials are in "
+            f"{out / TRIALS_FILE}; --resume keeps them)",
+        )
     if len(trials) < len(jobs):  # Ctrl-C: Tune stopped and returned what finished
         write_trials(req, trials)
         print(

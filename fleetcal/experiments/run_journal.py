@@ -10,16 +10,20 @@ the row (its name and identity, a checkpoint by its bytes) and an episode index 
 Lines are only ever appended while a run goes: a run that uses none of them loses none of
 them. Each record carries its own checksum, so an edited or damaged one is refused rather than
 tabled. The file stays beside results.json once that is written, compacted to one line per
-record (the last of each; torn lines dropped): a later `--resume` with more episodes, another
-calibrator subset, or the run that a smaller one replaced, reuses what it holds.
+usable record (the last of each; torn, damaged and foreign lines dropped): a later `--resume`
+with more episodes, another calibrator subset, or the run that a smaller one replaced, reuses
+what it holds. It keeps the records of every world it has seen (each code version is one):
+delete it to start clean. A run holds an exclusive lock on it while it goes.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import functools
 import hashlib
 import json
+import os
 import platform
 from pathlib import Path
 from typing import IO, Any
@@ -152,6 +156,7 @@ class RunJournal:
         self.world, self.rows = world, rows
         self.kept: dict[tuple[str, int], dict] = {}
         self.held = self.other = self.written = 0
+        self.compact_error: str | None = None
         if resume:
             self.kept, self.other = read_journal(self.path, world, rows, episodes)
         elif self.path.is_file():
@@ -164,13 +169,23 @@ class RunJournal:
         return len(self.kept) + self.written
 
     def open(self) -> None:
+        """Open for appending, holding an exclusive lock while the run goes: a second run
+        into the same --out is refused, not interleaved with this one's compaction."""
         try:
             torn = _ends_mid_line(self.path)
             self._fh = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 (closed in close)
-            if torn:  # a line cut by a kill: the next record starts a line of its own
-                self._fh.write("\n")
         except OSError as exc:
             raise ConfigError(self.path, "--out", f"cannot write the journal: {exc}") from None
+        try:
+            fcntl.flock(self._fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self.close()
+            raise ConfigError(
+                self.path, "--out", "another `fleetcal run` is writing this folder's journal; "
+                "wait for it to end, or give another --out",
+            ) from None  # fmt: skip
+        if torn:  # a line cut by a kill: the next record starts a line of its own
+            self._fh.write("\n")
 
     def add(self, record: dict[str, Any]) -> None:
         if self._fh is None:
@@ -195,36 +210,41 @@ class RunJournal:
             self._fh = None
 
     def compact(self) -> int:
-        """The run is written whole (results.json): keep one line per record (the last one of
-        each world, row and episode) and drop lines torn by a kill; return the lines kept. A
-        line this code cannot use (another schema, a failed checksum) stays as it was, for
-        --resume to name. Written beside and renamed over: a kill leaves one file or the other."""
-        self.close()
+        """The run is written whole (results.json): keep one line per usable record (the
+        last one of each world, row and episode); drop lines torn by a kill and lines no
+        run of this code can use (another schema, a failed checksum, undecodable bytes), as
+        the whole file went before the journal was kept. Returns the lines kept. Written
+        beside and renamed over, under the run's lock: a kill leaves one file or the other,
+        and a failure to write leaves the journal as it was (compact_error says why: a
+        warning, not an error, since the results are written)."""
         try:
-            text = self.path.read_text(encoding="utf-8")
-        except FileNotFoundError:
+            raw = self.path.read_bytes()
+        except OSError:
+            self.close()
             return 0
-        except (OSError, UnicodeDecodeError):
-            return 0  # unreadable: left as it is
-        lines: dict[Any, str] = {}
-        for number, line in enumerate(text.splitlines()):
+        lines: dict[tuple, str] = {}
+        for chunk in raw.splitlines():
             try:
+                line = chunk.decode("utf-8")
                 doc = json.loads(line)
-            except json.JSONDecodeError:
-                continue  # torn, or blank
-            try:
                 rec = doc["record"]
-                key: Any = (doc["world"], doc["row"], rec["calibrator"], rec["episode"])
-                if doc["schema"] != JOURNAL_SCHEMA or doc["sha256"] != _record_sha(rec):
-                    key = number
+                key = (doc["world"], doc["row"], rec["calibrator"], rec["episode"])
                 hash(key)
-            except (TypeError, KeyError):
-                key = number
-            lines.pop(key, None)
-            lines[key] = line
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        tmp.write_text("".join(v + "\n" for v in lines.values()), encoding="utf-8")
-        tmp.replace(self.path)
+                usable = doc["schema"] == JOURNAL_SCHEMA and doc["sha256"] == _record_sha(rec)
+            except (ValueError, TypeError, KeyError):  # torn, blank, or not a record
+                continue
+            if usable:
+                lines.pop(key, None)
+                lines[key] = line
+        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        try:
+            tmp.write_text("".join(v + "\n" for v in lines.values()), encoding="utf-8")
+            tmp.replace(self.path)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            self.compact_error = f"{self.path}: not compacted ({exc}); it stays as it was"
+        finally:
+            self.close()
         return len(lines)
 
 

@@ -52,7 +52,7 @@ from fleetcal.policies.tuning_grid import DEFAULT_CLASSICS, oracle_grid
 SUITE_EPISODE_OFFSET = 900_000
 MAX_SEEDS = 100_000  # keeps the suite below the training offset
 EPISODES_FILE = "episodes.jsonl"
-EARLIER_EPISODES_FILE = "episodes.earlier.jsonl"  # the run a start without --resume set aside
+EARLIER_EPISODES_FILE = "episodes.earlier.jsonl"  # set aside by a start without --resume
 RECORD_SCHEMA = "fleetcal.suite-episode/1"
 RECORD_KEYS = frozenset({"file", "seed_index", "file_sha256", "skipped", "rows"})
 TRACE_DECIMALS = 5  # 0.01 um: far below any difference the table shows
@@ -88,6 +88,9 @@ def suite_files(suite_dir: Path, names: list[str] | None = None) -> list[Path]:
             Path(suite_dir), "--suite", "expected a folder holding scenario *.yaml files"
         )
     if names:
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:  # a scenario twice would pool its seeds twice (and tune's grid never ends)
+            raise ConfigError(Path(suite_dir), "--scenarios", f"names {twice} more than once")
         stems = {p.stem: p for p in files}
         unknown = [n for n in names if n not in stems]
         if unknown:
@@ -252,6 +255,15 @@ def _missing(
     ]
 
 
+def _free_name(path: Path) -> Path:
+    """path, or path with .2, .3, ... before its suffix: never over an earlier set-aside."""
+    n, free = 1, path
+    while free.exists():
+        n += 1
+        free = path.with_name(f"{path.stem}.{n}{path.suffix}")
+    return free
+
+
 def run_suite(req: SuiteRequest, log: Log = print) -> Path:
     """Run what is missing; returns the episodes file."""
     commit = git_commit()  # the code this run imports, before anything can change the tree
@@ -265,12 +277,16 @@ def run_suite(req: SuiteRequest, log: Log = print) -> Path:
     out = req.out_dir / EPISODES_FILE
     if not req.resume and out.exists():  # set aside, not deleted: a suite run can take hours
         held = sum(1 for line in out.read_text().splitlines() if line.strip())
-        earlier = out.with_name(EARLIER_EPISODES_FILE)
-        out.replace(earlier)
-        log(
-            f"suite: {out} held {held} records of an earlier run: starting over; they are "
-            f"kept in {earlier} until the next such start (--resume would have used them)"
-        )
+        if held == 0:
+            out.unlink()
+        else:
+            earlier = _free_name(out.with_name(EARLIER_EPISODES_FILE))
+            out.replace(earlier)
+            log(
+                f"suite: {out} held {held} records of an earlier run: starting over; they are "
+                f"kept in {earlier} (move it back to {EPISODES_FILE} and run with --resume to "
+                "use them)"
+            )
     have = read_records(out)
     jobs = []
     for i in range(req.seeds):

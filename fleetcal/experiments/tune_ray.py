@@ -13,7 +13,6 @@ from typing import Any
 
 from ray import tune
 
-from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.provenance import git_commit
 from fleetcal.experiments.ray_engine import RayEngine
@@ -30,10 +29,11 @@ def _trainable(config: dict[str, Any]) -> None:
 
 def search(
     req: TuneRequest, rows: list[CalibratorEntry], jobs: list[dict[str, Any]]
-) -> list[dict[str, Any]]:
-    """Every finished trial of jobs ({scenario file, row}): its config (scenario, grid point
-    and its index) and its score. A Ctrl-C stops Tune, which then returns the trials that
-    finished: fewer than the jobs."""
+) -> tuple[list[dict[str, Any]], str | None]:
+    """Every finished trial of jobs ({scenario file, row, digests}): its config (scenario,
+    grid point and its index) and its score; and the first failed trial's error (None: none
+    failed). A Ctrl-C stops Tune, which then returns the trials that finished: fewer than
+    the jobs."""
     engine = RayEngine.connect(req.address, req.workers)
     try:
         tuner = tune.Tuner(
@@ -55,12 +55,13 @@ def search(
             ),
         )
         results = tuner.fit()
-        trials = []
+        trials, failed = [], None
         names = [r.name for r in rows]
         for result in results:
-            if result.error is not None:
+            if result.error is not None:  # kept for the caller to write the others first
                 first = (str(result.error).strip().splitlines() or ["trial failed"])[-1][:200]
-                raise ConfigError(None, "tune", f"a trial failed: {first}")
+                failed = failed or f"a trial failed: {first}"
+                continue
             cfg, metrics = result.config, result.metrics or {}
             if cfg is None or "detail" not in metrics:  # stopped before it reported
                 continue
@@ -73,6 +74,6 @@ def search(
                     **metrics["detail"],
                 }
             )
-        return trials
+        return trials, failed
     finally:
         engine.close()

@@ -137,8 +137,9 @@ JOB_KEYS = ("scenario", "row", "file_sha256", "code")
 
 def kept_trials(
     req: TuneRequest, jobs: list[dict[str, Any]]
-) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    """(trials of out_dir/trials.jsonl this search can keep, jobs still to run): a trial is
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]], int]:
+    """(trials of out_dir/trials.jsonl this search can keep, jobs still to run, how many
+    trials there are of another search: another grid, seed count, file or code): a trial is
     kept for the same scenario file (path and bytes), grid point, seed count and code. A
     trial is a pure function of those: `--resume` after Ctrl-C runs only the rest."""
     path = req.out_dir / TRIALS_FILE
@@ -150,6 +151,7 @@ def kept_trials(
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(path, "--resume", f"cannot read the trials: {exc}") from None
     wanted = {json.dumps(j, sort_keys=True): j for j in jobs}
+    other = 0
     for number, line in enumerate(lines, 1):
         try:
             t = json.loads(line)
@@ -161,7 +163,9 @@ def kept_trials(
             ) from None
         if key in wanted and seeds == req.seeds:
             kept[key] = t
-    return list(kept.values()), [j for k, j in wanted.items() if k not in kept]
+        else:
+            other += 1
+    return list(kept.values()), [j for k, j in wanted.items() if k not in kept], other
 
 
 def write_trials(req: TuneRequest, trials: list[dict[str, Any]]) -> None:

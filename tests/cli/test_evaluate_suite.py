@@ -109,3 +109,10 @@ def test_a_start_without_resume_sets_the_earlier_records_aside(tmp_path, capsys)
     said = " ".join(capsys.readouterr().out.split())
     assert "held 1 records of an earlier run: starting over; they are kept in" in said
     assert (out / "episodes.earlier.jsonl").read_text() == first
+    (out / "episodes.jsonl").write_text("")  # a start stopped before its first record
+    assert main([*base, "--scenarios", "c", "--out", str(out)]) == 0
+    assert (out / "episodes.earlier.jsonl").read_text() == first  # not replaced by nothing
+    assert main([*base, "--scenarios", "c", "--out", str(out)]) == 0
+    assert (out / "episodes.earlier.jsonl").read_text() == first  # nor by the next one
+    assert len((out / "episodes.earlier.2.jsonl").read_text().splitlines()) == 1
+    assert main([*base, "--scenarios", "c,c", "--out", str(out)]) == 2

@@ -262,14 +262,61 @@ def test_an_append_after_a_torn_line_starts_a_line_and_compaction_drops_the_tear
     assert sorted(_journal(tmp_path).kept) == [("lm", 0), ("lm", 1), ("lm", 2)]
 
 
-def test_compaction_keeps_a_line_it_cannot_use_for_resume_to_name(tmp_path):
+def test_compaction_drops_lines_no_run_can_use_and_keeps_the_rest(tmp_path):
+    """As the whole file went before the journal was kept: a damaged, foreign or undecodable
+    line would otherwise make every later --resume refuse the file."""
     j = _journal(tmp_path)
     j.open()
     j.add({"calibrator": "lm", "episode": 0, "robots": [{"trace_mm": [1.0, 0.4]}]})
+    j.add({"calibrator": "lm", "episode": 1, "robots": [{"trace_mm": [1.0, 0.5]}]})
     j.close()
     path = tmp_path / JOURNAL_FILE
-    path.write_text(path.read_text().replace("0.4", "0.04"))  # edited: its checksum fails
-    RunJournal(tmp_path, "w", {"lm": "row-lm"}, resume=False, episodes=3).compact()
+    text = path.read_text().replace("0.4", "0.04")  # edited: its checksum fails
+    old_schema = text.splitlines()[1].replace("run-episode/2", "run-episode/1")
+    path.write_bytes((text + old_schema + "\n").encode() + b"\xff\xfe binary\n")
+    with pytest.raises(ConfigError):
+        _journal(tmp_path)  # refused as it stands
+    assert RunJournal(tmp_path, "w", {"lm": "row-lm"}, resume=False, episodes=3).compact() == 1
+    assert sorted(_journal(tmp_path).kept) == [("lm", 1)]
+
+
+def test_a_second_run_into_a_folder_being_written_is_refused(tmp_path):
+    first = _journal(tmp_path)
+    first.open()
     with pytest.raises(ConfigError) as exc:
-        _journal(tmp_path)
-    assert "checksum" in exc.value.describe()
+        _journal(tmp_path).open()
+    assert "another `fleetcal run` is writing this folder's journal" in exc.value.describe()
+    first.close()
+    second = _journal(tmp_path)
+    second.open()  # free again
+    second.close()
+
+
+def test_a_compaction_that_cannot_write_leaves_the_journal_and_says_why(tmp_path, monkeypatch):
+    j = _journal(tmp_path)
+    j.open()
+    j.add({"calibrator": "lm", "episode": 0, "robots": []})
+    before = (tmp_path / JOURNAL_FILE).read_text()
+
+    def full(*_a, **_k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Path, "write_text", full)
+    j.compact()
+    monkeypatch.undo()
+    assert "not compacted" in j.compact_error and "No space left" in j.compact_error
+    assert (tmp_path / JOURNAL_FILE).read_text() == before
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_resume_over_a_finished_run_of_another_world_runs_it_again(tmp_path):
+    """results.json matches the request, but its records are of another world (code, robot
+    files or settings changed since): --resume must run, not call the stale results done."""
+    small = ("run", "quickstart", "--episodes", "1", "--calibrators", "lm", "--no-plots")
+    assert _run(*small, "--out", "o", cwd=tmp_path).returncode == 0
+    path = tmp_path / "o" / JOURNAL_FILE
+    lines = [json.loads(x) for x in path.read_text().splitlines()]
+    path.write_text("".join(json.dumps({**d, "world": "before-an-edit"}) + "\n" for d in lines))
+    again = _run(*small, "--out", "o", "--resume", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert "nothing to resume" not in again.stderr and "1 episode run in" in again.stdout

@@ -27,18 +27,19 @@ def test_kept_trials_are_those_of_this_grid_and_seed_count(tmp_path):
     req = _req(tmp_path)
     jobs = all_jobs(req, rows)
     assert len(jobs) == 2 * len(rows)
-    assert kept_trials(req, jobs) == ([], jobs)  # nothing there yet
+    assert kept_trials(req, jobs) == ([], jobs, 0)  # nothing there yet
     done = [_trial(j, 2, i) for i, j in enumerate(jobs[:3])]
     stale = _trial(jobs[3], 3, 3)  # another seed count: run again
     write_trials(req, [*done, stale])
-    kept, todo = kept_trials(req, jobs)
+    kept, todo, other = kept_trials(req, jobs)
+    assert other == 1  # the other seed count's
     assert sorted(json.dumps(t, sort_keys=True) for t in kept) == sorted(
         json.dumps(t, sort_keys=True) for t in done
     )
     assert todo == jobs[3:]
     (tmp_path / "a.yaml").write_text("name: a\nseed: 3\n")  # an edited file: its trials rerun
     jobs = all_jobs(req, rows)
-    assert kept_trials(req, jobs) == ([], jobs)  # the three kept ones were all of a.yaml
+    assert kept_trials(req, jobs) == ([], jobs, 4)  # the three kept ones were all of a.yaml
 
 
 def test_a_file_that_is_not_trials_is_named(tmp_path):
