@@ -121,10 +121,11 @@ def _finished_here(out: Path, prep: PreparedRun) -> bool:
     return doc.get("scenario") == scenario and doc.get("calibrators") == rows
 
 
-def _journal_notes(journal: RunJournal, resume: bool) -> list[str]:
-    """What the journal in --out holds, said before the run starts."""
+def _journal_notes(journal: RunJournal, resume: bool, finished: bool = False) -> list[str]:
+    """What the journal in --out holds, said before the run starts (finished: a results.json
+    is there, whose own warning tells of the journal)."""
     notes = []
-    if not resume and journal.held:
+    if not resume and journal.held and not finished:
         notes.append(
             f"{journal.path} holds {journal.held} episode runs of earlier runs: this run "
             "does not use them (--resume would use those of this same world); they stay in it"
@@ -215,9 +216,10 @@ def run_command(args: argparse.Namespace) -> int:
             soft_wrap=True,
         )
         return 0
-    for line in _journal_notes(journal, args.resume):
-        _warn(errors, line)
     earlier = _earlier_run(out, journal.path.is_file())
+    # a finished run's kept journal is said once, in the line on the results it replaces
+    for line in _journal_notes(journal, args.resume, finished=earlier is not None):
+        _warn(errors, line)
     if earlier:
         _warn(errors, earlier)
     journal.open()
