@@ -112,7 +112,8 @@ def suite_rows(include_rl: bool = True, checkpoint: Path | None = None) -> list[
     return rows
 
 
-def _digest(path: Path) -> str:
+def file_digest(path: Path) -> str:
+    """The first 16 hex digits of the file's sha256: what a kept record's file is checked by."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
@@ -133,7 +134,7 @@ def row_identity(entry: CalibratorEntry) -> str:
         shipped = shipped_checkpoint() if entry.kind == "rl" else shipped_selector()
         options = dict(entry.options)
         ckpt = Path(options.pop("checkpoint", None) or shipped)
-        ident = {"kind": entry.kind, "checkpoint_sha256": _digest(ckpt)}
+        ident = {"kind": entry.kind, "checkpoint_sha256": file_digest(ckpt)}
         if entry.kind == "rl_bank":  # the report's defaults, which a release may move
             ident["defaults"] = {
                 "mixture": DEFAULT_MIXTURE,
@@ -168,13 +169,13 @@ def run_seed(
     episode = seed_index if validation else suite_episode(seed_index)
     world: RecordedWorld | str | None = None
     if worlds is not None and Path(path).is_file():
-        digest = _digest(path)
+        digest = file_digest(path)
         t0 = time.perf_counter()
         loaded, world = worlds.get(path, digest, episode)
         world_s = time.perf_counter() - t0
     else:
         loaded = load_scenario(path)  # a missing or bad file: its one-line ConfigError
-        digest = _digest(path)
+        digest = file_digest(path)
     rec: dict[str, Any] = {
         "schema": RECORD_SCHEMA,
         "file": path.stem,
@@ -243,7 +244,7 @@ def _missing(
     old: dict[str, Any] | None, path: Path, entries: list[CalibratorEntry], idents: list[str]
 ) -> list[int]:
     """Indices of the rows still to run for one scenario and seed."""
-    if old is None or old["file_sha256"] != _digest(path):
+    if old is None or old["file_sha256"] != file_digest(path):
         return list(range(len(entries)))
     if old["skipped"]:
         return []

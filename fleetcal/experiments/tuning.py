@@ -21,7 +21,7 @@ import numpy as np
 
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.scenario_schema import CalibratorEntry
-from fleetcal.experiments.suite import SUITE_EPISODE_OFFSET, row_identity, run_seed
+from fleetcal.experiments.suite import SUITE_EPISODE_OFFSET, file_digest, row_identity, run_seed
 from fleetcal.experiments.suite_metrics import pick_oracle
 from fleetcal.experiments.suite_report import score_row
 from fleetcal.experiments.world_cache import WorldCache
@@ -116,14 +116,12 @@ def all_jobs(req: TuneRequest, rows: list[CalibratorEntry]) -> list[dict[str, An
     """One job per (scenario file, grid point), in the search's order, with what else its
     score depends on: the file's bytes and the code's sources (a --resume keeps a trial
     only while both are the same)."""
-    import hashlib
-
     from fleetcal.experiments.run_journal import code_digest
 
     code = code_digest()
     out = []
     for p in req.scenarios:
-        digest = hashlib.sha256(Path(p).read_bytes()).hexdigest()[:16]
+        digest = file_digest(Path(p))
         for r in rows:
             row = r.model_dump(mode="json")
             out.append(
