@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -15,9 +16,35 @@ from pathlib import Path
 
 import yaml
 
+_handed_out: set[int] = set()
+
+
+def _ephemeral_low() -> int:
+    try:
+        return int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 32768
+
 
 def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+    """A free TCP port on 127.0.0.1 below the kernel's ephemeral range. A port the kernel
+    hands out (bind to 0) is free when probed, but the same range serves outgoing
+    connections: a router dialling another could take it before the process under test
+    binds it ("Address already in use"). Never the same port twice in one test process."""
+    low = _ephemeral_low()
+    rng = random.Random()
+    for _ in range(500) if low > 12000 else ():
+        port = rng.randrange(10000, low)
+        if port in _handed_out:
+            continue
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        _handed_out.add(port)
+        return port
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:  # a narrow range: the kernel's
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
