@@ -64,8 +64,11 @@ def resolve(arg: str | Path, field: str = "scenario") -> Path:
     found = scenarios_dir() / f"{arg}.yaml"
     if found.is_file():
         return found
+    in_suite = scenarios_dir() / "suite" / f"{arg}.yaml"
     close = difflib.get_close_matches(str(arg), [s.name for s in shipped()], n=3, cutoff=0.6)
     hint = f"did you mean {' or '.join(repr(c) for c in close)}? " if close else ""
+    if in_suite.is_file():  # the suite's stems are names to --scenarios, not here
+        hint = f"the shipped suite has it as {in_suite} (a folder's --scenarios takes its stem); "
     raise ConfigError(
         None,
         field,

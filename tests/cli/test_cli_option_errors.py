@@ -181,6 +181,11 @@ def test_unknown_scenario_name_suggests_the_closest(tmp_path):
     assert "did you mean 'quickstart'" in err
 
 
+def test_a_suite_stem_as_a_name_says_where_the_suite_has_it(tmp_path):
+    err = _fail("run", "sparse_irb120", cwd=tmp_path)
+    assert "the shipped suite has it as " in err and "suite/sparse_irb120.yaml" in err
+
+
 def test_report_of_a_damaged_results_file(tmp_path):
     (tmp_path / "results.json").write_text('{"schema": "fleetcal.results/1", "episodes": []}')
     err = _fail("report", str(tmp_path), "--no-plots")
@@ -223,7 +228,7 @@ def test_bench_fleet_refuses_numbers_it_cannot_run(argv, expected):
 
 def test_bench_policy_missing_checkpoint():
     err = _fail("bench", "policy", "--checkpoint", "/nope.pt")
-    assert "/nope.pt: field '--checkpoint' file not found" in err
+    assert "--checkpoint /nope.pt: file not found" in err
 
 
 @pytest.mark.parametrize(
