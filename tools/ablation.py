@@ -12,21 +12,22 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
+from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.metrics import bootstrap_ci
+from fleetcal.cells.option_values import at_least, output_dir
+from fleetcal.cells.scenario_catalog import resolve
 from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario, with_overrides
 from fleetcal.cells.scenario_schema import UNMODELLED, CalibratorEntry
 from fleetcal.experiments.episode import run_episode
 
-SCENARIOS = {
-    "ur5": "scenarios/workspace_grid_ur5.yaml",
-    "irb120": "scenarios/workspace_grid_irb120.yaml",
-}
+SCENARIOS = {"ur5": "workspace_grid_ur5", "irb120": "workspace_grid_irb120"}  # shipped names
 CALIBRATORS = ("lm", "lm_elastic")
 VARIANTS = ("classic only", *(f"+ {n}" for n in UNMODELLED), "all effects")
 
@@ -42,7 +43,7 @@ def variant(loaded: LoadedScenario, name: str) -> LoadedScenario:
 
 
 def _job(robot: str, var: str, cal: str, seed: int) -> tuple[str, str, str, int, float]:
-    loaded = variant(load_scenario(SCENARIOS[robot]), var)
+    loaded = variant(load_scenario(resolve(SCENARIOS[robot])), var)
     r = run_episode(loaded, CalibratorEntry(name=cal, kind=cal), seed)
     return robot, var, cal, seed, float(r.trace_mm[0, -1])
 
@@ -81,17 +82,33 @@ def table(finals: dict) -> str:
     return "\n".join(lines)
 
 
-def main() -> None:
+def _saved_finals(path: Path) -> dict:
+    """The finals of an ablation.json this tool wrote."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))["final_mm"]
+    except OSError as exc:
+        raise ConfigError(path, "--table-from", f"cannot read: {exc.strerror or exc}") from None
+    except (ValueError, KeyError, TypeError):
+        raise ConfigError(path, "--table-from", "not an ablation.json of this tool") from None
+
+
+def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=50)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", type=Path, default=Path("runs/ablation"))
     ap.add_argument("--table-from", type=Path, help="print the table of a saved ablation.json")
     args = ap.parse_args()
-    if args.table_from is not None:
-        print(table(json.loads(args.table_from.read_text(encoding="utf-8"))["final_mm"]))
-        return
-    args.out.mkdir(parents=True, exist_ok=True)
+    try:  # bad input is one line, before the first episode
+        if args.table_from is not None:
+            print(table(_saved_finals(args.table_from)))
+            return 0
+        at_least(args.seeds, "--seeds")
+        at_least(args.workers, "--workers")
+        output_dir(args.out, "--out")
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     finals: dict[str, list[float]] = {}
     t0 = time.perf_counter()
     jobs = [(r, v, c) for r in SCENARIOS for v in VARIANTS for c in CALIBRATORS]
@@ -110,7 +127,8 @@ def main() -> None:
     if pool is not None:
         pool.shutdown()
     print(table(finals))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

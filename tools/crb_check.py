@@ -7,9 +7,13 @@ effect off, no outliers): tracker-weighted LM vs isotropic LM, paired seeds.
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
 
+from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.option_values import at_least
+from fleetcal.cells.robot import BUILTIN_ROBOTS
 from fleetcal.cells.scenario_loader import scenario_from_text
 from fleetcal.cells.scenario_schema import UNMODELLED, CalibratorEntry
 from fleetcal.experiments.episode import run_episode
@@ -26,12 +30,21 @@ def geometry_only(robot: str) -> str:
     )
 
 
-def main() -> None:
+def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--robot", default="ur5")
+    ap.add_argument("--robot", default="ur5", help=f"a built-in model: {', '.join(BUILTIN_ROBOTS)}")
     args = ap.parse_args()
-    loaded = scenario_from_text(geometry_only(args.robot))
+    try:  # bad input is one line, before the first episode
+        at_least(args.seeds, "--seeds")
+        if args.robot not in BUILTIN_ROBOTS:
+            raise ConfigError(
+                None, "--robot", f"expected one of {list(BUILTIN_ROBOTS)}, got {args.robot!r}"
+            )
+        loaded = scenario_from_text(geometry_only(args.robot))
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     variants = {"tracker-weighted": {"scatter_um": 0.0}, "isotropic": {"weighting": "isotropic"}}
     for label, opts in variants.items():
         finals, bounds = [], []
@@ -41,7 +54,8 @@ def main() -> None:
             bounds.append(r.crb_mm[0])
         f, b = np.sqrt(np.mean(np.square(finals))), np.sqrt(np.mean(np.square(bounds)))
         print(f"{args.robot} {label} LM: E_rms {f:.5f} mm, CRB {b:.5f} mm, ratio {f / b:.3f}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
