@@ -39,7 +39,9 @@ test: $(STAMP) ## lint, format check and the whole test suite (layering included
 	@# a loaded 2-core machine that happens about once in a few runs (Ray's own "Tried to
 	@# complete task that was not pending" check, twice in a row once), so they get two reruns;
 	@# a real failure fails all three times.
-	$(BIN)/python -m pytest -m "not ray"
+	@# The rest runs on one pytest-xdist worker per core (at most 4): about 12 minutes on 2
+	@# cores, against 18 in one process. Fleet tests take ports of their worker's own residue.
+	$(BIN)/python -m pytest -m "not ray" -n auto --maxprocesses 4
 	$(BIN)/python -m pytest -m ray || { echo "the Ray tests' process failed; running them once more"; $(BIN)/python -m pytest -m ray; } || { echo "failed again; a last time"; $(BIN)/python -m pytest -m ray; }
 
 fuzz: $(STAMP) ## 100k fuzz examples per parser (codec, scenario and robot files)

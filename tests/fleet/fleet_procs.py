@@ -26,16 +26,29 @@ def _ephemeral_low() -> int:
         return 32768
 
 
+def _worker_slot() -> tuple[int, int]:
+    """This pytest-xdist worker's index and the worker count ((0, 1) outside xdist)."""
+    name, count = (
+        os.environ.get("PYTEST_XDIST_WORKER", ""),
+        os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"),
+    )
+    index = int(name[2:]) if name.startswith("gw") and name[2:].isdigit() else 0
+    return index, max(1, int(count)) if count.isdigit() else 1
+
+
 def free_port() -> int:
     """A free TCP port on 127.0.0.1 below the kernel's ephemeral range. A port the kernel
     hands out (bind to 0) is free when probed, but the same range serves outgoing
     connections: a router dialling another could take it before the process under test
-    binds it ("Address already in use"). Never the same port twice in one test process."""
+    binds it ("Address already in use"). Never the same port twice in one test process,
+    and never one another test worker may hand out (each takes its own residue)."""
     low = _ephemeral_low()
+    index, count = _worker_slot()
     rng = random.Random()
     for _ in range(500) if low > 12000 else ():
         port = rng.randrange(10000, low)
-        if port in _handed_out:
+        port -= (port - index) % count
+        if port in _handed_out or port < 10000:
             continue
         with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
             try:

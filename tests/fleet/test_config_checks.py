@@ -16,6 +16,7 @@ import yaml
 from fleet_procs import free_port
 from pydantic import ValidationError
 
+from fleetcal.cells.errors import echo
 from fleetcal.fleet.agent import agent_config
 from fleetcal.fleet.config import ConfigShapeError, CoordinatorConfig, FileValueError
 
@@ -194,7 +195,9 @@ def test_an_exclusion_of_robots_outside_the_declared_fleet_is_refused(tmp_path):
 def test_credential_files_are_checked_in_the_config(tmp_path):
     missing = tmp_path / "nope.txt"
     line = _coordinator_fails(tmp_path, f"auth: {{dictionary_file: {missing}}}\n")
-    want = f"error: c.yaml:1: field 'auth.dictionary_file' file not found (got '{missing}')"
+    want = (
+        f"error: c.yaml:1: field 'auth.dictionary_file' file not found (got {echo(str(missing))})"
+    )
     assert line == want
     line = _coordinator_fails(tmp_path, f"auth: {{dictionary_file: {tmp_path}}}\n")
     assert "field 'auth.dictionary_file' is a directory, not a file" in line
