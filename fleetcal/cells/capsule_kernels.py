@@ -19,6 +19,9 @@ import numpy as np
 JIT = {"cache": True, "nogil": True, "fastmath": False}
 NL = 6
 EPS = 1e-18  # squared segment length below which a segment is a point
+#: How far a link pair's lower bound must exceed the best distance to be skipped: far above
+#: the rounding of either (ulps of a metre), far below any clearance that matters.
+PRUNE_MARGIN_M = 1e-6
 
 
 @nb.njit(**{**JIT, "inline": "always"})
@@ -71,13 +74,53 @@ def _arm_pair(p0, p1, radius, a, b, n) -> float:
 
 
 @nb.njit(**{**JIT, "inline": "always"})
-def _box_gap(lo_a, hi_a, lo_b, hi_b) -> float:
-    """Euclidean gap between two axis-aligned boxes (0 if they touch)."""
+def _arm_pair_pruned(p0, p1, seg_lo, seg_hi, radius, a, b, n, gap2) -> float:
+    """_arm_pair's answer, bitwise, from fewer exact distances. A link pair's segment-box gap
+    minus the radii is a lower bound of its distance: the pair of least gap goes first, then
+    every pair whose bound could still beat the best (PRUNE_MARGIN_M keeps rounding out of
+    it; gaps compared squared, no root). Ties keep the lower pair index, as _arm_pair's
+    first-minimum scan does; a NaN distance never becomes the best, so it prunes nothing
+    either. gap2: scratch (NL * NL)."""
+    first = 0
+    for i in range(NL):
+        for j in range(NL):
+            k = i * NL + j
+            g = _box_gap2(seg_lo[a, n, i], seg_hi[a, n, i], seg_lo[b, n, j], seg_hi[b, n, j])
+            gap2[k] = g
+            if g < gap2[first]:
+                first = k
+    best, best_k = np.inf, NL * NL
+    for step in range(NL * NL + 1):
+        k = first if step == 0 else step - 1
+        i, j = k // NL, k % NL
+        if step > 0:
+            if k == first:
+                continue
+            # the bound beats the best by the margin: a gap above t, or t below zero
+            t = best + radius[a, i] + radius[b, j] + PRUNE_MARGIN_M  # best is never NaN
+            if t < 0.0 or gap2[k] > t * t:
+                continue
+        d = segment_distance(p0[a, n, i], p1[a, n, i], p0[b, n, j], p1[b, n, j])
+        d -= radius[a, i] + radius[b, j]
+        if d < best or (d == best and k < best_k):
+            best, best_k = d, k
+    return best
+
+
+@nb.njit(**{**JIT, "inline": "always"})
+def _box_gap2(lo_a, hi_a, lo_b, hi_b) -> float:
+    """Squared Euclidean gap between two axis-aligned boxes (0 if they touch)."""
     s = 0.0
     for k in range(3):
         e = max(lo_b[k] - hi_a[k], lo_a[k] - hi_b[k], 0.0)
         s += e * e
-    return np.sqrt(s)
+    return s
+
+
+@nb.njit(**{**JIT, "inline": "always"})
+def _box_gap(lo_a, hi_a, lo_b, hi_b) -> float:
+    """Euclidean gap between two axis-aligned boxes (0 if they touch)."""
+    return np.sqrt(_box_gap2(lo_a, hi_a, lo_b, hi_b))
 
 
 @nb.njit(**{**JIT, "inline": "always"})
@@ -111,6 +154,8 @@ def check_arms(origins, sphere, radius, tool, tracker, beam_radius, cap, obs_lo,
     A, N = origins.shape[0], origins.shape[1]
     p0 = np.empty((A, N, NL, 3))
     p1 = np.empty((A, N, NL, 3))
+    seg_lo = np.empty((A, N, NL, 3))  # each link's segment box, radius not included
+    seg_hi = np.empty((A, N, NL, 3))
     lo = np.empty((A, N, 3))
     hi = np.empty((A, N, 3))
     for a in range(A):
@@ -126,6 +171,7 @@ def check_arms(origins, sphere, radius, tool, tracker, beam_radius, cap, obs_lo,
                     if sphere[a, j]:
                         u = v = 0.5 * (u + v)
                     p0[a, n, j, k], p1[a, n, j, k] = u, v
+                    seg_lo[a, n, j, k], seg_hi[a, n, j, k] = min(u, v), max(u, v)
     clear = np.full((A, N), cap)
     occluded = np.zeros((A, N), dtype=np.bool_)
     obs_gap = np.full((A, N), np.inf)
@@ -133,6 +179,7 @@ def check_arms(origins, sphere, radius, tool, tracker, beam_radius, cap, obs_lo,
     known = np.empty((A, A))
     gap = np.empty(A)
     beam_lo, beam_hi = np.empty(3), np.empty(3)
+    bound = np.empty(NL * NL)
     pairs = beams = 0
     for n in range(N):
         known[:] = np.nan
@@ -148,7 +195,9 @@ def check_arms(origins, sphere, radius, tool, tracker, beam_radius, cap, obs_lo,
                     break
                 gap[b] = np.inf
                 if np.isnan(known[a, b]):
-                    d = max(_arm_pair(p0, p1, radius, min(a, b), max(a, b), n), 0.0)
+                    lo_ab, hi_ab = min(a, b), max(a, b)
+                    d = _arm_pair_pruned(p0, p1, seg_lo, seg_hi, radius, lo_ab, hi_ab, n, bound)
+                    d = max(d, 0.0)
                     known[a, b] = d
                     known[b, a] = d
                     pairs += 1
@@ -166,7 +215,7 @@ def check_arms(origins, sphere, radius, tool, tracker, beam_radius, cap, obs_lo,
             for b in range(A):
                 if b == a or occluded[a, n]:
                     continue
-                if _box_gap(beam_lo, beam_hi, lo[b, n], hi[b, n]) > 0.0:
+                if _box_gap2(beam_lo, beam_hi, lo[b, n], hi[b, n]) > 0.0:  # as the root is
                     continue
                 if not _segment_meets_box(tracker, tool[a, n], lo[b, n], hi[b, n], beam_radius):
                     continue

@@ -44,3 +44,26 @@ def test_pruned_check_is_bitwise_the_all_pairs_answer() -> None:
         assert clearance.tobytes() == want_clear.tobytes()
         assert np.array_equal(occluded, want_occ)
     assert occluded.any() and (clearance < world.cap).all()
+
+
+def test_link_pair_pruning_is_bitwise_every_pair_distance() -> None:
+    """Arms from overlapping to far apart, sphere links included: the pruned pair distance is
+    the all-link-pairs one, bit for bit, for every pair and slot."""
+    rng = np.random.default_rng(11)
+    loaded = grid_cell(6, spacing_m=0.5, iterations=2)
+    world = workspace_for(loaded)
+    q = rng.uniform(-np.pi, np.pi, (6, 40, 6))
+    f = world.stack.frames(np.zeros((6, 39)), q)
+    p0, p1 = f.origins[:, :, :6].copy(), f.origins[:, :, 1:].copy()
+    p1[:, :, 5] = p0[:, :, 5]  # a point link: a zero-length segment
+    seg_lo, seg_hi = np.minimum(p0, p1), np.maximum(p0, p1)
+    scratch = np.empty(36)
+    signs = set()
+    for n in range(q.shape[1]):
+        for a in range(6):
+            for b in range(a + 1, 6):
+                want = ck._arm_pair(p0, p1, world.radii, a, b, n)
+                got = ck._arm_pair_pruned(p0, p1, seg_lo, seg_hi, world.radii, a, b, n, scratch)
+                assert np.float64(got).tobytes() == np.float64(want).tobytes(), (a, b, n)
+                signs.add(bool(want < 0.0))
+    assert signs == {True, False}  # overlaps and gaps both met
