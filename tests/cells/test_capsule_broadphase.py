@@ -4,6 +4,7 @@ beam); what it returns must be bitwise the all-pairs answer of the same distance
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from fleetcal.cells import capsule_kernels as ck
 from fleetcal.cells.cell_layouts import grid_cell
@@ -34,11 +35,12 @@ def _all_pairs(world, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return clear, occluded
 
 
-def test_pruned_check_is_bitwise_the_all_pairs_answer() -> None:
+@pytest.mark.parametrize("arms", [9, 30])
+def test_pruned_check_is_bitwise_the_all_pairs_answer(arms: int) -> None:
     for spacing in (0.7, 1.3):
-        loaded = grid_cell(9, spacing_m=spacing, iterations=2, tracker_m=(1.3, 1.3, 1.0))
+        loaded = grid_cell(arms, spacing_m=spacing, iterations=2, tracker_m=(1.3, 1.3, 1.0))
         world = workspace_for(loaded)
-        q = np.random.default_rng(3).uniform(-np.pi, np.pi, (9, 6, 6))
+        q = np.random.default_rng(3).uniform(-np.pi, np.pi, (arms, 6, 6))
         _, clearance, occluded = world.check(q)
         want_clear, want_occ = _all_pairs(world, q)
         assert clearance.tobytes() == want_clear.tobytes()
