@@ -140,15 +140,27 @@ def _train(args: argparse.Namespace) -> int:
     except (KeyboardInterrupt, SystemError) as exc:
         if not interrupted(exc):
             raise
-        print(f"interrupted: {_where_to_resume(log_dir)}", file=sys.stderr)
+        print(f"interrupted: {_where_to_resume(log_dir, _settings_flags(args))}", file=sys.stderr)
         return 130
     print(f"trained in {res.wall_s:.0f} s; {_final_return(res.final_reward)}")
     print(f"checkpoint: {res.checkpoint}")
     return 0
 
 
-def _where_to_resume(log_dir: Path) -> str:
-    """What an interrupted training left, and the command that continues it."""
+def _settings_flags(args: argparse.Namespace) -> str:
+    """The options this run was given that a resume must repeat (its network and filter)."""
+    flags = [f"--config {args.config}"] if args.config is not None else []
+    flags += [f"--estimator {args.estimator}"] if args.estimator else []
+    flags += [f"--reward {args.reward}"] if args.reward else []
+    flags += ["--actor gru"] if args.actor == "gru" else []
+    flags += ["--no-neighbours"] if args.no_neighbours else []
+    flags += ["--per-arm-critic"] if args.per_arm_critic else []
+    return "".join(f" {f}" for f in flags)
+
+
+def _where_to_resume(log_dir: Path, flags: str = "") -> str:
+    """What an interrupted training left, and the command that continues it (flags: the
+    run's own settings options, repeated)."""
 
     def number(p: Path) -> int:
         tail = p.stem.removeprefix("model_")
@@ -161,7 +173,7 @@ def _where_to_resume(log_dir: Path) -> str:
     best = good if good.is_file() else models[-1]
     return (
         f"{log_dir} holds {', '.join(p.name for p in models)}; "
-        f"`fleetcal train --resume {best} --iterations N` continues from {best.name}"
+        f"`fleetcal train --resume {best} --iterations N{flags}` continues from {best.name}"
     )
 
 

@@ -188,6 +188,26 @@ def test_an_interrupted_training_names_the_checkpoint_to_resume(tmp_path):
     assert f"--resume {tmp_path / 'model_good.pt'}" in _where_to_resume(tmp_path)
 
 
+def test_the_resume_hint_repeats_the_runs_settings(tmp_path):
+    from argparse import Namespace
+
+    from fleetcal.cli.train import _settings_flags, _where_to_resume
+
+    plain = dict(config=None, estimator=None, reward=None, actor="mlp")
+    assert _settings_flags(Namespace(**plain, no_neighbours=False, per_arm_critic=False)) == ""
+    given = Namespace(
+        config=Path("my.yaml"), estimator="ekf", reward="sparse", actor="gru",
+        no_neighbours=True, per_arm_critic=True,
+    )  # fmt: skip
+    flags = _settings_flags(given)
+    assert flags == (
+        " --config my.yaml --estimator ekf --reward sparse --actor gru --no-neighbours"
+        " --per-arm-critic"
+    )
+    (tmp_path / "model_3.pt").write_bytes(b"")
+    assert f"--iterations N{flags}` continues from model_3.pt" in _where_to_resume(tmp_path, flags)
+
+
 def test_export_names_the_file_it_replaces(tmp_path):
     target = tmp_path / "p.onnx"
     target.write_bytes(b"old")
