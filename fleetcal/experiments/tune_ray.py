@@ -9,6 +9,7 @@ once per trial.
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 from ray import tune
@@ -27,6 +28,14 @@ def _trainable(config: dict[str, Any]) -> None:
     tune.report({METRIC: score[METRIC], "detail": score})
 
 
+class _NotRaysResumeHint(logging.Filter):
+    """Drops Tune's "Resume experiment with: Tuner.restore(...)" line on Ctrl-C: `fleetcal
+    tune` says its own way back (the same command with --resume), and Ray's is Python."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "Tuner.restore(" not in record.getMessage()
+
+
 def search(
     req: TuneRequest, rows: list[CalibratorEntry], jobs: list[dict[str, Any]]
 ) -> tuple[list[dict[str, Any]], str | None]:
@@ -35,6 +44,9 @@ def search(
     failed). A Ctrl-C stops Tune, which then returns the trials that finished: fewer than
     the jobs."""
     engine = RayEngine.connect(req.address, req.workers)
+    hint = _NotRaysResumeHint()
+    tune_log = logging.getLogger("ray.tune.tune")
+    tune_log.addFilter(hint)
     try:
         tuner = tune.Tuner(
             _trainable,
@@ -76,4 +88,5 @@ def search(
             )
         return trials, failed
     finally:
+        tune_log.removeFilter(hint)
         engine.close()

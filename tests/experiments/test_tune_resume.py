@@ -49,3 +49,17 @@ def test_a_file_that_is_not_trials_is_named(tmp_path):
     with pytest.raises(ConfigError) as exc:
         kept_trials(req, all_jobs(req, grid(["lm"])))
     assert "trials.jsonl:1" in exc.value.describe() and "not a trials file" in exc.value.describe()
+
+
+def test_rays_own_resume_line_is_left_out_and_nothing_else():
+    import logging
+
+    from fleetcal.experiments.tune_ray import _NotRaysResumeHint
+
+    def record(msg: str) -> logging.LogRecord:
+        return logging.LogRecord("ray.tune.tune", logging.WARNING, "tune.py", 1, msg, None, None)
+
+    rays = "Experiment has been interrupted, but the most recent state was saved.\n"
+    rays += 'Resume experiment with: Tuner.restore(path="/x/ray_tune/search", trainable=...)'
+    assert not _NotRaysResumeHint().filter(record(rays))
+    assert _NotRaysResumeHint().filter(record("Total run time: 3.20 seconds"))
