@@ -16,8 +16,14 @@ def _cut(text: str, limit: int) -> str:
 
 
 def echo(value: object) -> str:
-    """A user's value as an error quotes it: its repr, cut to MAX_ECHO characters."""
-    return _cut(repr(value), MAX_ECHO)
+    """A user's value as an error quotes it: its repr, cut to MAX_ECHO characters. A long
+    text is cut before it is quoted, so its quotes still close ('abc...'...(+N chars))."""
+    if not isinstance(value, str) or len(repr(value)) <= MAX_ECHO:
+        return _cut(repr(value), MAX_ECHO)
+    head = value[: MAX_ECHO - 2]  # the two quotes
+    while len(repr(head)) > MAX_ECHO:  # escapes (\x00) make a repr longer than its text
+        head = head[: len(head) * 3 // 4]
+    return f"{head!r}...(+{len(value) - len(head)} chars)"
 
 
 class ConfigError(ValueError):
