@@ -42,8 +42,8 @@ class ConfigError(ValueError):
         return (type(self), (self.file, self.field, self.message, self.line))
 
     def describe(self) -> str:
-        if self.file is None and self.field.startswith("--"):
-            return f"{self.field}: {self.message}"  # a command-line option
+        if self.file is None and self.field.startswith(("--", "fleetcal ")):
+            return f"{self.field}: {self.message}"  # a command-line option, or a command
         if self.file is None:  # a command-line argument, or text with no file behind it
             where = f"line {self.line}: " if self.line is not None else ""
             field = f"field '{self.field}' " if self.field else ""

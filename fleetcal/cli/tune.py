@@ -48,7 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="keep the trials --out/trials.jsonl holds for this grid and seed count (a search "
         "stopped by Ctrl-C) and run only the rest",
     )
-    t.set_defaults(func=_tune, engine="ray", ray_needed_by="tune")
+    t.set_defaults(func=_tune, engine="ray", ray_needed_by="fleetcal tune")
 
 
 def _scenario_files(args: argparse.Namespace) -> list[Path]:
@@ -116,7 +116,7 @@ def _tune(args: argparse.Namespace) -> int:
         write_trials(req, trials)
         raise ConfigError(
             None,
-            "tune",
+            "fleetcal tune",
             f"{failed} ({len(trials)} finished trials are in "
             f"{out / TRIALS_FILE}; --resume keeps them)",
         )

@@ -37,9 +37,10 @@ class RayEngine:
         self.runtime_env = {"env_vars": blas_caps()}
 
     @classmethod
-    def connect(cls, address: str | None, workers: int) -> RayEngine:
+    def connect(cls, address: str | None, workers: int, needed_by: str = "--engine") -> RayEngine:
         """Join `address`, or start a local cluster of `workers` CPUs; reuse a connection
-        this process already has (and leave it open)."""
+        this process already has (and leave it open). needed_by: the option or command an
+        error names."""
         if ray.is_initialized():
             return cls(owned=False)
         if address:
@@ -58,10 +59,14 @@ class RayEngine:
                 logging_level=logging.WARNING,
                 runtime_env={"env_vars": blas_caps()},  # also for Tune's trial actors
             )
-        except (ConnectionError, RuntimeError, ValueError) as exc:
+        except (ConnectionError, RuntimeError, ValueError, OSError) as exc:
             first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
+            if isinstance(exc, OSError) and not isinstance(exc, ConnectionError):
+                # its session folder (RAY_TMPDIR, /tmp/ray): say where, and how to move it
+                where = "its session folder: RAY_TMPDIR sets where"
+                first = f"{exc.strerror or exc}: {exc.filename} ({where})"
             if not address:
-                raise ConfigError(None, "--engine", f"cannot start a local Ray: {first}") from None
+                raise ConfigError(None, needed_by, f"cannot start a local Ray: {first}") from None
             raise ConfigError(None, "--address", f"cannot join Ray at {address}: {first}") from None
         return cls(owned=True)
 

@@ -43,7 +43,7 @@ def search(
     grid point and its index) and its score; and the first failed trial's error (None: none
     failed). A Ctrl-C stops Tune, which then returns the trials that finished: fewer than
     the jobs."""
-    engine = RayEngine.connect(req.address, req.workers)
+    engine = RayEngine.connect(req.address, req.workers, needed_by="fleetcal tune")
     hint = _NotRaysResumeHint()
     tune_log = logging.getLogger("ray.tune.tune")
     tune_log.addFilter(hint)
