@@ -42,6 +42,17 @@ def _schedulers(given: list[str] | None, settings) -> list[str]:
     return given
 
 
+def _left_from_earlier(out: Path, settings, schedulers: list[str]) -> str:
+    """The per-scheduler folders in out of schedulers this run leaves out: an earlier run's,
+    kept (never deleted) but no longer in factory.json."""
+    stale = sorted(d.name for d in out.iterdir() if d.is_dir() and d.name in settings.schedulers)
+    stale = [n for n in stale if n not in schedulers]
+    if not stale:
+        return ""
+    names = ", ".join(f"{n}/" for n in stale)
+    return f"; {names} (of schedulers this run leaves out) stay, outside its results"
+
+
 def _run(args: argparse.Namespace) -> int:
     from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
@@ -76,7 +87,7 @@ def _run(args: argparse.Namespace) -> int:
     if earlier.exists():
         console.print(
             f"[bold yellow]warning:[/] {escape(str(earlier))} holds an earlier comparison; "
-            "this run replaces it",
+            f"this run replaces it{_left_from_earlier(out, settings, schedulers)}",
             highlight=False,
             soft_wrap=True,
         )

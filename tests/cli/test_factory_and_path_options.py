@@ -104,3 +104,16 @@ def test_each_scenario_compares_into_a_folder_of_its_own():
 
     assert default_out("scenarios/fleet_factory.yaml") == Path("runs/fleet_factory")
     assert default_out("/x/quickstart.yaml") == Path("runs/quickstart_factory")
+
+
+def test_a_rerun_with_fewer_schedulers_names_the_folders_it_leaves(tmp_path):
+    from types import SimpleNamespace
+
+    from fleetcal.cli.factory import _left_from_earlier
+
+    settings = SimpleNamespace(schedulers={"threshold": 1, "periodic": 2, "drift_aware": 3})
+    for name in ("threshold", "periodic", "notes"):
+        (tmp_path / name).mkdir()
+    said = _left_from_earlier(tmp_path, settings, ["threshold"])
+    assert said == "; periodic/ (of schedulers this run leaves out) stay, outside its results"
+    assert _left_from_earlier(tmp_path, settings, ["threshold", "periodic"]) == ""
