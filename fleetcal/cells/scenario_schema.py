@@ -279,7 +279,7 @@ DisturbanceType = Literal[
 ]
 
 
-_COMMON_DISTURBANCE_FIELDS = {"type", "start", "duration", "robots"}
+COMMON_DISTURBANCE_FIELDS = {"type", "start", "duration", "robots"}
 #: the fields each disturbance type reads (cells/disturbances.py), besides the common ones
 DISTURBANCE_FIELDS: dict[str, set[str]] = {
     "thermal_ramp": {"delta_K"},
@@ -330,7 +330,7 @@ class Disturbance(_Strict):
                 "shares; leave robots out (or write all)"
             )
         mine = DISTURBANCE_FIELDS[self.type]
-        for name in sorted(self.model_fields_set - _COMMON_DISTURBANCE_FIELDS - mine):
+        for name in sorted(self.model_fields_set - COMMON_DISTURBANCE_FIELDS - mine):
             raise ValueError(
                 f"{name}: does not apply to a {self.type} disturbance "
                 f"(its own fields: {sorted(mine)})"

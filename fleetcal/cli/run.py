@@ -13,6 +13,7 @@ from rich.markup import escape
 
 from fleetcal.cells import option_values as checks
 from fleetcal.cells.errors import ConfigError
+from fleetcal.cells.scenario_resolved import resolved
 from fleetcal.cli.engine_options import add_engine_options, engine_spec
 from fleetcal.cli.interrupts import interrupted
 from fleetcal.cli.path_args import path_arg
@@ -116,7 +117,7 @@ def _finished_here(out: Path, prep: PreparedRun) -> bool:
         return False
     if not isinstance(doc, dict):
         return False
-    scenario = prep.loaded.scenario.model_dump(mode="json")
+    scenario = resolved(prep.loaded.scenario)
     rows = [e.model_dump(mode="json") for e in prep.entries]
     return doc.get("scenario") == scenario and doc.get("calibrators") == rows
 

@@ -26,6 +26,7 @@ from fleetcal.cells.plausibility import plausibility_warnings
 from fleetcal.cells.robot import tool_point_warning
 from fleetcal.cells.scenario_catalog import resolve
 from fleetcal.cells.scenario_loader import LoadedScenario, load_scenario
+from fleetcal.cells.scenario_resolved import resolved
 from fleetcal.cells.scenario_schema import CalibratorEntry, Scenario
 from fleetcal.experiments.engine import EngineSpec, open_engine, sized_pools
 from fleetcal.experiments.episode import EpisodeResult, run_episode
@@ -405,7 +406,7 @@ def run_scenario(
     return {
         "schema": RESULTS_SCHEMA,
         "scenario_file": None if isinstance(source, Mapping) else str(source),
-        "scenario": sc.model_dump(mode="json"),
+        "scenario": resolved(sc),
         "calibrators": [e.model_dump(mode="json") for e in entries],
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "wall_time_s": wall,
