@@ -238,7 +238,7 @@ class WorkCellEnv(ParallelEnv):
         if missing:  # a policy loop that drops an agent would otherwise go unnoticed
             raise ValueError(
                 f"actions are missing for agent(s) {missing}; give every live agent one "
-                "(zeros, or None, leave its calibrator's own update)"
+                "(zeros, or None, leave its estimate where it is)"
             )
         act = np.zeros((self.cell.n_agents, P_MAX))
         for i, a in enumerate(self.possible_agents):

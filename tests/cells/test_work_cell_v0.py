@@ -122,3 +122,20 @@ def test_a_seed_that_names_no_episode_is_refused(seed) -> None:
 def test_max_cycles_that_cut_no_episode_are_refused(cycles) -> None:
     with pytest.raises(ValueError, match="max_cycles must be a whole number >= 1 or None"):
         work_cell_v0.parallel_env(_loaded("quickstart_1"), max_cycles=cycles)
+
+
+def test_an_action_is_the_parameter_step_and_the_observation_holds_the_gauss_newton_one():
+    """README: a zero action leaves the estimate where it is (no filter runs underneath);
+    acting with obs[:39] takes the Gauss-Newton step."""
+    errors = {}
+    for policy in ("zero", "gauss_newton"):
+        env = work_cell_v0.parallel_env()
+        obs, _ = env.reset(seed=0)
+        a = env.agents[0]
+        first = env.cell.trace_mm[0, 0]
+        act = None if policy == "zero" else obs[a][:P_MAX]
+        _, _, _, _, infos = env.step({a: act})
+        errors[policy] = (first, infos[a]["e_rms_mm"])
+    first, after_zero = errors["zero"]
+    assert abs(after_zero - first) < 0.05 * first  # drift and noise only
+    assert errors["gauss_newton"][1] < 0.5 * first
