@@ -61,6 +61,11 @@ _KEY_SHAPE = {
 }
 
 
+def _more_liveliness(items: list[tuple[str, str, bytes]], i: int) -> bool:
+    """Whether item i is a liveliness change and the next item is one too."""
+    return items[i][0] == "live" and i + 1 < len(items) and items[i + 1][0] == "live"
+
+
 class JsonFormatter(logging.Formatter):
     def format(self, record: logging.LogRecord) -> str:
         out = {
@@ -376,10 +381,12 @@ class Coordinator:
         self._beat = time.monotonic()
         items = self._collect(timeout_s)
         now = time.time()
-        for tag, key, payload in items:
+        for i, (tag, key, payload) in enumerate(items):
             try:
-                if self._handle(tag, key, payload, now):
-                    # decide at once rather than after the rest of a large batch
+                if self._handle(tag, key, payload, now) and not _more_liveliness(items, i):
+                    # decide at once rather than after the rest of a large batch; but a run
+                    # of liveliness changes lands whole first, so a slot one robot leaves is
+                    # never given to a robot whose own going offline is the next item
                     self._publish(self.core.tick(time.time()))
             except Exception as exc:  # one bad sample must never stop the fleet's coordinator
                 self.core.counters["internal_errors"] += 1

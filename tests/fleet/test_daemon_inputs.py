@@ -160,3 +160,27 @@ def test_a_credentials_file_others_may_read_is_named_in_a_warning(tmp_path, coor
         lines = [e.get("msg", "") for e in c.logs()]
         assert any("is readable by other users (mode 644)" in m for m in lines) is warned, lines
         c.stop()
+
+
+def test_a_batch_of_robots_going_offline_lands_whole_before_a_decision(coord):
+    """Two robots' liveliness tokens go in one batch: no decision may see the second still
+    online (it would be handed the slot the first one freed, then dropped)."""
+    from fleetcal.fleet import keys
+
+    for r in ("r1", "r2", "r3"):
+        coord.core.ingest(rec(r), 0.0)
+        coord.core.on_liveliness(r, True, 0.0, cell="c1")
+    site = coord.cfg.prefix
+    gone = [("live", keys.liveliness(site, "c1", r), b"") for r in ("r1", "r2")]
+    seen: list[tuple[bool, bool]] = []
+    tick = coord.core.tick
+
+    def watched_tick(now: float) -> list:
+        seen.append((coord.core.views["r1"].online, coord.core.views["r2"].online))
+        return tick(now)
+
+    coord.core.tick = watched_tick
+    coord._publish = lambda cmds: None
+    coord._collect = lambda timeout_s: list(gone)
+    coord.step()
+    assert seen and all(state == (False, False) for state in seen), seen
