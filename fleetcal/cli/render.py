@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import ctypes.util
 import os
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -123,8 +124,17 @@ def render_command(args: argparse.Namespace) -> int:
     if args.gif is not None:
         args.gif.parent.mkdir(parents=True, exist_ok=True)
         iio.imwrite(args.gif, np.stack(frames), duration=1000.0 / args.fps, loop=0)
-        print(f"animation: {args.gif} ({len(frames)} frames)")
+        print(f"animation: {args.gif} ({_frames_said(frames)})")
     return 0
+
+
+def _frames_said(frames: list[np.ndarray]) -> str:
+    """How many frames the GIF holds: the GIF writer merges a picture equal to the one
+    before it into that frame (a longer one), so the file can hold fewer than iterations."""
+    kept = 1 + sum(not np.array_equal(a, b) for a, b in pairwise(frames))
+    if kept == len(frames):
+        return f"{kept} frames"
+    return f"{kept} frames for {len(frames)} iterations: equal pictures in a row share a frame"
 
 
 def _fmt(e: np.ndarray) -> str:

@@ -45,7 +45,8 @@ def test_still_and_gif(tmp_path, capsys):
     # iterations 0..3; Pillow merges identical consecutive frames (the last two may be)
     assert frames.shape[0] >= 3 and frames.shape[1:3] == (60, 100)
     printed = capsys.readouterr().out
-    assert "iteration 2" in printed and "(4 frames)" in printed
+    said = f"({frames.shape[0]} frames" + ("" if frames.shape[0] == 4 else " for 4 iterations")
+    assert "iteration 2" in printed and said in printed, printed  # what the file holds
 
 
 @pytest.mark.parametrize(
