@@ -51,7 +51,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     r.add_argument(
         "--site",
-        help="coordinator site the telemetry goes to (default: the coordinator's default, 'site')",
+        help="coordinator site the telemetry goes to, or site/group for a sharded site's "
+        "coordinator (default: the coordinator's default, 'site')",
     )
     r.add_argument("--no-plots", action="store_true", help="skip convergence.png/final_error.png")
     r.add_argument(
@@ -75,8 +76,12 @@ def _check_numbers(args: argparse.Namespace) -> None:
     if args.site is not None:
         from fleetcal.fleet.keys import valid_name
 
-        if not valid_name(args.site):
-            why = f"{args.site!r}: use 1-64 of [A-Za-z0-9_-.], not a reserved key word"
+        chunks = args.site.split("/")
+        if len(chunks) > 2 or not all(valid_name(c) for c in chunks):
+            why = (
+                f"{args.site!r}: a site, or site/group for a sharded site; each 1-64 of "
+                "[A-Za-z0-9_-.], not a reserved key word"
+            )
             raise ConfigError(None, "--site", why + " (telemetry, cmd, coordinator, ...)")
     if args.calibrators is not None and not args.calibrators:
         raise ConfigError(None, "--calibrators", "empty: name at least one calibrator")

@@ -36,6 +36,12 @@ def cell_name(scenario: str) -> str:
     return scenario.replace("_", "-")
 
 
+def _prefix(status: dict) -> str:
+    """The key prefix a coordinator's status names: its site, or site/group for a shard."""
+    site, group = status.get("site", "?"), status.get("group")
+    return str(status.get("prefix") or (f"{site}/{group}" if group else site))
+
+
 class TelemetryObserver:
     """One agent for the whole run; call :meth:`start_session` before every episode."""
 
@@ -47,12 +53,16 @@ class TelemetryObserver:
         period_s: float,
         site: str = DEFAULT_SITE,
     ) -> None:
+        #: the shard prefix of every key: ``site``, or ``site/group`` for a sharded site
         self.site = site
         self.cell = cell_name(scenario)
         self.local_ids = list(robot_ids)
         self.robot_ids = [f"{self.cell}.{r}" for r in robot_ids]
         self.period_s = period_s
-        self.agent = RobotTelemetryAgent(endpoint, site, self.cell, self.robot_ids)
+        name, _, group = site.partition("/")
+        self.agent = RobotTelemetryAgent(
+            endpoint, name, self.cell, self.robot_ids, group=group or None
+        )
         n = len(robot_ids)
         self.held = np.zeros(n, dtype=bool)
         self.ewma = np.full(n, np.nan)
@@ -80,8 +90,8 @@ class TelemetryObserver:
             if time.monotonic() >= deadline:
                 break
             time.sleep(0.1)
-        other = self.agent.transport.get(f"{keys.ROOT}/*/coordinator/status", 0.5)
-        sites = sorted({json.loads(r).get("site", "?") for r in other})
+        other = self.agent.transport.get(keys.ALL_STATUS, 0.5)
+        sites = sorted({_prefix(json.loads(r)) for r in other})
         if sites:
             return (
                 f"the coordinator answers for site {', '.join(map(repr, sites))}, not "

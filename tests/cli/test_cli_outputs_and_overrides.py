@@ -258,7 +258,7 @@ def test_a_refused_option_leaves_no_folder_behind(tmp_path):
     assert not (tmp_path / "runs").exists()
 
 
-@pytest.mark.parametrize("site", ["bad/site", "", "coordinator", "a*b"])
+@pytest.mark.parametrize("site", ["a/b/c", "", "coordinator", "a*b", "s1/"])
 def test_a_telemetry_site_that_cannot_name_keys_is_refused_before_the_run(tmp_path, site):
     err = _fail(
         "run", "quickstart", *SMALL, "--telemetry", "tcp/127.0.0.1:17999", "--site", site,
