@@ -28,12 +28,20 @@ def _trainable(config: dict[str, Any]) -> None:
     tune.report({METRIC: score[METRIC], "detail": score})
 
 
-class _NotRaysResumeHint(logging.Filter):
-    """Drops Tune's "Resume experiment with: Tuner.restore(...)" line on Ctrl-C: `fleetcal
-    tune` says its own way back (the same command with --resume), and Ray's is Python."""
+#: Tune's lines after a Ctrl-C that `fleetcal tune`'s own line replaces: its Python way back
+#: (the command's is the same command with --resume), and one line per trial that never
+#: started (the command counts the finished ones)
+_AFTER_CTRL_C = {
+    "ray.tune.tune": "Tuner.restore(",
+    "ray.tune.analysis.experiment_analysis": "Failed to fetch metrics for",
+}
+
+
+class _TunesLinesAfterCtrlC(logging.Filter):
+    """Drops the _AFTER_CTRL_C lines of Tune."""
 
     def filter(self, record: logging.LogRecord) -> bool:
-        return "Tuner.restore(" not in record.getMessage()
+        return _AFTER_CTRL_C.get(record.name, "\0") not in record.getMessage()
 
 
 def search(
@@ -44,9 +52,9 @@ def search(
     failed). A Ctrl-C stops Tune, which then returns the trials that finished: fewer than
     the jobs."""
     engine = RayEngine.connect(req.address, req.workers, needed_by="fleetcal tune")
-    hint = _NotRaysResumeHint()
-    tune_log = logging.getLogger("ray.tune.tune")
-    tune_log.addFilter(hint)
+    hint = _TunesLinesAfterCtrlC()
+    for name in _AFTER_CTRL_C:
+        logging.getLogger(name).addFilter(hint)
     try:
         tuner = tune.Tuner(
             _trainable,
@@ -88,5 +96,6 @@ def search(
             )
         return trials, failed
     finally:
-        tune_log.removeFilter(hint)
+        for name in _AFTER_CTRL_C:
+            logging.getLogger(name).removeFilter(hint)
         engine.close()

@@ -54,12 +54,17 @@ def test_a_file_that_is_not_trials_is_named(tmp_path):
 def test_rays_own_resume_line_is_left_out_and_nothing_else():
     import logging
 
-    from fleetcal.experiments.tune_ray import _NotRaysResumeHint
+    from fleetcal.experiments.tune_ray import _TunesLinesAfterCtrlC
 
-    def record(msg: str) -> logging.LogRecord:
-        return logging.LogRecord("ray.tune.tune", logging.WARNING, "tune.py", 1, msg, None, None)
+    def record(msg: str, name: str = "ray.tune.tune") -> logging.LogRecord:
+        return logging.LogRecord(name, logging.WARNING, "tune.py", 1, msg, None, None)
 
     rays = "Experiment has been interrupted, but the most recent state was saved.\n"
     rays += 'Resume experiment with: Tuner.restore(path="/x/ray_tune/search", trainable=...)'
-    assert not _NotRaysResumeHint().filter(record(rays))
-    assert _NotRaysResumeHint().filter(record("Total run time: 3.20 seconds"))
+    assert not _TunesLinesAfterCtrlC().filter(record(rays))
+    assert _TunesLinesAfterCtrlC().filter(record("Total run time: 3.20 seconds"))
+    unstarted = "Failed to fetch metrics for 13 trial(s):\n- _trainable_1: FileNotFoundError"
+    assert not _TunesLinesAfterCtrlC().filter(
+        record(unstarted, "ray.tune.analysis.experiment_analysis")
+    )
+    assert _TunesLinesAfterCtrlC().filter(record(unstarted))  # another logger's: kept
