@@ -122,7 +122,8 @@ def _finished_here(out: Path, prep: PreparedRun) -> bool:
         return False
     if not isinstance(doc, dict):
         return False
-    scenario = resolved(prep.loaded.scenario)
+    path = prep.loaded.path
+    scenario = resolved(prep.loaded.scenario, path.parent if path else None)
     rows = [e.model_dump(mode="json") for e in prep.entries]
     return doc.get("scenario") == scenario and doc.get("calibrators") == rows
 

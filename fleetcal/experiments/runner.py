@@ -406,7 +406,7 @@ def run_scenario(
     return {
         "schema": RESULTS_SCHEMA,
         "scenario_file": None if isinstance(source, Mapping) else str(source),
-        "scenario": resolved(sc),
+        "scenario": resolved(sc, loaded.path.parent if loaded.path else None),
         "calibrators": [e.model_dump(mode="json") for e in entries],
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "wall_time_s": wall,
