@@ -51,8 +51,8 @@ class ConfigError(ValueError):
         where = self.file
         if self.line is not None:
             where += f":{self.line}"
-        if self.field.startswith("--"):  # an option's value names the file: as typed
-            return f"{self.field} {where}: {self.message}"
+        if self.field.startswith("--"):  # the option first, then the file it led to
+            return f"{self.field}: {where}: {self.message}"
         field = f" field '{self.field}'" if self.field else ""
         return f"{where}:{field} {self.message}"
 

@@ -9,7 +9,7 @@ def test_a_files_field_an_option_and_an_options_file():
     )
     assert str(ConfigError(None, "--fps", "must be in (0, 60]")) == "--fps: must be in (0, 60]"
     assert str(ConfigError("out/f.txt", "--out", "is a file, not a folder")) == (
-        "--out out/f.txt: is a file, not a folder"
+        "--out: out/f.txt: is a file, not a folder"
     )
 
 

@@ -228,7 +228,7 @@ def test_bench_fleet_refuses_numbers_it_cannot_run(argv, expected):
 
 def test_bench_policy_missing_checkpoint():
     err = _fail("bench", "policy", "--checkpoint", "/nope.pt")
-    assert "--checkpoint /nope.pt: file not found" in err
+    assert "--checkpoint: /nope.pt: file not found" in err
 
 
 @pytest.mark.parametrize(

@@ -96,7 +96,9 @@ def test_an_unknown_scenario_name_is_named_first(tmp_path, capsys):
     argv = ["evaluate", "--suite", str(_suite(tmp_path)), "--scenarios", "nope"]
     assert main([*argv, "--out", str(tmp_path / "o")]) == 2
     err = " ".join(capsys.readouterr().err.split())
-    assert ": unknown ['nope']; expected names from" in err and "--scenarios " in err  # named first
+    assert (
+        ": unknown ['nope']; expected names from" in err and "--scenarios: " in err
+    )  # named first
 
 
 def test_a_start_without_resume_sets_the_earlier_records_aside(tmp_path, capsys):

@@ -80,18 +80,18 @@ def test_a_folder_named_like_an_output_file_is_found_before_the_work(tmp_path):
     line = _one_line_error(_run("report", "out", cwd=tmp_path))
     assert "out/convergence.png: field 'dirs' is a folder where this writes" in line, line
     line = _one_line_error(_run("run", "s.yaml", "--out", "out", cwd=tmp_path))
-    assert "--out out/convergence.png: is a folder" in line, line
+    assert "--out: out/convergence.png: is a folder" in line, line
     (tmp_path / "fresh" / "results.json").mkdir(parents=True)
     proc = _run("run", "s.yaml", "--out", "fresh", "--no-plots", cwd=tmp_path)
-    assert "--out fresh/results.json: is a folder" in _one_line_error(proc)
+    assert "--out: fresh/results.json: is a folder" in _one_line_error(proc)
     assert not (tmp_path / "fresh" / "episodes.partial.jsonl").exists()  # no episode ran
 
 
 @pytest.mark.parametrize(
     ("argv", "says"),
     [
-        (("factory", "fleet_factory", "--settings", "."), "--settings .: is a folder"),
-        (("train-bank", "--regimes", ".", "--out", "b.pt"), "--regimes .: is a folder"),
+        (("factory", "fleet_factory", "--settings", "."), "--settings: .: is a folder"),
+        (("train-bank", "--regimes", ".", "--out", "b.pt"), "--regimes: .: is a folder"),
     ],
 )
 def test_a_folder_given_as_an_input_file_says_so(tmp_path, argv, says):

@@ -35,16 +35,16 @@ def _train_fails(cwd: Path, *argv: str) -> str:
 def test_an_out_path_under_a_file_or_nowhere(tmp_path):
     (tmp_path / "f.txt").write_text("x")
     assert _train_fails(tmp_path, "--out", "f.txt/p.pt") == (
-        "error: --out f.txt: is a file, not a folder"
+        "error: --out: f.txt: is a file, not a folder"
     )
     line = _train_fails(tmp_path, "--out", "/proc/nowhere/p.pt")
-    assert line.startswith("error: --out /proc/nowhere: cannot create this folder")
+    assert line.startswith("error: --out: /proc/nowhere: cannot create this folder")
 
 
 def test_a_log_dir_that_is_a_file(tmp_path):
     (tmp_path / "logs").write_text("x")
     line = _train_fails(tmp_path, "--log-dir", "logs")
-    assert line == "error: --log-dir logs: is a file, not a folder"
+    assert line == "error: --log-dir: logs: is a file, not a folder"
 
 
 def _truncated(path: Path) -> None:
@@ -66,7 +66,7 @@ def test_a_resume_file_that_is_no_model_checkpoint(tmp_path, make, expected):
     make(tmp_path / "model.pt")
     logs = tmp_path / "logs"
     line = _train_fails(tmp_path, "--resume", "model.pt", "--log-dir", str(logs))
-    assert line.startswith("error: --resume model.pt: ") and expected in line
+    assert line.startswith("error: --resume: model.pt: ") and expected in line
     assert not logs.exists()
 
 
@@ -142,10 +142,10 @@ def test_export_names_the_folder_it_cannot_make_and_a_folder_checkpoint(tmp_path
     )
     (tmp_path / "f.txt").write_text("x")
     line = _export_fails(tmp_path, "--onnx", "f.txt/p.onnx")
-    assert line == "error: --onnx f.txt: is a file, not a folder"
+    assert line == "error: --onnx: f.txt: is a file, not a folder"
     (tmp_path / "dir.pt").mkdir()
     line = _export_fails(tmp_path, "--checkpoint", "dir.pt", "--onnx", "p.onnx")
-    assert line == "error: --checkpoint dir.pt: is a folder; expected a checkpoint file"
+    assert line == "error: --checkpoint: dir.pt: is a folder; expected a checkpoint file"
     assert not (tmp_path / "p.onnx").exists()
 
 
