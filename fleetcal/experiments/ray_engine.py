@@ -61,9 +61,9 @@ class RayEngine:
             )
         except (ConnectionError, RuntimeError, ValueError, OSError) as exc:
             first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
-            if isinstance(exc, OSError) and not isinstance(exc, ConnectionError):
-                # its session folder (RAY_TMPDIR, /tmp/ray): say where, and how to move it
-                where = "its session folder: RAY_TMPDIR sets where"
+            if isinstance(exc, OSError) and exc.filename and not isinstance(exc, ConnectionError):
+                # a file Ray could not make or read: its session files go under RAY_TMPDIR
+                where = "Ray keeps its session files under RAY_TMPDIR, default /tmp/ray"
                 first = f"{exc.strerror or exc}: {exc.filename} ({where})"
             if not address:
                 raise ConfigError(None, needed_by, f"cannot start a local Ray: {first}") from None
