@@ -45,7 +45,10 @@ class TelemetryParallelEnv:
         if agent is None:
             if endpoint is None:
                 raise ValueError("give an endpoint or an agent")
-            agent = RobotTelemetryAgent(endpoint, site, self.cell_name, ids, batch=batch)
+            name, _, group = site.partition("/")  # site, or site/group for a shard
+            agent = RobotTelemetryAgent(
+                endpoint, name, self.cell_name, ids, batch=batch, group=group or None
+            )
         self.agent = agent
         self.held = dict.fromkeys(ids, False)
         self.calibrations = dict.fromkeys(ids, 0)

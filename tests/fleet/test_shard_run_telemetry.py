@@ -41,3 +41,33 @@ def test_a_run_feeds_a_shard_and_a_site_alone_is_told_its_prefix(tmp_path):
         assert "pass --site s1/g1" in wrong.stderr
     finally:
         coord.stop()
+
+
+def test_the_env_wrapper_feeds_a_shard(tmp_path):
+    import numpy as np
+
+    from fleetcal.cells import work_cell_v0
+    from fleetcal.experiments.env_telemetry import TelemetryParallelEnv
+
+    coord = CoordinatorProc(tmp_path, {"site": "s2", "group": "g2"}).start()
+    coord.site = "s2/g2"
+    env = TelemetryParallelEnv(
+        work_cell_v0.parallel_env("quickstart", workspace=None, max_cycles=30),
+        coord.endpoint,
+        site="s2/g2",
+        cell="shardcell",
+    )
+    try:
+        env.reset(seed=0)
+        zero = {a: np.zeros(env.action_space(a).shape, np.float32) for a in env.possible_agents}
+        for _ in range(3):
+            env.step(zero)
+        st = wait_for(
+            lambda: (s := coord.status())["counters"].get("records_ingested", 0) >= 3 and s,
+            10.0,
+            what="the wrapper's records in the shard",
+        )
+        assert {r["cell"] for r in st["robots"].values()} == {"shardcell"}
+    finally:
+        env.close()
+        coord.stop()
