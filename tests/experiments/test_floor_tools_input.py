@@ -35,7 +35,7 @@ def _fails(tmp_path: Path, tool: str, *args: str) -> str:
         (
             "ablation.py",
             ["--table-from", "no.json"],
-            "error: --table-from no.json: cannot read: No such file or directory",
+            "error: --table-from: no.json: cannot read: No such file or directory",
         ),
     ],
 )
