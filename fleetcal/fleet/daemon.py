@@ -61,9 +61,9 @@ _KEY_SHAPE = {
 }
 
 
-def _more_liveliness(items: list[tuple[str, str, bytes]], i: int) -> bool:
-    """Whether item i is a liveliness change and the next item is one too."""
-    return items[i][0] == "live" and i + 1 < len(items) and items[i + 1][0] == "live"
+def _last_liveliness(items: list[tuple[str, str, bytes]]) -> int:
+    """The index of the batch's last liveliness change (-1: none)."""
+    return max((i for i, item in enumerate(items) if item[0] == "live"), default=-1)
 
 
 class JsonFormatter(logging.Formatter):
@@ -381,12 +381,13 @@ class Coordinator:
         self._beat = time.monotonic()
         items = self._collect(timeout_s)
         now = time.time()
+        last_live = _last_liveliness(items)
         for i, (tag, key, payload) in enumerate(items):
             try:
-                if self._handle(tag, key, payload, now) and not _more_liveliness(items, i):
-                    # decide at once rather than after the rest of a large batch; but a run
-                    # of liveliness changes lands whole first, so a slot one robot leaves is
-                    # never given to a robot whose own going offline is the next item
+                if self._handle(tag, key, payload, now) and i >= last_live:
+                    # decide at once rather than after the rest of a large batch; but the
+                    # batch's liveliness changes land first, so a slot is never given to a
+                    # robot whose own going offline is a later item of the same batch
                     self._publish(self.core.tick(time.time()))
             except Exception as exc:  # one bad sample must never stop the fleet's coordinator
                 self.core.counters["internal_errors"] += 1

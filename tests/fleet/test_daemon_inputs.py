@@ -172,6 +172,7 @@ def test_a_batch_of_robots_going_offline_lands_whole_before_a_decision(coord):
         coord.core.on_liveliness(r, True, 0.0, cell="c1")
     site = coord.cfg.prefix
     gone = [("live", keys.liveliness(site, "c1", r), b"") for r in ("r1", "r2")]
+    gone.insert(1, ("order", "r3", b"resume"))  # an operator's order between them
     seen: list[tuple[bool, bool]] = []
     tick = coord.core.tick
 
