@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from fleetcal.fleet import keys
 from fleetcal.fleet.agent import RobotTelemetryAgent
 from fleetcal.fleet.codec import Telemetry
 from fleetcal.fleet.config import CoordinatorConfig
@@ -45,9 +46,9 @@ class TelemetryParallelEnv:
         if agent is None:
             if endpoint is None:
                 raise ValueError("give an endpoint or an agent")
-            name, _, group = site.partition("/")  # site, or site/group for a shard
+            name, group = keys.split_prefix(site)  # site, or site/group for a shard
             agent = RobotTelemetryAgent(
-                endpoint, name, self.cell_name, ids, batch=batch, group=group or None
+                endpoint, name, self.cell_name, ids, batch=batch, group=group
             )
         self.agent = agent
         self.held = dict.fromkeys(ids, False)

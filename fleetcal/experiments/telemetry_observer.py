@@ -59,10 +59,8 @@ class TelemetryObserver:
         self.local_ids = list(robot_ids)
         self.robot_ids = [f"{self.cell}.{r}" for r in robot_ids]
         self.period_s = period_s
-        name, _, group = site.partition("/")
-        self.agent = RobotTelemetryAgent(
-            endpoint, name, self.cell, self.robot_ids, group=group or None
-        )
+        name, group = keys.split_prefix(site)
+        self.agent = RobotTelemetryAgent(endpoint, name, self.cell, self.robot_ids, group=group)
         n = len(robot_ids)
         self.held = np.zeros(n, dtype=bool)
         self.ewma = np.full(n, np.nan)

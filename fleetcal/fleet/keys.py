@@ -40,6 +40,12 @@ def check_name(name: str, what: str) -> str:
     return name
 
 
+def split_prefix(prefix: str) -> tuple[str, str | None]:
+    """``site`` or ``site/group`` (a shard's prefix, as `--site` takes it): site and group."""
+    site, _, group = prefix.partition("/")
+    return site, group or None
+
+
 def shard_prefix(site: str, group: str | None = None) -> str:
     """``site`` or ``site/group``: the chunks every key of one coordinator's shard starts with."""
     check_name(site, "site")
