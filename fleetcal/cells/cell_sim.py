@@ -7,23 +7,31 @@ a calibrator does, so every calibrator given the same seed faces the same world.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
 import numpy as np
 
 from fleetcal.cells.bending import bending_ids
+from fleetcal.cells.cell_parts import (
+    arm_region,
+    registration_of,
+    tracker_spec_of,
+    twin_slots,
+    unreachable,
+)
 from fleetcal.cells.disturbances import Conditions, DisturbanceSchedule
 from fleetcal.cells.effects import FirstOrderTemperature
-from fleetcal.cells.errors import ConfigError, UnbuildableWorldError
+from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.extrapolation_poses import extrapolation_poses
+from fleetcal.cells.front_pass import FrontArguments
 from fleetcal.cells.normal_pool import NormalPool
 from fleetcal.cells.pose_kernels import gather_cyclic
 from fleetcal.cells.poses import (
     PoseProgram,
     UnreachableRegionError,
     cyclic_table,
-    default_region,
     iso_cube_targets,
     reach_targets,
     sample_in_region,
@@ -32,16 +40,13 @@ from fleetcal.cells.reading_kernels import delivered_readings, seen_points
 from fleetcal.cells.readings import SensorBank
 from fleetcal.cells.robot import N_JOINTS
 from fleetcal.cells.scenario_loader import LoadedScenario
-from fleetcal.cells.scenario_schema import Region
-from fleetcal.cells.tracker import DelayLine, TrackerModel, TrackerSpec
+from fleetcal.cells.tracker import DelayLine, TrackerModel
 from fleetcal.cells.truth import ArmTruth
 from fleetcal.cells.truth_stack import TruthStack
 from fleetcal.cells.twin_model import PAYLOAD_COM_M, TwinModel
-from fleetcal.cells.unmodelled import TrackerRegistration
 from fleetcal.cells.unmodelled_kernels import encoder_angles
 
 AMBIENT_TAU_S = 1800.0
-SLOT_STEP = 4  # twin replicas per arm come in multiples of this (twin_slots)
 AIR_KEY = 1_000_000  # the weather station's seed child (CellSimulation.__init__)
 # New streams go at the end: spawned children are keyed by position, so the earlier streams
 # (and every result drawn from them) stay as they were.
@@ -156,7 +161,7 @@ class CellSimulation:
             try:
                 self.programs.append(PoseProgram(geom, sc.poses, region, rngs["poses"]))
             except UnreachableRegionError as exc:
-                raise _unreachable(loaded, i, robot_field, box, exc) from None
+                raise unreachable(loaded, i, robot_field, box, exc) from None
             try:  # the poses region is reached: a miss here is the validation box's own
                 self.validation_q.append(
                     sample_in_region(
@@ -171,21 +176,21 @@ class CellSimulation:
                 v = sc.validation
                 field = "validation.region_scale" if v.region_scale != 1.0 else "validation.count"
                 scaled = f"{v.count} validation poses (the poses region x {v.region_scale:g})"
-                raise _unreachable(loaded, i, field, scaled, exc) from None
+                raise unreachable(loaded, i, field, scaled, exc) from None
             try:
                 cube = iso_cube_targets(geom, region)
                 what = "ISO 9283 cube points (P1-P5, scored after the episode)"
                 self.iso_q.append(reach_targets(geom, cube, region, rngs["validation"], None, what))
             except UnreachableRegionError as exc:
-                raise _unreachable(loaded, i, robot_field, box, exc) from None
+                raise unreachable(loaded, i, robot_field, box, exc) from None
         self.n_meas = sc.poses.per_iteration
         self.n_val = sc.validation.count
         # The twin's geometry, bases included, is written before every use (_advance_truth),
         # so cells of the same arm types on other bases share one compiled model.
         self.twin = TwinModel(self.arms, twin_slots(self.n_meas, self.n_val), any_base=True)
         self._bend_ids = bending_ids(self.twin.body_ids, self.twin.payload_ids)
-        self.tracker = TrackerModel(_tracker_spec(loaded))
-        self.registration = _registration(loaded)
+        self.tracker = TrackerModel(tracker_spec_of(loaded))
+        self.registration = registration_of(loaded)
         rd = sc.readings
         bias = rngs["readings"].standard_normal(len(self.arms)) * rd.temperature_bias_K
         self.sensors = SensorBank(rd.temperature_lag_s, bias, rd.temperature_noise_K, self.dt)
@@ -222,6 +227,10 @@ class CellSimulation:
         # The twin's pass as one compiled call (TwinModel.deflected_tool_positions); False
         # takes its Python steps, the reference the compiled pass is tested against.
         self.compiled_twin = True
+        # The iteration's truth through the seen points as one compiled call where it applies
+        # (front_pass); False takes the separate steps, the reference it is tested against.
+        self.front_pass = True
+        self._front: FrontArguments | None = None  # front_pass's arrays, built on first use
         self.iteration = 0
 
     @property
@@ -260,6 +269,12 @@ class CellSimulation:
         if self._objects_seen:
             self._stack.gather(self._truths)
             self._objects_seen = False
+            self._front = None  # it holds the arrays the stack just replaced
+
+    def __getstate__(self) -> dict:
+        """Pickled and deep-copied without the front pass's tuples: their views would
+        alias the old arrays, not the copy's."""
+        return {**self.__dict__, "_front": None}
 
     def _write_payload_truth(self) -> None:
         """The payload's true centre of mass (declared point + the truth's offset) in every
@@ -353,23 +368,27 @@ class CellSimulation:
     def step(self) -> IterationOutcome:
         k = self.iteration
         cond = self.schedule.at(k)
-        self._advance_truth(cond)
         A, N, V, S = self.n_arms, self.n_meas, self.n_val, self.twin.slots
-        if self._q_template is None:
-            self._q_template = np.zeros((A, S, 6))
-            for a in range(A):
-                self._q_template[a, N : N + V] = self.validation_q[a]
-                self._q_template[a, N + V :] = self.validation_q[a][0]
-        q = self._q_template.copy()
-        payload = np.empty((A, S))
-        payload[:] = cond.payload_kg[:, None]
-        qvel, qacc = self._measured_poses(k, q, payload)
-        truth = self.true_positions(q, payload, cond.fault_rad, qvel, qacc)
-        # One draw for every arm: the generator's stream is the arms' draws back to back.
-        normals = self._repeatability_normals.take()  # (2, A, N, 3): scatter, vibration
-        seat = self._registration_block[6:].reshape(A, N, 3)
         origin = self.tracker.origin
-        pts, rel = seen_points(truth, N, normals, self._stack.sigma_m, cond.vibration_m, origin)
+        if self._front_applies():
+            q, truth, pts, rel = self._front_step(k, cond)
+        else:
+            self._advance_truth(cond)
+            if self._q_template is None:
+                self._q_template = np.zeros((A, S, 6))
+                for a in range(A):
+                    self._q_template[a, N : N + V] = self.validation_q[a]
+                    self._q_template[a, N + V :] = self.validation_q[a][0]
+            q = self._q_template.copy()
+            payload = np.empty((A, S))
+            payload[:] = cond.payload_kg[:, None]
+            qvel, qacc = self._measured_poses(k, q, payload)
+            truth = self.true_positions(q, payload, cond.fault_rad, qvel, qacc)
+            # One draw for every arm: the generator's stream is the arms' draws back to back.
+            normals = self._repeatability_normals.take()  # (2, A, N, 3): scatter, vibration
+            sigma = self._stack.sigma_m
+            pts, rel = seen_points(truth, N, normals, sigma, cond.vibration_m, origin)
+        seat = self._registration_block[6:].reshape(A, N, 3)
         reg = self.registration
         if reg.enabled:
             skew, shift = reg.rotation_and_shift(origin, self.ambient.value_K)
@@ -424,12 +443,7 @@ class CellSimulation:
         """Write iteration k's commanded poses into q[:, :N] (and the programs' payloads into
         payload); return joint velocities and accelerations (A, S, 6) where a program moves."""
         N = self.n_meas
-        lists = [p.poses for p in self.programs]
-        if len(lists) != len(self._pose_lists) or any(
-            a is not b for a, b in zip(lists, self._pose_lists, strict=False)
-        ):  # first iteration, or a program's poses were replaced
-            self._pose_table, self._pose_lists = cyclic_table(self.programs), lists
-        if self._pose_table is not None:  # cyclic programs: one gather for every arm
+        if self._cyclic_table() is not None:  # cyclic programs: one gather for every arm
             gather_cyclic(*self._pose_table, k, N, q)
             return None, None
         qvel = qacc = None
@@ -443,6 +457,75 @@ class CellSimulation:
             if batch.payload_kg is not None:
                 payload[a, :N] += batch.payload_kg
         return qvel, qacc
+
+    def _cyclic_table(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """poses.cyclic_table of the programs, rebuilt when a program's poses were replaced
+        (and on the first iteration)."""
+        lists = [p.poses for p in self.programs]
+        if len(lists) != len(self._pose_lists) or any(
+            a is not b for a, b in zip(lists, self._pose_lists, strict=False)
+        ):
+            self._pose_table, self._pose_lists = cyclic_table(self.programs), lists
+            self._front = None
+        return self._pose_table
+
+    def _front_applies(self) -> bool:
+        """Whether this iteration may take front_pass: the compiled twin after its first
+        pass through the bindings, cyclic programs, the pose template built."""
+        return (
+            self.front_pass
+            and self.compiled_twin
+            and self.twin.vetted
+            and self._q_template is not None
+            and self._cyclic_table() is not None
+        )
+
+    def _front_step(
+        self, k: int, cond: Conditions
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """_advance_truth, the poses, true_positions and seen_points in one compiled call:
+        q, truth, seen points and their offsets from the tracker (front_pass)."""
+        self.ambient.target_K = cond.ambient_target_K
+        self.ambient.step(self.dt)
+        wear = self._wear_normals.take()
+        self._fresh_stack()
+        self._registration_block = self._registration_normals.take()
+        self.registration.step(self.dt, self._registration_block[:6])
+        normals = self._repeatability_normals.take()
+        if self._front is None:
+            self._front = self._front_arguments()
+        q, truth, pts, rel, _ = self._front.call(
+            k, wear, float(self.ambient.value_K), np.asarray(cond.payload_kg, float),
+            np.ascontiguousarray(cond.fault_rad, dtype=float), normals,
+            np.asarray(cond.vibration_m, float), self._te_known,
+        )  # fmt: skip
+        self._stack_ahead = True
+        self._te_known = self._te_on
+        return q, truth, pts, rel
+
+    def _front_arguments(self) -> FrontArguments:
+        """This episode's arrays for front_pass (views: the kernel writes the stack's, the
+        twin's and MuJoCo's own)."""
+        st, tw, N = self._stack, self.twin, self.n_meas
+        hours = self.dt / 3600.0
+        truth = (st.motor_K, st.motor_target, st.motor_decay, st.link_K, st.link_target,
+                 st.link_decay, st.wear_on, st.drift, st.wear_sigma, math.sqrt(hours), st.band,
+                 st.wear_growth * hours, st.x_geometric, st.gradient_on, st.alpha, st.a, st.d,
+                 st.tool, st.thermal_on)  # fmt: skip
+        geometry = (*tw.geometry_arrays(), tw.model.body_pos, tw.model.body_quat,
+                    tw.model.site_pos)  # fmt: skip
+        table, lengths = self._pose_table
+        poses = (self._q_template, table, lengths, N, self._mass_factor)
+        if self._te_tail is None:
+            tail_shape = (self.n_arms, tw.slots - N, N_JOINTS)
+            self._te_tail = (np.empty(tail_shape), np.empty(tail_shape))
+            self._te_known = False
+        encoders = (self._te_on, *self._te_tail, *self._te)
+        c_on, b_on = self._compliance
+        bending = (self._bend_ids, self._ei, self._bend_scale) if self._bends else None
+        twin = tw.pass_arguments((self._stiffness, self._breaks, c_on, b_on), bending)
+        seen = (st.sigma_m, self.tracker.origin)
+        return FrontArguments(truth, geometry, poses, encoders, twin, seen)
 
     def _delayed(
         self, k: int, q: np.ndarray, points: np.ndarray, delivered: np.ndarray, delay: np.ndarray
@@ -493,51 +576,11 @@ class CellSimulation:
         return truth[:, None, :5] + scatter
 
 
-def twin_slots(n_meas: int, n_val: int) -> int:
-    """Replicas per arm in the twin: measured + validation poses (at least the 5 ISO poses),
-    rounded up to a multiple of SLOT_STEP. Replicas are independent subtrees (the spare ones
-    repeat a validation pose), so the rounding changes no result; it lets worlds with a few
-    more or fewer measured poses (training draws 2-8) share a compiled model."""
-    need = max(n_meas + n_val, 5)
-    return -(-need // SLOT_STEP) * SLOT_STEP
-
-
-def _unreachable(
-    loaded: LoadedScenario, i: int, field: str, what: str, exc: UnreachableRegionError
-) -> UnbuildableWorldError:
-    """The one-line error of an arm that cannot reach `what`, naming the field to change."""
-    why = f"robot '{loaded.robot_ids[i]}': {what} unreachable from its base pose and model: {exc}"
-    return UnbuildableWorldError.of(loaded.doc.error(field, why))
-
-
-def arm_region(loaded: LoadedScenario, i: int) -> Region:
-    """Robot entry's region, else the scenario's poses.region, else the robot's workspace."""
-    entry = loaded.scenario.cell.robots[i]
-    return entry.region or loaded.scenario.poses.region or default_region(loaded.robots[i])
-
-
-def _registration(loaded: LoadedScenario) -> TrackerRegistration:
-    r = loaded.scenario.effects.registration
-    return TrackerRegistration(
-        translation_sigma_m=r.drift_um_per_sqrt_h * 1e-6 * r.scale,
-        rotation_sigma_rad=r.drift_urad_per_sqrt_h * 1e-6 * r.scale,
-        stand_alpha_per_K=r.stand_alpha_per_K * r.scale,
-        seating_sigma_m=r.seating_um * 1e-6 * r.scale,
-        enabled=r.enabled,
-    )
-
-
-def _tracker_spec(loaded: LoadedScenario) -> TrackerSpec:
-    t = loaded.scenario.cell.tracker
-    return TrackerSpec(
-        position=t.position_m,
-        radial_um=t.radial_um,
-        transverse_um=t.transverse_um,
-        growth_um_per_m=t.growth_um_per_m,
-        outlier_rate=t.outlier_rate,
-        dropout_rate=t.dropout_rate,
-        delay_iterations=t.delay_iterations,
-    )
-
-
-__all__ = ["CellSimulation", "ConfigError", "IterationOutcome", "MeasurementBatch"]
+__all__ = [
+    "CellSimulation",
+    "ConfigError",
+    "IterationOutcome",
+    "MeasurementBatch",
+    "arm_region",
+    "twin_slots",
+]

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fleetcal.cells.cell_sim import arm_region
+from fleetcal.cells.cell_parts import arm_region
 from fleetcal.cells.robot import Robot
 from fleetcal.cells.scenario_loader import LoadedScenario
 from fleetcal.cells.unmodelled import LinkBending

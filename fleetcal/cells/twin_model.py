@@ -363,6 +363,35 @@ class TwinModel:
             bending is not None, ids, ei, scale, xipos, xpos, g,
         )  # fmt: skip
 
+    @property
+    def vetted(self) -> bool:
+        """Whether the compiled pass may run: MuJoCo's library was found and a pass went
+        through the bindings on this model (deflected_tool_positions says why)."""
+        return FUNCTIONS is not None and self._vetted
+
+    def geometry_arrays(self) -> tuple[np.ndarray, ...]:
+        """write_bodies' nominal arrays and index arrays, in its order (before x)."""
+        return (*self._nominal, self.body_ids, self.site_ids)
+
+    def pass_arguments(
+        self,
+        compliance: tuple[np.ndarray, ...],
+        bending: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
+    ) -> tuple:
+        """compliant_pass's arguments that stay the same all episode, as front_pass reads
+        them; compliance is stiffness, breaks, compliance_on, backlash_on (the band is the
+        truth stack's)."""
+        if self._views is None:
+            self._views = pass_views(self.model, self.data)
+        body_mass, body_inertia, qpos, dof_vel, dof_acc, site_xpos, xipos, xpos, g = self._views
+        stiffness, breaks, c_on, b_on = compliance
+        ids, ei, scale = self._no_bending if bending is None else bending
+        return (FUNCTIONS, self.model._address, self.data._address, self.payload_ids,
+                MIN_MASS, PAYLOAD_RADIUS_M, body_mass, body_inertia, self._no_motion,
+                self.qadr, qpos, dof_vel, dof_acc, self._torque, stiffness, breaks, c_on, b_on,
+                site_xpos, self.site_ids, bending is not None, ids, ei, scale, xipos, xpos,
+                g)  # fmt: skip
+
     def tool_positions(self, q: np.ndarray) -> np.ndarray:
         """True tool-site positions (A, S, 3) with the links at joint angles q (A, S, 6)."""
         m, d = self.model, self.data

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from fleetcal.cells import extrapolation_poses as ex
-from fleetcal.cells.cell_sim import arm_region
+from fleetcal.cells.cell_parts import arm_region
 from fleetcal.cells.poses import sample_indices_in_region
 from fleetcal.cells.scenario_loader import load_scenario
 

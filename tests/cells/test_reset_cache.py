@@ -5,7 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from fleetcal.cells import cell_sim, extrapolation_poses, pose_library, truth, twin_model
+from fleetcal.cells import (
+    cell_parts,
+    cell_sim,
+    extrapolation_poses,
+    pose_library,
+    truth,
+    twin_model,
+)
 from fleetcal.cells.calibration_cell import CalibrationCell
 from fleetcal.cells.cell_layouts import grid_cell
 from fleetcal.cells.twin_model import TwinModel
@@ -114,12 +121,12 @@ def test_cells_on_other_bases_share_one_model_and_give_the_same_episodes() -> No
 
 
 def test_spare_replicas_change_no_result(monkeypatch) -> None:
-    """The twin rounds its replicas per arm up (cell_sim.twin_slots); the spare ones must not
+    """The twin rounds its replicas per arm up (cell_parts.twin_slots); the spare ones must not
     touch any result."""
     loaded = grid_cell(2, iterations=6, per_iteration=3, validation=6)
     runs = []
     for step in (1, 4, 8):
-        monkeypatch.setattr(cell_sim, "SLOT_STEP", step)
+        monkeypatch.setattr(cell_parts, "SLOT_STEP", step)
         twin_model._compiled_layouts.clear()
         twin_model._spares.clear()
         cell = CalibrationCell(loaded)
