@@ -370,9 +370,11 @@ class CellSimulation:
         cond = self.schedule.at(k)
         A, N, V, S = self.n_arms, self.n_meas, self.n_val, self.twin.slots
         origin = self.tracker.origin
+        reg = self.registration
         if self._front_applies():
-            q, truth, pts, rel = self._front_step(k, cond)
+            q, truth, pts, rel, skew, shift, temps, sensed, air = self._front_step(k, cond)
         else:
+            self._front = None  # these steps replace arrays its tuples hold
             self._advance_truth(cond)
             if self._q_template is None:
                 self._q_template = np.zeros((A, S, 6))
@@ -388,10 +390,14 @@ class CellSimulation:
             normals = self._repeatability_normals.take()  # (2, A, N, 3): scatter, vibration
             sigma = self._stack.sigma_m
             pts, rel = seen_points(truth, N, normals, sigma, cond.vibration_m, origin)
+            if reg.enabled:
+                skew, shift = reg.rotation_and_shift(origin, self.ambient.value_K)
+            temps = self._stack.temperatures(self.ambient.value_K)
+            sensed = self.sensors.read(temps, self._reading_normals.take())
+            ambient = np.array([self.ambient.value_K])
+            air = float(self.air_sensor.read(ambient, self._air_normals.take())[0])
         seat = self._registration_block[6:].reshape(A, N, 3)
-        reg = self.registration
         if reg.enabled:
-            skew, shift = reg.rotation_and_shift(origin, self.ambient.value_K)
             rotated = rel @ skew.T  # BLAS, as TrackerRegistration.apply has it
         else:
             shift, rotated = origin, rel  # read by nothing
@@ -416,10 +422,6 @@ class CellSimulation:
             batches = [[MeasurementBatch(k, qc[a, :n], pc[a, :n])] for a, n in rows]
         else:
             batches, fresh = self._delayed(k, q[:, :N], points, delivered, cond.delay), None
-        temps = self._stack.temperatures(self.ambient.value_K)
-        sensed = self.sensors.read(temps, self._reading_normals.take())
-        ambient = np.array([self.ambient.value_K])
-        air = float(self.air_sensor.read(ambient, self._air_normals.take())[0])
         self.iteration += 1
         return IterationOutcome(
             iteration=k,
@@ -480,28 +482,27 @@ class CellSimulation:
             and self._cyclic_table() is not None
         )
 
-    def _front_step(
-        self, k: int, cond: Conditions
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """_advance_truth, the poses, true_positions and seen_points in one compiled call:
-        q, truth, seen points and their offsets from the tracker (front_pass)."""
+    def _front_step(self, k: int, cond: Conditions) -> tuple:
+        """_advance_truth, the poses, true_positions, seen_points, the registration and the
+        temperature readings in one compiled call (front_pass): q, truth, seen points, their
+        offsets from the tracker, skew, shift, temperatures, their readings, the air's."""
         self.ambient.target_K = cond.ambient_target_K
         self.ambient.step(self.dt)
         wear = self._wear_normals.take()
         self._fresh_stack()
-        self._registration_block = self._registration_normals.take()
-        self.registration.step(self.dt, self._registration_block[:6])
+        self._registration_block = block = self._registration_normals.take()
         normals = self._repeatability_normals.take()
         if self._front is None:
             self._front = self._front_arguments()
-        q, truth, pts, rel, _ = self._front.call(
+        q, truth, pts, rel, _, *rest = self._front.call(
             k, wear, float(self.ambient.value_K), np.asarray(cond.payload_kg, float),
             np.ascontiguousarray(cond.fault_rad, dtype=float), normals,
-            np.asarray(cond.vibration_m, float), self._te_known,
+            np.asarray(cond.vibration_m, float), self._te_known, block[:6],
+            self._reading_normals.take(), self._air_normals.take(),
         )  # fmt: skip
         self._stack_ahead = True
         self._te_known = self._te_on
-        return q, truth, pts, rel
+        return q, truth, pts, rel, *rest
 
     def _front_arguments(self) -> FrontArguments:
         """This episode's arrays for front_pass (views: the kernel writes the stack's, the
@@ -525,7 +526,11 @@ class CellSimulation:
         bending = (self._bend_ids, self._ei, self._bend_scale) if self._bends else None
         twin = tw.pass_arguments((self._stiffness, self._breaks, c_on, b_on), bending)
         seen = (st.sigma_m, self.tracker.origin)
-        return FrontArguments(truth, geometry, poses, encoders, twin, seen)
+        reg, bank, air = self.registration, self.sensors, self.air_sensor
+        readings = (reg.enabled, reg.translation_m, reg.rotation_rad, reg.translation_sigma_m,
+                    reg.rotation_sigma_rad, math.sqrt(hours), reg.stand_alpha_per_K,
+                    *bank.lag_arguments(), *air.lag_arguments())  # fmt: skip
+        return FrontArguments(truth, geometry, poses, encoders, twin, seen, readings)
 
     def _delayed(
         self, k: int, q: np.ndarray, points: np.ndarray, delivered: np.ndarray, delay: np.ndarray

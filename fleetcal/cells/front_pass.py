@@ -8,9 +8,15 @@ six calls' (tests/cells/test_front_pass.py). It covers the common iteration: cyc
 programs (no joint motion), the compiled twin after its first pass through the bindings;
 CellSimulation keeps the separate steps for the rest and for its first iteration.
 
-The arguments are the iteration's (k, the wear and repeatability normals, the ambient
-temperature, the declared payloads, the faults, the vibration) and, once per episode, the
-arrays the kernels read and write in place (`FrontArguments`), passed as one tuple each.
+The tracker registration's drift and the temperature readings (TrackerRegistration.step and
+rotation_and_shift, SensorBank.read) ride along: a few numpy calls each on 3-vectors, the
+same formulas in the same order here. The registration's rotation of the points stays
+numpy's (BLAS's fused multiply-adds give last bits a plain loop does not).
+
+The arguments are the iteration's (k, the normals of wear, repeatability, registration and
+sensors, the ambient temperature, the declared payloads, the faults, the vibration) and, once
+per episode, the arrays the kernels read and write in place (`FrontArguments`), passed as
+one tuple each.
 """
 
 from __future__ import annotations
@@ -31,12 +37,50 @@ JIT = {"cache": True, "nogil": True, "fastmath": False}
 
 
 @nb.njit(**JIT)
+def _registration_drift(on, translation, rotation, t_sigma, r_sigma, root, steps, stand_alpha,
+                        origin_z, ambient):  # fmt: skip
+    """TrackerRegistration.step with the 6 normals `steps` (translation and rotation in
+    place), then rotation_and_shift: the skew matrix (3, 3) and the shift (3,)."""
+    skew = np.zeros((3, 3))
+    shift = np.empty(3)
+    if not on:
+        return skew, shift
+    for i in range(3):
+        translation[i] = translation[i] + steps[i] * t_sigma * root
+        rotation[i] = rotation[i] + steps[3 + i] * r_sigma * root
+    rx, ry, rz = rotation[0], rotation[1], rotation[2]
+    skew[0, 1], skew[0, 2] = -rz, ry
+    skew[1, 0], skew[1, 2] = rz, -rx
+    skew[2, 0], skew[2, 1] = -ry, rx
+    shift[0] = translation[0] + 0.0
+    shift[1] = translation[1] + 0.0
+    shift[2] = translation[2] + stand_alpha * origin_z * ambient
+    return skew, shift
+
+
+@nb.njit(**JIT)
+def _sensor_read(lag_on, decay, bias, noise, lagged, true_k, z):
+    """SensorBank.read: every lag one step towards true_k (lagged in place), then the
+    readings with standard normals z."""
+    out = np.empty(true_k.shape[0])
+    for r in range(true_k.shape[0]):
+        if lag_on:
+            lagged[r] = true_k[r] + (lagged[r] - true_k[r]) * decay
+        else:
+            lagged[r] = true_k[r]
+        out[r] = lagged[r] + bias[r] + noise * z[r]
+    return out
+
+
+@nb.njit(**JIT)
 def front_pass(truth_args, geometry_args, pose_args, encoder_args, twin_args, seen_args,
-               k, wear_normals, ambient, payload_kg, fault, rep_normals, vibration,
-               known):  # fmt: skip
+               reading_args, k, wear_normals, ambient, payload_kg, fault, rep_normals,
+               vibration, known, registration_steps, sensor_z, air_z):  # fmt: skip
     """Commanded angles q (A, S, 6), true tool points (A, S, 3), the measured slots' seen
     points and their offsets from the tracker (A, N, 3), whether the encoders' validation tail
-    was reused (known: the tail buffers hold one). As CellSimulation's separate steps:
+    was reused (known: the tail buffers hold one), the registration's skew and shift, the true
+    temperatures (A,), their readings (A,) and the air reading. As CellSimulation's separate
+    steps:
     TruthStack.step_geometry, TwinModel.set_geometry_all, gather_cyclic into the pose
     template, the payloads times the mass factors, encoder_angles (or q + fault with no
     transmission error), compliant_pass without motion, seen_points."""
@@ -82,7 +126,21 @@ def front_pass(truth_args, geometry_args, pose_args, encoder_args, twin_args, se
     )  # fmt: skip
     sigma, origin = seen_args
     pts, rel = seen_points(truth, n_meas, rep_normals, sigma, vibration, origin)
-    return q, truth, pts, rel, reused
+    (reg_on, translation, rotation, t_sigma, r_sigma, reg_root, stand_alpha, s_lag_on,
+     s_decay, s_bias, s_noise, s_lagged, a_lag_on, a_decay, a_bias, a_noise,
+     a_lagged) = reading_args  # fmt: skip
+    skew, shift = _registration_drift(
+        reg_on, translation, rotation, t_sigma, r_sigma, reg_root, registration_steps,
+        stand_alpha, origin[2], ambient,
+    )  # fmt: skip
+    temps = np.empty(A)
+    for r in range(A):
+        temps[r] = ambient + motor[r]
+    sensed = _sensor_read(s_lag_on, s_decay, s_bias, s_noise, s_lagged, temps, sensor_z)
+    air = np.empty(1)
+    air[0] = ambient
+    air_sensed = _sensor_read(a_lag_on, a_decay, a_bias, a_noise, a_lagged, air, air_z)
+    return q, truth, pts, rel, reused, skew, shift, temps, sensed, air_sensed[0]
 
 
 @dataclass
@@ -97,10 +155,13 @@ class FrontArguments:
     encoders: tuple
     twin: tuple
     seen: tuple
+    readings: tuple
 
-    def call(self, k, wear_normals, ambient, payload_kg, fault, rep_normals, vibration, known):
+    def call(self, k, wear_normals, ambient, payload_kg, fault, rep_normals, vibration, known,
+             registration_steps, sensor_z, air_z):  # fmt: skip
         """front_pass on this episode's arrays and iteration k's inputs."""
         return front_pass(
-            self.truth, self.geometry, self.poses, self.encoders, self.twin, self.seen, k,
-            wear_normals, ambient, payload_kg, fault, rep_normals, vibration, known,
+            self.truth, self.geometry, self.poses, self.encoders, self.twin, self.seen,
+            self.readings, k, wear_normals, ambient, payload_kg, fault, rep_normals, vibration,
+            known, registration_steps, sensor_z, air_z,
         )  # fmt: skip

@@ -62,3 +62,8 @@ class SensorBank:
         else:
             self.lagged_K = np.array(true_K, float)
         return self.lagged_K + self.bias_K + self.noise_K * z
+
+    def lag_arguments(self) -> tuple:
+        """What front_pass's read takes: lagging or not, the decay, biases, noise, and the
+        lagged state it advances in place."""
+        return (self.lag_s > 0, self.decay, self.bias_K, self.noise_K, self.lagged_K)

@@ -1,6 +1,8 @@
 """The iteration's truth as one compiled call (front_pass) gives bitwise what CellSimulation's
-separate steps give: every outcome of whole episodes with faults, payloads, vibration and the
-transmission error, after the truth objects are looked at and edited, and in a pickled copy."""
+separate steps give: every outcome of whole episodes with faults, payloads, vibration, the
+transmission error, the registration's drift and the sensors' lags (and without them), after
+the truth objects are looked at and edited, after separate steps in between, and in a pickled
+copy."""
 
 from __future__ import annotations
 
@@ -18,12 +20,21 @@ EVENTS = """disturbances:
   - {type: vibration, start: 4, duration: 2, amplitude_um: 30}
   - {type: thermal_ramp, start: 1, delta_K: 4.0}
 """
-PLAIN = "effects:\n  transmission: {enabled: false}\n  bending: {enabled: false}\n"
+PLAIN = """effects:
+  transmission: {enabled: false}
+  bending: {enabled: false}
+  registration: {enabled: false}
+readings: {temperature_lag_s: 0, air_temperature_lag_s: 0}
+"""
 
 
 def _outcome_bytes(out) -> bytes:
     arrays = [out.validation_truth, out.clearance_m, out.skipped_collision, out.lost_tracker]
-    arrays += [out.temperature_K, out.temperature_reading_K]
+    arrays += [
+        out.temperature_K,
+        out.temperature_reading_K,
+        np.array(out.air_temperature_reading_K),
+    ]
     arrays += [a for b in (bs for bs in out.batches) for m in b for a in (m.q, m.points)]
     return b"".join(np.ascontiguousarray(a).tobytes() for a in arrays)
 
@@ -35,9 +46,7 @@ def _pair(extra: str, arms: int = 3, iterations: int = 9) -> tuple[CellSimulatio
     return fused, separate
 
 
-@pytest.mark.parametrize(
-    "extra", [EVENTS, EVENTS + PLAIN], ids=["every-effect", "no-transmission-no-bending"]
-)
+@pytest.mark.parametrize("extra", [EVENTS, EVENTS + PLAIN], ids=["every-effect", "plain"])
 def test_front_pass_episode_is_the_separate_steps_episode(extra: str) -> None:
     fused, separate = _pair(extra)
     taken = 0
@@ -57,6 +66,20 @@ def test_edited_truth_is_read_again_by_the_front_pass() -> None:
                 sim.truths[1].thermal.motor.value_K += 2.0
                 sim.truths[0].wear.offset_drift[2] += 1e-4
         assert _outcome_bytes(fused.step()) == _outcome_bytes(separate.step())
+
+
+def test_separate_steps_in_between_leave_the_front_pass_current() -> None:
+    """The separate steps replace the arrays the front pass's tuples hold (the registration's
+    drift, the sensors' lags): a front step after them must read the new ones."""
+    fused, separate = _pair(EVENTS)
+    separate.front_pass = False
+    for k in range(8):
+        fused.front_pass = k not in (3, 4)
+        assert _outcome_bytes(fused.step()) == _outcome_bytes(separate.step())
+    assert (
+        fused.registration.translation_m.tobytes() == separate.registration.translation_m.tobytes()
+    )
+    assert fused.sensors.lagged_K.tobytes() == separate.sensors.lagged_K.tobytes()
 
 
 def test_pickled_copy_continues_the_same_episode() -> None:
