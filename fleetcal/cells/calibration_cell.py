@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from fleetcal.cells.agent_pass import agent_step
 from fleetcal.cells.arm_stack import ArmStack
 from fleetcal.cells.calibration_mdp import (
     DEV_CLIP,
@@ -33,11 +34,9 @@ from fleetcal.cells.calibration_mdp import (
 )
 from fleetcal.cells.cell_batch_mdp import (
     StackedModels,
-    apply_actions,
     e_rms_mm,
     observations,
     padded_readings,
-    step_scores,
 )
 from fleetcal.cells.cell_sim import CellSimulation, IterationOutcome, WorkspaceChecker
 from fleetcal.cells.collision_world import workspace_for
@@ -180,33 +179,23 @@ class CalibrationCell:
             bad = [self.agent_ids[i] for i in np.flatnonzero(~np.isfinite(actions).all(axis=1))]
             raise ValueError(f"actions are not finite (NaN or inf) for agent(s) {bad}")
         k, out, ctx_k = self.iteration, self.outcome, self.columns
-        self.x, excess = apply_actions(self.x, actions, self.stacked)
         self.iteration = k + 1
         if self.done:
             # No further sim iteration: the last batches seen from the final estimate.
             contexts = ctx_k.at_iteration(self.horizon)
         else:
-            self._advance()
+            self._advance()  # the world does not depend on the estimate: it steps first
             contexts = self.columns
-        self.obs, pred = self._observe(contexts)
         # The next action starts from this estimate against the new truth (the last step's
         # own truth when there is none).
         next_truth = out.validation_truth if self.done else self.outcome.validation_truth
-        e_new, e_next, r = step_scores(
-            self.reward_config,
-            pred,
-            out.validation_truth,
-            next_truth,
-            self.e_prev_mm,
-            self.e_initial_mm,
-            actions,
-            self.stacked.mask,
-            excess,
-            out.skipped_collision,
-            max(self.sim.n_meas, 1),
-            k,
-            self.horizon,
-        )
+        # The actions into the estimate, its observations and the scores (agent_pass).
+        self.x, excess, self.obs, self.ewma_mm, self.residual_mm, e_new, e_next, r = agent_step(
+            self.stack, self.stacked, self.x, actions, padded_readings(self.outcome),
+            self.validation_q, self.ewma_mm, contexts, self.reward_config,
+            out.validation_truth, next_truth, self.e_prev_mm, self.e_initial_mm,
+            out.skipped_collision, max(self.sim.n_meas, 1), k, self.horizon,
+        )  # fmt: skip
         if out.fresh is not None:  # the step's own counts: one batch per arm, nothing held
             delivered = out.fresh[3].tolist()
         else:
