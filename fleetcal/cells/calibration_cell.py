@@ -17,8 +17,6 @@ infos count both. Truncation at the scenario's iteration count; no termination.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from fleetcal.cells.agent_pass import agent_step
@@ -42,6 +40,7 @@ from fleetcal.cells.cell_sim import CellSimulation, IterationOutcome, WorkspaceC
 from fleetcal.cells.collision_world import workspace_for
 from fleetcal.cells.identifiability import identifiable_subsets
 from fleetcal.cells.iteration_context import ContextColumns, context_columns
+from fleetcal.cells.mdp_kernels import all_finite
 from fleetcal.cells.params import ANGULAR
 from fleetcal.cells.scenario_loader import LoadedScenario
 
@@ -174,8 +173,8 @@ class CalibrationCell:
         if self.done:
             raise RuntimeError("episode is over (truncated); call reset()")
         actions = np.asarray(actions, float).reshape(self.n_agents, P_MAX)
-        # NaN would poison the estimate for the episode; a finite sum is the cheap common case
-        if not math.isfinite(actions.sum()) and not np.isfinite(actions).all():
+        # NaN would poison the estimate for the episode
+        if not all_finite(actions):
             bad = [self.agent_ids[i] for i in np.flatnonzero(~np.isfinite(actions).all(axis=1))]
             raise ValueError(f"actions are not finite (NaN or inf) for agent(s) {bad}")
         k, out, ctx_k = self.iteration, self.outcome, self.columns

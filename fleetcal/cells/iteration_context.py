@@ -10,6 +10,7 @@ import numpy as np
 
 from fleetcal.cells.calibration_mdp import IterationContext
 from fleetcal.cells.cell_sim import CellSimulation, IterationOutcome
+from fleetcal.cells.mdp_kernels import context_rows
 
 CLEARANCE_CAP_M = 2.0
 
@@ -60,13 +61,19 @@ def context_columns(sim: CellSimulation, out: IterationOutcome) -> ContextColumn
         delivered = out.fresh[3]
     else:
         delivered = np.array([sum(len(b) for b in bs if b.iteration == k) for bs in out.batches])
+    # One kernel for the three columns numpy took seven calls for (bitwise the same).
+    lost, payload, clearance = context_rows(
+        np.ascontiguousarray(delivered, dtype=np.int64), n,
+        np.ascontiguousarray(out.payload_declared_kg, dtype=float), _rated_payloads(sim),
+        np.ascontiguousarray(out.clearance_m, dtype=float), CLEARANCE_CAP_M,
+    )  # fmt: skip
     return ContextColumns(
         iteration=k,
         horizon=sim.loaded.scenario.iterations,
-        lost_fraction=1.0 - np.minimum(delivered, n) / n,
+        lost_fraction=lost,
         temperature_change_K=np.asarray(out.temperature_reading_K, float),  # the sensor
-        payload_fraction=np.asarray(out.payload_declared_kg, float) / _rated_payloads(sim),
-        clearance_m=np.fmin(out.clearance_m, CLEARANCE_CAP_M),  # inf and NaN -> cap
+        payload_fraction=payload,
+        clearance_m=clearance,  # inf and NaN -> cap
         period_s=sim.dt,
         air_temperature_K=out.air_temperature_reading_K,
     )

@@ -254,3 +254,28 @@ def step_scores(
         else:
             gain[r] = -(e_new[r] / _at_least(e_initial[r], floor)) / horizon
     return e_new, e_next, gain, cost
+
+
+@nb.njit(**JIT)
+def all_finite(a):
+    """Whether every element of a (A, P) is finite (no NaN, no inf): the actions' check."""
+    finite = True
+    for r in range(a.shape[0]):
+        for c in range(a.shape[1]):
+            finite = finite and np.isfinite(a[r, c])
+    return finite
+
+
+@nb.njit(**JIT)
+def context_rows(delivered, n, payload, rated, clearance, cap):
+    """ContextColumns' arrays (A,) as context_columns' numpy computes them: the lost fraction
+    1 - min(delivered, n) / n, the payload over the rated one, the clearance under the cap
+    (np.fmin: inf and NaN give the cap)."""
+    A = delivered.shape[0]
+    lost, fraction, capped = np.empty(A), np.empty(A), np.empty(A)
+    for r in range(A):
+        lost[r] = 1.0 - min(delivered[r], n) / n
+        fraction[r] = payload[r] / rated[r]
+        c = clearance[r]
+        capped[r] = cap if c != c else min(c, cap)
+    return lost, fraction, capped
