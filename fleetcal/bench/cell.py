@@ -20,8 +20,9 @@ Time shares of the cold step come from timing the cell's own stages:
 
   twin        CellSimulation.step minus the FCL check (disturbances, MuJoCo, tracker)
   fcl         the shared-workspace check (collisions, clearance, sight lines)
-  observation residuals, Jacobian, Gauss-Newton step and observation layout
-  estimator   the rest of a step: action -> estimate, true E_rms, reward, infos
+  observation the agents' half (cells/agent_pass.py): action -> estimate, residuals,
+              Jacobian, Gauss-Newton step, observation layout, true E_rms and reward
+  estimator   the rest of a step: the action check, context columns, infos, the trace
 
 The MuJoCo column is the CPU time of the twin's four MuJoCo passes per arm and step, timed
 on the cell's own model after the run, and in brackets the agent-steps per CPU-s that this
@@ -65,6 +66,7 @@ def timed(fn, acc: dict, key: str, clock=time.perf_counter):
 
 def measure(n_robots: int, steps: int, warmup: int, cold: bool, seed: int = 0) -> dict:
     """One robot count, in this process: rates, stage shares, peak RSS."""
+    from fleetcal.cells import calibration_cell
     from fleetcal.cells.calibration_cell import CalibrationCell
     from fleetcal.cells.calibration_mdp import P_MAX
     from fleetcal.cells.cell_layouts import grid_cell
@@ -90,16 +92,20 @@ def measure(n_robots: int, steps: int, warmup: int, cold: bool, seed: int = 0) -
         world.check = timed(world.check, acc, "fcl")
         hits0, slots0 = world.stats.cache_hits, world.stats.slots
     cell.sim.step = timed(cell.sim.step, acc, "sim")
-    cell._observe = timed(cell._observe, acc, "observation")
+    agent_step = calibration_cell.agent_step  # a module name: the step looks it up there
+    calibration_cell.agent_step = timed(agent_step, acc, "observation")
     actions = [act() for _ in range(steps)]
     skipped = occluded = 0
-    t0, c0 = time.perf_counter(), time.process_time()
-    for a in actions:
-        _, _, _, _, infos = cell.step(a)
-        skipped += sum(i["skipped_collision"] for i in infos)
-        occluded += sum(i["lost_occlusion"] for i in infos)
-    total = time.perf_counter() - t0
-    cpu = time.process_time() - c0
+    try:
+        t0, c0 = time.perf_counter(), time.process_time()
+        for a in actions:
+            _, _, _, _, infos = cell.step(a)
+            skipped += sum(i["skipped_collision"] for i in infos)
+            occluded += sum(i["lost_occlusion"] for i in infos)
+        total = time.perf_counter() - t0
+        cpu = time.process_time() - c0
+    finally:
+        calibration_cell.agent_step = agent_step
     acc["twin"] = acc["sim"] - acc["fcl"]
     acc["estimator"] = total - acc["sim"] - acc["observation"]
     hits = (world.stats.cache_hits - hits0) if world is not None else 0

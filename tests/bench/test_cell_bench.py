@@ -15,6 +15,7 @@ def test_one_count_reports_every_figure() -> None:
         assert ep["episodes"] == 1 and ep["iterations"] == 40
         assert 0 < ep["reset_share"] < 1 and ep["reset_cpu_ms"] > 0
         assert abs(sum(step["share"].values()) - 1.0) < 1e-9
+        assert step["share"]["twin"] > 0 and step["share"]["observation"] > 0
     assert row["step"]["cold"]["fcl_cache_hit_rate"] == 0.0
     # the MuJoCo passes are part of a step: their cost per arm is below a whole agent-step's
     floor = row["step"]["cold"]["mujoco_us_per_arm_step"]
