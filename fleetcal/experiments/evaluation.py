@@ -18,6 +18,7 @@ from fleetcal.cells.metrics import SUB_MM, bootstrap_ci, ci_text, iterations_to
 from fleetcal.cells.scenario_loader import load_scenario
 from fleetcal.cells.scenario_schema import CalibratorEntry
 from fleetcal.experiments.engine import EngineSpec, open_engine
+from fleetcal.experiments.summary import row_labels
 
 
 def calibrator_entries(
@@ -94,6 +95,7 @@ def evaluate(
         "skipped": skipped,
         "reference": reference_row(entries),
         "results": rows,
+        "models": {r.id: r.model for r in loaded.scenario.cell.robots},  # arm id -> model
     }
 
 
@@ -102,10 +104,14 @@ def format_table(report: dict) -> str:
     (learned) row per episode."""
     ref = report.get("reference", "rl")
     vs = f"vs {ref} mm"
+    # The rows' robot as `fleetcal run` labels it: the model, or "arm (model)" (row_labels).
+    labels = row_labels(report.get("models", {}))
+    ids = {rid for robots in report["results"].values() for rid in robots}
+    width = max([10] + [len(labels.get(rid, rid)) + 2 for rid in ids])
     lines = [
         f"scenario {report['scenario']}: {report['episodes']} episodes"
         + (f", skipped (world not buildable) {report['skipped']}" if report["skipped"] else ""),
-        f"{'calibrator':<20}{'robot':<10}{'final E_rms mm':>22}{'95% CI':>18}"
+        f"{'calibrator':<20}{'robot':<{width}}{'final E_rms mm':>22}{'95% CI':>18}"
         f"{'it. to sub-mm':>15}{vs:>{max(11, len(vs) + 1)}}{'update ms':>11}",
     ]
     rl = report["results"].get(ref, {})
@@ -118,8 +124,9 @@ def format_table(report: dict) -> str:
             diff = ""
             if name != ref and rid in rl:
                 diff = f"{np.mean(f - np.array(rl[rid]['final'])):+.3f}"
+            label, sd = labels.get(rid, rid), f.std(ddof=1) if len(f) > 1 else 0
             lines.append(
-                f"{name:<20}{rid:<10}{f.mean():>13.3f} ± {f.std(ddof=1) if len(f) > 1 else 0:.3f}"
+                f"{name:<20}{label:<{width}}{f.mean():>13.3f} ± {sd:.3f}"
                 f"{ci_text(lo, hi, len(f)):>18}{sub:>15}{diff:>{max(11, len(vs) + 1)}}"
                 f"{np.mean(r['ms']):>11.2f}"
             )

@@ -102,8 +102,13 @@ def _disturbance_rows(
 
 
 def _robot_labels(doc: dict) -> dict[str, str]:
-    """Arm id -> row label: the model alone unless the cell has several arms of that model."""
-    arms = {rb["id"]: rb["model"] for ep in doc["episodes"][:1] for rb in ep["robots"]}
+    """Arm id -> row label of a results document's cell (row_labels)."""
+    return row_labels({rb["id"]: rb["model"] for ep in doc["episodes"][:1] for rb in ep["robots"]})
+
+
+def row_labels(arms: dict[str, str]) -> dict[str, str]:
+    """Arm id -> row label: the model alone unless the cell has several arms of that model,
+    then "arm (model)". `fleetcal run`, `report` and `evaluate` label their rows so."""
     per_model = defaultdict(int)
     for model in arms.values():
         per_model[model] += 1

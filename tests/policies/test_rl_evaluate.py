@@ -47,6 +47,9 @@ def test_evaluate_is_paired_and_adds_rl(tmp_path):
     assert res["rl"]["r0"]["final"][0] < res["none"]["r0"]["final"][0]
     table = format_table(report)
     assert "rl" in table and "vs rl" in table
+    # rows name the robot as `fleetcal run` does: the model of a cell's only arm of it
+    assert report["models"] == {"r0": "ur5"}
+    assert table.splitlines()[2].split()[:2] == ["none", "ur5"]
 
 
 def test_the_scenarios_own_rl_rows_are_kept_unless_a_checkpoint_replaces_them():
@@ -88,3 +91,19 @@ def test_the_table_compares_against_the_reference_row():
     table = format_table(report)
     assert "vs mine mm" in table and "+0.200" in table
     assert "> 0 means mine is better" in table
+
+
+def test_the_table_labels_arms_of_one_model_by_id_and_model():
+    one = {"final": [0.3, 0.5], "sub_mm": [3, 4], "ms": [1.0]}
+    report = {
+        "scenario": "s",
+        "episodes": 2,
+        "skipped": [],
+        "reference": "rl",
+        "results": {"rl": {"a": one, "b": one, "c": one}},
+        "models": {"a": "ur5", "b": "ur5", "c": "irb120"},
+    }
+    rows = [line.split()[1:3] for line in format_table(report).splitlines()[2:5]]
+    assert rows == [["a", "(ur5)"], ["b", "(ur5)"], ["irb120", "0.400"]]
+    del report["models"]  # a report written before the models were recorded: the ids
+    assert format_table(report).splitlines()[2].split()[1] == "a"
