@@ -331,13 +331,7 @@ class CellSimulation:
         factor = self._mass_factor.reshape((-1,) + (1,) * (payload.ndim - 1))
         masses = payload * factor
         q_enc = self._encoder_angles(q_cmd, fault)
-        if self._compliance is None:
-            ts = self._truths
-            self._compliance = (
-                np.array([t.compliance.enabled for t in ts]),
-                np.array([t.backlash.enabled for t in ts]),
-            )
-        c_on, b_on = self._compliance
+        c_on, b_on = self._compliance_flags()
         self._fresh_stack()
         band = self._stack.band  # wear grows the bands: the stepped state, every call
         bending = (self._bend_ids, self._ei, self._bend_scale) if self._bends else None
@@ -345,6 +339,27 @@ class CellSimulation:
         return self.twin.deflected_tool_positions(
             masses, q_enc, qvel, qacc, compliance, bending, self.compiled_twin
         )
+
+    def _compliance_flags(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each arm's compliance and backlash switches (A,), read once from the truths."""
+        if self._compliance is None:
+            ts = self._truths
+            self._compliance = (
+                np.array([t.compliance.enabled for t in ts]),
+                np.array([t.backlash.enabled for t in ts]),
+            )
+        return self._compliance
+
+    def _pose_template(self) -> np.ndarray:
+        """The twin's commanded angles (A, S, 6) before an iteration's poses: the validation
+        poses in their slots, the first of them in the spare ones."""
+        if self._q_template is None:
+            A, N, V, S = self.n_arms, self.n_meas, self.n_val, self.twin.slots
+            self._q_template = np.zeros((A, S, 6))
+            for a in range(A):
+                self._q_template[a, N : N + V] = self.validation_q[a]
+                self._q_template[a, N + V :] = self.validation_q[a][0]
+        return self._q_template
 
     def _encoder_angles(self, q_cmd: np.ndarray, fault: np.ndarray) -> np.ndarray:
         """What the encoders read (A, S, 6): commanded angles + joint faults + the reducers'
@@ -376,12 +391,7 @@ class CellSimulation:
         else:
             self._front = None  # these steps replace arrays its tuples hold
             self._advance_truth(cond)
-            if self._q_template is None:
-                self._q_template = np.zeros((A, S, 6))
-                for a in range(A):
-                    self._q_template[a, N : N + V] = self.validation_q[a]
-                    self._q_template[a, N + V :] = self.validation_q[a][0]
-            q = self._q_template.copy()
+            q = self._pose_template().copy()
             payload = np.empty((A, S))
             payload[:] = cond.payload_kg[:, None]
             qvel, qacc = self._measured_poses(k, q, payload)
@@ -472,13 +482,13 @@ class CellSimulation:
         return self._pose_table
 
     def _front_applies(self) -> bool:
-        """Whether this iteration may take front_pass: the compiled twin after its first
-        pass through the bindings, cyclic programs, the pose template built."""
+        """Whether this iteration may take front_pass: the compiled twin after a first pass
+        through the bindings on its model (a reused model's was in an earlier episode),
+        cyclic programs."""
         return (
             self.front_pass
             and self.compiled_twin
             and self.twin.vetted
-            and self._q_template is not None
             and self._cyclic_table() is not None
         )
 
@@ -516,13 +526,13 @@ class CellSimulation:
         geometry = (*tw.geometry_arrays(), tw.model.body_pos, tw.model.body_quat,
                     tw.model.site_pos)  # fmt: skip
         table, lengths = self._pose_table
-        poses = (self._q_template, table, lengths, N, self._mass_factor)
+        poses = (self._pose_template(), table, lengths, N, self._mass_factor)
         if self._te_tail is None:
             tail_shape = (self.n_arms, tw.slots - N, N_JOINTS)
             self._te_tail = (np.empty(tail_shape), np.empty(tail_shape))
             self._te_known = False
         encoders = (self._te_on, *self._te_tail, *self._te)
-        c_on, b_on = self._compliance
+        c_on, b_on = self._compliance_flags()
         bending = (self._bend_ids, self._ei, self._bend_scale) if self._bends else None
         twin = tw.pass_arguments((self._stiffness, self._breaks, c_on, b_on), bending)
         seen = (st.sigma_m, self.tracker.origin)

@@ -80,7 +80,10 @@ _compiled_layouts: OrderedDict[bytes, tuple[mujoco.MjModel, tuple[np.ndarray, ..
 _compiled_placement: dict[bytes, bytes] = {}  # layout key -> the base poses it was built with
 SPARES = 2  # released (model, data) pairs kept per layout for the next twin
 SPARE_LAYOUTS = 16  # layouts with spares kept (the most recently released)
-_spares: OrderedDict[bytes, list[tuple[mujoco.MjModel, mujoco.MjData]]] = OrderedDict()
+# Released (model, data, vetted) of each layout: vetted says a pass went through the bindings
+# on that model (TwinModel._vetted), which a restored copy keeps: the calls' failures depend
+# on the model, not on the angles or the truth written into it.
+_spares: OrderedDict[bytes, list[tuple[mujoco.MjModel, mujoco.MjData, bool]]] = OrderedDict()
 # What a twin writes into its model (TwinModel's methods, CellSimulation's payload centre of
 # mass): a released model is restored from the pristine one in these fields only.
 WRITTEN_FIELDS = ("body_pos", "body_quat", "site_pos", "body_mass", "body_inertia")
@@ -144,18 +147,21 @@ def _compiled(arms: list[ArmGeometry], slots: int, key: bytes) -> tuple[mujoco.M
     return _compiled_layouts[key]
 
 
-def _model_and_data(key: bytes, pristine: mujoco.MjModel) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    """A private model of the layout and its data: a released pair restored to the pristine
-    state where one is spare (a copy and a fresh MjData cost a 4-arm reset 3 ms), else new."""
+def _model_and_data(
+    key: bytes, pristine: mujoco.MjModel
+) -> tuple[mujoco.MjModel, mujoco.MjData, bool]:
+    """A private model of the layout, its data and whether it is vetted: a released pair
+    restored to the pristine state where one is spare (a copy and a fresh MjData cost a
+    4-arm reset 3 ms), else new (not vetted)."""
     pool = _spares.get(key)
     if pool:
-        model, data = pool.pop()
+        model, data, vetted = pool.pop()
         for f in WRITTEN_FIELDS:
             np.copyto(getattr(model, f), getattr(pristine, f))
         mujoco.mj_resetData(model, data)
-        return model, data
+        return model, data, vetted
     model = copy.deepcopy(pristine)
-    return model, mujoco.MjData(model)
+    return model, mujoco.MjData(model), False
 
 
 class TwinModel:
@@ -170,13 +176,13 @@ class TwinModel:
         self._key = _layout_key(arms, slots, placement=not any_base)
         pristine, ids = _compiled(arms, slots, self._key)
         # A private copy of the layout's compiled model: this twin writes its truth into it.
-        self.model, self.data = _model_and_data(self._key, pristine)
+        self.model, self.data, vetted = _model_and_data(self._key, pristine)
         m = self.model
         A = len(arms)
         self.body_ids, self.qadr, self.site_ids, self.payload_ids = (v.copy() for v in ids)
         self._torque = np.zeros(m.nv)
         self._views: tuple[np.ndarray, ...] | None = None  # twin_pass.pass_views, cached
-        self._vetted = False  # a pass went through the bindings: the kernel may take over
+        self._vetted = vetted  # a pass went through the bindings: the kernel may take over
         self._no_motion = np.zeros((0, 0, N_JOINTS))
         self._no_bending = (np.zeros((0, 0, 8), dtype=int), np.zeros((0, 6)), np.zeros(0))
         self.set_payloads(np.zeros(A))
@@ -211,7 +217,7 @@ class TwinModel:
         if len(_spares) > SPARE_LAYOUTS:
             _spares.popitem(last=False)
         if len(pool) < SPARES:
-            pool.append((self.model, self.data))
+            pool.append((self.model, self.data, self._vetted))
         self.model = self.data = None  # type: ignore[assignment]
 
     def set_geometry_all(self, x_true: np.ndarray, length_scale: np.ndarray) -> None:

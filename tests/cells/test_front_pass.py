@@ -11,6 +11,8 @@ import pickle
 import numpy as np
 import pytest
 
+from fleetcal.cells.calibration_cell import CalibrationCell
+from fleetcal.cells.calibration_mdp import P_MAX
 from fleetcal.cells.cell_layouts import grid_cell
 from fleetcal.cells.cell_sim import CellSimulation
 
@@ -90,3 +92,20 @@ def test_pickled_copy_continues_the_same_episode() -> None:
     assert copy._front is None  # views of the old arrays are not carried over
     for _ in range(4):
         assert _outcome_bytes(copy.step()) == _outcome_bytes(fused.step())
+
+
+def test_a_reused_vetted_model_takes_the_front_pass_from_iteration_zero() -> None:
+    """A reset hands the episode's MuJoCo model to the next one, vetted: its iteration 0
+    takes the front pass at once, bitwise the separate steps of a fresh simulation."""
+    loaded = grid_cell(2, iterations=6, extra=EVENTS)
+    cell = CalibrationCell(loaded)
+    cell.reset(0)
+    cell.step(np.zeros((2, P_MAX)))
+    cell.reset(1)
+    assert cell.sim.twin.vetted and cell.sim._front is not None  # iteration 0 took it
+    reference = CellSimulation(loaded, 1)
+    reference.front_pass = False
+    assert _outcome_bytes(cell.outcome) == _outcome_bytes(reference.step())
+    for _ in range(4):
+        cell.step(np.zeros((2, P_MAX)))
+        assert _outcome_bytes(cell.outcome) == _outcome_bytes(reference.step())
