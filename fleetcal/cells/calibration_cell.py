@@ -178,16 +178,19 @@ class CalibrationCell:
             bad = [self.agent_ids[i] for i in np.flatnonzero(~np.isfinite(actions).all(axis=1))]
             raise ValueError(f"actions are not finite (NaN or inf) for agent(s) {bad}")
         k, out, ctx_k = self.iteration, self.outcome, self.columns
-        self.iteration = k + 1
-        if self.done:
+        last = k + 1 >= self.horizon
+        if last:
             # No further sim iteration: the last batches seen from the final estimate.
             contexts = ctx_k.at_iteration(self.horizon)
         else:
-            self._advance()  # the world does not depend on the estimate: it steps first
+            # The world does not depend on the estimate: it steps first, so a step that
+            # raises there leaves the estimate and the iteration as they were.
+            self._advance()
             contexts = self.columns
+        self.iteration = k + 1
         # The next action starts from this estimate against the new truth (the last step's
         # own truth when there is none).
-        next_truth = out.validation_truth if self.done else self.outcome.validation_truth
+        next_truth = out.validation_truth if last else self.outcome.validation_truth
         # The actions into the estimate, its observations and the scores (agent_pass).
         self.x, excess, self.obs, self.ewma_mm, self.residual_mm, e_new, e_next, r = agent_step(
             self.stack, self.stacked, self.x, actions, padded_readings(self.outcome),

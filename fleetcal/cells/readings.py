@@ -46,7 +46,8 @@ class PayloadTruth:
 
 class SensorBank:
     """One TemperatureSensor per arm, read all at once: the same lag, bias and noise formulas
-    in the same floating-point order, so each reading is bitwise TemperatureSensor.read's."""
+    in the same floating-point order, so each reading is bitwise TemperatureSensor.read's.
+    lagged_K is live state (a cell's front pass advances it in place): copy it to keep it."""
 
     def __init__(self, lag_s: float, bias_K: np.ndarray, noise_K: float, dt_s: float) -> None:
         self.lag_s = float(lag_s)

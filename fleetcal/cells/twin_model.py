@@ -372,8 +372,9 @@ class TwinModel:
     @property
     def vetted(self) -> bool:
         """Whether the compiled pass may run: MuJoCo's library was found and a pass went
-        through the bindings on this model (deflected_tool_positions says why)."""
-        return FUNCTIONS is not None and self._vetted
+        through the bindings on this model (deflected_tool_positions says why), which this
+        twin still holds (a released twin's model may be another's now)."""
+        return FUNCTIONS is not None and self._vetted and self.model is not None
 
     def geometry_arrays(self) -> tuple[np.ndarray, ...]:
         """write_bodies' nominal arrays and index arrays, in its order (before x)."""

@@ -136,7 +136,9 @@ class TrackerRegistration:
 
     Drift: translation and rotation random walks (sigma per sqrt(hour)) about the tracker head,
     plus the stand's thermal growth alpha_stand * height * ambient dT along z. Seating: each
-    reading's reflector centre is off by N(0, seating^2) per axis."""
+    reading's reflector centre is off by N(0, seating^2) per axis. translation_m and
+    rotation_rad are live state (a cell's front pass advances them in place): copy them to
+    keep a value."""
 
     translation_sigma_m: float
     rotation_sigma_rad: float
