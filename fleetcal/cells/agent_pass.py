@@ -13,6 +13,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from fleetcal.cells import kin_kernels, mdp_kernels
 from fleetcal.cells.arm_stack import ArmStack
 from fleetcal.cells.calibration_mdp import (
     DEV_CLIP,
@@ -23,6 +24,7 @@ from fleetcal.cells.calibration_mdp import (
 )
 from fleetcal.cells.cell_batch_mdp import SCORE_KINDS, StackedModels
 from fleetcal.cells.iteration_context import ContextColumns
+from fleetcal.cells.kernel_cache import depends_on
 from fleetcal.cells.kin_kernels import gauss_newton
 from fleetcal.cells.mdp_kernels import apply_actions, observation_rows_of_columns, step_scores
 
@@ -100,3 +102,7 @@ def agent_step(
     if kind == 0 or (kind == 1 and last):
         gain = np.log(gain)
     return x_new, excess, obs, ewma, rms, e_new, e_next, gain - cost
+
+
+# Kernels here call kernels of these modules: an edit there recompiles them (kernel_cache).
+depends_on(globals(), kin_kernels, mdp_kernels)

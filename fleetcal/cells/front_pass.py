@@ -26,6 +26,18 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from fleetcal.cells import (
+    kin_kernels,
+    mdp_kernels,
+    mujoco_calls,
+    pose_kernels,
+    reading_kernels,
+    truth_kernels,
+    twin_kernels,
+    twin_pass,
+    unmodelled_kernels,
+)
+from fleetcal.cells.kernel_cache import depends_on
 from fleetcal.cells.pose_kernels import gather_cyclic
 from fleetcal.cells.reading_kernels import seen_points
 from fleetcal.cells.truth_kernels import step_twin_geometry
@@ -165,3 +177,18 @@ class FrontArguments:
             self.readings, k, wear_normals, ambient, payload_kg, fault, rep_normals, vibration,
             known, registration_steps, sensor_z, air_z,
         )  # fmt: skip
+
+
+# Kernels here call kernels of these modules: an edit there recompiles them (kernel_cache).
+depends_on(
+    globals(),
+    kin_kernels,
+    mdp_kernels,
+    mujoco_calls,
+    pose_kernels,
+    reading_kernels,
+    truth_kernels,
+    twin_kernels,
+    twin_pass,
+    unmodelled_kernels,
+)

@@ -18,6 +18,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from fleetcal.cells import kin_kernels
+from fleetcal.cells.kernel_cache import depends_on
 from fleetcal.cells.kin_kernels import INLINE, JIT, NJ, NP, _arm_setup, _pose
 
 
@@ -243,3 +245,7 @@ def gather_cyclic(table, lengths, k, n, q):
             row = (k * n + i) % lengths[a]
             for j in range(table.shape[2]):
                 q[a, i, j] = table[a, row, j]
+
+
+# Kernels here call kernels of these modules: an edit there recompiles them (kernel_cache).
+depends_on(globals(), kin_kernels)

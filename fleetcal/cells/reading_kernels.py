@@ -14,6 +14,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from fleetcal.cells import mdp_kernels, twin_kernels
+from fleetcal.cells.kernel_cache import depends_on
 from fleetcal.cells.mdp_kernels import compact_readings, delivery
 from fleetcal.cells.twin_kernels import tracker_noise
 
@@ -86,3 +88,7 @@ def delivered_readings(
         qc, pc = np.zeros((A, 0, q.shape[2])), np.zeros((A, 0, 3))
         w, counts = np.zeros((A, 0)), np.zeros(A, dtype=np.int64)
     return points, delivered, skipped, lost_occ, lost_trk, clear_min, qc, pc, w, counts
+
+
+# Kernels here call kernels of these modules: an edit there recompiles them (kernel_cache).
+depends_on(globals(), mdp_kernels, twin_kernels)

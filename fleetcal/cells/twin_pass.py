@@ -12,6 +12,8 @@ import mujoco
 import numba as nb
 import numpy as np
 
+from fleetcal.cells import mujoco_calls, twin_kernels, unmodelled_kernels
+from fleetcal.cells.kernel_cache import depends_on
 from fleetcal.cells.mujoco_calls import COM_POS, KINEMATICS, RNE, call_model_data, call_rne
 from fleetcal.cells.twin_kernels import write_link_angles, write_payloads
 from fleetcal.cells.unmodelled_kernels import bending_shift
@@ -75,3 +77,7 @@ def compliant_pass(
                 for i in range(3):
                     out[r, s, i] = out[r, s, i] + shift[r, s, i]
     return out
+
+
+# Kernels here call kernels of these modules: an edit there recompiles them (kernel_cache).
+depends_on(globals(), mujoco_calls, twin_kernels, unmodelled_kernels)
