@@ -13,7 +13,14 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from fleetcal.cells import kin_kernels, mdp_kernels
+from fleetcal.cells import (
+    arm_stack,
+    calibration_mdp,
+    cell_batch_mdp,
+    iteration_context,
+    kin_kernels,
+    mdp_kernels,
+)
 from fleetcal.cells.arm_stack import ArmStack
 from fleetcal.cells.calibration_mdp import (
     DEV_CLIP,
@@ -104,5 +111,14 @@ def agent_step(
     return x_new, excess, obs, ewma, rms, e_new, e_next, gain - cost
 
 
-# Kernels here call kernels of these modules: an edit there recompiles them (kernel_cache).
-depends_on(globals(), kin_kernels, mdp_kernels)
+# Kernels here use kernels or constants of these modules: an edit there recompiles them
+# (kernel_cache).
+depends_on(
+    globals(),
+    arm_stack,
+    calibration_mdp,
+    cell_batch_mdp,
+    iteration_context,
+    kin_kernels,
+    mdp_kernels,
+)

@@ -184,7 +184,8 @@ class CalibrationCell:
             contexts = ctx_k.at_iteration(self.horizon)
         else:
             # The world does not depend on the estimate: it steps first, so a step that
-            # raises there leaves the estimate and the iteration as they were.
+            # raises there leaves the estimate and the iteration as they were (the world's
+            # streams have moved on: reset() after such an error).
             self._advance()
             contexts = self.columns
         self.iteration = k + 1

@@ -179,7 +179,8 @@ class FrontArguments:
         )  # fmt: skip
 
 
-# Kernels here call kernels of these modules: an edit there recompiles them (kernel_cache).
+# Kernels here use kernels or constants of these modules: an edit there recompiles them
+# (kernel_cache).
 depends_on(
     globals(),
     kin_kernels,

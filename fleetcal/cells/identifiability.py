@@ -12,7 +12,8 @@ from collections.abc import Sequence
 import numba as nb
 import numpy as np
 
-from fleetcal.cells import kin_kernels, pose_kernels
+from fleetcal.cells import kin_kernels, kinematics, params, pose_kernels
+from fleetcal.cells.kernel_cache import depends_on
 from fleetcal.cells.kinematics import ArmGeometry
 from fleetcal.cells.params import N_PARAMS, candidate_mask, typical_scale
 
@@ -197,3 +198,7 @@ def observability(J_scaled: np.ndarray) -> dict[str, float]:
         "O3": float(s[-1]),
         "O4": float(s[-1] ** 2 / s[0]),
     }
+
+
+# Its kernel reads nothing of these today; named so an edit there can never leave it stale.
+depends_on(globals(), kinematics, params)

@@ -1,10 +1,14 @@
 """numba's on-disk cache of a kernel is invalidated when the kernel's own file changes, not
-when a kernel it calls in another file does (a documented limit of numba's caching): after
-such an edit the caller keeps the old compiled callee, and a fused kernel (front_pass,
-agent_pass, twin_pass) would silently stop being bitwise its parts. A module whose cached
-kernels call into other modules' kernels calls `depends_on` once its kernels are defined:
-their cache entries are dropped whenever any of those modules' sources changed since the
-entries were written, so the next call compiles them afresh.
+when a kernel it calls (or a constant it reads) in another file does, a documented limit of
+numba's caching: after such an edit the caller keeps the old compiled code, and a fused
+kernel (front_pass, agent_pass, twin_pass) would silently stop being bitwise its parts.
+
+A module whose cached kernels use other modules' kernels or constants calls `depends_on`
+once its kernels are defined. The digest of those modules' sources joins the source stamp
+numba keeps in each kernel's cache index: an index written under other sources is not
+loaded, so the kernel compiles afresh. Each process stamps with the sources it imported,
+as numba does for the kernel's own file, so a long-lived process that loaded the old
+sources never passes its compile off as the new one.
 """
 
 from __future__ import annotations
@@ -16,8 +20,6 @@ from types import ModuleType
 from numba.core.caching import FunctionCache
 from numba.core.registry import CPUDispatcher
 
-STAMP_SUFFIX = ".callees"
-
 
 def sources_digest(modules: tuple[ModuleType, ...]) -> str:
     """SHA-256 of the modules' source files, in the order given."""
@@ -28,26 +30,21 @@ def sources_digest(modules: tuple[ModuleType, ...]) -> str:
 
 
 def depends_on(namespace: dict, *modules: ModuleType) -> list[str]:
-    """Flush the cache of every cached kernel in `namespace` (a module's globals()) whose
-    stamp does not hold the digest of `modules`; write the stamp. Returns the names
-    flushed. A cache folder that cannot be written leaves the kernels as numba has them."""
+    """Join the digest of `modules` to the cache stamp of every cached kernel defined in
+    `namespace` (a module's globals()); returns their names. Where numba's cache has no
+    such stamp (another numba), the kernels keep numba's own invalidation."""
     digest = sources_digest(modules)
-    flushed = []
     owner = namespace.get("__name__", "")
+    stamped = []
     for name, obj in list(namespace.items()):
         cache = getattr(obj, "_cache", None)
         if not isinstance(obj, CPUDispatcher) or not isinstance(cache, FunctionCache):
             continue
         if obj.py_func.__module__ != owner:
             continue  # imported from another module: that module stamps its own
-        stamp = Path(cache.cache_path) / f"{owner}.{name}{STAMP_SUFFIX}"
-        try:
-            if stamp.is_file() and stamp.read_text() == digest:
-                continue
-            cache.flush()
-            stamp.parent.mkdir(parents=True, exist_ok=True)
-            stamp.write_text(digest)
-        except OSError:
+        index = getattr(getattr(cache, "_cache_file", None), "_source_stamp", None)
+        if index is None:
             continue
-        flushed.append(name)
-    return flushed
+        cache._cache_file._source_stamp = (index, digest)
+        stamped.append(name)
+    return stamped

@@ -247,5 +247,6 @@ def gather_cyclic(table, lengths, k, n, q):
                 q[a, i, j] = table[a, row, j]
 
 
-# Kernels here call kernels of these modules: an edit there recompiles them (kernel_cache).
+# Kernels here use kernels or constants of these modules: an edit there recompiles them
+# (kernel_cache).
 depends_on(globals(), kin_kernels)

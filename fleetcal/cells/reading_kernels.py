@@ -90,5 +90,6 @@ def delivered_readings(
     return points, delivered, skipped, lost_occ, lost_trk, clear_min, qc, pc, w, counts
 
 
-# Kernels here call kernels of these modules: an edit there recompiles them (kernel_cache).
+# Kernels here use kernels or constants of these modules: an edit there recompiles them
+# (kernel_cache).
 depends_on(globals(), mdp_kernels, twin_kernels)

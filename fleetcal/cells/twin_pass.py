@@ -79,5 +79,6 @@ def compliant_pass(
     return out
 
 
-# Kernels here call kernels of these modules: an edit there recompiles them (kernel_cache).
+# Kernels here use kernels or constants of these modules: an edit there recompiles them
+# (kernel_cache).
 depends_on(globals(), mujoco_calls, twin_kernels, unmodelled_kernels)

@@ -95,7 +95,8 @@ def evaluate(
         "skipped": skipped,
         "reference": reference_row(entries),
         "results": rows,
-        "models": {r.id: r.model for r in loaded.scenario.cell.robots},  # arm id -> model
+        # arm id -> model, as run's records name it (a robot file's own name, not its path)
+        "models": dict(zip(loaded.robot_ids, (r.name for r in loaded.robots), strict=True)),
     }
 
 

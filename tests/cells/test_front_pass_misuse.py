@@ -1,6 +1,7 @@
 """What the front pass must not change about a cell's failures: a simulation whose twin was
 released fails as before instead of stepping on a model another twin may hold, and a step
-whose world raises leaves the cell's estimate and iteration as they were."""
+whose world raises leaves the cell's estimate and iteration as they were (not its world:
+the simulation's streams have moved on, so the step is not one to retry)."""
 
 from __future__ import annotations
 

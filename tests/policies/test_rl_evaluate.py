@@ -107,3 +107,15 @@ def test_the_table_labels_arms_of_one_model_by_id_and_model():
     assert rows == [["a", "(ur5)"], ["b", "(ur5)"], ["irb120", "0.400"]]
     del report["models"]  # a report written before the models were recorded: the ids
     assert format_table(report).splitlines()[2].split()[1] == "a"
+
+
+def test_a_robot_file_is_labelled_by_its_robots_name(tmp_path):
+    """A custom arm's row reads its robot's name, as `fleetcal run` labels it, not the path
+    the scenario gives its file."""
+    from pathlib import Path
+
+    shipped = Path(__file__).resolve().parents[2] / "scenarios" / "custom_robot.yaml"
+    report = evaluate(shipped, episodes=1)
+    (model,) = set(report["models"].values())
+    assert not model.endswith(".yaml") and "/" not in model
+    assert model in format_table(report).splitlines()[2]
