@@ -5,8 +5,9 @@ geometry, the poses' gather, the encoders, the twin's pass, the seen points) wit
 lines of Python around them, and that Python was a third of a small cell's step. This kernel
 calls the same kernels in the same order on the same arrays, so every value is bitwise the
 six calls' (tests/cells/test_front_pass.py). It covers the common iteration: cyclic pose
-programs (no joint motion), the compiled twin after its first pass through the bindings;
-CellSimulation keeps the separate steps for the rest and for its first iteration.
+programs (no joint motion), the compiled twin after a first pass through the bindings on
+its MuJoCo model (in an earlier episode, for a reused model); CellSimulation keeps the
+separate steps for the rest.
 
 The tracker registration's drift and the temperature readings (TrackerRegistration.step and
 rotation_and_shift, SensorBank.read) ride along: a few numpy calls each on 3-vectors, the
@@ -169,8 +170,20 @@ class FrontArguments:
     seen: tuple
     readings: tuple
 
-    def call(self, k, wear_normals, ambient, payload_kg, fault, rep_normals, vibration, known,
-             registration_steps, sensor_z, air_z):  # fmt: skip
+    def call(
+        self,
+        k: int,
+        wear_normals: np.ndarray,
+        ambient: float,
+        payload_kg: np.ndarray,
+        fault: np.ndarray,
+        rep_normals: np.ndarray,
+        vibration: np.ndarray,
+        known: bool,
+        registration_steps: np.ndarray,
+        sensor_z: np.ndarray,
+        air_z: np.ndarray,
+    ) -> tuple:
         """front_pass on this episode's arrays and iteration k's inputs."""
         return front_pass(
             self.truth, self.geometry, self.poses, self.encoders, self.twin, self.seen,
