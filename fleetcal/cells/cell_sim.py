@@ -8,8 +8,7 @@ a calibrator does, so every calibrator given the same seed faces the same world.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Literal, Protocol
+from typing import Literal
 
 import numpy as np
 
@@ -26,6 +25,7 @@ from fleetcal.cells.effects import FirstOrderTemperature
 from fleetcal.cells.errors import ConfigError
 from fleetcal.cells.extrapolation_poses import extrapolation_poses
 from fleetcal.cells.front_pass import FrontArguments
+from fleetcal.cells.iteration_outcome import IterationOutcome, MeasurementBatch, WorkspaceChecker
 from fleetcal.cells.normal_pool import NormalPool
 from fleetcal.cells.pose_kernels import gather_cyclic
 from fleetcal.cells.poses import (
@@ -63,47 +63,6 @@ STREAMS = (
     "readings",
     "extrapolation",
 )
-
-
-class WorkspaceChecker(Protocol):
-    """Collision and line-of-sight checks (the FCL world implements this)."""
-
-    def check(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """For joints q (A, N, 6): (collides (A, N), clearance_m (A, N), occluded (A, N))."""
-        ...
-
-
-@dataclass
-class MeasurementBatch:
-    """What a calibrator receives: encoder angles and tracker points that arrived."""
-
-    iteration: int
-    q: np.ndarray  # (n, 6)
-    points: np.ndarray  # (n, 3)
-
-    def __len__(self) -> int:
-        return len(self.q)
-
-
-@dataclass
-class IterationOutcome:
-    iteration: int
-    batches: list[list[MeasurementBatch]]  # per arm, batches delivered this iteration
-    validation_truth: np.ndarray  # (A, V, 3)
-    conditions: Conditions
-    temperature_K: np.ndarray  # (A,) ambient + motor, TRUE (state() and reports only)
-    skipped_collision: np.ndarray  # (A,)
-    lost_occlusion: np.ndarray  # (A,)
-    lost_tracker: np.ndarray  # (A,)
-    clearance_m: np.ndarray  # (A,) minimum over this iteration's poses
-    temperature_reading_K: np.ndarray  # (A,) what the arm's one sensor says (noise, lag, bias)
-    payload_declared_kg: np.ndarray  # (A,) what the operator declared (truth differs)
-    info: dict = field(default_factory=dict)
-    # Where each arm's one batch is this iteration's readings (no delay anywhere): those
-    # readings padded as cell_batch_mdp.pad_batches would pad the batches (q, points, weight)
-    # and the counts (A,); the batches are views into them. None otherwise.
-    fresh: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
-    air_temperature_reading_K: float = 0.0  # the tracker's weather station (noise, lag)
 
 
 def episode_seed(scenario_seed: int, episode: int) -> np.random.SeedSequence:
@@ -596,6 +555,7 @@ __all__ = [
     "ConfigError",
     "IterationOutcome",
     "MeasurementBatch",
+    "WorkspaceChecker",
     "arm_region",
     "twin_slots",
 ]
