@@ -40,6 +40,7 @@ from fleetcal.cells.reading_kernels import delivered_readings, seen_points
 from fleetcal.cells.readings import SensorBank
 from fleetcal.cells.robot import N_JOINTS
 from fleetcal.cells.scenario_loader import LoadedScenario
+from fleetcal.cells.seed_streams import seeded_generators
 from fleetcal.cells.tracker import DelayLine, TrackerModel
 from fleetcal.cells.truth import ArmTruth
 from fleetcal.cells.truth_stack import TruthStack
@@ -65,8 +66,11 @@ STREAMS = (
 )
 
 
-def episode_seed(scenario_seed: int, episode: int) -> np.random.SeedSequence:
-    return np.random.SeedSequence(entropy=scenario_seed, spawn_key=(episode,))
+def episode_seed(scenario_seed: int, episode: int, spawned: int = 0) -> np.random.SeedSequence:
+    """Episode `episode`'s SeedSequence (`spawned`: the children already taken from it)."""
+    return np.random.SeedSequence(
+        entropy=scenario_seed, spawn_key=(episode,), n_children_spawned=spawned
+    )
 
 
 class CellSimulation:
@@ -88,14 +92,13 @@ class CellSimulation:
 
             workspace = workspace_for(loaded)
         self.workspace = workspace
-        self.seed = episode_seed(sc.seed, episode)
-        rngs = dict(
-            zip(
-                STREAMS,
-                (np.random.default_rng(s) for s in self.seed.spawn(len(STREAMS))),
-                strict=True,
-            )
-        )
+        self._seed_key = (sc.seed, int(episode))
+        # The streams are the episode seed's children by position (default_rng of
+        # seed.spawn(len(STREAMS))); the air's is its own child outside them, so drawing it
+        # moves no other stream. seeded_generators: the same streams, hashed in one call.
+        keys = [(int(episode), i) for i in range(len(STREAMS))] + [(int(episode), AIR_KEY)]
+        *streams, self._air_rng = seeded_generators(sc.seed, keys)
+        rngs = dict(zip(STREAMS, streams, strict=True))
         self.rng = rngs
         self.dt = sc.iteration_period_s
         self._truths = [
@@ -156,12 +159,6 @@ class CellSimulation:
         self.air_sensor = SensorBank(
             rd.air_temperature_lag_s, np.zeros(1), rd.air_temperature_noise_K, self.dt
         )
-        # Its own child of the episode seed, outside the spawned streams: drawing it moves
-        # no other stream (the streams are spawned by position).
-        air_seed = np.random.SeedSequence(
-            self.seed.entropy, spawn_key=(*self.seed.spawn_key, AIR_KEY)
-        )
-        self._air_rng = np.random.default_rng(air_seed)
         # The streams that draw only normals of one size each iteration, a chunk of
         # iterations per generator call (normal_pool: the same streams, bitwise).
         A, N = len(self.arms), self.n_meas
@@ -191,6 +188,12 @@ class CellSimulation:
         self.front_pass = True
         self._front: FrontArguments | None = None  # front_pass's arrays, built on first use
         self.iteration = 0
+
+    @property
+    def seed(self) -> np.random.SeedSequence:
+        """The episode's SeedSequence, its streams already spawned from it."""
+        entropy, episode = self._seed_key
+        return episode_seed(entropy, episode, spawned=len(STREAMS))
 
     @property
     def n_arms(self) -> int:
