@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numba as nb
 import numpy as np
 
-from fleetcal.cells import kin_kernels, kinematics, params, pose_kernels
+from fleetcal.cells import arm_list_memo, kin_kernels, kinematics, params, pose_kernels
 from fleetcal.cells.kernel_cache import depends_on
 from fleetcal.cells.kinematics import ArmGeometry
 from fleetcal.cells.params import N_PARAMS, candidate_mask, typical_scale
@@ -54,19 +54,31 @@ def identifiable_subsets(
     for i, (geom, q) in enumerate(zip(geoms, qs, strict=True)):
         groups.setdefault((id(geom.robot), len(q)), []).append(i)
     out: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * len(geoms)
+    memo = arm_list_memo.arms_memo(geoms)
     for members in groups.values():
-        cand = np.flatnonzero(candidate_mask(geoms[members[0]].robot, hayati))
-        tables = [pose_kernels.arm_table(geoms[i]) for i in members]
-        table = tuple(np.stack(column) for column in zip(*tables, strict=True))
+        key = ("identifiability", tuple(members), hayati)
+        if key not in memo:  # the group's columns and tables: the arms' alone
+            memo[key] = _group_tables([geoms[i] for i in members], hayati)
+        cand, scale, table = memo[key]
         q = np.stack([np.ascontiguousarray(qs[i], dtype=float) for i in members])
         x = np.zeros((len(members), N_PARAMS))
         J, _ = kin_kernels.jacobian(*table, x, q, 0, np.ones(q.shape[:2], np.bool_))
-        J = J.reshape(len(members), -1, N_PARAMS)[:, :, cand] * typical_scale()[cand]
+        J = J.reshape(len(members), -1, N_PARAMS)[:, :, cand] * scale
         J = J / np.maximum(np.linalg.norm(J, axis=1, keepdims=True), 1e-300)
         R = np.ascontiguousarray(np.linalg.qr(J, mode="r"))
         for k, i in enumerate(members):
             out[i] = np.sort(cand[_pivot_columns(R[k], float(tol), TIE_TOL)])
     return out
+
+
+def _group_tables(
+    geoms: Sequence[ArmGeometry], hayati: bool
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+    """Arms of one robot: its candidate columns, their typical scales and the arms' stacked
+    kinematic tables (pose_kernels.arm_table), read by every episode's analysis."""
+    cand = np.flatnonzero(candidate_mask(geoms[0].robot, hayati))
+    tables = [pose_kernels.arm_table(g) for g in geoms]
+    return cand, typical_scale()[cand], tuple(np.stack(c) for c in zip(*tables, strict=True))
 
 
 @nb.njit(cache=True, nogil=True)
@@ -201,4 +213,4 @@ def observability(J_scaled: np.ndarray) -> dict[str, float]:
 
 
 # Its kernel reads nothing of these today; named so an edit there can never leave it stale.
-depends_on(globals(), kinematics, params)
+depends_on(globals(), arm_list_memo, kinematics, params)

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from fleetcal.cells import twin_kernels
+from fleetcal.cells.arm_list_memo import arms_memo
 from fleetcal.cells.bending import bending_shift
 from fleetcal.cells.body_chain import body_transforms, mat_to_quat
 from fleetcal.cells.geometry import link_capsules
@@ -147,6 +148,26 @@ def _compiled(arms: list[ArmGeometry], slots: int, key: bytes) -> tuple[mujoco.M
     return _compiled_layouts[key]
 
 
+def _nominal_tables(arms: list[ArmGeometry]) -> tuple[np.ndarray, ...]:
+    """The arms' nominal a, d, alpha, offset, tool point, base positions and base quaternions
+    stacked (twin_kernels.write_bodies reads them; kept writeable, as the kernels were
+    compiled for, and never written)."""
+    stack = lambda attr: np.stack([getattr(g.robot, attr) for g in arms])  # noqa: E731
+    tables = tuple(
+        np.ascontiguousarray(v, dtype=float)
+        for v in (
+            stack("a"),
+            stack("d"),
+            stack("alpha"),
+            stack("offset"),
+            stack("tool_point"),
+            np.stack([g.base_position for g in arms]),
+            np.stack([mat_to_quat(g.base_rotation) for g in arms]),
+        )
+    )
+    return tables
+
+
 def _model_and_data(
     key: bytes, pristine: mujoco.MjModel
 ) -> tuple[mujoco.MjModel, mujoco.MjData, bool]:
@@ -173,7 +194,14 @@ class TwinModel:
         model built for other bases starts at these arms' nominal geometry."""
         self.arms = arms
         self.slots = slots
-        self._key = _layout_key(arms, slots, placement=not any_base)
+        memo = arms_memo(arms)
+        if ("twin", slots, any_base) not in memo:
+            memo["twin", slots, any_base] = (
+                _layout_key(arms, slots, placement=not any_base),
+                _placement_key(arms),
+                _nominal_tables(arms),
+            )
+        self._key, placement, self._nominal = memo["twin", slots, any_base]
         pristine, ids = _compiled(arms, slots, self._key)
         # A private copy of the layout's compiled model: this twin writes its truth into it.
         self.model, self.data, vetted = _model_and_data(self._key, pristine)
@@ -186,20 +214,7 @@ class TwinModel:
         self._no_motion = np.zeros((0, 0, N_JOINTS))
         self._no_bending = (np.zeros((0, 0, 8), dtype=int), np.zeros((0, 6)), np.zeros(0))
         self.set_payloads(np.zeros(A))
-        stack = lambda attr: np.stack([getattr(g.robot, attr) for g in arms])  # noqa: E731
-        self._nominal = tuple(
-            np.ascontiguousarray(v, dtype=float)
-            for v in (
-                stack("a"),
-                stack("d"),
-                stack("alpha"),
-                stack("offset"),
-                stack("tool_point"),
-                np.stack([g.base_position for g in arms]),
-                np.stack([mat_to_quat(g.base_rotation) for g in arms]),
-            )
-        )
-        if any_base and _compiled_placement.get(self._key) != _placement_key(arms):
+        if any_base and _compiled_placement.get(self._key) != placement:
             self.set_geometry_all(np.zeros((A, 39)), np.ones(A))
 
     def __getstate__(self) -> dict:
