@@ -36,7 +36,8 @@ from fleetcal.cells.poses import (
     reach_targets,
     sample_in_region,
 )
-from fleetcal.cells.reading_kernels import delivered_readings, seen_points
+from fleetcal.cells.raw_draws import RawWords
+from fleetcal.cells.reading_kernels import drawn_readings, seen_points
 from fleetcal.cells.readings import SensorBank
 from fleetcal.cells.robot import N_JOINTS
 from fleetcal.cells.scenario_loader import LoadedScenario
@@ -100,6 +101,8 @@ class CellSimulation:
         *streams, self._air_rng = seeded_generators(sc.seed, keys)
         rngs = dict(zip(STREAMS, streams, strict=True))
         self.rng = rngs
+        # Read ahead: nothing but the readings' kernel draws from the tracker's stream.
+        self._tracker_words = RawWords(rngs["tracker"])
         self.dt = sc.iteration_period_s
         self._truths = [
             ArmTruth.draw(rb, sc.errors, sc.effects, rngs["truth"], rngs["unmodelled"], sc.readings)
@@ -373,7 +376,6 @@ class CellSimulation:
             rotated = rel @ skew.T  # BLAS, as TrackerRegistration.apply has it
         else:
             shift, rotated = origin, rel  # read by nothing
-        z, u, out_dir, out_mag = self.tracker.draws((A, N), self.rng["tracker"])
         if self.workspace is not None:
             collides, clearance, occluded = self.workspace.check(q[:, :N])
         else:
@@ -381,13 +383,24 @@ class CellSimulation:
             clearance = np.full((A, N), np.inf)
         spec = self.tracker.spec
         fresh_path = not self._queued and spec.delay_iterations <= 0 and not cond.delayed
-        points, delivered, skipped, lost_occ, lost_trk, clear_min, *packed = delivered_readings(
-            pts, rotated, shift, seat, reg.seating_sigma_m, reg.enabled, z, u, out_dir, out_mag,
-            cond.noise_factor, spec.dropout_rate + cond.dropout,
-            spec.outlier_rate + cond.outlier_rate, origin, float(spec.radial_um),
-            float(spec.transverse_um), float(spec.growth_um_per_m),
-            float(spec.reference_distance_m), collides, occluded, clearance, q[:, :N], fresh_path,
-        )  # fmt: skip
+        # The tracker's draws (TrackerModel.draws) are made in the kernel from its stream's
+        # words: 6 normals and 3 uniforms a point, a margin for the ziggurat's rejections.
+        words = self._tracker_words
+        words.ensure(9 * A * N + 64)
+        while True:
+            *readings, pos = drawn_readings(
+                words.words, words.pos, float(spec.outlier_min_mm), float(spec.outlier_max_mm),
+                pts, rotated, shift, seat, reg.seating_sigma_m, reg.enabled, cond.noise_factor,
+                spec.dropout_rate + cond.dropout, spec.outlier_rate + cond.outlier_rate, origin,
+                float(spec.radial_um), float(spec.transverse_um), float(spec.growth_um_per_m),
+                float(spec.reference_distance_m), collides, occluded, clearance, q[:, :N],
+                fresh_path,
+            )  # fmt: skip
+            if pos >= 0:
+                break
+            words.refill()
+        words.pos = pos
+        points, delivered, skipped, lost_occ, lost_trk, clear_min, *packed = readings
         if fresh_path:
             qc, pc, _, counts = fresh = tuple(packed)
             rows = enumerate(counts.tolist())

@@ -14,9 +14,10 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from fleetcal.cells import mdp_kernels, twin_kernels
+from fleetcal.cells import mdp_kernels, raw_draws, twin_kernels
 from fleetcal.cells.kernel_cache import depends_on
 from fleetcal.cells.mdp_kernels import compact_readings, delivery
+from fleetcal.cells.raw_draws import tracker_draws
 from fleetcal.cells.twin_kernels import tracker_noise
 
 JIT = {"cache": True, "nogil": True, "fastmath": False}
@@ -90,6 +91,25 @@ def delivered_readings(
     return points, delivered, skipped, lost_occ, lost_trk, clear_min, qc, pc, w, counts
 
 
+@nb.njit(**JIT)
+def drawn_readings(
+    words, pos, low_mm, high_mm, pts, rotated, shift, seat, seating_sigma, registered,
+    noise_factor, dropout, outlier_rate, origin, radial_um, transverse_um, growth_um_per_m,
+    reference_m, collides, occluded, clearance, q, compact,
+):  # fmt: skip
+    """delivered_readings with the tracker's draws made from its stream's raw words at pos
+    (raw_draws.tracker_draws, outlier magnitudes in [low_mm, high_mm)): its ten outputs,
+    then the words' next position (-1: they ran out; call again with more)."""
+    A, N = pts.shape[0], pts.shape[1]
+    z, u, out_dir, out_mag, pos = tracker_draws(words, pos, A, N, low_mm, high_mm)
+    out = delivered_readings(
+        pts, rotated, shift, seat, seating_sigma, registered, z, u, out_dir, out_mag,
+        noise_factor, dropout, outlier_rate, origin, radial_um, transverse_um, growth_um_per_m,
+        reference_m, collides, occluded, clearance, q, compact,
+    )  # fmt: skip
+    return (*out, pos)
+
+
 # Kernels here use kernels or constants of these modules: an edit there recompiles them
 # (kernel_cache).
-depends_on(globals(), mdp_kernels, twin_kernels)
+depends_on(globals(), mdp_kernels, raw_draws, twin_kernels)
