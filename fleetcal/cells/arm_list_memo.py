@@ -3,9 +3,10 @@
 A reset rebuilds the simulation from its seed, and part of what it built every episode was
 a pure function of the arms: the twin's layout digests and nominal tables, the stacked DH
 tables and candidate columns of the identifiability analysis. A scenario's arms are the
-same objects in every episode (`LoadedScenario.arms`), so those values are kept per list
-of arm objects, by identity: an edited geometry is a new ArmGeometry (it is frozen), hence
-a new entry.
+same objects in every episode (`LoadedScenario.arms`), so those values are kept per list of
+arm objects, by identity, and checked against the arms' contents on every use: the arms
+are frozen dataclasses, but their arrays can still be edited in place, and such an edit
+must reach the next episode as it did when everything was rebuilt.
 """
 
 from __future__ import annotations
@@ -13,26 +14,47 @@ from __future__ import annotations
 from collections import OrderedDict
 from collections.abc import Sequence
 
+import numpy as np
+
 from fleetcal.cells.kinematics import ArmGeometry
 
 MEMO_LISTS = 32  # arm lists kept, least recently used dropped first
 
-_memo: OrderedDict[tuple[int, ...], tuple[tuple[ArmGeometry, ...], dict]] = OrderedDict()
+_memo: OrderedDict[tuple[int, ...], tuple[tuple[ArmGeometry, ...], bytes, dict]] = OrderedDict()
+
+
+def arm_contents(arms: Sequence[ArmGeometry]) -> bytes:
+    """Everything of the arms the memo's users read: DH tables, signs, link shapes, tool,
+    the parallel joints and the bases' poses, as bytes."""
+    parts = []
+    for g in arms:
+        rb = g.robot
+        for v in (rb.a, rb.d, rb.alpha, rb.offset, rb.sign, rb.tool_point, rb.link_radii,
+                  rb.link_masses, g.base_position, g.base_rotation):  # fmt: skip
+            parts.append(np.ascontiguousarray(v, dtype=float).tobytes())
+        parts.append(repr(rb.parallel_joints).encode())
+    return b"".join(parts)
 
 
 def arms_memo(arms: Sequence[ArmGeometry]) -> dict:
-    """A dict private to this sequence of arm objects (the same objects in the same order).
-    The entry holds the arms, so no other list can take their ids while it lives."""
+    """A dict private to this sequence of arm objects (the same objects in the same order,
+    with the same contents: an edit starts it afresh). The entry holds the arms, so no
+    other list can take their ids while it lives."""
     key = tuple(map(id, arms))
+    contents = arm_contents(arms)
     hit = _memo.get(key)
-    if hit is not None and all(a is b for a, b in zip(hit[0], arms, strict=True)):
+    if (
+        hit is not None
+        and hit[1] == contents
+        and all(a is b for a, b in zip(hit[0], arms, strict=True))
+    ):
         _memo.move_to_end(key)
-        return hit[1]
-    entry: tuple[tuple[ArmGeometry, ...], dict] = (tuple(arms), {})
+        return hit[2]
+    entry: tuple[tuple[ArmGeometry, ...], bytes, dict] = (tuple(arms), contents, {})
     _memo[key] = entry
     if len(_memo) > MEMO_LISTS:
         _memo.popitem(last=False)
-    return entry[1]
+    return entry[2]
 
 
-__all__ = ["MEMO_LISTS", "arms_memo"]
+__all__ = ["MEMO_LISTS", "arm_contents", "arms_memo"]

@@ -8,6 +8,7 @@ a calibrator does, so every calibrator given the same seed faces the same world.
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
@@ -101,7 +102,8 @@ class CellSimulation:
         *streams, self._air_rng = seeded_generators(sc.seed, keys)
         rngs = dict(zip(STREAMS, streams, strict=True))
         self.rng = rngs
-        # Read ahead: nothing but the readings' kernel draws from the tracker's stream.
+        # Read ahead (raw_draws): nothing but the readings' kernel may draw from the
+        # tracker's stream, as nothing but their pools from the NormalPool streams below.
         self._tracker_words = RawWords(rngs["tracker"])
         self.dt = sc.iteration_period_s
         self._truths = [
@@ -192,9 +194,10 @@ class CellSimulation:
         self._front: FrontArguments | None = None  # front_pass's arrays, built on first use
         self.iteration = 0
 
-    @property
+    @cached_property
     def seed(self) -> np.random.SeedSequence:
-        """The episode's SeedSequence, its streams already spawned from it."""
+        """The episode's SeedSequence, its streams already spawned from it (built on first
+        use, then kept: a spawn from it moves it on, as from any SeedSequence)."""
         entropy, episode = self._seed_key
         return episode_seed(entropy, episode, spawned=len(STREAMS))
 

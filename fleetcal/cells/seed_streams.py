@@ -121,6 +121,12 @@ class SpawnedSeed(ISpawnableSeedSequence):
     def spawn(self, n_children: int) -> list[np.random.SeedSequence]:
         return self.real().spawn(n_children)
 
+    def __getattr__(self, name: str):
+        """pool, pool_size, n_children_spawned, state...: the real SeedSequence's."""
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self.real(), name)
+
     def __reduce__(self):
         return (_seed_sequence, (self.entropy, self.spawn_key, self.real().n_children_spawned))
 
@@ -136,7 +142,10 @@ def _seed_sequence(entropy: int, spawn_key: tuple, n_children_spawned: int):
 
 def seeded_generators(entropy: int, spawn_keys: Sequence[tuple[int, ...]]) -> list:
     """default_rng(SeedSequence(entropy, spawn_key=key)) for every key, bitwise, hashed in
-    one compiled call."""
+    one compiled call (entropy other than a non-negative int: numpy's own path)."""
+    if not isinstance(entropy, (int, np.integer)) or isinstance(entropy, bool) or entropy < 0:
+        return [np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=tuple(k)))
+                for k in spawn_keys]  # fmt: skip
     run = entropy_words(entropy)
     padded = run + [0] * (POOL_SIZE - len(run))  # with a spawn key the pool is filled first
     rows = [(padded if spawn and len(run) < POOL_SIZE else run) + spawn

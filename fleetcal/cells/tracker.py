@@ -86,7 +86,8 @@ class TrackerModel:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The random numbers of readings of `shape` points, in the stream's order: noise
         normals (*shape, 3), dropout then outlier uniforms (2, *shape), outlier directions
-        (*shape, 3) and magnitudes in metres (*shape)."""
+        (*shape, 3) and magnitudes in metres (*shape). A cell's step makes the same numbers
+        inside its readings kernel (raw_draws.tracker_draws); this is their reference."""
         s = self.spec
         z = rng.standard_normal((*shape, 3))
         u = rng.random((2, *shape))

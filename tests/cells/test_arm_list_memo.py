@@ -3,6 +3,8 @@ serving one list's values to another."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from fleetcal.cells import arm_list_memo
@@ -46,6 +48,24 @@ def test_identifiability_per_episode_poses_on_remembered_arms() -> None:
             for g, q, sub in zip(arms, qs, got, strict=True):
                 fresh = ArmGeometry(g.robot, g.base_position.copy(), g.base_rotation.copy())
                 assert np.array_equal(sub, identifiable_subset(fresh, q, hayati))
+
+
+def test_an_arm_edited_in_place_starts_its_entry_afresh() -> None:
+    """Frozen dataclasses with writeable arrays: an edit of a base or a DH table between
+    episodes reaches the next one, as when everything was rebuilt."""
+    rb = load_robot("ur5")
+    robot = dataclasses.replace(rb, tool_point=rb.tool_point.copy())
+    arms = [ArmGeometry.mounted(robot)]
+    arms_memo(arms)["x"] = 1
+    arms[0].base_position[0] = 0.25
+    assert "x" not in arms_memo(arms)
+    arms_memo(arms)["x"] = 1
+    robot.tool_point[2] += 0.01
+    assert "x" not in arms_memo(arms)
+    twin = TwinModel(arms, 2, any_base=True)
+    assert np.allclose(twin._nominal[5], [[0.25, 0.0, 0.0]])
+    assert np.allclose(twin._nominal[4], robot.tool_point[None])
+    twin.release()
 
 
 def test_a_twin_of_moved_arms_reads_their_own_bases() -> None:

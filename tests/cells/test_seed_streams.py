@@ -42,6 +42,8 @@ def test_a_stream_answers_as_its_seed_sequence() -> None:
     seq, ref_seq = got.bit_generator.seed_seq, ref.bit_generator.seed_seq
     assert np.array_equal(seq.generate_state(7), ref_seq.generate_state(7))
     assert (seq.entropy, seq.spawn_key) == (17, (4, 2))
+    assert np.array_equal(seq.pool, ref_seq.pool) and seq.pool_size == ref_seq.pool_size
+    assert seq.n_children_spawned == ref_seq.n_children_spawned == 2
     back = pickle.loads(pickle.dumps(got))
     assert back.random() == got.random() == ref.random()
     assert isinstance(back.bit_generator.seed_seq, np.random.SeedSequence)
@@ -69,3 +71,5 @@ def test_the_simulations_streams_are_the_episode_seeds_children() -> None:
         assert (seq.entropy, seq.spawn_key) == (ref.entropy, ref.spawn_key)
         assert np.random.PCG64(seq).state == np.random.PCG64(ref).state
     assert sim.seed.spawn_key == (6,) and sim.seed.n_children_spawned == len(STREAMS)
+    first, second = sim.seed.spawn(1)[0], sim.seed.spawn(1)[0]  # one seed, moving on
+    assert first.spawn_key != second.spawn_key and sim.seed.n_children_spawned == 13
