@@ -24,16 +24,21 @@ _memo: OrderedDict[tuple[int, ...], tuple[tuple[ArmGeometry, ...], bytes, dict]]
 
 
 def arm_contents(arms: Sequence[ArmGeometry]) -> bytes:
-    """Everything of the arms the memo's users read: DH tables, signs, link shapes, tool,
-    the parallel joints and the bases' poses, as bytes."""
-    parts = []
+    """Everything of the arms the memo's users read, as bytes: each robot's DH tables, signs,
+    link shapes and tool (once per robot object; its parallel joints follow from alpha),
+    each arm's base pose."""
+    parts, robots = [], {}
     for g in arms:
-        rb = g.robot
-        for v in (rb.a, rb.d, rb.alpha, rb.offset, rb.sign, rb.tool_point, rb.link_radii,
-                  rb.link_masses, g.base_position, g.base_rotation):  # fmt: skip
-            parts.append(np.ascontiguousarray(v, dtype=float).tobytes())
-        parts.append(repr(rb.parallel_joints).encode())
+        robots.setdefault(id(g.robot), g.robot)
+        parts += [_bytes(g.base_position), _bytes(g.base_rotation), id(g.robot).to_bytes(8)]
+    for rb in robots.values():
+        parts += [_bytes(v) for v in (rb.a, rb.d, rb.alpha, rb.offset, rb.sign, rb.tool_point,
+                                      rb.link_radii, rb.link_masses)]  # fmt: skip
     return b"".join(parts)
+
+
+def _bytes(v: object) -> bytes:
+    return v.tobytes() if isinstance(v, np.ndarray) else repr(v).encode()
 
 
 def arms_memo(arms: Sequence[ArmGeometry]) -> dict:

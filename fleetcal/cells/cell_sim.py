@@ -167,11 +167,13 @@ class CellSimulation:
         # The streams that draw only normals of one size each iteration, a chunk of
         # iterations per generator call (normal_pool: the same streams, bitwise).
         A, N = len(self.arms), self.n_meas
-        self._wear_normals = NormalPool(rngs["wear"], (A, N_JOINTS))
-        self._registration_normals = NormalPool(rngs["registration"], (6 + A * N * 3,))
-        self._repeatability_normals = NormalPool(rngs["repeatability"], (2, A, N, 3))
-        self._reading_normals = NormalPool(rngs["readings"], (A,))
-        self._air_normals = NormalPool(self._air_rng, (1,))
+        # One take per iteration: a pool sized to the episode draws once.
+        its = sc.iterations
+        self._wear_normals = NormalPool(rngs["wear"], (A, N_JOINTS), its)
+        self._registration_normals = NormalPool(rngs["registration"], (6 + A * N * 3,), its)
+        self._repeatability_normals = NormalPool(rngs["repeatability"], (2, A, N, 3), its)
+        self._reading_normals = NormalPool(rngs["readings"], (A,), its)
+        self._air_normals = NormalPool(self._air_rng, (1,), its)
         self._write_payload_truth()
         self._stack = TruthStack(self._truths, loaded.robots, self.dt)
         self._objects_seen = False

@@ -8,7 +8,7 @@ import pytest
 
 from fleetcal.cells.cell_layouts import grid_cell
 from fleetcal.cells.cell_sim import CellSimulation
-from fleetcal.cells.normal_pool import CHUNK, NormalPool
+from fleetcal.cells.normal_pool import CHUNK, MAX_CHUNK, NormalPool
 
 POOLS = (
     "_wear_normals",
@@ -29,11 +29,13 @@ class _OneCallPerIteration:
         return self.rng.standard_normal(self.shape)
 
 
+@pytest.mark.parametrize("chunk", [1, 7, CHUNK, 10 * MAX_CHUNK])
 @pytest.mark.parametrize("shape", [(6,), (1,), (4, 6), (2, 3, 8, 3), (2, 1, 0, 3)])
-def test_takes_are_the_draws_one_at_a_time(shape: tuple[int, ...]) -> None:
-    pool = NormalPool(np.random.default_rng(3), shape)
+def test_takes_are_the_draws_one_at_a_time(shape: tuple[int, ...], chunk: int) -> None:
+    pool = NormalPool(np.random.default_rng(3), shape, chunk)
+    assert pool.chunk == min(chunk, MAX_CHUNK)
     plain = np.random.default_rng(3)
-    for _ in range(2 * CHUNK + 3):
+    for _ in range(2 * pool.chunk + 3):
         got = pool.take()
         assert got.shape == shape
         assert got.tobytes() == plain.standard_normal(shape).tobytes()
@@ -46,9 +48,10 @@ def test_a_take_cannot_be_written_into() -> None:
 
 
 def test_a_simulation_reads_the_same_with_and_without_pools() -> None:
-    steps = CHUNK + 5  # past one chunk
-    pooled = CellSimulation(grid_cell(2, iterations=steps), 0)
-    plain = CellSimulation(grid_cell(2, iterations=steps), 0)
+    steps = 15  # past the pools' chunk of one episode of 6 iterations, twice
+    pooled = CellSimulation(grid_cell(2, iterations=6), 0)
+    plain = CellSimulation(grid_cell(2, iterations=6), 0)
+    assert pooled._wear_normals.chunk == 6
     for name in POOLS:
         setattr(plain, name, _OneCallPerIteration(getattr(plain, name)))
     for _ in range(steps):
