@@ -13,6 +13,9 @@ CalibrationCell. Per count it reports:
                bookkeeping, about 18 us at 4 arms)
   episodes     agent-steps/s over `--episodes` whole episodes (reset + 40 iterations), warm
                and cold (bench.cell_episodes), their ratio to step-only, the reset time
+               and the resets' share of the episodes' CPU time (timed within the same
+               episodes, so unlike the ratio it does not drift with a shared machine's
+               speed between the step-only and the episode runs)
   PettingZoo   pettingzoo.test.performance_benchmark's turns/s on the AEC env (resets
                included; `--no-pettingzoo` skips its 5 s per count)
 
@@ -181,8 +184,8 @@ def _table(rows: list[dict], title: str) -> None:
     t = Table(title=title)
     cols = ("robots", "step warm /s", "per CPU-s", "step cold /s", "per CPU-s",
             "episodes warm /CPU-s", "episodes cold /CPU-s", "ep/step warm", "ep/step cold",
-            "reset ms", "PettingZoo turns/s (CPU-s)", "FCL % cold", "MuJoCo us/arm (cap /s)",
-            "skip/step", "occl/step", "peak MB")  # fmt: skip
+            "reset ms", "reset % cold", "PettingZoo turns/s (CPU-s)", "FCL % cold",
+            "MuJoCo us/arm (cap /s)", "skip/step", "occl/step", "peak MB")  # fmt: skip
     for col in cols:
         t.add_column(col, justify="right")
     for r in rows:
@@ -200,6 +203,7 @@ def _table(rows: list[dict], title: str) -> None:
             f"{ew['vs_step_only']:.2f}",
             f"{ec['vs_step_only']:.2f}",
             f"{ec['reset_cpu_ms']:.1f}",
+            f"{100 * ec['reset_share']:.0f}",
             "-" if pz is None else f"{pz['turns_per_s']:,.0f} ({pz['turns_per_cpu_s']:,.0f})",
             f"{100 * c['share']['fcl']:.0f}",
             f"{c['mujoco_us_per_arm_step']:.1f} ({1e6 / c['mujoco_us_per_arm_step']:,.0f})",
