@@ -391,21 +391,14 @@ class CellSimulation:
         # The tracker's draws (TrackerModel.draws) are made in the kernel from its stream's
         # words: 6 normals and 3 uniforms a point, a margin for the ziggurat's rejections.
         words = self._tracker_words
-        words.ensure(9 * A * N + 64)
-        while True:
-            *readings, pos = drawn_readings(
-                words.words, words.pos, float(spec.outlier_min_mm), float(spec.outlier_max_mm),
-                pts, rotated, shift, seat, reg.seating_sigma_m, reg.enabled, cond.noise_factor,
-                spec.dropout_rate + cond.dropout, spec.outlier_rate + cond.outlier_rate, origin,
-                float(spec.radial_um), float(spec.transverse_um), float(spec.growth_um_per_m),
-                float(spec.reference_distance_m), collides, occluded, clearance, q[:, :N],
-                fresh_path,
-            )  # fmt: skip
-            if pos >= 0:
-                break
-            words.refill()
-        words.pos = pos
-        points, delivered, skipped, lost_occ, lost_trk, clear_min, *packed = readings
+        points, delivered, skipped, lost_occ, lost_trk, clear_min, *packed = words.call(
+            drawn_readings, 9 * A * N + 64, float(spec.outlier_min_mm),
+            float(spec.outlier_max_mm), pts, rotated, shift, seat, reg.seating_sigma_m,
+            reg.enabled, cond.noise_factor, spec.dropout_rate + cond.dropout,
+            spec.outlier_rate + cond.outlier_rate, origin, float(spec.radial_um),
+            float(spec.transverse_um), float(spec.growth_um_per_m),
+            float(spec.reference_distance_m), collides, occluded, clearance, q[:, :N], fresh_path,
+        )  # fmt: skip
         if fresh_path:
             qc, pc, _, counts = fresh = tuple(packed)
             rows = enumerate(counts.tolist())

@@ -124,5 +124,17 @@ class RawWords:
         """More words after a draw ran out (a long run of ziggurat rejections)."""
         self.ensure(self.words.shape[0] - self.pos + 64)
 
+    def call(self, kernel, need: int, *args) -> tuple:
+        """kernel(words, pos, *args), whose last output is the words' next position (-1:
+        they ran out), with at least `need` words, again with more until it has enough;
+        its other outputs."""
+        self.ensure(need)
+        while True:
+            *out, pos = kernel(self.words, self.pos, *args)
+            if pos >= 0:
+                self.pos = pos
+                return tuple(out)
+            self.refill()
+
 
 __all__ = ["CHUNK_STEPS", "RawWords", "next_double", "standard_normal", "tracker_draws"]

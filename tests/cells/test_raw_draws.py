@@ -69,6 +69,18 @@ def test_running_out_of_words_says_so() -> None:
     assert stream.words.shape[0] - stream.pos > 64
 
 
+def test_a_call_that_runs_out_draws_again_with_more() -> None:
+    """RawWords.call: a kernel given too few words runs again after a refill, from the same
+    position, and the position moves past exactly the words it used."""
+    ref = np.random.default_rng(4)
+    want = TrackerModel(TrackerSpec()).draws((2, 5), ref)
+    stream = RawWords(np.random.default_rng(4))
+    got = stream.call(tracker_draws, 3, 2, 5, 0.5, 5.0)  # 3 words for 90 numbers
+    for w, g in zip(want, got, strict=True):
+        assert np.array_equal(w, g)
+    assert stream.call(tracker_draws, 1, 1, 1, 0.5, 5.0)[0][0, 0, 0] == ref.standard_normal()
+
+
 def test_drawn_readings_are_delivered_readings_of_the_trackers_draws() -> None:
     rng = np.random.default_rng(5)
     A, N = 3, 6
