@@ -32,6 +32,14 @@ def _records(path: Path) -> list[dict]:
     return doc["episodes"]
 
 
+def _ctrl_c_as_in_a_terminal() -> None:
+    """In the child before it starts: SIGINT delivered and handled by default, whatever the
+    test process inherited or a library left set (an ignored or blocked SIGINT is inherited
+    across exec, and the run would never see the Ctrl-C)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 def _interrupted(out: Path, after: int, *extra: str) -> subprocess.CompletedProcess:
     """The run, sent SIGINT (Ctrl-C) once its journal holds `after` episodes."""
     proc = subprocess.Popen(
@@ -39,6 +47,7 @@ def _interrupted(out: Path, after: int, *extra: str) -> subprocess.CompletedProc
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_ctrl_c_as_in_a_terminal,
     )
     journal = out / JOURNAL_FILE
     deadline = time.monotonic() + 240
@@ -47,6 +56,8 @@ def _interrupted(out: Path, after: int, *extra: str) -> subprocess.CompletedProc
             proc.send_signal(signal.SIGINT)
             break
         time.sleep(0.01)
+    else:
+        pytest.fail(f"the run ended (code {proc.returncode}) before its journal held {after}")
     stdout, stderr = proc.communicate(timeout=120)
     return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
 
